@@ -1,0 +1,1 @@
+"""Environments: the batched core and the env classes on top of it."""

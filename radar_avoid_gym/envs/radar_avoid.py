@@ -1,0 +1,302 @@
+"""The single environments ``RadarAvoid2D-v0`` and ``RadarAvoid3D-v0`` (a batch of one on the core)."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .core import REWARD_TERMS, RadarAvoidCore
+from .setup import CONFIG_ARGUMENTS, FieldSource, build_config
+
+_ONE = np.zeros(1, dtype=np.int64)
+
+
+class RadarAvoidEnv(gym.Env):
+    """Shared implementation of the 2D and 3D environments; see their docstrings."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        dim: int,
+        field: Any,
+        start: Any = None,
+        goal: Any = None,
+        render_mode: Optional[str] = None,
+        **kwargs: Any,
+    ) -> None:
+        config_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in CONFIG_ARGUMENTS}
+        self.config = build_config(dim, **config_kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        try:
+            self.field_source = FieldSource(dim, field, start, goal, kwargs)
+        except ValueError as err:
+            raise ValueError(f"{err} (environment arguments: {', '.join(('field', 'start', 'goal', 'render_mode') + CONFIG_ARGUMENTS)})") from err
+        self.render_mode = render_mode
+        self.dim = dim
+        cfg = self.config
+        self.core = RadarAvoidCore(dim, 1, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
+        self.layout = self.core.layout
+        low, high = self.layout.bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)
+        self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / cfg.vehicle.dt))))
+        self.field = None
+        self._trail: list[np.ndarray] = []
+        self._figure_window = None
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def world(self):
+        """The current episode's :class:`~radar_avoid_gym.geometry.world.World` (``world.clearance`` is public)."""
+        return self.core.world
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.core.start[0].copy()
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.core.goal[0].copy()
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"reset options are not supported, got {sorted(options)}")
+        self.core.rngs[0] = self.np_random
+        world, start, goal, self.field = self.field_source.make(self.np_random)
+        self.core.set_field(0, world, start, goal)
+        self.core.reset_vehicles(_ONE)
+        self._trail = [self.core.position[0].copy()]
+        self._done = False
+        return self.core.observation()[0], self._info(None)
+
+    def step(self, action):
+        out = self.core.step(np.asarray(action, dtype=float).reshape(1, self.dim))
+        self._trail.append(self.core.position[0].copy())
+        terminated = bool(out.terminated[0])
+        if self.render_mode == "human":
+            self.render()
+        return self.core.observation()[0], float(out.reward[0]), terminated, False, self._info(out)
+
+    def _info(self, out) -> dict:
+        c = self.core
+        info = {
+            "position": c.position[0].copy(),
+            "velocity": c.velocity[0].copy(),
+            "radar": c.ranges[0].copy(),
+            "radar_axis": c.axis[0].copy(),
+            "clearance": float(c.clearance()[0]),
+            "cost": float(c.cost()[0]),
+            "goal_distance": float(c.goal_distance[0]),
+            "collision": bool(out.collision[0]) if out is not None else False,
+            "is_success": bool(out.success[0]) if out is not None else False,
+            "action_invalid": bool(out.action_invalid[0]) if out is not None else False,
+            "reward_terms": {k: float(out.terms[k][0]) if out is not None else 0.0 for k in REWARD_TERMS},
+        }
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render_frame(self):
+        """The current state as a :class:`~radar_avoid_gym.render.RenderFrame`."""
+        from ..render import RenderFrame
+
+        c, cfg = self.core, self.config
+        return RenderFrame(
+            dim=self.dim,
+            shapes=c.world.shapes,
+            ground=c.world.ground,
+            position=c.position[0].copy(),
+            velocity=c.velocity[0].copy(),
+            radar_axis=c.axis[0].copy(),
+            radar_ranges=c.ranges[0].copy(),
+            radar_range=cfg.radar.range,
+            radar_fov_deg=cfg.radar.fov_deg,
+            goal=c.goal[0].copy(),
+            start=c.start[0].copy(),
+            trail=np.asarray(self._trail),
+            goal_radius=cfg.task.goal_radius,
+            vehicle_radius=cfg.vehicle.radius,
+            title=f"{type(self).__name__} ({self.field_source.label})",
+        )
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from ..render import render_rgb
+
+        rgb = render_rgb(self.render_frame())
+        if self.render_mode == "rgb_array":
+            return rgb
+        self._show(rgb)
+        return None
+
+    def _show(self, rgb: np.ndarray) -> None:
+        import matplotlib.pyplot as plt
+
+        if self._figure_window is None:
+            plt.ion()
+            fig, ax = plt.subplots()
+            ax.axis("off")
+            self._figure_window = (fig, ax.imshow(rgb))
+        else:
+            self._figure_window[1].set_data(rgb)
+        self._figure_window[0].canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._figure_window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure_window[0])
+            self._figure_window = None
+
+
+_DOC_ARGS = """
+    ## Arguments
+
+    | argument | default | meaning |
+    |---|---|---|
+    | `field` | see above | generator name (`empty`, `forest`, `wall`, `urban`{extra}), a `World`, {pymunk}|
+    | generator options | | e.g. `density=0.02`, `tree_radius=0.3`; see `radar_avoid_gym.fields` |
+    | `start`, `goal` | drawn by the generator | endpoints (m); the field covers the region between them |
+    | `dt` | 0.05 | control period, s, in (0, 0.2] |
+    | `radar_range` | 15 | m, in (0, 200] |
+    | `radar_fov_deg` | 40 | full angle, deg, in (0, 180) |
+    | `radar_bins` | 1 | angular bins across the FOV, in [1, 64] |
+    | `radar_min_speed` | 0.05 | m/s; below it the radar axis keeps its last direction |
+    | `radar_range_noise`, `radar_miss_prob`, `radar_false_alarm_prob` | 0 | noise model (off) |
+    | `vehicle_radius` | 0 | m, in [0, 5] (0: the paper's point mass) |
+    | `v_max`, `a_max` | 3, 3 | m/s, m/s^2 (norm limits) |
+    | `tau_v`, `tau_x` | 0.5, 0.25 | s, velocity and position loop time constants |
+    | `r_avoid` | 1 | m, preferred minimum clearance (cost below it) |
+    | `goal_radius` | 1 | m |
+    | `reward_progress`, `reward_goal`, `reward_collision`, `reward_time`, `reward_proximity` | 1, 100, -100, -0.01, -0.1 | reward weights |
+    | `render_mode` | None | `"rgb_array"` or `"human"` |
+
+    An unknown or out-of-range argument raises `ValueError` naming it.
+"""
+
+_DOC_COMMON = """
+    ## Action Space
+
+    `Box(-1, 1, ({d},), float32)`: the velocity command divided by `v_max`, world frame.
+    The command is norm-saturated: `v_cmd = v_max * a / max(1, |a|)` (a corner of the box
+    commands `v_max` along the diagonal). It then passes through the paper's acceleration
+    loop `a_cmd = sat((v_cmd - v) / tau_v, a_max)`. An action with a NaN or infinite
+    component is replaced by the zero command (brake toward hover) and the step's info
+    says `action_invalid=True`; out-of-range finite actions are saturated as above.
+
+    ## Observation Space
+
+    `Box(low, high, ({n},), float32)`, laid out by `radar_avoid_gym.observation.ObservationLayout`
+    (read fields by name with `env.unwrapped.layout.slices` / `.decode(obs)`):
+
+    | slice | field | meaning | range |
+    |---|---|---|---|
+    | 0 : bins | `ranges` | radar range per bin / `radar_range`; 1 means nothing in the bin | [0, 1] |
+    | next {d} | `radar_axis` | unit vector of the radar axis (along the velocity) | [-1, 1] |
+    | next {d} | `velocity` | velocity / `v_max` | [-1, 1] |
+    | next {d} | `goal_direction` | unit vector toward the goal | [-1, 1] |
+    | next 1 | `goal_distance` | min(distance to goal, 100 m) / 100 m | [0, 1] |{alt}
+
+    With the default single bin the observation has {n} entries.
+
+    ## Rewards
+
+    Per step: `reward_progress * (d_prev - d)` (metres gained toward the goal) `+ reward_time`
+    `+ reward_proximity * clip((r_avoid - clearance) / r_avoid, 0, 1)`, plus `reward_goal` once on
+    reaching the goal and `reward_collision` once on collision. The terms are in
+    `info["reward_terms"]`. `info["cost"]` is 1.0 while the clearance is below `r_avoid`
+    (a safety signal for constrained RL) and is not part of the reward.
+
+    ## Starting State
+
+    At rest at the start, radar axis pointing at the goal. The field is drawn by its generator
+    from the env's seeded `np_random` at every reset (a fixed `World` stays fixed).
+
+    ## Episode End
+
+    ### Termination
+    1. Collision: the swept vehicle disc/sphere touches an obstacle{ground} (continuous test,
+       no tunnelling); the vehicle stops at the first contact point.
+    2. Success: distance to the goal <= `goal_radius`.
+
+    ### Truncation
+    After `max_episode_steps` = 2000 steps (100 s at the default `dt`), applied by `TimeLimit`.
+
+    ## Info
+
+    Every step: `position`, `velocity` (m, m/s), `radar` (ranges per bin, m), `radar_axis`,
+    `clearance` (m from the vehicle surface to the nearest obstacle, capped at `radar_range`),
+    `collision`, `cost`, `goal_distance`, `is_success` (True on the step that reaches the goal),
+    `action_invalid`, `reward_terms`. `env.unwrapped.world.clearance(points)` answers any point.
+"""
+
+
+class RadarAvoid2DEnv(RadarAvoidEnv):
+    __doc__ = (
+        """
+    ## Description
+
+    A hover-capable UAV, modelled as a 2D point-mass double integrator with |v| <= v_max and
+    |a| <= a_max, flies from a start to a goal through an unmapped obstacle field. It senses
+    only through a crude radar: 15 m range, a 40 deg sector pointing along its velocity, one
+    angular bin that reports the range to the nearest obstacle point in the sector. This is the
+    2D setting of "Reactive Inflight Obstacle Avoidance via Radar Feedback" (Section III); the
+    default field is the paper's forest of random trees, from (0, 35) to (100, 100).
+"""
+        + _DOC_COMMON.format(d=2, n=8, alt="", ground="")
+        + _DOC_ARGS.format(extra="", pymunk="or a `pymunk.Space` of static Circle/Segment/Poly shapes ")
+        + """
+    ## Vectorized environment
+
+    `gymnasium.make_vec("RadarAvoid2D-v0", num_envs=N, vectorization_mode="vector_entry_point")`
+    runs N vehicles in one batched core (see `radar_avoid_gym.envs.vector`).
+
+    ## Version History
+
+    * v0: initial release.
+"""
+    )
+
+    def __init__(self, field: Any = "forest", start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+        super().__init__(2, field, start=start, goal=goal, render_mode=render_mode, **kwargs)
+
+
+class RadarAvoid3DEnv(RadarAvoidEnv):
+    __doc__ = (
+        """
+    ## Description
+
+    The 3D setting of the paper (Section IV): a point-mass double integrator in x, y, z (z up,
+    the ground z = 0 is solid) with a radar cone of 40 deg full angle and 15 m range along the
+    velocity. The default field `mixed` holds trees, buildings, floating spheres and wires at
+    several heights; the paper's 3D example starts at (0, 35, 20).
+"""
+        + _DOC_COMMON.format(
+            d=3,
+            n=12,
+            alt="\n    | next 1 | `altitude` | min(z, 100 m) / 100 m | [0, 1] |",
+            ground=" or the ground",
+        )
+        + _DOC_ARGS.format(extra=", `village`, `mixed`", pymunk="")
+        + """
+    ## Vectorized environment
+
+    `gymnasium.make_vec("RadarAvoid3D-v0", num_envs=N, vectorization_mode="vector_entry_point")`.
+
+    ## Version History
+
+    * v0: initial release.
+"""
+    )
+
+    def __init__(self, field: Any = "mixed", start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+        super().__init__(3, field, start=start, goal=goal, render_mode=render_mode, **kwargs)

@@ -1,0 +1,6 @@
+"""Obstacle geometry: primitives, the batched World, and the radar scan."""
+
+from .primitives import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from .world import World
+
+__all__ = ["World", "Circle", "Segment", "Polygon", "Sphere", "Capsule", "Cylinder", "Box"]

@@ -1,0 +1,217 @@
+"""Obstacle primitives.
+
+All coordinates are in metres in the world frame (x east, y north, z up).
+Every primitive is an immutable, validated value; a :class:`~radar_avoid_gym.geometry.world.World`
+packs a list of them into flat arrays for batched queries.
+
+2D primitives: :class:`Circle` (tree, pillar), :class:`Segment` (wall, fence:
+a segment with a half-thickness ``radius``, i.e. a capsule), :class:`Polygon`
+(convex building footprint).
+
+3D primitives: :class:`Sphere`, :class:`Capsule` (wire, power line: a segment
+with radius), :class:`Cylinder` (vertical tree trunk or pillar with a height),
+:class:`Box` (building, rotated about z by ``yaw``). The ground plane z = 0 is
+a flag of the 3D world, not a primitive.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence, Union
+
+import numpy as np
+
+__all__ = [
+    "Circle",
+    "Segment",
+    "Polygon",
+    "Sphere",
+    "Capsule",
+    "Cylinder",
+    "Box",
+    "Shape2D",
+    "Shape3D",
+    "MAX_POLYGON_VERTICES",
+]
+
+#: Largest vertex count of a convex polygon (footprints are padded to this).
+MAX_POLYGON_VERTICES = 8
+
+
+def _point(value: Sequence[float], dim: int, name: str) -> tuple[float, ...]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (dim,):
+        raise ValueError(f"{name} must be a point of {dim} coordinates, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+def _positive(value: float, name: str, allow_zero: bool = False) -> float:
+    v = float(value)
+    ok = (v >= 0.0) if allow_zero else (v > 0.0)
+    if not math.isfinite(v) or not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A disc of ``radius`` metres centred at ``center`` (x, y)."""
+
+    center: tuple[float, float]
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _point(self.center, 2, "Circle.center"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Circle.radius"))
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A 2D segment from ``a`` to ``b`` with half-thickness ``radius`` (a capsule).
+
+    ``radius`` may be 0 for an infinitely thin wall; the swept collision test
+    still catches a vehicle crossing it.
+    """
+
+    a: tuple[float, float]
+    b: tuple[float, float]
+    radius: float = 0.1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "a", _point(self.a, 2, "Segment.a"))
+        object.__setattr__(self, "b", _point(self.b, 2, "Segment.b"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Segment.radius", allow_zero=True))
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A convex polygon given by its vertices (x, y), in any order.
+
+    The vertices are replaced by their convex hull in counter-clockwise order;
+    at most :data:`MAX_POLYGON_VERTICES` hull vertices and at least 3.
+    """
+
+    vertices: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        pts = np.asarray(self.vertices, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
+            raise ValueError(f"Polygon.vertices must be at least 3 points (x, y), got shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("Polygon.vertices must be finite")
+        hull = convex_hull(pts)
+        if len(hull) < 3:
+            raise ValueError("Polygon.vertices are degenerate (collinear); area must be > 0")
+        if len(hull) > MAX_POLYGON_VERTICES:
+            raise ValueError(
+                f"Polygon has {len(hull)} hull vertices; at most {MAX_POLYGON_VERTICES} are supported"
+            )
+        object.__setattr__(self, "vertices", tuple((float(x), float(y)) for x, y in hull))
+
+    @staticmethod
+    def rectangle(center: Sequence[float], width: float, depth: float, yaw: float = 0.0) -> "Polygon":
+        """A ``width`` (along the rotated x axis) by ``depth`` rectangle rotated by ``yaw`` radians."""
+        width = _positive(width, "rectangle width")
+        depth = _positive(depth, "rectangle depth")
+        c, s = math.cos(yaw), math.sin(yaw)
+        cx, cy = _point(center, 2, "rectangle center")
+        corners = []
+        for dx, dy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            lx, ly = dx * width / 2, dy * depth / 2
+            corners.append((cx + c * lx - s * ly, cy + s * lx + c * ly))
+        return Polygon(tuple(corners))
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A ball of ``radius`` metres centred at ``center`` (x, y, z)."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _point(self.center, 3, "Sphere.center"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Sphere.radius"))
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A 3D segment from ``a`` to ``b`` with ``radius`` (wire, power line, beam)."""
+
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float = 0.05
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "a", _point(self.a, 3, "Capsule.a"))
+        object.__setattr__(self, "b", _point(self.b, 3, "Capsule.b"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Capsule.radius", allow_zero=True))
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A vertical cylinder: disc of ``radius`` at ``center`` (x, y), from ``z_min`` to ``z_max``."""
+
+    center: tuple[float, float]
+    radius: float
+    z_min: float = 0.0
+    z_max: float = 10.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _point(self.center, 2, "Cylinder.center"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Cylinder.radius"))
+        z0, z1 = float(self.z_min), float(self.z_max)
+        if not (math.isfinite(z0) and math.isfinite(z1) and z1 > z0):
+            raise ValueError(f"Cylinder needs finite z_min < z_max, got {self.z_min!r}, {self.z_max!r}")
+        object.__setattr__(self, "z_min", z0)
+        object.__setattr__(self, "z_max", z1)
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box centred at ``center`` (x, y, z) with ``half_extents`` (hx, hy, hz), rotated by ``yaw`` rad about z."""
+
+    center: tuple[float, float, float]
+    half_extents: tuple[float, float, float]
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _point(self.center, 3, "Box.center"))
+        he = _point(self.half_extents, 3, "Box.half_extents")
+        for i, h in enumerate(he):
+            _positive(h, f"Box.half_extents[{i}]")
+        object.__setattr__(self, "half_extents", he)
+        yaw = float(self.yaw)
+        if not math.isfinite(yaw):
+            raise ValueError(f"Box.yaw must be finite, got {self.yaw!r}")
+        object.__setattr__(self, "yaw", yaw)
+
+
+Shape2D = Union[Circle, Segment, Polygon]
+Shape3D = Union[Sphere, Capsule, Cylinder, Box]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of 2D points (monotone chain), collinear points dropped."""
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).tolist())))
+    if len(pts) < 3:
+        return np.asarray(pts, dtype=float)
+
+    def cross(o, a, b) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-12:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-12:
+            upper.pop()
+        upper.append(p)
+    return np.asarray(lower[:-1] + upper[:-1], dtype=float)
