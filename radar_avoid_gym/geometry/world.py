@@ -40,6 +40,10 @@ from .primitives import (
 #: Grid cell edge, metres. About a third of the default radar range: a scan visits a few cells.
 DEFAULT_CELL_SIZE = 5.0
 
+#: Distances within this many metres of ``radius`` count as contact in the swept test (it makes a
+#: zero-thickness wall solid despite the finite precision of the line search).
+CONTACT_TOLERANCE = 1e-7
+
 _KINDS = {2: ("capsule", "polygon"), 3: ("capsule", "cylinder", "box")}
 
 
@@ -371,15 +375,15 @@ class World:
                     return self.pair_sdf(a + s[:, None] * d, ids)
 
                 s_min, f_min = K.minimise_convex_on_unit_interval(along, len(q))
-                touch = f_min <= radius
+                touch = f_min <= radius + CONTACT_TOLERANCE
                 if touch.any():
                     qs, idt, s_t = q[touch], ids[touch], s_min[touch]
                     # first contact: bisection on [0, s_min], where the convex distance decreases
                     lo_s, hi_s = np.zeros(len(qs)), s_t.copy()
-                    start_in = self.pair_sdf(p0[qs], idt) <= radius
+                    start_in = self.pair_sdf(p0[qs], idt) <= radius + CONTACT_TOLERANCE
                     for _ in range(40):
                         mid = (lo_s + hi_s) / 2.0
-                        inside = self.pair_sdf(p0[qs] + mid[:, None] * (p1[qs] - p0[qs]), idt) <= radius
+                        inside = self.pair_sdf(p0[qs] + mid[:, None] * (p1[qs] - p0[qs]), idt) <= radius + CONTACT_TOLERANCE
                         hi_s = np.where(inside, mid, hi_s)
                         lo_s = np.where(inside, lo_s, mid)
                     first = np.where(start_in, 0.0, hi_s)

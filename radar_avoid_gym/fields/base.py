@@ -1,0 +1,511 @@
+"""The :class:`Field` value and the helpers shared by every obstacle-field generator.
+
+Units are metres, the frame is the world frame (x east, y north, z up; the
+ground is the plane z = 0 in 3D). A generator turns options and a
+:class:`numpy.random.Generator` into a :class:`Field`: obstacle primitives plus
+a start and a goal that are clear of every obstacle (and of the ground) by at
+least :data:`CLEARANCE_MARGIN`.
+
+Helpers here:
+
+* option checking: :func:`parse_options`, :func:`check_real`, :func:`check_int`,
+  :func:`check_dim` -- every error is a :class:`ValueError` that names the
+  generator, the parameter and what is allowed;
+* endpoints: :func:`resolve_point`, :func:`region_around`;
+* sampling: :func:`sample_away` (uniform positions kept away from given points);
+* clearance: :func:`make_world`, :func:`drop_near`, :func:`place_clear`,
+  :func:`finish_field` (the last step of every generator: drop obstacles that
+  crowd the endpoints, check the endpoints with a :class:`World`, build the
+  :class:`Field`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Integral, Real
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from radar_avoid_gym.geometry.primitives import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from radar_avoid_gym.geometry.world import World
+
+__all__ = [
+    "CLEARANCE_MARGIN",
+    "DEFAULT_PADDING",
+    "MAX_OBSTACLES",
+    "Field",
+    "PlacementError",
+    "Option",
+    "parse_options",
+    "real",
+    "integer",
+    "padding_option",
+    "altitude_option",
+    "jitter_option",
+    "check_real",
+    "check_int",
+    "check_dim",
+    "check_count",
+    "resolve_point",
+    "resolve_endpoints",
+    "jitter_endpoints",
+    "region_around",
+    "field_bounds",
+    "sample_away",
+    "make_world",
+    "shape_bounds",
+    "drop_near",
+    "place_clear",
+    "finish_field",
+]
+
+#: Least distance (m) from the start and the goal to any obstacle surface (and to the ground in 3D).
+CLEARANCE_MARGIN = 1.5
+
+#: Default padding (m) of the populated region around the axis-aligned box of start and goal.
+DEFAULT_PADDING = 20.0
+
+#: Most obstacles one generator call may produce (guards against huge regions by mistake).
+MAX_OBSTACLES = 1_000_000
+
+#: Candidate points tried by :func:`place_clear` before it gives up.
+PLACEMENT_TRIES = 512
+
+
+class PlacementError(RuntimeError, ValueError):
+    """No start or goal clear of the obstacles could be found (raised instead of looping forever).
+
+    Subclasses both :class:`RuntimeError` and :class:`ValueError`, so either may be caught.
+    """
+
+
+@dataclass(frozen=True)
+class Field:
+    """An obstacle field: primitives plus a start and a goal, in metres, world frame.
+
+    :param shapes: obstacle primitives; 2D: Circle/Segment/Polygon, 3D: Sphere/Capsule/Cylinder/Box.
+    :param start: start position, shape ``(dim,)`` (read-only array).
+    :param goal: goal position, shape ``(dim,)`` (read-only array).
+    :param dim: 2 or 3.
+    :param ground: whether z < 0 is solid; False in 2D, True for every 3D generator here.
+    :param bounds: optional ``(2, dim)`` array ``[lo, hi]``: the region the generator populated
+        (x-y: the padded box around start and goal; z in 3D: from 0 to above the tallest
+        obstacle and the endpoints). Advisory, for rendering and out-of-bounds checks.
+    """
+
+    shapes: tuple
+    start: np.ndarray
+    goal: np.ndarray
+    dim: int
+    ground: bool
+    bounds: Optional[np.ndarray] = None
+
+    def __post_init__(self) -> None:
+        if self.dim not in (2, 3):
+            raise ValueError(f"Field dim must be 2 or 3, got {self.dim!r}")
+        if self.ground and self.dim == 2:
+            raise ValueError("Field ground must be False in 2D")
+        object.__setattr__(self, "shapes", tuple(self.shapes))
+        for name in ("start", "goal"):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != (self.dim,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"Field {name} must be {self.dim} finite coordinates, got {arr!r}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if self.bounds is not None:
+            b = np.array(self.bounds, dtype=float)
+            if b.shape != (2, self.dim):
+                raise ValueError(f"Field bounds must have shape (2, {self.dim}), got {b.shape}")
+            b.setflags(write=False)
+            object.__setattr__(self, "bounds", b)
+        object.__setattr__(self, "ground", bool(self.ground))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Field):
+            return NotImplemented
+        same_bounds = (self.bounds is None and other.bounds is None) or (
+            self.bounds is not None and other.bounds is not None and np.array_equal(self.bounds, other.bounds)
+        )
+        return (
+            self.dim == other.dim
+            and self.ground == other.ground
+            and np.array_equal(self.start, other.start)
+            and np.array_equal(self.goal, other.goal)
+            and same_bounds
+            and self.shapes == other.shapes
+        )
+
+    def world(self) -> World:
+        """A :class:`World` of this field's shapes (with the ground in 3D when ``ground``)."""
+        return make_world(self.dim, self.shapes, self.ground, self.bounds)
+
+
+# ---------------------------------------------------------------------------- option checking
+@dataclass(frozen=True)
+class Option:
+    """One generator option: its default and a checker ``(generator, name, value) -> value``."""
+
+    default: Any
+    check: Callable[[str, str, Any], Any]
+
+
+def parse_options(generator: str, given: Mapping[str, Any], spec: Mapping[str, Option]) -> dict[str, Any]:
+    """Checked option values: ``spec`` defaults overridden by ``given``.
+
+    :raises ValueError: on an unknown option name (listing the allowed ones) or a bad value.
+    """
+    unknown = sorted(set(given) - set(spec))
+    if unknown:
+        allowed = ", ".join(sorted(spec)) or "(none)"
+        names = ", ".join(repr(u) for u in unknown)
+        raise ValueError(f"unknown option(s) {names} for field '{generator}'; allowed options: {allowed}")
+    out = {}
+    for name, opt in spec.items():
+        value = given.get(name, opt.default)
+        out[name] = opt.check(generator, name, value)
+    return out
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+def check_real(
+    generator: str,
+    name: str,
+    value: Any,
+    lo: float,
+    hi: float,
+    unit: str = "m",
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> float:
+    """``value`` as a float in the interval from ``lo`` to ``hi`` (closed unless ``*_open``).
+
+    :raises ValueError: e.g. ``"forest density must be in [0, 0.2] trees/m^2, got 0.5"``.
+    """
+    interval = f"{'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
+    unit_txt = f" {unit}" if unit else ""
+    msg = f"{generator} {name} must be in {interval}{unit_txt}, got {value!r}"
+    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise ValueError(msg)
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(msg)
+    if (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi):
+        raise ValueError(msg)
+    return v
+
+
+def check_int(generator: str, name: str, value: Any, lo: int, hi: int) -> int:
+    """``value`` as an int in ``[lo, hi]``; floats are refused (no silent rounding)."""
+    msg = f"{generator} {name} must be an integer in [{lo}, {hi}], got {value!r}"
+    if isinstance(value, bool) or not isinstance(value, (Integral, np.integer)):
+        raise ValueError(msg)
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(msg)
+    return v
+
+
+def real(lo: float, hi: float, unit: str = "m", lo_open: bool = False, hi_open: bool = False) -> Callable:
+    """A checker for :class:`Option`: a real number in an interval."""
+
+    def check(generator: str, name: str, value: Any) -> float:
+        return check_real(generator, name, value, lo, hi, unit, lo_open, hi_open)
+
+    return check
+
+
+def integer(lo: int, hi: int) -> Callable:
+    """A checker for :class:`Option`: an integer in ``[lo, hi]``."""
+
+    def check(generator: str, name: str, value: Any) -> int:
+        return check_int(generator, name, value, lo, hi)
+
+    return check
+
+
+def padding_option() -> Option:
+    """The ``padding`` option (m) every generator with a populated region takes."""
+    return Option(DEFAULT_PADDING, real(0.0, 500.0))
+
+
+def altitude_option(default: float) -> Option:
+    """The 3D ``altitude`` option: z (m) of the default start and goal."""
+    return Option(default, real(CLEARANCE_MARGIN, 500.0))
+
+
+def jitter_option(default: float) -> Option:
+    """The ``jitter`` option: default endpoints are drawn within this horizontal radius (m) of nominal."""
+    return Option(default, real(0.0, 50.0))
+
+
+def check_dim(generator: str, dim: Any, dims: Sequence[int]) -> int:
+    """``dim`` as an int, if the generator supports it."""
+    allowed = ", ".join(str(d) for d in sorted(dims))
+    if isinstance(dim, bool) or not isinstance(dim, (Integral, np.integer)) or int(dim) not in dims:
+        raise ValueError(f"field '{generator}' supports dim in {{{allowed}}}, got dim={dim!r}")
+    return int(dim)
+
+
+def check_count(generator: str, what: str, n: float) -> int:
+    """``round(n)`` as an obstacle count, refused above :data:`MAX_OBSTACLES`."""
+    if not n <= MAX_OBSTACLES:
+        raise ValueError(
+            f"{generator}: the field would hold about {n:.0f} {what} (more than {MAX_OBSTACLES}); "
+            "lower the density or bring start and goal closer"
+        )
+    return int(round(n))
+
+
+# ---------------------------------------------------------------------------- endpoints and region
+def resolve_point(generator: str, name: str, value: Any, dim: int, default: Sequence[float]) -> np.ndarray:
+    """The endpoint ``name`` (``"start"``/``"goal"``): ``value`` checked, or ``default`` when None.
+
+    :raises ValueError: when ``value`` is not ``dim`` finite numbers, or in 3D lies less than
+        :data:`CLEARANCE_MARGIN` above the ground.
+    """
+    if value is None:
+        return np.array(default, dtype=float)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{generator} {name} must be {dim} finite coordinates (m), got {value!r}") from None
+    if arr.shape != (dim,):
+        raise ValueError(f"{generator} {name} must be {dim} finite coordinates (m), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{generator} {name} must be finite, got {arr.tolist()}")
+    if dim == 3 and arr[2] < CLEARANCE_MARGIN:
+        raise ValueError(
+            f"{generator} {name} z must be >= {CLEARANCE_MARGIN:g} m (clear of the ground), got {arr[2]:g}"
+        )
+    return arr
+
+
+def resolve_endpoints(
+    generator: str,
+    dim: int,
+    start: Any,
+    goal: Any,
+    default_start_xy: Sequence[float],
+    default_goal_xy: Sequence[float],
+    altitude: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, bool, bool]:
+    """Checked ``(start, goal, start_is_default, goal_is_default)``.
+
+    A missing endpoint takes its default x-y (m) and, in 3D, z = ``altitude`` (m).
+    """
+    d_start = tuple(default_start_xy) + ((altitude,) if dim == 3 else ())
+    d_goal = tuple(default_goal_xy) + ((altitude,) if dim == 3 else ())
+    s = resolve_point(generator, "start", start, dim, d_start)
+    g = resolve_point(generator, "goal", goal, dim, d_goal)
+    return s, g, start is None, goal is None
+
+
+def region_around(start: np.ndarray, goal: np.ndarray, padding: float) -> tuple[np.ndarray, np.ndarray]:
+    """x-y corners ``(lo, hi)`` of the box around start and goal, padded by ``padding`` metres."""
+    pts = np.stack([start[:2], goal[:2]])
+    return pts.min(axis=0) - padding, pts.max(axis=0) + padding
+
+
+def field_bounds(
+    lo: np.ndarray, hi: np.ndarray, dim: int, start: np.ndarray, goal: np.ndarray, top: float, padding: float
+) -> np.ndarray:
+    """``(2, dim)`` bounds: x-y region ``lo``/``hi``; in 3D z from 0 to ``max(top, endpoint z) + padding``."""
+    if dim == 2:
+        return np.stack([lo, hi])
+    z_hi = max(top, float(start[2]), float(goal[2])) + padding
+    return np.stack([np.append(lo, 0.0), np.append(hi, z_hi)])
+
+
+# ---------------------------------------------------------------------------- sampling
+def sample_away(
+    rng: np.random.Generator,
+    n: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    avoid: np.ndarray,
+    keep_out: np.ndarray | float,
+    rounds: int = 64,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points uniform in the box ``[lo, hi]`` (any dimension k), each meant to lie at least
+    ``keep_out`` (scalar or one per point, m) from every point of ``avoid`` (A, k).
+
+    Points that fall too close are redrawn (vectorised, at most ``rounds``
+    times). Returns ``(points, ok)``: the ``(n, k)`` points and a boolean mask,
+    False for the (rare) points still too close after the last round, which the
+    caller drops.
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    k = lo.shape[0]
+    keep = np.broadcast_to(np.asarray(keep_out, dtype=float), (n,))
+    pts = rng.uniform(lo, hi, size=(n, k))
+    ok = np.ones(n, dtype=bool)
+    avoid = np.asarray(avoid, dtype=float).reshape(-1, k)
+    if n == 0 or len(avoid) == 0:
+        return pts, ok
+
+    def too_close(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        d2 = np.sum((p[:, None, :] - avoid[None, :, :]) ** 2, axis=2)
+        return np.any(d2 < (r * r)[:, None], axis=1)
+
+    bad = np.flatnonzero(too_close(pts, keep))
+    for _ in range(rounds):
+        if len(bad) == 0:
+            break
+        pts[bad] = rng.uniform(lo, hi, size=(len(bad), k))
+        bad = bad[too_close(pts[bad], keep[bad])]
+    ok[bad] = False
+    return pts, ok
+
+
+# ---------------------------------------------------------------------------- clearance
+def make_world(dim: int, shapes: Sequence, ground: bool, bounds: Optional[np.ndarray] = None) -> World:
+    """A :class:`World` of ``shapes`` (``ground`` only in 3D), its index spanning ``bounds`` if given."""
+    region = None
+    if bounds is not None:
+        region = (np.asarray(bounds[0])[:dim], np.asarray(bounds[1])[:dim])
+    if dim == 2:
+        return World(dim=2, shapes=list(shapes), ground=False, region=region)
+    return World(dim=3, shapes=list(shapes), ground=ground, region=region)
+
+
+def shape_bounds(shape: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Axis-aligned bounding box ``(lo, hi)`` of one primitive (m)."""
+    if isinstance(shape, (Circle, Sphere)):
+        c, r = shape.center, shape.radius
+        return tuple(v - r for v in c), tuple(v + r for v in c)
+    if isinstance(shape, (Segment, Capsule)):
+        r = shape.radius
+        return (
+            tuple(min(a, b) - r for a, b in zip(shape.a, shape.b)),
+            tuple(max(a, b) + r for a, b in zip(shape.a, shape.b)),
+        )
+    if isinstance(shape, Polygon):
+        xs = [v[0] for v in shape.vertices]
+        ys = [v[1] for v in shape.vertices]
+        return (min(xs), min(ys)), (max(xs), max(ys))
+    if isinstance(shape, Cylinder):
+        (x, y), r = shape.center, shape.radius
+        return (x - r, y - r, shape.z_min), (x + r, y + r, shape.z_max)
+    if isinstance(shape, Box):
+        (x, y, z), (hx, hy, hz) = shape.center, shape.half_extents
+        c, s = abs(math.cos(shape.yaw)), abs(math.sin(shape.yaw))
+        ex, ey = c * hx + s * hy, s * hx + c * hy
+        return (x - ex, y - ey, z - hz), (x + ex, y + ey, z + hz)
+    raise TypeError(f"not an obstacle primitive: {type(shape).__name__}")
+
+
+def drop_near(dim: int, shapes: Sequence, points: np.ndarray, margin: float) -> tuple:
+    """``shapes`` without those whose surface lies closer than ``margin`` (m) to any of ``points``.
+
+    A bounding-box test picks the candidates; each candidate's exact distance
+    comes from a one-shape :class:`World` (ground excluded).
+    """
+    shapes = tuple(shapes)
+    pts = np.asarray(points, dtype=float).reshape(-1, dim)
+    if not shapes or len(pts) == 0:
+        return shapes
+    boxes = np.array([shape_bounds(s) for s in shapes], dtype=float)  # (N, 2, dim)
+    lo, hi = boxes[:, 0, :], boxes[:, 1, :]
+    gap = np.maximum(lo[:, None, :] - pts[None], 0.0) + np.maximum(pts[None] - hi[:, None, :], 0.0)
+    near = np.flatnonzero(np.any(np.sqrt(np.sum(gap * gap, axis=2)) < margin, axis=1))
+    if len(near) == 0:
+        return shapes
+    drop = set()
+    for i in near:
+        if np.min(make_world(dim, [shapes[i]], ground=False).clearance(pts)) < margin:
+            drop.add(int(i))
+    return tuple(s for i, s in enumerate(shapes) if i not in drop)
+
+
+def place_clear(
+    generator: str,
+    what: str,
+    world: World,
+    rng: np.random.Generator,
+    nominal: np.ndarray,
+    radius: float,
+    margin: float = CLEARANCE_MARGIN,
+    tries: int = PLACEMENT_TRIES,
+) -> np.ndarray:
+    """A point within horizontal distance ``radius`` (m) of ``nominal`` (same z in 3D) whose
+    ``world`` clearance is at least ``margin``; candidates are drawn uniformly in the disc.
+
+    :raises PlacementError: when none of ``tries`` candidates is clear.
+    """
+    nominal = np.asarray(nominal, dtype=float)
+    dim = nominal.shape[0]
+    rho = radius * np.sqrt(rng.uniform(0.0, 1.0, tries))
+    phi = rng.uniform(0.0, 2.0 * np.pi, tries)
+    cand = np.repeat(nominal[None, :], tries, axis=0)
+    cand[:, 0] += rho * np.cos(phi)
+    cand[:, 1] += rho * np.sin(phi)
+    clear = np.flatnonzero(world.clearance(cand) >= margin)
+    if len(clear) == 0:
+        where = ", ".join(f"{v:g}" for v in nominal[:dim])
+        raise PlacementError(
+            f"{generator}: could not place {what} clear of obstacles by {margin:g} m within "
+            f"{radius:g} m of ({where}) after {tries} tries; lower density"
+        )
+    return cand[clear[0]]
+
+
+def jitter_endpoints(
+    generator: str,
+    dim: int,
+    shapes: Sequence,
+    rng: np.random.Generator,
+    start: np.ndarray,
+    goal: np.ndarray,
+    start_radius: float,
+    goal_radius: float,
+    bounds: Optional[np.ndarray] = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal drawn clear of ``shapes`` within ``*_radius`` (m, horizontal) of the nominal
+    points; an endpoint with radius 0 stays where it is (and draws nothing from ``rng``).
+
+    :raises PlacementError: via :func:`place_clear`.
+    """
+    if start_radius <= 0.0 and goal_radius <= 0.0:
+        return start, goal
+    world = make_world(dim, shapes, dim == 3, bounds)
+    if start_radius > 0.0:
+        start = place_clear(generator, "start", world, rng, start, start_radius)
+    if goal_radius > 0.0:
+        goal = place_clear(generator, "goal", world, rng, goal, goal_radius)
+    return start, goal
+
+
+def finish_field(
+    generator: str,
+    dim: int,
+    shapes: Sequence,
+    start: np.ndarray,
+    goal: np.ndarray,
+    bounds: Optional[np.ndarray],
+    margin: float = CLEARANCE_MARGIN,
+) -> Field:
+    """The last step of every generator.
+
+    Removes obstacles closer than ``margin`` to the start or the goal (this is
+    what happens when a user-given endpoint lies inside or next to an
+    obstacle), then checks with a :class:`World` that both endpoints are clear
+    of obstacles and ground by ``margin``.
+
+    :raises PlacementError: if an endpoint is still not clear.
+    """
+    ground = dim == 3
+    ends = np.stack([start, goal])
+    kept = drop_near(dim, shapes, ends, margin)
+    clearance = make_world(dim, kept, ground, bounds).clearance(ends)
+    for name, c in zip(("start", "goal"), clearance):
+        if not c >= margin:
+            raise PlacementError(
+                f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {margin:g} m)"
+            )
+    return Field(shapes=kept, start=start, goal=goal, dim=dim, ground=ground, bounds=bounds)
