@@ -23,6 +23,7 @@ for _id, _cls in _ENVS.items():
         register(
             id=_id,
             entry_point=f"radar_avoid_gym.envs.radar_avoid:{_cls}",
+            vector_entry_point=f"radar_avoid_gym.envs.vector:{_cls.replace('Env', 'VectorEnv')}",
             max_episode_steps=MAX_EPISODE_STEPS,
         )
 
