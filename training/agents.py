@@ -1,0 +1,141 @@
+"""Shipped agents: small trained models inside the package (``training/agents/``).
+
+Each agent ``NAME`` is three files: ``NAME.zip`` (the SB3 model), ``NAME.pkl`` (VecNormalize
+statistics, when used) and ``NAME.json`` (metadata: env id, algo, whether the shield and frame
+stacking are part of the policy, the exact training command, seed, timesteps, training wall time
+and its evaluation on the default suite).
+
+``load_agent(name)`` returns an :class:`AgentPolicy` with SB3's ``predict``: it applies the
+observation stack of training (frame stack, then VecNormalize's observation statistics), the
+model, and, for shielded agents, the shield (eqs. 6-8) on the raw observation.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import shutil
+from importlib import resources
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+
+def agents_dir() -> Path:
+    return Path(str(resources.files("radar_avoid_gym.training") / "agents"))
+
+
+def list_agents() -> list[str]:
+    """Names of the shipped agents (sorted)."""
+    d = agents_dir()
+    return sorted(p.stem for p in d.glob("*.json") if (d / f"{p.stem}.zip").exists())
+
+
+def agent_info(name: str) -> dict:
+    """The metadata of a shipped agent."""
+    p = agents_dir() / f"{name}.json"
+    if not p.exists():
+        raise KeyError(f"unknown agent {name!r}; shipped: {', '.join(list_agents()) or 'none'}")
+    return json.loads(p.read_text())
+
+
+class AgentPolicy:
+    """A trained model as a policy on raw env observations, SB3 ``predict`` signature.
+
+    :param model: an SB3 model (``predict``).
+    :param meta: metadata (``env_id``, ``algo``, ``shield``, ``frame_stack``, ...).
+    :param vecnormalize: a VecNormalize (its ``obs_rms``), or None.
+    """
+
+    def __init__(self, model: Any, meta: dict, vecnormalize: Any = None) -> None:
+        from .shield import ShieldParams, layout_for
+
+        self.model = model
+        self.meta = meta
+        self.name = meta.get("name", "agent")
+        self.vecnormalize = vecnormalize
+        self.frame_stack = int(meta.get("frame_stack") or 0)
+        self.recurrent = meta.get("algo") == "recurrent-ppo"
+        self.dim = int(meta.get("dim", 2 if "2D" in meta.get("env_id", "") else 3))
+        self.bins = int(meta.get("bins", 1))
+        self.params = ShieldParams(**meta["shield_params"]) if meta.get("shield_params") else ShieldParams()
+        self.layout = layout_for(self.dim, self.bins, self.params)
+        self.shield = bool(meta.get("shield"))
+        self._stack: Optional[np.ndarray] = None
+
+    def _stacked(self, obs: np.ndarray, episode_start: Optional[np.ndarray]) -> np.ndarray:
+        if self.frame_stack <= 1:
+            return obs
+        n = obs.shape[1]
+        if self._stack is None or self._stack.shape[0] != obs.shape[0]:
+            self._stack = np.zeros((obs.shape[0], n * self.frame_stack), dtype=np.float32)
+        if episode_start is not None:
+            self._stack[np.asarray(episode_start, dtype=bool)] = 0.0
+        self._stack = np.concatenate([self._stack[:, n:], obs], axis=1)
+        return self._stack
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        raw = np.atleast_2d(obs)
+        x = self._stacked(raw, episode_start)
+        if self.vecnormalize is not None:
+            x = self.vecnormalize.normalize_obs(x).astype(np.float32)
+        if self.recurrent:
+            es = np.ones(len(x), dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
+            act, state = self.model.predict(x, state=state, episode_start=es, deterministic=deterministic)
+        else:
+            act, _ = self.model.predict(x, deterministic=deterministic)
+            state = None
+        act = np.clip(np.asarray(act, dtype=np.float32).reshape(len(x), -1), -1.0, 1.0)
+        if self.shield:
+            from .shield import shield_actions
+
+            act = shield_actions(raw, act, self.layout, self.params)
+        return (act[0] if single else act), state
+
+
+def _load(zip_path: Path, pkl_path: Optional[Path], meta: dict) -> AgentPolicy:
+    from .train import algo_class
+
+    model = algo_class(meta["algo"]).load(str(zip_path), device="cpu")
+    vn = None
+    if pkl_path is not None and pkl_path.exists():
+        with open(pkl_path, "rb") as f:
+            vn = pickle.load(f)
+    return AgentPolicy(model, meta, vn)
+
+
+def load_agent(name: str) -> AgentPolicy:
+    """The shipped agent ``name`` as a policy with SB3's ``predict`` (see :func:`list_agents`)."""
+    meta = agent_info(name)
+    d = agents_dir()
+    return _load(d / f"{name}.zip", d / f"{name}.pkl", meta)
+
+
+def load_run(run_dir: str, best: bool = False) -> AgentPolicy:
+    """A policy from a ``radar-avoid train`` output folder (``model.zip`` or ``best_model.zip``)."""
+    d = Path(run_dir)
+    meta = json.loads((d / "train_meta.json").read_text())
+    meta.setdefault("name", d.name)
+    return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.pkl", meta)
+
+
+def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None) -> Path:
+    """Copy a training run into the agent store as ``name`` (model, statistics, metadata)."""
+    from .envs import env_info
+
+    d = Path(run_dir)
+    out = Path(dest) if dest else agents_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    meta = json.loads((d / "train_meta.json").read_text())
+    info = env_info(meta["env_id"])
+    meta.update({"name": name, "dim": info["dim"], "bins": info["bins"], "shield_params": info["params"].as_dict(),
+                 "model_file": f"{name}.zip", "from_checkpoint": "best_model.zip" if best else "model.zip"})
+    meta.update(extra or {})
+    shutil.copy(d / ("best_model.zip" if best else "model.zip"), out / f"{name}.zip")
+    if (d / "vecnormalize.pkl").exists():
+        shutil.copy(d / "vecnormalize.pkl", out / f"{name}.pkl")
+    (out / f"{name}.json").write_text(json.dumps(meta, indent=2))
+    return out / f"{name}.json"
