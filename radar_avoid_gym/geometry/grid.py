@@ -11,6 +11,7 @@ different fields is queried in one call.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +70,8 @@ class UniformGrid:
         if self.n_obstacles == 0 or len(world) == 0:
             empty = np.zeros(0, dtype=np.int64)
             return empty, empty
+        if len(world) == 1 and np.isfinite(lo).all() and np.isfinite(hi).all():
+            return self._candidates_one(int(world[0]), lo[0], hi[0])
         o = self.origin[world]
         s = self.shape[world]
         f0 = np.floor((lo - o) / self.cell_size).astype(np.int64)
@@ -89,6 +92,27 @@ class UniformGrid:
         ids = self.items[first + np.arange(total) - run_start]
         key = np.unique(q * self.n_obstacles + ids)
         return key // self.n_obstacles, key % self.n_obstacles
+
+    def _candidates_one(self, world: int, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`candidates` for one query box: the same pairs, with a few slices of the CSR rows."""
+        ox, oy = self.origin[world]
+        nx, ny = int(self.shape[world, 0]), int(self.shape[world, 1])
+        cs = self.cell_size
+        f0x, f0y = math.floor((lo[0] - ox) / cs), math.floor((lo[1] - oy) / cs)
+        f1x, f1y = math.floor((hi[0] - ox) / cs), math.floor((hi[1] - oy) / cs)
+        empty = np.zeros(0, dtype=np.int64)
+        if f1x < 0 or f1y < 0 or f0x >= nx or f0y >= ny:
+            return empty, empty
+        i0x, i1x = max(f0x, 0), min(f1x, nx - 1)
+        i0y, i1y = max(f0y, 0), min(f1y, ny - 1)
+        if i1x < i0x or i1y < i0y:
+            return empty, empty
+        base = int(self.offset[world])
+        start, items = self.start, self.items
+        # the cells of one x column are consecutive ids: one slice of the items per column
+        rows = [items[start[c]:start[c + i1y - i0y + 1]] for c in range(base + i0x * ny + i0y, base + i1x * ny + i0y + 1, ny)]
+        ids = np.unique(np.concatenate(rows)) if len(rows) > 1 else np.unique(rows[0])
+        return np.zeros(len(ids), dtype=np.int64), ids
 
 
 def _expand_boxes(i0: np.ndarray, i1: np.ndarray, shape: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -60,19 +60,34 @@ def ray_sphere_hit(o: np.ndarray, u: np.ndarray, c: np.ndarray, r: np.ndarray) -
 
 def ray_capsule_hit_2d(o: np.ndarray, u: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
     """First hit of the 2D ray o + t u (unit u) with a capsule; exact, 0 inside, inf if none."""
-    t = np.minimum(ray_sphere_hit(o, u, a, r), ray_sphere_hit(o, u, b, r))
+    n = len(o)
+    ends = ray_sphere_hit(np.concatenate([o, o]), np.concatenate([u, u]), np.concatenate([a, b]), np.concatenate([r, r]))
+    t = np.minimum(ends[:n], ends[n:])
     ab = b - a
-    length = _norm(ab)
+    length = np.hypot(ab[:, 0], ab[:, 1])
     has_body = length > 0.0
-    axis = ab / np.where(has_body, length, 1.0)[:, None]
-    normal = np.stack([-axis[:, 1], axis[:, 0]], axis=1)
-    # The rectangle body: 0 <= (x - a).axis <= L and |(x - a).normal| <= r, as four half-planes.
-    normals = np.stack([axis, -axis, normal, -normal], axis=1)  # (K, 4, 2)
-    rel_a = np.einsum("ij,ij->i", a, axis)
-    rel_n = np.einsum("ij,ij->i", a, normal)
-    offsets = np.stack([rel_a + length, -rel_a, rel_n + r, -rel_n + r], axis=1)  # n.x <= d
-    t_body = ray_halfplanes_hit(o, u, normals, offsets)
-    return np.where(has_body, np.minimum(t, t_body), t)
+    inv = 1.0 / np.where(has_body, length, 1.0)
+    ax, ay = ab[:, 0] * inv, ab[:, 1] * inv
+    d0, d1 = o[:, 0] - a[:, 0], o[:, 1] - a[:, 1]
+    # the body in the capsule frame (x along a->b, y to its left) is [0, L] x [-r, r]: two slabs
+    ox, oy = d0 * ax + d1 * ay, d1 * ax - d0 * ay
+    ux, uy = u[:, 0] * ax + u[:, 1] * ay, u[:, 1] * ax - u[:, 0] * ay
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0, x1 = -ox / ux, (length - ox) / ux
+        y0, y1 = (-r - oy) / uy, (r - oy) / uy
+    in_x = (ox >= 0.0) & (ox <= length)  # rays parallel to a slab: inside it or never
+    in_y = (oy >= -r) & (oy <= r)
+    enter = np.maximum(
+        np.where(ux != 0.0, np.minimum(x0, x1), np.where(in_x, -np.inf, np.inf)),
+        np.where(uy != 0.0, np.minimum(y0, y1), np.where(in_y, -np.inf, np.inf)),
+    )
+    leave = np.minimum(
+        np.where(ux != 0.0, np.maximum(x0, x1), np.where(in_x, np.inf, -np.inf)),
+        np.where(uy != 0.0, np.maximum(y0, y1), np.where(in_y, np.inf, -np.inf)),
+    )
+    enter = np.maximum(enter, 0.0)
+    t_body = np.where(has_body & (enter <= leave + 1e-9), enter, NO_HIT)
+    return np.minimum(t, t_body)
 
 
 def ray_halfplanes_hit(o: np.ndarray, u: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -176,11 +191,14 @@ def box_projection(p: np.ndarray, c: np.ndarray, h: np.ndarray, cos: np.ndarray,
 _INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
-def minimise_convex_on_unit_interval(f, n: int, iterations: int = 48) -> tuple[np.ndarray, np.ndarray]:
+def minimise_convex_on_unit_interval(
+    f, n: int, iterations: int = 48, ends: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Golden-section minimisation of ``n`` convex functions of s in [0, 1], batched.
 
     ``f(s)`` maps an (n,) array of parameters to (n,) values. Returns (s_min, f_min);
-    after 48 iterations the bracket is below 1e-9 of the interval.
+    after 48 iterations the bracket is below 1e-9 of the interval. ``ends``, when
+    given, are the known values ``(f(0), f(1))``.
     """
     lo = np.zeros(n)
     hi = np.ones(n)
@@ -201,7 +219,8 @@ def minimise_convex_on_unit_interval(f, n: int, iterations: int = 48) -> tuple[n
         )
     s = (lo + hi) / 2.0
     candidates = np.stack([np.zeros(n), s, np.ones(n)])
-    values = np.stack([f(np.zeros(n)), f(s), f(np.ones(n))])
+    f_lo, f_hi = ends if ends is not None else (f(np.zeros(n)), f(np.ones(n)))
+    values = np.stack([f_lo, f(s), f_hi])
     k = np.argmin(values, axis=0)
     idx = np.arange(n)
     return candidates[k, idx], values[k, idx]

@@ -26,17 +26,22 @@ axis is vertical, h = y). With one bin that is the whole round cone.
 
 The approximation. If an obstacle's nearest point lies in the bin, it is
 exact. Otherwise the bin's nearest point p* lies on the bin's boundary (the
-cone surface and the planes between slices). A fixed set of rays covers that
-boundary so that every boundary point at range t is within ``c * t`` of a ray
-of its bin (``c`` = chord of half the largest angular gap between rays, about
-0.034 for the default 40 deg cone with one bin). Each ray is sphere-traced
-against the union of the candidate obstacles' signed distances, stopping at
-the first range t where the distance drops to ``c * t + 1e-3 m``; the step
-``(sdf - c t) / (1 + c)`` cannot jump over such a point. Hence the reported
-range is never beyond the true nearest range (p*'s ray stops at or before
-|p*|); the price is that an obstacle up to about ``c * t`` outside the cone
-(about 2 deg at the default) may be reported. A ray still undecided after
-:data:`MAX_TRACE_STEPS` steps reports its current range (conservative).
+cone surface and the planes between slices). A fixed set of rays
+(:func:`trace_rays`) covers that boundary so that every boundary point at
+range t is within ``c * t`` of a ray of its bin (``c`` is the chord of the
+largest angular gap between neighbouring rays, twice what half a gap needs:
+about 0.067 for the default 40 deg cone with one bin). Each ray stops at the
+first range t where a candidate obstacle comes within ``c * t`` of it (its
+signed distance drops to ``c * t``, to within ``TRACE_EPS``): each (ray,
+obstacle) pair is marched by Newton steps on the convex function
+``sdf(t u) - c t``, which never pass its first zero, and is dropped once that
+function rises (it cannot fall again) or passes the range. The ground (bins >
+1) is a plane: its zero is solved directly. Hence the reported range is never
+beyond the true nearest range (p*'s ray stops at or before |p*|); the price
+is that an obstacle up to about ``c * t`` outside the bin (about 4 deg at the
+default) may be reported. A pair still undecided after
+:data:`MAX_TRACE_STEPS` steps (near-tangent rays) reports its current range,
+which is conservative.
 """
 
 from __future__ import annotations
@@ -49,9 +54,9 @@ from . import kernels as K
 
 #: Ray samples on the cone rim (3D approximation).
 RING_RAYS = 32
-#: Absolute tolerance of the sphere tracing, metres.
+#: Absolute tolerance of the ray marching, metres.
 TRACE_EPS = 1e-3
-#: Step cap per ray; an unresolved ray reports its current range.
+#: Newton step cap per (ray, obstacle) pair; an unresolved pair reports its current range.
 MAX_TRACE_STEPS = 64
 
 
@@ -107,15 +112,18 @@ def _scan_2d(world, w, p, e, max_range, half_angle, bins):
     ang = np.arctan2(axis[:, 0] * near[:, 1] - axis[:, 1] * near[:, 0], np.einsum("ij,ij->i", axis, near))
     seen = (np.abs(ang) <= half_angle) & (dist <= max_range)
     b = np.clip(np.floor((ang + half_angle) / width).astype(np.int64), 0, bins - 1)
-    np.minimum.at(out, (q[seen], b[seen]), dist[seen])
-    # first hits along the bin edges; edge k bounds bins k - 1 and k
-    for k in range(bins + 1):
-        t = _ray_hits_2d(world, o, _rotate_2d(axis, -half_angle + k * width), ids)
-        ok = t <= max_range
-        if k > 0:
-            np.minimum.at(out[:, k - 1], q[ok], t[ok])
-        if k < bins:
-            np.minimum.at(out[:, k], q[ok], t[ok])
+    # first hits along the bin edges, all edges in one batch; edge k bounds bins k - 1 and k
+    n = len(q)
+    edge_dirs = np.concatenate([_rotate_2d(axis, -half_angle + k * width) for k in range(bins + 1)])
+    t = _ray_hits_2d(world, np.tile(o, (bins + 1, 1)), edge_dirs, np.tile(ids, bins + 1))
+    edge = np.repeat(np.arange(bins + 1), n)
+    ok = t <= max_range
+    left = ok & (edge > 0)  # the edge's bin on its right (k - 1)
+    right = ok & (edge < bins)
+    qq = np.tile(q, bins + 1)
+    rows = np.concatenate([q[seen], qq[left], qq[right]])
+    cols = np.concatenate([b[seen], edge[left] - 1, edge[right]])
+    np.minimum.at(out, (rows, cols), np.concatenate([dist[seen], t[left], t[right]]))
     inside = dist <= 0.0
     out[q[inside]] = 0.0
     return out
@@ -238,7 +246,7 @@ def _scan_3d(world, w, p, e, max_range, half_angle, bins):
                 t = np.where(g[:, 2] < 0.0, z[rest] / np.where(g[:, 2] < 0.0, -g[:, 2], 1.0), np.inf)
                 out[rest, 0] = np.minimum(out[rest, 0], np.where(t <= max_range, t, max_range))
     if len(trace_q) or trace_ground:
-        _sphere_trace(world, p, e, h, up, out, trace_q, trace_ids, trace_ground, max_range, half_angle, bins)
+        _trace(world, p, e, h, up, out, trace_q, trace_ids, trace_ground, max_range, half_angle, bins)
     out[inside_q] = 0.0
     return out
 
@@ -261,8 +269,13 @@ def _generator_hit(e: np.ndarray, c_rel: np.ndarray, half_angle: float, hit) -> 
     return hit(g)
 
 
-def _sphere_trace(world, p, e, h, up, out, q, ids, ground, max_range, half_angle, bins):
-    """Conservative ray marching of the bin-boundary rays (see the module docstring)."""
+def _trace(world, p, e, h, up, out, q, ids, ground, max_range, half_angle, bins):
+    """The bin-boundary rays of :func:`trace_rays`, each stopped where an obstacle comes within c t (module doc).
+
+    Every (ray, candidate obstacle) pair is marched on its own: g(t) = sdf(o + t u) - c t is convex
+    in t for a convex obstacle, so a tangent (Newton) step from below never passes its first zero,
+    and once g rises it never comes back. A ray stops at the nearest of its pairs' stops.
+    """
     coef, mask, c = trace_rays(half_angle, bins)
     queries = np.arange(len(p)) if ground else np.unique(q)
     slot = np.full(len(p), -1, dtype=np.int64)
@@ -273,28 +286,39 @@ def _sphere_trace(world, p, e, h, up, out, q, ids, ground, max_range, half_angle
         + coef[None, :, 1:2] * h[queries][:, None, :]
         + coef[None, :, 2:3] * up[queries][:, None, :]
     )  # (nq, nr, 3)
-    origin = p[queries]
-    t = np.zeros((nq, nr))
-    active = np.ones((nq, nr), dtype=bool)
-    hit = np.zeros((nq, nr), dtype=bool)
-    pair_slot = slot[q]
-    for _ in range(MAX_TRACE_STEPS):
-        pts = origin[:, None, :] + t[..., None] * dirs
-        s = np.full((nq, nr), np.inf)
-        if len(q):
-            d = world.pair_sdf(pts[pair_slot].reshape(-1, 3), np.repeat(ids, nr)).reshape(-1, nr)
-            np.minimum.at(s, pair_slot, d)
-        if ground:
-            s = np.minimum(s, pts[..., 2])
-        slack = s - c * t
-        now = active & (slack <= TRACE_EPS)
-        hit |= now
-        active &= ~now
-        t = np.where(active, t + np.maximum(slack, 0.0) / (1.0 + c), t)
-        active &= t <= max_range
-        if not active.any():
-            break
-    hit |= active  # unresolved rays report their current range (conservative)
-    r = np.where(hit & (t <= max_range), t, np.inf)
+    stop = np.full(nq * nr, np.inf)  # range at which each ray stops, inf: it does not within range
+    if len(q):
+        pair = np.repeat(np.arange(len(q)), nr)
+        key = slot[q][pair] * nr + np.tile(np.arange(nr), len(q))  # the ray of each (pair, ray) job
+        origin = p[q][pair]
+        u = dirs.reshape(-1, 3)[key]
+        job_ids = ids[pair]
+        t = np.zeros(len(key))
+        live = np.arange(len(key))
+        for _ in range(MAX_TRACE_STEPS):
+            tl, ul = t[live], u[live]
+            x = origin[live] + tl[:, None] * ul
+            diff = x - world.pair_projection(x, job_ids[live])
+            dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+            g = dist - c * tl
+            done = g <= TRACE_EPS
+            slope = np.einsum("ij,ij->i", diff, ul) / np.where(dist > 0.0, dist, 1.0) - c
+            falling = slope < 0.0
+            t_next = tl + g / np.where(falling, -slope, 1.0)
+            go = ~done & falling & (t_next <= max_range)
+            np.minimum.at(stop, key[live[done]], tl[done])
+            live = live[go]
+            t[live] = t_next[go]
+            if not len(live):
+                break
+        np.minimum.at(stop, key[live], t[live])  # still undecided: the current range (conservative)
+    r = stop.reshape(nq, nr)
+    if ground:
+        # the altitude z + t u_z falls below c t + TRACE_EPS; its (linear) zero is where it meets c t
+        z = p[queries, 2][:, None]
+        rise = c - dirs[..., 2]
+        t_ground = np.where(rise > 0.0, z / np.where(rise > 0.0, rise, 1.0), np.inf)
+        r = np.minimum(r, np.where(z <= TRACE_EPS, 0.0, t_ground))
+    r = np.where(r <= max_range, r, np.inf)
     per_bin = np.min(np.where(mask[None, :, :], r[:, :, None], np.inf), axis=1)  # (nq, bins)
     out[queries] = np.minimum(out[queries], np.minimum(per_bin, max_range))

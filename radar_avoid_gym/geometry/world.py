@@ -52,8 +52,12 @@ class _Kind:
     name: str
     start: int  # first global obstacle id of this kind
     stop: int
-    sdf: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (points, local ids) -> signed distance
-    projection: Callable[[np.ndarray, np.ndarray], np.ndarray]  # -> nearest points
+    sdf: Callable[..., np.ndarray]  # kernel (points, *params) -> signed distance
+    projection: Callable[..., np.ndarray]  # kernel (points, *params) -> nearest points
+    params: tuple  # per-obstacle parameter arrays of this kind, indexed by local id
+
+    def gather(self, local: np.ndarray) -> tuple:
+        return tuple(a[local] for a in self.params)
 
 
 class World:
@@ -176,15 +180,24 @@ class World:
     def _finish(self) -> None:
         """Derive the kind table, per-obstacle vertical extents and the grid."""
         n_caps = len(self.caps_r)
-        kinds = [_Kind("capsule", 0, n_caps, self._capsule_sdf, self._capsule_projection)]
+        kinds = [
+            _Kind("capsule", 0, n_caps, K.capsule_sdf, K.capsule_projection, (self.caps_a, self.caps_b, self.caps_r))
+        ]
         if self.dim == 2:
             n_poly = len(self.poly_v)
-            kinds.append(_Kind("polygon", n_caps, n_caps + n_poly, self._polygon_sdf, self._polygon_projection))
+            kinds.append(
+                _Kind("polygon", n_caps, n_caps + n_poly, K.polygon_sdf, K.polygon_projection,
+                      (self.poly_v, self.poly_n, self.poly_d))
+            )
         else:
             n_cyl, n_box = len(self.cyl_r), len(self.box_c)
-            kinds.append(_Kind("cylinder", n_caps, n_caps + n_cyl, self._cylinder_sdf, self._cylinder_projection))
             kinds.append(
-                _Kind("box", n_caps + n_cyl, n_caps + n_cyl + n_box, self._box_sdf, self._box_projection)
+                _Kind("cylinder", n_caps, n_caps + n_cyl, K.cylinder_sdf, K.cylinder_projection,
+                      (self.cyl_c, self.cyl_r, self.cyl_z0, self.cyl_z1))
+            )
+            kinds.append(
+                _Kind("box", n_caps + n_cyl, n_caps + n_cyl + n_box, K.box_sdf, K.box_projection,
+                      (self.box_c, self.box_h, self.box_cos, self.box_sin))
             )
         self._kinds = tuple(kinds)
         self.n_obstacles = kinds[-1].stop
@@ -232,29 +245,41 @@ class World:
         return out
 
     # ------------------------------------------------------------------ per-kind kernels
-    def _capsule_sdf(self, p, i):
-        return K.capsule_sdf(p, self.caps_a[i], self.caps_b[i], self.caps_r[i])
+    def _split(self, ids: np.ndarray) -> list:
+        """``[(rows, kind, local ids)]`` for the kinds present in ``ids``; ``rows`` is None when one kind has them all."""
+        if len(ids) == 0:
+            return []
+        lo, hi = int(ids.min()), int(ids.max())
+        for k in self._kinds:
+            if k.start <= lo and hi < k.stop:
+                return [(None, k, ids - k.start)]
+        parts = []
+        for k in self._kinds:
+            m = (ids >= k.start) & (ids < k.stop)
+            if m.any():
+                parts.append((m, k, ids[m] - k.start))
+        return parts
 
-    def _capsule_projection(self, p, i):
-        return K.capsule_projection(p, self.caps_a[i], self.caps_b[i], self.caps_r[i])
+    def _pair_function(self, ids: np.ndarray, projection: bool = False) -> Callable[[np.ndarray], np.ndarray]:
+        """``f(points)``: :meth:`pair_sdf` (or :meth:`pair_projection`) for fixed ``ids``, gathered once.
 
-    def _polygon_sdf(self, p, i):
-        return K.polygon_sdf(p, self.poly_v[i], self.poly_n[i], self.poly_d[i])
+        For repeated evaluation on the same pairs (line searches, ray marching).
+        """
+        dim = self.dim
+        parts = [(rows, k.projection if projection else k.sdf, k.gather(local)) for rows, k, local in self._split(ids)]
+        n = len(ids)
+        shape = (n, dim) if projection else (n,)
+        if len(parts) == 1 and parts[0][0] is None:
+            _, kernel, params = parts[0]
+            return lambda points: kernel(points, *params)
 
-    def _polygon_projection(self, p, i):
-        return K.polygon_projection(p, self.poly_v[i], self.poly_n[i], self.poly_d[i])
+        def f(points: np.ndarray) -> np.ndarray:
+            out = np.empty(shape)
+            for rows, kernel, params in parts:
+                out[rows] = kernel(points[rows], *params)
+            return out
 
-    def _cylinder_sdf(self, p, i):
-        return K.cylinder_sdf(p, self.cyl_c[i], self.cyl_r[i], self.cyl_z0[i], self.cyl_z1[i])
-
-    def _cylinder_projection(self, p, i):
-        return K.cylinder_projection(p, self.cyl_c[i], self.cyl_r[i], self.cyl_z0[i], self.cyl_z1[i])
-
-    def _box_sdf(self, p, i):
-        return K.box_sdf(p, self.box_c[i], self.box_h[i], self.box_cos[i], self.box_sin[i])
-
-    def _box_projection(self, p, i):
-        return K.box_projection(p, self.box_c[i], self.box_h[i], self.box_cos[i], self.box_sin[i])
+        return f
 
     def kind_of(self, ids: np.ndarray) -> np.ndarray:
         """Index into :attr:`kind_names` of each global obstacle id."""
@@ -268,19 +293,19 @@ class World:
     def pair_sdf(self, points: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """Signed distance from ``points[k]`` to obstacle ``ids[k]`` (ground excluded)."""
         out = np.empty(len(ids))
-        for k in self._kinds:
-            m = (ids >= k.start) & (ids < k.stop)
-            if m.any():
-                out[m] = k.sdf(points[m], ids[m] - k.start)
+        for rows, k, local in self._split(ids):
+            if rows is None:
+                return k.sdf(points, *k.gather(local))
+            out[rows] = k.sdf(points[rows], *k.gather(local))
         return out
 
     def pair_projection(self, points: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """Nearest point of obstacle ``ids[k]`` to ``points[k]`` (the point itself when inside)."""
         out = np.empty((len(ids), self.dim))
-        for k in self._kinds:
-            m = (ids >= k.start) & (ids < k.stop)
-            if m.any():
-                out[m] = k.projection(points[m], ids[m] - k.start)
+        for rows, k, local in self._split(ids):
+            if rows is None:
+                return k.projection(points, *k.gather(local))
+            out[rows] = k.projection(points[rows], *k.gather(local))
         return out
 
     # ------------------------------------------------------------------ queries
@@ -313,14 +338,18 @@ class World:
     def clearance(self, points, world_index=None, max_distance: Optional[float] = None) -> np.ndarray:
         """Signed distance (m) from each point (M, dim) to the nearest obstacle surface.
 
-        Negative inside an obstacle (or below ground). With ``max_distance`` the
+        Negative inside an obstacle (or below ground). With ``max_distance`` (>= 0) the
         answer is capped at that value and only nearby cells are visited;
-        without it the search widens until it is exact. A world without
+        without it (or with ``inf``) the search widens until it is exact. A world without
         obstacles answers ``inf`` (2D) or the altitude (3D with ground).
         """
         p = self._points(points)
         w = self._world_index(world_index, len(p))
         cap = np.inf if max_distance is None else float(max_distance)
+        if not cap >= 0.0:  # NaN or negative
+            raise ValueError(f"max_distance must be >= 0 m or None, got {max_distance!r}")
+        if cap == np.inf:
+            max_distance = None  # no cap: the exact widening search (an infinite box has no cells)
         out = np.full(len(p), np.inf)
         if self.ground:
             out = p[:, 2].copy()
@@ -370,25 +399,44 @@ class World:
             q, ids = self.candidates(w, lo, hi)
             if len(q):
                 a, d = p0[q], p1[q] - p0[q]
+                sdf = self._pair_function(ids)
+                f0, f1 = sdf(a), sdf(a + d)
+                # The signed distance is 1-Lipschitz: along the segment it stays above
+                # (f0 + f1 - |d|) / 2. Pairs that cannot come within the contact distance skip the
+                # line search (with a margin for rounding, so the answer is the same as without).
+                length = np.sqrt(np.einsum("ij,ij->i", d, d))
+                bound = 0.5 * (f0 + f1 - length)
+                near = bound <= radius + CONTACT_TOLERANCE + 1e-9 * (1.0 + np.abs(f0) + np.abs(f1) + length)
+                # a pair already in contact at the start needs no search: first contact at 0
+                start_in = f0 <= radius + CONTACT_TOLERANCE
+                if start_in.any():
+                    hit[q[start_in]] = True
+                    frac[q[start_in]] = 0.0
+                    near &= ~start_in
+                if not near.all():
+                    q, ids, a, d, f0, f1 = q[near], ids[near], a[near], d[near], f0[near], f1[near]
+                    sdf = self._pair_function(ids)
+            if len(q):
 
                 def along(s: np.ndarray) -> np.ndarray:
-                    return self.pair_sdf(a + s[:, None] * d, ids)
+                    return sdf(a + s[:, None] * d)
 
-                s_min, f_min = K.minimise_convex_on_unit_interval(along, len(q))
+                s_min, f_min = K.minimise_convex_on_unit_interval(along, len(q), ends=(f0, f1))
                 touch = f_min <= radius + CONTACT_TOLERANCE
                 if touch.any():
-                    qs, idt, s_t = q[touch], ids[touch], s_min[touch]
+                    qs, s_t = q[touch], s_min[touch]
+                    at, dt = a[touch], d[touch]
+                    sdf_t = self._pair_function(ids[touch])
                     # first contact: bisection on [0, s_min], where the convex distance decreases
+                    # (the pair starts clear of contact: those in contact at 0 are done above)
                     lo_s, hi_s = np.zeros(len(qs)), s_t.copy()
-                    start_in = self.pair_sdf(p0[qs], idt) <= radius + CONTACT_TOLERANCE
                     for _ in range(40):
                         mid = (lo_s + hi_s) / 2.0
-                        inside = self.pair_sdf(p0[qs] + mid[:, None] * (p1[qs] - p0[qs]), idt) <= radius + CONTACT_TOLERANCE
+                        inside = sdf_t(at + mid[:, None] * dt) <= radius + CONTACT_TOLERANCE
                         hi_s = np.where(inside, mid, hi_s)
                         lo_s = np.where(inside, lo_s, mid)
-                    first = np.where(start_in, 0.0, hi_s)
                     hit[qs] = True
-                    np.minimum.at(frac, qs, first)
+                    np.minimum.at(frac, qs, hi_s)
         return hit, frac
 
     def radar_scan(self, positions, axes, max_range: float, half_angle: float, bins: int, world_index=None) -> np.ndarray:
@@ -427,7 +475,8 @@ class World:
             elif isinstance(s, pymunk.Poly):
                 if s.radius > 0:
                     raise ValueError("from_pymunk does not accept rounded polygons (Poly.radius > 0)")
-                shapes.append(Polygon(tuple(tuple(v) for v in s.get_vertices())))  # world coordinates
+                # get_vertices() is in body coordinates: move them to the world like the others
+                shapes.append(Polygon(tuple(tuple(tf(v)) for v in s.get_vertices())))
             else:
                 raise ValueError(f"unsupported pymunk shape {type(s).__name__}")
         return World(2, shapes, cell_size=cell_size)
