@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 
 def check_range(
     name: str,
@@ -29,16 +31,15 @@ def check_range(
     lb = "(" if lo_open else "["
     rb = ")" if hi_open else "]"
     interval = f"{lb}{lo:g}, {hi:g}{rb}" + (f" {unit}" if unit else "")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__float__"):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a number in {interval}, got {value!r}")
-    if integer:
-        if int(value) != value:
-            raise ValueError(f"{name} must be an integer in {interval}, got {value!r}")
-        v: float = int(value)
-    else:
-        v = float(value)
+    v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, in {interval}, got {value!r}")
+    if integer:
+        if int(v) != v:
+            raise ValueError(f"{name} must be an integer in {interval}, got {value!r}")
+        v = int(v)
     below = v <= lo if lo_open else v < lo
     above = v >= hi if hi_open else v > hi
     if below or above:
@@ -99,6 +100,8 @@ class RadarConfig:
         check_range("radar_fov_deg", self.fov_deg, 0.0, 180.0, lo_open=True, hi_open=True, unit="deg")
         object.__setattr__(self, "bins", int(check_range("radar_bins", self.bins, 1, 64, integer=True)))
         check_range("radar_min_speed", self.min_speed, 0.0, 1.0, lo_open=True, unit="m/s")
+        if not isinstance(self.noise, RadarNoise):
+            raise ValueError(f"noise must be a RadarNoise, got {type(self.noise).__name__}")
 
     @property
     def half_angle(self) -> float:

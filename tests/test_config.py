@@ -77,10 +77,7 @@ def test_in_range_accepted(cls, field, name, lo, hi, lo_open, hi_open, integer):
             assert type(getattr(cfg, field)) is int
 
 
-_INT_NAN = pytest.mark.xfail(
-    strict=True, reason="config.check_range: int(value) runs before the finite check (bare ValueError / OverflowError)"
-)
-NAN_CASES = [pytest.param(*f, id=i, marks=_INT_NAN if f[-1] else ()) for f, i in zip(FIELDS, IDS)]
+NAN_CASES = [pytest.param(*f, id=i) for f, i in zip(FIELDS, IDS)]
 
 
 @pytest.mark.parametrize("cls, field, name, lo, hi, lo_open, hi_open, integer", NAN_CASES)
@@ -95,17 +92,14 @@ def test_bool_and_wrong_types_rejected(cls, field, name, lo, hi, lo_open, hi_ope
         _raises_naming(cls, field, name, bad)
 
 
-@pytest.mark.xfail(strict=True, reason="config.check_range: np.bool_ passes as a number (it has __float__)")
 def test_numpy_bool_rejected():
     _raises_naming(RadarNoise, "miss_prob", "radar_miss_prob", np.True_)  # 1.0 would be in range
 
 
-@pytest.mark.xfail(strict=True, reason="config.check_range: float(np.array([x])) raises TypeError, not ValueError")
 def test_numpy_array_rejected_with_value_error():
     _raises_naming(VehicleConfig, "v_max", "v_max", np.array([1.0]))
 
 
-@pytest.mark.xfail(strict=True, reason="config.RadarConfig: noise is not type-checked")
 def test_radar_noise_must_be_a_radar_noise():
     with pytest.raises(ValueError, match="noise"):
         RadarConfig(noise={"range_std": 0.1})
