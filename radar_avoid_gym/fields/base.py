@@ -22,7 +22,7 @@ Helpers here:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from numbers import Integral, Real
 from typing import Any, Callable, Mapping, Optional, Sequence
 
@@ -101,6 +101,8 @@ class Field:
     dim: int
     ground: bool
     bounds: Optional[np.ndarray] = None
+    #: the World built from these shapes, cached (the generator's own check builds it once)
+    _world: Optional[World] = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.dim not in (2, 3):
@@ -138,8 +140,10 @@ class Field:
         )
 
     def world(self) -> World:
-        """A :class:`World` of this field's shapes (with the ground in 3D when ``ground``)."""
-        return make_world(self.dim, self.shapes, self.ground, self.bounds)
+        """A :class:`World` of this field's shapes (with the ground in 3D when ``ground``), built once."""
+        if self._world is None:
+            object.__setattr__(self, "_world", make_world(self.dim, self.shapes, self.ground, self.bounds))
+        return self._world
 
 
 # ---------------------------------------------------------------------------- option checking
@@ -445,7 +449,7 @@ def place_clear(
     cand = np.repeat(nominal[None, :], tries, axis=0)
     cand[:, 0] += rho * np.cos(phi)
     cand[:, 1] += rho * np.sin(phi)
-    clear = np.flatnonzero(world.clearance(cand) >= margin)
+    clear = np.flatnonzero(world.clearance(cand, max_distance=margin) >= margin)
     if len(clear) == 0:
         where = ", ".join(f"{v:g}" for v in nominal[:dim])
         raise PlacementError(
@@ -502,10 +506,11 @@ def finish_field(
     ground = dim == 3
     ends = np.stack([start, goal])
     kept = drop_near(dim, shapes, ends, margin)
-    clearance = make_world(dim, kept, ground, bounds).clearance(ends)
+    world = make_world(dim, kept, ground, bounds)
+    clearance = world.clearance(ends)
     for name, c in zip(("start", "goal"), clearance):
         if not c >= margin:
             raise PlacementError(
                 f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {margin:g} m)"
             )
-    return Field(shapes=kept, start=start, goal=goal, dim=dim, ground=ground, bounds=bounds)
+    return Field(shapes=kept, start=start, goal=goal, dim=dim, ground=ground, bounds=bounds, _world=world)
