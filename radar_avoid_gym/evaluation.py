@@ -1,0 +1,582 @@
+"""Evaluation harness: run a policy for K seeded episodes and return one row per episode.
+
+A *policy* is anything with SB3's ``predict(observation, state=None,
+episode_start=None, deterministic=...) -> (actions, state)``: a scripted law
+(:func:`radar_avoid_gym.baselines.make_policy`), a trained SB3 model, or a law
+*name* (built for the env with ``law_params``).
+
+>>> from radar_avoid_gym.evaluation import evaluate, write_rows
+>>> rows = evaluate("random", "RadarAvoid2D-v0", {"density": 0.01}, seeds=range(5))
+>>> write_rows(rows, "random.csv")
+
+Episode ``i`` resets the env with ``seeds[i]`` (the field is drawn from it) and,
+for a scripted law, reseeds the law's generator from a seed derived from
+``seeds[i]`` (never the same stream as the env's). Every metric is measured by
+the harness from the env's ``info`` (the policy never sees it):
+
+=====================  ==========================================================
+column                 meaning
+=====================  ==========================================================
+``success``            reached the goal (``info["is_success"]``)
+``collision``          terminated by a collision
+``timeout``            truncated by the time limit without success or collision
+``steps``, ``time_s``  env steps, and steps x dt (s)
+``min_clearance``      least hull clearance over the episode, including the start (m,
+                       capped at the radar range; 0 on collision)
+``path_length``        flown distance, the sum of |x_{t+1} - x_t| (m)
+``straight_line``      start-goal distance (m)
+``path_ratio``         path_length / straight_line
+``time_to_goal``       time_s on success, NaN otherwise (s)
+``sum_cost``           sum of ``info["cost"]`` (steps with clearance < r_avoid)
+``sum_reward``         undiscounted return
+``decision_ms``        mean wall time of ``predict`` per env step (ms); in a batched run,
+                       the call time divided by the batch size
+``final_goal_distance`` goal distance at the end (m)
+=====================  ==========================================================
+
+Environment creation is one function, :func:`make_env`: a single env for
+``num_envs=1``; for ``num_envs > 1`` the package's batched vector env
+(``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``) when it
+is registered, else gymnasium's ``SyncVectorEnv``. Batched runs play the
+seeds in waves of ``num_envs`` episodes; rows are the same as in single runs
+for deterministic policies (a law's generator is then reseeded once per wave,
+so the ``random`` law's draws differ from a single-env run).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+
+import gymnasium as gym
+import numpy as np
+
+import radar_avoid_gym  # noqa: F401  (registers the envs)
+
+__all__ = [
+    "EpisodeResult",
+    "Trajectory",
+    "make_env",
+    "policy_seed",
+    "rollout",
+    "evaluate",
+    "summarize",
+    "rows_to_dicts",
+    "write_rows",
+    "read_rows",
+]
+
+PolicyLike = Any  # anything with an SB3-style predict()
+
+
+@dataclass
+class EpisodeResult:
+    """One evaluated episode (see the module docstring for the columns)."""
+
+    policy: str
+    env_id: str
+    seed: Optional[int]
+    episode: int
+    success: bool
+    collision: bool
+    timeout: bool
+    steps: int
+    time_s: float
+    min_clearance: float
+    path_length: float
+    straight_line: float
+    path_ratio: float
+    time_to_goal: float
+    sum_cost: float
+    sum_reward: float
+    decision_ms: float
+    final_goal_distance: float
+    label: str = ""
+    env_kwargs: str = ""
+
+
+@dataclass
+class Trajectory:
+    """Recorded histories of one episode (world frame, SI units).
+
+    ``times`` (T+1,) s; ``positions``, ``velocities`` (T+1, d); ``accelerations`` (T, d), the
+    env's commanded acceleration of each step (m/s^2); ``actions`` (T, d); ``clearance`` (T+1,);
+    ``shapes``: the field's obstacle primitives; ``start``, ``goal`` (d,).
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    actions: np.ndarray
+    clearance: np.ndarray
+    shapes: tuple
+    start: np.ndarray
+    goal: np.ndarray
+    dim: int
+    result: Optional[EpisodeResult] = None
+    bounds: Optional[np.ndarray] = None
+
+
+# ---------------------------------------------------------------------------- envs
+def _vector_entry_point_registered(env_id: str) -> bool:
+    try:
+        spec = gym.spec(env_id)
+    except Exception:  # noqa: BLE001
+        return False
+    return getattr(spec, "vector_entry_point", None) is not None
+
+
+def make_env(
+    env_id: str,
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    num_envs: int = 1,
+    max_episode_steps: Optional[int] = None,
+) -> Any:
+    """The one place where the harness creates environments.
+
+    :param env_id: a registered id, e.g. ``"RadarAvoid2D-v0"``.
+    :param env_kwargs: keyword arguments of the env (field, start, goal, density, ...).
+    :param num_envs: 1: ``gymnasium.make``; more: a vector env (the package's batched one
+        when registered, else ``SyncVectorEnv``).
+    :param max_episode_steps: override of the registered time limit.
+    """
+    kwargs = dict(env_kwargs or {})
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
+    if num_envs == 1:
+        return gym.make(env_id, **kwargs)
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    if _vector_entry_point_registered(env_id):
+        return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+
+
+def policy_seed(episode_seed: Optional[int]) -> Optional[int]:
+    """The seed of a law's generator for an episode seed (a stream distinct from the env's)."""
+    if episode_seed is None:
+        return None
+    return int(np.random.SeedSequence([int(episode_seed), 0x5EED]).generate_state(1)[0])
+
+
+def _policy_name(policy: PolicyLike) -> str:
+    name = getattr(policy, "name", None)
+    if isinstance(name, str) and name:
+        return name
+    return type(policy).__name__
+
+
+def _reseed(policy: PolicyLike, seed: Optional[int]) -> None:
+    reset = getattr(policy, "reset", None)
+    if seed is not None and callable(reset) and hasattr(policy, "layout"):  # a scripted law
+        reset(seed=seed)
+
+
+def _resolve_policy(policy: Union[str, PolicyLike], env: Any, law_params: Optional[Mapping[str, Any]]) -> PolicyLike:
+    if isinstance(policy, str):
+        from radar_avoid_gym.baselines import make_policy
+
+        return make_policy(policy, env, **dict(law_params or {}))
+    if law_params:
+        raise ValueError("law_params only apply when the policy is given by name")
+    if not callable(getattr(policy, "predict", None)):
+        if callable(policy):  # a factory env -> policy
+            return policy(env)
+        raise TypeError(f"policy must have a predict() method, got {type(policy).__name__}")
+    return policy
+
+
+def _straight(info: Mapping[str, Any]) -> float:
+    return float(info["goal_distance"])
+
+
+# ---------------------------------------------------------------------------- single env
+def rollout(
+    policy: PolicyLike,
+    env: gym.Env,
+    seed: Optional[int] = None,
+    *,
+    deterministic: bool = True,
+    episode: int = 0,
+    env_id: str = "",
+    label: str = "",
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    record: bool = False,
+    reseed_policy: bool = True,
+) -> tuple[EpisodeResult, Optional[Trajectory]]:
+    """Play one episode of ``policy`` on a single ``env`` reset with ``seed``.
+
+    :param reseed_policy: reseed a scripted law's generator with :func:`policy_seed` (``seed``).
+    :param record: also return the :class:`Trajectory`.
+    """
+    if reseed_policy:
+        _reseed(policy, policy_seed(seed))
+    obs, info = env.reset(seed=seed)
+    base = env.unwrapped
+    dt = float(base.config.vehicle.dt) if hasattr(base, "config") else float("nan")
+    pos = [np.asarray(info["position"], dtype=float)]
+    vel = [np.asarray(info["velocity"], dtype=float)]
+    clear = [float(info["clearance"])]
+    acc: list[np.ndarray] = []
+    acts: list[np.ndarray] = []
+    straight = _straight(info)
+    state = None
+    start_flag = np.ones(1, dtype=bool)
+    cost = reward = 0.0
+    decide = 0.0
+    steps = 0
+    success = collision = terminated = truncated = False
+    while True:
+        t0 = time.perf_counter()
+        action, state = policy.predict(obs, state=state, episode_start=start_flag, deterministic=deterministic)
+        decide += time.perf_counter() - t0
+        start_flag = np.zeros(1, dtype=bool)
+        action = np.asarray(action, dtype=np.float32).reshape(-1)
+        obs, r, terminated, truncated, info = env.step(action)
+        steps += 1
+        reward += float(r)
+        cost += float(info.get("cost", 0.0))
+        success = success or bool(info.get("is_success", False))
+        collision = collision or bool(info.get("collision", False))
+        p = np.asarray(info["position"], dtype=float)
+        v = np.asarray(info["velocity"], dtype=float)
+        pos.append(p)
+        vel.append(v)
+        clear.append(float(info["clearance"]))
+        if record:
+            core = getattr(base, "core", None)
+            acc.append(core.acceleration[0].copy() if core is not None else (v - vel[-2]) / dt)
+            acts.append(action.copy())
+        if terminated or truncated:
+            break
+    positions = np.asarray(pos)
+    path = float(np.sum(np.linalg.norm(np.diff(positions, axis=0), axis=1)))
+    result = EpisodeResult(
+        policy=_policy_name(policy),
+        env_id=env_id or (env.spec.id if env.spec is not None else ""),
+        seed=None if seed is None else int(seed),
+        episode=int(episode),
+        success=bool(success),
+        collision=bool(collision),
+        timeout=bool(truncated and not terminated),
+        steps=steps,
+        time_s=steps * dt,
+        min_clearance=float(min(clear)) if not collision else 0.0,
+        path_length=path,
+        straight_line=straight,
+        path_ratio=path / straight if straight > 0 else float("nan"),
+        time_to_goal=steps * dt if success else float("nan"),
+        sum_cost=cost,
+        sum_reward=reward,
+        decision_ms=1e3 * decide / max(steps, 1),
+        final_goal_distance=float(info["goal_distance"]),
+        label=label,
+        env_kwargs=_kwargs_text(env_kwargs),
+    )
+    traj = None
+    if record:
+        world = base.world
+        field_ = getattr(base, "field", None)
+        traj = Trajectory(
+            times=np.arange(len(positions)) * dt,
+            positions=positions,
+            velocities=np.asarray(vel),
+            accelerations=np.asarray(acc).reshape(-1, positions.shape[1]),
+            actions=np.asarray(acts).reshape(-1, positions.shape[1]),
+            clearance=np.asarray(clear),
+            shapes=tuple(world.shapes),
+            start=np.asarray(base.start),
+            goal=np.asarray(base.goal),
+            dim=positions.shape[1],
+            result=result,
+            bounds=None if field_ is None or field_.bounds is None else np.asarray(field_.bounds),
+        )
+    return result, traj
+
+
+def _kwargs_text(env_kwargs: Optional[Mapping[str, Any]]) -> str:
+    if not env_kwargs:
+        return ""
+    return json.dumps({k: _jsonable(v) for k, v in dict(env_kwargs).items()}, sort_keys=True)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (str, int, float, bool)) or v is None:
+        return v
+    return repr(v)
+
+
+# ---------------------------------------------------------------------------- vector env
+def _vec_get(infos: Mapping[str, Any], key: str, i: int, default: Any = None) -> Any:
+    if key not in infos:
+        return default
+    mask = infos.get("_" + key)
+    if mask is not None and not bool(np.asarray(mask)[i]):
+        return default
+    return np.asarray(infos[key])[i]
+
+
+def _rollout_vector(
+    policy: PolicyLike,
+    venv: Any,
+    seeds: Sequence[Optional[int]],
+    first_episode: int,
+    deterministic: bool,
+    env_id: str,
+    label: str,
+    env_kwargs: Optional[Mapping[str, Any]],
+) -> list[EpisodeResult]:
+    """One wave: len(seeds) <= num_envs episodes in lockstep; finished rows are masked out."""
+    n_env = venv.num_envs
+    n = len(seeds)
+    padded = list(seeds) + [seeds[-1]] * (n_env - n)
+    _reseed(policy, policy_seed(seeds[0]))
+    obs, infos = venv.reset(seed=[None if s is None else int(s) for s in padded])
+    mode = getattr(venv, "metadata", {}).get("autoreset_mode")
+    same_step = getattr(mode, "name", str(mode)).upper().endswith("SAME_STEP")
+    try:
+        dt = float(_vec_dt(venv))
+    except Exception:  # noqa: BLE001
+        dt = float("nan")
+    pos = np.asarray(infos["position"], dtype=float).copy()
+    straight = np.asarray(infos["goal_distance"], dtype=float).copy()
+    min_clear = np.asarray(infos["clearance"], dtype=float).copy()
+    path = np.zeros(n_env)
+    steps = np.zeros(n_env, dtype=int)
+    cost = np.zeros(n_env)
+    reward = np.zeros(n_env)
+    decide = np.zeros(n_env)
+    success = np.zeros(n_env, dtype=bool)
+    collision = np.zeros(n_env, dtype=bool)
+    timeout = np.zeros(n_env, dtype=bool)
+    final_dist = straight.copy()
+    done = np.arange(n_env) >= n
+    state = None
+    starts = np.ones(n_env, dtype=bool)
+    while not done.all():
+        t0 = time.perf_counter()
+        actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
+        decide[~done] += (time.perf_counter() - t0) / n_env
+        starts = np.zeros(n_env, dtype=bool)
+        obs, r, term, trunc, infos = venv.step(np.asarray(actions, dtype=np.float32))
+        live = ~done
+        ended = (np.asarray(term) | np.asarray(trunc)) & live
+        src = infos
+        for i in np.flatnonzero(live):
+            info_i = src
+            if same_step and ended[i] and "final_info" in infos:
+                info_i = infos["final_info"]
+            p = np.asarray(_vec_get(info_i, "position", i), dtype=float)
+            path[i] += float(np.linalg.norm(p - pos[i]))
+            pos[i] = p
+            min_clear[i] = min(min_clear[i], float(_vec_get(info_i, "clearance", i, np.inf)))
+            cost[i] += float(_vec_get(info_i, "cost", i, 0.0))
+            success[i] |= bool(_vec_get(info_i, "is_success", i, False))
+            collision[i] |= bool(_vec_get(info_i, "collision", i, False))
+            final_dist[i] = float(_vec_get(info_i, "goal_distance", i, final_dist[i]))
+        steps[live] += 1
+        reward[live] += np.asarray(r, dtype=float)[live]
+        timeout |= ended & np.asarray(trunc) & ~np.asarray(term)
+        done |= ended
+    rows = []
+    for i in range(n):
+        rows.append(
+            EpisodeResult(
+                policy=_policy_name(policy),
+                env_id=env_id,
+                seed=None if seeds[i] is None else int(seeds[i]),
+                episode=first_episode + i,
+                success=bool(success[i]),
+                collision=bool(collision[i]),
+                timeout=bool(timeout[i] and not success[i] and not collision[i]),
+                steps=int(steps[i]),
+                time_s=float(steps[i] * dt),
+                min_clearance=0.0 if collision[i] else float(min_clear[i]),
+                path_length=float(path[i]),
+                straight_line=float(straight[i]),
+                path_ratio=float(path[i] / straight[i]) if straight[i] > 0 else float("nan"),
+                time_to_goal=float(steps[i] * dt) if success[i] else float("nan"),
+                sum_cost=float(cost[i]),
+                sum_reward=float(reward[i]),
+                decision_ms=float(1e3 * decide[i] / max(steps[i], 1)),
+                final_goal_distance=float(final_dist[i]),
+                label=label,
+                env_kwargs=_kwargs_text(env_kwargs),
+            )
+        )
+    return rows
+
+
+def _vec_dt(venv: Any) -> float:
+    from radar_avoid_gym.baselines import env_config
+
+    return env_config(venv).vehicle.dt
+
+
+# ---------------------------------------------------------------------------- public entry
+def evaluate(
+    policy: Union[str, PolicyLike],
+    env_id: str,
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    n_episodes: Optional[int] = None,
+    seeds: Optional[Iterable[Optional[int]]] = None,
+    *,
+    law_params: Optional[Mapping[str, Any]] = None,
+    deterministic: bool = True,
+    num_envs: int = 1,
+    max_episode_steps: Optional[int] = None,
+    label: str = "",
+    record: bool = False,
+    env_factory: Optional[Callable[..., Any]] = None,
+) -> Union[list[EpisodeResult], tuple[list[EpisodeResult], list[Trajectory]]]:
+    """Run ``policy`` for K episodes on ``env_id`` and return one :class:`EpisodeResult` per episode.
+
+    :param policy: a law name (built with ``law_params``), a scripted law, an SB3 model, or a
+        callable ``env -> policy``.
+    :param env_kwargs: the env's keyword arguments (e.g. ``{"field": "wall"}``).
+    :param n_episodes: K; default ``len(seeds)``, or 10 without seeds.
+    :param seeds: one reset seed per episode; default ``0 .. K-1``. Shorter than K: the
+        remaining episodes use ``seeds[-1] + 1, ...``.
+    :param deterministic: passed to ``predict`` (SB3 models: the mean action; laws ignore it).
+    :param num_envs: 1 (default) plays episodes one after the other; more plays them in
+        batched waves on a vector env (see :func:`make_env`).
+    :param max_episode_steps: override of the time limit (default: the registered 2000 steps).
+    :param label: a free text stored in every row (e.g. the scenario).
+    :param record: single-env only: also return the :class:`Trajectory` of every episode.
+    :param env_factory: replaces :func:`make_env` (same signature).
+    :returns: the rows, or ``(rows, trajectories)`` with ``record``.
+    """
+    seed_list = list(seeds) if seeds is not None else None
+    k = n_episodes if n_episodes is not None else (len(seed_list) if seed_list else 10)
+    if seed_list is None or not seed_list:
+        seed_list = list(range(k))
+    if len(seed_list) < k:
+        last = seed_list[-1] if seed_list[-1] is not None else -1
+        seed_list = seed_list + [last + 1 + i for i in range(k - len(seed_list))]
+    seed_list = seed_list[:k]
+    factory = env_factory or make_env
+    if record and num_envs != 1:
+        raise ValueError("record=True needs num_envs=1")
+    env = factory(env_id, env_kwargs, num_envs=num_envs, max_episode_steps=max_episode_steps)
+    rows: list[EpisodeResult] = []
+    trajs: list[Trajectory] = []
+    try:
+        pol = _resolve_policy(policy, env, law_params)
+        if num_envs == 1:
+            for i, s in enumerate(seed_list):
+                row, traj = rollout(
+                    pol, env, s, deterministic=deterministic, episode=i, env_id=env_id, label=label,
+                    env_kwargs=env_kwargs, record=record,
+                )
+                rows.append(row)
+                if traj is not None:
+                    trajs.append(traj)
+        else:
+            for w in range(0, k, num_envs):
+                rows += _rollout_vector(
+                    pol, env, seed_list[w : w + num_envs], w, deterministic, env_id, label, env_kwargs
+                )
+    finally:
+        env.close()
+    return (rows, trajs) if record else rows
+
+
+# ---------------------------------------------------------------------------- tables
+def rows_to_dicts(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]]) -> list[dict[str, Any]]:
+    """Rows as plain dicts (NaN kept as float NaN)."""
+    out = []
+    for r in rows:
+        out.append(asdict(r) if isinstance(r, EpisodeResult) else dict(r))
+    return out
+
+
+def write_rows(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]], path: Union[str, Path]) -> Path:
+    """Write rows to ``path``: CSV for ``.csv``, JSON (a list of objects, NaN as null) for ``.json``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dicts = rows_to_dicts(rows)
+    if path.suffix.lower() == ".json":
+        clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()} for d in dicts]
+        path.write_text(json.dumps(clean, indent=1))
+        return path
+    if path.suffix.lower() != ".csv":
+        raise ValueError(f"write_rows writes .csv or .json, got {path.name!r}")
+    names = [f.name for f in fields(EpisodeResult)]
+    for d in dicts:
+        names += [k for k in d if k not in names]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=names)
+        w.writeheader()
+        for d in dicts:
+            w.writerow(d)
+    return path
+
+
+_BOOL = {f.name for f in fields(EpisodeResult) if f.type in ("bool", bool)}
+_INT = {f.name for f in fields(EpisodeResult) if f.type in ("int", int)}
+_FLOAT = {f.name for f in fields(EpisodeResult) if f.type in ("float", float)}
+
+
+def read_rows(path: Union[str, Path]) -> list[dict[str, Any]]:
+    """Read rows written by :func:`write_rows` back as dicts with typed values."""
+    path = Path(path)
+    if path.suffix.lower() == ".json":
+        data = json.loads(path.read_text())
+        return [{k: (float("nan") if v is None and k in _FLOAT else v) for k, v in d.items()} for d in data]
+    out = []
+    with path.open(newline="") as fh:
+        for d in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in d.items():
+                if k in _BOOL:
+                    row[k] = v == "True"
+                elif k in _INT:
+                    row[k] = int(v)
+                elif k in _FLOAT:
+                    row[k] = float(v) if v not in ("", "nan") else float("nan")
+                elif k == "seed":
+                    row[k] = int(v) if v not in ("", "None") else None
+                else:
+                    row[k] = v
+            out.append(row)
+    return out
+
+
+def summarize(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]]) -> dict[str, float]:
+    """Aggregates over rows: episodes, success / collision / timeout rates, and the mean or
+    median of the continuous metrics (``*_mean``, ``*_median``; successes only for
+    ``path_ratio`` and ``time_to_goal``)."""
+    d = rows_to_dicts(rows)
+    n = len(d)
+    if n == 0:
+        return {"episodes": 0}
+    col = lambda k: np.array([float(r[k]) for r in d])  # noqa: E731
+    succ = col("success").astype(bool)
+    out: dict[str, float] = {
+        "episodes": n,
+        "success_rate": float(succ.mean()),
+        "collision_rate": float(col("collision").mean()),
+        "timeout_rate": float(col("timeout").mean()),
+    }
+    for k in ("min_clearance", "path_length", "sum_cost", "decision_ms", "steps"):
+        v = col(k)
+        out[f"{k}_mean"] = float(np.mean(v))
+        out[f"{k}_median"] = float(np.median(v))
+    out["min_clearance_min"] = float(np.min(col("min_clearance")))
+    for k in ("path_ratio", "time_to_goal"):
+        v = col(k)[succ]
+        out[f"{k}_mean"] = float(np.mean(v)) if len(v) else float("nan")
+        out[f"{k}_median"] = float(np.median(v)) if len(v) else float("nan")
+    return out
