@@ -6,9 +6,9 @@ product in eq. 6 uses ``e0``, not ``r0``; eq. 9 reads ``v_cmd = v_mod + v_c``),
 and adds a command augmentation ``v_c``. The command is finally saturated to
 v_max.
 
-Choices the paper leaves open, made here (each is a parameter, with its
-default and the reason in the law's docstring; the numbers behind them are in
-the reply of issue 3 and reproducible with :mod:`radar_avoid_gym.evaluation`):
+Choices the paper leaves open, made here (each is a parameter; the success
+rates quoted were measured with :mod:`radar_avoid_gym.evaluation` on the
+default fields, 10 or 16 seeds, and can be rerun with it):
 
 * ``v_mag`` of the turn augmentations (the paper only asks ``v_mag < v_max``):
   ``0.95 v_max``. At rest in front of an obstacle (the radar axis frozen on it)

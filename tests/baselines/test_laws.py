@@ -101,6 +101,9 @@ def test_defaults_follow_the_paper():
     rnd = make_policy("random", env3)
     assert rnd.v_min == 0.1 and rnd.v_mag < cfg3.vehicle.v_max
     assert rnd.r_avoid == 1.0
+    assert make_policy("turn", env3).apply == "modification" and make_policy("turn", _env(2)).apply == "k_avoid"
+    assert make_policy("combined", env3).params["apply"] == "k_avoid"
+    assert make_policy("safe", _env(2)).evade_distance == 4.0
 
 
 @pytest.mark.parametrize("name,dim", CASES)
