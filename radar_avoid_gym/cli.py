@@ -122,7 +122,10 @@ def cmd_figures(args: argparse.Namespace) -> int:
     kwargs = {"quick": args.quick}
     if args.seeds is not None:
         kwargs["seeds"] = list(range(args.seeds))
-    figures.main(args.out, **kwargs)
+    report = figures.main(args.out, **kwargs)
+    print(report.claims_markdown())
+    for name, path in sorted(report.files.items()):
+        print(f"{name:>22s}: {path}")
     return 0
 
 
