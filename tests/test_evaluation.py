@@ -130,3 +130,17 @@ def test_summarize():
     assert s["episodes"] == 2 and s["success_rate"] == 0.5 and s["collision_rate"] == 0.5
     assert s["path_ratio_median"] == pytest.approx(rows[1].path_ratio)
     assert summarize([]) == {"episodes": 0}
+
+
+@pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP"])
+def test_batched_evaluation_on_the_package_vector_env(mode):
+    import gymnasium as gym
+
+    if gym.spec(ENV2).vector_entry_point is None:
+        pytest.skip("no vector entry point registered")
+    single = evaluate("safe", ENV2, FOREST, seeds=[0, 1, 2], max_episode_steps=300)
+    batched = evaluate("safe", ENV2, {**FOREST, "autoreset_mode": mode}, seeds=[0, 1, 2], max_episode_steps=300, num_envs=2)
+    assert [(r.success, r.steps, r.timeout) for r in single] == [(r.success, r.steps, r.timeout) for r in batched]
+    for s, b in zip(single, batched):
+        assert b.path_length == pytest.approx(s.path_length, rel=1e-9)
+        assert b.min_clearance == pytest.approx(s.min_clearance, rel=1e-9)

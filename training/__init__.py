@@ -10,5 +10,6 @@ Modules (all need the ``train`` extra: stable-baselines3, sb3-contrib, torch):
 * :mod:`.curriculum` -- field difficulty stages stepped up by the evaluation success rate;
 * :mod:`.train` -- ``radar-avoid train`` (``main(argv)``) and :func:`~.train.train`;
 * :mod:`.agents` -- :func:`~.agents.list_agents`, :func:`~.agents.load_agent`;
-* :mod:`.bench` -- ``radar-avoid bench`` (``main(argv)``).
+* :mod:`.bench` -- ``radar-avoid bench`` (``main(argv)``), on the evaluation harness
+  :func:`radar_avoid_gym.evaluation.evaluate` (batched on the native vector env).
 """

@@ -8,6 +8,17 @@ and its evaluation on the default suite).
 ``load_agent(name)`` returns an :class:`AgentPolicy` with SB3's ``predict``: it applies the
 observation stack of training (frame stack, then VecNormalize's observation statistics), the
 model, and, for shielded agents, the shield (eqs. 6-8) on the raw observation.
+
+Batched use: ``predict`` takes (N, obs) arrays (one row per env of a vector env) as well as a
+single observation. Frame stacking keeps one stack per row; a row whose ``episode_start`` is
+True starts a new stack (zeros, then its observation), as SB3's ``VecFrameStack`` does at a
+reset. The evaluation harness passes ``episode_start`` (all True at the first step of each
+wave, where it resets every env). A caller that passes no ``episode_start`` must call
+:meth:`AgentPolicy.reset` between episodes.
+
+Shipping (``python -m radar_avoid_gym.training.agents RUN_DIR NAME [--best]``) copies a training run
+and adds its evaluation on held-out seeds (:data:`HELDOUT_SEED_BASE`: neither training,
+nor the evaluations during training, nor the bench use them).
 """
 
 from __future__ import annotations
@@ -20,6 +31,11 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
+
+
+#: seeds of the evaluation stored in a shipped agent's metadata (training < 1000, EvalCallback
+#: 1,000,000+, bench 2,000,000+)
+HELDOUT_SEED_BASE = 1_500_000
 
 
 def agents_dir() -> Path:
@@ -63,6 +79,10 @@ class AgentPolicy:
         self.layout = layout_for(self.dim, self.bins, self.params)
         self.shield = bool(meta.get("shield"))
         self._stack: Optional[np.ndarray] = None
+
+    def reset(self, seed: Optional[int] = None) -> None:
+        """Forget the frame stacks (the next call starts new episodes)."""
+        self._stack = None
 
     def _stacked(self, obs: np.ndarray, episode_start: Optional[np.ndarray]) -> np.ndarray:
         if self.frame_stack <= 1:
@@ -122,8 +142,31 @@ def load_run(run_dir: str, best: bool = False) -> AgentPolicy:
     return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.pkl", meta)
 
 
-def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None) -> Path:
-    """Copy a training run into the agent store as ``name`` (model, statistics, metadata)."""
+def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[list] = None) -> list[dict]:
+    """The policy on bench fields of its dimension (default: all of the default suite's) on :data:`HELDOUT_SEED_BASE` seeds."""
+    from radar_avoid_gym.evaluation import evaluate
+
+    from .bench import summarize_cell, suite
+
+    out = []
+    for c in suite("default"):
+        if c.env_id != env_id or (fields and c.label not in fields):
+            continue
+        seeds = [HELDOUT_SEED_BASE + i for i in range(episodes)]
+        rows = evaluate(policy, env_id, c.kwargs, seeds=seeds, num_envs=episodes, max_episode_steps=c.max_steps)
+        s = summarize_cell(rows)
+        out.append({"field": c.label, "kwargs": c.kwargs, "seeds": f"{seeds[0]}..{seeds[-1]}",
+                    **{k: s[k] for k in ("episodes", "success", "success_lo", "success_hi", "collision", "timeout")}})
+    return out
+
+
+def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None,
+         evaluate_episodes: int = 0) -> Path:
+    """Copy a training run into the agent store as ``name`` (model, statistics, metadata).
+
+    ``evaluate_episodes > 0``: also evaluate it on the default suite's fields of its dimension on
+    held-out seeds (:func:`heldout_eval`) and store the results as ``eval_heldout``.
+    """
     from .envs import env_info
 
     d = Path(run_dir)
@@ -138,4 +181,28 @@ def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] =
     if (d / "vecnormalize.pkl").exists():
         shutil.copy(d / "vecnormalize.pkl", out / f"{name}.pkl")
     (out / f"{name}.json").write_text(json.dumps(meta, indent=2))
+    if evaluate_episodes > 0:
+        pol = _load(out / f"{name}.zip", out / f"{name}.pkl", meta)
+        meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], evaluate_episodes)
+        (out / f"{name}.json").write_text(json.dumps(meta, indent=2))
     return out / f"{name}.json"
+
+
+def main(argv: Optional[list] = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m radar_avoid_gym.training.agents", description="ship a training run")
+    p.add_argument("run_dir")
+    p.add_argument("name")
+    p.add_argument("--best", action="store_true", help="ship best_model.zip (EvalCallback's) instead of model.zip")
+    p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes per field (0: none)")
+    p.add_argument("--dest", default=None)
+    a = p.parse_args(argv)
+    print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    sys.exit(main())

@@ -2,20 +2,33 @@
 
 Policies (names in the table):
 
-* ``law:<name>`` -- every law of :mod:`radar_avoid_gym.baselines` for the env's dimension;
+* ``law:<name>`` -- every law of :mod:`radar_avoid_gym.baselines` for the env's dimension (``laws_for(dim)``);
 * ``agent:<name>`` -- every shipped agent (:func:`~.agents.list_agents`) of that dimension
   (a shipped agent trained with the shield in the loop is a shielded policy: ``shield`` in its json);
 * ``shielded:<name>`` -- a shipped unshielded agent whose command passes through eqs. 6-8 at run time;
 * ``run:<label>`` -- a training output folder given with ``--run LABEL=DIR`` (and ``shielded-run:``).
 
-Fields: the default suite (2D forest from sparse to dense, wall, urban; 3D village and mixed at
-three densities); ``--full`` adds densities and seeds; ``--tiny`` is for tests. Seeds start at
-:data:`BENCH_SEED_BASE`; training uses seeds ``< 1000`` and evaluation during training seeds near
-``EVAL_SEED_OFFSET`` = 1,000,000 (see :mod:`.train`), so no agent trained or was selected on them.
+Every (policy, field) cell is one call of the evaluation harness
+:func:`radar_avoid_gym.evaluation.evaluate` with ``num_envs`` = the cell's episodes (one batched
+wave on the native vector env); the cells are spread over ``--workers`` processes.
+
+Fields: the default suite (2D forest from sparse to :data:`DENSE_DENSITY`, wall, urban; 3D village
+and mixed at three densities, 16 episodes per cell, 32 on the dense forest, the registered 2000-step
+limit); ``--full`` adds densities, fields and episodes (64 per cell); ``--tiny`` is for tests.
+Seeds start at :data:`BENCH_SEED_BASE`; training uses seeds ``< 1000`` and evaluation during
+training seeds from ``EVAL_SEED_OFFSET`` = 1,000,000 (see :mod:`.train`), so no agent trained
+or was selected on them.
+
+The dense forest: :data:`DENSE_DENSITY` = 0.08 trees/m^2 is where the reactive laws break down.
+Measured with the harness (16 episodes, seeds 3,000,000+, 2000 steps): the best law (``safe``)
+succeeds 94% at 0.04, 44% at 0.06 (``turn`` 38%), 6% at 0.08 and 0% at 0.12; the laws fail by
+timing out (stuck in front of the trees), not by collision (``random`` aside). 0.04 was the
+previous "dense" level and is not dense for ``safe``.
 
 Writes to ``--out``: ``bench.md`` (the table), ``bench.csv`` (one row per policy and field),
-``episodes.csv`` (one row per episode), ``bench.json``, ``success_vs_density.svg`` (and ``.png`` when
-matplotlib is installed): success against density per policy, for the 2D forest and the 3D mixed field.
+``episodes.csv`` (one row per episode, the harness's columns), ``bench.json``,
+``success_vs_density.png`` (matplotlib) and ``.svg``: success against density per policy, for the
+2D forest and the 3D mixed field.
 """
 
 from __future__ import annotations
@@ -33,6 +46,8 @@ from pathlib import Path
 from typing import Any, Optional, Sequence
 
 BENCH_SEED_BASE = 2_000_000
+#: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
+DENSE_DENSITY = 0.08
 
 
 @dataclass(frozen=True)
@@ -44,7 +59,8 @@ class Case:
     kwargs: dict = field(default_factory=dict)
     family: str = ""  #: curve of the density plot ("" = not plotted)
     density: float = math.nan
-    seeds: int = 8
+    seeds: int = 16
+    max_steps: Optional[int] = None  #: time limit override (None: the registered 2000 steps)
 
     @property
     def dim(self) -> int:
@@ -60,17 +76,21 @@ def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
     if kind == "tiny":
         s = seeds or 2
         return [
-            Case("forest-tiny", E2, {"start": [0.0, 0.0], "goal": [15.0, 0.0], "density": 0.02, "max_episode_steps": 200}, "forest-2D", 0.02, s),
-            Case("empty-3D-tiny", E3, {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0], "max_episode_steps": 200}, "", math.nan, s),
+            Case("forest-tiny", E2, {"start": [0.0, 0.0], "goal": [15.0, 0.0], "density": 0.02}, "forest-2D", 0.02, s, 200),
+            Case("empty-3D-tiny", E3, {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0]}, "", math.nan, s, 200),
         ]
-    n = seeds or (8 if kind == "default" else 30)
-    nd = seeds or (16 if kind == "default" else 60)
-    forest = [0.005, 0.01, 0.02, 0.04] if kind == "default" else [0.0025, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05]
-    mixed = [0.5, 1.0, 2.0] if kind == "default" else [0.25, 0.5, 1.0, 1.5, 2.0, 3.0]
+    n = seeds or (16 if kind == "default" else 64)
+    nd = seeds or (32 if kind == "default" else 128)
+    if kind == "default":
+        forest = [0.01, 0.02, 0.04, 0.06, DENSE_DENSITY]
+        mixed = [0.5, 1.0, 2.0]
+    else:
+        forest = [0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, DENSE_DENSITY, 0.1, 0.12]
+        mixed = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0]
     cases = []
     for d in forest:
-        label = DENSE_FOREST if d == 0.04 else f"forest-{d:g}"
-        cases.append(Case(label, E2, {"density": d}, "forest-2D", d, nd if d == 0.04 else n))
+        dense = d == DENSE_DENSITY
+        cases.append(Case(DENSE_FOREST if dense else f"forest-{d:g}", E2, {"density": d}, "forest-2D", d, nd if dense else n))
     cases += [
         Case("wall", E2, {"field": "wall"}, "", math.nan, n),
         Case("urban", E2, {"field": "urban"}, "", math.nan, n),
@@ -114,14 +134,14 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
     return names
 
 
-def build_policy(name: str, env: Any, seed: int, runs: dict[str, str]) -> Any:
+def build_policy(name: str, case: Case, runs: dict[str, str]) -> Any:
+    """The policy called ``name``: a law name (the harness builds it for the env), an agent, a shielded one."""
     kind, _, key = name.partition(":")
     if kind == "law":
-        from radar_avoid_gym.baselines import make_policy
-
-        return make_policy(key, env, seed=seed)
+        return key
     from .agents import load_agent, load_run
-    from .shield import ShieldedPolicy, ShieldParams
+    from .envs import env_info
+    from .shield import ShieldedPolicy
 
     if kind in ("agent", "shielded"):
         base = load_agent(key)
@@ -130,43 +150,72 @@ def build_policy(name: str, env: Any, seed: int, runs: dict[str, str]) -> Any:
     else:
         raise ValueError(f"unknown policy {name!r}")
     if kind.startswith("shielded"):
-        u = env.unwrapped
-        return ShieldedPolicy(base, u.dim, u.config.radar.bins, ShieldParams.from_env(u), name=name)
+        info = env_info(case.env_id, case.kwargs)
+        return ShieldedPolicy(base, info["dim"], info["bins"], info["params"], name=name)
     return base
 
 
+def case_seeds(case: Case) -> list[int]:
+    return [BENCH_SEED_BASE + i for i in range(case.seeds)]
+
+
 def _job(args: tuple) -> tuple[str, str, list[dict], float]:
-    import gymnasium as gym
+    from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
 
-    import radar_avoid_gym  # noqa: F401
-
-    from .evaluate import run_episodes
-
-    pname, case, runs, batch = args
+    pname, case, runs, max_batch = args
     try:
         import torch
 
         torch.set_num_threads(1)
     except Exception:  # noqa: BLE001
         pass
-    env = gym.make(case.env_id, **case.kwargs)
-    seeds = [BENCH_SEED_BASE + i for i in range(case.seeds)]
-    policy = build_policy(pname, env, seeds[0], runs)
-    env.close()
+    policy = build_policy(pname, case, runs)
+    seeds = case_seeds(case)
     t0 = time.perf_counter()
-    rows = run_episodes(policy, case.env_id, case.kwargs, seeds, batch=batch)
+    rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), max_batch),
+                    max_episode_steps=case.max_steps, label=case.label)
+    rows = rows_to_dicts(rows)
     for r in rows:
-        r.update({"policy": pname, "field": case.label, "env": case.env_id})
+        r.update({"policy": pname, "field": case.label})
     return pname, case.label, rows, time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------------- stats
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize_cell(rows: list[dict]) -> dict:
+    """The harness's :func:`~radar_avoid_gym.evaluation.summarize` plus the Wilson interval, in the table's names."""
+    from radar_avoid_gym.evaluation import rows_to_dicts, summarize
+
+    rows = rows_to_dicts(rows)
+    s = summarize(rows)
+    n = int(s["episodes"])
+    k = sum(bool(r["success"]) for r in rows)
+    lo, hi = wilson(k, n)
+    return {"episodes": n, "success": s["success_rate"], "success_lo": lo, "success_hi": hi,
+            "collision": s["collision_rate"], "timeout": s["timeout_rate"],
+            "min_clearance_m": s["min_clearance_min"], "mean_min_clearance_m": s["min_clearance_mean"],
+            "path_ratio": s["path_ratio_mean"], "time_to_goal_s": s["time_to_goal_mean"],
+            "cost": s["sum_cost_mean"], "decision_ms": s["decision_ms_mean"]}
 
 
 # ----------------------------------------------------------------------------------- run
 def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
           include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
-          batch: int = 8, verbose: bool = True, fields: Optional[Sequence[str]] = None) -> dict:
-    """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ...}``."""
-    from .evaluate import summarize
+          batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None) -> dict:
+    """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ...}``.
 
+    ``batch``: the most envs of one harness call (a cell with more episodes runs in waves).
+    """
     runs = dict(runs or {})
     cases = suite(kind, seeds)
     if fields:
@@ -178,7 +227,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
                 continue
             jobs.append((p, c, runs, batch))
     # longest first for a better balance over the workers
-    jobs.sort(key=lambda j: -j[1].seeds * (1.5 if j[1].dim == 3 else 1.0))
+    jobs.sort(key=lambda j: -(j[1].seeds ** 0.5) * (1.5 if j[1].dim == 3 else 1.0))
     t0 = time.perf_counter()
     results = []
     if workers > 1 and len(jobs) > 1:
@@ -198,7 +247,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     summary, episodes = [], []
     for pname, label, rows, _ in results:
         c = next(c for c in cases if c.label == label)
-        s = {"field": label, "env": c.env_id, "density": c.density, "policy": pname, **summarize(rows)}
+        s = {"field": label, "env": c.env_id, "density": c.density, "policy": pname, **summarize_cell(rows)}
         summary.append(s)
         episodes.extend(rows)
     summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
@@ -207,7 +256,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     outp.mkdir(parents=True, exist_ok=True)
     _write_csv(outp / "bench.csv", summary)
     _write_csv(outp / "episodes.csv", episodes)
-    (outp / "bench.md").write_text(markdown(summary, aim, kind, wall, workers))
+    (outp / "bench.md").write_text(markdown(summary, aim, kind, wall, workers, cases))
     (outp / "bench.json").write_text(json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind},
                                                 indent=2, default=str))
     plot(summary, cases, outp)
@@ -238,9 +287,18 @@ def _fmt(v: Any, pct: bool = False, nd: int = 2) -> str:
     return f"{100 * v:.0f}%" if pct else f"{v:.{nd}f}"
 
 
-def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, workers: int) -> str:
+def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, workers: int,
+             cases: Optional[list[Case]] = None) -> str:
+    cases = cases or []
+    per_cell = sorted({c.seeds for c in cases})
+    limits = sorted({c.max_steps or 2000 for c in cases})
     lines = [f"# radar-avoid bench ({kind} suite)", "",
-             f"Seeds from {BENCH_SEED_BASE} (never used in training). {wall:.0f} s wall on {workers} worker(s).", "",
+             f"Episodes per cell: {', '.join(map(str, per_cell))} ({DENSE_FOREST}: "
+             f"{next((c.seeds for c in cases if c.label == DENSE_FOREST), '-')}); time limit "
+             f"{'/'.join(map(str, limits))} steps (dt 0.05 s). Seeds from {BENCH_SEED_BASE} (never used in training "
+             f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
+             f"vector env. {wall:.0f} s wall on {workers} worker(s). {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
+             "trees/m^2, where the reactive laws break down.", "",
              "| field | policy | n | success [95% Wilson] | collision | timeout | min clearance (m) | path ratio | "
              "time to goal (s) | cost | decision (ms) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -250,14 +308,15 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
             f"[{_fmt(s['success_lo'], True)}, {_fmt(s['success_hi'], True)}] | {_fmt(s['collision'], True)} | "
             f"{_fmt(s['timeout'], True)} | {_fmt(s['min_clearance_m'])} | {_fmt(s['path_ratio'])} | "
             f"{_fmt(s['time_to_goal_s'], nd=1)} | {_fmt(s['cost'], nd=0)} | {_fmt(s['decision_ms'], nd=3)} |")
-    lines += ["", "min clearance: the smallest over the episodes; path ratio and time to goal: successful episodes; "
-              "cost: steps with clearance below r_avoid per episode; decision: predict time per vehicle-step "
-              "(batched over 8 envs).", ""]
+    lines += ["", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
+              "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
+              "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
     if aim:
         lines += [f"**Aim (dense forest, {DENSE_FOREST})**: best learned/shielded `{aim['best_learned']}` "
                   f"{100 * aim['best_learned_success']:.0f}% success ({100 * aim['best_learned_collision']:.0f}% collisions) vs best "
                   f"law `{aim['best_law']}` {100 * aim['best_law_success']:.0f}% ({100 * aim['best_law_collision']:.0f}% collisions): "
-                  f"{aim['gap_points']:+.0f} points -> aim {'MET' if aim['met'] else 'NOT met'}.", ""]
+                  f"{aim['gap_points']:+.0f} points -> aim {'MET' if aim['met'] else 'NOT met'} "
+                  "(needs >= +10 points at no higher collision rate).", ""]
     return "\n".join(lines)
 
 

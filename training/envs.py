@@ -1,14 +1,17 @@
 """VecEnvs for training and evaluation.
 
-:func:`make_vec` builds ``n_envs`` copies of a registered env as an SB3 ``VecEnv``:
+:func:`make_vec` builds ``n_envs`` environments of a registered id as an SB3 ``VecEnv``:
 
-* the native batched env through the SB3 adapter (``radar_avoid_gym.sb3``) when that
-  module exists and no per-env wrapper is needed (``native=True``, the default);
-* otherwise ``DummyVecEnv`` over ``gymnasium.make`` (rl-zoo3's path too), with the
-  :class:`CurriculumWrapper` so that field options can change during training.
+* by default the native batched vector env (:mod:`radar_avoid_gym.envs.vector`) through the
+  SB3 adapter :func:`radar_avoid_gym.sb3.make_sb3_vec_env`: one batched core for all envs,
+  same-step resets, ``terminal_observation`` and ``TimeLimit.truncated`` as SB3 expects. The
+  curriculum changes the field options of later episodes with
+  :meth:`~radar_avoid_gym.envs.vector.RadarAvoidVectorEnv.set_field_options`;
+* with ``native=False`` (``radar-avoid train --dummy``, a fallback for comparisons) SB3's
+  ``DummyVecEnv`` over ``gymnasium.make`` -- rl-zoo3's path -- with :class:`CurriculumWrapper`.
 
-Then, in order: ``VecMonitor``, the shield (:mod:`.shield`), ``VecFrameStack`` (memory),
-``VecNormalize`` -- the same stack at training, evaluation and deployment.
+Then, in order: ``VecMonitor`` (logging ``is_success``), the shield (:mod:`.shield`),
+``VecFrameStack`` (memory), ``VecNormalize`` -- the same stack at training, evaluation and deployment.
 """
 
 from __future__ import annotations
@@ -46,15 +49,6 @@ class CurriculumWrapper(gym.Wrapper):
         return dict(self.env.unwrapped.field_source.options)
 
 
-def native_adapter():
-    """The SB3 adapter over the native batched env, or ``None`` when not available."""
-    try:
-        from radar_avoid_gym import sb3 as adapter  # type: ignore
-    except Exception:  # noqa: BLE001 - module in flux or missing
-        return None
-    return adapter
-
-
 def env_info(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
     """dim, bins and the shield constants of an env id with kwargs."""
     from .shield import ShieldParams
@@ -64,28 +58,6 @@ def env_info(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
     out = {"dim": u.dim, "bins": u.config.radar.bins, "params": ShieldParams.from_env(u), "obs_size": u.layout.size}
     e.close()
     return out
-
-
-def _native_vec(env_id: str, n_envs: int, seed: int, env_kwargs: dict):
-    adapter = native_adapter()
-    if adapter is None:
-        return None
-    for name in ("make_sb3_vec_env", "make_vec_env", "make_sb3_env"):
-        fn = getattr(adapter, name, None)
-        if fn is not None:
-            break
-    else:
-        return None
-    try:
-        venv = fn(env_id, num_envs=n_envs, seed=seed, **env_kwargs)
-    except TypeError:
-        try:
-            venv = fn(env_id, n_envs, seed=seed, env_kwargs=env_kwargs)
-        except Exception:  # noqa: BLE001
-            return None
-    except Exception:  # noqa: BLE001
-        return None
-    return venv
 
 
 def make_vec(
@@ -99,21 +71,22 @@ def make_vec(
     curriculum: bool = False,
     native: bool = True,
 ):
-    """An SB3 VecEnv of ``n_envs`` copies of ``env_id`` seeded ``seed, seed+1, ...`` (see module doc).
+    """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` seeded ``seed, seed+1, ...`` (see module doc).
 
-    Returns ``(venv, backend)`` where ``backend`` is ``"native"`` or ``"dummy"``. VecNormalize is
-    not applied here (see :func:`wrap_normalize`).
+    Returns ``(venv, backend)`` where ``backend`` is ``"native"`` or ``"dummy"``. ``curriculum``
+    only matters for the DummyVecEnv fallback (its wrapper); the native env always takes new
+    field options. VecNormalize is not applied here (see :func:`wrap_normalize`).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecMonitor
 
     env_kwargs = dict(env_kwargs or {})
     info = env_info(env_id, env_kwargs)
-    venv, backend = None, "dummy"
-    if native and not curriculum:
-        venv = _native_vec(env_id, n_envs, seed, env_kwargs)
-        if venv is not None:
-            backend = "native"
-    if venv is None:
+    if native:
+        from radar_avoid_gym.sb3 import make_sb3_vec_env
+
+        venv = make_sb3_vec_env(env_id, n_envs, seed, monitor=False, **env_kwargs)
+        backend = "native"
+    else:
 
         def factory(i: int):
             def _make():
@@ -128,6 +101,7 @@ def make_vec(
 
         venv = DummyVecEnv([factory(i) for i in range(n_envs)])
         venv.seed(seed)
+        backend = "dummy"
     venv = VecMonitor(venv, info_keywords=("is_success",))
     if shield:
         from .shield import make_vec_shield
@@ -159,10 +133,24 @@ def wrap_normalize(venv, normalize: Any, path: Optional[str] = None, training: b
     return v
 
 
-def set_field_options(venv, **options: Any) -> bool:
-    """Set generator options on every env under ``venv`` (needs :class:`CurriculumWrapper`); True on success."""
-    try:
+def native_vector_env(venv):
+    """The native :class:`~radar_avoid_gym.envs.vector.RadarAvoidVectorEnv` under an SB3 VecEnv stack, or None."""
+    inner = getattr(venv, "unwrapped", venv)
+    return getattr(inner, "vector_env", None)
+
+
+def set_field_options(venv, **options: Any) -> None:
+    """Set generator options (next episodes) on every env under ``venv`` (native, or CurriculumWrapper)."""
+    vec = native_vector_env(venv)
+    if vec is not None:
+        vec.set_field_options(**options)
+    else:
         venv.env_method("set_field_options", **options)
-        return True
-    except Exception:  # noqa: BLE001
-        return False
+
+
+def get_field_options(venv) -> dict:
+    """The generator options of the envs under ``venv`` (those of env 0 for a DummyVecEnv)."""
+    vec = native_vector_env(venv)
+    if vec is not None:
+        return dict(vec.field_source.options)
+    return venv.env_method("get_field_options", indices=0)[0]

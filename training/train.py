@@ -8,6 +8,17 @@ Example::
     radar-avoid train --algo ppo --frame-stack 4 ...                                # memory: frame stack
     radar-avoid train ... --resume                                                  # from the last checkpoint
 
+Environments: the native batched vector env through :mod:`radar_avoid_gym.sb3` (one core for
+all ``n_envs``; ``backend: "native"`` in the metadata), for training, for the EvalCallback env
+(held-out seeds, ``is_success`` logged) and for the curriculum (the vector env's
+``set_field_options``). ``--dummy`` trains on SB3's ``DummyVecEnv`` over ``gymnasium.make``
+instead (a fallback and a reference; same seeds, same data).
+
+Throughput (2-core machine, PPO 64x64, ``n_envs=16``, shield on, sparse forest): about 6,500
+env steps/s for one run with 2 torch threads; two runs side by side, each with
+``OMP_NUM_THREADS=1``, about 3,000 steps/s each (do set it: two runs with 2 threads each on 2
+cores drop to ~250 steps/s from thread oversubscription).
+
 Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3 format, keyed by env id; the
 same files train with ``python -m rl_zoo3.train --gym-packages radar_avoid_gym``) and the
 extras in ``hyperparams/radar_avoid.yml`` (training env kwargs, curriculum, eval frequency).
@@ -333,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--conf-file", default=None, help="another rl-zoo3 style YAML file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true")
-    p.add_argument("--dummy", action="store_true", help="use DummyVecEnv even when the native adapter exists")
+    p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
     p.add_argument("-v", "--verbose", type=int, default=1)
     return p
 

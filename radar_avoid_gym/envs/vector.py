@@ -317,6 +317,18 @@ class RadarAvoidVectorEnv(VectorEnv):
         self._record_trails(reset)
         return obs, out.reward, terminated, truncated, infos
 
+    # ------------------------------------------------------------------ field options
+    def set_field_options(self, **options: Any) -> None:
+        """Change generator options (``density``, ...) for every sub-environment's *next* episode.
+
+        The options are merged into the current ones; start, goal and the config stay. Episodes
+        in progress keep their field. A fixed world takes no options (``ValueError``).
+        """
+        src = self.field_source
+        if src.name is None:
+            raise ValueError("a fixed world takes no generator options")
+        self.field_source = FieldSource(src.dim, src.name, src.start, src.goal, dict(src.options, **options))
+
     # ------------------------------------------------------------------ sub-environments
     def sub_env(self, i: int) -> "SubEnv":
         """A read-only view of sub-environment ``i`` (its world, field, state and generator)."""

@@ -18,7 +18,7 @@ pytest.importorskip("sb3_contrib")
 import radar_avoid_gym  # noqa: E402,F401
 from radar_avoid_gym.training import agents, bench, train  # noqa: E402
 from radar_avoid_gym.training.curriculum import Curriculum, CurriculumCallback  # noqa: E402
-from radar_avoid_gym.training.envs import CurriculumWrapper, make_vec  # noqa: E402
+from radar_avoid_gym.training.envs import get_field_options, make_vec, native_vector_env  # noqa: E402
 from radar_avoid_gym.training.shield import ShieldParams, ShieldWrapper, layout_for, shield_actions  # noqa: E402
 
 TINY_2D = {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_episode_steps": 60}
@@ -35,7 +35,7 @@ SMALL = {
 def test_tiny_training_each_algo(tmp_path, algo):
     meta = train.train(algo, "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, env_kwargs=TINY_2D,
                        hyperparams=SMALL[algo], **FAST)
-    assert meta["timesteps"] >= 128
+    assert meta["timesteps"] >= 128 and meta["backend"] == "native"
     for f in ("model.zip", "vecnormalize.pkl", "train_meta.json", "eval/evaluations.npz"):
         assert (tmp_path / f).exists(), f
     assert list((tmp_path / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -98,12 +98,13 @@ def test_curriculum_steps_up():
     assert cur.update(1.0) and cur.stage == 2 and cur.done
     assert not cur.update(1.0) and cur.stage == 2
 
-    # the callback moves the envs' field options when the eval success rate is high
-    venv, _ = make_vec("RadarAvoid2D-v0", 2, 0, {}, curriculum=True)
+    # the callback moves the envs' field options (native vector env) when the eval success rate is high
+    venv, backend = make_vec("RadarAvoid2D-v0", 2, 0, {}, curriculum=True)
     eval_env, _ = make_vec("RadarAvoid2D-v0", 1, 99, {}, curriculum=True)
+    assert backend == "native" and native_vector_env(venv) is not None
     cur = Curriculum([{"density": 0.002}, {"density": 0.05}], threshold=0.5)
     cb = CurriculumCallback(cur, venv, eval_env)
-    assert venv.env_method("get_field_options")[0]["density"] == 0.002
+    assert get_field_options(venv)["density"] == 0.002
 
     class FakeEval:
         _is_success_buffer = [True, True, False]
@@ -113,13 +114,33 @@ def test_curriculum_steps_up():
     cb.parent = FakeEval()
     cb.model = type("FakeModel", (), {"logger": configure(None, [""]), "num_timesteps": 100})()
     cb.num_timesteps = 100
-    n_before = len(venv.envs[0].unwrapped.field_source.make(np.random.default_rng(0))[0].shapes)
+    venv.reset()
+    n_before = len(native_vector_env(venv).sub_env(0).world.shapes)
     cb.on_step()
     assert cur.stage == 1 and cb.history[-1]["advanced"]
-    assert venv.env_method("get_field_options")[0]["density"] == 0.05
-    assert eval_env.env_method("get_field_options")[0]["density"] == 0.05
-    n_after = len(venv.envs[0].unwrapped.field_source.make(np.random.default_rng(0))[0].shapes)
+    assert get_field_options(venv)["density"] == 0.05
+    assert get_field_options(eval_env)["density"] == 0.05
+    venv.reset()  # the next episodes draw their fields with the new options
+    n_after = len(native_vector_env(venv).sub_env(0).world.shapes)
     assert n_after > n_before
+    # the DummyVecEnv fallback takes the same options through its wrapper
+    dv, backend = make_vec("RadarAvoid2D-v0", 1, 0, {}, curriculum=True, native=False)
+    assert backend == "dummy"
+    CurriculumCallback(Curriculum([{"density": 0.03}]), dv, dv)
+    assert get_field_options(dv)["density"] == 0.03
+
+
+def test_native_vector_env_set_field_options():
+    vec = gym.make_vec("RadarAvoid2D-v0", num_envs=2, vectorization_mode="vector_entry_point", density=0.002)
+    vec.reset(seed=0)
+    before = len(vec.unwrapped.sub_env(0).world.shapes)
+    vec.unwrapped.set_field_options(density=0.06)
+    assert vec.unwrapped.field_source.options["density"] == 0.06
+    assert len(vec.unwrapped.sub_env(0).world.shapes) == before  # the running episode keeps its field
+    vec.reset(seed=0)
+    assert len(vec.unwrapped.sub_env(0).world.shapes) > before
+    with pytest.raises(ValueError):
+        vec.unwrapped.set_field_options(no_such_option=1)
 
 
 def test_curriculum_resume_restores_stage(tmp_path):
@@ -143,6 +164,19 @@ def test_frame_stack_training(tmp_path):
     a, _ = pol.predict(obs, episode_start=np.array([True, True]))
     assert a.shape == (2, 2)
     assert pol._stack.shape == (2, 24)
+    # batched predict: a row flagged episode_start restarts its stack, the others keep theirs
+    o1 = np.full((2, 8), 0.5, dtype=np.float32)
+    pol.predict(o1, episode_start=np.array([False, False]))
+    pol.predict(o1, episode_start=np.array([True, False]))
+    np.testing.assert_allclose(pol._stack[0], np.r_[np.zeros(16), o1[0]])
+    np.testing.assert_allclose(pol._stack[1], np.r_[np.zeros(8), o1[1], o1[1]])
+    # and the harness's batched run of it matches one env at a time (episode_start per wave)
+    from radar_avoid_gym.evaluation import evaluate
+
+    kw = dict(TINY_2D, max_episode_steps=30)
+    one = [(r.success, r.steps) for r in evaluate(pol, "RadarAvoid2D-v0", kw, seeds=[7, 8], num_envs=1)]
+    two = [(r.success, r.steps) for r in evaluate(pol, "RadarAvoid2D-v0", kw, seeds=[7, 8], num_envs=2)]
+    assert one == two
 
 
 def test_shield_eqs_6_to_8():
@@ -189,15 +223,18 @@ def test_hyperparams_are_rl_zoo3_format():
 
 
 def test_rl_zoo3_trains_the_env(tmp_path):
-    zoo = pytest.importorskip("rl_zoo3")  # noqa: F841 - optional; command documented in the README note
+    """rl-zoo3 (optional: ``pip install rl_zoo3==2.9.2``) trains the env with the project's YAML."""
+    pytest.importorskip("rl_zoo3")
+    import os
     import subprocess
     import sys
 
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--gym-packages",
            "radar_avoid_gym", "--conf-file", str(train.hyperparams_path("ppo")), "-n", "256", "-f", str(tmp_path),
-           "--env-kwargs", "field:'empty'", "start:[0,0]", "goal:[6,0]", "--hyperparams", "n_envs:2", "n_steps:64",
-           "batch_size:64"]
-    subprocess.run(cmd, check=True, timeout=120)
+           "--seed", "0", "--env-kwargs", "field:'empty'", "start:[0,0]", "goal:[6,0]", "max_episode_steps:60",
+           "--hyperparams", "n_envs:2", "n_steps:64", "batch_size:64"]
+    subprocess.run(cmd, check=True, timeout=120, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True)
+    assert list(tmp_path.glob("ppo/RadarAvoid2D-v0_*/RadarAvoid2D-v0.zip"))
 
 
 def test_bench_tiny_suite_writes_files(tmp_path):
@@ -225,7 +262,7 @@ def test_bench_with_run_and_shield(tmp_path):
 
 
 def test_wilson():
-    from radar_avoid_gym.training.evaluate import wilson
+    from radar_avoid_gym.training.bench import wilson
 
     lo, hi = wilson(8, 10)
     assert 0.49 < lo < 0.5 and 0.94 < hi < 0.95

@@ -5,17 +5,18 @@
 RadarAvoid2D-v0:
   env_kwargs: {jitter: 5.0}
   curriculum:
-    threshold: 0.6
-    stages: [{density: 0.003}, {density: 0.006}, {density: 0.01}, {density: 0.015}, {density: 0.02}, {density: 0.03}, {density: 0.04}]
-  eval_freq: 20000
-  eval_episodes: 10
-  checkpoint_freq: 50000
+    # up to the bench's dense forest (0.08 trees/m^2, where the best reactive law succeeds <= 10%)
+    threshold: 0.5
+    stages: [{density: 0.005}, {density: 0.01}, {density: 0.02}, {density: 0.03}, {density: 0.04}, {density: 0.05}, {density: 0.06}, {density: 0.07}, {density: 0.08}]
+  eval_freq: 50000
+  eval_episodes: 16
+  checkpoint_freq: 500000
 
 RadarAvoid3D-v0:
   env_kwargs: {}
   curriculum:
-    threshold: 0.6
-    stages: [{density: 0.25}, {density: 0.5}, {density: 0.75}, {density: 1.0}, {density: 1.5}]
-  eval_freq: 20000
-  eval_episodes: 10
-  checkpoint_freq: 50000
+    threshold: 0.5
+    stages: [{density: 0.25}, {density: 0.5}, {density: 0.75}, {density: 1.0}, {density: 1.5}, {density: 2.0}]
+  eval_freq: 50000
+  eval_episodes: 16
+  checkpoint_freq: 500000
