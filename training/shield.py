@@ -20,6 +20,7 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
+from radar_avoid_gym.baselines import avoidance
 from radar_avoid_gym.observation import ObservationLayout
 
 
@@ -62,12 +63,8 @@ def shield_actions(obs: np.ndarray, actions: np.ndarray, layout: ObservationLayo
     e0 = obs[:, s["radar_axis"]]
     e0 = e0 / np.maximum(np.linalg.norm(e0, axis=1, keepdims=True), 1e-9)
     v = obs[:, s["velocity"]] * params.v_max
-    along = np.einsum("ij,ij->i", v_cmd, e0)
-    v_e0 = np.einsum("ij,ij->i", v, e0)
-    r_cr = v_e0**2 / (2.0 * params.a_max)
-    k = np.minimum(1.0, np.exp(np.minimum(-r + r_cr + params.r_avoid, 50.0)))
-    active = (rng_norm < 1.0) & (along > 0.0)
-    v_mod = v_cmd - np.where(active, k * along, 0.0)[:, None] * e0
+    k = avoidance.k_avoid(r, avoidance.critical_range(v, e0, params.a_max), params.r_avoid)
+    v_mod, _ = avoidance.basic_modification(v_cmd, e0, k, detected=rng_norm < 1.0)
     return (v_mod / params.v_max).astype(np.float32)
 
 
