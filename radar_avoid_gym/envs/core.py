@@ -377,6 +377,29 @@ class RadarAvoidCore:
         return StepOutput(reward, terms, collision | success, success, collision, invalid)
 
     # ------------------------------------------------------------------ views
+    def render_frame(self, i: int, trail: np.ndarray, title: str = ""):
+        """Vehicle ``i``'s state as a :class:`~radar_avoid_gym.render.RenderFrame` (``trail``: past positions, m)."""
+        from ..render import RenderFrame
+
+        world = self.worlds[i]
+        return RenderFrame(
+            dim=self.dim,
+            shapes=world.shapes,
+            ground=world.ground,
+            position=self.position[i].copy(),
+            velocity=self.velocity[i].copy(),
+            radar_axis=self.axis[i].copy(),
+            radar_ranges=self.ranges[i].copy(),
+            radar_range=self.radar_config.range,
+            radar_fov_deg=self.radar_config.fov_deg,
+            goal=self.goal[i].copy(),
+            start=self.start[i].copy(),
+            trail=trail,
+            goal_radius=self.task.goal_radius,
+            vehicle_radius=self.vehicle.radius,
+            title=title,
+        )
+
     def observation(self, idx: Optional[np.ndarray] = None) -> np.ndarray:
         """Observations (B, size) float32 in the layout of :class:`ObservationLayout`."""
         s = slice(None) if idx is None else idx

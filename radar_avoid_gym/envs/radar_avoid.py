@@ -104,26 +104,7 @@ class RadarAvoidEnv(gym.Env):
     # ------------------------------------------------------------------ rendering
     def render_frame(self):
         """The current state as a :class:`~radar_avoid_gym.render.RenderFrame`."""
-        from ..render import RenderFrame
-
-        c, cfg = self.core, self.config
-        return RenderFrame(
-            dim=self.dim,
-            shapes=c.world.shapes,
-            ground=c.world.ground,
-            position=c.position[0].copy(),
-            velocity=c.velocity[0].copy(),
-            radar_axis=c.axis[0].copy(),
-            radar_ranges=c.ranges[0].copy(),
-            radar_range=cfg.radar.range,
-            radar_fov_deg=cfg.radar.fov_deg,
-            goal=c.goal[0].copy(),
-            start=c.start[0].copy(),
-            trail=np.asarray(self._trail),
-            goal_radius=cfg.task.goal_radius,
-            vehicle_radius=cfg.vehicle.radius,
-            title=f"{type(self).__name__} ({self.field_source.label})",
-        )
+        return self.core.render_frame(0, np.asarray(self._trail), title=f"{type(self).__name__} ({self.field_source.label})")
 
     def render(self):
         if self.render_mode is None:

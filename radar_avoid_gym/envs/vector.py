@@ -357,27 +357,8 @@ class RadarAvoidVectorEnv(VectorEnv):
 
     def render_frame(self, i: int):
         """Sub-environment ``i``'s state as a :class:`~radar_avoid_gym.render.RenderFrame`."""
-        from ..render import RenderFrame
-
-        c, cfg, world = self.core, self.config, self.core.worlds[i]
-        trail = np.asarray(self._trails[i]) if self._trails is not None else c.position[i][None].copy()
-        return RenderFrame(
-            dim=self.dim,
-            shapes=world.shapes,
-            ground=world.ground,
-            position=c.position[i].copy(),
-            velocity=c.velocity[i].copy(),
-            radar_axis=c.axis[i].copy(),
-            radar_ranges=c.ranges[i].copy(),
-            radar_range=cfg.radar.range,
-            radar_fov_deg=cfg.radar.fov_deg,
-            goal=c.goal[i].copy(),
-            start=c.start[i].copy(),
-            trail=trail,
-            goal_radius=cfg.task.goal_radius,
-            vehicle_radius=cfg.vehicle.radius,
-            title=f"{type(self).__name__}[{i}] ({self.field_source.label})",
-        )
+        trail = np.asarray(self._trails[i]) if self._trails is not None else self.core.position[i][None].copy()
+        return self.core.render_frame(i, trail, title=f"{type(self).__name__}[{i}] ({self.field_source.label})")
 
     def render(self):
         """A tuple with one RGB frame per sub-environment (``render_mode="rgb_array"``)."""
