@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any, Optional
 
 import gymnasium as gym
-import numpy as np
 
 import radar_avoid_gym  # noqa: F401  (registers the ids)
 from radar_avoid_gym.envs.setup import FieldSource

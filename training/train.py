@@ -40,7 +40,6 @@ import ast
 import copy
 import glob
 import json
-import os
 import re
 import shlex
 import sys

@@ -73,7 +73,6 @@ class RadarAvoidEnv(gym.Env):
         self.core.set_field(0, world, start, goal)
         self.core.reset_vehicles(_ONE)
         self._trail = [self.core.position[0].copy()]
-        self._done = False
         return self.core.observation()[0], self._info(None)
 
     def step(self, action):
