@@ -60,35 +60,9 @@ def fly_episode(env_id: str, policy_name: str, seed: int, **env_kwargs) -> dict:
 
 
 def _policy(name: str, env, seed: int):
-    if name == "nominal-builtin":
-        return _NominalPolicy(env)
     from radar_avoid_gym.baselines import make_policy
 
     return make_policy(name, env.unwrapped, seed=seed)
-
-
-class _NominalPolicy:
-    """The paper's nominal tracking law from the observation (no avoidance); fallback for ``demo``."""
-
-    def __init__(self, env) -> None:
-        self.layout = env.unwrapped.layout
-        self.cfg = env.unwrapped.config
-
-    def predict(self, obs, state=None, episode_start=None, deterministic=False):
-        from radar_avoid_gym.dynamics import nominal_velocity_command
-
-        d = self.layout.decode(np.atleast_2d(obs))
-        v = nominal_velocity_command(np.zeros_like(d["goal_vector"]), d["goal_vector"], self.cfg.vehicle.tau_x, self.cfg.vehicle.v_max)
-        a = (v / self.cfg.vehicle.v_max).astype(np.float32)
-        return (a[0] if np.ndim(obs) == 1 else a), state
-
-
-def _demo_laws() -> tuple[str, str]:
-    try:
-        from radar_avoid_gym.baselines import LAWS  # noqa: F401
-    except ImportError:
-        return "nominal-builtin", "nominal-builtin"
-    return "turn", "perpendicular"
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -96,9 +70,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    law2d, law3d = _demo_laws()
     rows = []
-    for env_id, law in (("RadarAvoid2D-v0", args.law_2d or law2d), ("RadarAvoid3D-v0", args.law_3d or law3d)):
+    for env_id, law in (("RadarAvoid2D-v0", args.law_2d), ("RadarAvoid3D-v0", args.law_3d)):
         run = fly_episode(env_id, law, args.seed)
         m = run["metrics"]
         rows.append(m)
@@ -143,8 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
     d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--law-2d", default=None, help="reactive law for the 2D episode (default turn)")
-    d.add_argument("--law-3d", default=None, help="reactive law for the 3D episode (default perpendicular)")
+    d.add_argument("--law-2d", default="turn", help="reactive law for the 2D episode (default turn)")
+    d.add_argument("--law-3d", default="perpendicular", help="reactive law for the 3D episode (default perpendicular)")
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
