@@ -10,7 +10,9 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: Steps before truncation: 100 s at the default 0.05 s control period.
+#: Steps before truncation at the default 0.05 s control period (100 s of flight). The envs
+#: truncate themselves after ``max_flight_time`` seconds (``round(max_flight_time / dt)`` steps),
+#: so the registered specs carry no ``max_episode_steps``; an explicit one adds a ``TimeLimit``.
 MAX_EPISODE_STEPS = 2000
 
 _ENVS = {
@@ -24,7 +26,6 @@ for _id, _cls in _ENVS.items():
             id=_id,
             entry_point=f"radar_avoid_gym.envs.radar_avoid:{_cls}",
             vector_entry_point=f"radar_avoid_gym.envs.vector:{_cls.replace('Env', 'VectorEnv')}",
-            max_episode_steps=MAX_EPISODE_STEPS,
         )
 
 ENV_IDS = tuple(_ENVS)

@@ -47,6 +47,10 @@ def check_range(
     return v
 
 
+#: Smallest control period, s (below it the step counts of a flight overflow nothing but make no sense).
+MIN_DT = 1e-4
+
+
 @dataclass(frozen=True)
 class VehicleConfig:
     """Point-mass double integrator with norm limits and the nominal tracking loop."""
@@ -64,7 +68,7 @@ class VehicleConfig:
         check_range("tau_v", self.tau_v, 0.0, 10.0, lo_open=True, unit="s")
         check_range("tau_x", self.tau_x, 0.0, 10.0, lo_open=True, unit="s")
         check_range("vehicle_radius", self.radius, 0.0, 5.0, unit="m")
-        check_range("dt", self.dt, 0.0, 0.2, lo_open=True, unit="s")
+        check_range("dt", self.dt, MIN_DT, 0.2, unit="s")
 
 
 @dataclass(frozen=True)
@@ -115,10 +119,21 @@ class TaskConfig:
 
     r_avoid: float = 1.0  #: preferred minimum distance to obstacles (cost below it), m
     goal_radius: float = 1.0  #: the goal is reached within this distance, m
+    #: time limit, seconds of flight: truncation after round(max_flight_time / dt) steps (inf: none)
+    max_flight_time: float = 100.0
 
     def __post_init__(self) -> None:
         check_range("r_avoid", self.r_avoid, 0.0, 20.0, unit="m")
         check_range("goal_radius", self.goal_radius, 0.0, 50.0, lo_open=True, unit="m")
+        t = self.max_flight_time
+        if not (isinstance(t, float) and t == math.inf):
+            check_range("max_flight_time", t, 0.0, 1e6, lo_open=True, unit="s (or inf for no limit)")
+
+    def max_steps(self, dt: float) -> int | None:
+        """Steps of ``dt`` seconds before truncation, at least 1; None without a time limit."""
+        if self.max_flight_time == math.inf:
+            return None
+        return max(1, int(round(self.max_flight_time / dt)))
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,15 @@ import numpy as np
 
 
 def saturate_norm(u: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
-    """Scale each row of ``u`` (B, d) down to Euclidean norm at most ``limit`` (direction kept)."""
-    n = np.sqrt(np.einsum("ij,ij->i", u, u))
+    """Scale each row of ``u`` (B, d) down to Euclidean norm at most ``limit`` (direction kept).
+
+    The norm is taken after dividing by the largest component, so rows as large as 1e300 keep
+    their direction instead of overflowing to inf (and then to a zero command).
+    """
+    big = np.max(np.abs(u), axis=1) if u.size else np.zeros(len(u))
+    safe = np.where(big > 0, big, 1.0)
+    w = u / safe[:, None]
+    n = np.sqrt(np.einsum("ij,ij->i", w, w)) * safe
     lim = np.asarray(limit, dtype=float)
     scale = np.where(n > lim, lim / np.where(n > 0, n, 1.0), 1.0)
     return u * scale[:, None]

@@ -16,7 +16,7 @@ FIELDS = [
     (VehicleConfig, "tau_v", "tau_v", 0.0, 10.0, True, False, False),
     (VehicleConfig, "tau_x", "tau_x", 0.0, 10.0, True, False, False),
     (VehicleConfig, "radius", "vehicle_radius", 0.0, 5.0, False, False, False),
-    (VehicleConfig, "dt", "dt", 0.0, 0.2, True, False, False),
+    (VehicleConfig, "dt", "dt", 1e-4, 0.2, False, False, False),
     (RadarNoise, "range_std", "radar_range_noise", 0.0, 10.0, False, False, False),
     (RadarNoise, "miss_prob", "radar_miss_prob", 0.0, 1.0, False, False, False),
     (RadarNoise, "false_alarm_prob", "radar_false_alarm_prob", 0.0, 1.0, False, False, False),
@@ -120,3 +120,18 @@ def test_configs_are_frozen():
     cfg = VehicleConfig()
     with pytest.raises(Exception):
         cfg.v_max = 2.0  # type: ignore[misc]
+
+
+def test_max_flight_time_range_and_steps():
+    assert TaskConfig().max_flight_time == 100.0
+    assert TaskConfig().max_steps(0.05) == 2000 and TaskConfig().max_steps(0.01) == 10000
+    assert TaskConfig(max_flight_time=math.inf).max_steps(0.05) is None
+    assert TaskConfig(max_flight_time=1e-6).max_steps(0.2) == 1  # at least one step
+    for bad in (0.0, -1.0, math.nan, 2e6, "100", True):
+        _raises_naming(TaskConfig, "max_flight_time", "max_flight_time", bad)
+
+
+def test_smallest_dt_has_a_finite_step_count_and_frame_rate():
+    v = VehicleConfig(dt=1e-4)
+    assert TaskConfig(max_flight_time=1e6).max_steps(v.dt) == 10**10
+    _raises_naming(VehicleConfig, "dt", "dt", 5e-324)

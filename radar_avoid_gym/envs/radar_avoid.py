@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .core import REWARD_TERMS, RadarAvoidCore
-from .setup import CONFIG_ARGUMENTS, FieldSource, build_config
+from .setup import check_action, prepare_env
 
 _ONE = np.zeros(1, dtype=np.int64)
 
@@ -22,23 +22,23 @@ class RadarAvoidEnv(gym.Env):
     def __init__(
         self,
         dim: int,
-        field: Any,
+        field: Any = None,
         start: Any = None,
         goal: Any = None,
         render_mode: Optional[str] = None,
+        scenario: Optional[str] = None,
         **kwargs: Any,
     ) -> None:
-        config_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in CONFIG_ARGUMENTS}
-        self.config = build_config(dim, **config_kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        try:
-            self.field_source = FieldSource(dim, field, start, goal, kwargs)
-        except ValueError as err:
-            raise ValueError(f"{err} (environment arguments: {', '.join(('field', 'start', 'goal', 'render_mode') + CONFIG_ARGUMENTS)})") from err
+        self.config, self.field_source = prepare_env(dim, scenario, field, start, goal, kwargs, ("render_mode",))
+        cfg = self.config
+        #: steps before this env truncates itself: round(max_flight_time / dt) (None: no limit)
+        self.max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt)
+        self._elapsed = 0
+        self._done = True  # no episode yet: step() needs a reset first
         self.render_mode = render_mode
         self.dim = dim
-        cfg = self.config
         self.core = RadarAvoidCore(dim, 1, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
         self.layout = self.core.layout
         low, high = self.layout.bounds()
@@ -66,6 +66,8 @@ class RadarAvoidEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be None or a dict, got {options!r}")
         if options:
             raise ValueError(f"reset options are not supported, got {sorted(options)}")
         self.core.rngs[0] = self.np_random
@@ -73,15 +75,26 @@ class RadarAvoidEnv(gym.Env):
         self.core.set_field(0, world, start, goal)
         self.core.reset_vehicles(_ONE)
         self._trail = [self.core.position[0].copy()]
+        self._elapsed = 0
+        self._done = False
         return self.core.observation()[0], self._info(None)
 
     def step(self, action):
-        out = self.core.step(np.asarray(action, dtype=float).reshape(1, self.dim))
+        if self._done:
+            raise RuntimeError(
+                "step() called without an episode in progress (before reset(), or after the episode "
+                "terminated or was truncated): call reset()"
+            )
+        a = check_action(action, (self.dim,))
+        out = self.core.step(a.reshape(1, self.dim))
         self._trail.append(self.core.position[0].copy())
         terminated = bool(out.terminated[0])
+        self._elapsed += 1
+        truncated = (not terminated) and self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
+        self._done = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return self.core.observation()[0], float(out.reward[0]), terminated, False, self._info(out)
+        return self.core.observation()[0], float(out.reward[0]), terminated, bool(truncated), self._info(out)
 
     def _info(self, out) -> dict:
         c = self.core
@@ -143,10 +156,11 @@ _DOC_ARGS = """
 
     | argument | default | meaning |
     |---|---|---|
+    | `scenario` | None | a named preset (`radar_avoid_gym.scenarios`); its settings are overridden by the explicit arguments |
     | `field` | see above | generator name (`empty`, `forest`, `wall`, `urban`{extra}), a `World`, {pymunk}|
     | generator options | | e.g. `density=0.02`, `tree_radius=0.3`; see `radar_avoid_gym.fields` |
     | `start`, `goal` | drawn by the generator | endpoints (m); the field covers the region between them |
-    | `dt` | 0.05 | control period, s, in (0, 0.2] |
+    | `dt` | 0.05 | control period, s, in [1e-4, 0.2] |
     | `radar_range` | 15 | m, in (0, 200] |
     | `radar_fov_deg` | 40 | full angle, deg, in (0, 180) |
     | `radar_bins` | 1 | angular bins across the FOV, in [1, 64] |
@@ -156,7 +170,8 @@ _DOC_ARGS = """
     | `v_max`, `a_max` | 3, 3 | m/s, m/s^2 (norm limits) |
     | `tau_v`, `tau_x` | 0.5, 0.25 | s, velocity and position loop time constants |
     | `r_avoid` | 1 | m, preferred minimum clearance (cost below it) |
-    | `goal_radius` | 1 | m |
+    | `goal_radius` | 1 | m; a start within it of the goal is refused |
+    | `max_flight_time` | 100 | s of flight before truncation (inf: none) |
     | `reward_progress`, `reward_goal`, `reward_collision`, `reward_time`, `reward_proximity` | 1, 100, -100, -0.01, -0.1 | reward weights |
     | `render_mode` | None | `"rgb_array"` or `"human"` |
 
@@ -171,7 +186,11 @@ _DOC_COMMON = """
     commands `v_max` along the diagonal). It then passes through the paper's acceleration
     loop `a_cmd = sat((v_cmd - v) / tau_v, a_max)`. An action with a NaN or infinite
     component is replaced by the zero command (brake toward hover) and the step's info
-    says `action_invalid=True`; out-of-range finite actions are saturated as above.
+    says `action_invalid=True`; out-of-range finite actions are saturated as above (a huge
+    one, e.g. 1e200, is scaled before its norm is taken, so it commands `v_max` along its
+    direction). An action that is not a real array of shape `({d},)` (bool, complex, strings,
+    `(1, {d})`, `({d}, 1)`, another size) raises `TypeError`/`ValueError` naming it, and so does
+    `step()` after the episode ended without a `reset()`.
 
     ## Observation Space
 
@@ -209,7 +228,10 @@ _DOC_COMMON = """
     2. Success: distance to the goal <= `goal_radius`.
 
     ### Truncation
-    After `max_episode_steps` = 2000 steps (100 s at the default `dt`), applied by `TimeLimit`.
+    After `max_flight_time` seconds of flight (default 100 s), i.e. `round(max_flight_time / dt)`
+    steps (2000 at the default `dt`): the env truncates itself, so the limit follows `dt`.
+    `gymnasium.make(id, max_episode_steps=N)` adds a `TimeLimit` of N steps on top (the first
+    limit reached ends the episode; pass `max_flight_time=math.inf` to let N alone decide).
 
     ## Info
 
@@ -246,7 +268,7 @@ class RadarAvoid2DEnv(RadarAvoidEnv):
 """
     )
 
-    def __init__(self, field: Any = "forest", start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
         super().__init__(2, field, start=start, goal=goal, render_mode=render_mode, **kwargs)
 
 
@@ -278,5 +300,5 @@ class RadarAvoid3DEnv(RadarAvoidEnv):
 """
     )
 
-    def __init__(self, field: Any = "mixed", start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
         super().__init__(3, field, start=start, goal=goal, render_mode=render_mode, **kwargs)

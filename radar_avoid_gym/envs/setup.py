@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
 from typing import Any, Mapping, Optional
 
 import numpy as np
@@ -28,62 +29,105 @@ class EnvConfig:
     reward: RewardConfig
 
 
-def build_config(
-    dim: int,
-    *,
-    dt: float = 0.05,
-    radar_range: float = 15.0,
-    radar_fov_deg: float = 40.0,
-    radar_bins: int = 1,
-    radar_min_speed: float = 0.05,
-    radar_range_noise: float = 0.0,
-    radar_miss_prob: float = 0.0,
-    radar_false_alarm_prob: float = 0.0,
-    vehicle_radius: float = 0.0,
-    v_max: float = 3.0,
-    a_max: float = 3.0,
-    tau_v: float = 0.5,
-    tau_x: float = 0.25,
-    r_avoid: float = 1.0,
-    goal_radius: float = 1.0,
-    reward_progress: float = 1.0,
-    reward_goal: float = 100.0,
-    reward_collision: float = -100.0,
-    reward_time: float = -0.01,
-    reward_proximity: float = -0.1,
-) -> EnvConfig:
-    """Validated configuration from the env's keyword arguments (defaults: the paper's values)."""
+#: env keyword argument -> (config section, field of that frozen dataclass). The defaults and the
+#: validation live once, in the dataclasses; :func:`build_config` and the docs derive from this table.
+ARGUMENT_FIELDS: dict[str, tuple[str, str]] = {
+    "dt": ("vehicle", "dt"),
+    "radar_range": ("radar", "range"),
+    "radar_fov_deg": ("radar", "fov_deg"),
+    "radar_bins": ("radar", "bins"),
+    "radar_min_speed": ("radar", "min_speed"),
+    "radar_range_noise": ("noise", "range_std"),
+    "radar_miss_prob": ("noise", "miss_prob"),
+    "radar_false_alarm_prob": ("noise", "false_alarm_prob"),
+    "vehicle_radius": ("vehicle", "radius"),
+    "v_max": ("vehicle", "v_max"),
+    "a_max": ("vehicle", "a_max"),
+    "tau_v": ("vehicle", "tau_v"),
+    "tau_x": ("vehicle", "tau_x"),
+    "r_avoid": ("task", "r_avoid"),
+    "goal_radius": ("task", "goal_radius"),
+    "max_flight_time": ("task", "max_flight_time"),
+    "reward_progress": ("reward", "progress"),
+    "reward_goal": ("reward", "goal"),
+    "reward_collision": ("reward", "collision"),
+    "reward_time": ("reward", "time"),
+    "reward_proximity": ("reward", "proximity"),
+}
+
+_SECTIONS = {"vehicle": VehicleConfig, "radar": RadarConfig, "noise": RadarNoise, "task": TaskConfig, "reward": RewardConfig}
+
+
+def argument_defaults() -> dict[str, Any]:
+    """Default value of every configuration keyword argument, read from the config dataclasses."""
+    out = {}
+    for name, (section, fld) in ARGUMENT_FIELDS.items():
+        f = {x.name: x for x in dataclass_fields(_SECTIONS[section])}[fld]
+        out[name] = f.default
+    return out
+
+
+def build_config(dim: int, **kwargs: Any) -> EnvConfig:
+    """Validated configuration from the env's keyword arguments (defaults: the paper's values).
+
+    The accepted names are :data:`ARGUMENT_FIELDS`; an unknown one raises ``ValueError``.
+    """
+    unknown = sorted(set(kwargs) - set(ARGUMENT_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown configuration argument(s) {unknown}; allowed: {', '.join(ARGUMENT_FIELDS)}")
+    parts: dict[str, dict[str, Any]] = {k: {} for k in _SECTIONS}
+    for name, value in kwargs.items():
+        section, fld = ARGUMENT_FIELDS[name]
+        parts[section][fld] = value
+    noise = RadarNoise(**parts["noise"])
     return EnvConfig(
         dim=dim,
-        vehicle=VehicleConfig(v_max=v_max, a_max=a_max, tau_v=tau_v, tau_x=tau_x, radius=vehicle_radius, dt=dt),
-        radar=RadarConfig(
-            range=radar_range,
-            fov_deg=radar_fov_deg,
-            bins=radar_bins,
-            min_speed=radar_min_speed,
-            noise=RadarNoise(radar_range_noise, radar_miss_prob, radar_false_alarm_prob),
-        ),
-        task=TaskConfig(r_avoid=r_avoid, goal_radius=goal_radius),
-        reward=RewardConfig(
-            progress=reward_progress,
-            goal=reward_goal,
-            collision=reward_collision,
-            time=reward_time,
-            proximity=reward_proximity,
-        ),
+        vehicle=VehicleConfig(**parts["vehicle"]),
+        radar=RadarConfig(noise=noise, **parts["radar"]),
+        task=TaskConfig(**parts["task"]),
+        reward=RewardConfig(**parts["reward"]),
     )
 
 
+build_config.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+    [inspect.Parameter("dim", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=int)]
+    + [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=v) for n, v in argument_defaults().items()]
+)
+
 #: Names of the configuration keyword arguments every environment accepts.
-CONFIG_ARGUMENTS = tuple(p for p in inspect.signature(build_config).parameters if p != "dim")
+CONFIG_ARGUMENTS = tuple(ARGUMENT_FIELDS)
+
+
+def resolve_scenario(dim: int, scenario: Any, given: Mapping[str, Any]) -> dict[str, Any]:
+    """The env keyword arguments: the preset ``scenario`` (if any) overridden by the ``given`` ones.
+
+    Presets come from ``radar_avoid_gym.scenarios.scenario_kwargs(name, dim)`` (imported lazily);
+    an unknown name raises ``ValueError`` there, listing the known ones.
+    """
+    if scenario is None:
+        return dict(given)
+    if not isinstance(scenario, str):
+        raise ValueError(f"scenario must be a preset name (str) or None, got {scenario!r}")
+    from radar_avoid_gym.scenarios import scenario_kwargs
+
+    merged = dict(scenario_kwargs(scenario, dim))
+    merged.update(given)
+    return merged
 
 
 def _point(value: Any, dim: int, name: str) -> Optional[np.ndarray]:
     if value is None:
         return None
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {dim} finite coordinates (m), got {value!r}")
+    msg = f"{name} must be {dim} finite real coordinates (m), got {value!r}"
+    try:
+        raw = np.asarray(value)
+    except Exception:  # ragged sequences and the like
+        raise ValueError(msg) from None
+    if raw.dtype.kind not in "iuf" or raw.shape != (dim,):
+        raise ValueError(msg)
+    arr = raw.astype(float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(msg)
     return arr
 
 
@@ -95,13 +139,29 @@ class FieldSource:
         or (2D) a ``pymunk.Space`` of static shapes.
     :param start, goal: optional endpoints (m); required with a fixed world.
     :param options: generator options; an unknown option raises ``ValueError``.
+    :param vehicle_radius: m; endpoints must be clear of the vehicle hull (a given start or goal
+        inside or touching an obstacle raises ``ValueError``).
+    :param goal_radius: m; a start within it of the goal raises ``ValueError``.
     """
 
-    def __init__(self, dim: int, field: Any, start: Any, goal: Any, options: Mapping[str, Any]) -> None:
+    def __init__(
+        self,
+        dim: int,
+        field: Any,
+        start: Any,
+        goal: Any,
+        options: Mapping[str, Any],
+        vehicle_radius: float = 0.0,
+        goal_radius: float = 0.0,
+    ) -> None:
         self.dim = dim
         self.start = _point(start, dim, "start")
         self.goal = _point(goal, dim, "goal")
         self.options = dict(options)
+        self.vehicle_radius = float(vehicle_radius)
+        self.goal_radius = float(goal_radius)
+        if self.start is not None and self.goal is not None:
+            self._check_apart(self.start, self.goal)
         self.name: Optional[str] = None
         self.fixed_world: Optional[World] = None
         if isinstance(field, str):
@@ -111,7 +171,8 @@ class FieldSource:
             self.name = field
             # a dry run validates every option (and the endpoints) now, not at the first reset;
             # it draws from its own generator, never from the environment's
-            generate_field(field, dim, np.random.default_rng(0), start=self.start, goal=self.goal, **self.options)
+            generate_field(field, dim, np.random.default_rng(0), start=self.start, goal=self.goal,
+                           vehicle_radius=self.vehicle_radius, **self.options)
         else:
             world = _as_world(field, dim)
             if self.options:
@@ -121,9 +182,21 @@ class FieldSource:
             if self.start is None or self.goal is None:
                 raise ValueError("start and goal are required when field is a World or pymunk.Space")
             clear = world.clearance(np.stack([self.start, self.goal]))
-            if np.any(clear <= 0.0):
-                raise ValueError(f"start and goal must lie outside obstacles; their clearances are {clear.tolist()} m")
+            for name, c in zip(("start", "goal"), clear):
+                if not c > self.vehicle_radius:
+                    raise ValueError(
+                        f"{name} lies inside or touching an obstacle of the world: clearance {c:.3g} m <= "
+                        f"vehicle_radius {self.vehicle_radius:g} m"
+                    )
             self.fixed_world = world
+
+    def _check_apart(self, start: np.ndarray, goal: np.ndarray) -> None:
+        d = float(np.linalg.norm(goal - start))
+        if not d > self.goal_radius:
+            raise ValueError(
+                f"start {start.tolist()} and goal {goal.tolist()} are {d:g} m apart, within goal_radius "
+                f"{self.goal_radius:g} m: the episode would end before it starts"
+            )
 
     @property
     def label(self) -> str:
@@ -133,8 +206,11 @@ class FieldSource:
         """(world, start, goal, field or None) for a new episode, drawing only from ``rng``."""
         if self.fixed_world is not None:
             return self.fixed_world, self.start, self.goal, None
-        f = generate_field(self.name, self.dim, rng, start=self.start, goal=self.goal, **self.options)
-        return f.world(), np.array(f.start), np.array(f.goal), f
+        f = generate_field(self.name, self.dim, rng, start=self.start, goal=self.goal,
+                           vehicle_radius=self.vehicle_radius, **self.options)
+        start, goal = np.array(f.start), np.array(f.goal)
+        self._check_apart(start, goal)
+        return f.world(), start, goal, f
 
 
 def _as_world(field: Any, dim: int) -> World:
@@ -152,3 +228,61 @@ def _as_world(field: Any, dim: int) -> World:
         return World.from_pymunk(field)
     allowed = sorted(n for n, dims in FIELD_DIMS.items() if dim in dims)
     raise ValueError(f"field must be a generator name ({', '.join(allowed)}), a World or a pymunk.Space; got {field!r}")
+
+
+DEFAULT_FIELDS = {2: "forest", 3: "mixed"}
+
+
+def prepare_env(
+    dim: int,
+    scenario: Any,
+    field: Any,
+    start: Any,
+    goal: Any,
+    kwargs: Mapping[str, Any],
+    own: tuple[str, ...],
+) -> tuple[EnvConfig, "FieldSource"]:
+    """The shared init of the single and the vector env: preset, config, field source.
+
+    ``field``/``start``/``goal`` None mean "not given" (the preset's or the default).
+    ``own`` names the env's other arguments, for the error message.
+    """
+    given = dict(kwargs)
+    for name, value in (("field", field), ("start", start), ("goal", goal)):
+        if value is not None:
+            given[name] = value
+    merged = resolve_scenario(dim, scenario, given)
+    field = merged.pop("field", None)
+    if field is None:
+        field = DEFAULT_FIELDS[dim]
+    start, goal = merged.pop("start", None), merged.pop("goal", None)
+    config_kwargs = {k: merged.pop(k) for k in list(merged) if k in ARGUMENT_FIELDS}
+    config = build_config(dim, **config_kwargs)
+    try:
+        source = FieldSource(
+            dim, field, start, goal, merged, vehicle_radius=config.vehicle.radius, goal_radius=config.task.goal_radius
+        )
+    except ValueError as err:
+        names = ", ".join(("scenario", "field", "start", "goal") + own + CONFIG_ARGUMENTS)
+        raise ValueError(f"{err} (environment arguments: {names})") from err
+    return config, source
+
+
+def check_action(action: Any, shape: tuple[int, ...], name: str = "action") -> np.ndarray:
+    """``action`` as a float array of ``shape``, following Gymnasium's passive-checker expectations.
+
+    Real numbers only (ints and floats; bool, complex, strings and objects are refused) and the
+    exact shape (no silent reshape of (1, d) or (d, 1)). Non-finite values are passed on: the core
+    replaces such rows by the zero command and flags ``action_invalid``.
+
+    :raises TypeError: wrong type or dtype. :raises ValueError: wrong shape.
+    """
+    try:
+        arr = np.asarray(action)
+    except Exception:
+        raise TypeError(f"{name} must be a real array of shape {shape}, got {action!r}") from None
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be a real (int or float) array of shape {shape}, got dtype {arr.dtype}: {action!r}")
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}: {action!r}")
+    return arr.astype(np.float64, copy=False)

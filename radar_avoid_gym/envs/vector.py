@@ -14,8 +14,11 @@ Arguments are those of the single environment (``field``, generator options, ``d
 argument               default         meaning
 =====================  ==============  ====================================================
 ``num_envs``           1               N, the number of sub-environments
-``max_episode_steps``  from the spec   sub-env ``i`` is truncated after that many steps
-                                       (``make_vec`` passes the registered 2000); None: never
+``max_episode_steps``  None            sub-env ``i`` is truncated after that many steps;
+                                       None: after ``max_flight_time`` s of flight,
+                                       ``round(max_flight_time / dt)`` steps (the single env's
+                                       limit; ``max_flight_time=math.inf``: never)
+``scenario``           None            a named preset, as for the single env
 ``autoreset_mode``     ``NEXT_STEP``   ``AutoresetMode.NEXT_STEP``, ``SAME_STEP`` or
                                        ``DISABLED`` (or their names as strings)
 ``episode_statistics`` True            report ``info["episode"]`` at episode ends (turn it
@@ -75,7 +78,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .core import REWARD_TERMS, RadarAvoidCore, StepOutput
-from .setup import CONFIG_ARGUMENTS, FieldSource, build_config
+from .setup import FieldSource, check_action, prepare_env
 
 __all__ = ["RadarAvoidVectorEnv", "RadarAvoid2DVectorEnv", "RadarAvoid3DVectorEnv", "SubEnv"]
 
@@ -104,6 +107,7 @@ class RadarAvoidVectorEnv(VectorEnv):
         start: Any = None,
         goal: Any = None,
         *,
+        scenario: Optional[str] = None,
         max_episode_steps: Optional[int] = None,
         autoreset_mode: Any = AutoresetMode.NEXT_STEP,
         episode_statistics: bool = True,
@@ -119,23 +123,23 @@ class RadarAvoidVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if field is None:
-            field = "forest" if dim == 2 else "mixed"
-        config_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in CONFIG_ARGUMENTS}
-        self.config = build_config(dim, **config_kwargs)
-        own = ("num_envs", "field", "start", "goal", "max_episode_steps", "autoreset_mode", "episode_statistics",
-               "render_mode", "restack_threshold")
-        try:
-            self.field_source = FieldSource(dim, field, start, goal, kwargs)
-        except ValueError as err:
-            raise ValueError(f"{err} (vector environment arguments: {', '.join(own + CONFIG_ARGUMENTS)})") from err
+        if not isinstance(episode_statistics, (bool, np.bool_)):
+            raise ValueError(f"episode_statistics must be True or False, got {episode_statistics!r}")
+        if restack_threshold is not None and (
+            isinstance(restack_threshold, bool) or not isinstance(restack_threshold, (int, np.integer)) or restack_threshold < 0
+        ):
+            raise ValueError(f"restack_threshold must be None or an integer >= 0, got {restack_threshold!r}")
+        own = ("num_envs", "max_episode_steps", "autoreset_mode", "episode_statistics", "render_mode", "restack_threshold")
+        self.config, self.field_source = prepare_env(dim, scenario, field, start, goal, kwargs, own)
+        cfg = self.config
+        if max_episode_steps is None:
+            max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt)
         self.dim = dim
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.episode_statistics = bool(episode_statistics)
         self.render_mode = render_mode
-        cfg = self.config
         self.core = RadarAvoidCore(dim, self.num_envs, cfg.vehicle, cfg.radar, cfg.task, cfg.reward, restack_threshold)
         self.layout = self.core.layout
         low, high = self.layout.bounds()
@@ -258,9 +262,7 @@ class RadarAvoidVectorEnv(VectorEnv):
         if not self._ready.all():
             raise RuntimeError("call reset() before step()")
         n, core = self.num_envs, self.core
-        a = np.asarray(actions, dtype=float)
-        if a.shape != (n, self.dim):
-            raise ValueError(f"actions must have shape ({n}, {self.dim}), got {np.shape(actions)}")
+        a = check_action(actions, (n, self.dim), "actions")
         reset = None
         if self.autoreset_mode is AutoresetMode.NEXT_STEP and self._ended.any():
             reset = self._ended.copy()
@@ -327,7 +329,8 @@ class RadarAvoidVectorEnv(VectorEnv):
         src = self.field_source
         if src.name is None:
             raise ValueError("a fixed world takes no generator options")
-        self.field_source = FieldSource(src.dim, src.name, src.start, src.goal, dict(src.options, **options))
+        self.field_source = FieldSource(src.dim, src.name, src.start, src.goal, dict(src.options, **options),
+                                        vehicle_radius=src.vehicle_radius, goal_radius=src.goal_radius)
 
     # ------------------------------------------------------------------ sub-environments
     def sub_env(self, i: int) -> "SubEnv":
@@ -464,12 +467,12 @@ class SubEnv:
 class RadarAvoid2DVectorEnv(RadarAvoidVectorEnv):
     """``RadarAvoid2D-v0`` vectorised: N sub-environments, default field ``forest`` (module docstring)."""
 
-    def __init__(self, num_envs: int = 1, field: Any = "forest", start: Any = None, goal: Any = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any) -> None:
         super().__init__(2, num_envs, field, start, goal, **kwargs)
 
 
 class RadarAvoid3DVectorEnv(RadarAvoidVectorEnv):
     """``RadarAvoid3D-v0`` vectorised: N sub-environments, default field ``mixed`` (module docstring)."""
 
-    def __init__(self, num_envs: int = 1, field: Any = "mixed", start: Any = None, goal: Any = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any) -> None:
         super().__init__(3, num_envs, field, start, goal, **kwargs)

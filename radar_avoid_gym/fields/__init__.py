@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import empty, forest, mixed, urban, village, wall
-from .base import CLEARANCE_MARGIN, Field, PlacementError
+from .base import CLEARANCE_MARGIN, Field, PlacementError, endpoint_context
 
 __all__ = ["GENERATORS", "FIELD_DIMS", "generate_field", "Field", "PlacementError", "CLEARANCE_MARGIN"]
 
@@ -42,12 +42,21 @@ FIELD_DIMS: dict[str, frozenset[int]] = {m.NAME: m.DIMS for m in _MODULES}
 
 
 def generate_field(
-    name: str, dim: int, rng: np.random.Generator, start: Any = None, goal: Any = None, **options: Any
+    name: str,
+    dim: int,
+    rng: np.random.Generator,
+    start: Any = None,
+    goal: Any = None,
+    *,
+    vehicle_radius: float = 0.0,
+    **options: Any,
 ) -> Field:
     """Generate the obstacle field ``name`` in ``dim`` dimensions, drawing only from ``rng``.
 
     :param start: optional start (m), ``dim`` finite numbers; in 3D z >= 1.5 m.
-    :param goal: optional goal (m), same rules. Obstacles crowding a given endpoint are removed.
+    :param goal: optional goal (m), same rules. A given endpoint inside or touching an obstacle
+        (clearance <= ``vehicle_radius``) is a ``ValueError``; obstacles merely crowding it are removed.
+    :param vehicle_radius: m; endpoints are kept clear of the vehicle hull plus the margin.
     :param options: generator options (see the generator module).
     :raises ValueError: unknown name, a name not available in ``dim``, a bad option or endpoint.
     :raises PlacementError: (a ``RuntimeError`` and ``ValueError``) when no clear endpoint is found.
@@ -62,4 +71,5 @@ def generate_field(
         raise ValueError(f"field {name!r} is not available in {dim}D; allowed names in {dim}D: {ok}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    return GENERATORS[name](int(dim), rng, start=start, goal=goal, **options)
+    with endpoint_context(vehicle_radius, start is not None, goal is not None):
+        return GENERATORS[name](int(dim), rng, start=start, goal=goal, **options)

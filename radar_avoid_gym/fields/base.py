@@ -21,6 +21,8 @@ Helpers here:
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 from dataclasses import dataclass, field
 from numbers import Integral, Real
@@ -63,6 +65,22 @@ __all__ = [
 
 #: Least distance (m) from the start and the goal to any obstacle surface (and to the ground in 3D).
 CLEARANCE_MARGIN = 1.5
+
+#: (vehicle radius m, start given by the user, goal given by the user) of the generator call in
+#: progress; set by :func:`endpoint_context` (``generate_field`` does), read by :func:`finish_field`.
+_ENDPOINTS: contextvars.ContextVar = contextvars.ContextVar("endpoints", default=(0.0, False, False))
+
+
+@contextlib.contextmanager
+def endpoint_context(vehicle_radius: float, start_given: bool, goal_given: bool):
+    """Within it, generators keep endpoints clear of the vehicle hull (``vehicle_radius`` m) plus the
+    margin, and a user-given endpoint inside or touching an obstacle raises ``ValueError``."""
+    token = _ENDPOINTS.set((float(vehicle_radius), bool(start_given), bool(goal_given)))
+    try:
+        yield
+    finally:
+        _ENDPOINTS.reset(token)
+
 
 #: Default padding (m) of the populated region around the axis-aligned box of start and goal.
 DEFAULT_PADDING = 20.0
@@ -496,21 +514,34 @@ def finish_field(
 ) -> Field:
     """The last step of every generator.
 
-    Removes obstacles closer than ``margin`` to the start or the goal (this is
-    what happens when a user-given endpoint lies inside or next to an
-    obstacle), then checks with a :class:`World` that both endpoints are clear
-    of obstacles and ground by ``margin``.
+    A user-given endpoint (see :func:`endpoint_context`) inside or touching an obstacle, i.e.
+    with a clearance <= the vehicle radius, raises ``ValueError``. Then obstacles closer than
+    ``margin`` plus the vehicle radius to the start or the goal are removed (generated obstacles
+    that crowd an endpoint), and a :class:`World` checks that both endpoints are clear of
+    obstacles and ground by that much.
 
+    :raises ValueError: a user-given endpoint inside or touching an obstacle.
     :raises PlacementError: if an endpoint is still not clear.
     """
     ground = dim == 3
+    hull, start_given, goal_given = _ENDPOINTS.get()
     ends = np.stack([start, goal])
-    kept = drop_near(dim, shapes, ends, margin)
+    given = [n for n, g in (("start", start_given), ("goal", goal_given)) if g]
+    if given and shapes:
+        clear = make_world(dim, shapes, False, bounds).clearance(ends)
+        for name, c in zip(("start", "goal"), clear):
+            if name in given and not c > hull:
+                raise ValueError(
+                    f"{generator}: the given {name} {np.asarray(start if name == 'start' else goal).tolist()} lies "
+                    f"inside or touching an obstacle (clearance {c:.3g} m <= vehicle_radius {hull:g} m)"
+                )
+    need = margin + hull
+    kept = drop_near(dim, shapes, ends, need)
     world = make_world(dim, kept, ground, bounds)
     clearance = world.clearance(ends)
     for name, c in zip(("start", "goal"), clearance):
-        if not c >= margin:
+        if not c >= need:
             raise PlacementError(
-                f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {margin:g} m)"
+                f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {need:g} m)"
             )
     return Field(shapes=kept, start=start, goal=goal, dim=dim, ground=ground, bounds=bounds, _world=world)

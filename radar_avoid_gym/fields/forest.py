@@ -48,7 +48,7 @@ DEFAULT_GOAL_XY = (100.0, 100.0)
 def _spec(dim: int) -> dict:
     spec = {
         "density": Option(0.01, real(0.0, 0.2, "trees/m^2")),
-        "tree_radius": Option(0.25, real(0.0, 3.0, "m", lo_open=True)),
+        "tree_radius": Option(0.25, real(0.0, 3.0, "m")),
         "padding": padding_option(),
         "jitter": jitter_option(0.0),
     }
@@ -62,7 +62,7 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     """A random forest.
 
     Options: ``density`` (trees/m^2, [0, 0.2], default 0.01 = 100 per hectare),
-    ``tree_radius`` (m, (0, 3], default 0.25), ``padding`` (m, default 20),
+    ``tree_radius`` (m, [0, 3], default 0.25; 0 gives point trees in 2D, see :class:`Circle`), ``padding`` (m, default 20),
     ``jitter`` (m, default 0); 3D: ``tree_height`` (m, default 15),
     ``altitude`` (m, z of the default endpoints, default 5).
     """

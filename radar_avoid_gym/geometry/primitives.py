@@ -39,7 +39,17 @@ __all__ = [
 MAX_POLYGON_VERTICES = 8
 
 
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _point(value: Sequence[float], dim: int, name: str) -> tuple[float, ...]:
+    raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise ValueError(f"{name} must be {dim} real coordinates (m), got dtype {value.dtype}")
+    elif raw.shape != (dim,) or not all(_is_real(v) for v in raw.reshape(-1)):
+        raise ValueError(f"{name} must be a point of {dim} real coordinates (m), got {value!r}")
     arr = np.asarray(value, dtype=float)
     if arr.shape != (dim,):
         raise ValueError(f"{name} must be a point of {dim} coordinates, got shape {arr.shape}")
@@ -49,6 +59,8 @@ def _point(value: Sequence[float], dim: int, name: str) -> tuple[float, ...]:
 
 
 def _positive(value: float, name: str, allow_zero: bool = False) -> float:
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a real number (m), got {value!r}")
     v = float(value)
     ok = (v >= 0.0) if allow_zero else (v > 0.0)
     if not math.isfinite(v) or not ok:
@@ -59,14 +71,20 @@ def _positive(value: float, name: str, allow_zero: bool = False) -> float:
 
 @dataclass(frozen=True)
 class Circle:
-    """A disc of ``radius`` metres centred at ``center`` (x, y)."""
+    """A disc of ``radius`` metres centred at ``center`` (x, y).
+
+    ``radius`` may be 0: a point obstacle (the paper's "random points"). A point
+    collides when the vehicle's swept path comes within ``vehicle_radius`` (plus
+    the contact tolerance) of it, its clearance is the distance to the point, and
+    the radar sees it when it lies inside the sector.
+    """
 
     center: tuple[float, float]
     radius: float
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point(self.center, 2, "Circle.center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "Circle.radius"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Circle.radius", allow_zero=True))
 
 
 @dataclass(frozen=True)
@@ -128,14 +146,14 @@ class Polygon:
 
 @dataclass(frozen=True)
 class Sphere:
-    """A ball of ``radius`` metres centred at ``center`` (x, y, z)."""
+    """A ball of ``radius`` metres centred at ``center`` (x, y, z); ``radius`` 0 is a point obstacle (see Circle)."""
 
     center: tuple[float, float, float]
     radius: float
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point(self.center, 3, "Sphere.center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "Sphere.radius"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Sphere.radius", allow_zero=True))
 
 
 @dataclass(frozen=True)
@@ -154,7 +172,10 @@ class Capsule:
 
 @dataclass(frozen=True)
 class Cylinder:
-    """A vertical cylinder: disc of ``radius`` at ``center`` (x, y), from ``z_min`` to ``z_max``."""
+    """A vertical cylinder: disc of ``radius`` at ``center`` (x, y), from ``z_min`` to ``z_max``.
+
+    ``radius`` 0 is a vertical line (a point tree in 3D), with the semantics of a point Circle.
+    """
 
     center: tuple[float, float]
     radius: float
@@ -163,7 +184,9 @@ class Cylinder:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point(self.center, 2, "Cylinder.center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "Cylinder.radius"))
+        object.__setattr__(self, "radius", _positive(self.radius, "Cylinder.radius", allow_zero=True))
+        if not (_is_real(self.z_min) and _is_real(self.z_max)):
+            raise ValueError(f"Cylinder z_min and z_max must be real numbers (m), got {self.z_min!r}, {self.z_max!r}")
         z0, z1 = float(self.z_min), float(self.z_max)
         if not (math.isfinite(z0) and math.isfinite(z1) and z1 > z0):
             raise ValueError(f"Cylinder needs finite z_min < z_max, got {self.z_min!r}, {self.z_max!r}")
@@ -185,6 +208,8 @@ class Box:
         for i, h in enumerate(he):
             _positive(h, f"Box.half_extents[{i}]")
         object.__setattr__(self, "half_extents", he)
+        if not _is_real(self.yaw):
+            raise ValueError(f"Box.yaw must be a real number (rad), got {self.yaw!r}")
         yaw = float(self.yaw)
         if not math.isfinite(yaw):
             raise ValueError(f"Box.yaw must be finite, got {self.yaw!r}")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import warnings
 
 import gymnasium as gym
+import math
+
 import numpy as np
 import pymunk
 import pytest
@@ -63,9 +65,22 @@ def test_same_seed_same_episode_other_seed_other_field(env_id):
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_registered_time_limit(env_id):
+def test_time_limit_follows_dt(env_id):
     env = gym.make(env_id)
-    assert env.spec.max_episode_steps == radar_avoid_gym.MAX_EPISODE_STEPS
+    assert env.spec.max_episode_steps is None  # the env truncates itself, in seconds of flight
+    assert env.unwrapped.max_episode_steps == radar_avoid_gym.MAX_EPISODE_STEPS
+    for dt, flight, steps in ((0.01, 100.0, 10000), (0.05, 1.0, 20), (0.1, 0.53, 5)):
+        e = gym.make(env_id, field="empty", dt=dt, max_flight_time=flight)
+        assert e.unwrapped.max_episode_steps == steps
+    e = gym.make(env_id, field="empty", dt=0.1, max_flight_time=0.5)
+    e.reset(seed=0)
+    zero = np.zeros(e.action_space.shape, np.float32)
+    for i in range(5):
+        _, _, term, trunc, _ = e.step(zero)
+        assert trunc == (i == 4) and not term
+    with pytest.raises(RuntimeError, match="reset"):
+        e.step(zero)
+    assert gym.make(env_id, max_flight_time=math.inf).unwrapped.max_episode_steps is None
     short = gym.make(env_id, field="empty", max_episode_steps=5)
     short.reset(seed=0)
     for i in range(5):
@@ -200,7 +215,7 @@ def test_world_and_options_conflict():
     w = World(2, [Circle((10.0, 0.0), 1.0)])
     with pytest.raises(ValueError, match="density"):
         gym.make("RadarAvoid2D-v0", field=w, start=[0, 0], goal=[20, 0], density=0.1)
-    with pytest.raises(ValueError, match="outside obstacles"):
+    with pytest.raises(ValueError, match="inside or touching an obstacle"):
         gym.make("RadarAvoid2D-v0", field=w, start=[10, 0], goal=[20, 0])
 
 
@@ -234,3 +249,126 @@ def test_radar_noise_is_seeded_and_changes_ranges():
     np.testing.assert_array_equal(a, b)
     seen = np.array(c) < 15.0
     assert seen.any() and not np.allclose(np.array(a)[seen[: len(a)]], np.array(c)[seen])
+
+
+# ------------------------------------------------------------------ bad input (issue 10)
+def _wall_world(dim):
+    from radar_avoid_gym.geometry import Circle, Sphere, World
+
+    return World(dim, [Circle((5.0, 0.0), 1.0)] if dim == 2 else [Sphere((5.0, 0.0, 5.0), 1.0)])
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_start_touching_the_hull_or_within_goal_radius_is_refused(env_id):
+    dim = 3 if "3D" in env_id else 2
+    z = (5.0,) if dim == 3 else ()
+    world = _wall_world(dim)
+    # 0.4 m from the obstacle surface with a 0.5 m vehicle: touching
+    with pytest.raises(ValueError, match="start lies inside or touching"):
+        gym.make(env_id, field=world, start=(3.6,) + (0.0,) + z, goal=(20.0, 0.0) + z, vehicle_radius=0.5)
+    gym.make(env_id, field=world, start=(3.4, 0.0) + z, goal=(20.0, 0.0) + z, vehicle_radius=0.5)
+    with pytest.raises(ValueError, match="within goal_radius"):
+        gym.make(env_id, field="empty", start=(0.0, 0.0) + z, goal=(0.5, 0.0) + z)
+    with pytest.raises(ValueError, match="within goal_radius"):
+        gym.make(env_id, field="empty", start=(0.0, 0.0) + z, goal=(0.0, 0.0) + z)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_bad_endpoint_types_are_refused(env_id):
+    dim = 3 if "3D" in env_id else 2
+    for bad in (["1"] * dim, [True] * dim, [1 + 1j] * dim, "ab", [[0.0] * dim]):
+        with pytest.raises(ValueError, match="start"):
+            gym.make(env_id, field="empty", start=bad, goal=[50.0] * dim)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_step_action_validation(env_id):
+    dim = 3 if "3D" in env_id else 2
+    env = gym.make(env_id, field="empty", disable_env_checker=True).unwrapped
+    env.reset(seed=0)
+    for bad, err in (
+        (np.zeros((1, dim)), ValueError),
+        (np.zeros((dim, 1)), ValueError),
+        (np.zeros(dim + 1), ValueError),
+        (np.zeros(dim, dtype=bool), TypeError),
+        (np.zeros(dim, dtype=complex), TypeError),
+        (["a"] * dim, TypeError),
+        ("up", TypeError),
+    ):
+        with pytest.raises(err, match="action"):
+            env.step(bad)
+    # NaN / inf: documented, the zero command and action_invalid
+    v0 = env.core.velocity[0].copy()
+    _, _, _, _, info = env.step(np.full(dim, np.nan))
+    assert info["action_invalid"]
+    _, _, _, _, info = env.step(np.array([np.inf] + [0.0] * (dim - 1)))
+    assert info["action_invalid"]
+    np.testing.assert_allclose(env.core.velocity[0], v0, atol=1e-12)  # at rest, the zero command keeps it
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_huge_action_commands_v_max_along_its_direction(env_id):
+    dim = 3 if "3D" in env_id else 2
+    env = gym.make(env_id, field="empty", disable_env_checker=True).unwrapped
+    env.reset(seed=0)
+    a = np.zeros(dim)
+    a[1] = 1e200
+    for _ in range(300):
+        _, _, _, _, info = env.step(a)
+    assert not info["action_invalid"]
+    v = env.core.velocity[0]
+    assert v[1] == pytest.approx(env.config.vehicle.v_max, rel=1e-6) and abs(v[0]) < 1e-9
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_step_after_termination_and_bad_reset_options(env_id):
+    dim = 3 if "3D" in env_id else 2
+    z = (5.0,) if dim == 3 else ()
+    env = gym.make(env_id, field="empty", start=(0.0, 0.0) + z, goal=(1.5, 0.0) + z, disable_env_checker=True).unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(dim))
+    env.reset(seed=0)
+    a = np.zeros(dim)
+    a[0] = 1.0
+    for _ in range(100):
+        _, _, term, trunc, _ = env.step(a)
+        if term:
+            break
+    assert term
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(a)
+    for bad in (5, "x", [1]):
+        with pytest.raises(ValueError, match="options"):
+            env.reset(options=bad)
+
+
+def test_scenario_hook(monkeypatch):
+    import sys
+    import types
+
+    calls = []
+
+    def scenario_kwargs(name, dim):
+        calls.append((name, dim))
+        if name != "demo":
+            raise ValueError(f"unknown scenario {name!r}; known: demo")
+        return {"field": "forest", "tree_radius": 0.0, "dt": 0.01, "start": [0.0, 35.0], "goal": [100.0, 100.0]}
+
+    mod = types.ModuleType("radar_avoid_gym.scenarios")
+    mod.scenario_kwargs = scenario_kwargs
+    monkeypatch.setitem(sys.modules, "radar_avoid_gym.scenarios", mod)
+    env = gym.make("RadarAvoid2D-v0", scenario="demo", dt=0.02)
+    u = env.unwrapped
+    assert calls == [("demo", 2)]
+    assert u.config.vehicle.dt == 0.02  # the explicit argument wins
+    assert u.field_source.options["tree_radius"] == 0.0 and u.max_episode_steps == 5000
+    env.reset(seed=0)
+    assert all(s.radius == 0.0 for s in u.field.shapes)
+    with pytest.raises(ValueError, match="known: demo"):
+        gym.make("RadarAvoid2D-v0", scenario="nope")
+    with pytest.raises(ValueError, match="scenario"):
+        gym.make("RadarAvoid2D-v0", scenario=3)
+    from radar_avoid_gym.envs.vector import RadarAvoid2DVectorEnv
+
+    vec = RadarAvoid2DVectorEnv(num_envs=2, scenario="demo")
+    assert vec.max_episode_steps == 10000 and vec.config.vehicle.dt == 0.01

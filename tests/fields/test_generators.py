@@ -136,13 +136,24 @@ def test_user_endpoints_inside_obstacles_are_cleared(name: str, dim: int) -> Non
         assert np.all(f.bounds[1, :2] >= np.maximum(start, goal)[:2] + 20.0 - 1e-9)
 
 
-def test_urban_goal_inside_block_removes_that_block() -> None:
-    # fill=1: the 3 x 3 squares meeting [-20, 65]^2 are all built, except the one holding the goal
-    f = generate_field("urban", 2, rng(), start=(0.0, 0.0), goal=(45.0, 45.0), fill=1.0)  # a block centre
-    assert np.array_equal(f.goal, [45.0, 45.0])
-    assert endpoint_clearance(f)[1] >= CLEARANCE_MARGIN
-    centres = [tuple(np.round(np.mean(s.vertices, axis=0), 6)) for s in f.shapes]
-    assert len(centres) == 8 and (45.0, 45.0) not in centres and (15.0, 15.0) in centres
+def test_urban_goal_inside_block_is_an_error_not_a_removal() -> None:
+    # fill=1: the goal at a block centre lies inside a building: refused, naming the goal
+    with pytest.raises(ValueError, match="given goal .* inside or touching"):
+        generate_field("urban", 2, rng(), start=(0.0, 0.0), goal=(45.0, 45.0), fill=1.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_generated_endpoints_clear_the_vehicle_hull(dim) -> None:
+    for seed in range(5):
+        f = generate_field("forest", dim, rng(seed), density=0.1, tree_radius=1.0, jitter=5.0, vehicle_radius=3.0)
+        assert np.all(World(dim=dim, shapes=list(f.shapes), ground=False).clearance(np.stack([f.start, f.goal]))
+                      >= 3.0 + CLEARANCE_MARGIN - 1e-9)
+
+
+def test_point_trees_are_allowed() -> None:
+    for dim in (2, 3):
+        f = generate_field("forest", dim, rng(), tree_radius=0.0)
+        assert len(f.shapes) > 50 and all(s.radius == 0.0 for s in f.shapes)
 
 
 def test_urban_endpoints_in_streets() -> None:
@@ -205,7 +216,7 @@ BAD = [
     ("forest", 2, {"density": -0.1}, "density"),
     ("forest", 2, {"density": float("nan")}, "density"),
     ("forest", 2, {"density": "lots"}, "density"),
-    ("forest", 2, {"tree_radius": 0.0}, "tree_radius"),
+    ("forest", 2, {"tree_radius": -0.1}, "tree_radius"),
     ("forest", 2, {"tree_radius": 3.5}, "tree_radius"),
     ("forest", 2, {"tree_height": 10.0}, "tree_height"),  # 3D only
     ("forest", 3, {"tree_height": -1.0}, "tree_height"),
