@@ -1,0 +1,584 @@
+"""Compiled geometry: per-query kernels over the packed world (numba, ``cache=True``, serial).
+
+Everything here works on the packed layout of :mod:`radar_avoid_gym.geometry.packed`
+(metres, world frame):
+
+* ``obs`` float64 (N, OBS_COLS): one row per obstacle, ``[kind, p0 .. p7, xlo, ylo, xhi, yhi]``;
+  the parameter row ``p`` follows the kind (see ``packed``); the last four columns are the x-y
+  bounding box.
+* ``poly`` float64 (P, 8, 5): 2D convex polygons, per edge ``[vx, vy, nx, ny, d]`` (half-plane
+  n.x <= d, padding n = 0, d = 1; padding vertices repeat the first).
+* ``slots`` float64 (S, SLOT_COLS): one row per field ("slot"): ``[obs_base, n_obs, cell_base,
+  item_base, nx, ny, ox, oy, cell]``; its grid has nx x ny cells of ``cell`` m from (ox, oy).
+* ``cells`` int64: per slot, nx * ny + 1 CSR row starts (relative to ``item_base``).
+* ``items`` int64: obstacle ids relative to ``obs_base``.
+
+A query names its slot. Each grid walk visits the cells its x-y box overlaps, tests each
+obstacle once (in the first visited cell it shares with the box) and its bounding box before
+the exact geometry. Per-query functions (``*_row``) are what the fused step kernel calls; the
+``*_batch`` drivers loop over rows. Default inlining, no fastmath (the results equal the numpy
+reference oracles in ``tests/`` to rounding).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# 2D kinds
+CIRCLE = 10
+SEGMENT = 11
+POLYGON = 12
+# 3D kinds (the codes of the exact cone module)
+SPHERE = 0
+CAPSULE = 1
+CYLINDER = 2
+BOX = 3
+
+OBS_COLS = 13
+SLOT_COLS = 9
+#: Distances within this many metres of the radius count as contact in the swept test.
+CONTACT_TOLERANCE = 1e-7
+_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
+_GOLDEN_ITERATIONS = 48
+_BISECTIONS = 40
+
+
+# ---------------------------------------------------------------------- primitives, 2D
+@njit(cache=True)
+def _seg_t(px, py, ax, ay, bx, by):
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = ((px - ax) * abx + (py - ay) * aby) / (den if den > 0.0 else 1.0)
+    return min(max(t, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _capsule_sdf_2d(px, py, ax, ay, bx, by, r):
+    t = _seg_t(px, py, ax, ay, bx, by)
+    qx, qy = ax + t * (bx - ax), ay + t * (by - ay)
+    dx, dy = px - qx, py - qy
+    return math.sqrt(dx * dx + dy * dy) - r
+
+
+@njit(cache=True)
+def _capsule_proj_2d(px, py, ax, ay, bx, by, r):
+    t = _seg_t(px, py, ax, ay, bx, by)
+    qx, qy = ax + t * (bx - ax), ay + t * (by - ay)
+    dx, dy = px - qx, py - qy
+    n = math.sqrt(dx * dx + dy * dy)
+    s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
+    return qx + dx * s, qy + dy * s
+
+
+@njit(cache=True)
+def _poly_edge_nearest(px, py, pv):
+    """Nearest point on the boundary edges of polygon ``pv`` (8, 5) and its distance."""
+    best = np.inf
+    bx = by = 0.0
+    for k in range(8):
+        k1 = (k + 1) % 8
+        ax, ay = pv[k, 0], pv[k, 1]
+        ex, ey = pv[k1, 0] - ax, pv[k1, 1] - ay
+        den = ex * ex + ey * ey
+        t = ((px - ax) * ex + (py - ay) * ey) / (den if den > 0.0 else 1.0)
+        t = min(max(t, 0.0), 1.0)
+        qx, qy = ax + t * ex, ay + t * ey
+        d = math.sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py))
+        if d < best:
+            best, bx, by = d, qx, qy
+    return best, bx, by
+
+
+@njit(cache=True)
+def _poly_depth(px, py, pv):
+    """max over real edges of n.p - d: <= 0 inside (minus the distance to the nearest edge line)."""
+    depth = -np.inf
+    for k in range(8):
+        nx, ny = pv[k, 2], pv[k, 3]
+        if nx != 0.0 or ny != 0.0:
+            v = nx * px + ny * py - pv[k, 4]
+            if v > depth:
+                depth = v
+    return depth
+
+
+@njit(cache=True)
+def sdf_2d(obs, poly, i, px, py):
+    """Signed distance (m) from (px, py) to obstacle ``i`` (negative inside)."""
+    kind = int(obs[i, 0])
+    if kind == CIRCLE:
+        dx, dy = px - obs[i, 1], py - obs[i, 2]
+        return math.sqrt(dx * dx + dy * dy) - obs[i, 3]
+    if kind == SEGMENT:
+        return _capsule_sdf_2d(px, py, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5])
+    pv = poly[int(obs[i, 1])]
+    depth = _poly_depth(px, py, pv)
+    if depth <= 0.0:
+        return depth
+    return _poly_edge_nearest(px, py, pv)[0]
+
+
+@njit(cache=True)
+def projection_2d(obs, poly, i, px, py):
+    """Nearest point of obstacle ``i`` to (px, py); the point itself when inside."""
+    kind = int(obs[i, 0])
+    if kind == CIRCLE:
+        return _capsule_proj_2d(px, py, obs[i, 1], obs[i, 2], obs[i, 1], obs[i, 2], obs[i, 3])
+    if kind == SEGMENT:
+        return _capsule_proj_2d(px, py, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5])
+    pv = poly[int(obs[i, 1])]
+    inside = True
+    for k in range(8):
+        if pv[k, 2] * px + pv[k, 3] * py - pv[k, 4] > 0.0:
+            inside = False
+    if inside:
+        return px, py
+    _, bx, by = _poly_edge_nearest(px, py, pv)
+    return bx, by
+
+
+@njit(cache=True)
+def _ray_circle(ox, oy, ux, uy, cx, cy, r):
+    """First t >= 0 with |o + t u - c| <= r (unit u); 0 inside; inf if none."""
+    dx, dy = ox - cx, oy - cy
+    b = dx * ux + dy * uy
+    cc = dx * dx + dy * dy - r * r
+    if cc <= 0.0:
+        return 0.0
+    disc = b * b - cc
+    sq = math.sqrt(max(disc, 0.0))
+    t1 = -b + sq
+    if disc >= 0.0 and t1 >= 0.0:
+        return max(-b - sq, 0.0)
+    return np.inf
+
+
+@njit(cache=True)
+def _ray_capsule_2d(ox, oy, ux, uy, ax, ay, bx, by, r):
+    t = min(_ray_circle(ox, oy, ux, uy, ax, ay, r), _ray_circle(ox, oy, ux, uy, bx, by, r))
+    abx, aby = bx - ax, by - ay
+    length = math.hypot(abx, aby)
+    if not length > 0.0:
+        return t
+    inv = 1.0 / length
+    cx, cy = abx * inv, aby * inv
+    d0, d1 = ox - ax, oy - ay
+    lx, ly = d0 * cx + d1 * cy, d1 * cx - d0 * cy
+    vx, vy = ux * cx + uy * cy, uy * cx - ux * cy
+    in_x = lx >= 0.0 and lx <= length
+    in_y = ly >= -r and ly <= r
+    if vx != 0.0:
+        x0, x1 = -lx / vx, (length - lx) / vx
+        ex_lo, ex_hi = min(x0, x1), max(x0, x1)
+    elif in_x:
+        ex_lo, ex_hi = -np.inf, np.inf
+    else:
+        ex_lo, ex_hi = np.inf, -np.inf
+    if vy != 0.0:
+        y0, y1 = (-r - ly) / vy, (r - ly) / vy
+        ey_lo, ey_hi = min(y0, y1), max(y0, y1)
+    elif in_y:
+        ey_lo, ey_hi = -np.inf, np.inf
+    else:
+        ey_lo, ey_hi = np.inf, -np.inf
+    enter = max(max(ex_lo, ey_lo), 0.0)
+    leave = min(ex_hi, ey_hi)
+    if enter <= leave + 1e-9:
+        return min(t, enter)
+    return t
+
+
+@njit(cache=True)
+def _ray_poly(ox, oy, ux, uy, pv):
+    """Cyrus-Beck: first hit of the ray with the convex polygon (0 inside, inf if none)."""
+    t_enter, t_exit = -np.inf, np.inf
+    for k in range(8):
+        nx, ny = pv[k, 2], pv[k, 3]
+        num = pv[k, 4] - (nx * ox + ny * oy)
+        den = nx * ux + ny * uy
+        if den < 0.0:
+            t_enter = max(t_enter, num / den)
+        elif den > 0.0:
+            t_exit = min(t_exit, num / den)
+        elif num < 0.0:
+            return np.inf
+    t_enter = max(t_enter, 0.0)
+    if t_enter <= t_exit + 1e-9:
+        return t_enter
+    return np.inf
+
+
+@njit(cache=True)
+def ray_2d(obs, poly, i, ox, oy, ux, uy):
+    kind = int(obs[i, 0])
+    if kind == CIRCLE:
+        return _ray_circle(ox, oy, ux, uy, obs[i, 1], obs[i, 2], obs[i, 3])
+    if kind == SEGMENT:
+        return _ray_capsule_2d(ox, oy, ux, uy, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5])
+    return _ray_poly(ox, oy, ux, uy, poly[int(obs[i, 1])])
+
+
+# ---------------------------------------------------------------------- primitives, 3D
+@njit(cache=True)
+def _seg_proj_3d(px, py, pz, ax, ay, az, bx, by, bz):
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    den = abx * abx + aby * aby + abz * abz
+    t = ((px - ax) * abx + (py - ay) * aby + (pz - az) * abz) / (den if den > 0.0 else 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return ax + t * abx, ay + t * aby, az + t * abz
+
+
+@njit(cache=True)
+def _box_local(obs, i, px, py, pz):
+    dx, dy, dz = px - obs[i, 1], py - obs[i, 2], pz - obs[i, 3]
+    c, s = obs[i, 7], obs[i, 8]
+    return c * dx + s * dy, -s * dx + c * dy, dz
+
+
+@njit(cache=True)
+def sdf_3d(obs, i, px, py, pz):
+    """Signed distance (m) from p to obstacle ``i`` (ground excluded)."""
+    kind = int(obs[i, 0])
+    if kind == SPHERE:
+        dx, dy, dz = px - obs[i, 1], py - obs[i, 2], pz - obs[i, 3]
+        return math.sqrt(dx * dx + dy * dy + dz * dz) - obs[i, 4]
+    if kind == CAPSULE:
+        qx, qy, qz = _seg_proj_3d(px, py, pz, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5], obs[i, 6])
+        dx, dy, dz = px - qx, py - qy, pz - qz
+        return math.sqrt(dx * dx + dy * dy + dz * dz) - obs[i, 7]
+    if kind == CYLINDER:
+        dx, dy = px - obs[i, 1], py - obs[i, 2]
+        dr = math.sqrt(dx * dx + dy * dy) - obs[i, 3]
+        dz = max(obs[i, 4] - pz, pz - obs[i, 5])
+        a, b = max(dr, 0.0), max(dz, 0.0)
+        return math.sqrt(a * a + b * b) + min(max(dr, dz), 0.0)
+    lx, ly, lz = _box_local(obs, i, px, py, pz)
+    qx, qy, qz = abs(lx) - obs[i, 4], abs(ly) - obs[i, 5], abs(lz) - obs[i, 6]
+    a, b, c = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return math.sqrt(a * a + b * b + c * c) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@njit(cache=True)
+def projection_3d(obs, i, px, py, pz):
+    """Nearest point of obstacle ``i`` to p (p itself when inside)."""
+    kind = int(obs[i, 0])
+    if kind == SPHERE or kind == CAPSULE:
+        if kind == SPHERE:
+            qx, qy, qz, r = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
+        else:
+            qx, qy, qz = _seg_proj_3d(px, py, pz, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5], obs[i, 6])
+            r = obs[i, 7]
+        dx, dy, dz = px - qx, py - qy, pz - qz
+        n = math.sqrt(dx * dx + dy * dy + dz * dz)
+        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
+        return qx + dx * s, qy + dy * s, qz + dz * s
+    if kind == CYLINDER:
+        dx, dy = px - obs[i, 1], py - obs[i, 2]
+        n = math.sqrt(dx * dx + dy * dy)
+        r = obs[i, 3]
+        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
+        return obs[i, 1] + dx * s, obs[i, 2] + dy * s, min(max(pz, obs[i, 4]), obs[i, 5])
+    lx, ly, lz = _box_local(obs, i, px, py, pz)
+    lx = min(max(lx, -obs[i, 4]), obs[i, 4])
+    ly = min(max(ly, -obs[i, 5]), obs[i, 5])
+    lz = min(max(lz, -obs[i, 6]), obs[i, 6])
+    c, s = obs[i, 7], obs[i, 8]
+    return obs[i, 1] + c * lx - s * ly, obs[i, 2] + s * lx + c * ly, obs[i, 3] + lz
+
+
+@njit(cache=True)
+def sdf_any(obs, poly, i, dim, px, py, pz):
+    if dim == 2:
+        return sdf_2d(obs, poly, i, px, py)
+    return sdf_3d(obs, i, px, py, pz)
+
+
+# ---------------------------------------------------------------------- the grid walk
+@njit(cache=True)
+def _cell_range(lo, hi, o, cs, n):
+    """Inclusive cell index range [i0, i1] of [lo, hi] on an axis of n cells (empty: i1 < i0).
+
+    Clamped in floating point before the conversion, so far or huge boxes never overflow.
+    """
+    f0 = math.floor((lo - o) / cs)
+    f1 = math.floor((hi - o) / cs)
+    if not (f1 >= 0.0 and f0 <= n - 1.0):  # also catches NaN
+        return 0, -1
+    return int(max(f0, 0.0)), int(min(f1, n - 1.0))
+
+
+@njit(cache=True)
+def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
+    """Write into ``out`` the global ids of the obstacles of slot ``s`` whose x-y bounding box
+    overlaps [xlo, xhi] x [ylo, yhi], each once; return their count (``out`` must hold n_obs)."""
+    n_obs = int(slots[s, 1])
+    if n_obs == 0:
+        return 0
+    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
+    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    if i1x < i0x or i1y < i0y:
+        return 0
+    nyi = int(ny)
+    m = 0
+    for cx in range(i0x, i1x + 1):
+        for cy in range(i0y, i1y + 1):
+            c = cb + cx * nyi + cy
+            for k in range(ib + cells[c], ib + cells[c + 1]):
+                g = base + items[k]
+                if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
+                    continue
+                # the first cell of the query range that the obstacle is filed under
+                j0x, _ = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+                j0y, _ = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+                if cx == max(j0x, i0x) and cy == max(j0y, i0y):
+                    out[m] = g
+                    m += 1
+    return m
+
+
+@njit(cache=True)
+def _slot_span(slots, s, px, py):
+    """Distance from (px, py) beyond which no obstacle of slot ``s`` lies (its grid covers them)."""
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    dx = max(abs(px - ox), abs(px - (ox + nx * cs)))
+    dy = max(abs(py - oy), abs(py - (oy + ny * cs)))
+    return math.sqrt(dx * dx + dy * dy)
+
+
+# ---------------------------------------------------------------------- clearance
+@njit(cache=True)
+def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, scratch):
+    """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
+    ``cap`` (m; inf: exact, the search widens until it is)."""
+    best = pz if ground else np.inf
+    if int(slots[s, 1]) > 0:
+        if cap < np.inf:
+            m = box_candidates(slots, cells, items, obs, s, px - cap, py - cap, px + cap, py + cap, scratch)
+            for k in range(m):
+                d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
+                if d < best:
+                    best = d
+        else:
+            radius = slots[s, 8]
+            span = _slot_span(slots, s, px, py)
+            while True:
+                m = box_candidates(slots, cells, items, obs, s, px - radius, py - radius, px + radius, py + radius, scratch)
+                for k in range(m):
+                    d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
+                    if d < best:
+                        best = d
+                if best <= radius or radius > span:
+                    break
+                radius *= 2.0
+    return min(best, cap)
+
+
+@njit(cache=True)
+def clearance_batch(obs, poly, slots, cells, items, ground, dim, slot_of, points, cap, out):
+    scratch = np.empty(obs.shape[0], np.int64)
+    for r in range(points.shape[0]):
+        pz = points[r, 2] if dim == 3 else 0.0
+        out[r] = clearance_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], points[r, 0], points[r, 1], pz, cap, scratch)
+
+
+# ---------------------------------------------------------------------- swept collision
+@njit(cache=True)
+def _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, s):
+    return sdf_any(obs, poly, g, dim, ax + s * dx, ay + s * dy, az + s * dz)
+
+
+@njit(cache=True)
+def swept_pair(obs, poly, g, dim, ax, ay, az, dx, dy, dz, radius):
+    """First contact fraction in [0, 1] of a body of ``radius`` moving from a by d against
+    obstacle ``g``, or 2.0 when none (golden section on the convex distance, then bisection)."""
+    f0 = sdf_any(obs, poly, g, dim, ax, ay, az)
+    touch = radius + CONTACT_TOLERANCE
+    if f0 <= touch:
+        return 0.0
+    f1 = sdf_any(obs, poly, g, dim, ax + dx, ay + dy, az + dz)
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    # the distance is 1-Lipschitz: along the segment it stays above (f0 + f1 - |d|) / 2
+    bound = 0.5 * (f0 + f1 - length)
+    if bound > touch + 1e-9 * (1.0 + abs(f0) + abs(f1) + length):
+        return 2.0
+    lo, hi = 0.0, 1.0
+    x1 = hi - _INV_PHI * (hi - lo)
+    x2 = lo + _INV_PHI * (hi - lo)
+    v1 = _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, x1)
+    v2 = _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, x2)
+    for _ in range(_GOLDEN_ITERATIONS):
+        if v1 <= v2:
+            hi = x2
+            new = hi - _INV_PHI * (hi - lo)
+            fn = _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, new)
+            x2, v2, x1, v1 = x1, v1, new, fn
+        else:
+            lo = x1
+            new = lo + _INV_PHI * (hi - lo)
+            fn = _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, new)
+            x1, v1, x2, v2 = x2, v2, new, fn
+    s_mid = (lo + hi) / 2.0
+    f_mid = _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, s_mid)
+    s_min, f_min = 0.0, f0
+    if f_mid < f_min:
+        s_min, f_min = s_mid, f_mid
+    if f1 < f_min:
+        s_min, f_min = 1.0, f1
+    if f_min > touch:
+        return 2.0
+    b_lo, b_hi = 0.0, s_min
+    for _ in range(_BISECTIONS):
+        mid = (b_lo + b_hi) / 2.0
+        if _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, mid) <= touch:
+            b_hi = mid
+        else:
+            b_lo = mid
+    return b_hi
+
+
+@njit(cache=True)
+def swept_row(obs, poly, slots, cells, items, ground, dim, s, p0, p1, radius, scratch):
+    """(hit, fraction) of the body of ``radius`` moving from p0 to p1 in slot ``s``; fraction 1.0
+    when no contact. ``p0``, ``p1``: arrays of ``dim`` coordinates."""
+    frac = 2.0
+    ax, ay = p0[0], p0[1]
+    dx, dy = p1[0] - ax, p1[1] - ay
+    az = p0[2] if dim == 3 else 0.0
+    dz = (p1[2] - az) if dim == 3 else 0.0
+    if ground:
+        z0, z1 = az, az + dz
+        if min(z0, z1) <= radius:
+            if z0 <= radius:
+                frac = 0.0
+            else:
+                den = z0 - z1
+                frac = min(max((z0 - radius) / (den if den > 0.0 else 1.0), 0.0), 1.0)
+    if int(slots[s, 1]) > 0 and frac > 0.0:
+        xlo, xhi = min(ax, ax + dx) - radius, max(ax, ax + dx) + radius
+        ylo, yhi = min(ay, ay + dy) - radius, max(ay, ay + dy) + radius
+        m = box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
+        for k in range(m):
+            f = swept_pair(obs, poly, scratch[k], dim, ax, ay, az, dx, dy, dz, radius)
+            if f < frac:
+                frac = f
+    if frac <= 1.0:
+        return True, frac
+    return False, 1.0
+
+
+@njit(cache=True)
+def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, radius, hit, frac):
+    scratch = np.empty(obs.shape[0], np.int64)
+    for r in range(p0.shape[0]):
+        h, f = swept_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], p0[r], p1[r], radius, scratch)
+        hit[r] = h
+        frac[r] = f
+
+
+# ---------------------------------------------------------------------- 2D radar scan
+@njit(cache=True)
+def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, half_angle, bins, out, scratch):
+    """Range (m) of the nearest obstacle point in each of ``bins`` equal slices of the sector of
+    half angle ``half_angle`` about the unit axis (ex, ey), written into ``out`` (bins,);
+    ``max_range`` where a slice sees nothing; 0 everywhere when p is inside an obstacle.
+    Bin 0 is the rightmost (most clockwise) slice."""
+    for b in range(bins):
+        out[b] = max_range
+    if int(slots[s, 1]) == 0:
+        return
+    # the sector's x-y box: apex and 9 rim samples, padded for the arc between them
+    xlo, ylo, xhi, yhi = px, py, px, py
+    step = 2.0 * half_angle / 8.0
+    for k in range(9):
+        a = -half_angle + k * step
+        c, sn = math.cos(a), math.sin(a)
+        rx = px + max_range * (c * ex - sn * ey)
+        ry = py + max_range * (sn * ex + c * ey)
+        xlo, xhi = min(xlo, rx), max(xhi, rx)
+        ylo, yhi = min(ylo, ry), max(yhi, ry)
+    pad = max_range * (1.0 - math.cos(step / 2.0)) + 1e-9
+    m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
+    width = 2.0 * half_angle / bins
+    inside = False
+    for k in range(m):
+        g = scratch[k]
+        qx, qy = projection_2d(obs, poly, g, px, py)
+        nx, ny = qx - px, qy - py
+        dist = math.hypot(nx, ny)
+        if dist <= 0.0:
+            inside = True
+            continue
+        ang = math.atan2(ex * ny - ey * nx, ex * nx + ey * ny)
+        if abs(ang) <= half_angle and dist <= max_range:
+            b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
+            if dist < out[b]:
+                out[b] = dist
+        for e in range(bins + 1):
+            a = -half_angle + e * width
+            c, sn = math.cos(a), math.sin(a)
+            t = ray_2d(obs, poly, g, px, py, c * ex - sn * ey, sn * ex + c * ey)
+            if t <= max_range:
+                if e > 0 and t < out[e - 1]:
+                    out[e - 1] = t
+                if e < bins and t < out[e]:
+                    out[e] = t
+    if inside:
+        for b in range(bins):
+            out[b] = 0.0
+
+
+@njit(cache=True)
+def scan_batch_2d(obs, poly, slots, cells, items, slot_of, p, e, max_range, half_angle, bins, out):
+    scratch = np.empty(obs.shape[0], np.int64)
+    for r in range(p.shape[0]):
+        scan_row_2d(obs, poly, slots, cells, items, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1],
+                    max_range, half_angle, bins, out[r], scratch)
+
+
+# ---------------------------------------------------------------------- grid building
+@njit(cache=True)
+def fill_grid(obs, base, n, nx, ny, ox, oy, cs, cells_out, items_out):
+    """CSR rows of one slot: ``cells_out`` (nx * ny + 1,) row starts, ``items_out`` the local
+    ids; returns the number of items written (``items_out`` must be large enough: see
+    :func:`grid_item_count`)."""
+    n_cells = int(nx) * int(ny)
+    nyi = int(ny)
+    counts = np.zeros(n_cells + 1, np.int64)
+    for j in range(n):
+        g = base + j
+        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        for cx in range(i0x, i1x + 1):
+            for cy in range(i0y, i1y + 1):
+                counts[cx * nyi + cy + 1] += 1
+    for c in range(n_cells):
+        counts[c + 1] += counts[c]
+    for c in range(n_cells + 1):
+        cells_out[c] = counts[c]
+    fill = counts[:n_cells].copy()
+    for j in range(n):
+        g = base + j
+        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        for cx in range(i0x, i1x + 1):
+            for cy in range(i0y, i1y + 1):
+                c = cx * nyi + cy
+                items_out[fill[c]] = j
+                fill[c] += 1
+    return counts[n_cells]
+
+
+@njit(cache=True)
+def grid_item_count(obs, base, n, nx, ny, ox, oy, cs):
+    total = 0
+    for j in range(n):
+        g = base + j
+        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        total += max(i1x - i0x + 1, 0) * max(i1y - i0y + 1, 0)
+    return total
