@@ -298,16 +298,24 @@ def sdf_any(obs, poly, i, dim, px, py, pz):
 
 # ---------------------------------------------------------------------- the grid walk
 @njit(cache=True)
-def _cell_range(lo, hi, o, cs, n):
-    """Inclusive cell index range [i0, i1] of [lo, hi] on an axis of n cells (empty: i1 < i0).
+def _file_range(lo, hi, o, cs, n):
+    """Inclusive cell range [i0, i1] an obstacle box [lo, hi] is filed under on an axis of n
+    cells: clamped into the grid (which spans every obstacle), in floating point before the
+    conversion, so far or huge boxes never overflow."""
+    f0 = min(max(math.floor((lo - o) / cs), 0.0), n - 1.0)
+    f1 = min(max(math.floor((hi - o) / cs), 0.0), n - 1.0)
+    return int(f0), int(f1)
 
-    Clamped in floating point before the conversion, so far or huge boxes never overflow.
-    """
+
+@njit(cache=True)
+def _cell_range(lo, hi, o, cs, n):
+    """Inclusive cell range [i0, i1] a query box [lo, hi] visits (empty, i1 < i0, when it lies
+    off the grid, where no obstacle is)."""
     f0 = math.floor((lo - o) / cs)
     f1 = math.floor((hi - o) / cs)
-    if not (f1 >= 0.0 and f0 <= n - 1.0):  # also catches NaN
+    if not (f1 >= 0.0 and f0 <= n):  # also catches NaN
         return 0, -1
-    return int(max(f0, 0.0)), int(min(f1, n - 1.0))
+    return int(min(max(f0, 0.0), n - 1.0)), int(min(max(f1, 0.0), n - 1.0))
 
 
 @njit(cache=True)
@@ -333,8 +341,8 @@ def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
                 if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
                     continue
                 # the first cell of the query range that the obstacle is filed under
-                j0x, _ = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-                j0y, _ = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+                j0x, _ = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+                j0y, _ = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
                 if cx == max(j0x, i0x) and cy == max(j0y, i0y):
                     out[m] = g
                     m += 1
@@ -551,8 +559,8 @@ def fill_grid(obs, base, n, nx, ny, ox, oy, cs, cells_out, items_out):
     counts = np.zeros(n_cells + 1, np.int64)
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         for cx in range(i0x, i1x + 1):
             for cy in range(i0y, i1y + 1):
                 counts[cx * nyi + cy + 1] += 1
@@ -563,8 +571,8 @@ def fill_grid(obs, base, n, nx, ny, ox, oy, cs, cells_out, items_out):
     fill = counts[:n_cells].copy()
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         for cx in range(i0x, i1x + 1):
             for cy in range(i0y, i1y + 1):
                 c = cx * nyi + cy
@@ -578,7 +586,7 @@ def grid_item_count(obs, base, n, nx, ny, ox, oy, cs):
     total = 0
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         total += max(i1x - i0x + 1, 0) * max(i1y - i0y + 1, 0)
     return total

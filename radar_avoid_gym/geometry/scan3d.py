@@ -51,12 +51,42 @@ def cone_box(p, e, max_range, half_angle):
 
 
 @njit(cache=True)
+def _sampled_cone_box(p, e, max_range, half_angle):
+    """The stand-in's candidate box (as before the compiled core): apex, axis end and 16 rim
+    points, padded. The approximation may report obstacles just outside the cone; this box
+    decides which of those it sees, so it is kept as it was."""
+    hx, hy = -e[1], e[0]
+    n = math.sqrt(hx * hx + hy * hy)
+    if n < 1e-9:
+        hx, hy, hz = 0.0, 1.0, 0.0
+    else:
+        hx, hy, hz = hx / n, hy / n, 0.0
+    ux, uy = e[1] * hz - e[2] * hy, e[2] * hx - e[0] * hz
+    ca, sa = math.cos(half_angle), math.sin(half_angle)
+    xlo = min(0.0, max_range * e[0])
+    xhi = max(0.0, max_range * e[0])
+    ylo = min(0.0, max_range * e[1])
+    yhi = max(0.0, max_range * e[1])
+    for k in range(16):
+        phi = 2.0 * math.pi * k / 16.0
+        c, sn = math.cos(phi), math.sin(phi)
+        x = (ca * e[0] + sa * (c * hx + sn * ux)) * max_range
+        y = (ca * e[1] + sa * (c * hy + sn * uy)) * max_range
+        xlo, xhi, ylo, yhi = min(xlo, x), max(xhi, x), min(ylo, y), max(yhi, y)
+    pad = max_range * (1.0 - ca) + max_range * sa * (1.0 - math.cos(math.pi / 16)) + 1e-9
+    return p[0] + xlo - pad, p[1] + ylo - pad, p[0] + xhi + pad, p[1] + yhi + pad
+
+
+@njit(cache=True)
 def scan_row_3d(obs, slots, cells, items, ground, s, p, e, max_range, half_angle, bins, out, scratch):
     """Ranges (m) per bin of the cone at p (3,) with unit axis e (3,) in slot ``s``, into ``out``."""
     for b in range(bins):
         out[b] = max_range
     if int(slots[s, 1]) > 0:
-        xlo, ylo, xhi, yhi = cone_box(p, e, max_range, half_angle)
+        if EXACT:
+            xlo, ylo, xhi, yhi = cone_box(p, e, max_range, half_angle)
+        else:
+            xlo, ylo, xhi, yhi = _sampled_cone_box(p, e, max_range, half_angle)
         m = box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
         for k in range(m):
             g = scratch[k]

@@ -32,6 +32,7 @@ import numpy as np
 from . import compiled as C
 from .packed import PackedWorld, build_grid, empty_poly, finish_rows
 from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from . import scan3d
 from .scan3d import scan_batch_3d
 
 #: Grid cell edge, metres. About a third of the default radar range: a scan visits a few cells.

@@ -259,8 +259,7 @@ def test_candidates_are_exactly_the_bounding_box_overlaps():
     # the boxes contain the shapes: every boundary sample lies in its shape's box
     from geo_reference import boundary_samples_2d
 
-    # global ids are grouped by kind (capsule-like first, then polygons), in input order within a kind
-    order = [s for s in shapes if not isinstance(s, Polygon)] + [s for s in shapes if isinstance(s, Polygon)]
-    for k, s in enumerate(order):
+    # obstacle ids are the input order
+    for k, s in enumerate(shapes):
         b = boundary_samples_2d(s, 0.2)
         assert np.all(b >= blo[k] - 1e-9) and np.all(b <= bhi[k] + 1e-9)

@@ -29,7 +29,7 @@ from geo_reference import (
     volume_samples_3d,
 )
 from radar_avoid_gym.geometry import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere, World
-from radar_avoid_gym.geometry import scan
+from numpy_oracle import scan  # the ray-traced approximation (its ray set and tolerance)
 
 R = 15.0
 
