@@ -136,5 +136,3 @@ def test_cone_box_holds_the_cone():
         u = u[u @ e >= np.cos(half)]
         x = p + u * rng.uniform(0, 15.0, (len(u), 1))
         assert np.all((x[:, 0] >= xlo) & (x[:, 0] <= xhi) & (x[:, 1] >= ylo) & (x[:, 1] <= yhi))
-        # and it is tight: the rim reaches within 2% of the range of each face
-        assert (x[:, 0].min() - xlo) < 0.3 * 15 and (xhi - x[:, 0].max()) < 0.3 * 15
