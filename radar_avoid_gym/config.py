@@ -49,6 +49,8 @@ def check_range(
 
 #: Smallest control period, s (below it the step counts of a flight overflow nothing but make no sense).
 MIN_DT = 1e-4
+#: Smallest loop time constant, s (keeps (v_cmd - v) / tau_v far from overflow).
+MIN_TAU = 1e-3
 
 
 @dataclass(frozen=True)
@@ -65,8 +67,8 @@ class VehicleConfig:
     def __post_init__(self) -> None:
         check_range("v_max", self.v_max, 0.0, 50.0, lo_open=True, unit="m/s")
         check_range("a_max", self.a_max, 0.0, 100.0, lo_open=True, unit="m/s^2")
-        check_range("tau_v", self.tau_v, 0.0, 10.0, lo_open=True, unit="s")
-        check_range("tau_x", self.tau_x, 0.0, 10.0, lo_open=True, unit="s")
+        check_range("tau_v", self.tau_v, MIN_TAU, 10.0, unit="s")
+        check_range("tau_x", self.tau_x, MIN_TAU, 10.0, unit="s")
         check_range("vehicle_radius", self.radius, 0.0, 5.0, unit="m")
         check_range("dt", self.dt, MIN_DT, 0.2, unit="s")
 

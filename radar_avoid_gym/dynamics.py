@@ -31,10 +31,12 @@ def saturate_norm(u: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
     The norm is taken after dividing by the largest component, so rows as large as 1e300 keep
     their direction instead of overflowing to inf (and then to a zero command).
     """
-    big = np.max(np.abs(u), axis=1) if u.size else np.zeros(len(u))
-    safe = np.where(big > 0, big, 1.0)
-    w = u / safe[:, None]
-    n = np.sqrt(np.einsum("ij,ij->i", w, w)) * safe
+    n = np.sqrt(np.einsum("ij,ij->i", u, u))
+    over = ~np.isfinite(n) & np.all(np.isfinite(u), axis=1)
+    if over.any():  # the squares overflowed: take the norm of the rows scaled by their largest entry
+        big = np.max(np.abs(u[over]), axis=1)
+        w = u[over] / big[:, None]
+        n[over] = np.sqrt(np.einsum("ij,ij->i", w, w)) * big
     lim = np.asarray(limit, dtype=float)
     scale = np.where(n > lim, lim / np.where(n > 0, n, 1.0), 1.0)
     return u * scale[:, None]

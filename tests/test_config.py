@@ -13,8 +13,8 @@ from radar_avoid_gym.config import RadarConfig, RadarNoise, RewardConfig, TaskCo
 FIELDS = [
     (VehicleConfig, "v_max", "v_max", 0.0, 50.0, True, False, False),
     (VehicleConfig, "a_max", "a_max", 0.0, 100.0, True, False, False),
-    (VehicleConfig, "tau_v", "tau_v", 0.0, 10.0, True, False, False),
-    (VehicleConfig, "tau_x", "tau_x", 0.0, 10.0, True, False, False),
+    (VehicleConfig, "tau_v", "tau_v", 1e-3, 10.0, False, False, False),
+    (VehicleConfig, "tau_x", "tau_x", 1e-3, 10.0, False, False, False),
     (VehicleConfig, "radius", "vehicle_radius", 0.0, 5.0, False, False, False),
     (VehicleConfig, "dt", "dt", 1e-4, 0.2, False, False, False),
     (RadarNoise, "range_std", "radar_range_noise", 0.0, 10.0, False, False, False),
