@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode
 
 import radar_avoid_gym  # noqa: F401  (registers the ids)
 from radar_avoid_gym import ENV_IDS, MAX_EPISODE_STEPS
-from radar_avoid_gym.envs.core import WorldTable
+from radar_avoid_gym.geometry.packed import SlotTable
 from radar_avoid_gym.envs.vector import RadarAvoid2DVectorEnv, RadarAvoid3DVectorEnv, RadarAvoidVectorEnv
 from radar_avoid_gym.fields import generate_field
 from radar_avoid_gym.geometry.world import World
@@ -317,45 +317,46 @@ def test_reset_mask_and_disabled_autoreset():
 
 
 # ---------------------------------------------------------------------- worlds and policies
-def test_restacking_schemes_give_identical_data():
-    """The two-tier world table (any threshold) answers exactly like restacking every time."""
-    def rollout(threshold):
-        env = make_vec("RadarAvoid2D-v0", 6, max_episode_steps=40, restack_threshold=threshold)
-        env.reset(seed=0)
-        out = [env.step(a)[0] for a in actions_for("RadarAvoid2D-v0", 6, 80)]
-        return np.stack(out), env.core.worlds
-
-    ref, t0 = rollout(0)
-    assert t0.recent_builds == 0 and t0.main_builds >= 5
-    for threshold in (2, 1000):
-        got, table = rollout(threshold)
-        np.testing.assert_array_equal(got, ref)
-        assert table.recent_builds > 0
-    _, t2 = rollout(2)
-    assert t2.main_builds < t0.main_builds
-
-
-def test_world_table_groups_and_shared_fixed_world():
+def test_slot_table_installs_one_slot_and_answers_like_each_world():
+    """Autoresets write one slot of the table; every slot answers exactly like its own World."""
     rng = np.random.default_rng(0)
     worlds = [generate_field("forest", 2, rng).world() for _ in range(4)]
-    table = WorldTable(4, restack_threshold=2)
+    table = SlotTable(4, 2, False)
     for i, w in enumerate(worlds):
         table.set(i, w)
-    idx = np.arange(4)
-    assert len(table.groups(idx)) == 1 and table.main_builds == 1
-    table.set(2, generate_field("forest", 2, rng).world())
-    groups = table.groups(idx)
-    assert len(groups) == 2 and table.recent_builds == 1
-    assert groups[1][2].tolist() == [False, False, True, False]
-    world, index = table.stacked()
-    assert world.n_worlds == 4 and table.main_builds == 2
-    # one fixed world shared by every vehicle is stacked once
-    fixed = World(2, worlds[0].shapes)
-    shared = WorldTable(5)
-    for i in range(5):
-        shared.set(i, fixed)
-    world, index = shared.stacked()
-    assert world is fixed and np.array_equal(index, np.zeros(5))
+    before = table.slots.copy()
+    worlds[2] = generate_field("forest", 2, rng, density=0.02).world()
+    table.set(2, worlds[2])
+    changed = np.any(table.slots != before, axis=1)
+    assert changed.tolist() == [False, False, True, False]
+    from radar_avoid_gym.geometry import World
+    from radar_avoid_gym.geometry.packed import PackedWorld
+
+    pts = rng.uniform(-10, 110, (50, 2))
+    for i, w in enumerate(worlds):
+        view = World.stack([w])  # the same queries, through the table's arrays
+        view.packed = PackedWorld(2, False, table.obs, table.poly, table.slots, table.cells, table.items)
+        view.n_worlds = 4
+        np.testing.assert_array_equal(view.clearance(pts, world_index=np.full(50, i)), w.clearance(pts))
+    # churn: many installs keep the arrays bounded (compaction) and the answers right
+    for k in range(60):
+        i = k % 4
+        worlds[i] = generate_field("forest", 2, rng).world()
+        table.set(i, worlds[i])
+    live = sum(len(w.packed.obs) for w in worlds)
+    assert len(table.obs) <= 4 * live + 4096 and table.compactions > 0
+    view.packed = PackedWorld(2, False, table.obs, table.poly, table.slots, table.cells, table.items)
+    for i, w in enumerate(worlds):
+        np.testing.assert_array_equal(view.clearance(pts, world_index=np.full(50, i)), w.clearance(pts))
+
+
+def test_restack_threshold_is_validated():
+    for bad in (-3, 1.5, "2", True):
+        with pytest.raises(ValueError, match="restack_threshold"):
+            RadarAvoid2DVectorEnv(num_envs=2, restack_threshold=bad)
+    for bad in ("no", 1, None):
+        with pytest.raises(ValueError, match="episode_statistics"):
+            RadarAvoid2DVectorEnv(num_envs=2, episode_statistics=bad)
 
 
 def test_fixed_world_vector_env():
@@ -365,19 +366,8 @@ def test_fixed_world_vector_env():
     assert np.array_equal(obs[0], obs[3])
     for _ in range(7):
         env.step(np.full((4, 2), 0.5))
-    assert env.core.worlds.main_builds == 1 and env.core.world is world
-
-
-def test_staged_clearance_is_exact():
-    env = make_vec("RadarAvoid2D-v0", 200, density=0.02, padding=15.0)
-    env.reset(seed=0)
-    core = env.core
-    world, index = core.worlds.stacked()
-    rng = np.random.default_rng(0)
-    p = core.start + rng.uniform(-15, 15, core.start.shape)
-    direct = world.clearance(p, world_index=index, max_distance=core.radar_config.range)
-    np.testing.assert_array_equal(core._clearance(world, index, p), direct)
-    assert (direct < 7.5).any() and (direct >= 7.5).any()
+    # one fixed world shared by every vehicle is stored once in the table
+    assert env.core.world is world and len(env.core.table.obs) <= 2 * world.n_obstacles + 16
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
