@@ -44,6 +44,9 @@ from .step_kernel import MODE_PLACE, MODE_STEP, PARAM_NAMES, StateLayout, core_k
 
 #: Names of the reward terms, in ``info["reward_terms"]``.
 REWARD_TERMS = ("progress", "time", "proximity", "goal", "collision")
+#: The info keys of every step (single env: values; vector env: arrays with ``_key`` masks).
+INFO_KEYS = ("position", "velocity", "radar", "radar_axis", "clearance", "cost", "goal_distance",
+             "collision", "is_success", "action_invalid", "reward_terms")
 _TERM_COLUMNS = ("progress", "time", "proximity", "goal_term", "collision_term")
 
 
@@ -111,6 +114,7 @@ class RadarAvoidCore:
         self.true_ranges = st[:, sl["true_ranges"]]
         self.center_clearance = st[:, sl["center_clearance"].start]
         self.goal_distance = st[:, sl["goal_distance"].start]
+        self._o = {n: sl[n].start for n, _ in self.state_layout.fields}
         self._cols = {n: st[:, sl[n].start] for n in
                       ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
         self.axis[:, 0] = 1.0
@@ -193,6 +197,36 @@ class RadarAvoidCore:
         self._noise(idx)
 
     # ------------------------------------------------------------------ step
+    def advance(self, actions: np.ndarray, reset: Optional[np.ndarray] = None) -> None:
+        """:meth:`step` without building its output (read the state buffer, or :meth:`row_info`)."""
+        if actions.dtype != np.float64 or not actions.flags.c_contiguous:
+            actions = np.ascontiguousarray(actions, dtype=np.float64)
+        mask = self._no_reset if reset is None else np.ascontiguousarray(reset, dtype=np.bool_)
+        self._run(actions.reshape(self.num_envs, self.dim), mask, MODE_STEP)
+        if self.radar_config.noise.enabled:
+            self._noise(np.arange(self.num_envs))
+
+    def row_info(self, i: int, events: bool = True) -> tuple[float, bool, dict]:
+        """(reward, terminated, info) of vehicle ``i`` after a step (``events`` False: after a
+        reset, when the step's events and rewards are zero). The info keys are :data:`INFO_KEYS`."""
+        v = self.state[i].tolist()
+        o, d, b = self._o, self.dim, self.radar_config.bins
+        clear = v[o["center_clearance"]] - self.vehicle.radius
+        info = {
+            "position": np.array(v[o["position"]:o["position"] + d]),
+            "velocity": np.array(v[o["velocity"]:o["velocity"] + d]),
+            "radar": np.array(v[o["ranges"]:o["ranges"] + b]),
+            "radar_axis": np.array(v[o["axis"]:o["axis"] + d]),
+            "clearance": clear,
+            "cost": 1.0 if clear < self.task.r_avoid else 0.0,
+            "goal_distance": v[o["goal_distance"]],
+            "collision": events and v[o["collision"]] > 0.5,
+            "is_success": events and v[o["success"]] > 0.5,
+            "action_invalid": events and v[o["action_invalid"]] > 0.5,
+            "reward_terms": {k: (v[o[col]] if events else 0.0) for k, col in zip(REWARD_TERMS, _TERM_COLUMNS)},
+        }
+        return v[o["reward"]], events and v[o["terminated"]] > 0.5, info
+
     def step(self, actions: np.ndarray, reset: Optional[np.ndarray] = None) -> StepOutput:
         """Advance all vehicles by one control period with normalised actions (B, dim).
 
@@ -200,11 +234,7 @@ class RadarAvoidCore:
             back at rest at their start (their field must be set before); their outputs are
             zero reward and no termination. All vehicles are sensed in the same call.
         """
-        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, self.dim)
-        mask = self._no_reset if reset is None else np.ascontiguousarray(reset, dtype=np.bool_)
-        self._run(a, mask, MODE_STEP)
-        if self.radar_config.noise.enabled:
-            self._noise(np.arange(self.num_envs))
+        self.advance(np.asarray(actions), reset)
         c = self._cols
         return StepOutput(
             reward=c["reward"].copy(),

@@ -37,6 +37,7 @@ class RadarAvoidEnv(gym.Env):
         self.max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt)
         self._elapsed = 0
         self._done = True  # no episode yet: step() needs a reset first
+        self._action_shape = (dim,)
         self.render_mode = render_mode
         self.dim = dim
         self.core = RadarAvoidCore(dim, 1, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
@@ -77,7 +78,7 @@ class RadarAvoidEnv(gym.Env):
         self._trail = [self.core.position[0].copy()]
         self._elapsed = 0
         self._done = False
-        return self.core.observation()[0], self._info(None)
+        return self.core.obs[0].copy(), self.core.row_info(0, events=False)[2]
 
     def step(self, action):
         if self._done:
@@ -85,33 +86,19 @@ class RadarAvoidEnv(gym.Env):
                 "step() called without an episode in progress (before reset(), or after the episode "
                 "terminated or was truncated): call reset()"
             )
-        a = check_action(action, (self.dim,))
-        out = self.core.step(a.reshape(1, self.dim))
-        self._trail.append(self.core.position[0].copy())
-        terminated = bool(out.terminated[0])
+        core = self.core
+        core.advance(check_action(action, self._action_shape))
+        reward, terminated, info = core.row_info(0)
+        self._trail.append(info["position"].copy())
         self._elapsed += 1
         truncated = (not terminated) and self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
         self._done = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return self.core.observation()[0], float(out.reward[0]), terminated, bool(truncated), self._info(out)
+        return core.obs[0].copy(), reward, terminated, truncated, info
 
     def _info(self, out) -> dict:
-        c = self.core
-        info = {
-            "position": c.position[0].copy(),
-            "velocity": c.velocity[0].copy(),
-            "radar": c.ranges[0].copy(),
-            "radar_axis": c.axis[0].copy(),
-            "clearance": float(c.clearance()[0]),
-            "cost": float(c.cost()[0]),
-            "goal_distance": float(c.goal_distance[0]),
-            "collision": bool(out.collision[0]) if out is not None else False,
-            "is_success": bool(out.success[0]) if out is not None else False,
-            "action_invalid": bool(out.action_invalid[0]) if out is not None else False,
-            "reward_terms": {k: float(out.terms[k][0]) if out is not None else 0.0 for k in REWARD_TERMS},
-        }
-        return info
+        return self.core.row_info(0, events=out is not None)[2]
 
     # ------------------------------------------------------------------ rendering
     def render_frame(self):

@@ -24,14 +24,17 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from numbers import Integral, Real
 from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
 from radar_avoid_gym.geometry.primitives import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
-from radar_avoid_gym.geometry.world import World
+from radar_avoid_gym.geometry.compiled import pair_sdf
+from radar_avoid_gym.geometry.packed import empty_poly
+from radar_avoid_gym.geometry.packed import finish_rows as finish_row_boxes
+from radar_avoid_gym.geometry.world import World, pack_shapes
 
 __all__ = [
     "CLEARANCE_MARGIN",
@@ -61,6 +64,8 @@ __all__ = [
     "drop_near",
     "place_clear",
     "finish_field",
+    "finish_rows",
+    "rows_world",
 ]
 
 #: Least distance (m) from the start and the goal to any obstacle surface (and to the ground in 3D).
@@ -99,11 +104,12 @@ class PlacementError(RuntimeError, ValueError):
     """
 
 
-@dataclass(frozen=True)
 class Field:
     """An obstacle field: primitives plus a start and a goal, in metres, world frame.
 
     :param shapes: obstacle primitives; 2D: Circle/Segment/Polygon, 3D: Sphere/Capsule/Cylinder/Box.
+        May be None when ``_world`` is given: the primitives are then built from the World's
+        packed rows on first access (generators make rows directly; objects only for rendering).
     :param start: start position, shape ``(dim,)`` (read-only array).
     :param goal: goal position, shape ``(dim,)`` (read-only array).
     :param dim: 2 or 3.
@@ -111,36 +117,59 @@ class Field:
     :param bounds: optional ``(2, dim)`` array ``[lo, hi]``: the region the generator populated
         (x-y: the padded box around start and goal; z in 3D: from 0 to above the tallest
         obstacle and the endpoints). Advisory, for rendering and out-of-bounds checks.
+
+    Immutable: attributes cannot be set after construction.
     """
 
-    shapes: tuple
-    start: np.ndarray
-    goal: np.ndarray
-    dim: int
-    ground: bool
-    bounds: Optional[np.ndarray] = None
-    #: the World built from these shapes, cached (the generator's own check builds it once)
-    _world: Optional[World] = field(default=None, repr=False, compare=False)
+    __slots__ = ("_shapes", "start", "goal", "dim", "ground", "bounds", "_world")
 
-    def __post_init__(self) -> None:
-        if self.dim not in (2, 3):
-            raise ValueError(f"Field dim must be 2 or 3, got {self.dim!r}")
-        if self.ground and self.dim == 2:
+    def __init__(
+        self,
+        shapes: Optional[Sequence] = None,
+        start: Any = None,
+        goal: Any = None,
+        dim: int = 2,
+        ground: bool = False,
+        bounds: Optional[np.ndarray] = None,
+        _world: Optional[World] = None,
+    ) -> None:
+        if dim not in (2, 3):
+            raise ValueError(f"Field dim must be 2 or 3, got {dim!r}")
+        if ground and dim == 2:
             raise ValueError("Field ground must be False in 2D")
-        object.__setattr__(self, "shapes", tuple(self.shapes))
-        for name in ("start", "goal"):
-            arr = np.array(getattr(self, name), dtype=float)
-            if arr.shape != (self.dim,) or not np.all(np.isfinite(arr)):
-                raise ValueError(f"Field {name} must be {self.dim} finite coordinates, got {arr!r}")
+        if shapes is None and _world is None:
+            raise ValueError("Field needs shapes (or a World)")
+        set_ = object.__setattr__
+        set_(self, "_shapes", None if shapes is None else tuple(shapes))
+        set_(self, "dim", dim)
+        for name, value in (("start", start), ("goal", goal)):
+            arr = np.array(value, dtype=float)
+            if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"Field {name} must be {dim} finite coordinates, got {arr!r}")
             arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        if self.bounds is not None:
-            b = np.array(self.bounds, dtype=float)
-            if b.shape != (2, self.dim):
-                raise ValueError(f"Field bounds must have shape (2, {self.dim}), got {b.shape}")
+            set_(self, name, arr)
+        if bounds is not None:
+            b = np.array(bounds, dtype=float)
+            if b.shape != (2, dim):
+                raise ValueError(f"Field bounds must have shape (2, {dim}), got {b.shape}")
             b.setflags(write=False)
-            object.__setattr__(self, "bounds", b)
-        object.__setattr__(self, "ground", bool(self.ground))
+            bounds = b
+        set_(self, "bounds", bounds)
+        set_(self, "ground", bool(ground))
+        set_(self, "_world", _world)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Field is immutable (cannot set {name!r})")
+
+    @property
+    def shapes(self) -> tuple:
+        if self._shapes is None:
+            object.__setattr__(self, "_shapes", tuple(self._world.shapes))  # type: ignore[union-attr]
+        return self._shapes  # type: ignore[return-value]
+
+    def __repr__(self) -> str:
+        n = len(self._shapes) if self._shapes is not None else self._world.n_obstacles  # type: ignore[union-attr]
+        return f"Field(dim={self.dim}, {n} obstacles, start={self.start.tolist()}, goal={self.goal.tolist()})"
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Field):
@@ -157,11 +186,13 @@ class Field:
             and self.shapes == other.shapes
         )
 
+    __hash__ = None  # type: ignore[assignment]
+
     def world(self) -> World:
         """A :class:`World` of this field's shapes (with the ground in 3D when ``ground``), built once."""
         if self._world is None:
             object.__setattr__(self, "_world", make_world(self.dim, self.shapes, self.ground, self.bounds))
-        return self._world
+        return self._world  # type: ignore[return-value]
 
 
 # ---------------------------------------------------------------------------- option checking
@@ -495,12 +526,18 @@ def jitter_endpoints(
     """
     if start_radius <= 0.0 and goal_radius <= 0.0:
         return start, goal
-    world = make_world(dim, shapes, dim == 3, bounds)
+    world = shapes if isinstance(shapes, World) else make_world(dim, shapes, dim == 3, bounds)
     if start_radius > 0.0:
         start = place_clear(generator, "start", world, rng, start, start_radius)
     if goal_radius > 0.0:
         goal = place_clear(generator, "goal", world, rng, goal, goal_radius)
     return start, goal
+
+
+def rows_world(dim: int, obs: np.ndarray, poly: Optional[np.ndarray], bounds: Optional[np.ndarray]) -> World:
+    """A :class:`World` (ground in 3D) straight from packed rows, its index spanning ``bounds``."""
+    region = None if bounds is None else (np.asarray(bounds[0])[:2], np.asarray(bounds[1])[:2])
+    return World.from_rows(dim, obs, poly, ground=dim == 3, region=region)
 
 
 def finish_field(
@@ -512,36 +549,55 @@ def finish_field(
     bounds: Optional[np.ndarray],
     margin: float = CLEARANCE_MARGIN,
 ) -> Field:
-    """The last step of every generator.
+    """The last step of every generator that builds primitives: :func:`finish_rows` on their rows."""
+    obs, poly = pack_shapes(dim, tuple(shapes))
+    return finish_rows(generator, dim, obs, poly, start, goal, bounds, margin)
+
+
+def finish_rows(
+    generator: str,
+    dim: int,
+    obs: np.ndarray,
+    poly: Optional[np.ndarray],
+    start: np.ndarray,
+    goal: np.ndarray,
+    bounds: Optional[np.ndarray],
+    margin: float = CLEARANCE_MARGIN,
+) -> Field:
+    """The last step of every generator, on packed rows (see :mod:`radar_avoid_gym.geometry.packed`).
 
     A user-given endpoint (see :func:`endpoint_context`) inside or touching an obstacle, i.e.
     with a clearance <= the vehicle radius, raises ``ValueError``. Then obstacles closer than
     ``margin`` plus the vehicle radius to the start or the goal are removed (generated obstacles
-    that crowd an endpoint), and a :class:`World` checks that both endpoints are clear of
-    obstacles and ground by that much.
+    that crowd an endpoint), and both endpoints are checked clear of obstacles and ground by
+    that much.
 
     :raises ValueError: a user-given endpoint inside or touching an obstacle.
     :raises PlacementError: if an endpoint is still not clear.
     """
-    ground = dim == 3
     hull, start_given, goal_given = _ENDPOINTS.get()
-    ends = np.stack([start, goal])
-    given = [n for n, g in (("start", start_given), ("goal", goal_given)) if g]
-    if given and shapes:
-        clear = make_world(dim, shapes, False, bounds).clearance(ends)
-        for name, c in zip(("start", "goal"), clear):
-            if name in given and not c > hull:
-                raise ValueError(
-                    f"{generator}: the given {name} {np.asarray(start if name == 'start' else goal).tolist()} lies "
-                    f"inside or touching an obstacle (clearance {c:.3g} m <= vehicle_radius {hull:g} m)"
-                )
+    ends = np.ascontiguousarray(np.stack([start, goal]), dtype=float)
+    poly = empty_poly() if poly is None else poly
+    finish_row_boxes(obs, poly)
+    d = np.empty((len(obs), 2))
+    pair_sdf(obs, poly, dim, ends, d)  # distance of each obstacle to each endpoint
+    for k, (name, given) in enumerate((("start", start_given), ("goal", goal_given))):
+        c = float(d[:, k].min()) if len(obs) else np.inf
+        if given and not c > hull:
+            raise ValueError(
+                f"{generator}: the given {name} {ends[k].tolist()} lies inside or touching an obstacle "
+                f"(clearance {c:.3g} m <= vehicle_radius {hull:g} m)"
+            )
     need = margin + hull
-    kept = drop_near(dim, shapes, ends, need)
-    world = make_world(dim, kept, ground, bounds)
-    clearance = world.clearance(ends)
-    for name, c in zip(("start", "goal"), clearance):
+    keep = np.all(d >= need, axis=1) if len(obs) else np.zeros(0, dtype=bool)
+    kept = obs if keep.all() else obs[keep]
+    world = rows_world(dim, kept, poly, bounds)
+    for k, name in enumerate(("start", "goal")):
+        c = float(d[keep, k].min()) if keep.any() else np.inf
+        if dim == 3:
+            c = min(c, float(ends[k, 2]))
         if not c >= need:
             raise PlacementError(
                 f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {need:g} m)"
             )
-    return Field(shapes=kept, start=start, goal=goal, dim=dim, ground=ground, bounds=bounds, _world=world)
+    return Field(shapes=None, start=start, goal=goal, dim=dim, ground=dim == 3, bounds=bounds, _world=world)

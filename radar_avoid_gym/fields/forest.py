@@ -1,6 +1,7 @@
 """``forest``: trees at uniformly random positions (the paper's "random points" field, fig. 5).
 
-2D trees are :class:`Circle` s, 3D trees are vertical :class:`Cylinder` trunks
+2D trees are :class:`~radar_avoid_gym.geometry.Circle` s, 3D trees are vertical
+:class:`~radar_avoid_gym.geometry.Cylinder` trunks (made as packed rows; the primitives on demand)
 from the ground (z = 0) to ``tree_height``. Metres, world frame.
 
 Endpoints: by default the paper's fixed start (0, 35) and goal (100, 100)
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.primitives import Circle, Cylinder
+from radar_avoid_gym.geometry.compiled import CIRCLE, CYLINDER, OBS_COLS
 
 from .base import (
     CLEARANCE_MARGIN,
@@ -28,7 +29,7 @@ from .base import (
     check_count,
     check_dim,
     field_bounds,
-    finish_field,
+    finish_rows,
     jitter_endpoints,
     jitter_option,
     padding_option,
@@ -36,6 +37,7 @@ from .base import (
     real,
     region_around,
     resolve_endpoints,
+    rows_world,
     sample_away,
 )
 
@@ -82,13 +84,19 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     keep = r + CLEARANCE_MARGIN + max(j_s, j_g)
     xy, ok = sample_away(rng, n, lo, hi, avoid, keep)
     xy = xy[ok]
+    # packed rows straight away (radar_avoid_gym.geometry.packed); primitives only when asked for
+    rows = np.zeros((len(xy), OBS_COLS))
+    rows[:, 1:3] = xy
     if dim == 2:
-        shapes = tuple(Circle((x, y), r) for x, y in xy.tolist())
+        rows[:, 0] = CIRCLE
+        rows[:, 3] = r
         top = 0.0
     else:
         h = opt["tree_height"]
-        shapes = tuple(Cylinder((x, y), r, 0.0, h) for x, y in xy.tolist())
+        rows[:, 0] = CYLINDER
+        rows[:, 3:6] = (r, 0.0, h)
         top = h
     bounds = field_bounds(lo, hi, dim, s, g, top, opt["padding"])
-    s, g = jitter_endpoints(NAME, dim, shapes, rng, s, g, j_s, j_g, bounds)
-    return finish_field(NAME, dim, shapes, s, g, bounds, CLEARANCE_MARGIN)
+    if j_s > 0.0 or j_g > 0.0:
+        s, g = jitter_endpoints(NAME, dim, rows_world(dim, rows, None, bounds), rng, s, g, j_s, j_g, bounds)
+    return finish_rows(NAME, dim, rows, None, s, g, bounds, CLEARANCE_MARGIN)

@@ -590,3 +590,12 @@ def grid_item_count(obs, base, n, nx, ny, ox, oy, cs):
         i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         total += max(i1x - i0x + 1, 0) * max(i1y - i0y + 1, 0)
     return total
+
+
+@njit(cache=True)
+def pair_sdf(obs, poly, dim, points, out):
+    """``out[i, k]``: signed distance from ``points[k]`` to obstacle ``i`` (every pair)."""
+    for i in range(obs.shape[0]):
+        for k in range(points.shape[0]):
+            pz = points[k, 2] if dim == 3 else 0.0
+            out[i, k] = sdf_any(obs, poly, i, dim, points[k, 0], points[k, 1], pz)
