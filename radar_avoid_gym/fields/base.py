@@ -534,10 +534,13 @@ def jitter_endpoints(
     return start, goal
 
 
-def rows_world(dim: int, obs: np.ndarray, poly: Optional[np.ndarray], bounds: Optional[np.ndarray]) -> World:
-    """A :class:`World` (ground in 3D) straight from packed rows, its index spanning ``bounds``."""
+def rows_world(
+    dim: int, obs: np.ndarray, poly: Optional[np.ndarray], bounds: Optional[np.ndarray], boxes: bool = False
+) -> World:
+    """A :class:`World` (ground in 3D) straight from packed rows, its index spanning ``bounds``
+    (``boxes``: the rows' bounding-box columns are already filled)."""
     region = None if bounds is None else (np.asarray(bounds[0])[:2], np.asarray(bounds[1])[:2])
-    return World.from_rows(dim, obs, poly, ground=dim == 3, region=region)
+    return World.from_rows(dim, obs, poly, ground=dim == 3, region=region, boxes=True if boxes else None)
 
 
 def finish_field(
@@ -589,9 +592,9 @@ def finish_rows(
                 f"(clearance {c:.3g} m <= vehicle_radius {hull:g} m)"
             )
     need = margin + hull
-    keep = np.all(d >= need, axis=1) if len(obs) else np.zeros(0, dtype=bool)
+    keep = (d[:, 0] >= need) & (d[:, 1] >= need)
     kept = obs if keep.all() else obs[keep]
-    world = rows_world(dim, kept, poly, bounds)
+    world = rows_world(dim, kept, poly, bounds, boxes=True)
     for k, name in enumerate(("start", "goal")):
         c = float(d[keep, k].min()) if keep.any() else np.inf
         if dim == 3:

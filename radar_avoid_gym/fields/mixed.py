@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.primitives import Box, Capsule, Cylinder, Sphere
+from radar_avoid_gym.geometry.compiled import BOX, CAPSULE, CYLINDER, OBS_COLS, SPHERE
 
 from .base import (
     CLEARANCE_MARGIN,
@@ -38,7 +38,7 @@ from .base import (
     check_count,
     check_dim,
     field_bounds,
-    finish_field,
+    finish_rows,
     jitter_endpoints,
     jitter_option,
     padding_option,
@@ -46,6 +46,7 @@ from .base import (
     real,
     region_around,
     resolve_endpoints,
+    rows_world,
     sample_away,
 )
 
@@ -117,15 +118,16 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     area = float(np.prod(hi - lo))
     scale = opt["density"] * area
     avoid_xy = np.stack([s[:2], g[:2]])
-    shapes: list = []
+    parts: list = []  # packed rows (radar_avoid_gym.geometry.packed), primitives only on demand
 
     n = check_count(NAME, "trees", TREE_RATE * scale)
     r = rng.uniform(*TREE_RADIUS, n)
     h = rng.uniform(*TREE_HEIGHT, n)
     xy, ok = sample_away(rng, n, lo, hi, avoid_xy, r + CLEARANCE_MARGIN + j)
-    shapes += [
-        Cylinder((x, y), ri, 0.0, hi_) for (x, y), ri, hi_ in zip(xy[ok].tolist(), r[ok].tolist(), h[ok].tolist())
-    ]
+    rows = np.zeros((int(ok.sum()), OBS_COLS))
+    rows[:, 0] = CYLINDER
+    rows[:, 1:3], rows[:, 3], rows[:, 5] = xy[ok], r[ok], h[ok]
+    parts.append(rows)
 
     n = check_count(NAME, "buildings", BUILDING_RATE * scale)
     half = rng.uniform(*BUILDING_SIDE, size=(n, 2)) / 2.0
@@ -133,25 +135,36 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     yaw = rng.uniform(0.0, np.pi, n)
     keep = np.hypot(half[:, 0], half[:, 1]) + CLEARANCE_MARGIN + j
     xy, ok = sample_away(rng, n, lo, hi, avoid_xy, keep)
-    shapes += [
-        Box((x, y, hz / 2.0), (hx, hy, hz / 2.0), a)
-        for (x, y), (hx, hy), hz, a in zip(xy[ok].tolist(), half[ok].tolist(), h[ok].tolist(), yaw[ok].tolist())
-    ]
+    rows = np.zeros((int(ok.sum()), OBS_COLS))
+    rows[:, 0] = BOX
+    rows[:, 1:3], rows[:, 3] = xy[ok], h[ok] / 2.0
+    rows[:, 4:6], rows[:, 6] = half[ok], h[ok] / 2.0
+    rows[:, 7], rows[:, 8] = np.cos(yaw[ok]), np.sin(yaw[ok])
+    parts.append(rows)
 
     n = check_count(NAME, "spheres", SPHERE_RATE * scale)
     r = rng.uniform(*SPHERE_RADIUS, n)
     box_lo, box_hi = np.append(lo, SPHERE_Z[0]), np.append(hi, SPHERE_Z[1])
     c, ok = sample_away(rng, n, box_lo, box_hi, np.stack([s, g]), r + CLEARANCE_MARGIN + j)
-    shapes += [Sphere(tuple(ci), ri) for ci, ri in zip(c[ok].tolist(), r[ok].tolist())]
+    rows = np.zeros((int(ok.sum()), OBS_COLS))
+    rows[:, 0] = SPHERE
+    rows[:, 1:4], rows[:, 4] = c[ok], r[ok]
+    parts.append(rows)
 
     n = check_count(NAME, "wire spans", SPAN_RATE * scale)
     p, q, wz = _spans(rng, n, lo, hi, avoid_xy, POLE_RADIUS + CLEARANCE_MARGIN + j)
-    for (px, py), (qx, qy), z in zip(p.tolist(), q.tolist(), wz.tolist()):
-        shapes.append(Cylinder((px, py), POLE_RADIUS, 0.0, z))
-        shapes.append(Cylinder((qx, qy), POLE_RADIUS, 0.0, z))
-        shapes.append(Capsule((px, py, z), (qx, qy, z), WIRE_RADIUS))
+    rows = np.zeros((3 * len(p), OBS_COLS))  # per span: pole, pole, wire
+    rows[0::3, 0] = CYLINDER
+    rows[0::3, 1:3], rows[0::3, 3], rows[0::3, 5] = p, POLE_RADIUS, wz
+    rows[1::3, 0] = CYLINDER
+    rows[1::3, 1:3], rows[1::3, 3], rows[1::3, 5] = q, POLE_RADIUS, wz
+    rows[2::3, 0] = CAPSULE
+    rows[2::3, 1:3], rows[2::3, 3] = p, wz
+    rows[2::3, 4:6], rows[2::3, 6], rows[2::3, 7] = q, wz, WIRE_RADIUS
+    parts.append(rows)
 
-    shapes_t = tuple(shapes)
+    rows = np.concatenate(parts)
     bounds = field_bounds(lo, hi, dim, s, g, BUILDING_HEIGHT[1], opt["padding"])
-    s, g = jitter_endpoints(NAME, dim, shapes_t, rng, s, g, j_s, j_g, bounds)
-    return finish_field(NAME, dim, shapes_t, s, g, bounds, CLEARANCE_MARGIN)
+    if j_s > 0.0 or j_g > 0.0:
+        s, g = jitter_endpoints(NAME, dim, rows_world(dim, rows, None, bounds), rng, s, g, j_s, j_g, bounds)
+    return finish_rows(NAME, dim, rows, None, s, g, bounds, CLEARANCE_MARGIN)

@@ -599,3 +599,33 @@ def pair_sdf(obs, poly, dim, points, out):
         for k in range(points.shape[0]):
             pz = points[k, 2] if dim == 3 else 0.0
             out[i, k] = sdf_any(obs, poly, i, dim, points[k, 0], points[k, 1], pz)
+
+
+@njit(cache=True)
+def fill_boxes(obs, poly):
+    """Write the x-y bounding box columns (9:13) of every packed row from its kind and parameters."""
+    for i in range(obs.shape[0]):
+        k = int(obs[i, 0])
+        if k == CIRCLE or k == SPHERE or k == CYLINDER:
+            r = obs[i, 3] if k != SPHERE else obs[i, 4]
+            xlo, ylo, xhi, yhi = obs[i, 1] - r, obs[i, 2] - r, obs[i, 1] + r, obs[i, 2] + r
+        elif k == SEGMENT:
+            r = obs[i, 5]
+            xlo, xhi = min(obs[i, 1], obs[i, 3]) - r, max(obs[i, 1], obs[i, 3]) + r
+            ylo, yhi = min(obs[i, 2], obs[i, 4]) - r, max(obs[i, 2], obs[i, 4]) + r
+        elif k == CAPSULE:
+            r = obs[i, 7]
+            xlo, xhi = min(obs[i, 1], obs[i, 4]) - r, max(obs[i, 1], obs[i, 4]) + r
+            ylo, yhi = min(obs[i, 2], obs[i, 5]) - r, max(obs[i, 2], obs[i, 5]) + r
+        elif k == BOX:
+            c, sn = abs(obs[i, 7]), abs(obs[i, 8])
+            ex = c * obs[i, 4] + sn * obs[i, 5]
+            ey = sn * obs[i, 4] + c * obs[i, 5]
+            xlo, ylo, xhi, yhi = obs[i, 1] - ex, obs[i, 2] - ey, obs[i, 1] + ex, obs[i, 2] + ey
+        else:
+            pv = poly[int(obs[i, 1])]
+            xlo, ylo, xhi, yhi = np.inf, np.inf, -np.inf, -np.inf
+            for e in range(8):
+                xlo, xhi = min(xlo, pv[e, 0]), max(xhi, pv[e, 0])
+                ylo, yhi = min(ylo, pv[e, 1]), max(yhi, pv[e, 1])
+        obs[i, 9], obs[i, 10], obs[i, 11], obs[i, 12] = xlo, ylo, xhi, yhi

@@ -54,6 +54,7 @@ MAX_GRID_SIDE = 512
 MAX_EXTENT = 1e200
 
 OBS_COLS = C.OBS_COLS
+KINDS = (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX, C.CIRCLE, C.SEGMENT, C.POLYGON)
 SLOT_COLS = C.SLOT_COLS
 
 
@@ -79,39 +80,13 @@ def empty_poly() -> np.ndarray:
 
 
 def finish_rows(obs: np.ndarray, poly: np.ndarray) -> None:
-    """Fill the bounding-box columns of packed rows (in place)."""
-    kind = obs[:, 0]
-    p = obs[:, 1:9]
-    lo = np.zeros((len(obs), 2))
-    hi = np.zeros((len(obs), 2))
-    for code in np.unique(kind).astype(int).tolist():
-        m = kind == code
-        q = p[m]
-        if code in (C.CIRCLE, C.SPHERE):
-            r = q[:, 2:3] if code == C.CIRCLE else q[:, 3:4]
-            lo[m], hi[m] = q[:, :2] - r, q[:, :2] + r
-        elif code == C.SEGMENT:
-            r = q[:, 4:5]
-            lo[m] = np.minimum(q[:, 0:2], q[:, 2:4]) - r
-            hi[m] = np.maximum(q[:, 0:2], q[:, 2:4]) + r
-        elif code == C.CAPSULE:
-            r = q[:, 6:7]
-            lo[m] = np.minimum(q[:, 0:2], q[:, 3:5]) - r
-            hi[m] = np.maximum(q[:, 0:2], q[:, 3:5]) + r
-        elif code == C.CYLINDER:
-            r = q[:, 2:3]
-            lo[m], hi[m] = q[:, :2] - r, q[:, :2] + r
-        elif code == C.BOX:
-            c, s = np.abs(q[:, 6]), np.abs(q[:, 7])
-            ext = np.stack([c * q[:, 3] + s * q[:, 4], s * q[:, 3] + c * q[:, 4]], axis=1)
-            lo[m], hi[m] = q[:, :2] - ext, q[:, :2] + ext
-        elif code == C.POLYGON:
-            v = poly[q[:, 0].astype(np.int64), :, :2]
-            lo[m], hi[m] = v.min(axis=1), v.max(axis=1)
-        else:  # pragma: no cover - packing bug
-            raise ValueError(f"unknown obstacle kind {code}")
-    obs[:, 9:11] = lo
-    obs[:, 11:13] = hi
+    """Fill the bounding-box columns of packed rows (in place); unknown kinds raise ValueError."""
+    if len(obs):
+        kinds = obs[:, 0]
+        ok = np.isin(kinds, KINDS)
+        if not ok.all():
+            raise ValueError(f"unknown obstacle kind(s) {sorted(set(kinds[~ok].tolist()))}; known: {KINDS}")
+        C.fill_boxes(obs, poly)
 
 
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:

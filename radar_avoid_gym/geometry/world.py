@@ -155,13 +155,16 @@ class World:
         ground: Optional[bool] = None,
         region: Optional[tuple[Sequence[float], Sequence[float]]] = None,
         cell_size: float = DEFAULT_CELL_SIZE,
+        boxes: Optional[bool] = None,
     ) -> "World":
         """A World straight from packed rows (the generators' fast path; ``shapes`` is built on
-        first access). ``obs`` (N, 13) needs only the kind and parameter columns filled."""
+        first access). ``obs`` (N, 13) needs only the kind and parameter columns filled (``boxes=True``:
+        the bounding-box columns are filled too). The rows are used as they are (not copied)."""
         out = object.__new__(cls)
-        obs = np.array(obs, dtype=float).reshape(-1, C.OBS_COLS)
-        poly = empty_poly() if poly is None else np.asarray(poly, dtype=float).reshape(-1, 8, 5)
-        finish_rows(obs, poly)
+        obs = np.ascontiguousarray(obs, dtype=float).reshape(-1, C.OBS_COLS)
+        poly = empty_poly() if poly is None else np.ascontiguousarray(poly, dtype=float).reshape(-1, 8, 5)
+        if boxes is None:
+            finish_rows(obs, poly)
         out._init(dim, obs, poly, ground, region, cell_size, None)
         return out
 
