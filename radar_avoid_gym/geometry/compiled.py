@@ -362,27 +362,24 @@ def _slot_span(slots, s, px, py):
 @njit(cache=True)
 def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, scratch):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
-    ``cap`` (m; inf: exact, the search widens until it is)."""
+    ``cap`` (m; inf: exact).
+
+    The search box widens from one cell: an answer no larger than the box's half width is
+    exact (every obstacle outside the box is farther), so most queries stop at the first box.
+    """
     best = pz if ground else np.inf
     if int(slots[s, 1]) > 0:
-        if cap < np.inf:
-            m = box_candidates(slots, cells, items, obs, s, px - cap, py - cap, px + cap, py + cap, scratch)
+        radius = min(slots[s, 8], cap)
+        span = _slot_span(slots, s, px, py)
+        while True:
+            m = box_candidates(slots, cells, items, obs, s, px - radius, py - radius, px + radius, py + radius, scratch)
             for k in range(m):
                 d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
                 if d < best:
                     best = d
-        else:
-            radius = slots[s, 8]
-            span = _slot_span(slots, s, px, py)
-            while True:
-                m = box_candidates(slots, cells, items, obs, s, px - radius, py - radius, px + radius, py + radius, scratch)
-                for k in range(m):
-                    d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
-                    if d < best:
-                        best = d
-                if best <= radius or radius > span:
-                    break
-                radius *= 2.0
+            if best <= radius or radius >= cap or radius > span:
+                break
+            radius = min(2.0 * radius, cap)
     return min(best, cap)
 
 
@@ -512,6 +509,11 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
     pad = max_range * (1.0 - math.cos(step / 2.0)) + 1e-9
     m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
     width = 2.0 * half_angle / bins
+    edges = np.empty((bins + 1, 2))
+    for e in range(bins + 1):
+        a = -half_angle + e * width
+        c, sn = math.cos(a), math.sin(a)
+        edges[e, 0], edges[e, 1] = c * ex - sn * ey, sn * ex + c * ey
     inside = False
     for k in range(m):
         g = scratch[k]
@@ -527,9 +529,7 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
             if dist < out[b]:
                 out[b] = dist
         for e in range(bins + 1):
-            a = -half_angle + e * width
-            c, sn = math.cos(a), math.sin(a)
-            t = ray_2d(obs, poly, g, px, py, c * ex - sn * ey, sn * ex + c * ey)
+            t = ray_2d(obs, poly, g, px, py, edges[e, 0], edges[e, 1])
             if t <= max_range:
                 if e > 0 and t < out[e - 1]:
                     out[e - 1] = t
