@@ -38,8 +38,9 @@ def _actions(rng, n, b, dim):
 
 @pytest.mark.parametrize("dim, field, options, kwargs", CASES)
 def test_fused_core_equals_the_numpy_core(dim, field, options, kwargs):
-    if dim == 3 and scan3d.EXACT:
-        pytest.skip("the numpy core's 3D radar is the approximation that the exact cone module replaced")
+    # with the exact cone module, the numpy core's 3D radar (the approximation it replaced) is
+    # no reference for the ranges: they must only never read below it (module docstring)
+    exact_3d = dim == 3 and scan3d.EXACT
     cfg = build_config(dim, **kwargs)
     b = 4
     core = RadarAvoidCore(dim, b, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
@@ -67,14 +68,21 @@ def test_fused_core_equals_the_numpy_core(dim, field, options, kwargs):
                 new_field(i)
         out = core.step(a, reset)
         oref = ref.step(a, reset)
-        for name in ("position", "velocity", "axis", "ranges", "center_clearance", "goal_distance"):
+        for name in ("position", "velocity", "axis", "center_clearance", "goal_distance"):
             np.testing.assert_allclose(getattr(core, name), getattr(ref, name), rtol=0, atol=1e-9, err_msg=f"{name} at {t}")
+        if exact_3d:
+            assert np.all(core.ranges >= ref.ranges - 1e-6)
+        else:
+            np.testing.assert_allclose(core.ranges, ref.ranges, rtol=0, atol=1e-9)
         np.testing.assert_allclose(out.reward, oref.reward, rtol=0, atol=1e-9)
         for k in out.terms:
             np.testing.assert_allclose(out.terms[k], oref.terms[k], rtol=0, atol=1e-9)
         for k in ("terminated", "success", "collision", "action_invalid"):
             np.testing.assert_array_equal(getattr(out, k), getattr(oref, k))
-        np.testing.assert_allclose(core.observation(), ref.observation(), rtol=0, atol=1e-6)
+        nb = cfg.radar.bins
+        np.testing.assert_allclose(core.observation()[:, nb:], ref.observation()[:, nb:], rtol=0, atol=1e-6)
+        if not exact_3d:
+            np.testing.assert_allclose(core.observation()[:, :nb], ref.observation()[:, :nb], rtol=0, atol=1e-6)
         ended = out.terminated
         events += int(out.terminated.sum())
     assert np.isfinite(core.state).all()

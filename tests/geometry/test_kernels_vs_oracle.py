@@ -2,9 +2,8 @@
 
 Random 2D and 3D fields (points, thin walls, polygons, spheres, wires, cylinders, boxes),
 query points anywhere including inside obstacles, every bin count 1..5 and several vehicle
-radii. While the exact cone module is absent the 3D scan is the same approximation as the
-oracle's and must equal it; with the exact module it must never read below the oracle (the
-approximation never reports a range beyond the true one, so the exact range is >= it).
+radii. The oracle's 3D scan is the former ray-traced approximation, which never reports a
+range beyond the true one: the exact scan (cone3d) must never read below it.
 """
 
 from __future__ import annotations
@@ -104,10 +103,9 @@ def test_scan_3d_against_oracle(seed, bins):
     e /= np.linalg.norm(e, axis=1, keepdims=True)
     got = world.radar_scan(p, e, 15.0, np.radians(20.0), bins)
     ref = oracle.radar_scan(p, e, 15.0, np.radians(20.0), bins)
-    if scan3d.EXACT:
-        assert np.all(got >= ref - 1e-6)
-    else:
-        np.testing.assert_allclose(got, ref, rtol=0, atol=TOL)
+    assert scan3d.EXACT
+    assert np.all(got >= ref - 1e-6)
+    assert np.mean(np.abs(got - ref) < 1e-3) > 0.5  # and mostly the same (the rest: the approximation's early returns)
     assert (got < 15.0).any() and (got == 15.0).any()
 
 
