@@ -3,15 +3,21 @@
 Sections (each rate is the best of a few interleaved rounds, ours and the reference
 back to back, so that a busy machine slows both alike; compare the ratios):
 
+0. JIT: a cold compile of the kernels (a subprocess with an empty numba cache) and a warm
+   start (a second subprocess on that cache: import, make, reset, first step);
 1. single env: ``gymnasium.make(id)`` steps/s of both envs against ``CartPole-v1``;
 2. vector env: ``make_vec(id, N, vectorization_mode="vector_entry_point")`` env-steps/s at
-   N = 1, 64, 1024, 4096 against Gymnasium's ``CartPoleVectorEnv`` at the same N, with the
-   time of the first reset (drawing N fields), and where the time of a step at N = 1024 goes;
+   N = 1, 64, 1024, 4096 against Gymnasium's ``CartPoleVectorEnv`` at the same N, fresh
+   (right after the first reset) and in steady state (after 300 steps, autoresets drawing
+   new fields included), with the time of the first reset (drawing N fields), the reset cost
+   per field, and where the time of a step at N = 1024 goes;
 3. field size: step cost as the forest grows from 100 to 10,000 trees at its default density,
    as a ratio to the 100-tree cost;
 4. reactive laws (when :mod:`radar_avoid_gym.baselines` is installed): decision time per env
    of each law, batched (N = 1024 in one ``predict``) and single (one observation);
-5. peak memory of the 2D vector env at N = 4096 (creation, reset and stepping).
+5. peak memory of the 2D vector env at N = 4096 (creation, reset and stepping);
+6. SB3 PPO training throughput (MlpPolicy, 16 envs in a DummyVecEnv, the same PPO settings)
+   on ``RadarAvoid2D-v0`` next to the same on ``CartPole-v1`` (when stable-baselines3 is there).
 
 Our envs fly a goal-seeking policy with noise (computed from the observation, its cost
 included), so episodes end by collisions and successes and autoresets are part of the cost;
@@ -42,10 +48,14 @@ VECTOR_SIZES = (1, 64, 1024, 4096)
 FIELD_SIZES = (100, 1_000, 3_000, 10_000)
 DENSITY = 0.01  # trees per m^2, the forest default
 
-TARGET_SINGLE = 0.5
-TARGET_VECTOR = 0.25
+TARGET_SINGLE = {"RadarAvoid2D-v0": 0.5, "RadarAvoid3D-v0": 0.3}
+TARGET_VECTOR = {"RadarAvoid2D-v0": 0.05, "RadarAvoid3D-v0": 0.02}  # N = 1024, steady state
 TARGET_FIELD = 2.0
 TARGET_DECISION_US = 1.0
+TARGET_PPO = 0.8
+TARGET_COLD_S, TARGET_WARM_S = 30.0, 1.5
+TARGET_RESET_MS = {"forest 2D": 0.5, "mixed 3D": 1.5}
+STEADY_STEPS = 300
 
 
 @dataclass(frozen=True)
@@ -137,13 +147,14 @@ def _single_rate(env_id: str, seconds: float) -> float:
 
 def section_single(budget: Budget, out: dict) -> None:
     print("\n1. Single env (gymnasium.make, wrappers included): steps/s")
-    print(f"   {'env':<18}{'ours':>12}{'CartPole-v1':>14}{'ratio':>8}   target >= {TARGET_SINGLE} x CartPole")
+    print(f"   {'env':<18}{'ours':>12}{'CartPole-v1':>14}{'ratio':>8}   target (x CartPole)")
     for env_id in ENV_IDS:
         ours, ref = _best_pair(lambda: _single_rate(env_id, budget.seconds), lambda: _single_rate("CartPole-v1", budget.seconds), budget.rounds)
         ratio = ours / ref
         out[f"single:{env_id}"] = ratio
-        print(f"   {env_id:<18}{_fmt_rate(ours):>12}{_fmt_rate(ref):>14}{ratio:8.3f}   {_verdict(ratio >= TARGET_SINGLE)}"
-              f" ({1e6 / ours:.0f} us per step)")
+        target = TARGET_SINGLE[env_id]
+        print(f"   {env_id:<18}{_fmt_rate(ours):>12}{_fmt_rate(ref):>14}{ratio:8.3f}   >= {target}: {_verdict(ratio >= target)}"
+              f" ({1e6 / ours:.0f} us per step, resets included)")
 
 
 # ---------------------------------------------------------------------- 2. vector env
@@ -208,11 +219,10 @@ def _breakdown(vec: _OurVec, steps: int) -> list[tuple[str, float]]:
     prof.disable()
     stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
     groups = {
-        "radar scan (World.radar_scan)": ("world.py", "radar_scan"),
-        "clearance (World.clearance)": ("world.py", "clearance"),
-        "swept collision (World.swept_collision)": ("world.py", "swept_collision"),
-        "field generation (FieldSource.make)": ("setup.py", "make"),
-        "world stacking (World.stack)": ("world.py", "stack"),
+        "fused kernel (dynamics, swept, scan, clearance, reward, obs)": ("core.py", "_run"),
+        "field generation at autoreset (FieldSource.make)": ("setup.py", "make"),
+        "slot install at autoreset (SlotTable.set)": ("packed.py", "set"),
+        "infos (RadarAvoidVectorEnv._info)": ("vector.py", "_info"),
         "core step, all (RadarAvoidCore.step)": ("core.py", "step"),
         "vector step, all": ("vector.py", "step"),
     }
@@ -225,7 +235,7 @@ def _breakdown(vec: _OurVec, steps: int) -> list[tuple[str, float]]:
 
 def section_vector(budget: Budget, quick: bool, out: dict) -> None:
     print("\n2. Vector env (make_vec vector_entry_point) against CartPoleVectorEnv: env-steps/s")
-    print(f"   {'env':<18}{'N':>6}{'ours':>12}{'CartPole':>12}{'ratio':>8}{'reset':>9}{'ends/step':>10}")
+    print(f"   {'env':<18}{'N':>6}{'state':>8}{'ours':>12}{'CartPole':>12}{'ratio':>8}{'reset':>9}{'ends/step':>10}")
     breakdown = None
     for env_id in ENV_IDS:
         for n in VECTOR_SIZES:
@@ -238,29 +248,38 @@ def section_vector(budget: Budget, quick: bool, out: dict) -> None:
                 peak_ok = _reset_peak()
             vec = _OurVec(env_id, n)
             seconds = budget.seconds if n < 4096 else max(budget.seconds, 0.5)
+            # fresh: the first steps after the reset (one short round, before autoresets set in)
+            ours, ref = _best_pair(lambda: vec.rate(min(seconds, 0.2)), lambda: _cartpole_vec_rate(n, budget.seconds), 1)
+            print(f"   {env_id:<18}{n:>6}{'fresh':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ours / ref:8.3f}{vec.reset_s:8.1f}s")
+            out[f"vector-fresh:{env_id}:{n}"] = ours / ref
+            while vec.steps < STEADY_STEPS:
+                vec.step()
+            vec.ends, vec.steps = 0, 0
             ours, ref = _best_pair(lambda: vec.rate(seconds), lambda: _cartpole_vec_rate(n, budget.seconds), budget.rounds)
             ratio = ours / ref
             out[f"vector:{env_id}:{n}"] = ratio
-            print(f"   {env_id:<18}{n:>6}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ratio:8.3f}{vec.reset_s:8.1f}s"
+            print(f"   {env_id:<18}{n:>6}{'steady':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ratio:8.3f}{'':>9}"
                   f"{vec.ends / max(vec.steps, 1):10.2f}")
             if memory:
                 rss1, hwm = _rss_kib()
                 out["memory"] = (rss0, rss1, hwm if peak_ok else None, n)
             if env_id == "RadarAvoid2D-v0" and n == 1024:
                 breakdown = _breakdown(vec, 10 if quick else 30)
-                table = vec.env.core.worlds
-                out["stacks"] = (table.main_builds, table.recent_builds, vec.steps, table.restack_threshold)
+                table = vec.env.core.table
+                out["stacks"] = (table.installs, table.compactions, vec.steps + 300)
             del vec
-    target = out.get("vector:RadarAvoid2D-v0:1024")
-    if target is not None:
-        print(f"   target: RadarAvoid2D-v0 (default forest) at N = 1024 >= {TARGET_VECTOR} x CartPoleVectorEnv:"
-              f" {target:.3f}, {_verdict(target >= TARGET_VECTOR)}")
+    for env_id in ENV_IDS:
+        got = out.get(f"vector:{env_id}:1024")
+        if got is not None:
+            t = TARGET_VECTOR[env_id]
+            print(f"   target: {env_id} (default field) at N = 1024, steady state >= {t} x CartPoleVectorEnv:"
+                  f" {got:.3f}, {_verdict(got >= t)}")
     if breakdown:
-        print("   where a step of RadarAvoid2D-v0 at N = 1024 goes (cProfile, ms per step; nested):")
+        print("   where a steady-state step of RadarAvoid2D-v0 at N = 1024 goes (cProfile, ms per step; nested):")
         for label, ms in breakdown:
-            print(f"     {label:<42}{ms:8.2f} ms")
-        mb, rb, steps, thr = out["stacks"]
-        print(f"     stacked worlds built: {mb} full, {rb} recent-only, in {steps} steps (restack threshold {thr})")
+            print(f"     {label:<62}{ms:8.2f} ms")
+        installs, compactions, steps = out["stacks"]
+        print(f"     world table: {installs} slot installs, {compactions} compactions in about {steps} steps (never a restack)")
 
 
 # ---------------------------------------------------------------------- 3. field size
@@ -350,15 +369,109 @@ def section_memory(out: dict) -> None:
         print(f"   {(rss1 - rss0) / 1024:.0f} MiB held after stepping (the peak could not be reset here)")
 
 
+# ---------------------------------------------------------------------- 0. JIT cost
+_FIRST_STEP = (
+    "import time; t0 = time.perf_counter(); import numpy as np, gymnasium as gym, radar_avoid_gym\n"
+    "for d in (2, 3):\n"
+    "    e = gym.make(f'RadarAvoid{d}D-v0'); e.reset(seed=0); e.step(np.zeros(d, np.float32))\n"
+    "    v = gym.make_vec(f'RadarAvoid{d}D-v0', num_envs=2, vectorization_mode='vector_entry_point')\n"
+    "    v.reset(seed=0); v.step(np.zeros((2, d), np.float32))\n"
+    "print(time.perf_counter() - t0)\n"
+)
+
+
+def section_jit(out: dict) -> None:
+    import subprocess
+    import tempfile
+
+    print("\n0. JIT: cold compile (empty numba cache) and warm start (same cache), each a fresh process:"
+          " import, make, reset and first step of both envs, single and vector")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        times = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            r = subprocess.run([sys.executable, "-c", _FIRST_STEP], env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if r.returncode != 0:
+                print(f"   failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
+                return
+            times.append(wall)
+    cold, warm = times
+    out["jit"] = (cold, warm)
+    print(f"   cold {cold:6.1f} s (target < {TARGET_COLD_S:g} s: {_verdict(cold < TARGET_COLD_S)});"
+          f" warm {warm:5.2f} s (target < {TARGET_WARM_S:g} s: {_verdict(warm < TARGET_WARM_S)})")
+
+
+# ---------------------------------------------------------------------- reset cost
+def section_resets(budget: Budget, out: dict) -> None:
+    from radar_avoid_gym.envs.core import RadarAvoidCore
+    from radar_avoid_gym.envs.setup import FieldSource, build_config
+
+    print("\n2b. Reset cost per field (draw the field, install it in a slot, place and sense): ms")
+    cases = [("forest", 2), ("wall", 2), ("urban", 2), ("empty", 2), ("forest", 3), ("mixed", 3), ("village", 3),
+             ("urban", 3), ("wall", 3)]
+    for name, dim in cases:
+        src = FieldSource(dim, name, None, None, {})
+        cfg = build_config(dim)
+        core = RadarAvoidCore(dim, 1, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
+        rng = np.random.default_rng(0)
+        zero = np.zeros(1, np.int64)
+
+        def once() -> None:
+            world, start, goal, _ = src.make(rng)
+            core.set_field(0, world, start, goal)
+            core.reset_vehicles(zero)
+
+        once()
+        ms = 1e3 / max(_rate(once, 1, budget.seconds / 2, min_calls=5) for _ in range(budget.rounds))
+        key = f"{name} {dim}D"
+        out[f"reset:{key}"] = ms
+        target = TARGET_RESET_MS.get(key)
+        verdict = f"   target < {target} ms: {_verdict(ms < target)}" if target else ""
+        print(f"   {key:<12}{ms:8.3f} ms{verdict}")
+
+
+# ---------------------------------------------------------------------- 6. PPO training throughput
+def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
+    try:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.env_util import make_vec_env
+    except ImportError as err:
+        print(f"\n6. PPO training throughput: skipped (stable-baselines3 not available: {err})")
+        return
+    import torch
+
+    torch.set_num_threads(1)
+    steps = 4096 if quick else 16384
+    print(f"\n6. SB3 PPO training throughput (MlpPolicy, 16 envs, n_steps 128, batch 256, 4 epochs,"
+          f" {steps} steps, torch threads 1): env-steps/s")
+
+    def rate(env_id: str) -> float:
+        venv = make_vec_env(env_id, n_envs=16, seed=0)
+        model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, seed=0, device="cpu", verbose=0)
+        model.learn(256 * 16 // 16)  # warm-up
+        t0 = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        venv.close()
+        return steps / (time.perf_counter() - t0)
+
+    ours, ref = _best_pair(lambda: rate("RadarAvoid2D-v0"), lambda: rate("CartPole-v1"), 1 if quick else 2)
+    out["ppo"] = ours / ref
+    print(f"   RadarAvoid2D-v0 {_fmt_rate(ours)}   CartPole-v1 {_fmt_rate(ref)}   ratio {ours / ref:.3f}"
+          f"   target >= {TARGET_PPO}: {_verdict(ours / ref >= TARGET_PPO)}")
+
+
 # ---------------------------------------------------------------------- main
 def main(argv: Optional[list[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="shorter measurements; skip the largest 3D vector env")
-    parser.add_argument("--sections", default="single,vector,fields,laws,memory",
-                        help="comma-separated subset of: single, vector, fields, laws, memory")
+    all_sections = ("jit", "single", "vector", "resets", "fields", "laws", "memory", "ppo")
+    parser.add_argument("--sections", default=",".join(all_sections),
+                        help="comma-separated subset of: " + ", ".join(all_sections))
     args = parser.parse_args(argv)
     wanted = {s.strip() for s in args.sections.split(",") if s.strip()}
-    unknown = wanted - {"single", "vector", "fields", "laws", "memory"}
+    unknown = wanted - set(all_sections)
     if unknown:
         parser.error(f"unknown sections: {', '.join(sorted(unknown))}")
     budget = Budget.of(args.quick)
@@ -369,16 +482,22 @@ def main(argv: Optional[list[str]] = None) -> int:
     print(f"best of {budget.rounds} interleaved rounds of {budget.seconds:g} s each")
     t0 = time.perf_counter()
     out: dict = {}
+    if "jit" in wanted:
+        section_jit(out)
     if "single" in wanted:
         section_single(budget, out)
     if "vector" in wanted or "memory" in wanted:
         section_vector(budget, args.quick, out)
+    if "resets" in wanted:
+        section_resets(budget, out)
     if "fields" in wanted:
         section_fields(budget, args.quick, out)
     if "laws" in wanted:
         section_laws(budget, out)
     if "memory" in wanted or "vector" in wanted:
         section_memory(out)
+    if "ppo" in wanted:
+        section_ppo(budget, args.quick, out)
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -163,7 +163,7 @@ def test_random_law_is_seeded():
 
 
 def test_nominal_is_the_tracking_law():
-    env = _env(2, field="empty", start=(0.0, 0.0), goal=(0.3, 0.4))
+    env = _env(2, field="empty", start=(0.0, 0.0), goal=(0.3, 0.4), goal_radius=0.1)  # the goal outside goal_radius
     p = make_policy("nominal", env)
     obs, _ = env.reset(seed=0)
     a, _ = p.predict(obs)
