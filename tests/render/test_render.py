@@ -186,7 +186,7 @@ def test_many_renders_do_not_leak_figures() -> None:
 
     def live_figures() -> int:
         gc.collect()
-        return sum(isinstance(o, Figure) for o in gc.get_objects())
+        return sum(issubclass(type(o), Figure) for o in gc.get_objects())  # (no isinstance: dead weak proxies raise)
 
     two, three = frames()
     render_rgb(two, 200, 200)
