@@ -141,6 +141,7 @@ class SlotTable:
         self._shared: dict[int, dict] = {}
         self.installs = 0
         self.compactions = 0
+        self._live_rows = 0
 
     def view(self) -> PackedWorld:
         return PackedWorld(self.dim, self.ground, self.obs, self.poly, self.slots, self.cells, self.items)
@@ -159,11 +160,12 @@ class SlotTable:
         return base
 
     def _live(self) -> int:
-        seen = {}
-        for r in self._region:
-            if r is not None:
-                seen[id(r)] = r
-        return sum(r["obs"][1] + r["cells"][1] + r["items"][1] for r in seen.values())
+        """Array rows held by regions in use (kept as a running count)."""
+        return self._live_rows
+
+    @staticmethod
+    def _rows(region: dict) -> int:
+        return region["obs"][2] + region["cells"][2] + region["items"][2]
 
     def set(self, i: int, world) -> None:
         """Install ``world`` (a single-field World of this table's dim) in slot ``i``."""
@@ -181,6 +183,7 @@ class SlotTable:
                 region = {k: (old[k][0], sizes[k], old[k][2]) for k in sizes}  # reuse in place
             else:
                 region = {k: (self._alloc(k, sizes[k]), sizes[k], sizes[k]) for k in sizes}
+            self._live_rows += self._rows(region)
             region["refs"] = 0
             region["world"] = world
             ob, pb, cb, ib = region["obs"][0], region["poly"][0], region["cells"][0], region["items"][0]
@@ -210,6 +213,7 @@ class SlotTable:
         r["refs"] -= 1
         if r["refs"] == 0:
             self._shared.pop(id(r["world"]), None)
+            self._live_rows -= self._rows(r)
         self._region[i] = None
         self._owner_world[i] = None
 
@@ -221,6 +225,6 @@ class SlotTable:
         for i, w in enumerate(worlds):
             if w is not None:
                 fresh.set(i, w)
-        for name in ("obs", "poly", "cells", "items", "slots", "_used", "_region", "_owner_world", "_shared"):
+        for name in ("obs", "poly", "cells", "items", "slots", "_used", "_region", "_owner_world", "_shared", "_live_rows"):
             setattr(self, name, getattr(fresh, name))
         self.compactions += 1
