@@ -162,7 +162,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
     d, bins = offs[20], offs[21]
     o_pos, o_vel, o_acc, o_axis, o_start, o_goal = offs[0], offs[1], offs[2], offs[3], offs[4], offs[5]
     o_cc, o_gd = offs[8], offs[9]
-    scratch = np.empty(max(obs.shape[0], 1), np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     v_max, a_max, tau_v, dt, radius = prm[0], prm[1], prm[2], prm[3], prm[4]
     min_speed, r_avoid, goal_radius = prm[7], prm[8], prm[9]
     old = np.empty(d)

@@ -321,7 +321,36 @@ def _cell_range(lo, hi, o, cs, n):
 @njit(cache=True)
 def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
     """Write into ``out`` the global ids of the obstacles of slot ``s`` whose x-y bounding box
-    overlaps [xlo, xhi] x [ylo, yhi], each once; return their count (``out`` must hold n_obs)."""
+    overlaps [xlo, xhi] x [ylo, yhi]; return their count. An obstacle filed under several of
+    the visited cells appears once per cell (every query here takes a minimum, so repeats only
+    cost time; :meth:`World.candidates` removes them). ``out`` must hold the slot's grid items."""
+    n_obs = int(slots[s, 1])
+    if n_obs == 0:
+        return 0
+    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
+    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    if i1x < i0x or i1y < i0y:
+        return 0
+    nyi = int(ny)
+    m = 0
+    for cx in range(i0x, i1x + 1):
+        c0 = cb + cx * nyi
+        # the cells of one x column are consecutive: one run of items per column
+        for k in range(ib + cells[c0 + i0y], ib + cells[c0 + i1y + 1]):
+            g = base + items[k]
+            if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
+                continue
+            out[m] = g
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def box_candidates_unique(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
+    """:func:`box_candidates` with each obstacle once: it is taken in the first visited cell it
+    is filed under (for the costly exact 3D cone ranges)."""
     n_obs = int(slots[s, 1])
     if n_obs == 0:
         return 0
@@ -340,7 +369,6 @@ def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
                 g = base + items[k]
                 if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
                     continue
-                # the first cell of the query range that the obstacle is filed under
                 j0x, _ = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
                 j0y, _ = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
                 if cx == max(j0x, i0x) and cy == max(j0y, i0y):
@@ -385,7 +413,7 @@ def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, ca
 
 @njit(cache=True)
 def clearance_batch(obs, poly, slots, cells, items, ground, dim, slot_of, points, cap, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(points.shape[0]):
         pz = points[r, 2] if dim == 3 else 0.0
         out[r] = clearance_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], points[r, 0], points[r, 1], pz, cap, scratch)
@@ -478,7 +506,7 @@ def swept_row(obs, poly, slots, cells, items, ground, dim, s, p0, p1, radius, sc
 
 @njit(cache=True)
 def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, radius, hit, frac):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p0.shape[0]):
         h, f = swept_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], p0[r], p1[r], radius, scratch)
         hit[r] = h
@@ -523,11 +551,13 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
         if dist <= 0.0:
             inside = True
             continue
-        ang = math.atan2(ex * ny - ey * nx, ex * nx + ey * ny)
-        if abs(ang) <= half_angle and dist <= max_range:
-            b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
-            if dist < out[b]:
-                out[b] = dist
+        # (one bin: the angle is only needed for a nearer return)
+        if dist <= max_range and (bins > 1 or dist < out[0]):
+            ang = math.atan2(ex * ny - ey * nx, ex * nx + ey * ny)
+            if abs(ang) <= half_angle:
+                b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
+                if dist < out[b]:
+                    out[b] = dist
         for e in range(bins + 1):
             t = ray_2d(obs, poly, g, px, py, edges[e, 0], edges[e, 1])
             if t <= max_range:
@@ -542,7 +572,7 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
 
 @njit(cache=True)
 def scan_batch_2d(obs, poly, slots, cells, items, slot_of, p, e, max_range, half_angle, bins, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p.shape[0]):
         scan_row_2d(obs, poly, slots, cells, items, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1],
                     max_range, half_angle, bins, out[r], scratch)

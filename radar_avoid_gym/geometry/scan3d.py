@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .compiled import box_candidates, sdf_3d
+from .compiled import box_candidates_unique, sdf_3d
 
 from .cone3d import ground_range_3d, obstacle_range_3d
 
@@ -53,7 +53,7 @@ def scan_row_3d(obs, slots, cells, items, ground, s, p, e, max_range, half_angle
         out[b] = max_range
     if int(slots[s, 1]) > 0:
         xlo, ylo, xhi, yhi = cone_box(p, e, max_range, half_angle)
-        m = box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
+        m = box_candidates_unique(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
         for k in range(m):
             g = scratch[k]
             # exact rejection: nothing of an obstacle farther than max_range can be reported
@@ -66,6 +66,6 @@ def scan_row_3d(obs, slots, cells, items, ground, s, p, e, max_range, half_angle
 
 @njit(cache=True)
 def scan_batch_3d(obs, slots, cells, items, ground, slot_of, p, e, max_range, half_angle, bins, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p.shape[0]):
         scan_row_3d(obs, slots, cells, items, ground, slot_of[r], p[r], e[r], max_range, half_angle, bins, out[r], scratch)

@@ -294,13 +294,13 @@ class World:
     def candidates(self, world: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(query, obstacle id) pairs whose x-y bounding boxes overlap the query boxes [lo, hi] (M, 2)."""
         p = self.packed
-        scratch = np.empty(max(self.n_obstacles, 1), np.int64)
+        scratch = np.empty(max(len(p.items), 1), np.int64)
         qs, ids = [], []
         for k in range(len(world)):
             m = C.box_candidates(p.slots, p.cells, p.items, p.obs, int(world[k]), float(lo[k, 0]), float(lo[k, 1]),
                                  float(hi[k, 0]), float(hi[k, 1]), scratch)
-            got = np.sort(scratch[:m])
-            qs.append(np.full(m, k, np.int64))
+            got = np.unique(scratch[:m])
+            qs.append(np.full(len(got), k, np.int64))
             ids.append(got)
         if not qs:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
