@@ -209,14 +209,15 @@ class RadarAvoidCore:
     def row_info(self, i: int, events: bool = True) -> tuple[float, bool, dict]:
         """(reward, terminated, info) of vehicle ``i`` after a step (``events`` False: after a
         reset, when the step's events and rewards are zero). The info keys are :data:`INFO_KEYS`."""
-        v = self.state[i].tolist()
+        row = self.state[i].copy()  # the arrays below are views of this fresh copy
+        v = row.tolist()
         o, d, b = self._o, self.dim, self.radar_config.bins
         clear = v[o["center_clearance"]] - self.vehicle.radius
         info = {
-            "position": np.array(v[o["position"]:o["position"] + d]),
-            "velocity": np.array(v[o["velocity"]:o["velocity"] + d]),
-            "radar": np.array(v[o["ranges"]:o["ranges"] + b]),
-            "radar_axis": np.array(v[o["axis"]:o["axis"] + d]),
+            "position": row[o["position"]:o["position"] + d],
+            "velocity": row[o["velocity"]:o["velocity"] + d],
+            "radar": row[o["ranges"]:o["ranges"] + b],
+            "radar_axis": row[o["axis"]:o["axis"] + d],
             "clearance": clear,
             "cost": 1.0 if clear < self.task.r_avoid else 0.0,
             "goal_distance": v[o["goal_distance"]],
