@@ -3,9 +3,9 @@
 ``gymnasium.make_vec("RadarAvoid2D-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 (or ``RadarAvoid3D-v0``) builds a :class:`RadarAvoid2DVectorEnv` / :class:`RadarAvoid3DVectorEnv`.
 The physics is :class:`~radar_avoid_gym.envs.core.RadarAvoidCore`, the same code the single
-environment runs with a batch of one: every step is one batched radar scan, one clearance
-query and one swept-collision query for all N vehicles, with no Python loop over them
-(except to draw a new field for a sub-environment that resets).
+environment runs with a batch of one: every step is one call of the fused compiled kernel for
+all N vehicles, with no Python loop over them (except to draw a new field for a sub-environment
+that resets, which writes that sub-environment's slot of the world table only).
 
 Arguments are those of the single environment (``field``, generator options, ``dt``,
 ``radar_bins``, ...), plus:
@@ -23,7 +23,8 @@ argument               default         meaning
                                        ``DISABLED`` (or their names as strings)
 ``episode_statistics`` True            report ``info["episode"]`` at episode ends (turn it
                                        off to use Gymnasium's ``RecordEpisodeStatistics``)
-``restack_threshold``  sqrt(2 N)       see :class:`~radar_avoid_gym.envs.core.WorldTable`
+``restack_threshold``  None            accepted (None or an integer >= 0) and ignored: the
+                                       fixed-slot world table never restacks
 =====================  ==============  ====================================================
 
 Seeding
