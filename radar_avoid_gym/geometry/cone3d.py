@@ -97,6 +97,8 @@ MAX_GJK_ITER = 64
 MAX_BRACKET_ITER = 64
 #: Width (m) to which the iterative path brackets a range (below RANGE_TOL: margin for rounding).
 _BRACKET_TOL = 4e-4
+#: GJK precision (relative gap) behind a Newton step.
+_NEWTON_GAP = 0.1
 
 _SEPARATED = 0
 _INTERSECT = 1
@@ -524,8 +526,9 @@ def _closest(S, L, n):
     if n == 3:
         L[0], L[1], L[2] = _tri(S, 0, 1, 2)
         return False
-    # outside: the nearest point is on a face (the minimum over all four, robust to flat
-    # simplices); inside only when the origin is on the inner side of every face by a margin
+    # outside: the nearest point is on a face through the new vertex 3 (the minimum over those
+    # three, robust to flat simplices; no progress ends GJK); inside only when the origin is on
+    # the inner side of every face by a margin
     scale = 0.0
     for i in range(4):
         scale = max(scale, abs(S[i, 0]), abs(S[i, 1]), abs(S[i, 2]))
@@ -541,6 +544,7 @@ def _closest(S, L, n):
             i, j, k, o = 0, 2, 3, 1
         else:
             i, j, k, o = 1, 2, 3, 0
+        old = f == 0  # the previous triangle: only its side test, its nearest point was the last v
         abx, aby, abz = S[j, 0] - S[i, 0], S[j, 1] - S[i, 1], S[j, 2] - S[i, 2]
         acx, acy, acz = S[k, 0] - S[i, 0], S[k, 1] - S[i, 1], S[k, 2] - S[i, 2]
         nx = aby * acz - abz * acy
@@ -550,6 +554,8 @@ def _closest(S, L, n):
         sd = (S[o, 0] - S[i, 0]) * nx + (S[o, 1] - S[i, 1]) * ny + (S[o, 2] - S[i, 2]) * nz
         if not (sp * sd > 0.0 and abs(sp) > margin * math.sqrt(nx * nx + ny * ny + nz * nz)):
             inside = False
+        if old:
+            continue
         wi, wj, wk = _tri(S, i, j, k)
         px = wi * S[i, 0] + wj * S[j, 0] + wk * S[k, 0]
         py = wi * S[i, 1] + wj * S[j, 1] + wk * S[k, 1]
@@ -581,14 +587,17 @@ def _compact(S, L, n):
 
 
 @njit(cache=True)
-def _gjk(kind, q, p, reg, r, R, S, L, n):
+def _gjk(kind, q, p, reg, r, R, S, L, n, rel_gap):
     """Decide whether dist(core, K_r) <= R. Returns (status, n, lb, slope).
 
     status: _SEPARATED (certified: lb > R is a lower bound of the distance, so the obstacle
     misses K_r), _INTERSECT (a point of K_r within R (INTERSECT_EPS when R = 0) of the core),
     _UNDECIDED (iteration cap or numerical stall; the distance is within rounding of R).
     slope: minus the derivative of the distance in r at the current nearest pair (Newton).
-    The simplex (n rows of S: W = A - r K, A on the core, K in K_1) is kept for a warm start.
+    A separation is returned once the gap between the distance's bounds is below ``rel_gap``
+    times lb - R (0: as soon as it is certified, without a slope).
+    The simplex (n rows of S: W = A - r K, A on the core, K in K_1) is kept for a warm start;
+    on separation row 12 holds the current nearest point of K_1 (a direction inside the bin).
     """
     for i in range(n):
         for c in range(3):
@@ -624,13 +633,14 @@ def _gjk(kind, q, p, reg, r, R, S, L, n):
         gap = vv - lb
         stalled = vv >= prev * (1.0 - 1e-12)
         prev = vv
-        if lb > R and (gap <= 0.25 * (lb - R) or gap <= 1e-10 * (1.0 + vv) or stalled):
+        if lb > R and (gap <= rel_gap * (lb - R) or gap <= 1e-10 * (1.0 + vv) or stalled):
             sx = sy = sz = 0.0
             for i in range(n):
                 sx += L[i] * S[8 + i, 0]
                 sy += L[i] * S[8 + i, 1]
                 sz += L[i] * S[8 + i, 2]
             slope = (vx * sx + vy * sy + vz * sz) / vv
+            S[12, 0], S[12, 1], S[12, 2] = sx, sy, sz
             return _SEPARATED, n, lb, slope
         if gap <= 1e-10 * (1.0 + vv) or stalled:
             return _UNDECIDED, n, lb, 0.0
@@ -642,40 +652,140 @@ def _gjk(kind, q, p, reg, r, R, S, L, n):
 
 
 @njit(cache=True)
+def _ray_sphere(cx, cy, cz, r, ux, uy, uz):
+    b = ux * cx + uy * cy + uz * cz
+    disc = b * b - (cx * cx + cy * cy + cz * cz - r * r)
+    if disc < 0.0:
+        return np.inf
+    t = b - math.sqrt(disc)
+    return t if t >= 0.0 else np.inf
+
+
+@njit(cache=True)
+def _ray_hit(kind, q, p, ux, uy, uz):
+    """First range along the unit ray p + t u that meets the obstacle (capsule, cylinder, box;
+    p outside it), inf if none (a zero-radius capsule is never hit)."""
+    if kind == CAPSULE:
+        r = q[6]
+        if r <= 0.0:
+            return np.inf
+        ax, ay, az = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+        bx, by, bz = q[3] - p[0], q[4] - p[1], q[5] - p[2]
+        t = min(_ray_sphere(ax, ay, az, r, ux, uy, uz), _ray_sphere(bx, by, bz, r, ux, uy, uz))
+        dx, dy, dz = bx - ax, by - ay, bz - az
+        dd = dx * dx + dy * dy + dz * dz
+        if dd > 0.0:
+            md = -(ax * dx + ay * dy + az * dz)
+            nd = ux * dx + uy * dy + uz * dz
+            mn = -(ax * ux + ay * uy + az * uz)
+            a = dd - nd * nd
+            c = dd * (ax * ax + ay * ay + az * az - r * r) - md * md
+            b = dd * mn - nd * md
+            if a > 1e-14 * dd and c > 0.0:
+                disc = b * b - a * c
+                if disc >= 0.0:
+                    tb = (-b - math.sqrt(disc)) / a
+                    s = md + tb * nd
+                    if tb >= 0.0 and 0.0 <= s <= dd and tb < t:
+                        t = tb
+        return t
+    if kind == CYLINDER:
+        ox, oy = p[0] - q[0], p[1] - q[1]
+        r = q[2]
+        a = ux * ux + uy * uy
+        c = ox * ox + oy * oy - r * r
+        if a <= 0.0:
+            if c > 0.0:
+                return np.inf
+            t0, t1 = -np.inf, np.inf
+        else:
+            b = ox * ux + oy * uy
+            disc = b * b - a * c
+            if disc < 0.0:
+                return np.inf
+            sq = math.sqrt(disc)
+            t0, t1 = (-b - sq) / a, (-b + sq) / a
+        z0, z1 = q[3] - p[2], q[4] - p[2]
+        if uz == 0.0:
+            if z0 > 0.0 or z1 < 0.0:
+                return np.inf
+        else:
+            za, zb = z0 / uz, z1 / uz
+            t0 = max(t0, min(za, zb))
+            t1 = min(t1, max(za, zb))
+        t0 = max(t0, 0.0)
+        return t0 if t0 <= t1 else np.inf
+    # BOX: slabs in the box frame
+    c, s = q[6], q[7]
+    vx, vy, vz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+    o0, o1, o2 = c * vx + s * vy, -s * vx + c * vy, vz
+    d0, d1, d2 = c * ux + s * uy, -s * ux + c * uy, uz
+    t0, t1 = 0.0, np.inf
+    for i in range(3):
+        if i == 0:
+            o, d, h = o0, d0, q[3]
+        elif i == 1:
+            o, d, h = o1, d1, q[4]
+        else:
+            o, d, h = o2, d2, q[5]
+        if d == 0.0:
+            if o < -h or o > h:
+                return np.inf
+        else:
+            ta, tb = (-h - o) / d, (h - o) / d
+            t0 = max(t0, min(ta, tb))
+            t1 = min(t1, max(ta, tb))
+    return t0 if t0 <= t1 else np.inf
+
+
+@njit(cache=True)
 def _generic_range(kind, q, p, reg, lo, cap, R):
     """Certified lower bound (within RANGE_TOL) of the bin range of a capsule / cylinder / box, given a
-    lower bound ``lo``; -1 when the obstacle misses the bin within ``cap``."""
-    S = np.empty((12, 3))
+    lower bound ``lo``; -1 when the obstacle misses the bin within ``cap``.
+
+    lo only grows on a GJK separation at lo (certified); hi only falls to a ray hit along a
+    direction inside the bin or to a GJK intersection at hi (both certified points of the
+    obstacle in the bin). Newton steps from below on the convex delta(r) move lo.
+    """
+    S = np.empty((13, 3))
     L = np.empty(4)
     qc = np.empty(PARAM_LEN)
     _clip(kind, q, p, 1.0001 * cap + 1e-9, qc)
     q = qc
-    st, n, lb, slope = _gjk(kind, q, p, reg, cap, R, S, L, 0)
-    if st == _SEPARATED:
-        return -1.0
-    hi = cap
-    st, n, lb, slope = _gjk(kind, q, p, reg, lo, R, S, L, n)
+    st, n, lb, slope = _gjk(kind, q, p, reg, lo, R, S, L, 0, _NEWTON_GAP)
     if st != _SEPARATED:
         return lo
-    step = (lb - R) / slope if slope > 1e-12 else -1.0
+    hi = np.inf
     for _ in range(MAX_BRACKET_ITER):
+        if st == _SEPARATED:
+            kx, ky, kz = S[12, 0], S[12, 1], S[12, 2]
+            kn = math.sqrt(kx * kx + ky * ky + kz * kz)
+            if kn > 0.0:
+                t = _ray_hit(kind, q, p, kx / kn, ky / kn, kz / kn)
+                if t < hi:
+                    hi = t
         if hi - lo <= _BRACKET_TOL:
             break
+        step = (lb - R) / slope if (st == _SEPARATED and slope > 1e-12) else -1.0
+        top = min(hi, cap)
         if step > 0.0:
-            cand = lo + step + 0.25 * _BRACKET_TOL
+            cand = lo + max(step, 0.5 * _BRACKET_TOL) if hi > cap else lo + step
+            if hi > cap and step < 0.5 * _BRACKET_TOL:
+                cand = lo + 0.9 * _BRACKET_TOL  # converged without a ray hit: confirm
         else:
-            cand = 0.5 * (lo + hi)
-        if cand >= hi - 0.05 * _BRACKET_TOL:
-            cand = 0.5 * (lo + hi)
-        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n)
+            cand = 0.5 * (lo + hi) if hi <= cap else cap  # not approaching: test the cap
+        if cand >= top:
+            cand = cap if hi > cap else 0.5 * (lo + hi)
+        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, _NEWTON_GAP)
         if st == _UNDECIDED:  # a warm simplex can be too flat: start afresh
-            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, 0)
+            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, 0, _NEWTON_GAP)
         if st == _SEPARATED:
+            if cand >= cap:
+                return -1.0
             lo = cand
-            step = (lb - R) / slope if slope > 1e-12 else -1.0
         else:
             hi = cand
-    return lo
+    return lo if lo <= cap else -1.0
 
 
 # ---------------------------------------------------------------------------- public kernels

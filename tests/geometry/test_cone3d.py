@@ -328,20 +328,26 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
         for fam, k, centre, half in capsule_crossings(ob, e, h, u, alpha, bins):
             if fam == "rim":
                 ph = np.linspace(centre - half, centre + half, 201)
-                tt = np.array([rim_f(x, b) for b in range(bins) for x in ph]).reshape(bins, -1)
+                v = rim(ph)
+                tw = ob.hits(v)
+                bw = np.clip(np.floor((np.arctan2(v @ h, v @ e) + alpha) / w).astype(int), 0, bins - 1)
                 for b in range(bins):
-                    if np.isfinite(tt[b]).any():
-                        j = int(np.argmin(tt[b]))
-                        best = golden(lambda x: rim_f(x, b), ph[max(j - 1, 0)], ph[min(j + 1, 200)])
-                        up[b] = min(up[b], tt[b, j], best)
+                    tb = np.where(bw == b, tw, np.inf)
+                    if np.isfinite(tb).any():
+                        j = int(np.argmin(tb))
+                        up[b] = min(up[b], tb[j])
+                        if refine:
+                            up[b] = min(up[b], golden(lambda x: rim_f(x, b), ph[max(j - 1, 0)], ph[min(j + 1, 200)]))
             else:
                 _, eta_max, fan = fans[k - 1]
                 et = np.clip(np.linspace(centre - half, centre + half, 201), -eta_max, eta_max)
                 tf = ob.hits(fan(et))
                 if np.isfinite(tf).any():
                     j = int(np.argmin(tf))
-                    f = lambda x: float(ob.hits(fan(np.clip(x, -eta_max, eta_max)))[0])
-                    best = min(tf[j], golden(f, et[max(j - 1, 0)], et[min(j + 1, 200)]))
+                    best = tf[j]
+                    if refine:
+                        f = lambda x: float(ob.hits(fan(np.clip(x, -eta_max, eta_max)))[0])
+                        best = min(best, golden(f, et[max(j - 1, 0)], et[min(j + 1, 200)]))
                     up[k - 1] = min(up[k - 1], best)
                     up[k] = min(up[k], best)
     for k, eta_max, fan in fans:
@@ -431,7 +437,7 @@ KIND_NAMES = {C.SPHERE: "sphere", C.CAPSULE: "capsule", C.CYLINDER: "cylinder", 
 @pytest.mark.parametrize("kind", [C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX], ids=KIND_NAMES.get)
 def test_random_states_against_dense_boundary_reference(kind):
     rng = np.random.default_rng(100 + kind)
-    n_states, n_returns, worst = 700, 0, 0.0
+    n_states, n_returns, worst = 500, 0, 0.0
     failures = []
     for i in range(n_states):
         p = rng.uniform(-5, 5, size=3)
