@@ -198,7 +198,7 @@ def _plane_ok(reg, side, x, y, z):
 
 @njit(cache=True)
 def _in_region(reg, x, y, z):
-    return _in_round(reg, x, y, z) and _plane_ok(reg, 0, x, y, z) and _plane_ok(reg, 1, x, y, z)
+    return _in_round(reg, x, y, z) and _plane_ok(reg, np.int64(0), x, y, z) and _plane_ok(reg, np.int64(1), x, y, z)
 
 
 @njit(cache=True)
@@ -240,7 +240,7 @@ def _proj_region(reg, x, y, z):
     dx, dy, dz = reg[_MID], reg[_MID + 1], reg[_MID + 2]
     best = x * x + y * y + z * z
     t, gx, gy, gz = _proj_round_dir(reg, x, y, z)
-    if t > 0.0 and _plane_ok(reg, 0, gx, gy, gz) and _plane_ok(reg, 1, gx, gy, gz):
+    if t > 0.0 and _plane_ok(reg, np.int64(0), gx, gy, gz) and _plane_ok(reg, np.int64(1), gx, gy, gz):
         qx, qy, qz = t * gx, t * gy, t * gz
         d = (x - qx) ** 2 + (y - qy) ** 2 + (z - qz) ** 2
         if d < best:
@@ -519,12 +519,12 @@ def _closest(S, L, n):
         L[0] = 1.0
         return False
     if n == 2:
-        t = _seg_t(S, 0, 1)
+        t = _seg_t(S, np.int64(0), np.int64(1))
         L[0] = 1.0 - t
         L[1] = t
         return False
     if n == 3:
-        L[0], L[1], L[2] = _tri(S, 0, 1, 2)
+        L[0], L[1], L[2] = _tri(S, np.int64(0), np.int64(1), np.int64(2))
         return False
     # outside: the nearest point is on a face through the new vertex 3 (the minimum over those
     # three, robust to flat simplices; no progress ends GJK); inside only when the origin is on
@@ -752,7 +752,7 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
     qc = np.empty(PARAM_LEN)
     _clip(kind, q, p, 1.0001 * cap + 1e-9, qc)
     q = qc
-    st, n, lb, slope = _gjk(kind, q, p, reg, lo, R, S, L, 0, _NEWTON_GAP)
+    st, n, lb, slope = _gjk(kind, q, p, reg, lo, R, S, L, np.int64(0), _NEWTON_GAP)
     if st != _SEPARATED:
         return lo
     hi = np.inf
@@ -778,7 +778,7 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
             cand = cap if hi > cap else 0.5 * (lo + hi)
         st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, _NEWTON_GAP)
         if st == _UNDECIDED:  # a warm simplex can be too flat: start afresh
-            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, 0, _NEWTON_GAP)
+            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), _NEWTON_GAP)
         if st == _SEPARATED:
             if cand >= cap:
                 return -1.0
@@ -789,7 +789,13 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
 
 
 # ---------------------------------------------------------------------------- public kernels
-@njit(cache=True)
+#: Explicit signatures: one compiled version whatever the callers pass (a literal kind code or
+#: bin count would otherwise compile a specialisation of its own); arrays of any layout.
+_SIG_OBSTACLE = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:])"
+_SIG_GROUND = "void(float64[:], float64[:], float64, float64, int64, float64[:])"
+
+
+@njit(_SIG_OBSTACLE, cache=True)
 def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
     """Fold one obstacle into the per-bin ranges ``out`` (module doc: contract and bound)."""
     dx, dy, dz, d0 = _nearest(kind, params, p)
@@ -824,7 +830,7 @@ def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
             out[b] = d
 
 
-@njit(cache=True)
+@njit(_SIG_GROUND, cache=True)
 def ground_range_3d(p, e, half_angle, max_range, bins, out):
     """Fold the solid ground z <= 0 into ``out``: range z / max over the bin's unit directions of -v_z."""
     z = p[2]

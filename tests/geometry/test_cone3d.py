@@ -288,6 +288,24 @@ def capsule_crossings(ob, e, h, u, alpha, bins):
     return out
 
 
+def box_edges(ob):
+    cs, sn = math.cos(ob.yaw), math.sin(ob.yaw)
+    rot = np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])  # local -> world
+    corner = lambda s: ob.c + rot @ (np.asarray(s, float) * ob.h)
+    edges = []
+    for axis in range(3):
+        for s1 in (-1, 1):
+            for s2 in (-1, 1):
+                s = [0.0, 0.0, 0.0]
+                o = [i for i in range(3) if i != axis]
+                s[o[0]], s[o[1]] = s1, s2
+                s[axis] = -1
+                a = corner(s)
+                s[axis] = 1
+                edges.append((a, corner(s)))
+    return edges
+
+
 def reference(ob: Obstacle, e, alpha, bins, refine=True):
     """Upper reference per bin (true points of the obstacle in the bin), or zeros if the apex is inside."""
     h, u = frame(e)
@@ -300,6 +318,11 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             up[b] = np.linalg.norm(x0)
     if ob.kind == C.CAPSULE and ob.r == 0.0:
         return np.minimum(up, [wire_reference(ob.a, ob.b, e, h, alpha, bins, b) for b in range(bins)])
+    if ob.kind == C.BOX and refine:
+        # a sliver of a box near an edge crossing the boundary can slip between the rays: the
+        # edges' crossings (exact, as for a wire) are points of the box in the bin too
+        for a, b_ in box_edges(ob):
+            up = np.minimum(up, [wire_reference(a, b_, e, h, alpha, bins, b) for b in range(bins)])
     phi, rim, fans = boundary_rays(e, h, u, alpha, bins)
     dirs = rim(phi)
     t = ob.hits(dirs)
