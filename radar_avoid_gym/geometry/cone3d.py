@@ -756,6 +756,7 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
     if st != _SEPARATED:
         return lo
     hi = np.inf
+    step = (lb - R) / slope if slope > 1e-12 else -1.0  # Newton step from lo (kept until lo moves)
     for _ in range(MAX_BRACKET_ITER):
         if st == _SEPARATED:
             kx, ky, kz = S[12, 0], S[12, 1], S[12, 2]
@@ -766,16 +767,19 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
                     hi = t
         if hi - lo <= _BRACKET_TOL:
             break
-        step = (lb - R) / slope if (st == _SEPARATED and slope > 1e-12) else -1.0
-        top = min(hi, cap)
-        if step > 0.0:
-            cand = lo + max(step, 0.5 * _BRACKET_TOL) if hi > cap else lo + step
-            if hi > cap and step < 0.5 * _BRACKET_TOL:
-                cand = lo + 0.9 * _BRACKET_TOL  # converged without a ray hit: confirm
+        if hi <= cap:
+            # a point is known at hi: Newton from lo, certify just below hi once it gets there
+            cand = lo + step if step > 0.0 else 0.5 * (lo + hi)
+            if cand >= hi:  # the model overshoots (its slope is approximate): bisect
+                cand = 0.5 * (lo + hi)
+            elif cand >= hi - _BRACKET_TOL:
+                cand = hi - 0.9 * _BRACKET_TOL
+        elif step > 0.0:
+            cand = lo + max(step, 0.9 * _BRACKET_TOL)  # converged without a ray hit: confirm
+            if cand >= cap:
+                cand = cap
         else:
-            cand = 0.5 * (lo + hi) if hi <= cap else cap  # not approaching: test the cap
-        if cand >= top:
-            cand = cap if hi > cap else 0.5 * (lo + hi)
+            cand = cap  # not approaching: test the cap
         st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, _NEWTON_GAP)
         if st == _UNDECIDED:  # a warm simplex can be too flat: start afresh
             st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), _NEWTON_GAP)
@@ -783,6 +787,7 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
             if cand >= cap:
                 return -1.0
             lo = cand
+            step = (lb - R) / slope if slope > 1e-12 else -1.0
         else:
             hi = cand
     return lo if lo <= cap else -1.0

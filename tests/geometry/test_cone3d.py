@@ -258,10 +258,28 @@ def wire_reference(a, b, e, h, alpha, bins, bidx):
     return best
 
 
-def capsule_crossings(ob, e, h, u, alpha, bins):
-    """(family, plane, parameter, half window) around each crossing of the axis with the boundary."""
-    a, d, r = ob.a, ob.b - ob.a, ob.r
+def _windows(x, r, e, h, u, alpha, bins):
+    """Ray windows on the rim and on each plane's fan around the direction of the point x."""
     out = []
+    n = np.linalg.norm(x)
+    if n == 0:
+        return out
+    out.append(("rim", 0, math.atan2(x @ u, x @ h), 4 * r / (n * math.sin(alpha)) + 1e-3))
+    w = 2 * alpha / bins
+    for k in range(1, bins):
+        psi = -alpha + k * w
+        m = math.cos(psi) * e + math.sin(psi) * h
+        out.append(("fan", k, math.atan2(x @ u, x @ m), 4 * r / n + 1e-3))
+    return out
+
+
+def capsule_crossings(ob, e, h, u, alpha, bins):
+    """(family, plane, parameter, half window) around each crossing of the axis with the boundary
+    and around the ends (a sphere: its centre)."""
+    if ob.kind == C.SPHERE:
+        return _windows(ob.c, ob.r, e, h, u, alpha, bins)
+    a, d, r = ob.a, ob.b - ob.a, ob.r
+    out = _windows(ob.a, r, e, h, u, alpha, bins) + _windows(ob.b, r, e, h, u, alpha, bins)
     ca2 = math.cos(alpha) ** 2
     A = (d @ e) ** 2 - ca2 * (d @ d)
     B = 2 * ((a @ e) * (d @ e) - ca2 * (a @ d))
@@ -318,6 +336,9 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             up[b] = np.linalg.norm(x0)
     if ob.kind == C.CAPSULE and ob.r == 0.0:
         return np.minimum(up, [wire_reference(ob.a, ob.b, e, h, alpha, bins, b) for b in range(bins)])
+    if ob.kind == C.CYLINDER and ob.r == 0.0:  # a vertical segment
+        a, b_ = np.array([*ob.cxy, ob.z0]), np.array([*ob.cxy, ob.z1])
+        return np.minimum(up, [wire_reference(a, b_, e, h, alpha, bins, b) for b in range(bins)])
     if ob.kind == C.BOX and refine:
         # a sliver of a box near an edge crossing the boundary can slip between the rays: the
         # edges' crossings (exact, as for a wire) are points of the box in the bin too
@@ -345,9 +366,9 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             up[b] = min(up[b], t[i])
             if refine:
                 up[b] = min(up[b], golden(lambda ph: rim_f(ph, b), phi[i] - dphi, phi[i] + dphi))
-    if ob.kind == C.CAPSULE:
-        # a thin capsule can slip between the boundary rays: add windows of rays around the
-        # crossings of its axis with the cone and the planes
+    if ob.kind in (C.SPHERE, C.CAPSULE):
+        # a thin capsule or a small sphere can slip between the boundary rays: add windows of
+        # rays around the crossings of its axis with the cone and the planes, and its ends
         for fam, k, centre, half in capsule_crossings(ob, e, h, u, alpha, bins):
             if fam == "rim":
                 ph = np.linspace(centre - half, centre + half, 201)
@@ -424,7 +445,7 @@ def random_obstacle(rng, kind, p, e, alpha):
         r = rng.choice([0.0, 0.02, rng.uniform(0.0, 1.5)])
         q[:7] = [*(c - half * d), *(c + half * d), r]
     elif kind == C.CYLINDER:
-        r = rng.choice([rng.uniform(0.05, 0.5), rng.uniform(0.5, 3.0)])
+        r = rng.choice([rng.uniform(0.05, 0.5), rng.uniform(0.5, 3.0)]) if rng.random() > 0.05 else 0.0
         z0 = c[2] - rng.uniform(0.0, 12.0)
         z1 = c[2] + rng.uniform(0.01, 12.0)
         q[:5] = [c[0], c[1], r, z0, z1]
@@ -432,6 +453,8 @@ def random_obstacle(rng, kind, p, e, alpha):
         hext = rng.uniform(0.02, 5.0, size=3)
         if rng.random() < 0.2:
             hext[rng.integers(3)] = rng.uniform(0.001, 0.05)  # thin slab
+        elif rng.random() < 0.06:
+            hext[rng.choice(3, size=int(rng.integers(1, 3)), replace=False)] = 0.0  # a rectangle or a segment
         yaw = rng.uniform(-np.pi, np.pi)
         q[:8] = [*c, *hext, math.cos(yaw), math.sin(yaw)]
     return q
