@@ -483,7 +483,7 @@ KIND_NAMES = {C.SPHERE: "sphere", C.CAPSULE: "capsule", C.CYLINDER: "cylinder", 
 @pytest.mark.parametrize("kind", [C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX], ids=KIND_NAMES.get)
 def test_random_states_against_dense_boundary_reference(kind):
     rng = np.random.default_rng(100 + kind)
-    n_states, n_returns, worst = 500, 0, 0.0
+    n_states, n_returns, n_inside, worst = 500, 0, 0, 0.0
     failures = []
     for i in range(n_states):
         p = rng.uniform(-5, 5, size=3)
@@ -494,17 +494,19 @@ def test_random_states_against_dense_boundary_reference(kind):
         got, ref, bad = check_state(kind, q, p, e, alpha, bins)
         seen = ref < R
         n_returns += int(seen.sum())
+        n_inside += int(np.all(ref == 0.0))
         if np.any(seen):
             worst = max(worst, float(np.max(ref[seen] - got[seen])))
         if np.any(bad):
             failures.append((i, got.tolist(), ref.tolist(), q.tolist(), p.tolist(), e.tolist(), alpha, bins))
     assert not failures, failures[:3]
     assert n_returns > n_states // 3  # the states do exercise returns
+    assert n_inside >= 2  # and radars inside obstacles
     assert worst <= TOL
 
 
 def test_wires_and_points_exact():
-    """Zero-radius capsules (exact crossing reference) and zero-radius spheres (points)."""
+    """Zero-radius capsules, cylinders and flat boxes (exact crossing reference) and points."""
     rng = np.random.default_rng(7)
     fails = []
     for i in range(600):
@@ -518,6 +520,23 @@ def test_wires_and_points_exact():
         if np.any(bad):
             fails.append((i, got, ref))
     assert not fails, fails[:3]
+    # vertical segments (cylinders of radius 0) and boxes flattened to a segment, against the
+    # exact crossing reference of their segment
+    for i in range(300):
+        p = rng.uniform(-5, 5, size=3)
+        e = random_axis(rng)
+        alpha = rng.uniform(math.radians(3), math.radians(80))
+        bins = int(rng.choice([1, 2, 3, 5]))
+        c = p + random_unit(rng) * rng.uniform(0.5, 15.0)
+        z0, z1 = c[2] - rng.uniform(0, 10), c[2] + rng.uniform(0, 10)
+        h, _ = frame(e)
+        seg = np.array([c[0], c[1], z0]) - p, np.array([c[0], c[1], z1]) - p
+        ref = np.minimum([wire_reference(*seg, e, h, alpha, bins, b) for b in range(bins)], R)
+        cyl = scan(C.CYLINDER, np.array([c[0], c[1], 0.0, z0, z1, 0, 0, 0]), p, e, alpha, bins)
+        yaw = rng.uniform(-np.pi, np.pi)
+        box = scan(C.BOX, np.array([c[0], c[1], 0.5 * (z0 + z1), 0, 0, 0.5 * (z1 - z0), math.cos(yaw), math.sin(yaw)]), p, e, alpha, bins)
+        for got in (cyl, box):
+            assert np.all(got <= ref + EPS) and np.all(got >= ref - TOL - EPS), (i, got, ref)
     # a point obstacle is seen exactly where it lies in a bin, nowhere else
     e = np.array([1.0, 0.0, 0.0])
     alpha = math.radians(20)
@@ -647,3 +666,24 @@ def test_callable_from_njit():
     C.obstacle_range_3d(C.CAPSULE, q2, p, e, a, R, 3, ref)
     C.ground_range_3d(p, e, a, R, 3, ref)
     assert np.array_equal(out, ref) and np.all(out < R)
+
+
+def test_bin_projection_is_the_nearest_point_of_the_bin():
+    """The projection onto a bin (the closed form behind everything) lies in the bin and no
+    sampled point of the bin is nearer."""
+    rng = np.random.default_rng(13)
+    for _ in range(200):
+        e = random_axis(rng)
+        alpha = rng.uniform(math.radians(1), math.radians(85))
+        bins = int(rng.choice([1, 2, 3, 5]))
+        b = int(rng.integers(bins))
+        h, u = frame(e)
+        x = rng.normal(size=3) * rng.choice([1e-3, 1.0, 10.0])
+        q = C.bin_projection(np.zeros(3), e, alpha, bins, b, x)
+        assert in_bin(q, e, h, alpha, bins, b)[0]  # to rounding (1e-9 rad)
+        v = rng.normal(size=(4000, 3))
+        v /= np.linalg.norm(v, axis=1)[:, None]
+        v = v[in_bin(v, e, h, alpha, bins, b, slack=0.0)]
+        t = np.maximum(v @ x, 0.0)
+        sampled = min(np.linalg.norm(x - t[:, None] * v, axis=1).min(initial=np.inf), np.linalg.norm(x))
+        assert np.linalg.norm(x - q) <= sampled + 1e-12
