@@ -306,6 +306,74 @@ def _sphere_bin(reg, cx, cy, cz, r):
     return max(rho - math.sqrt(r * r - d2), 0.0)
 
 
+@njit(cache=True)
+def _dist_k(reg, cap, x, y, z, dx, dy, dz):
+    """(f, f'): distance from (x, y, z) to K_cap = bin n ball(cap) and its derivative along d."""
+    qx, qy, qz, _, _, _ = _proj_region(reg, x, y, z)
+    n = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if n > cap:
+        f = cap / n
+        qx, qy, qz = f * qx, f * qy, f * qz
+    vx, vy, vz = x - qx, y - qy, z - qz
+    f = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if f <= 0.0:
+        return 0.0, 0.0
+    return f, (vx * dx + vy * dy + vz * dz) / f
+
+
+@njit(cache=True)
+def _segment_lower_bound(reg, cap, ax, ay, az, dx, dy, dz, radius):
+    """Certified lower bound of min over t in [0, 1] of dist(a + t d, K_cap), a convex function of t
+    (Kelley's cutting planes with the closed-form gradient, at most 6 evaluations); it stops as soon
+    as the bound exceeds ``radius`` (the segment's capsule then misses the bin within cap) or a
+    point within ``radius`` is found (then it returns that distance, <= radius)."""
+    f0, g0 = _dist_k(reg, cap, ax, ay, az, dx, dy, dz)
+    if f0 <= radius or g0 >= 0.0:
+        return f0
+    f1, g1 = _dist_k(reg, cap, ax + dx, ay + dy, az + dz, dx, dy, dz)
+    if f1 <= radius or g1 <= 0.0:
+        return f1
+    t0, t1 = 0.0, 1.0
+    lb = 0.0
+    for _ in range(4):
+        den = g0 - g1
+        if not den < 0.0:
+            return min(f0, f1)
+        tc = (f1 - g1 * t1 - f0 + g0 * t0) / den
+        tc = min(max(tc, t0), t1)
+        lb = f0 + g0 * (tc - t0)
+        if lb > radius:
+            return lb
+        f, g = _dist_k(reg, cap, ax + tc * dx, ay + tc * dy, az + tc * dz, dx, dy, dz)
+        if f <= radius:
+            return f
+        if g >= 0.0:
+            t1, f1, g1 = tc, f, g
+        else:
+            t0, f0, g0 = tc, f, g
+    return max(lb, 0.0)
+
+
+@njit(cache=True)
+def _box_separated(reg, cap, q, p, cx, cy, cz):
+    """True when the plane normal to w = c - P_K(c) (c the box centre, K = bin n ball(cap))
+    separates the box from K: min over the box of w.x > max over K of w.x (a certificate)."""
+    qx, qy, qz, _, _, _ = _proj_region(reg, cx, cy, cz)
+    n = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if n > cap:
+        f = cap / n
+        qx, qy, qz = f * qx, f * qy, f * qz
+    wx, wy, wz = cx - qx, cy - qy, cz - qz
+    if wx == 0.0 and wy == 0.0 and wz == 0.0:
+        return False
+    c, s = q[6], q[7]
+    low = wx * cx + wy * cy + wz * cz
+    low -= q[3] * abs(c * wx + s * wy) + q[4] * abs(-s * wx + c * wy) + q[5] * abs(wz)
+    px, py, pz, _, _, _ = _proj_region(reg, wx, wy, wz)
+    high = cap * math.sqrt(px * px + py * py + pz * pz)
+    return low > high
+
+
 # ---------------------------------------------------------------------------- obstacles
 @njit(cache=True)
 def _nearest(kind, q, p):
@@ -829,6 +897,20 @@ def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
             continue
         dbs = _sphere_bin(reg, bcx, bcy, bcz, brad)
         if not dbs <= cap:
+            continue
+        if kind == CAPSULE or kind == CYLINDER:
+            # exact rejection by the obstacle's capsule (a cylinder's: its axis, radius r)
+            if kind == CAPSULE:
+                ax, ay, az = params[0] - p[0], params[1] - p[1], params[2] - p[2]
+                sx, sy, sz = params[3] - params[0], params[4] - params[1], params[5] - params[2]
+            else:
+                ax, ay, az = params[0] - p[0], params[1] - p[1], params[3] - p[2]
+                sx, sy, sz = 0.0, 0.0, params[4] - params[3]
+            if _segment_lower_bound(reg, cap, ax, ay, az, sx, sy, sz, params[6] if kind == CAPSULE else params[2]) > (
+                params[6] if kind == CAPSULE else params[2]
+            ):
+                continue
+        elif kind == BOX and _box_separated(reg, cap, params, p, bcx, bcy, bcz):
             continue
         d = _generic_range(kind, params, p, reg, max(d0, dbs), cap, radius)
         if d >= 0.0 and d < out[b]:
