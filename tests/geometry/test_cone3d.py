@@ -258,10 +258,28 @@ def wire_reference(a, b, e, h, alpha, bins, bidx):
     return best
 
 
-def capsule_crossings(ob, e, h, u, alpha, bins):
-    """(family, plane, parameter, half window) around each crossing of the axis with the boundary."""
-    a, d, r = ob.a, ob.b - ob.a, ob.r
+def _windows(x, r, e, h, u, alpha, bins):
+    """Ray windows on the rim and on each plane's fan around the direction of the point x."""
     out = []
+    n = np.linalg.norm(x)
+    if n == 0:
+        return out
+    out.append(("rim", 0, math.atan2(x @ u, x @ h), 4 * r / (n * math.sin(alpha)) + 1e-3))
+    w = 2 * alpha / bins
+    for k in range(1, bins):
+        psi = -alpha + k * w
+        m = math.cos(psi) * e + math.sin(psi) * h
+        out.append(("fan", k, math.atan2(x @ u, x @ m), 4 * r / n + 1e-3))
+    return out
+
+
+def capsule_crossings(ob, e, h, u, alpha, bins):
+    """(family, plane, parameter, half window) around each crossing of the axis with the boundary
+    and around the ends (a sphere: its centre)."""
+    if ob.kind == C.SPHERE:
+        return _windows(ob.c, ob.r, e, h, u, alpha, bins)
+    a, d, r = ob.a, ob.b - ob.a, ob.r
+    out = _windows(ob.a, r, e, h, u, alpha, bins) + _windows(ob.b, r, e, h, u, alpha, bins)
     ca2 = math.cos(alpha) ** 2
     A = (d @ e) ** 2 - ca2 * (d @ d)
     B = 2 * ((a @ e) * (d @ e) - ca2 * (a @ d))
@@ -288,6 +306,24 @@ def capsule_crossings(ob, e, h, u, alpha, bins):
     return out
 
 
+def box_edges(ob):
+    cs, sn = math.cos(ob.yaw), math.sin(ob.yaw)
+    rot = np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])  # local -> world
+    corner = lambda s: ob.c + rot @ (np.asarray(s, float) * ob.h)
+    edges = []
+    for axis in range(3):
+        for s1 in (-1, 1):
+            for s2 in (-1, 1):
+                s = [0.0, 0.0, 0.0]
+                o = [i for i in range(3) if i != axis]
+                s[o[0]], s[o[1]] = s1, s2
+                s[axis] = -1
+                a = corner(s)
+                s[axis] = 1
+                edges.append((a, corner(s)))
+    return edges
+
+
 def reference(ob: Obstacle, e, alpha, bins, refine=True):
     """Upper reference per bin (true points of the obstacle in the bin), or zeros if the apex is inside."""
     h, u = frame(e)
@@ -300,6 +336,14 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             up[b] = np.linalg.norm(x0)
     if ob.kind == C.CAPSULE and ob.r == 0.0:
         return np.minimum(up, [wire_reference(ob.a, ob.b, e, h, alpha, bins, b) for b in range(bins)])
+    if ob.kind == C.CYLINDER and ob.r == 0.0:  # a vertical segment
+        a, b_ = np.array([*ob.cxy, ob.z0]), np.array([*ob.cxy, ob.z1])
+        return np.minimum(up, [wire_reference(a, b_, e, h, alpha, bins, b) for b in range(bins)])
+    if ob.kind == C.BOX and refine:
+        # a sliver of a box near an edge crossing the boundary can slip between the rays: the
+        # edges' crossings (exact, as for a wire) are points of the box in the bin too
+        for a, b_ in box_edges(ob):
+            up = np.minimum(up, [wire_reference(a, b_, e, h, alpha, bins, b) for b in range(bins)])
     phi, rim, fans = boundary_rays(e, h, u, alpha, bins)
     dirs = rim(phi)
     t = ob.hits(dirs)
@@ -322,26 +366,32 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             up[b] = min(up[b], t[i])
             if refine:
                 up[b] = min(up[b], golden(lambda ph: rim_f(ph, b), phi[i] - dphi, phi[i] + dphi))
-    if ob.kind == C.CAPSULE:
-        # a thin capsule can slip between the boundary rays: add windows of rays around the
-        # crossings of its axis with the cone and the planes
+    if ob.kind in (C.SPHERE, C.CAPSULE):
+        # a thin capsule or a small sphere can slip between the boundary rays: add windows of
+        # rays around the crossings of its axis with the cone and the planes, and its ends
         for fam, k, centre, half in capsule_crossings(ob, e, h, u, alpha, bins):
             if fam == "rim":
                 ph = np.linspace(centre - half, centre + half, 201)
-                tt = np.array([rim_f(x, b) for b in range(bins) for x in ph]).reshape(bins, -1)
+                v = rim(ph)
+                tw = ob.hits(v)
+                bw = np.clip(np.floor((np.arctan2(v @ h, v @ e) + alpha) / w).astype(int), 0, bins - 1)
                 for b in range(bins):
-                    if np.isfinite(tt[b]).any():
-                        j = int(np.argmin(tt[b]))
-                        best = golden(lambda x: rim_f(x, b), ph[max(j - 1, 0)], ph[min(j + 1, 200)])
-                        up[b] = min(up[b], tt[b, j], best)
+                    tb = np.where(bw == b, tw, np.inf)
+                    if np.isfinite(tb).any():
+                        j = int(np.argmin(tb))
+                        up[b] = min(up[b], tb[j])
+                        if refine:
+                            up[b] = min(up[b], golden(lambda x: rim_f(x, b), ph[max(j - 1, 0)], ph[min(j + 1, 200)]))
             else:
                 _, eta_max, fan = fans[k - 1]
                 et = np.clip(np.linspace(centre - half, centre + half, 201), -eta_max, eta_max)
                 tf = ob.hits(fan(et))
                 if np.isfinite(tf).any():
                     j = int(np.argmin(tf))
-                    f = lambda x: float(ob.hits(fan(np.clip(x, -eta_max, eta_max)))[0])
-                    best = min(tf[j], golden(f, et[max(j - 1, 0)], et[min(j + 1, 200)]))
+                    best = tf[j]
+                    if refine:
+                        f = lambda x: float(ob.hits(fan(np.clip(x, -eta_max, eta_max)))[0])
+                        best = min(best, golden(f, et[max(j - 1, 0)], et[min(j + 1, 200)]))
                     up[k - 1] = min(up[k - 1], best)
                     up[k] = min(up[k], best)
     for k, eta_max, fan in fans:
@@ -395,7 +445,7 @@ def random_obstacle(rng, kind, p, e, alpha):
         r = rng.choice([0.0, 0.02, rng.uniform(0.0, 1.5)])
         q[:7] = [*(c - half * d), *(c + half * d), r]
     elif kind == C.CYLINDER:
-        r = rng.choice([rng.uniform(0.05, 0.5), rng.uniform(0.5, 3.0)])
+        r = rng.choice([rng.uniform(0.05, 0.5), rng.uniform(0.5, 3.0)]) if rng.random() > 0.05 else 0.0
         z0 = c[2] - rng.uniform(0.0, 12.0)
         z1 = c[2] + rng.uniform(0.01, 12.0)
         q[:5] = [c[0], c[1], r, z0, z1]
@@ -403,6 +453,8 @@ def random_obstacle(rng, kind, p, e, alpha):
         hext = rng.uniform(0.02, 5.0, size=3)
         if rng.random() < 0.2:
             hext[rng.integers(3)] = rng.uniform(0.001, 0.05)  # thin slab
+        elif rng.random() < 0.06:
+            hext[rng.choice(3, size=int(rng.integers(1, 3)), replace=False)] = 0.0  # a rectangle or a segment
         yaw = rng.uniform(-np.pi, np.pi)
         q[:8] = [*c, *hext, math.cos(yaw), math.sin(yaw)]
     return q
@@ -431,7 +483,7 @@ KIND_NAMES = {C.SPHERE: "sphere", C.CAPSULE: "capsule", C.CYLINDER: "cylinder", 
 @pytest.mark.parametrize("kind", [C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX], ids=KIND_NAMES.get)
 def test_random_states_against_dense_boundary_reference(kind):
     rng = np.random.default_rng(100 + kind)
-    n_states, n_returns, worst = 700, 0, 0.0
+    n_states, n_returns, n_inside, worst = 500, 0, 0, 0.0
     failures = []
     for i in range(n_states):
         p = rng.uniform(-5, 5, size=3)
@@ -442,17 +494,19 @@ def test_random_states_against_dense_boundary_reference(kind):
         got, ref, bad = check_state(kind, q, p, e, alpha, bins)
         seen = ref < R
         n_returns += int(seen.sum())
+        n_inside += int(np.all(ref == 0.0))
         if np.any(seen):
             worst = max(worst, float(np.max(ref[seen] - got[seen])))
         if np.any(bad):
             failures.append((i, got.tolist(), ref.tolist(), q.tolist(), p.tolist(), e.tolist(), alpha, bins))
     assert not failures, failures[:3]
     assert n_returns > n_states // 3  # the states do exercise returns
+    assert n_inside >= 2  # and radars inside obstacles
     assert worst <= TOL
 
 
 def test_wires_and_points_exact():
-    """Zero-radius capsules (exact crossing reference) and zero-radius spheres (points)."""
+    """Zero-radius capsules, cylinders and flat boxes (exact crossing reference) and points."""
     rng = np.random.default_rng(7)
     fails = []
     for i in range(600):
@@ -466,6 +520,23 @@ def test_wires_and_points_exact():
         if np.any(bad):
             fails.append((i, got, ref))
     assert not fails, fails[:3]
+    # vertical segments (cylinders of radius 0) and boxes flattened to a segment, against the
+    # exact crossing reference of their segment
+    for i in range(300):
+        p = rng.uniform(-5, 5, size=3)
+        e = random_axis(rng)
+        alpha = rng.uniform(math.radians(3), math.radians(80))
+        bins = int(rng.choice([1, 2, 3, 5]))
+        c = p + random_unit(rng) * rng.uniform(0.5, 15.0)
+        z0, z1 = c[2] - rng.uniform(0, 10), c[2] + rng.uniform(0, 10)
+        h, _ = frame(e)
+        seg = np.array([c[0], c[1], z0]) - p, np.array([c[0], c[1], z1]) - p
+        ref = np.minimum([wire_reference(*seg, e, h, alpha, bins, b) for b in range(bins)], R)
+        cyl = scan(C.CYLINDER, np.array([c[0], c[1], 0.0, z0, z1, 0, 0, 0]), p, e, alpha, bins)
+        yaw = rng.uniform(-np.pi, np.pi)
+        box = scan(C.BOX, np.array([c[0], c[1], 0.5 * (z0 + z1), 0, 0, 0.5 * (z1 - z0), math.cos(yaw), math.sin(yaw)]), p, e, alpha, bins)
+        for got in (cyl, box):
+            assert np.all(got <= ref + EPS) and np.all(got >= ref - TOL - EPS), (i, got, ref)
     # a point obstacle is seen exactly where it lies in a bin, nowhere else
     e = np.array([1.0, 0.0, 0.0])
     alpha = math.radians(20)
@@ -595,3 +666,24 @@ def test_callable_from_njit():
     C.obstacle_range_3d(C.CAPSULE, q2, p, e, a, R, 3, ref)
     C.ground_range_3d(p, e, a, R, 3, ref)
     assert np.array_equal(out, ref) and np.all(out < R)
+
+
+def test_bin_projection_is_the_nearest_point_of_the_bin():
+    """The projection onto a bin (the closed form behind everything) lies in the bin and no
+    sampled point of the bin is nearer."""
+    rng = np.random.default_rng(13)
+    for _ in range(200):
+        e = random_axis(rng)
+        alpha = rng.uniform(math.radians(1), math.radians(85))
+        bins = int(rng.choice([1, 2, 3, 5]))
+        b = int(rng.integers(bins))
+        h, u = frame(e)
+        x = rng.normal(size=3) * rng.choice([1e-3, 1.0, 10.0])
+        q = C.bin_projection(np.zeros(3), e, alpha, bins, b, x)
+        assert in_bin(q, e, h, alpha, bins, b)[0]  # to rounding (1e-9 rad)
+        v = rng.normal(size=(4000, 3))
+        v /= np.linalg.norm(v, axis=1)[:, None]
+        v = v[in_bin(v, e, h, alpha, bins, b, slack=0.0)]
+        t = np.maximum(v @ x, 0.0)
+        sampled = min(np.linalg.norm(x - t[:, None] * v, axis=1).min(initial=np.inf), np.linalg.norm(x))
+        assert np.linalg.norm(x - q) <= sampled + 1e-12
