@@ -388,26 +388,59 @@ def _slot_span(slots, s, px, py):
 
 # ---------------------------------------------------------------------- clearance
 @njit(cache=True)
+def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, pz, xlo, ylo, xhi, yhi, best):
+    """min(best, signed distance to the obstacles filed in the consecutive cells [c_from, c_to])."""
+    for k in range(ib + cells[c_from], ib + cells[c_to + 1]):
+        g = base + items[k]
+        if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
+            continue
+        d = sdf_any(obs, poly, g, dim, px, py, pz)
+        if d < best:
+            best = d
+    return best
+
+
+@njit(cache=True)
 def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, scratch):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
     ``cap`` (m; inf: exact).
 
-    The search box widens from one cell: an answer no larger than the box's half width is
-    exact (every obstacle outside the box is farther), so most queries stop at the first box.
+    The search box widens from one cell, visiting only the ring of cells it adds: an answer
+    no larger than the box's half width is exact (every obstacle within that distance is filed
+    in a visited cell), so most queries stop at the first box.
     """
     best = pz if ground else np.inf
-    if int(slots[s, 1]) > 0:
-        radius = min(slots[s, 8], cap)
-        span = _slot_span(slots, s, px, py)
-        while True:
-            m = box_candidates(slots, cells, items, obs, s, px - radius, py - radius, px + radius, py + radius, scratch)
-            for k in range(m):
-                d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
-                if d < best:
-                    best = d
-            if best <= radius or radius >= cap or radius > span:
-                break
-            radius = min(2.0 * radius, cap)
+    if int(slots[s, 1]) == 0:
+        return min(best, cap)
+    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    nyi = int(ny)
+    radius = min(cs, cap)
+    span = _slot_span(slots, s, px, py)
+    # obstacles whose box misses the largest box cannot matter (their distance exceeds cap)
+    big = cap if cap < np.inf else np.inf
+    bxlo, bylo, bxhi, byhi = px - big, py - big, px + big, py + big
+    p0x, p1x, p0y, p1y = 0, -1, 0, -1  # cells visited so far (empty)
+    while True:
+        i0x, i1x = _cell_range(px - radius, px + radius, ox, cs, nx)
+        i0y, i1y = _cell_range(py - radius, py + radius, oy, cs, ny)
+        if i1x >= i0x and i1y >= i0y:
+            for cx in range(i0x, i1x + 1):
+                c0 = cb + cx * nyi
+                if p1x >= p0x and p0x <= cx <= p1x:
+                    if i0y <= p0y - 1:
+                        best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + i0y, c0 + p0y - 1, dim,
+                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                    if p1y + 1 <= i1y:
+                        best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + p1y + 1, c0 + i1y, dim,
+                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                else:
+                    best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + i0y, c0 + i1y, dim,
+                                        px, py, pz, bxlo, bylo, bxhi, byhi, best)
+            p0x, p1x, p0y, p1y = i0x, i1x, i0y, i1y
+        if best <= radius or radius >= cap or radius > span:
+            break
+        radius = min(2.0 * radius, cap)
     return min(best, cap)
 
 
@@ -537,11 +570,15 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
     pad = max_range * (1.0 - math.cos(step / 2.0)) + 1e-9
     m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
     width = 2.0 * half_angle / bins
-    edges = np.empty((bins + 1, 2))
-    for e in range(bins + 1):
+    # the bin edge directions: two scalars pairs for one bin (no allocation), else a table
+    c, sn = math.cos(half_angle), math.sin(half_angle)
+    rx0, ry0 = c * ex + sn * ey, -sn * ex + c * ey  # edge 0 (rightmost), angle -half_angle
+    rx1, ry1 = c * ex - sn * ey, sn * ex + c * ey  # edge bins (leftmost), angle +half_angle
+    edges = np.empty((bins + 1 if bins > 1 else 0, 2))
+    for e in range(bins + 1 if bins > 1 else 0):
         a = -half_angle + e * width
-        c, sn = math.cos(a), math.sin(a)
-        edges[e, 0], edges[e, 1] = c * ex - sn * ey, sn * ex + c * ey
+        ce, se = math.cos(a), math.sin(a)
+        edges[e, 0], edges[e, 1] = ce * ex - se * ey, se * ex + ce * ey
     inside = False
     for k in range(m):
         g = scratch[k]
@@ -558,6 +595,11 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
                 b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
                 if dist < out[b]:
                     out[b] = dist
+        if bins == 1:
+            t = min(ray_2d(obs, poly, g, px, py, rx0, ry0), ray_2d(obs, poly, g, px, py, rx1, ry1))
+            if t <= max_range and t < out[0]:
+                out[0] = t
+            continue
         for e in range(bins + 1):
             t = ray_2d(obs, poly, g, px, py, edges[e, 0], edges[e, 1])
             if t <= max_range:
