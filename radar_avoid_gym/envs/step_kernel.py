@@ -112,20 +112,22 @@ def _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd):
 
 
 @njit(cache=True)
-def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, rng_row):
+def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges):
     o_pos, o_vel, o_axis, o_goal, o_rng, o_true, o_cc = offs[0], offs[1], offs[3], offs[5], offs[6], offs[7], offs[8]
     r_max, half = prm[5], prm[6]
     p = st[r, o_pos:o_pos + d]
     e = st[r, o_axis:o_axis + d]
     row = st[r, o_true:o_true + bins]
+    hint = np.inf
     if d == 2:
-        scan_row_2d(obs, poly, slots, cells, items, r, p[0], p[1], e[0], e[1], r_max, half, bins, row, scratch)
+        hint = scan_row_2d(obs, poly, slots, cells, items, r, p[0], p[1], e[0], e[1], r_max, half, bins, row,
+                           scratch, edges)
     else:
         scan_row_3d(obs, slots, cells, items, ground, r, p, e, r_max, half, bins, row, scratch)
     for b in range(bins):
         st[r, o_rng + b] = row[b]
     pz = p[2] if d == 3 else 0.0
-    st[r, o_cc] = clearance_row(obs, poly, slots, cells, items, ground, d, r, p[0], p[1], pz, r_max, scratch)
+    st[r, o_cc] = clearance_row(obs, poly, slots, cells, items, ground, d, r, p[0], p[1], pz, r_max, hint)
     # the observation (observation.ObservationLayout.build)
     v_max = prm[0]
     j = 0
@@ -163,6 +165,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
     o_pos, o_vel, o_acc, o_axis, o_start, o_goal = offs[0], offs[1], offs[2], offs[3], offs[4], offs[5]
     o_cc, o_gd = offs[8], offs[9]
     scratch = np.empty(max(items.shape[0], 1), np.int64)
+    edges = np.empty((bins + 1, 2))
     v_max, a_max, tau_v, dt, radius = prm[0], prm[1], prm[2], prm[3], prm[4]
     min_speed, r_avoid, goal_radius = prm[7], prm[8], prm[9]
     old = np.empty(d)
@@ -174,7 +177,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
         if mode == MODE_PLACE:
             if mask[r]:
                 _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
-                _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, 0)
+                _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges)
             continue
         resetting = mask[r]
         # 1. action -> velocity command (non-finite rows: the zero command)
@@ -241,7 +244,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
             dist = st[r, o_gd]
             prev = dist
         # 6. sensing and the observation
-        _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, 0)
+        _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges)
         # 7. reward terms and termination
         success = dist <= goal_radius and not collision and not resetting
         clear = st[r, o_cc] - radius

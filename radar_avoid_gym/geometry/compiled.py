@@ -388,12 +388,27 @@ def _slot_span(slots, s, px, py):
 
 # ---------------------------------------------------------------------- clearance
 @njit(cache=True)
+def _box_gap(obs, g, px, py):
+    """Distance (m) from (px, py) to the x-y bounding box of obstacle ``g`` (0 inside it): a
+    lower bound of the obstacle's signed distance wherever it is positive."""
+    gx = max(obs[g, 9] - px, 0.0, px - obs[g, 11])
+    gy = max(obs[g, 10] - py, 0.0, py - obs[g, 12])
+    return math.sqrt(gx * gx + gy * gy)
+
+
+@njit(cache=True)
 def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, pz, xlo, ylo, xhi, yhi, best):
-    """min(best, signed distance to the obstacles filed in the consecutive cells [c_from, c_to])."""
+    """min(best, signed distance to the obstacles filed in the consecutive cells [c_from, c_to]);
+    an obstacle whose bounding box lies outside p's reach, at ``best`` or farther, is not
+    evaluated (its distance is at least that of its box, so it cannot lower ``best``)."""
     for k in range(ib + cells[c_from], ib + cells[c_to + 1]):
         g = base + items[k]
         if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
             continue
+        if int(obs[g, 0]) != CIRCLE:
+            gap = _box_gap(obs, g, px, py)
+            if gap > 0.0 and gap >= best:
+                continue
         d = sdf_any(obs, poly, g, dim, px, py, pz)
         if d < best:
             best = d
@@ -401,29 +416,33 @@ def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, p
 
 
 @njit(cache=True)
-def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, scratch):
+def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, hint):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
-    ``cap`` (m; inf: exact).
+    ``cap`` (m; inf: exact). ``hint``: a known upper bound of the answer (inf: none), e.g. the
+    distance to an obstacle point the radar scan found; it only sets the first search box.
 
-    The search box widens from one cell, visiting only the ring of cells it adds: an answer
-    no larger than the box's half width is exact (every obstacle within that distance is filed
-    in a visited cell), so most queries stop at the first box.
+    The search box widens from one cell (or the hint), visiting only the ring of cells each
+    widening adds. An answer no larger than the margin of the visited block of cells (the
+    distance from p to its nearest inner edge; the grid's outer edges do not count, no
+    obstacle lies beyond them) is exact: every obstacle within that distance is filed in a
+    visited cell. A widening goes straight to the best distance found so far, so most queries
+    walk one or two boxes.
     """
     best = pz if ground else np.inf
     if int(slots[s, 1]) == 0:
         return min(best, cap)
     base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
     nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
-    nyi = int(ny)
-    radius = min(cs, cap)
+    nyi, nxi = int(ny), int(nx)
+    radius = min(cs, cap, hint)
     span = _slot_span(slots, s, px, py)
     # obstacles whose box misses the largest box cannot matter (their distance exceeds cap)
-    big = cap if cap < np.inf else np.inf
-    bxlo, bylo, bxhi, byhi = px - big, py - big, px + big, py + big
+    bxlo, bylo, bxhi, byhi = px - cap, py - cap, px + cap, py + cap
     p0x, p1x, p0y, p1y = 0, -1, 0, -1  # cells visited so far (empty)
     while True:
         i0x, i1x = _cell_range(px - radius, px + radius, ox, cs, nx)
         i0y, i1y = _cell_range(py - radius, py + radius, oy, cs, ny)
+        margin = radius
         if i1x >= i0x and i1y >= i0y:
             for cx in range(i0x, i1x + 1):
                 c0 = cb + cx * nyi
@@ -438,18 +457,28 @@ def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, ca
                     best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + i0y, c0 + i1y, dim,
                                         px, py, pz, bxlo, bylo, bxhi, byhi, best)
             p0x, p1x, p0y, p1y = i0x, i1x, i0y, i1y
-        if best <= radius or radius >= cap or radius > span:
+            margin = np.inf
+            if i0x > 0:
+                margin = min(margin, px - (ox + i0x * cs))
+            if i1x < nxi - 1:
+                margin = min(margin, ox + (i1x + 1) * cs - px)
+            if i0y > 0:
+                margin = min(margin, py - (oy + i0y * cs))
+            if i1y < nyi - 1:
+                margin = min(margin, oy + (i1y + 1) * cs - py)
+            margin = max(margin, radius)
+        if best <= margin or radius >= cap or radius > span:
             break
-        radius = min(2.0 * radius, cap)
+        grown = best if best < np.inf else max(2.0 * radius, cs)
+        radius = min(max(grown, radius * 1.0000001 + 1e-9), cap)
     return min(best, cap)
 
 
 @njit(cache=True)
 def clearance_batch(obs, poly, slots, cells, items, ground, dim, slot_of, points, cap, out):
-    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(points.shape[0]):
         pz = points[r, 2] if dim == 3 else 0.0
-        out[r] = clearance_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], points[r, 0], points[r, 1], pz, cap, scratch)
+        out[r] = clearance_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], points[r, 0], points[r, 1], pz, cap, np.inf)
 
 
 # ---------------------------------------------------------------------- swept collision
@@ -548,43 +577,69 @@ def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, ra
 
 # ---------------------------------------------------------------------- 2D radar scan
 @njit(cache=True)
-def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, half_angle, bins, out, scratch):
+def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, half_angle, bins, out, scratch, edges):
     """Range (m) of the nearest obstacle point in each of ``bins`` equal slices of the sector of
-    half angle ``half_angle`` about the unit axis (ex, ey), written into ``out`` (bins,);
-    ``max_range`` where a slice sees nothing; 0 everywhere when p is inside an obstacle.
-    Bin 0 is the rightmost (most clockwise) slice."""
+    half angle ``half_angle`` (< pi/2) about the unit axis (ex, ey), written into ``out``
+    (bins,); ``max_range`` where a slice sees nothing; 0 everywhere when p is inside an
+    obstacle. Bin 0 is the rightmost (most clockwise) slice. ``edges``: float64 work space of
+    (bins + 1, 2). Returns the smallest distance from p to an obstacle it evaluated (inf if
+    none): an upper bound of the clearance.
+
+    A candidate from the grid is rejected before the exact tests when a disc holding it (its
+    own for a circle, else the disc about its bounding box) lies wholly outside one of the
+    sector's two edge half-planes, or farther than every bin's current range."""
     for b in range(bins):
         out[b] = max_range
+    seen = np.inf
     if int(slots[s, 1]) == 0:
-        return
-    # the sector's x-y box: apex and 9 rim samples, padded for the arc between them
-    xlo, ylo, xhi, yhi = px, py, px, py
-    step = 2.0 * half_angle / 8.0
-    for k in range(9):
-        a = -half_angle + k * step
-        c, sn = math.cos(a), math.sin(a)
-        rx = px + max_range * (c * ex - sn * ey)
-        ry = py + max_range * (sn * ex + c * ey)
-        xlo, xhi = min(xlo, rx), max(xhi, rx)
-        ylo, yhi = min(ylo, ry), max(yhi, ry)
-    pad = max_range * (1.0 - math.cos(step / 2.0)) + 1e-9
-    m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
-    width = 2.0 * half_angle / bins
-    # the bin edge directions: two scalars pairs for one bin (no allocation), else a table
+        return seen
+    # the sector's x-y box: the apex, the two rim ends, and the arc's extreme point along each
+    # axis direction that lies within the sector (cos of its angle to the axis >= cos half)
     c, sn = math.cos(half_angle), math.sin(half_angle)
     rx0, ry0 = c * ex + sn * ey, -sn * ex + c * ey  # edge 0 (rightmost), angle -half_angle
     rx1, ry1 = c * ex - sn * ey, sn * ex + c * ey  # edge bins (leftmost), angle +half_angle
-    edges = np.empty((bins + 1 if bins > 1 else 0, 2))
-    for e in range(bins + 1 if bins > 1 else 0):
-        a = -half_angle + e * width
-        ce, se = math.cos(a), math.sin(a)
-        edges[e, 0], edges[e, 1] = ce * ex - se * ey, se * ex + ce * ey
+    xlo, xhi = px + max_range * min(0.0, rx0, rx1), px + max_range * max(0.0, rx0, rx1)
+    ylo, yhi = py + max_range * min(0.0, ry0, ry1), py + max_range * max(0.0, ry0, ry1)
+    if ex >= c:
+        xhi = px + max_range
+    if -ex >= c:
+        xlo = px - max_range
+    if ey >= c:
+        yhi = py + max_range
+    if -ey >= c:
+        ylo = py - max_range
+    pad = 1e-9 * (1.0 + max_range + abs(px) + abs(py))
+    m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
+    width = 2.0 * half_angle / bins
+    # outward normals of the two edge lines: the sector is where both n.(x - p) <= 0
+    n0x, n0y = ry0, -rx0
+    n1x, n1y = -ry1, rx1
+    if bins > 1:
+        for e in range(bins + 1):
+            a = -half_angle + e * width
+            ce, se = math.cos(a), math.sin(a)
+            edges[e, 0], edges[e, 1] = ce * ex - se * ey, se * ex + ce * ey
     inside = False
+    far = max_range  # the largest range of any bin (a candidate beyond it cannot matter)
     for k in range(m):
         g = scratch[k]
+        if int(obs[g, 0]) == CIRCLE:
+            cx, cy, rad = obs[g, 1], obs[g, 2], obs[g, 3]
+        else:
+            cx, cy = 0.5 * (obs[g, 9] + obs[g, 11]), 0.5 * (obs[g, 10] + obs[g, 12])
+            hx, hy = 0.5 * (obs[g, 11] - obs[g, 9]), 0.5 * (obs[g, 12] - obs[g, 10])
+            rad = math.sqrt(hx * hx + hy * hy)
+        wx, wy = cx - px, cy - py
+        slack = 1e-9 * (1.0 + rad + abs(wx) + abs(wy))
+        if n0x * wx + n0y * wy > rad + slack or n1x * wx + n1y * wy > rad + slack:
+            continue
+        if math.sqrt(wx * wx + wy * wy) - rad > far + slack:
+            continue
         qx, qy = projection_2d(obs, poly, g, px, py)
         nx, ny = qx - px, qy - py
         dist = math.hypot(nx, ny)
+        if dist < seen:
+            seen = dist
         if dist <= 0.0:
             inside = True
             continue
@@ -599,6 +654,7 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
             t = min(ray_2d(obs, poly, g, px, py, rx0, ry0), ray_2d(obs, poly, g, px, py, rx1, ry1))
             if t <= max_range and t < out[0]:
                 out[0] = t
+            far = out[0]
             continue
         for e in range(bins + 1):
             t = ray_2d(obs, poly, g, px, py, edges[e, 0], edges[e, 1])
@@ -607,17 +663,22 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
                     out[e - 1] = t
                 if e < bins and t < out[e]:
                     out[e] = t
+        far = out[0]
+        for b in range(1, bins):
+            far = max(far, out[b])
     if inside:
         for b in range(bins):
             out[b] = 0.0
+    return seen
 
 
 @njit(cache=True)
 def scan_batch_2d(obs, poly, slots, cells, items, slot_of, p, e, max_range, half_angle, bins, out):
     scratch = np.empty(max(items.shape[0], 1), np.int64)
+    edges = np.empty((bins + 1, 2))
     for r in range(p.shape[0]):
         scan_row_2d(obs, poly, slots, cells, items, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1],
-                    max_range, half_angle, bins, out[r], scratch)
+                    max_range, half_angle, bins, out[r], scratch, edges)
 
 
 # ---------------------------------------------------------------------- grid building
