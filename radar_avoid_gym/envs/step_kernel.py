@@ -93,41 +93,43 @@ def _saturate(x, d, limit):
 
 @njit(cache=True)
 def _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd):
-    tg = np.empty(d)
+    n = 0.0
     for k in range(d):
         st[r, o_pos + k] = st[r, o_start + k]
         st[r, o_vel + k] = 0.0
         st[r, o_acc + k] = 0.0
-        tg[k] = st[r, o_goal + k] - st[r, o_start + k]
-    n = 0.0
-    for k in range(d):
-        n += tg[k] * tg[k]
+        t = st[r, o_goal + k] - st[r, o_start + k]
+        n += t * t
     n = math.sqrt(n)
     for k in range(d):
         if n > 0.0:
-            st[r, o_axis + k] = tg[k] / n
+            st[r, o_axis + k] = (st[r, o_goal + k] - st[r, o_start + k]) / n
         else:
             st[r, o_axis + k] = 1.0 if k == 0 else 0.0
     st[r, o_gd] = n
 
 
 @njit(cache=True)
-def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges):
+def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, p, e):
+    """Scan, clearance and observation of row ``r``. ``row`` (bins,), ``p``, ``e`` (3,): float64
+    work space allocated once per kernel call (no array views or allocations per row)."""
     o_pos, o_vel, o_axis, o_goal, o_rng, o_true, o_cc = offs[0], offs[1], offs[3], offs[5], offs[6], offs[7], offs[8]
     r_max, half = prm[5], prm[6]
-    p = st[r, o_pos:o_pos + d]
-    e = st[r, o_axis:o_axis + d]
-    row = st[r, o_true:o_true + bins]
+    px, py = st[r, o_pos], st[r, o_pos + 1]
+    pz = st[r, o_pos + 2] if d == 3 else 0.0
     hint = np.inf
     if d == 2:
-        hint = scan_row_2d(obs, poly, slots, cells, items, r, p[0], p[1], e[0], e[1], r_max, half, bins, row,
-                           scratch, edges)
+        hint = scan_row_2d(obs, poly, slots, cells, items, r, px, py, st[r, o_axis], st[r, o_axis + 1], r_max, half,
+                           bins, row, scratch, edges)
     else:
+        for k in range(3):
+            p[k] = st[r, o_pos + k]
+            e[k] = st[r, o_axis + k]
         scan_row_3d(obs, slots, cells, items, ground, r, p, e, r_max, half, bins, row, scratch)
     for b in range(bins):
+        st[r, o_true + b] = row[b]
         st[r, o_rng + b] = row[b]
-    pz = p[2] if d == 3 else 0.0
-    st[r, o_cc] = clearance_row(obs, poly, slots, cells, items, ground, d, r, p[0], p[1], pz, r_max, hint)
+    st[r, o_cc] = clearance_row(obs, poly, slots, cells, items, ground, d, r, px, py, pz, r_max, hint)
     # the observation (observation.ObservationLayout.build)
     v_max = prm[0]
     j = 0
@@ -135,23 +137,23 @@ def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items
         out[r, j] = min(max(row[b] / r_max, 0.0), 1.0)
         j += 1
     for k in range(d):
-        out[r, j] = e[k]
+        out[r, j] = st[r, o_axis + k]
         j += 1
     for k in range(d):
         out[r, j] = min(max(st[r, o_vel + k] / v_max, -1.0), 1.0)
         j += 1
     s = 0.0
     for k in range(d):
-        t = st[r, o_goal + k] - p[k]
+        t = st[r, o_goal + k] - st[r, o_pos + k]
         s += t * t
     dist = math.sqrt(s)
     for k in range(d):
-        out[r, j] = (st[r, o_goal + k] - p[k]) / dist if dist > 0.0 else 0.0
+        out[r, j] = (st[r, o_goal + k] - st[r, o_pos + k]) / dist if dist > 0.0 else 0.0
         j += 1
     out[r, j] = min(dist, GOAL_DISTANCE_SCALE) / GOAL_DISTANCE_SCALE
     j += 1
     if d == 3:
-        out[r, j] = min(max(p[2], 0.0), ALTITUDE_SCALE) / ALTITUDE_SCALE
+        out[r, j] = min(max(pz, 0.0), ALTITUDE_SCALE) / ALTITUDE_SCALE
 
 
 @njit(cache=True)
@@ -166,6 +168,9 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
     o_cc, o_gd = offs[8], offs[9]
     scratch = np.empty(max(items.shape[0], 1), np.int64)
     edges = np.empty((bins + 1, 2))
+    row = np.empty(bins)
+    pbuf = np.empty(3)
+    ebuf = np.empty(3)
     v_max, a_max, tau_v, dt, radius = prm[0], prm[1], prm[2], prm[3], prm[4]
     min_speed, r_avoid, goal_radius = prm[7], prm[8], prm[9]
     old = np.empty(d)
@@ -177,7 +182,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
         if mode == MODE_PLACE:
             if mask[r]:
                 _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
-                _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges)
+                _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, pbuf, ebuf)
             continue
         resetting = mask[r]
         # 1. action -> velocity command (non-finite rows: the zero command)
@@ -244,7 +249,7 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
             dist = st[r, o_gd]
             prev = dist
         # 6. sensing and the observation
-        _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges)
+        _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, pbuf, ebuf)
         # 7. reward terms and termination
         success = dist <= goal_radius and not collision and not resetting
         clear = st[r, o_cc] - radius

@@ -405,11 +405,14 @@ def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, p
         g = base + items[k]
         if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
             continue
-        if int(obs[g, 0]) != CIRCLE:
+        if int(obs[g, 0]) == CIRCLE:  # the common case, without a call
+            dx, dy = px - obs[g, 1], py - obs[g, 2]
+            d = math.sqrt(dx * dx + dy * dy) - obs[g, 3]
+        else:
             gap = _box_gap(obs, g, px, py)
             if gap > 0.0 and gap >= best:
                 continue
-        d = sdf_any(obs, poly, g, dim, px, py, pz)
+            d = sdf_any(obs, poly, g, dim, px, py, pz)
         if d < best:
             best = d
     return best
