@@ -34,17 +34,25 @@ p, e, half_angle, max_range, bins, out)`` and ``ground_range_3d(p, e, half_angle
 max_range, bins, out)`` (the solid half-space z <= 0) update ``out`` (float64[bins]) in
 place: ``out[b] = min(out[b], d_b)`` where d_b is the distance from ``p`` to the nearest
 point of the obstacle inside bin b, applied only where d_b <= max_range; ``p`` inside or
-on the obstacle sets every bin to 0. Inputs are not validated here (the callers do).
+on the obstacle sets every bin to 0. Both have explicit signatures (int64 kind and bins,
+float64 scalars, 1D float64 arrays of any layout), so literal arguments from a caller do not
+compile new versions. Inputs are not validated here (the callers do): ``e`` unit,
+0 < half_angle < pi/2, bins >= 1, len(out) == bins, finite parameters, z_min <= z_max.
 
-Exactness
----------
+Exactness (the stated bound, checked by tests/geometry/test_cone3d.py)
+-------------------------------------------------------------------------
 * Never a return from outside a bin: a bin is written only when a point of the obstacle
-  inside the bin within ``max_range`` is established (closed form, or a GJK simplex that
-  contains the origin / a pair of points within the capsule radius), up to floating-point
-  rounding and an absolute :data:`INTERSECT_EPS` (1e-12 m) for zero-radius cores.
-* Never beyond the true range: the reported value is a certified lower bound of d_b,
-  and it is within :data:`RANGE_TOL` (0.5 mm) of d_b (the stated bound; the tests check
-  it against dense sampling).
+  inside the bin within range is established: a closed form, a ray hit along a direction
+  inside the bin, or a GJK simplex that contains the origin / a pair of points within the
+  capsule radius. Up to floating-point rounding (about 1e-9 m at these scales) and
+  :data:`INTERSECT_EPS` (1e-12 m) for zero-radius cores.
+* Never beyond the true range, and at most :data:`RANGE_TOL` (0.5 mm) below it: the value
+  reported is the lower end of a bracket [lo, hi] of d_b with hi - lo <= 0.4 mm, lo certified
+  by a GJK separation (a separating direction) or by a closed-form lower bound. Spheres and
+  the ground are closed forms, exact to rounding.
+* Known limit: a GJK that stalls numerically (a simplex flattened to rounding, twice in a
+  row) counts as touching; the bracket then closes there, which can only lower the range
+  (never raise it), and only where the obstacle lies within rounding of that range's ball.
 
 Method
 ------
@@ -52,13 +60,19 @@ Projection onto a bin (a closed convex cone C) is closed form (the nearest of th
 candidates on its faces, edges and apex). It gives everything else: the support of
 K_r = C n ball(0, r) in direction w is r P_C(w) / |P_C(w)| (Moreau), the ground's range
 is z / |P_C(-z_hat)|, and a sphere (c, R) is first met at range |q| - sqrt(R^2 - |c - q|^2)
-with q = P_C(c) (none when |c - q| > R). Both are exact. Capsules, cylinders and boxes:
-the obstacle's nearest point when it lies in the bin is exact; an obstacle whose bounding
-sphere misses the bin (closed form) is rejected; otherwise delta(r) = dist(core, K_r) -
+with q = P_C(c) (none when |c - q| > R). Capsules, cylinders and boxes, cheapest first:
+the obstacle's nearest point when it lies in the bin (exact); lower bound dist(p, obstacle)
+>= out[b] (skip); the bounding sphere's range (closed form) beyond range (reject); a capsule
+or a cylinder's axis capsule whose distance to K_range, a convex function along the axis,
+is bounded above its radius by cutting planes (reject); a box with one separating plane
+(reject). Otherwise the obstacle straddles the bin's boundary: delta(r) = dist(core, K_r) -
 radius is convex and decreasing in r with its zero at d_b. GJK on core - K_r (closed-form
-supports) decides delta(r) > 0 with a separating direction (a certificate, so r < d_b) or
-delta(r) <= 0 with a point in both; safeguarded Newton steps from below on delta bracket
-d_b to within ``RANGE_TOL`` and the bracket's lower end is returned.
+supports, warm-started) decides delta(r) > 0 with a separating direction (r < d_b,
+certified) or delta(r) <= 0 with a common point; Newton steps from below on delta move lo,
+closed-form ray casts along the GJK's nearest direction inside the bin move hi, and the
+search ends with a certification just below hi. Obstacles are first clipped to the cube of
+half-side max_range about p (the same points within range), so GJK works at the range's
+scale whatever the obstacle's size.
 """
 
 from __future__ import annotations
@@ -594,16 +608,23 @@ def _closest(S, L, n):
     if n == 3:
         L[0], L[1], L[2] = _tri(S, np.int64(0), np.int64(1), np.int64(2))
         return False
-    # outside: the nearest point is on a face through the new vertex 3 (the minimum over those
-    # three, robust to flat simplices; no progress ends GJK); inside only when the origin is on
-    # the inner side of every face by a margin
+    # outside: the nearest point is on a face through the new vertex 3 whose plane does not have
+    # the origin clearly on its inner side (the minimum over those, robust to flat simplices; no
+    # progress ends GJK); inside only when the origin is on the inner side of every face by a margin
     scale = 0.0
     for i in range(4):
         scale = max(scale, abs(S[i, 0]), abs(S[i, 1]), abs(S[i, 2]))
     margin = 1e-12 * (1.0 + scale)
     best = np.inf
     inside = True
-    for f in range(4):
+    all_faces = False
+    for g in range(8):
+        if g == 4:
+            if inside or best < np.inf:
+                break
+            all_faces = True  # outside only through the old face (rounding): take every new face
+            inside = True
+        f = g % 4
         if f == 0:
             i, j, k, o = 0, 1, 2, 3
         elif f == 1:
@@ -620,8 +641,11 @@ def _closest(S, L, n):
         nz = abx * acy - aby * acx
         sp = -(S[i, 0] * nx + S[i, 1] * ny + S[i, 2] * nz)
         sd = (S[o, 0] - S[i, 0]) * nx + (S[o, 1] - S[i, 1]) * ny + (S[o, 2] - S[i, 2]) * nz
-        if not (sp * sd > 0.0 and abs(sp) > margin * math.sqrt(nx * nx + ny * ny + nz * nz)):
+        mn = margin * math.sqrt(nx * nx + ny * ny + nz * nz)
+        if not (sp * sd > 0.0 and abs(sp) > mn and abs(sd) > mn):  # (a flat simplex is never clear)
             inside = False
+        elif not all_faces:
+            continue  # the origin is clearly on this face's inner side: not its nearest face
         if old:
             continue
         wi, wj, wk = _tri(S, i, j, k)
@@ -848,9 +872,12 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
                 cand = cap
         else:
             cand = cap  # not approaching: test the cap
-        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, _NEWTON_GAP)
+        # a test that ends the search on a separation needs no Newton precision
+        final = cand >= cap or cand >= hi - _BRACKET_TOL
+        gap = 1e300 if final else _NEWTON_GAP
+        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, gap)
         if st == _UNDECIDED:  # a warm simplex can be too flat: start afresh
-            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), _NEWTON_GAP)
+            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), gap)
         if st == _SEPARATED:
             if cand >= cap:
                 return -1.0
