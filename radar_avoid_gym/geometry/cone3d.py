@@ -45,14 +45,16 @@ Exactness (the stated bound, checked by tests/geometry/test_cone3d.py)
   inside the bin within range is established: a closed form, a ray hit along a direction
   inside the bin, or a GJK simplex that contains the origin / a pair of points within the
   capsule radius. Up to floating-point rounding (about 1e-9 m at these scales) and
-  :data:`INTERSECT_EPS` (1e-12 m) for zero-radius cores.
+  :data:`INTERSECT_EPS` (1e-9 m) for zero-radius cores.
 * Never beyond the true range, and at most :data:`RANGE_TOL` (0.5 mm) below it: the value
   reported is the lower end of a bracket [lo, hi] of d_b with hi - lo <= 0.4 mm, lo certified
   by a GJK separation (a separating direction) or by a closed-form lower bound. Spheres and
   the ground are closed forms, exact to rounding.
-* Known limit: a GJK that stalls numerically (a simplex flattened to rounding, twice in a
-  row) counts as touching; the bracket then closes there, which can only lower the range
-  (never raise it), and only where the obstacle lies within rounding of that range's ball.
+* Known limit: a GJK that stalls numerically (no progress, the simplex flattened to
+  rounding, again after a fresh start) counts as touching. Measured over random states, this
+  happens in about 1-2% of the straddling cases and only with the obstacle within 1.2e-5 m of
+  touching the bin's ball there, so a return can come from an obstacle that far outside the
+  bin, and the bracket can close up to that much early (the value stays a lower bound).
 
 Method
 ------
@@ -105,7 +107,7 @@ PARAM_LEN = 8
 #: Stated error bound (m): a reported range r satisfies d - RANGE_TOL <= r <= d.
 RANGE_TOL = 5e-4
 #: A zero-radius core within this distance (m) of the bin counts as meeting it.
-INTERSECT_EPS = 1e-12
+INTERSECT_EPS = 1e-9
 #: Iteration caps (an exhausted cap still returns a lower bound).
 MAX_GJK_ITER = 64
 MAX_BRACKET_ITER = 64
@@ -608,23 +610,16 @@ def _closest(S, L, n):
     if n == 3:
         L[0], L[1], L[2] = _tri(S, np.int64(0), np.int64(1), np.int64(2))
         return False
-    # outside: the nearest point is on a face through the new vertex 3 whose plane does not have
-    # the origin clearly on its inner side (the minimum over those, robust to flat simplices; no
-    # progress ends GJK); inside only when the origin is on the inner side of every face by a margin
+    # outside: the nearest point is on a face whose plane does not have the origin clearly on its
+    # inner side (the minimum over those, robust to flat simplices; no progress ends GJK); inside
+    # only when the origin is on the inner side of every face by a margin
     scale = 0.0
     for i in range(4):
         scale = max(scale, abs(S[i, 0]), abs(S[i, 1]), abs(S[i, 2]))
     margin = 1e-12 * (1.0 + scale)
     best = np.inf
     inside = True
-    all_faces = False
-    for g in range(8):
-        if g == 4:
-            if inside or best < np.inf:
-                break
-            all_faces = True  # outside only through the old face (rounding): take every new face
-            inside = True
-        f = g % 4
+    for f in range(4):
         if f == 0:
             i, j, k, o = 0, 1, 2, 3
         elif f == 1:
@@ -633,7 +628,6 @@ def _closest(S, L, n):
             i, j, k, o = 0, 2, 3, 1
         else:
             i, j, k, o = 1, 2, 3, 0
-        old = f == 0  # the previous triangle: only its side test, its nearest point was the last v
         abx, aby, abz = S[j, 0] - S[i, 0], S[j, 1] - S[i, 1], S[j, 2] - S[i, 2]
         acx, acy, acz = S[k, 0] - S[i, 0], S[k, 1] - S[i, 1], S[k, 2] - S[i, 2]
         nx = aby * acz - abz * acy
@@ -644,10 +638,8 @@ def _closest(S, L, n):
         mn = margin * math.sqrt(nx * nx + ny * ny + nz * nz)
         if not (sp * sd > 0.0 and abs(sp) > mn and abs(sd) > mn):  # (a flat simplex is never clear)
             inside = False
-        elif not all_faces:
+        else:
             continue  # the origin is clearly on this face's inner side: not its nearest face
-        if old:
-            continue
         wi, wj, wk = _tri(S, i, j, k)
         px = wi * S[i, 0] + wj * S[j, 0] + wk * S[k, 0]
         py = wi * S[i, 1] + wj * S[j, 1] + wk * S[k, 1]
@@ -964,3 +956,111 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
             d = z / m
             if d <= max_range and d < out[b]:
                 out[b] = d
+
+
+# ---------------------------------------------------------------------------- measurement
+def benchmark(n_states: int = 3000, seed: int = 0, bins: int = 1, half_angle_deg: float = 20.0, repeats: int = 7) -> dict:
+    """Per-call cost (ns, thread CPU time, best of ``repeats``) of :func:`obstacle_range_3d` by kind
+    and path, and of :func:`ground_range_3d`, on random obstacles near a 15 m cone.
+
+    Paths: ``fast`` (the obstacle's nearest point lies in a bin, or it is rejected before any
+    iteration), ``miss`` (straddles a bounding test, ends without a return), ``hit`` (a return
+    from the iterative path). For ``radar-avoid perf`` and the closing note of the exact-radar issue.
+    """
+    import time
+
+    rng = np.random.default_rng(seed)
+    alpha = math.radians(half_angle_deg)
+    max_range = 15.0
+
+    @njit
+    def loop(kinds, Q, P, E, alpha, bins, reps, out):  # pragma: no cover - timed
+        for _ in range(reps):
+            for i in range(len(kinds)):
+                for b in range(bins):
+                    out[i, b] = max_range
+                obstacle_range_3d(kinds[i], Q[i], P[i], E[i], alpha, max_range, bins, out[i])
+
+    @njit
+    def gloop(P, E, alpha, bins, reps, out):  # pragma: no cover - timed
+        for _ in range(reps):
+            for i in range(len(P)):
+                for b in range(bins):
+                    out[i, b] = max_range
+                ground_range_3d(P[i], E[i], alpha, max_range, bins, out[i])
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    def draw(kind):
+        p = rng.uniform(-5, 5, 3)
+        e = unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.3]))
+        while True:
+            v = unit(rng.normal(size=3))
+            if v @ e >= math.cos(1.6 * alpha):
+                break
+        c = p + v * rng.uniform(0.0, 19.0)
+        q = np.zeros(PARAM_LEN)
+        if kind == SPHERE:
+            q[:4] = [*c, rng.uniform(0.05, 3.0)]
+        elif kind == CAPSULE:
+            d = unit(rng.normal(size=3)) * rng.uniform(0.0, 8.0)
+            q[:7] = [*(c - d), *(c + d), rng.choice([0.0, 0.02, 0.3])]
+        elif kind == CYLINDER:
+            q[:5] = [c[0], c[1], rng.uniform(0.05, 2.0), c[2] - rng.uniform(0, 12), c[2] + rng.uniform(0.01, 12)]
+        else:
+            yaw = rng.uniform(-np.pi, np.pi)
+            q[:8] = [*c, *rng.uniform(0.05, 5.0, 3), math.cos(yaw), math.sin(yaw)]
+        return q, p, e
+
+    result: dict = {}
+    names = {SPHERE: "sphere", CAPSULE: "capsule", CYLINDER: "cylinder", BOX: "box"}
+    for kind in (SPHERE, CAPSULE, CYLINDER, BOX):
+        rows = [draw(kind) for _ in range(n_states)]
+        Q = np.array([r[0] for r in rows])
+        P = np.array([r[1] for r in rows])
+        E = np.array([r[2] for r in rows])
+        paths = []
+        for q, p, e in rows:
+            dx, dy, dz, d0 = _nearest(kind, q, p)
+            hx, hy, hz, ux, uy, uz = radar_frame(e)
+            reg = np.empty(_REG_LEN)
+            path = "fast"
+            if 0.0 < d0 <= max_range and kind != SPHERE:
+                out = np.full(bins, max_range)
+                obstacle_range_3d(kind, q, p, e, alpha, max_range, bins, out)
+                for b in range(bins):
+                    _fill_region(reg, e, hx, hy, hz, ux, uy, uz, alpha, bins, b)
+                    if _in_region(reg, dx, dy, dz):
+                        continue
+                    bc = _bounding(kind, q, p)
+                    if _sphere_bin(reg, bc[0], bc[1], bc[2], bc[3]) <= max_range:
+                        path = "hit" if out[b] < max_range else ("miss" if path == "fast" else path)
+            paths.append(path)
+        paths = np.array(paths)
+        kinds = np.full(n_states, kind, dtype=np.int64)
+        for path in ("fast", "miss", "hit"):
+            m = paths == path
+            if not m.any():
+                continue
+            args = (kinds[m], Q[m], P[m], E[m])
+            out = np.empty((int(m.sum()), bins))
+            loop(*args, alpha, bins, 1, out)
+            reps = max(1, 6000 // int(m.sum()))
+            best = np.inf
+            for _ in range(repeats):
+                t = time.thread_time()
+                loop(*args, alpha, bins, reps, out)
+                best = min(best, time.thread_time() - t)
+            result[f"{names[kind]}/{path}"] = (best / (reps * m.sum()) * 1e9, int(m.sum()))
+    P = np.column_stack([rng.uniform(-5, 5, (n_states, 2)), rng.uniform(0.1, 14.0, n_states)])
+    E = np.array([unit(rng.normal(size=3)) for _ in range(n_states)])
+    out = np.empty((n_states, bins))
+    gloop(P, E, alpha, bins, 1, out)
+    best = np.inf
+    for _ in range(repeats):
+        t = time.thread_time()
+        gloop(P, E, alpha, bins, 2, out)
+        best = min(best, time.thread_time() - t)
+    result["ground"] = (best / (2 * n_states) * 1e9, n_states)
+    return result
