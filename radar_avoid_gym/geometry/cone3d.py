@@ -849,8 +849,8 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
                 t = _ray_hit(kind, q, p, kx / kn, ky / kn, kz / kn)
                 if t < hi:
                     hi = t
-        if hi - lo <= _BRACKET_TOL:
-            break
+        if hi <= cap and hi - lo <= _BRACKET_TOL:
+            break  # (a hit beyond the cap proves nothing within range: the cap is tested below)
         if hi <= cap:
             # a point is known at hi: Newton from lo, certify just below hi once it gets there
             cand = lo + step if step > 0.0 else 0.5 * (lo + hi)

@@ -694,3 +694,31 @@ def test_bin_projection_is_the_nearest_point_of_the_bin():
         t = np.maximum(v @ x, 0.0)
         sampled = min(np.linalg.norm(x - t[:, None] * v, axis=1).min(initial=np.inf), np.linalg.norm(x))
         assert np.linalg.norm(x - q) <= sampled + 1e-12
+
+
+def test_nothing_returned_just_beyond_the_range():
+    """An obstacle whose nearest in-bin point lies just beyond max_range gives no return, and one
+    just within it does (the range d is bracketed by the reports at a larger range)."""
+    rng = np.random.default_rng(17)
+    checked = 0
+    for _ in range(states(400)):
+        kind = int(rng.integers(4))
+        p = rng.uniform(-5, 5, size=3)
+        e = random_axis(rng)
+        alpha = rng.uniform(math.radians(3), math.radians(80))
+        bins = int(rng.choice([1, 2, 3, 5]))
+        q = random_obstacle(rng, kind, p, e, alpha)
+        far = np.full(bins, 40.0)
+        C.obstacle_range_3d(kind, q, p, e, alpha, 40.0, bins, far)
+        for b in np.flatnonzero((far > 0.01) & (far < 39.0)):
+            # d in [far, far + RANGE_TOL]
+            below = far[b] - 2e-4
+            out = np.full(bins, below)
+            C.obstacle_range_3d(kind, q, p, e, alpha, below, bins, out)
+            assert out[b] == below, (kind, b, far, out)
+            above = far[b] + TOL + EPS
+            out = np.full(bins, above)
+            C.obstacle_range_3d(kind, q, p, e, alpha, above, bins, out)
+            assert far[b] - TOL - EPS <= out[b] < above, (kind, b, far, out)
+            checked += 1
+    assert checked > states(400) // 2
