@@ -34,17 +34,27 @@ p, e, half_angle, max_range, bins, out)`` and ``ground_range_3d(p, e, half_angle
 max_range, bins, out)`` (the solid half-space z <= 0) update ``out`` (float64[bins]) in
 place: ``out[b] = min(out[b], d_b)`` where d_b is the distance from ``p`` to the nearest
 point of the obstacle inside bin b, applied only where d_b <= max_range; ``p`` inside or
-on the obstacle sets every bin to 0. Inputs are not validated here (the callers do).
+on the obstacle sets every bin to 0. Both have explicit signatures (int64 kind and bins,
+float64 scalars, 1D float64 arrays of any layout), so literal arguments from a caller do not
+compile new versions. Inputs are not validated here (the callers do): ``e`` unit,
+0 < half_angle < pi/2, bins >= 1, len(out) == bins, finite parameters, z_min <= z_max.
 
-Exactness
----------
+Exactness (the stated bound, checked by tests/geometry/test_cone3d.py)
+-------------------------------------------------------------------------
 * Never a return from outside a bin: a bin is written only when a point of the obstacle
-  inside the bin within ``max_range`` is established (closed form, or a GJK simplex that
-  contains the origin / a pair of points within the capsule radius), up to floating-point
-  rounding and an absolute :data:`INTERSECT_EPS` (1e-12 m) for zero-radius cores.
-* Never beyond the true range: the reported value is a certified lower bound of d_b,
-  and it is within :data:`RANGE_TOL` (0.5 mm) of d_b (the stated bound; the tests check
-  it against dense sampling).
+  inside the bin within range is established: a closed form, a ray hit along a direction
+  inside the bin, or a GJK simplex that contains the origin / a pair of points within the
+  capsule radius. Up to floating-point rounding (about 1e-9 m at these scales) and
+  :data:`INTERSECT_EPS` (1e-9 m) for zero-radius cores.
+* Never beyond the true range, and at most :data:`RANGE_TOL` (0.5 mm) below it: the value
+  reported is the lower end of a bracket [lo, hi] of d_b with hi - lo <= 0.4 mm, lo certified
+  by a GJK separation (a separating direction) or by a closed-form lower bound. Spheres and
+  the ground are closed forms, exact to rounding.
+* Known limit: a GJK that stalls numerically (no progress, the simplex flattened to
+  rounding, again after a fresh start) counts as touching. Measured over random states, this
+  happens in about 1-2% of the straddling cases and only with the obstacle within 1.2e-5 m of
+  touching the bin's ball there, so a return can come from an obstacle that far outside the
+  bin, and the bracket can close up to that much early (the value stays a lower bound).
 
 Method
 ------
@@ -52,13 +62,19 @@ Projection onto a bin (a closed convex cone C) is closed form (the nearest of th
 candidates on its faces, edges and apex). It gives everything else: the support of
 K_r = C n ball(0, r) in direction w is r P_C(w) / |P_C(w)| (Moreau), the ground's range
 is z / |P_C(-z_hat)|, and a sphere (c, R) is first met at range |q| - sqrt(R^2 - |c - q|^2)
-with q = P_C(c) (none when |c - q| > R). Both are exact. Capsules, cylinders and boxes:
-the obstacle's nearest point when it lies in the bin is exact; an obstacle whose bounding
-sphere misses the bin (closed form) is rejected; otherwise delta(r) = dist(core, K_r) -
+with q = P_C(c) (none when |c - q| > R). Capsules, cylinders and boxes, cheapest first:
+the obstacle's nearest point when it lies in the bin (exact); lower bound dist(p, obstacle)
+>= out[b] (skip); the bounding sphere's range (closed form) beyond range (reject); a capsule
+or a cylinder's axis capsule whose distance to K_range, a convex function along the axis,
+is bounded above its radius by cutting planes (reject); a box with one separating plane
+(reject). Otherwise the obstacle straddles the bin's boundary: delta(r) = dist(core, K_r) -
 radius is convex and decreasing in r with its zero at d_b. GJK on core - K_r (closed-form
-supports) decides delta(r) > 0 with a separating direction (a certificate, so r < d_b) or
-delta(r) <= 0 with a point in both; safeguarded Newton steps from below on delta bracket
-d_b to within ``RANGE_TOL`` and the bracket's lower end is returned.
+supports, warm-started) decides delta(r) > 0 with a separating direction (r < d_b,
+certified) or delta(r) <= 0 with a common point; Newton steps from below on delta move lo,
+closed-form ray casts along the GJK's nearest direction inside the bin move hi, and the
+search ends with a certification just below hi. Obstacles are first clipped to the cube of
+half-side max_range about p (the same points within range), so GJK works at the range's
+scale whatever the obstacle's size.
 """
 
 from __future__ import annotations
@@ -91,7 +107,7 @@ PARAM_LEN = 8
 #: Stated error bound (m): a reported range r satisfies d - RANGE_TOL <= r <= d.
 RANGE_TOL = 5e-4
 #: A zero-radius core within this distance (m) of the bin counts as meeting it.
-INTERSECT_EPS = 1e-12
+INTERSECT_EPS = 1e-9
 #: Iteration caps (an exhausted cap still returns a lower bound).
 MAX_GJK_ITER = 64
 MAX_BRACKET_ITER = 64
@@ -594,9 +610,9 @@ def _closest(S, L, n):
     if n == 3:
         L[0], L[1], L[2] = _tri(S, np.int64(0), np.int64(1), np.int64(2))
         return False
-    # outside: the nearest point is on a face through the new vertex 3 (the minimum over those
-    # three, robust to flat simplices; no progress ends GJK); inside only when the origin is on
-    # the inner side of every face by a margin
+    # outside: the nearest point is on a face whose plane does not have the origin clearly on its
+    # inner side (the minimum over those, robust to flat simplices; no progress ends GJK); inside
+    # only when the origin is on the inner side of every face by a margin
     scale = 0.0
     for i in range(4):
         scale = max(scale, abs(S[i, 0]), abs(S[i, 1]), abs(S[i, 2]))
@@ -612,7 +628,6 @@ def _closest(S, L, n):
             i, j, k, o = 0, 2, 3, 1
         else:
             i, j, k, o = 1, 2, 3, 0
-        old = f == 0  # the previous triangle: only its side test, its nearest point was the last v
         abx, aby, abz = S[j, 0] - S[i, 0], S[j, 1] - S[i, 1], S[j, 2] - S[i, 2]
         acx, acy, acz = S[k, 0] - S[i, 0], S[k, 1] - S[i, 1], S[k, 2] - S[i, 2]
         nx = aby * acz - abz * acy
@@ -620,10 +635,11 @@ def _closest(S, L, n):
         nz = abx * acy - aby * acx
         sp = -(S[i, 0] * nx + S[i, 1] * ny + S[i, 2] * nz)
         sd = (S[o, 0] - S[i, 0]) * nx + (S[o, 1] - S[i, 1]) * ny + (S[o, 2] - S[i, 2]) * nz
-        if not (sp * sd > 0.0 and abs(sp) > margin * math.sqrt(nx * nx + ny * ny + nz * nz)):
+        mn = margin * math.sqrt(nx * nx + ny * ny + nz * nz)
+        if not (sp * sd > 0.0 and abs(sp) > mn and abs(sd) > mn):  # (a flat simplex is never clear)
             inside = False
-        if old:
-            continue
+        else:
+            continue  # the origin is clearly on this face's inner side: not its nearest face
         wi, wj, wk = _tri(S, i, j, k)
         px = wi * S[i, 0] + wj * S[j, 0] + wk * S[k, 0]
         py = wi * S[i, 1] + wj * S[j, 1] + wk * S[k, 1]
@@ -833,8 +849,8 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
                 t = _ray_hit(kind, q, p, kx / kn, ky / kn, kz / kn)
                 if t < hi:
                     hi = t
-        if hi - lo <= _BRACKET_TOL:
-            break
+        if hi <= cap and hi - lo <= _BRACKET_TOL:
+            break  # (a hit beyond the cap proves nothing within range: the cap is tested below)
         if hi <= cap:
             # a point is known at hi: Newton from lo, certify just below hi once it gets there
             cand = lo + step if step > 0.0 else 0.5 * (lo + hi)
@@ -848,9 +864,12 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
                 cand = cap
         else:
             cand = cap  # not approaching: test the cap
-        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, _NEWTON_GAP)
+        # a test that ends the search on a separation needs no Newton precision
+        final = cand >= cap or cand >= hi - _BRACKET_TOL
+        gap = 1e300 if final else _NEWTON_GAP
+        st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, n, gap)
         if st == _UNDECIDED:  # a warm simplex can be too flat: start afresh
-            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), _NEWTON_GAP)
+            st, n, lb, slope = _gjk(kind, q, p, reg, cand, R, S, L, np.int64(0), gap)
         if st == _SEPARATED:
             if cand >= cap:
                 return -1.0
@@ -937,3 +956,111 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
             d = z / m
             if d <= max_range and d < out[b]:
                 out[b] = d
+
+
+# ---------------------------------------------------------------------------- measurement
+def benchmark(n_states: int = 3000, seed: int = 0, bins: int = 1, half_angle_deg: float = 20.0, repeats: int = 7) -> dict:
+    """Per-call cost (ns, thread CPU time, best of ``repeats``) of :func:`obstacle_range_3d` by kind
+    and path, and of :func:`ground_range_3d`, on random obstacles near a 15 m cone.
+
+    Paths: ``fast`` (the obstacle's nearest point lies in a bin, or it is rejected before any
+    iteration), ``miss`` (straddles a bounding test, ends without a return), ``hit`` (a return
+    from the iterative path). For ``radar-avoid perf`` and the closing note of the exact-radar issue.
+    """
+    import time
+
+    rng = np.random.default_rng(seed)
+    alpha = math.radians(half_angle_deg)
+    max_range = 15.0
+
+    @njit
+    def loop(kinds, Q, P, E, alpha, bins, reps, out):  # pragma: no cover - timed
+        for _ in range(reps):
+            for i in range(len(kinds)):
+                for b in range(bins):
+                    out[i, b] = max_range
+                obstacle_range_3d(kinds[i], Q[i], P[i], E[i], alpha, max_range, bins, out[i])
+
+    @njit
+    def gloop(P, E, alpha, bins, reps, out):  # pragma: no cover - timed
+        for _ in range(reps):
+            for i in range(len(P)):
+                for b in range(bins):
+                    out[i, b] = max_range
+                ground_range_3d(P[i], E[i], alpha, max_range, bins, out[i])
+
+    def unit(v):
+        return v / np.linalg.norm(v)
+
+    def draw(kind):
+        p = rng.uniform(-5, 5, 3)
+        e = unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.3]))
+        while True:
+            v = unit(rng.normal(size=3))
+            if v @ e >= math.cos(1.6 * alpha):
+                break
+        c = p + v * rng.uniform(0.0, 19.0)
+        q = np.zeros(PARAM_LEN)
+        if kind == SPHERE:
+            q[:4] = [*c, rng.uniform(0.05, 3.0)]
+        elif kind == CAPSULE:
+            d = unit(rng.normal(size=3)) * rng.uniform(0.0, 8.0)
+            q[:7] = [*(c - d), *(c + d), rng.choice([0.0, 0.02, 0.3])]
+        elif kind == CYLINDER:
+            q[:5] = [c[0], c[1], rng.uniform(0.05, 2.0), c[2] - rng.uniform(0, 12), c[2] + rng.uniform(0.01, 12)]
+        else:
+            yaw = rng.uniform(-np.pi, np.pi)
+            q[:8] = [*c, *rng.uniform(0.05, 5.0, 3), math.cos(yaw), math.sin(yaw)]
+        return q, p, e
+
+    result: dict = {}
+    names = {SPHERE: "sphere", CAPSULE: "capsule", CYLINDER: "cylinder", BOX: "box"}
+    for kind in (SPHERE, CAPSULE, CYLINDER, BOX):
+        rows = [draw(kind) for _ in range(n_states)]
+        Q = np.array([r[0] for r in rows])
+        P = np.array([r[1] for r in rows])
+        E = np.array([r[2] for r in rows])
+        paths = []
+        for q, p, e in rows:
+            dx, dy, dz, d0 = _nearest(kind, q, p)
+            hx, hy, hz, ux, uy, uz = radar_frame(e)
+            reg = np.empty(_REG_LEN)
+            path = "fast"
+            if 0.0 < d0 <= max_range and kind != SPHERE:
+                out = np.full(bins, max_range)
+                obstacle_range_3d(kind, q, p, e, alpha, max_range, bins, out)
+                for b in range(bins):
+                    _fill_region(reg, e, hx, hy, hz, ux, uy, uz, alpha, bins, b)
+                    if _in_region(reg, dx, dy, dz):
+                        continue
+                    bc = _bounding(kind, q, p)
+                    if _sphere_bin(reg, bc[0], bc[1], bc[2], bc[3]) <= max_range:
+                        path = "hit" if out[b] < max_range else ("miss" if path == "fast" else path)
+            paths.append(path)
+        paths = np.array(paths)
+        kinds = np.full(n_states, kind, dtype=np.int64)
+        for path in ("fast", "miss", "hit"):
+            m = paths == path
+            if not m.any():
+                continue
+            args = (kinds[m], Q[m], P[m], E[m])
+            out = np.empty((int(m.sum()), bins))
+            loop(*args, alpha, bins, 1, out)
+            reps = max(1, 6000 // int(m.sum()))
+            best = np.inf
+            for _ in range(repeats):
+                t = time.thread_time()
+                loop(*args, alpha, bins, reps, out)
+                best = min(best, time.thread_time() - t)
+            result[f"{names[kind]}/{path}"] = (best / (reps * m.sum()) * 1e9, int(m.sum()))
+    P = np.column_stack([rng.uniform(-5, 5, (n_states, 2)), rng.uniform(0.1, 14.0, n_states)])
+    E = np.array([unit(rng.normal(size=3)) for _ in range(n_states)])
+    out = np.empty((n_states, bins))
+    gloop(P, E, alpha, bins, 1, out)
+    best = np.inf
+    for _ in range(repeats):
+        t = time.thread_time()
+        gloop(P, E, alpha, bins, 2, out)
+        best = min(best, time.thread_time() - t)
+    result["ground"] = (best / (2 * n_states) * 1e9, n_states)
+    return result
