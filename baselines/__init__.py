@@ -21,7 +21,11 @@ name               dims  law
 ``perpendicular``  3     eqs. 6-8 + eqs. 14-15 built on eq. 13 (gamma 40 deg, ccw)
 ``climb``          3     eqs. 6-8 + decelerate to hover, climb, continue
 ``combined``       3     turn (eqs. 14-15) beyond r_cr + r_avoid, hover-climb inside it
+``turn_follow``    2     NOT the paper's: ``turn`` whose magnitude beats eq. 6's leftover (no rest point)
+``random_cycle``   2, 3  NOT the paper's: ``random`` kicking below the sampled loop's cycle speed (no creep)
 =================  ====  ===================================================================
+
+``LAWS[name].paper`` is False for the two variants; :data:`PAPER_LAWS` lists the paper's laws.
 
 See :mod:`.laws` for the choices the paper leaves open and :mod:`.policy` for the
 ``predict`` contract (batching, seeding, recurrent state).
@@ -43,9 +47,11 @@ from .laws import (
     ConeTurn3DLaw,
     NominalLaw,
     Perpendicular3DLaw,
+    RandomCycleLaw,
     RandomLaw,
     Safe2DLaw,
     Turn2DLaw,
+    TurnFollow2DLaw,
 )
 from .policy import Perception, ReactivePolicy
 
@@ -67,6 +73,10 @@ __all__ = [
     "Perpendicular3DLaw",
     "Climb3DLaw",
     "Combined3DLaw",
+    "TurnFollow2DLaw",
+    "RandomCycleLaw",
+    "PAPER_LAWS",
+    "VARIANTS",
 ]
 
 
@@ -77,14 +87,16 @@ class LawInfo:
     name: str
     classes: Mapping[int, type]
     summary: str
+    #: one of the paper's laws (False: a variant of this project, see :mod:`.laws`)
+    paper: bool = True
 
     @property
     def dims(self) -> tuple[int, ...]:
         return tuple(sorted(self.classes))
 
 
-def _info(name: str, summary: str, **classes: type) -> LawInfo:
-    return LawInfo(name, MappingProxyType({int(k[1:]): v for k, v in classes.items()}), summary)
+def _info(name: str, summary: str, paper: bool = True, **classes: type) -> LawInfo:
+    return LawInfo(name, MappingProxyType({int(k[1:]): v for k, v in classes.items()}), summary, paper)
 
 
 #: Every law by name. ``LAWS[name].classes`` maps a dimension (2, 3) to the law's class.
@@ -98,13 +110,23 @@ LAWS: Mapping[str, LawInfo] = MappingProxyType(
         "perpendicular": _info("perpendicular", "eqs. 6-8 + eqs. 14-15 on eq. 13", d3=Perpendicular3DLaw),
         "climb": _info("climb", "eqs. 6-8 + decelerate to hover, climb, continue", d3=Climb3DLaw),
         "combined": _info("combined", "turn beyond r_cr + r_avoid, hover-climb inside", d3=Combined3DLaw),
+        "turn_follow": _info("turn_follow", "NOT the paper's: turn whose magnitude beats eq. 6's leftover",
+                             paper=False, d2=TurnFollow2DLaw),
+        "random_cycle": _info("random_cycle", "NOT the paper's: random kick below the sampled loop's cycle speed",
+                              paper=False, d2=RandomCycleLaw, d3=RandomCycleLaw),
     }
 )
 
+#: Names of the paper's laws (and the two references ``nominal``, ``basic``).
+PAPER_LAWS: tuple[str, ...] = tuple(n for n, i in LAWS.items() if i.paper)
+#: Names of this project's variants, each removing one failure mode of a paper law (see :mod:`.laws`).
+VARIANTS: tuple[str, ...] = tuple(n for n, i in LAWS.items() if not i.paper)
 
-def laws_for(dim: int, include_reference: bool = True) -> tuple[str, ...]:
-    """Names of the laws available in ``dim`` D (``nominal`` and ``basic`` only if ``include_reference``)."""
-    names = tuple(n for n, info in LAWS.items() if dim in info.classes)
+
+def laws_for(dim: int, include_reference: bool = True, include_variants: bool = False) -> tuple[str, ...]:
+    """Names of the laws available in ``dim`` D (``nominal`` and ``basic`` only if ``include_reference``,
+    the project's non-paper variants only if ``include_variants``)."""
+    names = tuple(n for n, info in LAWS.items() if dim in info.classes and (info.paper or include_variants))
     if not include_reference:
         names = tuple(n for n in names if n not in ("nominal", "basic"))
     return names

@@ -47,6 +47,8 @@ __all__ = [
     "random_unit_vectors",
     "brake_command",
     "bin_directions",
+    "cycle_speed",
+    "cycle_angle",
 ]
 
 #: Below this norm a horizontal projection is treated as undefined (e0 vertical).
@@ -226,3 +228,29 @@ def bin_directions(axis: np.ndarray, bins: int, half_angle: float) -> np.ndarray
     vertical = n < 1e-9
     h = np.where(vertical[:, None], np.array([0.0, 1.0, 0.0]), h / np.where(vertical, 1.0, n)[:, None])
     return c[None, :, None] * axis[:, None, :] + s[None, :, None] * h[:, None, :]
+
+
+def cycle_angle(h: float) -> float:
+    """Half-angle theta (rad) of the period-2 cycle of the sampled eqs. 6-8, ``h = dt / tau_v``.
+
+    ``tan(2 theta) = sqrt(2h - h^2) / (1 - h)``, i.e. ``tan(theta) = sqrt(h / (2 - h))``: the
+    velocity alternates between ``+theta`` and ``-theta`` about the nominal command.
+    """
+    if not 0.0 < h < 1.0:
+        raise ValueError(f"h = dt / tau_v must be in (0, 1), got {h!r}")
+    return 0.5 * float(np.arctan2(np.sqrt(2.0 * h - h * h), 1.0 - h))
+
+
+def cycle_speed(dt: float, tau_v: float, v_nom: float = 3.0) -> float:
+    """Speed (m/s) of the period-2 cycle of eqs. 6-8 sampled every ``dt`` next to an obstacle ahead.
+
+    With ``k_avoid = 1`` and one radar bin (``e0 = v / |v|``) the command is the part of the
+    nominal command ``v_nom`` (m/s, ``v_max`` far from the goal) across the velocity, and the
+    velocity loop ``v <- v + h (v_cmd - v)``, ``h = dt / tau_v``, has the 2-cycle
+    ``v = s (cos theta, +-sin theta)`` with ``s = v_nom h sin(theta) / sqrt(2h - h^2)`` and
+    theta from :func:`cycle_angle` (0.154 m/s at dt = 0.05 s, tau_v = 0.5 s, v_nom = 3 m/s).
+    Its mean velocity ``s cos(theta)`` points along the nominal command: the creep.
+    """
+    h = float(dt) / float(tau_v)
+    th = cycle_angle(h)
+    return float(v_nom) * h * float(np.sin(th)) / float(np.sqrt(2.0 * h - h * h))

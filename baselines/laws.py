@@ -71,6 +71,7 @@ import numpy as np
 from .avoidance import (
     brake_command,
     cone_direction_max_z,
+    cycle_speed,
     perpendicular_direction,
     random_unit_vectors,
     rotate_2d,
@@ -563,3 +564,85 @@ class Combined3DLaw(Climb3DLaw):
         far = p.active & ~p.critical
         gain = np.where(far, p.k if self.apply == "k_avoid" else 1.0, 0.0)
         return p.v_mod + (self.v_mag * gain)[:, None] * d
+
+
+# ---------------------------------------------------------------------------- variants (not the paper's)
+class TurnFollow2DLaw(Turn2DLaw):
+    """``turn_follow`` (2D) -- NOT one of the paper's laws: the systematic turn with a magnitude
+    that escapes the turn law's rest point.
+
+    The paper's ``turn`` comes to rest wherever eq. 6's leftover, the part of the nominal
+    command across ``e0`` (size ``v_max sin(phi)``, phi the angle between the goal direction
+    and ``e0``), points against the turn direction ``d = R(gamma) e0`` and equals its size:
+    ``sin(phi*) = v_mag / v_max``. This variant adds to the turn exactly the opposing part of
+    that leftover: ``v_c = gain (v_mag + max(0, -(v_mod . d))) d``, so
+    ``v_cmd . d >= gain v_mag > 0`` wherever eq. 6 acts -- the command can no longer cancel.
+    Every other choice is the paper's ``turn`` (same parameters and defaults).
+    """
+
+    name = "turn_follow"
+    paper = False
+
+    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
+        d = self.direction(p)
+        opposing = np.maximum(0.0, -np.einsum("ij,ij->i", p.v_mod, d))
+        return p.v_mod + ((self.v_mag + opposing) * self._gain(p))[:, None] * d, state
+
+
+class RandomCycleLaw(RandomLaw):
+    """``random_cycle`` (2D, 3D) -- NOT one of the paper's laws: the random augmentation made to
+    fire in the sampled loop's cycle, which removes the creep.
+
+    Sampled every ``dt``, eqs. 6-8 settle near an obstacle ahead into a period-2 zig-zag: the
+    velocity alternates between ``+-theta`` about the nominal command with speed
+    ``s = v_max h sin(theta) / sqrt(2h - h^2)`` (``h = dt / tau_v``, ``tan(2 theta) =
+    sqrt(2h - h^2) / (1 - h)``, :func:`.avoidance.cycle_speed`): 0.154 m/s at dt = 0.05 s,
+    above the paper's v_min = 0.1 m/s, so the paper's kick never fires while the cycle's mean
+    velocity ``s cos(theta)`` carries the vehicle into the obstacle (the creep). Three changes,
+    each needed at dt = 0.05 s:
+
+    * the kick fires below ``v_trigger = max(v_min, cycle_margin * s)`` (default margin 1.25);
+    * its direction is drawn away from the obstacle (``n . e0 <= 0``, else ``n`` is mirrored);
+    * it is held for ``hold`` seconds (default ``tau_v``), so that it changes the velocity by
+      about ``v_mag`` and not by ``h v_mag``; the kick and its remaining time are the state.
+
+    Every other choice is the paper's ``random``. At dt <= 0.03 s (``s < v_min``) the
+    trigger is the paper's.
+
+    :param cycle_margin: factor (> 1) on the cycle speed, default 1.25.
+    :param hold: kick duration (s), default ``tau_v``.
+    """
+
+    name = "random_cycle"
+    paper = False
+
+    def __init__(self, *args: Any, cycle_margin: float = 1.25, hold: Optional[float] = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.cycle_margin = float(cycle_margin)
+        if not (self.cycle_margin > 1.0 and math.isfinite(self.cycle_margin)):
+            raise ValueError(f"cycle_margin must be a finite number > 1, got {cycle_margin!r}")
+        veh = self.config.vehicle
+        self.hold = _positive("hold", veh.tau_v if hold is None else hold, 100.0, "s")
+        self.v_trigger = max(self.v_min, self.cycle_margin * cycle_speed(veh.dt, veh.tau_v, veh.v_max))
+        self.state_size = self.dim + 1  # remaining kick time (s), kick direction
+
+    def _params(self) -> dict[str, Any]:
+        return {**super()._params(), "cycle_margin": self.cycle_margin, "hold": self.hold, "v_trigger": self.v_trigger}
+
+    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
+        st = state.copy()
+        left, kick_dir = st[:, 0], st[:, 1:]
+        fire = (p.speed < self.v_trigger) & (left <= 0.0)
+        if self.require_detection:
+            fire &= p.detected
+        n = random_unit_vectors(draws, self.dim)
+        toward = np.einsum("ij,ij->i", n, p.e0)
+        n = n - np.where(toward > 0.0, 2.0 * toward, 0.0)[:, None] * p.e0  # mirror away from e0
+        kick_dir[fire] = n[fire]
+        left[fire] = self.hold
+        on = left > 0.0
+        v_cmd = p.v_mod + np.where(on, self.v_mag, 0.0)[:, None] * kick_dir
+        left[on] -= self.config.vehicle.dt
+        st[:, 0] = left
+        st[:, 1:] = kick_dir
+        return v_cmd, st
