@@ -63,6 +63,7 @@ __all__ = [
     "Trajectory",
     "make_env",
     "policy_seed",
+    "play",
     "rollout",
     "evaluate",
     "summarize",
@@ -121,6 +122,25 @@ class Trajectory:
     dim: int
     result: Optional[EpisodeResult] = None
     bounds: Optional[np.ndarray] = None
+    #: (T+1, d) radar axis per step (unit, world frame; 0 where not pointed)
+    radar_axis: Optional[np.ndarray] = None
+    #: (T+1, bins) radar range per bin (m; the radar range where nothing is seen)
+    radar_ranges: Optional[np.ndarray] = None
+
+    def frame(self, step: int = -1, *, title: str = "", radar_range: float = 15.0, radar_fov_deg: float = 40.0,
+              goal_radius: float = 1.0, vehicle_radius: float = 0.0, ground: Optional[bool] = None) -> Any:
+        """A :class:`~radar_avoid_gym.render.RenderFrame` of step ``step`` (default the last), trail up to it."""
+        from radar_avoid_gym.render import RenderFrame
+
+        t = len(self.positions) + step if step < 0 else step
+        axis = self.radar_axis[t] if self.radar_axis is not None else np.zeros(self.dim)
+        ranges = self.radar_ranges[t] if self.radar_ranges is not None else np.array([radar_range])
+        return RenderFrame(
+            dim=self.dim, shapes=self.shapes, ground=(self.dim == 3) if ground is None else ground,
+            position=self.positions[t], velocity=self.velocities[t], radar_axis=axis, radar_ranges=ranges,
+            radar_range=radar_range, radar_fov_deg=radar_fov_deg, goal=self.goal, start=self.start,
+            trail=self.positions[: t + 1], goal_radius=goal_radius, vehicle_radius=vehicle_radius, title=title,
+        )
 
 
 # ---------------------------------------------------------------------------- envs
@@ -192,11 +212,235 @@ def _resolve_policy(policy: Union[str, PolicyLike], env: Any, law_params: Option
     return policy
 
 
-def _straight(info: Mapping[str, Any]) -> float:
-    return float(info["goal_distance"])
+# ---------------------------------------------------------------------------- the one loop
+class _One:
+    """A single gymnasium env seen as a batch of one (the interface :func:`play` uses)."""
+
+    num_envs = 1
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        self.metadata = {}
+
+    def reset(self, seed: Sequence[Optional[int]]):
+        obs, info = self.env.reset(seed=seed[0])
+        return np.asarray(obs)[None], _batch_info(info)
+
+    def step(self, actions: np.ndarray):
+        obs, r, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32)[0])
+        return np.asarray(obs)[None], np.array([r], float), np.array([term]), np.array([trunc]), _batch_info(info)
+
+    # the pieces of the env a recording reads
+    def core_of(self) -> Any:
+        return getattr(self.env.unwrapped, "core", None)
+
+    def shapes_of(self, i: int) -> tuple:
+        return tuple(self.env.unwrapped.world.shapes)
+
+    def endpoints_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        base = self.env.unwrapped
+        return np.asarray(base.start), np.asarray(base.goal)
+
+    def bounds_of(self, i: int) -> Optional[np.ndarray]:
+        f = getattr(self.env.unwrapped, "field", None)
+        return None if f is None or getattr(f, "bounds", None) is None else np.asarray(f.bounds)
 
 
-# ---------------------------------------------------------------------------- single env
+class _Vec(_One):
+    """The package's vector env (or any gymnasium vector env) in the interface of :class:`_One`."""
+
+    def __init__(self, venv: Any) -> None:
+        self.env = venv
+        self.num_envs = venv.num_envs
+        self.metadata = getattr(venv, "metadata", {})
+
+    def reset(self, seed: Sequence[Optional[int]]):
+        return self.env.reset(seed=[None if s is None else int(s) for s in seed])
+
+    def step(self, actions: np.ndarray):
+        return self.env.step(np.asarray(actions, dtype=np.float32))
+
+    def core_of(self) -> Any:
+        return getattr(self.env, "core", None)
+
+    def shapes_of(self, i: int) -> tuple:
+        return tuple(self.env.world_of(i).shapes)
+
+    def endpoints_of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        c = self.env.core
+        return c.start[i].copy(), c.goal[i].copy()
+
+    def bounds_of(self, i: int) -> Optional[np.ndarray]:
+        fields_ = getattr(self.env, "fields", None)
+        f = fields_[i] if fields_ is not None else None
+        return None if f is None or getattr(f, "bounds", None) is None else np.asarray(f.bounds)
+
+
+def _batch_info(info: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: np.asarray(v)[None] for k, v in info.items() if not isinstance(v, Mapping)}
+
+
+def _vec_get(infos: Mapping[str, Any], key: str, i: int, default: Any = None) -> Any:
+    if key not in infos:
+        return default
+    mask = infos.get("_" + key)
+    if mask is not None and not bool(np.asarray(mask)[i]):
+        return default
+    return np.asarray(infos[key])[i]
+
+
+def _env_dt(env: Any) -> float:
+    from radar_avoid_gym.baselines import env_config
+
+    try:
+        return float(env_config(env).vehicle.dt)
+    except Exception:  # noqa: BLE001 - a foreign env: no dt
+        return float("nan")
+
+
+def play(
+    policy: PolicyLike,
+    env: Any,
+    seeds: Sequence[Optional[int]],
+    *,
+    first_episode: int = 0,
+    deterministic: bool = True,
+    env_id: str = "",
+    label: str = "",
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    record: bool = False,
+    reseed_policy: bool = True,
+) -> tuple[list[EpisodeResult], list[Trajectory]]:
+    """The harness's one episode loop: ``len(seeds) <= num_envs`` episodes in lockstep.
+
+    ``env`` is a single gymnasium env (a batch of one) or a vector env; every sub-env ``i <
+    len(seeds)`` is reset with ``seeds[i]`` and played until it terminates or truncates, after
+    which its row is masked out (extra sub-envs are padded with the last seed and ignored).
+    Every metric of :class:`EpisodeResult` is built here, from the env's ``info`` only; with
+    ``record`` the :class:`Trajectory` of every episode is kept too (positions, velocities,
+    commanded accelerations, actions, clearance, radar axis and ranges, obstacles).
+
+    :param reseed_policy: reseed a scripted law with :func:`policy_seed` (``seeds[0]``) first.
+    :returns: ``(rows, trajectories)`` (trajectories empty without ``record``).
+    """
+    batch = _Vec(env) if hasattr(env, "num_envs") and not isinstance(env, gym.Env) else _One(env)
+    n_env = batch.num_envs
+    n = len(seeds)
+    if not 1 <= n <= n_env:
+        raise ValueError(f"play needs 1 to num_envs = {n_env} seeds, got {n}")
+    padded = list(seeds) + [seeds[-1]] * (n_env - n)
+    if reseed_policy:
+        _reseed(policy, policy_seed(seeds[0]))
+    obs, infos = batch.reset(seed=padded)
+    mode = batch.metadata.get("autoreset_mode")
+    same_step = getattr(mode, "name", str(mode)).upper().endswith("SAME_STEP")
+    dt = _env_dt(env)
+    dim = np.asarray(infos["position"]).shape[1]
+    pos = np.asarray(infos["position"], dtype=float).copy()
+    straight = np.asarray(infos["goal_distance"], dtype=float).copy()
+    min_clear = np.asarray(infos["clearance"], dtype=float).copy()
+    path = np.zeros(n_env)
+    steps = np.zeros(n_env, dtype=int)
+    cost = np.zeros(n_env)
+    reward = np.zeros(n_env)
+    decide = np.zeros(n_env)
+    success = np.zeros(n_env, dtype=bool)
+    collision = np.zeros(n_env, dtype=bool)
+    timeout = np.zeros(n_env, dtype=bool)
+    final_dist = straight.copy()
+    done = np.arange(n_env) >= n
+    core = batch.core_of() if record else None
+    keys = ("position", "velocity", "clearance", "radar_axis", "radar")
+    rec: list[dict[str, list]] = []
+    meta: list[tuple] = []
+    if record:
+        for i in range(n):
+            first = {k: [np.asarray(infos[k][i], dtype=float)] for k in keys if k in infos}
+            first.update(acceleration=[], action=[])
+            rec.append(first)
+            start, goal = batch.endpoints_of(i)
+            meta.append((batch.shapes_of(i), start, goal, batch.bounds_of(i)))
+    state = None
+    starts = np.ones(n_env, dtype=bool)
+    while not done.all():
+        t0 = time.perf_counter()
+        actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
+        decide[~done] += (time.perf_counter() - t0) / n_env
+        starts = np.zeros(n_env, dtype=bool)
+        actions = np.asarray(actions, dtype=np.float32).reshape(n_env, -1)
+        obs, r, term, trunc, infos = batch.step(actions)
+        live = ~done
+        ended = (np.asarray(term) | np.asarray(trunc)) & live
+        for i in np.flatnonzero(live):
+            info_i = infos["final_info"] if same_step and ended[i] and "final_info" in infos else infos
+            p = np.asarray(_vec_get(info_i, "position", i), dtype=float)
+            path[i] += float(np.linalg.norm(p - pos[i]))
+            pos[i] = p
+            min_clear[i] = min(min_clear[i], float(_vec_get(info_i, "clearance", i, np.inf)))
+            cost[i] += float(_vec_get(info_i, "cost", i, 0.0))
+            success[i] |= bool(_vec_get(info_i, "is_success", i, False))
+            collision[i] |= bool(_vec_get(info_i, "collision", i, False))
+            final_dist[i] = float(_vec_get(info_i, "goal_distance", i, final_dist[i]))
+            if record and i < n:
+                for k in keys:
+                    if k in rec[i]:
+                        rec[i][k].append(np.asarray(_vec_get(info_i, k, i), dtype=float))
+                v = rec[i]["velocity"]
+                acc = core.acceleration[i].copy() if core is not None and not (same_step and ended[i]) else (v[-1] - v[-2]) / dt
+                rec[i]["acceleration"].append(acc)
+                rec[i]["action"].append(actions[i].astype(float))
+        steps[live] += 1
+        reward[live] += np.asarray(r, dtype=float)[live]
+        timeout |= ended & np.asarray(trunc) & ~np.asarray(term)
+        done |= ended
+    rows, trajs = [], []
+    for i in range(n):
+        row = EpisodeResult(
+            policy=_policy_name(policy),
+            env_id=env_id or (getattr(getattr(env, "spec", None), "id", "") or ""),
+            seed=None if seeds[i] is None else int(seeds[i]),
+            episode=first_episode + i,
+            success=bool(success[i]),
+            collision=bool(collision[i]),
+            timeout=bool(timeout[i] and not success[i] and not collision[i]),
+            steps=int(steps[i]),
+            time_s=float(steps[i] * dt),
+            min_clearance=0.0 if collision[i] else float(min_clear[i]),
+            path_length=float(path[i]),
+            straight_line=float(straight[i]),
+            path_ratio=float(path[i] / straight[i]) if straight[i] > 0 else float("nan"),
+            time_to_goal=float(steps[i] * dt) if success[i] else float("nan"),
+            sum_cost=float(cost[i]),
+            sum_reward=float(reward[i]),
+            decision_ms=float(1e3 * decide[i] / max(steps[i], 1)),
+            final_goal_distance=float(final_dist[i]),
+            label=label,
+            env_kwargs=_kwargs_text(env_kwargs),
+        )
+        rows.append(row)
+        if record:
+            rc = rec[i]
+            positions = np.asarray(rc["position"])
+            shapes, start, goal, bounds = meta[i]
+            trajs.append(Trajectory(
+                times=np.arange(len(positions)) * dt,
+                positions=positions,
+                velocities=np.asarray(rc["velocity"]),
+                accelerations=np.asarray(rc["acceleration"]).reshape(-1, dim),
+                actions=np.asarray(rc["action"]).reshape(-1, dim),
+                clearance=np.asarray(rc["clearance"]),
+                shapes=shapes,
+                start=start,
+                goal=goal,
+                dim=dim,
+                result=row,
+                bounds=bounds,
+                radar_axis=np.asarray(rc["radar_axis"]) if "radar_axis" in rc else None,
+                radar_ranges=np.asarray(rc["radar"]) if "radar" in rc else None,
+            ))
+    return rows, trajs
+
+
 def rollout(
     policy: PolicyLike,
     env: gym.Env,
@@ -210,94 +454,14 @@ def rollout(
     record: bool = False,
     reseed_policy: bool = True,
 ) -> tuple[EpisodeResult, Optional[Trajectory]]:
-    """Play one episode of ``policy`` on a single ``env`` reset with ``seed``.
+    """Play one episode of ``policy`` on a single ``env`` reset with ``seed`` (:func:`play` on a batch of one).
 
     :param reseed_policy: reseed a scripted law's generator with :func:`policy_seed` (``seed``).
     :param record: also return the :class:`Trajectory`.
     """
-    if reseed_policy:
-        _reseed(policy, policy_seed(seed))
-    obs, info = env.reset(seed=seed)
-    base = env.unwrapped
-    dt = float(base.config.vehicle.dt) if hasattr(base, "config") else float("nan")
-    pos = [np.asarray(info["position"], dtype=float)]
-    vel = [np.asarray(info["velocity"], dtype=float)]
-    clear = [float(info["clearance"])]
-    acc: list[np.ndarray] = []
-    acts: list[np.ndarray] = []
-    straight = _straight(info)
-    state = None
-    start_flag = np.ones(1, dtype=bool)
-    cost = reward = 0.0
-    decide = 0.0
-    steps = 0
-    success = collision = terminated = truncated = False
-    while True:
-        t0 = time.perf_counter()
-        action, state = policy.predict(obs, state=state, episode_start=start_flag, deterministic=deterministic)
-        decide += time.perf_counter() - t0
-        start_flag = np.zeros(1, dtype=bool)
-        action = np.asarray(action, dtype=np.float32).reshape(-1)
-        obs, r, terminated, truncated, info = env.step(action)
-        steps += 1
-        reward += float(r)
-        cost += float(info.get("cost", 0.0))
-        success = success or bool(info.get("is_success", False))
-        collision = collision or bool(info.get("collision", False))
-        p = np.asarray(info["position"], dtype=float)
-        v = np.asarray(info["velocity"], dtype=float)
-        pos.append(p)
-        vel.append(v)
-        clear.append(float(info["clearance"]))
-        if record:
-            core = getattr(base, "core", None)
-            acc.append(core.acceleration[0].copy() if core is not None else (v - vel[-2]) / dt)
-            acts.append(action.copy())
-        if terminated or truncated:
-            break
-    positions = np.asarray(pos)
-    path = float(np.sum(np.linalg.norm(np.diff(positions, axis=0), axis=1)))
-    result = EpisodeResult(
-        policy=_policy_name(policy),
-        env_id=env_id or (env.spec.id if env.spec is not None else ""),
-        seed=None if seed is None else int(seed),
-        episode=int(episode),
-        success=bool(success),
-        collision=bool(collision),
-        timeout=bool(truncated and not terminated),
-        steps=steps,
-        time_s=steps * dt,
-        min_clearance=float(min(clear)) if not collision else 0.0,
-        path_length=path,
-        straight_line=straight,
-        path_ratio=path / straight if straight > 0 else float("nan"),
-        time_to_goal=steps * dt if success else float("nan"),
-        sum_cost=cost,
-        sum_reward=reward,
-        decision_ms=1e3 * decide / max(steps, 1),
-        final_goal_distance=float(info["goal_distance"]),
-        label=label,
-        env_kwargs=_kwargs_text(env_kwargs),
-    )
-    traj = None
-    if record:
-        world = base.world
-        field_ = getattr(base, "field", None)
-        traj = Trajectory(
-            times=np.arange(len(positions)) * dt,
-            positions=positions,
-            velocities=np.asarray(vel),
-            accelerations=np.asarray(acc).reshape(-1, positions.shape[1]),
-            actions=np.asarray(acts).reshape(-1, positions.shape[1]),
-            clearance=np.asarray(clear),
-            shapes=tuple(world.shapes),
-            start=np.asarray(base.start),
-            goal=np.asarray(base.goal),
-            dim=positions.shape[1],
-            result=result,
-            bounds=None if field_ is None or field_.bounds is None else np.asarray(field_.bounds),
-        )
-    return result, traj
+    rows, trajs = play(policy, env, [seed], first_episode=episode, deterministic=deterministic, env_id=env_id,
+                       label=label, env_kwargs=env_kwargs, record=record, reseed_policy=reseed_policy)
+    return rows[0], (trajs[0] if record else None)
 
 
 def _kwargs_text(env_kwargs: Optional[Mapping[str, Any]]) -> str:
@@ -316,113 +480,6 @@ def _jsonable(v: Any) -> Any:
     if isinstance(v, (str, int, float, bool)) or v is None:
         return v
     return repr(v)
-
-
-# ---------------------------------------------------------------------------- vector env
-def _vec_get(infos: Mapping[str, Any], key: str, i: int, default: Any = None) -> Any:
-    if key not in infos:
-        return default
-    mask = infos.get("_" + key)
-    if mask is not None and not bool(np.asarray(mask)[i]):
-        return default
-    return np.asarray(infos[key])[i]
-
-
-def _rollout_vector(
-    policy: PolicyLike,
-    venv: Any,
-    seeds: Sequence[Optional[int]],
-    first_episode: int,
-    deterministic: bool,
-    env_id: str,
-    label: str,
-    env_kwargs: Optional[Mapping[str, Any]],
-) -> list[EpisodeResult]:
-    """One wave: len(seeds) <= num_envs episodes in lockstep; finished rows are masked out."""
-    n_env = venv.num_envs
-    n = len(seeds)
-    padded = list(seeds) + [seeds[-1]] * (n_env - n)
-    _reseed(policy, policy_seed(seeds[0]))
-    obs, infos = venv.reset(seed=[None if s is None else int(s) for s in padded])
-    mode = getattr(venv, "metadata", {}).get("autoreset_mode")
-    same_step = getattr(mode, "name", str(mode)).upper().endswith("SAME_STEP")
-    try:
-        dt = float(_vec_dt(venv))
-    except Exception:  # noqa: BLE001
-        dt = float("nan")
-    pos = np.asarray(infos["position"], dtype=float).copy()
-    straight = np.asarray(infos["goal_distance"], dtype=float).copy()
-    min_clear = np.asarray(infos["clearance"], dtype=float).copy()
-    path = np.zeros(n_env)
-    steps = np.zeros(n_env, dtype=int)
-    cost = np.zeros(n_env)
-    reward = np.zeros(n_env)
-    decide = np.zeros(n_env)
-    success = np.zeros(n_env, dtype=bool)
-    collision = np.zeros(n_env, dtype=bool)
-    timeout = np.zeros(n_env, dtype=bool)
-    final_dist = straight.copy()
-    done = np.arange(n_env) >= n
-    state = None
-    starts = np.ones(n_env, dtype=bool)
-    while not done.all():
-        t0 = time.perf_counter()
-        actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
-        decide[~done] += (time.perf_counter() - t0) / n_env
-        starts = np.zeros(n_env, dtype=bool)
-        obs, r, term, trunc, infos = venv.step(np.asarray(actions, dtype=np.float32))
-        live = ~done
-        ended = (np.asarray(term) | np.asarray(trunc)) & live
-        src = infos
-        for i in np.flatnonzero(live):
-            info_i = src
-            if same_step and ended[i] and "final_info" in infos:
-                info_i = infos["final_info"]
-            p = np.asarray(_vec_get(info_i, "position", i), dtype=float)
-            path[i] += float(np.linalg.norm(p - pos[i]))
-            pos[i] = p
-            min_clear[i] = min(min_clear[i], float(_vec_get(info_i, "clearance", i, np.inf)))
-            cost[i] += float(_vec_get(info_i, "cost", i, 0.0))
-            success[i] |= bool(_vec_get(info_i, "is_success", i, False))
-            collision[i] |= bool(_vec_get(info_i, "collision", i, False))
-            final_dist[i] = float(_vec_get(info_i, "goal_distance", i, final_dist[i]))
-        steps[live] += 1
-        reward[live] += np.asarray(r, dtype=float)[live]
-        timeout |= ended & np.asarray(trunc) & ~np.asarray(term)
-        done |= ended
-    rows = []
-    for i in range(n):
-        rows.append(
-            EpisodeResult(
-                policy=_policy_name(policy),
-                env_id=env_id,
-                seed=None if seeds[i] is None else int(seeds[i]),
-                episode=first_episode + i,
-                success=bool(success[i]),
-                collision=bool(collision[i]),
-                timeout=bool(timeout[i] and not success[i] and not collision[i]),
-                steps=int(steps[i]),
-                time_s=float(steps[i] * dt),
-                min_clearance=0.0 if collision[i] else float(min_clear[i]),
-                path_length=float(path[i]),
-                straight_line=float(straight[i]),
-                path_ratio=float(path[i] / straight[i]) if straight[i] > 0 else float("nan"),
-                time_to_goal=float(steps[i] * dt) if success[i] else float("nan"),
-                sum_cost=float(cost[i]),
-                sum_reward=float(reward[i]),
-                decision_ms=float(1e3 * decide[i] / max(steps[i], 1)),
-                final_goal_distance=float(final_dist[i]),
-                label=label,
-                env_kwargs=_kwargs_text(env_kwargs),
-            )
-        )
-    return rows
-
-
-def _vec_dt(venv: Any) -> float:
-    from radar_avoid_gym.baselines import env_config
-
-    return env_config(venv).vehicle.dt
 
 
 # ---------------------------------------------------------------------------- public entry
@@ -454,7 +511,7 @@ def evaluate(
         batched waves on a vector env (see :func:`make_env`).
     :param max_episode_steps: override of the time limit (default: the registered 2000 steps).
     :param label: a free text stored in every row (e.g. the scenario).
-    :param record: single-env only: also return the :class:`Trajectory` of every episode.
+    :param record: also return the :class:`Trajectory` of every episode (single or batched).
     :param env_factory: replaces :func:`make_env` (same signature).
     :returns: the rows, or ``(rows, trajectories)`` with ``record``.
     """
@@ -467,27 +524,17 @@ def evaluate(
         seed_list = seed_list + [last + 1 + i for i in range(k - len(seed_list))]
     seed_list = seed_list[:k]
     factory = env_factory or make_env
-    if record and num_envs != 1:
-        raise ValueError("record=True needs num_envs=1")
     env = factory(env_id, env_kwargs, num_envs=num_envs, max_episode_steps=max_episode_steps)
     rows: list[EpisodeResult] = []
     trajs: list[Trajectory] = []
     try:
         pol = _resolve_policy(policy, env, law_params)
-        if num_envs == 1:
-            for i, s in enumerate(seed_list):
-                row, traj = rollout(
-                    pol, env, s, deterministic=deterministic, episode=i, env_id=env_id, label=label,
-                    env_kwargs=env_kwargs, record=record,
-                )
-                rows.append(row)
-                if traj is not None:
-                    trajs.append(traj)
-        else:
-            for w in range(0, k, num_envs):
-                rows += _rollout_vector(
-                    pol, env, seed_list[w : w + num_envs], w, deterministic, env_id, label, env_kwargs
-                )
+        step = 1 if num_envs == 1 else num_envs
+        for w in range(0, k, step):
+            r, t = play(pol, env, seed_list[w : w + step], first_episode=w, deterministic=deterministic, env_id=env_id,
+                        label=label, env_kwargs=env_kwargs, record=record)
+            rows += r
+            trajs += t
     finally:
         env.close()
     return (rows, trajs) if record else rows
