@@ -9,80 +9,82 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Optional, Sequence
 
-import numpy as np
+
+#: The demo's default runs: (env id, scenario, law). Both fly to the goal on seed 0: the 2D
+#: forest of points with the random law (fig. 5, 20 of 20 seeds reach the goal) and the sparse
+#: 3D field with the perpendicular law (fig. 8).
+DEMO_RUNS = (("RadarAvoid2D-v0", "paper-fig5", "random"), ("RadarAvoid3D-v0", "paper-fig8", "perpendicular"))
 
 
-def fly_episode(env_id: str, policy_name: str, seed: int, **env_kwargs) -> dict:
-    """Fly one episode of ``env_id`` with the named policy; returns metrics and the last frame's env."""
-    import gymnasium as gym
+def demo_episode(env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True):
+    """One demo episode through the evaluation harness: ``(EpisodeResult, Trajectory, env config)``."""
+    from radar_avoid_gym.evaluation import make_env, rollout
+    from radar_avoid_gym.baselines import env_config, make_policy
 
-    import radar_avoid_gym  # noqa: F401  (registers the ids)
-
-    env = gym.make(env_id, **env_kwargs)
-    obs, info = env.reset(seed=seed)
-    policy = _policy(policy_name, env, seed)
-    start = info["position"].copy()
-    path, min_clear, cost, steps = 0.0, info["clearance"], 0.0, 0
-    prev = start
-    t0 = time.perf_counter()
-    terminated = truncated = False
-    while not (terminated or truncated):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
-        path += float(np.linalg.norm(info["position"] - prev))
-        prev = info["position"].copy()
-        min_clear = min(min_clear, info["clearance"])
-        cost += info["cost"]
-        steps += 1
-    wall = time.perf_counter() - t0
-    goal = env.unwrapped.goal
-    straight = float(np.linalg.norm(goal - start))
-    result = {
-        "env": env_id,
-        "policy": policy_name,
-        "seed": seed,
-        "success": bool(info["is_success"]),
-        "collision": bool(info["collision"]),
-        "timeout": bool(truncated),
-        "steps": steps,
-        "time_s": steps * env.unwrapped.config.vehicle.dt,
-        "path_length_m": path,
-        "path_ratio": path / straight if straight > 0 else float("nan"),
-        "min_clearance_m": float(min_clear),
-        "cost": cost,
-        "wall_s": wall,
-    }
-    return {"metrics": result, "env": env}
+    kwargs = {"scenario": scenario} if scenario else {}
+    env = make_env(env_id, kwargs)
+    try:
+        policy = make_policy(law, env, seed=seed)
+        row, traj = rollout(policy, env, seed, env_id=env_id, label=scenario or "", env_kwargs=kwargs, record=record)
+        return row, traj, env_config(env)
+    finally:
+        env.close()
 
 
-def _policy(name: str, env, seed: int):
-    from radar_avoid_gym.baselines import make_policy
+def _demo_caption(env_id: str, scenario: Optional[str], law: str, row) -> tuple[str, str]:
+    """(one-line title drawn by the renderer, caption lines drawn above the picture)."""
+    what = "goal reached" if row.success else ("collision" if row.collision else "time-out")
+    title = f"{env_id} | scenario {scenario or '(default field)'} | law {law} | seed {row.seed}"
+    caption = (f"{what} after {row.time_s:.1f} s, path {row.path_length:.0f} m, min clearance {row.min_clearance:.2f} m\n"
+               "square: start, star: goal, blue line: path flown, grey: obstacles (dots: point trees), "
+               "sector / cone: radar (15 m, 40 deg) at the end, arrow: velocity")
+    return title, caption
 
-    return make_policy(name, env.unwrapped, seed=seed)
+
+def _save_captioned(rgb, caption: str, path: Path) -> None:
+    """Save ``rgb`` under a caption band (matplotlib Agg, no pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    h, w = rgb.shape[:2]
+    fig = Figure(figsize=(w / 100.0, h / 100.0 + 0.5), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.0, 0.0, 1.0, h / (h + 50.0)))
+    ax.imshow(rgb)
+    ax.axis("off")
+    fig.text(0.5, 1.0 - 6.0 / (h + 50.0), caption, ha="center", va="top", fontsize=9)
+    fig.savefig(path, dpi=100)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from radar_avoid_gym.render import render_rgb, save_png
+    from radar_avoid_gym.render import render_rgb
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for env_id, law in (("RadarAvoid2D-v0", args.law_2d), ("RadarAvoid3D-v0", args.law_3d)):
-        run = fly_episode(env_id, law, args.seed)
-        m = run["metrics"]
-        rows.append(m)
+    laws = {"RadarAvoid2D-v0": args.law_2d, "RadarAvoid3D-v0": args.law_3d}
+    scenarios = {"RadarAvoid2D-v0": args.scenario_2d, "RadarAvoid3D-v0": args.scenario_3d}
+    for env_id, _, _ in DEMO_RUNS:
+        law, scenario = laws[env_id], scenarios[env_id] or None
+        row, traj, cfg = demo_episode(env_id, scenario, law, args.seed)
+        title, caption = _demo_caption(env_id, scenario, law, row)
+        frame = traj.frame(title=title, radar_range=cfg.radar.range,
+                           radar_fov_deg=cfg.radar.fov_deg, goal_radius=cfg.task.goal_radius,
+                           vehicle_radius=cfg.vehicle.radius)
         picture = out / f"{env_id.split('-')[0]}_{law}_seed{args.seed}.png"
-        save_png(render_rgb(run["env"].unwrapped.render_frame(), width=900, height=700), picture)
-        run["env"].close()
-        m["picture"] = str(picture)
+        _save_captioned(render_rgb(frame, width=1000 if traj.dim == 3 else 900, height=700), caption, picture)
+        m = {"env": env_id, "scenario": scenario, "policy": law, "seed": args.seed, "success": row.success,
+             "collision": row.collision, "timeout": row.timeout, "steps": row.steps, "time_s": row.time_s,
+             "path_length_m": row.path_length, "path_ratio": row.path_ratio, "min_clearance_m": row.min_clearance,
+             "cost": row.sum_cost, "picture": str(picture)}
+        rows.append(m)
         print(
-            f"{env_id:16s} law={law:14s} success={m['success']!s:5s} collision={m['collision']!s:5s} "
-            f"time={m['time_s']:6.1f}s path={m['path_length_m']:6.1f}m ratio={m['path_ratio']:.2f} "
-            f"min_clearance={m['min_clearance_m']:.2f}m cost={m['cost']:.0f}  -> {picture}"
+            f"{env_id:16s} scenario={scenario or '-':11s} law={law:14s} success={row.success!s:5s} "
+            f"collision={row.collision!s:5s} time={row.time_s:6.1f}s path={row.path_length:6.1f}m "
+            f"ratio={row.path_ratio:.2f} min_clearance={row.min_clearance:.2f}m cost={row.sum_cost:.0f}  -> {picture}"
         )
     (out / "demo_metrics.json").write_text(json.dumps(rows, indent=2))
     print(f"metrics written to {out / 'demo_metrics.json'}")
@@ -95,6 +97,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
     kwargs = {"quick": args.quick}
     if args.seeds is not None:
         kwargs["seeds"] = list(range(args.seeds))
+    if args.workers is not None:
+        kwargs["workers"] = args.workers
     report = figures.main(args.out, **kwargs)
     print(report.claims_markdown())
     for name, path in sorted(report.files.items()):
@@ -116,13 +120,18 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
     d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--law-2d", default="turn", help="reactive law for the 2D episode (default turn)")
-    d.add_argument("--law-3d", default="perpendicular", help="reactive law for the 3D episode (default perpendicular)")
+    d.add_argument("--law-2d", default=DEMO_RUNS[0][2], help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
+    d.add_argument("--law-3d", default=DEMO_RUNS[1][2], help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})")
+    d.add_argument("--scenario-2d", default=DEMO_RUNS[0][1],
+                   help=f"preset of the 2D episode (default {DEMO_RUNS[0][1]}; '' for the env's default field)")
+    d.add_argument("--scenario-3d", default=DEMO_RUNS[1][1],
+                   help=f"preset of the 3D episode (default {DEMO_RUNS[1][1]}; '' for the env's default field)")
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=int, default=None, help="number of seeds per claim (default: the module's)")
+    f.add_argument("--seeds", type=int, default=None, help="number of seeds per claim (default 20; --quick: 3)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
+    f.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count, at most 8)")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),

@@ -16,7 +16,11 @@ import numpy as np
 from radar_avoid_gym.render import style
 from radar_avoid_gym.render.geometry import Outline
 
+#: Discs of a smaller radius (m) are drawn as dots: point obstacles (radius 0) stay visible.
+POINT_OBSTACLE_M = 0.05
+
 __all__ = [
+    "POINT_OBSTACLE_M",
     "place",
     "clear_axes",
     "add_outlines",
@@ -64,10 +68,14 @@ def add_outlines(
     from matplotlib.patches import Polygon as PolygonPatch
 
     faces = [face] * len(outlines) if isinstance(face, str) else list(face)
-    patches, patch_faces, lines, line_colors = [], [], [], []
+    patches, patch_faces, lines, line_colors, points, point_faces = [], [], [], [], [], []
     for outline, fc in zip(outlines, faces):
         kind = outline[0]
-        if kind == "circle":
+        if kind == "circle" and outline[2] < POINT_OBSTACLE_M:
+            # a point obstacle (radius 0, or too small to see at any map scale): a dot
+            points.append(outline[1])
+            point_faces.append(fc)
+        elif kind == "circle":
             patches.append(CirclePatch(outline[1], outline[2]))
             patch_faces.append(fc)
         elif kind == "poly":
@@ -86,6 +94,10 @@ def add_outlines(
             LineCollection(lines, colors=line_colors, linewidths=1.4 * ui, alpha=alpha, zorder=zorder + 0.1),
             autolim=False,
         )
+    if points:
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        ax.scatter(pts[:, 0], pts[:, 1], s=6.0 * ui * ui, c=point_faces, marker="o", linewidths=0,
+                   alpha=alpha, zorder=zorder)
 
 
 def draw_trail(ax: Any, points: np.ndarray, ui: float = 1.0, color: str = style.TRAIL, label: str | None = None) -> Any:

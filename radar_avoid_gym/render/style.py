@@ -34,3 +34,24 @@ MUTED_TEXT = "#555555"
 VELOCITY_ARROW_S = 2.0
 #: Reference image size (pixels) at which font and marker sizes are 1x.
 REFERENCE_PX = 640.0
+
+#: One colour per policy across every panel and figure (``radar-avoid figures`` and the demo).
+POLICY_COLORS = {
+    "nominal": "#7f7f7f",
+    "basic": "#000000",
+    "random": "#1f77b4",
+    "random_cycle": "#17becf",
+    "turn": "#d62728",
+    "turn_follow": "#ff7f0e",
+    "safe": "#2ca02c",
+    "perpendicular": "#9467bd",
+    "climb": "#8c564b",
+    "combined": "#bcbd22",
+}
+#: Line style of the project's non-paper variants (the paper's laws are solid).
+VARIANT_LINESTYLE = "--"
+
+
+def policy_color(name: str) -> str:
+    """The colour of policy ``name`` (a law name; other names get a neutral dark grey)."""
+    return POLICY_COLORS.get(name, "#444444")
