@@ -5,7 +5,7 @@ arrays of the same leading size. Frames and units: world frame (x east,
 y north, z up), metres, seconds, m/s, m/s^2; angles in radians unless a name
 ends in ``_deg``.
 
-Equations (paper numbering, corrected as in ``shared/paper/NOTES.md``):
+Equations (paper numbering, corrected as in ``docs/paper.md``):
 
 * nominal tracking, eq. 5: ``v_nom = sat((x_f - x) / tau_x, v_max)``;
 * critical range, eq. 8: ``r_cr = (v . e0)^2 / (2 a_max)``, the stopping distance
@@ -20,7 +20,7 @@ Equations (paper numbering, corrected as in ``shared/paper/NOTES.md``):
   ``R = [[cos, sin], [-sin, cos]]``, which turns *clockwise* (to the right, seen
   from above with z up) for ``gamma > 0``. This module keeps that convention: a
   positive angle is a right turn;
-* 3D cone direction with maximal z, eq. 13 (garbled in print, see NOTES.md):
+* 3D cone direction with maximal z, eq. 13 (garbled in print, see ``docs/paper.md``):
   ``u = cos(gamma) e0 + sin(gamma) (z - e0z e0) / sqrt(1 - e0z^2)``;
 * 3D perpendicular direction, eqs. 14-15: ``(u x e0) / |u x e0|``. Since
   ``u x e0 = sin(gamma) (w x e0)`` with ``w = (z - e0z e0) / sqrt(1 - e0z^2)``,

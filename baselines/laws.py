@@ -1,7 +1,7 @@
 """The paper's avoidance laws as scripted policies (see :mod:`.policy` for the interface).
 
 Every law except ``nominal`` starts from the basic velocity-command
-modification, eqs. 6-8 (with the errata of ``shared/paper/NOTES.md``: the dot
+modification, eqs. 6-8 (with the errata listed in ``docs/paper.md``: the dot
 product in eq. 6 uses ``e0``, not ``r0``; eq. 9 reads ``v_cmd = v_mod + v_c``),
 and adds a command augmentation ``v_c``. The command is finally saturated to
 v_max.
@@ -134,7 +134,7 @@ class NominalLaw(ReactivePolicy):
     """``nominal``: the tracking law of eq. 5 with no avoidance at all (the reference).
 
     ``v_cmd = sat((x_f - x) / tau_x, v_max)``; the env adds ``a = sat((v_cmd - v) / tau_v, a_max)``.
-    Errata followed: eq. 4 (the velocity loop) is missing from the print; NOTES.md gives it
+    Errata followed: eq. 4 (the velocity loop) is missing from the print; ``docs/paper.md`` gives it
     as above, and the env implements it.
     """
 
@@ -230,7 +230,7 @@ class Turn2DLaw(_TurnBase):
     """``turn`` (2D): eqs. 6-8 plus the systematic turn of eqs. 11-12.
 
     ``v_c = v_mag R(gamma) e0`` with the paper's ``R = [[cos g, sin g], [-sin g, cos g]]``.
-    Convention (NOTES.md: the printed text contradicts itself): a *right* turn is
+    Convention (``docs/paper.md``: the printed text contradicts itself): a *right* turn is
     clockwise seen from above (x east, y north, z up) and is the paper's matrix with
     ``g = +gamma``; ``direction="left"`` uses ``g = -gamma``. Default: ``gamma = 90``
     deg to the right, as in figs. 6 and 7 (the paper asks ``gamma > theta``, the FOV).
@@ -353,7 +353,7 @@ class ConeTurn3DLaw(_TurnBase):
     """``turn`` (3D): eqs. 6-8 plus ``v_c = v_mag e0_gamma`` with ``e0_gamma`` from eq. 13:
     the direction at angle ``gamma`` from the obstacle direction ``e0`` with the largest z.
 
-    Eq. 13 is garbled in print; NOTES.md's form is used:
+    Eq. 13 is garbled in print; the form of ``docs/paper.md`` is used:
     ``e0_gamma = cos(gamma) e0 + sin(gamma) (z - e0z e0) / sqrt(1 - e0z^2)``. Where ``e0``
     is vertical (no maximisation possible) the horizontal goal direction takes the place
     of ``(z - e0z e0) / sqrt(1 - e0z^2)``.
@@ -363,7 +363,7 @@ class ConeTurn3DLaw(_TurnBase):
     obstacle (for a horizontal ``e0`` it is straight up); any gamma > theta (40 deg) keeps
     the augmentation from pushing toward the obstacle.
 
-    Errata followed: eq. 13 as in NOTES.md; eq. 6 with ``e0``; eq. 9 as ``v_mod + v_c``.
+    Errata followed: eq. 13 as in ``docs/paper.md``; eq. 6 with ``e0``; eq. 9 as ``v_mod + v_c``.
 
     :param gamma_deg: cone half-angle (deg), in (0, 180], default 90.
     :param v_mag: magnitude (m/s), default ``0.95 v_max``.
@@ -395,7 +395,7 @@ class Perpendicular3DLaw(_TurnBase):
     "systematic ccw turn"), and it does not depend on gamma in (0, 180) deg, which only
     sets the sign (see :mod:`.avoidance`). ``direction="cw"`` flips it.
 
-    Errata followed: eq. 13 as in NOTES.md; eq. 6 with ``e0``; eq. 9 as ``v_mod + v_c``.
+    Errata followed: eq. 13 as in ``docs/paper.md``; eq. 6 with ``e0``; eq. 9 as ``v_mod + v_c``.
 
     :param gamma_deg: eq. 13's angle (deg), default 40 (fig. 8).
     :param direction: ``"ccw"`` (default, the paper's) or ``"cw"``.
@@ -578,6 +578,7 @@ class TurnFollow2DLaw(Turn2DLaw):
     that leftover: ``v_c = gain (v_mag + max(0, -(v_mod . d))) d``, so
     ``v_cmd . d >= gain v_mag > 0`` wherever eq. 6 acts -- the command can no longer cancel.
     Every other choice is the paper's ``turn`` (same parameters and defaults).
+    Errata followed: those of ``turn`` (eq. 6 with ``e0``, eq. 9 as ``v_mod + v_c``, the rotation sign).
     """
 
     name = "turn_follow"
@@ -608,6 +609,7 @@ class RandomCycleLaw(RandomLaw):
 
     Every other choice is the paper's ``random``. At dt <= 0.03 s (``s < v_min``) the
     trigger is the paper's.
+    Errata followed: those of ``random`` (eq. 6 with ``e0``, eq. 9 as ``v_mod + v_c``).
 
     :param cycle_margin: factor (> 1) on the cycle speed, default 1.25.
     :param hold: kick duration (s), default ``tau_v``.

@@ -5,7 +5,7 @@ d = 2 or 3, world frame, metres and seconds.
 
 Model (paper eqs. 1-3): x'' = a, |v| <= v_max, |a| <= a_max.
 
-Nominal tracking (eqs. 4-5, NOTES.md): v_cmd = sat(( x_f - x) / tau_x, v_max),
+Nominal tracking (eqs. 4-5, docs/paper.md): v_cmd = sat(( x_f - x) / tau_x, v_max),
 a_cmd = sat((v_cmd - v) / tau_v, a_max), where sat(u, m) scales u down to norm m.
 
 Integration over one control period dt with the acceleration held constant:

@@ -199,6 +199,8 @@ class Grids:
     sweep_2d: Mapping[str, Any]
     sweep_3d: Mapping[str, Any]
     wall_flight_time: float
+    #: fig. 7's time limit (s of flight; the preset's 100 s in the full run)
+    fig7_flight_time: float = 100.0
 
 
 def grids(quick: bool, seeds: Optional[Sequence[int]] = None) -> Grids:
@@ -206,9 +208,9 @@ def grids(quick: bool, seeds: Optional[Sequence[int]] = None) -> Grids:
     if quick:
         s = tuple(seeds) if seeds is not None else QUICK_SEEDS
         return Grids(
-            s, s, s, (0.0, 42.0), (5.0, 40.0), (0.01, 0.05), ("random", "turn", "random_cycle", "turn_follow"),
+            s, s, s, (42.0,), (5.0, 40.0), (0.01, 0.05), ("random", "turn"),
             (0.005, 0.04), ("random", "turn"), (0.5, 5.0), ("perpendicular",),
-            {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0,
+            {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0, 60.0,
         )
     s = tuple(seeds) if seeds is not None else DEFAULT_SEEDS
     return Grids(
@@ -247,7 +249,7 @@ def build_jobs(g: Grids) -> list[Job]:
         sc = get_scenario(name)
         jobs.append(Job(name, env_id, {"scenario": name}, sc.law, g.seeds, dict(sc.law_params), record=True))
     sc7 = get_scenario("paper-fig7")
-    settings7 = {k: v for k, v in sc7.settings.items()}
+    settings7 = {**sc7.settings, "max_flight_time": g.fig7_flight_time}
     walls = _fig7_walls(g.seeds)
     jobs.append(Job("paper-fig7", ENV_2D, settings7, "turn", g.seeds, dict(sc7.law_params), record=True, walls=walls))
     jobs.append(Job("paper-fig7-random", ENV_2D, settings7, "random", g.seeds, record=True, walls=walls))

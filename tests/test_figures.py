@@ -3,20 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
-from radar_avoid_gym.figures import CRITERIA, main  # noqa: E402
+from radar_avoid_gym import figures  # noqa: E402
+from radar_avoid_gym.evaluation import EpisodeResult  # noqa: E402
+from radar_avoid_gym.figures import CRITERIA, bootstrap_median, main, rest_angle_deg, rest_extent, wilson  # noqa: E402
 
-#: Claims that hold in the quick (CI-sized) run, 3 seeds per claim. The full run (10 seeds,
-#: ``main(out, quick=False)``) also confirms fig5_miss, fig6_longer and fig6_reaches.
-HOLDS = ("fig5_straight", "fig8_avoided", "fig8_dense", "conclusion_ms")
-#: Claims this run does not confirm (see the claims table and the issue-3 notes): on seeds 0
-#: and 1 a tree sits on the straight path and the random law creeps into it (the turn stalls
-#: on one of them), so the paired fig. 6 comparison has no pair; the turn laws stall against
-#: the 80 m wall (fig. 7) whatever the seed, and the random law hits it.
-NOT_REPRODUCED = ("fig5_miss", "fig5_reaches", "fig6_longer", "fig6_reaches", "fig7_wall", "fig7_random_oscillates")
+#: Claims that hold in the faithful settings (the presets), checked at CI size (3 seeds each).
+HOLDS = ("fig5_straight", "fig5_miss", "fig5_reaches", "fig6_longer", "fig6_reaches", "fig8_avoided")
+#: Every claim of the table (some do not hold in faithful settings; the table gives the reason).
+ALL_CLAIMS = HOLDS + ("fig7_wall", "fig7_random_oscillates", "fig8_dense", "conclusion_ms")
 
 
 @pytest.fixture(scope="module")
@@ -26,42 +26,103 @@ def report(tmp_path_factory):
 
 
 def test_files_are_written(report):
-    names = [f"fig{i}" for i in range(5, 12)] + ["density_png", "claims_md", "claims_csv", "claims_json", "episodes_csv",
-                                                 "density_2d_csv", "density_3d_csv", "density_md", "decision_csv"]
+    names = [f"fig{i}" for i in range(5, 12)] + [
+        "density_png", "control_rate_png", "wall_map_png", "claims_md", "claims_csv", "claims_json", "episodes_csv",
+        "density_md", "control_rate_md", "wall_map_md", "density_csv", "control_rate_csv", "wall_map_csv", "decision_csv"]
     for name in names:
         path = report.files[name]
         assert path.exists() and path.stat().st_size > 0, name
         if path.suffix == ".png":
             assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     claims = json.loads(report.files["claims_json"].read_text())
-    assert {c["key"] for c in claims} == set(HOLDS) | set(NOT_REPRODUCED)
+    assert {c["key"] for c in claims} == set(ALL_CLAIMS)
     md = report.files["claims_md"].read_text()
-    assert "holds" in md and "fig" in md
+    assert "95 % interval" in md and "reason" in md
 
 
-def test_every_claim_is_measured_over_several_seeds(report):
+def test_every_claim_is_measured_over_several_seeds_with_a_criterion(report):
     for c in report.claims:
         assert c.measured and c.criterion and c.verdict in ("holds", "does not hold")
         if c.key != "conclusion_ms":
             assert c.seeds >= 3, c.key
+            assert c.interval and c.interval != "-", c.key
+        if not c.holds:  # a claim that does not hold says why, with a number
+            assert c.reason and any(ch.isdigit() for ch in c.reason), c.key
 
 
 @pytest.mark.parametrize("key", HOLDS)
-def test_claims_that_hold(report, key):
+def test_claims_that_hold_in_faithful_settings(report, key):
     claim = next(c for c in report.claims if c.key == key)
     assert claim.holds, f"{claim.claim}: measured {claim.measured}, criterion {claim.criterion}"
 
 
-def test_density_sweep_covers_every_law(report):
-    d2 = {(r["law"], r["density"]) for r in report.density[2]}
-    d3 = {(r["law"], r["density"]) for r in report.density[3]}
-    assert {law for law, _ in d2} == {"nominal", "random", "turn", "safe"}
-    assert {law for law, _ in d3} == {"nominal", "random", "turn", "perpendicular", "climb", "combined"}
-    assert len(d2) == 4 * 3 and len(d3) == 6 * 3
-    for r in report.density[2] + report.density[3]:
-        assert 0.0 <= r["success_rate"] <= 1.0 and r["episodes"] == 3
+def test_the_figure_scenarios_run_the_presets(report):
+    rows = [r for r in report.rows if r.label in ("paper-fig5", "paper-fig6", "paper-fig8")]
+    assert rows and all('"scenario"' in r.env_kwargs for r in rows)
+    # the paper's control period: 0.01 s per step
+    assert all(abs(r.time_s - 0.01 * r.steps) < 1e-9 for r in rows)
 
 
-def test_decision_time_per_law(report):
-    assert set(report.decision_ms) >= {"random (2D)", "turn (2D)", "perpendicular (3D)", "safe (2D)"}
-    assert all(0.0 < v < CRITERIA["milliseconds"] for v in report.decision_ms.values())
+def test_fig5_straightness_uses_the_successful_seeds_only():
+    def row(seed, success, ratio):
+        return EpisodeResult("random", "RadarAvoid2D-v0", seed, seed, success, not success, False, 10, 0.1, 0.3, 1.0,
+                             1.0, ratio, 0.1, 0.0, 0.0, 0.01, 0.0)
+
+    ok = [row(0, True, 1.01), row(1, True, 1.02), row(2, True, 1.03)]
+    failed = [row(3, False, 0.2), row(4, False, 0.3), row(5, False, 0.4), row(6, False, 0.5)]
+    results = {k: (ok + failed, []) for k in ("paper-fig5", "paper-fig6", "paper-fig8")}
+    from radar_avoid_gym.evaluation import Trajectory
+
+    t = Trajectory(np.arange(3) * 0.1, np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((2, 2)), np.zeros((2, 2)),
+                   np.full(3, 5.0), (), np.zeros(2), np.ones(2), 2)
+    results["paper-fig7"] = (ok, [t] * 3)
+    results["paper-fig7-random"] = (ok, [t] * 3)
+    claims = {c.key: c for c in figures.evaluate_claims(results, [], {})}
+    # the median over every seed would be 0.5; over the successful ones it is 1.02
+    assert claims["fig5_straight"].measured.startswith("1.020")
+    assert claims["fig5_straight"].holds
+
+
+def test_decision_times_are_measured_per_law(report):
+    """A load-independent check: every law's decision time is recorded, positive and finite (the
+    speed itself is a benchmark printout in claims.md, not a timed assertion)."""
+    assert set(report.decision_ms) >= {"random (2D)", "turn (2D)", "perpendicular (3D)"}
+    assert all(math.isfinite(v) and v > 0.0 for v in report.decision_ms.values())
+    claim = next(c for c in report.claims if c.key == "conclusion_ms")
+    assert claim.criterion == f"every law < {CRITERIA['milliseconds']:g} ms"
+
+
+def test_studies_cover_their_grids(report):
+    kinds = {(r["kind"], r["law"]) for r in report.density if r["study"] == "density2"}
+    assert kinds == {("points", "random"), ("points", "turn"), ("trees", "random"), ("trees", "turn")}
+    assert {r["x"] for r in report.rates} == {0.01, 0.05}
+    assert {r["law"] for r in report.wall_map} == {"turn", "turn_follow"}
+    for r in report.density + report.rates:
+        assert 0.0 <= r["success_lo"] <= r["success_rate"] <= r["success_hi"] <= 1.0
+
+
+def test_wall_map_marks_the_rest_point_bound(report):
+    md = report.files["wall_map_md"].read_text()
+    assert "E* (m)" in md
+    # the paper's turn passes the short wall where the bound predicts it and rests at the long one
+    cell = {(r["law"], r["bearing_deg"], r["extent_m"]): r for r in report.wall_map}
+    assert cell[("turn", 42.0, 5.0)]["success"] and cell[("turn", 42.0, 5.0)]["predicted_pass"]
+    assert not cell[("turn", 42.0, 40.0)]["success"] and not cell[("turn", 42.0, 40.0)]["predicted_pass"]
+
+
+def test_rest_point_closed_forms():
+    assert rest_angle_deg(0.95) == pytest.approx(71.805, abs=1e-3)
+    # head-on (beta = 0) the bound is negative: the law rests whatever the extent
+    assert rest_extent(0.0, 50.0) < 0.0
+    cot_phi = math.sqrt(1.0 - 0.95**2) / 0.95
+    assert rest_extent(42.0, 50.0) == pytest.approx(50.0 * (math.tan(math.radians(42.0)) - cot_phi), rel=1e-9)
+
+
+def test_interval_helpers():
+    lo, hi = wilson(20, 20)
+    assert 0.83 < lo < 0.84 and hi == 1.0
+    lo, hi = wilson(0, 5)
+    assert lo == 0.0 and 0.4 < hi < 0.5
+    lo, hi = bootstrap_median([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert 1.0 <= lo <= 3.0 <= hi <= 5.0
+    assert bootstrap_median([1.0, 2.0, 3.0]) == bootstrap_median([1.0, 2.0, 3.0])  # fixed generator

@@ -2,7 +2,7 @@
 
 A learned (or any) policy outputs a normalised velocity command ``a`` (the env's action,
 ``v_cmd = v_max * a / max(1, |a|)``). Before it reaches the vehicle, the shield removes
-part of its component toward the obstacle that the radar reports (NOTES.md reading):
+part of its component toward the obstacle that the radar reports (eqs. 6-8 as read in ``docs/paper.md``):
 
     v_mod = v_cmd - k_avoid (v_cmd . e0) e0,     if an obstacle is in range and v_cmd . e0 > 0
     k_avoid = min(1, exp(-|r0| + r_cr + r_avoid)),   r_cr = (v . e0)^2 / (2 a_max)

@@ -156,3 +156,35 @@ def test_bin_directions():
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
     d3 = A.bin_directions(np.array([[1.0, 0.0, 0.0]]), 2, math.radians(20))[0]
     assert d3[0, 1] < 0 < d3[1, 1]  # heading east, right is -y
+
+
+def test_cycle_speed_formula_values():
+    from radar_avoid_gym.baselines.avoidance import cycle_angle, cycle_speed
+
+    h = 0.1
+    th = cycle_angle(h)
+    assert np.tan(2 * th) == pytest.approx(np.sqrt(2 * h - h * h) / (1 - h))
+    assert cycle_speed(0.05, 0.5, 3.0) == pytest.approx(0.1539, abs=1e-4)
+    assert cycle_speed(0.03, 0.5) < 0.1 < cycle_speed(0.04, 0.5)  # below v_min for dt <= 0.03 s
+    with pytest.raises(ValueError, match="h = dt / tau_v"):
+        cycle_angle(1.5)
+
+
+def test_period2_cycle_speed_at_dt_005_equals_the_formula():
+    """The sampled loop of eqs. 6-8 (random law, a 0.25 m tree on the line to the goal, dt = 0.05 s)
+    settles into the period-2 zig-zag: its speed matches v_max h sin(theta) / sqrt(2h - h^2) within 1 %."""
+    from radar_avoid_gym.baselines.avoidance import cycle_speed
+    from radar_avoid_gym.evaluation import evaluate
+    from radar_avoid_gym.geometry.primitives import Circle
+    from radar_avoid_gym.geometry.world import World
+
+    world = World(2, [Circle((30.0, 0.15), 0.25)])
+    (row,), (traj,) = evaluate("random", "RadarAvoid2D-v0", {"field": world, "start": (0.0, 0.0), "goal": (100.0, 0.5),
+                                                              "dt": 0.05}, seeds=[0], record=True)
+    speed = np.linalg.norm(traj.velocities, axis=1)
+    cyc = speed[-30:-2]  # the last steps before the creep ends at the tree
+    assert row.collision  # the creep: the cycle's mean velocity carries the vehicle into the tree
+    assert np.mean(cyc) == pytest.approx(cycle_speed(0.05, 0.5, 3.0), rel=0.01)
+    # period 2: the velocity direction alternates
+    ang = np.arctan2(traj.velocities[-30:-2, 1], traj.velocities[-30:-2, 0])
+    assert np.all(np.diff(np.sign(np.diff(ang))) != 0)

@@ -57,7 +57,7 @@ def test_docstrings_name_the_equations(name, dim):
     doc = inspect.getdoc(LAWS[name].classes[dim])
     assert f"``{name}``" in doc
     assert "eq" in doc  # names its equations
-    assert "Errata followed" in doc  # and the errata of NOTES.md it follows
+    assert "Errata followed" in doc  # and the errata of docs/paper.md it follows
     if name not in ("nominal",):
         assert "eqs. 6-8" in doc or "eq. 6" in doc
 
@@ -163,7 +163,7 @@ def test_random_law_is_seeded():
 
 
 def test_nominal_is_the_tracking_law():
-    env = _env(2, field="empty", start=(0.0, 0.0), goal=(0.3, 0.4))
+    env = _env(2, field="empty", start=(0.0, 0.0), goal=(0.3, 0.4), goal_radius=0.1)
     p = make_policy("nominal", env)
     obs, _ = env.reset(seed=0)
     a, _ = p.predict(obs)
@@ -321,3 +321,67 @@ def test_climb_law_climbs_its_step_then_continues():
     np.testing.assert_allclose(a * 3.0, [0.0, 0.0, law.v_climb], atol=1e-5)
     a, state = law.predict(obs(15.0, (0.0, 0.0, 1.5), 7.01, axis=(0.0, 0.0, 1.0)), state=state)
     assert state[0, 0] == 0.0 and a[0] > 0.9  # continues toward the goal
+
+
+# ---------------------------------------------------------------------------- failure modes and variants
+def test_variants_are_marked_not_the_papers_and_the_paper_laws_keep_their_names():
+    from radar_avoid_gym.baselines import PAPER_LAWS, VARIANTS
+
+    assert VARIANTS == ("turn_follow", "random_cycle")
+    assert {"random", "turn", "safe", "perpendicular", "climb", "combined"} <= set(PAPER_LAWS)
+    for name in VARIANTS:
+        assert not LAWS[name].paper and "NOT the paper's" in LAWS[name].summary
+        for cls in LAWS[name].classes.values():
+            assert "NOT one of the paper's laws" in inspect.getdoc(cls)
+    assert set(laws_for(2, include_variants=True)) == set(laws_for(2)) | {"turn_follow", "random_cycle"}
+    # the paper's laws are unchanged under their names
+    assert LAWS["turn"].classes[2].__name__ == "Turn2DLaw" and LAWS["random"].classes[2].__name__ == "RandomLaw"
+
+
+def _head_on_wall_rest(law: str):
+    """The turn law at the default head-on wall at dt = 0.05 s: where it ends after 100 s."""
+    from radar_avoid_gym.evaluation import evaluate
+
+    (row,), (traj,) = evaluate(law, "RadarAvoid2D-v0", {"field": "wall", "dt": 0.05}, seeds=[0], record=True)
+    p, axis = traj.positions[-1], traj.radar_axis[-1]
+    g = traj.goal - p
+    phi = np.degrees(np.arccos(np.dot(g, axis) / np.linalg.norm(g) / np.linalg.norm(axis)))
+    return row, traj, phi
+
+
+def test_turn_law_rest_point_angle_is_asin_vmag_over_vmax():
+    row, traj, phi = _head_on_wall_rest("turn")
+    assert row.timeout and not row.collision
+    assert np.linalg.norm(traj.velocities[-1]) < 0.01  # at rest
+    assert abs(phi - np.degrees(np.arcsin(0.95))) < 1.0  # sin(phi*) = v_mag / v_max
+    assert 0.3 < traj.clearance[-1] < 1.0  # about 0.6 m from the wall
+
+
+def test_turn_follow_has_no_rest_point():
+    """With the turn's magnitude raised by eq. 6's opposing leftover, ``v_cmd . d >= k v_mag`` wherever eq. 6 acts."""
+    env = _env(2, field="wall", dt=0.05)
+    follow, turn = make_policy("turn_follow", env), make_policy("turn", env)
+    rng = np.random.default_rng(3)
+    obs = _random_observations(follow, 400, rng)
+    p = follow.perceive(obs)
+    d = follow.direction(p)
+    v_max = follow.config.vehicle.v_max
+    a_f, _ = follow.predict(obs)
+    a_t, _ = turn.predict(obs)
+    along = np.einsum("ij,ij->i", a_f.astype(float) * v_max, d)
+    act = p.active & (p.k > 0.5)
+    assert act.sum() > 20
+    assert np.all(along[act] > 0.0)
+    # the paper's turn can cancel: some commands with the obstacle in sight have no component along d
+    assert np.any(np.abs(np.einsum("ij,ij->i", a_t.astype(float) * v_max, d)[act]) < np.abs(along[act]))
+
+
+def test_random_cycle_fires_in_the_sampled_cycle():
+    from radar_avoid_gym.baselines.avoidance import cycle_speed
+
+    env = _env(2, dt=0.05)
+    law = make_policy("random_cycle", env)
+    assert law.v_trigger == pytest.approx(1.25 * cycle_speed(0.05, 0.5, 3.0))
+    assert make_policy("random_cycle", _env(2, dt=0.01)).v_trigger == pytest.approx(0.1)  # the paper's v_min
+    with pytest.raises(ValueError, match="cycle_margin"):
+        make_policy("random_cycle", env, cycle_margin=1.0)
