@@ -144,3 +144,27 @@ def test_batched_evaluation_on_the_package_vector_env(mode):
     for s, b in zip(single, batched):
         assert b.path_length == pytest.approx(s.path_length, rel=1e-9)
         assert b.min_clearance == pytest.approx(s.min_clearance, rel=1e-9)
+
+
+def test_one_loop_serves_single_and_vector_envs_with_recordings():
+    """``play`` is the harness's one episode loop: single env (a batch of one) and vector env give the
+    same rows and trajectories for a deterministic law, and the demo has no loop of its own."""
+    from radar_avoid_gym import cli, evaluation
+
+    assert not hasattr(cli, "fly_episode") and not hasattr(evaluation, "_rollout_vector")
+    kw = {"field": "forest", "start": (0.0, 0.0), "goal": (30.0, 5.0)}
+    single, t1 = evaluation.evaluate("turn", "RadarAvoid2D-v0", kw, seeds=[0, 1], record=True)
+    batched, t2 = evaluation.evaluate("turn", "RadarAvoid2D-v0", kw, seeds=[0, 1], num_envs=2, record=True)
+    for a, b, ta, tb in zip(single, batched, t1, t2):
+        assert (a.success, a.steps) == (b.success, b.steps)
+        assert a.path_length == pytest.approx(b.path_length)
+        np.testing.assert_allclose(ta.positions, tb.positions)
+        np.testing.assert_allclose(ta.accelerations, tb.accelerations)
+        assert ta.radar_axis.shape == (a.steps + 1, 2) and ta.radar_ranges.shape == (a.steps + 1, 1)
+        assert len(ta.shapes) == len(tb.shapes) > 0
+        np.testing.assert_allclose(tb.goal, [30.0, 5.0])
+    frame = t1[0].frame(title="x")
+    assert frame.trail.shape == t1[0].positions.shape and frame.title == "x"
+    with pytest.raises(ValueError, match="num_envs"):
+        env = evaluation.make_env("RadarAvoid2D-v0", kw)
+        evaluation.play(evaluation._resolve_policy("turn", env, None), env, [0, 1])
