@@ -210,7 +210,7 @@ def grids(quick: bool, seeds: Optional[Sequence[int]] = None) -> Grids:
         return Grids(
             s, s, s, (42.0,), (5.0, 40.0), (0.01, 0.05), ("random", "turn"),
             (0.005, 0.04), ("random", "turn"), (0.5, 5.0), ("perpendicular",),
-            {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0, 60.0,
+            {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0, 100.0,
         )
     s = tuple(seeds) if seeds is not None else DEFAULT_SEEDS
     return Grids(
@@ -410,7 +410,7 @@ def evaluate_claims(
         f"median time (s) with clearance < {NEAR_WALL:g} m, random vs turn; success random vs turn",
         f"{mr:.1f} vs {mt:.1f} s; {sr:.2f} vs {s7:.2f}", _rate_ci(r7r, "success") + " (random)",
         "random near the wall longer, or less successful, than the turn", holds, len(r7r),
-        "" if holds else "the random law does no worse than the turn at this wall"))
+        "" if holds else f"the random law does no worse: success {sr:.2f} vs {s7:.2f}, {mr:.1f} vs {mt:.1f} s near the wall"))
 
     s8 = _rate(r8, "success")
     holds = s8 >= c["works_success"]
