@@ -99,6 +99,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
         kwargs["seeds"] = list(range(args.seeds))
     if args.workers is not None:
         kwargs["workers"] = args.workers
+    if args.cache is not None:
+        kwargs["cache_dir"] = args.cache
     report = figures.main(args.out, **kwargs)
     print(report.claims_markdown())
     for name, path in sorted(report.files.items()):
@@ -132,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seeds", type=int, default=None, help="number of seeds per claim (default 20; --quick: 3)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
     f.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count, at most 8)")
+    f.add_argument("--cache", default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),

@@ -26,6 +26,8 @@ scripted laws of :mod:`radar_avoid_gym.baselines` through :func:`radar_avoid_gym
 * ``density.png`` / ``density.md`` -- success against forest density for point trees and 0.25 m
   trees per 2D law (trees/m^2), and against the 3D ``mixed`` density scale (1 = the generator's
   reference counts per m^2; fig. 8's sparse field is 0.5).
+The full run uses 20 seeds per claim and 10 per study cell (``seeds[:len(seeds) // 2]``).
+
 * ``episodes.csv`` (every episode row) and ``decision_times.csv`` (mean decision time per step
   and vehicle of each law, a benchmark printout of this machine, not a test).
 
@@ -159,15 +161,44 @@ def _run(job: Job) -> tuple[str, list[EpisodeResult], list[Trajectory]]:
     return job.key, rows, trajs
 
 
-def _run_all(jobs: Sequence[Job], workers: int) -> dict[str, tuple[list[EpisodeResult], list[Trajectory]]]:
+def _job_file(cache_dir: Path, job: Job) -> Path:
+    import hashlib
+
+    digest = hashlib.sha1(repr((job.key, job.env_id, sorted(job.env_kwargs.items()), job.law, job.seeds,
+                                sorted(job.law_params.items()), job.record, job.walls)).encode()).hexdigest()[:16]
+    return cache_dir / f"{digest}.pkl"
+
+
+def _run_cached(args: tuple) -> tuple[str, list[EpisodeResult], list[Trajectory]]:
+    job, cache_dir = args
+    if cache_dir is None:
+        return _run(job)
+    import pickle
+
+    path = _job_file(Path(cache_dir), job)
+    if path.exists():
+        with path.open("rb") as fh:
+            return pickle.load(fh)
+    out = _run(job)
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("wb") as fh:
+        pickle.dump(out, fh)
+    tmp.replace(path)
+    return out
+
+
+def _run_all(jobs: Sequence[Job], workers: int, cache_dir: Optional[Path] = None
+             ) -> dict[str, tuple[list[EpisodeResult], list[Trajectory]]]:
+    """Run every job (in ``workers`` processes); with ``cache_dir`` each job's result is kept in a
+    file there and reused by a later run with the same job, so an interrupted run resumes."""
     results: dict[str, tuple[list[EpisodeResult], list[Trajectory]]] = {}
-    order = sorted(jobs, key=lambda j: -len(j.seeds) * (3 if j.env_id == ENV_3D else 1) * (2 if j.walls else 1))
+    order = [(j, cache_dir) for j in jobs]  # in the given order: the claims first
     if workers <= 1:
-        outputs = map(_run, order)
+        outputs = map(_run_cached, order)
         pool = None
     else:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-        outputs = pool.map(_run, order)
+        outputs = pool.map(_run_cached, order)
     try:
         for key, rows, trajs in outputs:
             r, t = results.setdefault(key, ([], []))
@@ -213,12 +244,13 @@ def grids(quick: bool, seeds: Optional[Sequence[int]] = None) -> Grids:
             {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0, 100.0,
         )
     s = tuple(seeds) if seeds is not None else DEFAULT_SEEDS
+    sweep = s[: max(3, len(s) // 2)]
     return Grids(
-        s, s, s[: max(10, len(s) // 2)],
-        (0.0, 15.0, 30.0, 42.0, 55.0, 70.0), (5.0, 10.0, 20.0, 30.0, 50.0),
+        s, sweep, sweep,
+        (0.0, 20.0, 35.0, 50.0, 65.0), (5.0, 15.0, 30.0, 50.0),
         (0.005, 0.01, 0.02, 0.03, 0.05, 0.1), ("random", "turn", "random_cycle", "turn_follow"),
-        (0.005, 0.01, 0.02, 0.04, 0.08), ("random", "turn", "safe", "random_cycle", "turn_follow"),
-        (0.25, 0.5, 1.0, 2.0, 4.0), ("perpendicular", "turn", "combined"),
+        (0.005, 0.01, 0.02, 0.04), ("random", "turn", "random_cycle", "turn_follow"),
+        (0.5, 2.0, 4.0), ("perpendicular",),
         {}, {"start": (0.0, 35.0, 20.0), "goal": (100.0, 100.0, 20.0)}, 100.0,
     )
 
@@ -253,6 +285,10 @@ def build_jobs(g: Grids) -> list[Job]:
     walls = _fig7_walls(g.seeds)
     jobs.append(Job("paper-fig7", ENV_2D, settings7, "turn", g.seeds, dict(sc7.law_params), record=True, walls=walls))
     jobs.append(Job("paper-fig7-random", ENV_2D, settings7, "random", g.seeds, record=True, walls=walls))
+    for d in g.densities_3d:
+        for law in g.density_laws_3d:
+            kw = {"field": "mixed", "density": d, "dt": 0.01, **g.sweep_3d}
+            jobs.append(Job(f"density3|mixed|{law}|{d:g}", ENV_3D, kw, law, g.sweep_seeds_3d))
     for law in ("turn", "turn_follow"):
         for beta, e, y, x0, x1 in _wall_cells(g):
             goal = (100.0 * math.tan(math.radians(beta)), 100.0)
@@ -267,10 +303,6 @@ def build_jobs(g: Grids) -> list[Job]:
             for law in g.density_laws_2d:
                 kw = {"field": "forest", "tree_radius": radius, "density": d, "dt": 0.01, **g.sweep_2d}
                 jobs.append(Job(f"density2|{kind}|{law}|{d:g}", ENV_2D, kw, law, g.sweep_seeds))
-    for d in g.densities_3d:
-        for law in g.density_laws_3d:
-            kw = {"field": "mixed", "density": d, "dt": 0.01, **g.sweep_3d}
-            jobs.append(Job(f"density3|mixed|{law}|{d:g}", ENV_3D, kw, law, g.sweep_seeds_3d))
     return jobs
 
 
@@ -755,6 +787,7 @@ def main(
     seeds: Optional[Sequence[int]] = None,
     quick: bool = False,
     workers: Optional[int] = None,
+    cache_dir: Optional[Union[str, os.PathLike]] = None,
 ) -> FiguresReport:
     """Run the presets and the studies; write figures, tables and the claims table.
 
@@ -762,6 +795,7 @@ def main(
     :param seeds: seeds of every claim and study cell; default 0..19 (``quick``: 0, 1, 2).
     :param quick: CI size (see the module docstring).
     :param workers: worker processes (default: the CPU count, at most 8; 1 runs inline).
+    :param cache_dir: keep each batch's episodes there and reuse them (an interrupted run resumes).
     :returns: the :class:`FiguresReport`.
     """
     out = Path(out_dir)
@@ -771,7 +805,11 @@ def main(
     g = grids(quick, seeds)
     if workers is None:
         workers = max(1, min(8, os.cpu_count() or 1))
-    results = {k: _by_seed(v) for k, v in _run_all(build_jobs(g), workers).items()}
+    cache = None
+    if cache_dir is not None:
+        cache = Path(cache_dir)
+        cache.mkdir(parents=True, exist_ok=True)
+    results = {k: _by_seed(v) for k, v in _run_all(build_jobs(g), workers, cache).items()}
 
     all_rows = [r for rows, _ in results.values() for r in rows]
     density2, density3 = _group(results, "density2"), _group(results, "density3")
