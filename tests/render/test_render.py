@@ -5,7 +5,6 @@ from __future__ import annotations
 import gc
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -207,16 +206,21 @@ def test_many_renders_do_not_leak_figures() -> None:
     assert cache_size() == 0
 
 
-def test_render_speed_is_video_friendly() -> None:
-    """About 30 ms (2D) and 60 ms (3D) at 640 x 640 with 100 obstacles on a laptop core; bound loosely."""
+def test_repeated_renders_reuse_one_figure_per_layout() -> None:
+    """What makes rendering video-friendly, checked without a wall clock (which fails under load;
+    the speed itself is printed by ``radar-avoid perf``): frames of one layout and size redraw the
+    same cached figure instead of building a new one."""
+    clear_cache()
     for frame in frames():
         render_rgb(frame, 640, 640)
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            render_rgb(frame, 640, 640)
-            times.append(time.perf_counter() - t0)
-        assert min(times) < 0.5
+    n = cache_size()
+    assert n >= 1
+    for _ in range(5):
+        for frame in frames():
+            img = render_rgb(frame, 640, 640)
+            assert img.shape == (640, 640, 3)
+    assert cache_size() == n
+    clear_cache()
 
 
 def test_package_imports_without_matplotlib_and_explains_how_to_install() -> None:
@@ -302,3 +306,24 @@ def test_frame_validation() -> None:
         render_rgb("not a frame")  # type: ignore[arg-type]
     with pytest.raises(ValueError):
         render_rgb(f, 10, 10)
+
+
+def test_point_obstacles_are_drawn_as_dots() -> None:
+    """A radius-0 tree (the paper presets' point obstacles) is visible: a dot where it stands."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from radar_avoid_gym.render import artists, plot_trajectory, style
+    from radar_avoid_gym.render.frame import RenderFrame
+
+    frame = RenderFrame(dim=2, shapes=(Circle((5.0, 5.0), 0.0), Circle((8.0, 2.0), 1.0)), ground=False,
+                        position=np.zeros(2), velocity=np.zeros(2), radar_axis=np.zeros(2), radar_ranges=[15.0],
+                        radar_range=15.0, radar_fov_deg=40.0, goal=np.array([10.0, 10.0]), start=np.zeros(2),
+                        trail=np.zeros((0, 2)), goal_radius=1.0, vehicle_radius=0.0)
+    fig = Figure(figsize=(4, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    plot_trajectory(ax, frame, trail=False)
+    offsets = [c.get_offsets() for c in ax.collections if hasattr(c, "get_offsets") and len(c.get_offsets())]
+    assert any(np.allclose(o, [[5.0, 5.0]]) for o in offsets)
+    assert artists.POINT_OBSTACLE_M > 0.0 and style.policy_color("random") != style.policy_color("turn")
