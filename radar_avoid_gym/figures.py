@@ -652,7 +652,11 @@ def _plot_3d(path: Path, t: Trajectory, title: str) -> None:
     plot_trajectory(ax, full, obstacles=True, trail=True, endpoints=True, color=_style("perpendicular")["color"],
                     label=f"perpendicular: {_outcome(t.result)}")
     plot_trajectory(ax, frame, obstacles=False, trail=False, endpoints=False, vehicle=True, radar=True, set_limits=False)
-    ax.plot([], [], [], color="#3aa6b9", lw=4, alpha=0.5, label=f"radar cone at t = {t.times[k]:.1f} s (15 m, 40 deg)")
+    from radar_avoid_gym.render import style
+
+    seen = bool(frame.seen.any())
+    ax.plot([], [], [], color=style.RADAR_HIT if seen else style.RADAR_CLEAR, lw=4, alpha=0.6,
+            label=f"radar cone at t = {t.times[k]:.1f} s (15 m, 40 deg){', obstacle seen' if seen else ''}")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -698,6 +702,14 @@ def _plot_density(path: Path, density2: Sequence[Mapping[str, Any]], density3: S
     fig.savefig(path, dpi=110, bbox_inches="tight")
 
 
+def _dt_ticks(ax: Any, dts: Sequence[float]) -> None:
+    from matplotlib.ticker import NullFormatter
+
+    ax.set_xticks(list(dts))
+    ax.set_xticklabels([f"{d:g}" for d in dts])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _plot_rates(path: Path, rates: Sequence[Mapping[str, Any]]) -> None:
     fig, axes = _figure(17.0, 4.3, ncols=4)
     laws = list(dict.fromkeys(r["law"] for r in rates))
@@ -707,8 +719,11 @@ def _plot_rates(path: Path, rates: Sequence[Mapping[str, Any]]) -> None:
             rs = sorted((r for r in rates if r["law"] == law), key=lambda r: r["x"])
             ax.plot([r["x"] for r in rs], [r[col] for r in rs], "o", label=law, **_style(law))
         ax.set_xscale("log")
+        _dt_ticks(ax, sorted({r["x"] for r in rates}))
         ax.set_xlabel("control period dt (s)")
         ax.set_ylabel(ylabel)
+        if col != "min_clearance_median":
+            ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best", framealpha=0.6)
     ax = axes[3]
@@ -718,11 +733,12 @@ def _plot_rates(path: Path, rates: Sequence[Mapping[str, Any]]) -> None:
     cross = next(d for d in dts if cycle_speed(d, 0.5) > V_MIN)
     ax.axvline(cross, color="grey", ls="--", lw=0.8, label=f"s = v_min near dt = {cross:.3f} s")
     ax.set_xscale("log")
+    _dt_ticks(ax, sorted({r["x"] for r in rates}))
     ax.set_xlabel("control period dt (s)")
     ax.set_ylabel("speed (m/s)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
-    axes[0].set_title("forest of 0.25 m trees, (0, 35) -> (100, 100)", fontsize=9)
+    axes[0].set_title("forest of 0.25 m trees, 0.01 trees/m$^2$", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
 
