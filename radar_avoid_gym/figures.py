@@ -609,6 +609,17 @@ def _style(law: str) -> dict[str, Any]:
     return {"color": policy_color(law), "ls": VARIANT_LINESTYLE if variant else "-"}
 
 
+def _legend_below(fig: Any, axes: Sequence[Any]) -> None:
+    """One legend under all panels (the union of their labels), so that it covers no data."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(6, len(labels)), fontsize=8)
+
+
 def _legend_outside(fig: Any, ax: Any) -> None:
     """Legend to the right of the axes, so that it covers no data."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
@@ -692,13 +703,15 @@ def _plot_density(path: Path, density2: Sequence[Mapping[str, Any]], density3: S
             ax.fill_between([r["x"] for r in rs], [r["success_lo"] for r in rs], [r["success_hi"] for r in rs],
                             color=st["color"], alpha=0.08)
         ax.set_xscale("log")
+        if rows:
+            _dt_ticks(ax, sorted({r["x"] for r in rows}))
         ax.set_xlabel(xlabel)
         ax.set_ylabel("success rate (95 % Wilson band)")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.set_title(title, fontsize=10)
-        ax.legend(loc="lower left", fontsize=7, framealpha=0.6)
     fig.tight_layout()
+    _legend_below(fig, axes)
     fig.savefig(path, dpi=110, bbox_inches="tight")
 
 
@@ -725,7 +738,6 @@ def _plot_rates(path: Path, rates: Sequence[Mapping[str, Any]]) -> None:
         if col != "min_clearance_median":
             ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best", framealpha=0.6)
     ax = axes[3]
     dts = np.geomspace(0.005, 0.1, 60)
     ax.plot(dts, [cycle_speed(d, 0.5) for d in dts], color="k", lw=1.5, label="period-2 cycle speed s(dt)")
@@ -737,9 +749,9 @@ def _plot_rates(path: Path, rates: Sequence[Mapping[str, Any]]) -> None:
     ax.set_xlabel("control period dt (s)")
     ax.set_ylabel("speed (m/s)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
     axes[0].set_title("forest of 0.25 m trees, 0.01 trees/m$^2$", fontsize=9)
     fig.tight_layout()
+    _legend_below(fig, axes)
     fig.savefig(path, dpi=110, bbox_inches="tight")
 
 
@@ -748,21 +760,23 @@ def _plot_wall_map(path: Path, wall: Sequence[Mapping[str, Any]]) -> None:
     fig, axes = _figure(6.0 * len(laws), 4.8, ncols=len(laws))
     for ax, law in zip(axes, laws):
         rows = [r for r in wall if r["law"] == law]
-        for outcome, marker, color, name in (("success", "o", "tab:green", "reached the goal"),
-                                             ("timeout", "s", "tab:orange", "at rest / time-out"),
-                                             ("collision", "x", "tab:red", "collision")):
+        for outcome, marker, face, name in (("success", "o", "#222222", "reached the goal"),
+                                            ("timeout", "s", "none", "at rest / time-out"),
+                                            ("collision", "x", "#222222", "collision")):
             rs = [r for r in rows if r[outcome]]
-            ax.scatter([r["bearing_deg"] for r in rs], [r["extent_m"] for r in rs], marker=marker, c=color, s=60, label=name)
+            kw = {"facecolors": face, "edgecolors": "#222222"} if marker != "x" else {"c": face}
+            ax.scatter([r["bearing_deg"] for r in rs], [r["extent_m"] for r in rs], marker=marker, s=60, label=name, **kw)
         bs = np.linspace(0.0, max(r["bearing_deg"] for r in rows) + 2, 100)
         es = [rest_extent(b, 50.0) for b in bs]
         ax.plot(bs, es, "k--", lw=1.2, label=f"E*: rest point, sin(phi*) = v_mag/v_max (phi* = {rest_angle_deg():.1f} deg)")
         ax.set_ylim(0.0, max(r["extent_m"] for r in rows) * 1.15)
         ax.set_xlabel("goal bearing off the wall normal, toward the turn side (deg)")
         ax.set_ylabel("wall extent past the crossing (m)")
-        ax.set_title(f"{law}: wall 50 m ahead, goal 50 m behind it", fontsize=10)
+        ax.set_title(f"{law}{' (not the paper' + chr(39) + 's)' if _style(law)['ls'] != '-' else ''}: "
+                     "wall 50 m ahead, goal 50 m behind it", fontsize=10, color=_style(law)["color"])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", framealpha=0.7)
     fig.tight_layout()
+    _legend_below(fig, axes)
     fig.savefig(path, dpi=110, bbox_inches="tight")
 
 
