@@ -637,6 +637,8 @@ def _plot_2d(path: Path, runs: Sequence[tuple[str, Trajectory]], title: str) -> 
         plot_trajectory(ax, frame, window=window, obstacles=(k == 0), endpoints=(k == 0), color=_style(law)["color"],
                         label=f"{law}: {_outcome(t.result)}", set_limits=(k == 0))
     ax.plot([], [], "o", color="#525c69", ms=3, label="obstacle (point trees: dots; wall: line)")
+    ax.plot([], [], "s", mfc="none", mec="#333333", label="start")
+    ax.plot([], [], "*", color="#2a9d3f", ms=10, label="goal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title, fontsize=10)
