@@ -362,6 +362,54 @@ def _near_time(trajs: Sequence[Trajectory], limit: float) -> list[float]:
     return out
 
 
+def _obstacle_kind(t: Trajectory) -> str:
+    """The kind of the obstacle nearest the final position (for the reasons of the claims table)."""
+    from radar_avoid_gym.geometry.world import World
+
+    if not t.shapes:
+        return "obstacle"
+    p = t.positions[-1][None]
+    d = [float(World(t.dim, [sh]).clearance(p)[0]) for sh in t.shapes]
+    name = type(t.shapes[int(np.argmin(d))]).__name__
+    return {"Box": "building", "Segment": "wall", "Sphere": "sphere", "Cylinder": "tree or pole",
+            "Capsule": "wire", "Circle": "tree", "Polygon": "block"}.get(name, name)
+
+
+def failure_modes(rows: Sequence[EpisodeResult], trajs: Sequence[Trajectory], window_s: float = 10.0) -> str:
+    """How the failed runs ended, in numbers: collisions; at rest (mean speed over the last
+    ``window_s`` below 0.02 m/s) or creeping (below 0.5 m/s) next to an obstacle (clearance < 2 m),
+    with that speed and clearance; or still in flight when the time ran out."""
+    fails = [(r, t) for r, t in zip(rows, trajs) if not r.success]
+    if not fails:
+        return ""
+    parts = []
+    n_col = sum(r.collision for r, _ in fails)
+    if n_col:
+        parts.append(f"{n_col} collide")
+    groups: dict[str, list[tuple[float, float, str]]] = {"rest": [], "creep": [], "flight": []}
+    for r, t in fails:
+        if r.collision:
+            continue
+        dt = float(t.times[1] - t.times[0]) if len(t.times) > 1 else 1.0
+        k = max(1, int(round(window_s / dt)))
+        speed = float(np.mean(np.linalg.norm(t.velocities[-k:], axis=1)))
+        clear = float(t.clearance[-1])
+        kind = "flight" if clear >= 2.0 else ("rest" if speed < 0.02 else ("creep" if speed < 0.5 else "flight"))
+        groups[kind].append((speed, clear, _obstacle_kind(t) if kind != "flight" else ""))
+    if groups["rest"]:
+        g = groups["rest"]
+        parts.append(f"{len(g)} end at rest {np.median([c for _, c, _ in g]):.2f} m from a "
+                     f"{max(set(k for *_, k in g), key=[k for *_, k in g].count)} (command cancelled: the rest point)")
+    if groups["creep"]:
+        g = groups["creep"]
+        parts.append(f"{len(g)} creep along a {max(set(k for *_, k in g), key=[k for *_, k in g].count)} at "
+                     f"{np.median([s for s, _, _ in g]):.2f} m/s, {np.median([c for _, c, _ in g]):.2f} m from it, "
+                     "when the time runs out")
+    if groups["flight"]:
+        parts.append(f"{len(groups['flight'])} are still in flight, past the obstacle, when the time runs out")
+    return f"of {len(rows)} runs: " + "; ".join(parts)
+
+
 def evaluate_claims(
     results: Mapping[str, tuple[list[EpisodeResult], list[Trajectory]]],
     density3: Sequence[Mapping[str, Any]],
@@ -375,7 +423,7 @@ def evaluate_claims(
     r6 = results["paper-fig6"][0]
     r7, t7 = results["paper-fig7"]
     r7r, t7r = results["paper-fig7-random"]
-    r8 = results["paper-fig8"][0]
+    r8, t8 = results["paper-fig8"]
     n5 = len(r5)
 
     ok5 = [r.path_ratio for r in r5 if r.success]
@@ -431,8 +479,7 @@ def evaluate_claims(
         "fig7_wall", "7", "the systematic right turn avoids a long wall (40 m, shifted +-5 m per seed)",
         "success rate", f"{s7:.2f}; collisions {_rate(r7, 'collision'):.2f}; time-outs {_rate(r7, 'timeout'):.2f}",
         _rate_ci(r7, "success"), f"success >= {c['works_success']:.1f}", holds, len(r7),
-        "" if holds else (f"{_rate(r7, 'timeout'):.2f} of the runs end at rest by the wall "
-                          f"(rest angle phi* = {rest_angle_deg():.1f} deg, see the wall map)")))
+        "" if holds else failure_modes(r7, t7) + " (see the wall map)"))
     near_t, near_r = _near_time(t7, NEAR_WALL), _near_time(t7r, NEAR_WALL)
     mt, mr = float(np.median(near_t)), float(np.median(near_r))
     sr = _rate(r7r, "success")
@@ -440,7 +487,8 @@ def evaluate_claims(
     claims.append(Claim(
         "fig7_random_oscillates", "7", "the random augmentation can keep the vehicle near the wall; the turn avoids that",
         f"median time (s) with clearance < {NEAR_WALL:g} m, random vs turn; success random vs turn",
-        f"{mr:.1f} vs {mt:.1f} s; {sr:.2f} vs {s7:.2f}", _rate_ci(r7r, "success") + " (random)",
+        f"{mr:.1f} vs {mt:.1f} s; {sr:.2f} vs {s7:.2f} (random collides in {_rate(r7r, 'collision'):.2f})",
+        _rate_ci(r7r, "success") + " (random)",
         "random near the wall longer, or less successful, than the turn", holds, len(r7r),
         "" if holds else f"the random law does no worse: success {sr:.2f} vs {s7:.2f}, {mr:.1f} vs {mt:.1f} s near the wall"))
 
@@ -450,8 +498,7 @@ def evaluate_claims(
         "fig8_avoided", "8-11", "perpendicular augmentation (eq. 13, gamma = 40 deg) avoids a sparse 3D field",
         "success rate", f"{s8:.2f}; collisions {_rate(r8, 'collision'):.2f}; time-outs {_rate(r8, 'timeout'):.2f}",
         _rate_ci(r8, "success"), f"success >= {c['works_success']:.1f}", holds, len(r8),
-        "" if holds else (f"{_rate(r8, 'timeout'):.2f} of the runs time out at rest in front of a "
-                          f"building or sphere (the rest point of the turn family), {_rate(r8, 'collision'):.2f} collide")))
+        "" if holds else failure_modes(r8, t8)))
     d3 = sorted((d for d in density3 if d["law"] == "perpendicular"), key=lambda d: d["x"])
     if d3:
         lo_d, hi_d = d3[0], d3[-1]
