@@ -298,22 +298,59 @@ def sdf_any(obs, poly, i, dim, px, py, pz):
 
 # ---------------------------------------------------------------------- the grid walk
 @njit(cache=True)
-def _cell_range(lo, hi, o, cs, n):
-    """Inclusive cell index range [i0, i1] of [lo, hi] on an axis of n cells (empty: i1 < i0).
+def _file_range(lo, hi, o, cs, n):
+    """Inclusive cell range [i0, i1] an obstacle box [lo, hi] is filed under on an axis of n
+    cells: clamped into the grid (which spans every obstacle), in floating point before the
+    conversion, so far or huge boxes never overflow."""
+    f0 = min(max(math.floor((lo - o) / cs), 0.0), n - 1.0)
+    f1 = min(max(math.floor((hi - o) / cs), 0.0), n - 1.0)
+    return int(f0), int(f1)
 
-    Clamped in floating point before the conversion, so far or huge boxes never overflow.
-    """
+
+@njit(cache=True)
+def _cell_range(lo, hi, o, cs, n):
+    """Inclusive cell range [i0, i1] a query box [lo, hi] visits (empty, i1 < i0, when it lies
+    off the grid, where no obstacle is)."""
     f0 = math.floor((lo - o) / cs)
     f1 = math.floor((hi - o) / cs)
-    if not (f1 >= 0.0 and f0 <= n - 1.0):  # also catches NaN
+    if not (f1 >= 0.0 and f0 <= n):  # also catches NaN
         return 0, -1
-    return int(max(f0, 0.0)), int(min(f1, n - 1.0))
+    return int(min(max(f0, 0.0), n - 1.0)), int(min(max(f1, 0.0), n - 1.0))
 
 
 @njit(cache=True)
 def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
     """Write into ``out`` the global ids of the obstacles of slot ``s`` whose x-y bounding box
-    overlaps [xlo, xhi] x [ylo, yhi], each once; return their count (``out`` must hold n_obs)."""
+    overlaps [xlo, xhi] x [ylo, yhi]; return their count. An obstacle filed under several of
+    the visited cells appears once per cell (every query here takes a minimum, so repeats only
+    cost time; :meth:`World.candidates` removes them). ``out`` must hold the slot's grid items."""
+    n_obs = int(slots[s, 1])
+    if n_obs == 0:
+        return 0
+    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
+    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    if i1x < i0x or i1y < i0y:
+        return 0
+    nyi = int(ny)
+    m = 0
+    for cx in range(i0x, i1x + 1):
+        c0 = cb + cx * nyi
+        # the cells of one x column are consecutive: one run of items per column
+        for k in range(ib + cells[c0 + i0y], ib + cells[c0 + i1y + 1]):
+            g = base + items[k]
+            if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
+                continue
+            out[m] = g
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def box_candidates_unique(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
+    """:func:`box_candidates` with each obstacle once: it is taken in the first visited cell it
+    is filed under (for the costly exact 3D cone ranges)."""
     n_obs = int(slots[s, 1])
     if n_obs == 0:
         return 0
@@ -332,9 +369,8 @@ def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
                 g = base + items[k]
                 if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
                     continue
-                # the first cell of the query range that the obstacle is filed under
-                j0x, _ = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-                j0y, _ = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+                j0x, _ = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+                j0y, _ = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
                 if cx == max(j0x, i0x) and cy == max(j0y, i0y):
                     out[m] = g
                     m += 1
@@ -352,35 +388,65 @@ def _slot_span(slots, s, px, py):
 
 # ---------------------------------------------------------------------- clearance
 @njit(cache=True)
+def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, pz, xlo, ylo, xhi, yhi, best):
+    """min(best, signed distance to the obstacles filed in the consecutive cells [c_from, c_to])."""
+    for k in range(ib + cells[c_from], ib + cells[c_to + 1]):
+        g = base + items[k]
+        if obs[g, 9] > xhi or obs[g, 11] < xlo or obs[g, 10] > yhi or obs[g, 12] < ylo:
+            continue
+        d = sdf_any(obs, poly, g, dim, px, py, pz)
+        if d < best:
+            best = d
+    return best
+
+
+@njit(cache=True)
 def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, scratch):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
-    ``cap`` (m; inf: exact, the search widens until it is)."""
+    ``cap`` (m; inf: exact).
+
+    The search box widens from one cell, visiting only the ring of cells it adds: an answer
+    no larger than the box's half width is exact (every obstacle within that distance is filed
+    in a visited cell), so most queries stop at the first box.
+    """
     best = pz if ground else np.inf
-    if int(slots[s, 1]) > 0:
-        if cap < np.inf:
-            m = box_candidates(slots, cells, items, obs, s, px - cap, py - cap, px + cap, py + cap, scratch)
-            for k in range(m):
-                d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
-                if d < best:
-                    best = d
-        else:
-            radius = slots[s, 8]
-            span = _slot_span(slots, s, px, py)
-            while True:
-                m = box_candidates(slots, cells, items, obs, s, px - radius, py - radius, px + radius, py + radius, scratch)
-                for k in range(m):
-                    d = sdf_any(obs, poly, scratch[k], dim, px, py, pz)
-                    if d < best:
-                        best = d
-                if best <= radius or radius > span:
-                    break
-                radius *= 2.0
+    if int(slots[s, 1]) == 0:
+        return min(best, cap)
+    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    nyi = int(ny)
+    radius = min(cs, cap)
+    span = _slot_span(slots, s, px, py)
+    # obstacles whose box misses the largest box cannot matter (their distance exceeds cap)
+    big = cap if cap < np.inf else np.inf
+    bxlo, bylo, bxhi, byhi = px - big, py - big, px + big, py + big
+    p0x, p1x, p0y, p1y = 0, -1, 0, -1  # cells visited so far (empty)
+    while True:
+        i0x, i1x = _cell_range(px - radius, px + radius, ox, cs, nx)
+        i0y, i1y = _cell_range(py - radius, py + radius, oy, cs, ny)
+        if i1x >= i0x and i1y >= i0y:
+            for cx in range(i0x, i1x + 1):
+                c0 = cb + cx * nyi
+                if p1x >= p0x and p0x <= cx <= p1x:
+                    if i0y <= p0y - 1:
+                        best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + i0y, c0 + p0y - 1, dim,
+                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                    if p1y + 1 <= i1y:
+                        best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + p1y + 1, c0 + i1y, dim,
+                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                else:
+                    best = _min_sdf_run(obs, poly, items, cells, base, ib, c0 + i0y, c0 + i1y, dim,
+                                        px, py, pz, bxlo, bylo, bxhi, byhi, best)
+            p0x, p1x, p0y, p1y = i0x, i1x, i0y, i1y
+        if best <= radius or radius >= cap or radius > span:
+            break
+        radius = min(2.0 * radius, cap)
     return min(best, cap)
 
 
 @njit(cache=True)
 def clearance_batch(obs, poly, slots, cells, items, ground, dim, slot_of, points, cap, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(points.shape[0]):
         pz = points[r, 2] if dim == 3 else 0.0
         out[r] = clearance_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], points[r, 0], points[r, 1], pz, cap, scratch)
@@ -473,7 +539,7 @@ def swept_row(obs, poly, slots, cells, items, ground, dim, s, p0, p1, radius, sc
 
 @njit(cache=True)
 def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, radius, hit, frac):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p0.shape[0]):
         h, f = swept_row(obs, poly, slots, cells, items, ground, dim, slot_of[r], p0[r], p1[r], radius, scratch)
         hit[r] = h
@@ -504,6 +570,15 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
     pad = max_range * (1.0 - math.cos(step / 2.0)) + 1e-9
     m = box_candidates(slots, cells, items, obs, s, xlo - pad, ylo - pad, xhi + pad, yhi + pad, scratch)
     width = 2.0 * half_angle / bins
+    # the bin edge directions: two scalars pairs for one bin (no allocation), else a table
+    c, sn = math.cos(half_angle), math.sin(half_angle)
+    rx0, ry0 = c * ex + sn * ey, -sn * ex + c * ey  # edge 0 (rightmost), angle -half_angle
+    rx1, ry1 = c * ex - sn * ey, sn * ex + c * ey  # edge bins (leftmost), angle +half_angle
+    edges = np.empty((bins + 1 if bins > 1 else 0, 2))
+    for e in range(bins + 1 if bins > 1 else 0):
+        a = -half_angle + e * width
+        ce, se = math.cos(a), math.sin(a)
+        edges[e, 0], edges[e, 1] = ce * ex - se * ey, se * ex + ce * ey
     inside = False
     for k in range(m):
         g = scratch[k]
@@ -513,15 +588,20 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
         if dist <= 0.0:
             inside = True
             continue
-        ang = math.atan2(ex * ny - ey * nx, ex * nx + ey * ny)
-        if abs(ang) <= half_angle and dist <= max_range:
-            b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
-            if dist < out[b]:
-                out[b] = dist
+        # (one bin: the angle is only needed for a nearer return)
+        if dist <= max_range and (bins > 1 or dist < out[0]):
+            ang = math.atan2(ex * ny - ey * nx, ex * nx + ey * ny)
+            if abs(ang) <= half_angle:
+                b = min(max(int(math.floor((ang + half_angle) / width)), 0), bins - 1)
+                if dist < out[b]:
+                    out[b] = dist
+        if bins == 1:
+            t = min(ray_2d(obs, poly, g, px, py, rx0, ry0), ray_2d(obs, poly, g, px, py, rx1, ry1))
+            if t <= max_range and t < out[0]:
+                out[0] = t
+            continue
         for e in range(bins + 1):
-            a = -half_angle + e * width
-            c, sn = math.cos(a), math.sin(a)
-            t = ray_2d(obs, poly, g, px, py, c * ex - sn * ey, sn * ex + c * ey)
+            t = ray_2d(obs, poly, g, px, py, edges[e, 0], edges[e, 1])
             if t <= max_range:
                 if e > 0 and t < out[e - 1]:
                     out[e - 1] = t
@@ -534,7 +614,7 @@ def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, ha
 
 @njit(cache=True)
 def scan_batch_2d(obs, poly, slots, cells, items, slot_of, p, e, max_range, half_angle, bins, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p.shape[0]):
         scan_row_2d(obs, poly, slots, cells, items, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1],
                     max_range, half_angle, bins, out[r], scratch)
@@ -551,8 +631,8 @@ def fill_grid(obs, base, n, nx, ny, ox, oy, cs, cells_out, items_out):
     counts = np.zeros(n_cells + 1, np.int64)
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         for cx in range(i0x, i1x + 1):
             for cy in range(i0y, i1y + 1):
                 counts[cx * nyi + cy + 1] += 1
@@ -563,8 +643,8 @@ def fill_grid(obs, base, n, nx, ny, ox, oy, cs, cells_out, items_out):
     fill = counts[:n_cells].copy()
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         for cx in range(i0x, i1x + 1):
             for cy in range(i0y, i1y + 1):
                 c = cx * nyi + cy
@@ -578,7 +658,46 @@ def grid_item_count(obs, base, n, nx, ny, ox, oy, cs):
     total = 0
     for j in range(n):
         g = base + j
-        i0x, i1x = _cell_range(obs[g, 9], obs[g, 11], ox, cs, nx)
-        i0y, i1y = _cell_range(obs[g, 10], obs[g, 12], oy, cs, ny)
+        i0x, i1x = _file_range(obs[g, 9], obs[g, 11], ox, cs, nx)
+        i0y, i1y = _file_range(obs[g, 10], obs[g, 12], oy, cs, ny)
         total += max(i1x - i0x + 1, 0) * max(i1y - i0y + 1, 0)
     return total
+
+
+@njit(cache=True)
+def pair_sdf(obs, poly, dim, points, out):
+    """``out[i, k]``: signed distance from ``points[k]`` to obstacle ``i`` (every pair)."""
+    for i in range(obs.shape[0]):
+        for k in range(points.shape[0]):
+            pz = points[k, 2] if dim == 3 else 0.0
+            out[i, k] = sdf_any(obs, poly, i, dim, points[k, 0], points[k, 1], pz)
+
+
+@njit(cache=True)
+def fill_boxes(obs, poly):
+    """Write the x-y bounding box columns (9:13) of every packed row from its kind and parameters."""
+    for i in range(obs.shape[0]):
+        k = int(obs[i, 0])
+        if k == CIRCLE or k == SPHERE or k == CYLINDER:
+            r = obs[i, 3] if k != SPHERE else obs[i, 4]
+            xlo, ylo, xhi, yhi = obs[i, 1] - r, obs[i, 2] - r, obs[i, 1] + r, obs[i, 2] + r
+        elif k == SEGMENT:
+            r = obs[i, 5]
+            xlo, xhi = min(obs[i, 1], obs[i, 3]) - r, max(obs[i, 1], obs[i, 3]) + r
+            ylo, yhi = min(obs[i, 2], obs[i, 4]) - r, max(obs[i, 2], obs[i, 4]) + r
+        elif k == CAPSULE:
+            r = obs[i, 7]
+            xlo, xhi = min(obs[i, 1], obs[i, 4]) - r, max(obs[i, 1], obs[i, 4]) + r
+            ylo, yhi = min(obs[i, 2], obs[i, 5]) - r, max(obs[i, 2], obs[i, 5]) + r
+        elif k == BOX:
+            c, sn = abs(obs[i, 7]), abs(obs[i, 8])
+            ex = c * obs[i, 4] + sn * obs[i, 5]
+            ey = sn * obs[i, 4] + c * obs[i, 5]
+            xlo, ylo, xhi, yhi = obs[i, 1] - ex, obs[i, 2] - ey, obs[i, 1] + ex, obs[i, 2] + ey
+        else:
+            pv = poly[int(obs[i, 1])]
+            xlo, ylo, xhi, yhi = np.inf, np.inf, -np.inf, -np.inf
+            for e in range(8):
+                xlo, xhi = min(xlo, pv[e, 0]), max(xhi, pv[e, 0])
+                ylo, yhi = min(ylo, pv[e, 1]), max(yhi, pv[e, 1])
+        obs[i, 9], obs[i, 10], obs[i, 11], obs[i, 12] = xlo, ylo, xhi, yhi

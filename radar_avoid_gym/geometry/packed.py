@@ -54,6 +54,7 @@ MAX_GRID_SIDE = 512
 MAX_EXTENT = 1e200
 
 OBS_COLS = C.OBS_COLS
+KINDS = (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX, C.CIRCLE, C.SEGMENT, C.POLYGON)
 SLOT_COLS = C.SLOT_COLS
 
 
@@ -79,39 +80,13 @@ def empty_poly() -> np.ndarray:
 
 
 def finish_rows(obs: np.ndarray, poly: np.ndarray) -> None:
-    """Fill the bounding-box columns of packed rows (in place)."""
-    kind = obs[:, 0]
-    p = obs[:, 1:9]
-    lo = np.zeros((len(obs), 2))
-    hi = np.zeros((len(obs), 2))
-    for code in np.unique(kind).astype(int).tolist():
-        m = kind == code
-        q = p[m]
-        if code in (C.CIRCLE, C.SPHERE):
-            r = q[:, 2:3] if code == C.CIRCLE else q[:, 3:4]
-            lo[m], hi[m] = q[:, :2] - r, q[:, :2] + r
-        elif code == C.SEGMENT:
-            r = q[:, 4:5]
-            lo[m] = np.minimum(q[:, 0:2], q[:, 2:4]) - r
-            hi[m] = np.maximum(q[:, 0:2], q[:, 2:4]) + r
-        elif code == C.CAPSULE:
-            r = q[:, 6:7]
-            lo[m] = np.minimum(q[:, 0:2], q[:, 3:5]) - r
-            hi[m] = np.maximum(q[:, 0:2], q[:, 3:5]) + r
-        elif code == C.CYLINDER:
-            r = q[:, 2:3]
-            lo[m], hi[m] = q[:, :2] - r, q[:, :2] + r
-        elif code == C.BOX:
-            c, s = np.abs(q[:, 6]), np.abs(q[:, 7])
-            ext = np.stack([c * q[:, 3] + s * q[:, 4], s * q[:, 3] + c * q[:, 4]], axis=1)
-            lo[m], hi[m] = q[:, :2] - ext, q[:, :2] + ext
-        elif code == C.POLYGON:
-            v = poly[q[:, 0].astype(np.int64), :, :2]
-            lo[m], hi[m] = v.min(axis=1), v.max(axis=1)
-        else:  # pragma: no cover - packing bug
-            raise ValueError(f"unknown obstacle kind {code}")
-    obs[:, 9:11] = lo
-    obs[:, 11:13] = hi
+    """Fill the bounding-box columns of packed rows (in place); unknown kinds raise ValueError."""
+    if len(obs):
+        kinds = obs[:, 0]
+        ok = np.isin(kinds, KINDS)
+        if not ok.all():
+            raise ValueError(f"unknown obstacle kind(s) {sorted(set(kinds[~ok].tolist()))}; known: {KINDS}")
+        C.fill_boxes(obs, poly)
 
 
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:
@@ -166,6 +141,7 @@ class SlotTable:
         self._shared: dict[int, dict] = {}
         self.installs = 0
         self.compactions = 0
+        self._live_rows = 0
 
     def view(self) -> PackedWorld:
         return PackedWorld(self.dim, self.ground, self.obs, self.poly, self.slots, self.cells, self.items)
@@ -184,11 +160,12 @@ class SlotTable:
         return base
 
     def _live(self) -> int:
-        seen = {}
-        for r in self._region:
-            if r is not None:
-                seen[id(r)] = r
-        return sum(r["obs"][1] + r["cells"][1] + r["items"][1] for r in seen.values())
+        """Array rows held by regions in use (kept as a running count)."""
+        return self._live_rows
+
+    @staticmethod
+    def _rows(region: dict) -> int:
+        return region["obs"][2] + region["cells"][2] + region["items"][2]
 
     def set(self, i: int, world) -> None:
         """Install ``world`` (a single-field World of this table's dim) in slot ``i``."""
@@ -206,6 +183,7 @@ class SlotTable:
                 region = {k: (old[k][0], sizes[k], old[k][2]) for k in sizes}  # reuse in place
             else:
                 region = {k: (self._alloc(k, sizes[k]), sizes[k], sizes[k]) for k in sizes}
+            self._live_rows += self._rows(region)
             region["refs"] = 0
             region["world"] = world
             ob, pb, cb, ib = region["obs"][0], region["poly"][0], region["cells"][0], region["items"][0]
@@ -235,6 +213,7 @@ class SlotTable:
         r["refs"] -= 1
         if r["refs"] == 0:
             self._shared.pop(id(r["world"]), None)
+            self._live_rows -= self._rows(r)
         self._region[i] = None
         self._owner_world[i] = None
 
@@ -246,6 +225,6 @@ class SlotTable:
         for i, w in enumerate(worlds):
             if w is not None:
                 fresh.set(i, w)
-        for name in ("obs", "poly", "cells", "items", "slots", "_used", "_region", "_owner_world", "_shared"):
+        for name in ("obs", "poly", "cells", "items", "slots", "_used", "_region", "_owner_world", "_shared", "_live_rows"):
             setattr(self, name, getattr(fresh, name))
         self.compactions += 1

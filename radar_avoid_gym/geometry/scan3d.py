@@ -1,9 +1,10 @@
 """The 3D radar scan over the packed world: grid walk plus the per-obstacle cone ranges.
 
-The per-obstacle geometry (what a bin is in 3D, exactness) lives in
-:mod:`radar_avoid_gym.geometry.cone3d` (``obstacle_range_3d``, ``ground_range_3d``); while
-that module is absent the compiled approximation :mod:`radar_avoid_gym.geometry.cone_approx`
-stands in with the same contract. :data:`EXACT` says which one is in use.
+The per-obstacle geometry (what a bin is in 3D, exactness: never a return from outside the
+cone, never a range beyond the true one, within 0.5 mm) lives in
+:mod:`radar_avoid_gym.geometry.cone3d` (``obstacle_range_3d``, ``ground_range_3d``). Here:
+the x-y box of the cone (closed form), the grid walk, and an exact rejection of obstacles
+farther than the range.
 """
 
 from __future__ import annotations
@@ -13,27 +14,22 @@ import math
 import numpy as np
 from numba import njit
 
-from .compiled import box_candidates
+from .compiled import box_candidates_unique, sdf_3d
 
-try:  # the exact cone geometry
-    from .cone3d import ground_range_3d, obstacle_range_3d
+from .cone3d import ground_range_3d, obstacle_range_3d
 
-    EXACT = True
-except ImportError:  # pragma: no cover - depends on the branch
-    from .cone_approx import ground_range_3d, obstacle_range_3d
-
-    EXACT = False
+#: The 3D scan is exact (:mod:`radar_avoid_gym.geometry.cone3d`), not the former ray-traced approximation.
+EXACT = True
 
 
 @njit(cache=True)
 def cone_box(p, e, max_range, half_angle):
     """x-y box (xlo, ylo, xhi, yhi) holding the cone of apex p, unit axis e, ``max_range`` and
     ``half_angle``: the apex and the cap, whose x-y extent is bounded in closed form."""
-    ca, sa = math.cos(half_angle), math.sin(half_angle)
     xlo, ylo, xhi, yhi = p[0], p[1], p[0], p[1]
-    # the cap: the ball of radius max_range meets the cone in the spherical cap of directions
-    # u with u.e >= cos a; the extreme of u_x over that cap is the x of the direction nearest to
-    # +x (or -x): cos(max(angle(e, x) - a, 0)) ... bounded here by the rim and the axis point
+    # a direction u within angle a of e has u_k <= cos(max(angle(e, +k) - a, 0)) and
+    # u_k >= -cos(max(angle(e, -k) - a, 0)) (both attained); points of the cone within
+    # max_range are t u with t in [0, max_range]
     for k in range(2):
         comp = e[k]
         ang = math.acos(min(max(comp, -1.0), 1.0))  # angle between e and +axis k
@@ -57,9 +53,12 @@ def scan_row_3d(obs, slots, cells, items, ground, s, p, e, max_range, half_angle
         out[b] = max_range
     if int(slots[s, 1]) > 0:
         xlo, ylo, xhi, yhi = cone_box(p, e, max_range, half_angle)
-        m = box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
+        m = box_candidates_unique(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, scratch)
         for k in range(m):
             g = scratch[k]
+            # exact rejection: nothing of an obstacle farther than max_range can be reported
+            if sdf_3d(obs, g, p[0], p[1], p[2]) > max_range:
+                continue
             obstacle_range_3d(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out)
     if ground:
         ground_range_3d(p, e, half_angle, max_range, bins, out)
@@ -67,6 +66,6 @@ def scan_row_3d(obs, slots, cells, items, ground, s, p, e, max_range, half_angle
 
 @njit(cache=True)
 def scan_batch_3d(obs, slots, cells, items, ground, slot_of, p, e, max_range, half_angle, bins, out):
-    scratch = np.empty(obs.shape[0], np.int64)
+    scratch = np.empty(max(items.shape[0], 1), np.int64)
     for r in range(p.shape[0]):
         scan_row_3d(obs, slots, cells, items, ground, slot_of[r], p[r], e[r], max_range, half_angle, bins, out[r], scratch)

@@ -32,6 +32,7 @@ import numpy as np
 from . import compiled as C
 from .packed import PackedWorld, build_grid, empty_poly, finish_rows
 from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from . import scan3d
 from .scan3d import scan_batch_3d
 
 #: Grid cell edge, metres. About a third of the default radar range: a scan visits a few cells.
@@ -154,13 +155,16 @@ class World:
         ground: Optional[bool] = None,
         region: Optional[tuple[Sequence[float], Sequence[float]]] = None,
         cell_size: float = DEFAULT_CELL_SIZE,
+        boxes: Optional[bool] = None,
     ) -> "World":
         """A World straight from packed rows (the generators' fast path; ``shapes`` is built on
-        first access). ``obs`` (N, 13) needs only the kind and parameter columns filled."""
+        first access). ``obs`` (N, 13) needs only the kind and parameter columns filled (``boxes=True``:
+        the bounding-box columns are filled too). The rows are used as they are (not copied)."""
         out = object.__new__(cls)
-        obs = np.array(obs, dtype=float).reshape(-1, C.OBS_COLS)
-        poly = empty_poly() if poly is None else np.asarray(poly, dtype=float).reshape(-1, 8, 5)
-        finish_rows(obs, poly)
+        obs = np.ascontiguousarray(obs, dtype=float).reshape(-1, C.OBS_COLS)
+        poly = empty_poly() if poly is None else np.ascontiguousarray(poly, dtype=float).reshape(-1, 8, 5)
+        if boxes is None:
+            finish_rows(obs, poly)
         out._init(dim, obs, poly, ground, region, cell_size, None)
         return out
 
@@ -290,13 +294,13 @@ class World:
     def candidates(self, world: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(query, obstacle id) pairs whose x-y bounding boxes overlap the query boxes [lo, hi] (M, 2)."""
         p = self.packed
-        scratch = np.empty(max(self.n_obstacles, 1), np.int64)
+        scratch = np.empty(max(len(p.items), 1), np.int64)
         qs, ids = [], []
         for k in range(len(world)):
             m = C.box_candidates(p.slots, p.cells, p.items, p.obs, int(world[k]), float(lo[k, 0]), float(lo[k, 1]),
                                  float(hi[k, 0]), float(hi[k, 1]), scratch)
-            got = np.sort(scratch[:m])
-            qs.append(np.full(m, k, np.int64))
+            got = np.unique(scratch[:m])
+            qs.append(np.full(len(got), k, np.int64))
             ids.append(got)
         if not qs:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
