@@ -1,7 +1,7 @@
 """Shipped agents: small trained models inside the package (``training/agents/``).
 
-Each agent ``NAME`` is three files: ``NAME.zip`` (the SB3 model), ``NAME.pkl`` (VecNormalize
-statistics, when used) and ``NAME.json`` (metadata: env id, algo, whether the shield and frame
+Each agent ``NAME`` is three files: ``NAME.zip`` (the SB3 model), ``NAME.vecnormalize.json``
+(VecNormalize statistics in a data-only format, :mod:`.normstats`, when used) and ``NAME.json`` (metadata: env id, algo, whether the shield and frame
 stacking are part of the policy, the exact training command, seed, timesteps, training wall time
 and its evaluation on the default suite).
 
@@ -24,8 +24,7 @@ nor the evaluations during training, nor the bench use them).
 from __future__ import annotations
 
 import json
-import pickle
-import shutil
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Optional
@@ -36,6 +35,20 @@ import numpy as np
 #: seeds of the evaluation stored in a shipped agent's metadata (training < 1000, EvalCallback
 #: 1,000,000+, bench 2,000,000+)
 HELDOUT_SEED_BASE = 1_500_000
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+
+def check_name(name: str, what: str = "agent name") -> str:
+    """``name`` if it is a plain file name stem (letters, digits, ``.``, ``_``, ``-``; no separators, no ``..``).
+
+    :raises ValueError: otherwise (``"../x"``, ``"a/b"``, ``""``, ...).
+    """
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name or len(name) > 100:
+        raise ValueError(f"{what} {name!r} is not allowed: use letters, digits, '.', '_' and '-' (no path separators, "
+                         "no '..', at most 100 characters)")
+    return name
 
 
 def agents_dir() -> Path:
@@ -50,10 +63,18 @@ def list_agents() -> list[str]:
 
 def agent_info(name: str) -> dict:
     """The metadata of a shipped agent."""
+    check_name(name)
     p = agents_dir() / f"{name}.json"
     if not p.exists():
         raise KeyError(f"unknown agent {name!r}; shipped: {', '.join(list_agents()) or 'none'}")
     return json.loads(p.read_text())
+
+
+def agent_files(name: str) -> list[Path]:
+    """The files of the shipped agent ``name`` that exist (model, statistics, metadata)."""
+    check_name(name)
+    d = agents_dir()
+    return [p for p in (d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.json") if p.exists()]
 
 
 class AgentPolicy:
@@ -61,7 +82,8 @@ class AgentPolicy:
 
     :param model: an SB3 model (``predict``).
     :param meta: metadata (``env_id``, ``algo``, ``shield``, ``frame_stack``, ...).
-    :param vecnormalize: a VecNormalize (its ``obs_rms``), or None.
+    :param vecnormalize: observation statistics with ``normalize_obs`` (a :class:`~.normstats.NormStats`
+        or an SB3 VecNormalize), or None.
     """
 
     def __init__(self, model: Any, meta: dict, vecnormalize: Any = None) -> None:
@@ -116,30 +138,53 @@ class AgentPolicy:
         return (act[0] if single else act), state
 
 
-def _load(zip_path: Path, pkl_path: Optional[Path], meta: dict) -> AgentPolicy:
+def _load(zip_path: Path, stats_json: Path, stats_pkl: Optional[Path], meta: dict,
+          trust_pickle: bool = False) -> AgentPolicy:
+    """Model ``zip_path`` and the statistics ``stats_json`` (or the old ``stats_pkl``, when trusted)."""
+    from .normstats import find_stats
     from .train import algo_class
 
+    if not zip_path.exists():
+        raise FileNotFoundError(f"no model file {zip_path}")
+    stats = find_stats(stats_json, stats_pkl, trust_pickle=trust_pickle)
+    if stats is None and meta.get("normalize"):
+        raise FileNotFoundError(f"{zip_path} was trained with VecNormalize but {stats_json} is missing")
     model = algo_class(meta["algo"]).load(str(zip_path), device="cpu")
-    vn = None
-    if pkl_path is not None and pkl_path.exists():
-        with open(pkl_path, "rb") as f:
-            vn = pickle.load(f)
-    return AgentPolicy(model, meta, vn)
+    return AgentPolicy(model, meta, stats)
 
 
-def load_agent(name: str) -> AgentPolicy:
-    """The shipped agent ``name`` as a policy with SB3's ``predict`` (see :func:`list_agents`)."""
+def load_agent(name: str, trust_pickle: bool = False) -> AgentPolicy:
+    """The shipped agent ``name`` as a policy with SB3's ``predict`` (see :func:`list_agents`).
+
+    ``trust_pickle``: also accept statistics stored as an old ``NAME.pkl`` (unpickled, with a warning).
+    """
     meta = agent_info(name)
     d = agents_dir()
-    return _load(d / f"{name}.zip", d / f"{name}.pkl", meta)
+    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, trust_pickle)
 
 
-def load_run(run_dir: str, best: bool = False) -> AgentPolicy:
-    """A policy from a ``radar-avoid train`` output folder (``model.zip`` or ``best_model.zip``)."""
+def load_agent_from(store: str | Path, name: str, trust_pickle: bool = False) -> AgentPolicy:
+    """The agent ``name`` of another agent store (a folder written by :func:`ship` with ``dest``)."""
+    check_name(name)
+    d = Path(store)
+    p = d / f"{name}.json"
+    if not p.exists():
+        raise KeyError(f"no agent {name!r} in {d}")
+    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", json.loads(p.read_text()),
+                 trust_pickle)
+
+
+def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> AgentPolicy:
+    """A policy from a ``radar-avoid train`` output folder (``model.zip`` or ``best_model.zip``).
+
+    Statistics come from ``vecnormalize.json``; an older run with only ``vecnormalize.pkl`` needs
+    ``trust_pickle=True`` (a pickle can run code; a warning is issued).
+    """
     d = Path(run_dir)
     meta = json.loads((d / "train_meta.json").read_text())
     meta.setdefault("name", d.name)
-    return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.pkl", meta)
+    return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.json", d / "vecnormalize.pkl", meta,
+                 trust_pickle)
 
 
 def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[list] = None) -> list[dict]:
@@ -161,30 +206,38 @@ def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[
 
 
 def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None,
-         evaluate_episodes: int = 0) -> Path:
-    """Copy a training run into the agent store as ``name`` (model, statistics, metadata).
+         evaluate_episodes: int = 0, trust_pickle: bool = False) -> Path:
+    """Copy a training run into the agent store as ``name`` (model, statistics as JSON, metadata).
 
+    ``name`` must be a plain name (:func:`check_name`). Every file is written atomically.
     ``evaluate_episodes > 0``: also evaluate it on the default suite's fields of its dimension on
     held-out seeds (:func:`heldout_eval`) and store the results as ``eval_heldout``.
     """
-    from .envs import env_info
+    from radar_avoid_gym.atomic import atomic_write_bytes, atomic_write_json, check_writable
 
+    from .envs import env_info
+    from .normstats import find_stats, save_stats
+
+    check_name(name)
     d = Path(run_dir)
-    out = Path(dest) if dest else agents_dir()
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_writable(Path(dest) if dest else agents_dir(), "agent store")
     meta = json.loads((d / "train_meta.json").read_text())
+    model = d / ("best_model.zip" if best else "model.zip")
+    if not model.exists():
+        raise FileNotFoundError(f"no model file {model}")
+    stats = find_stats(d / "vecnormalize.json", d / "vecnormalize.pkl", trust_pickle=trust_pickle)
     info = env_info(meta["env_id"])
     meta.update({"name": name, "dim": info["dim"], "bins": info["bins"], "shield_params": info["params"].as_dict(),
-                 "model_file": f"{name}.zip", "from_checkpoint": "best_model.zip" if best else "model.zip"})
+                 "model_file": f"{name}.zip", "from_checkpoint": model.name})
     meta.update(extra or {})
-    shutil.copy(d / ("best_model.zip" if best else "model.zip"), out / f"{name}.zip")
-    if (d / "vecnormalize.pkl").exists():
-        shutil.copy(d / "vecnormalize.pkl", out / f"{name}.pkl")
-    (out / f"{name}.json").write_text(json.dumps(meta, indent=2))
+    atomic_write_bytes(out / f"{name}.zip", model.read_bytes())
+    if stats is not None:
+        save_stats(stats, out / f"{name}.vecnormalize.json")
+    atomic_write_json(out / f"{name}.json", meta, indent=2)
     if evaluate_episodes > 0:
-        pol = _load(out / f"{name}.zip", out / f"{name}.pkl", meta)
+        pol = _load(out / f"{name}.zip", out / f"{name}.vecnormalize.json", None, meta)
         meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], evaluate_episodes)
-        (out / f"{name}.json").write_text(json.dumps(meta, indent=2))
+        atomic_write_json(out / f"{name}.json", meta, indent=2)
     return out / f"{name}.json"
 
 
@@ -192,13 +245,19 @@ def main(argv: Optional[list] = None) -> int:
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m radar_avoid_gym.training.agents", description="ship a training run")
-    p.add_argument("run_dir")
-    p.add_argument("name")
+    p.add_argument("run_dir", help="a radar-avoid train output folder")
+    p.add_argument("name", help="the agent's name (letters, digits, '.', '_', '-')")
     p.add_argument("--best", action="store_true", help="ship best_model.zip (EvalCallback's) instead of model.zip")
     p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes per field (0: none)")
-    p.add_argument("--dest", default=None)
+    p.add_argument("--dest", default=None, help="agent store folder (default: the package's training/agents)")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="accept an old vecnormalize.pkl in the run (it is unpickled: only for files you trust)")
     a = p.parse_args(argv)
-    print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes))
+    try:
+        print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes,
+                   trust_pickle=a.trust_pickle))
+    except (ValueError, OSError) as e:
+        p.exit(2, f"{p.prog}: error: {e}\n")
     return 0
 
 

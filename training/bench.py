@@ -40,7 +40,7 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Sequence
@@ -159,25 +159,87 @@ def case_seeds(case: Case) -> list[int]:
     return [BENCH_SEED_BASE + i for i in range(case.seeds)]
 
 
-def _job(args: tuple) -> tuple[str, str, list[dict], float]:
+@dataclass(frozen=True)
+class CellJob:
+    """One (policy, field) cell: everything :func:`run_cell` needs, picklable, results a function of it alone."""
+
+    policy: str
+    case: Case
+    runs: tuple = ()  #: ((label, run folder), ...) for ``run:``/``shielded-run:`` policies
+    batch: int = 64
+
+    @property
+    def key(self) -> dict:
+        """The identity of the cell's results (what a finished cell on disk must match to be reused)."""
+        runs = dict(self.runs)
+        kind, _, name = self.policy.partition(":")
+        return {"policy": self.policy, "field": self.case.label, "env_id": self.case.env_id,
+                "kwargs": self.case.kwargs, "seeds": case_seeds(self.case), "max_steps": self.case.max_steps,
+                "policy_files": _policy_fingerprint(kind, name, runs), "version": _version()}
+
+
+def _version() -> str:
+    from radar_avoid_gym import __version__
+
+    return __version__
+
+
+def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
+    """sha256 of the files behind an agent or a run (a retrained model does not reuse old cells)."""
+    import hashlib
+
+    if kind in ("agent", "shielded"):
+        from .agents import agent_files
+
+        files = agent_files(name)
+    elif kind in ("run", "shielded-run"):
+        d = Path(runs[name])
+        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl") if p.exists()]
+    else:
+        return None
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.name.encode())
+        h.update(Path(p).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def run_cell(job: CellJob) -> dict:
+    """Run one cell (the job function of the executor): ``{"key", "rows", "wall_s"}``.
+
+    A top-level function whose result depends only on ``job`` (seeded episodes), so that any
+    :class:`concurrent.futures.Executor` -- local processes, a cluster -- gives the same rows.
+    """
     from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
 
-    pname, case, runs, max_batch = args
     try:
         import torch
 
         torch.set_num_threads(1)
     except Exception:  # noqa: BLE001
         pass
-    policy = build_policy(pname, case, runs)
+    case = job.case
+    policy = build_policy(job.policy, case, dict(job.runs))
     seeds = case_seeds(case)
     t0 = time.perf_counter()
-    rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), max_batch),
+    rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
                     max_episode_steps=case.max_steps, label=case.label)
     rows = rows_to_dicts(rows)
     for r in rows:
-        r.update({"policy": pname, "field": case.label})
-    return pname, case.label, rows, time.perf_counter() - t0
+        r.update({"policy": job.policy, "field": case.label})
+    return {"key": job.key, "rows": rows, "wall_s": time.perf_counter() - t0}
+
+
+class SerialExecutor(Executor):
+    """An :class:`~concurrent.futures.Executor` that runs each job in the calling process at ``submit``."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # type: ignore[override]
+        f: Future = Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except BaseException as e:  # noqa: BLE001  (handed to the caller through the future)
+            f.set_exception(e)
+        return f
 
 
 # ----------------------------------------------------------------------------------- stats
@@ -209,60 +271,183 @@ def summarize_cell(rows: list[dict]) -> dict:
 
 
 # ----------------------------------------------------------------------------------- run
-def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
-          include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
-          batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None) -> dict:
-    """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ...}``.
+#: result files of a bench folder (rewritten atomically as cells finish); finished cells live in ``cells/``
+RESULT_FILES = ("bench.md", "bench.csv", "episodes.csv", "bench.json")
+CELLS_DIR = "cells"
 
-    ``batch``: the most envs of one harness call (a cell with more episodes runs in waves).
+
+def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict] = None, include_laws: bool = True,
+         include_agents: bool = True, only: Optional[Sequence[str]] = None, fields: Optional[Sequence[str]] = None,
+         batch: int = 64) -> tuple[list[Case], list[CellJob]]:
+    """The fields and the cells of a bench, in submission order (longest first).
+
+    :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection.
     """
     runs = dict(runs or {})
-    cases = suite(kind, seeds)
-    if fields:
-        cases = [c for c in cases if any(f in c.label for f in fields)]
+    all_cases = suite(kind, seeds)
+    cases = all_cases
+    if fields is not None:
+        if not fields:
+            raise ValueError("--fields: give at least one field label (or leave the option out)")
+        for f in fields:
+            if not any(f in c.label for c in all_cases):
+                raise ValueError(f"--fields: {f!r} matches no field of the {kind} suite; fields: "
+                                 f"{', '.join(c.label for c in all_cases)}")
+        cases = [c for c in all_cases if any(f in c.label for f in fields)]
+    names = {c.dim: policy_names(c.dim, runs, include_laws, include_agents) for c in cases}
+    if only is not None:
+        if not only:
+            raise ValueError("--only: give at least one policy name part (or leave the option out)")
+        known = sorted({p for ps in names.values() for p in ps})
+        for o in only:
+            if not any(o in p for p in known):
+                raise ValueError(f"--only: {o!r} matches no policy of the selected fields; policies: {', '.join(known)}")
     jobs = []
     for c in cases:
-        for p in policy_names(c.dim, runs, include_laws, include_agents):
+        for p in names[c.dim]:
             if only and not any(o in p for o in only):
                 continue
-            jobs.append((p, c, runs, batch))
+            jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch))
+    if not jobs:
+        raise ValueError("nothing to bench: the selection (--fields/--only/--no-laws/--no-agents) leaves no cell")
     # longest first for a better balance over the workers
-    jobs.sort(key=lambda j: -(j[1].seeds ** 0.5) * (1.5 if j[1].dim == 3 else 1.0))
-    t0 = time.perf_counter()
-    results = []
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for r in ex.map(_job, jobs):
-                results.append(r)
-                if verbose:
-                    print(f"  {r[0]:28s} {r[1]:16s} {sum(x['success'] for x in r[2])}/{len(r[2])}  ({r[3]:.1f}s)", flush=True)
-    else:
-        for j in jobs:
-            r = _job(j)
-            results.append(r)
-            if verbose:
-                print(f"  {r[0]:28s} {r[1]:16s} {sum(x['success'] for x in r[2])}/{len(r[2])}  ({r[3]:.1f}s)", flush=True)
-    wall = time.perf_counter() - t0
-    order = {c.label: i for i, c in enumerate(cases)}
-    summary, episodes = [], []
-    for pname, label, rows, _ in results:
-        c = next(c for c in cases if c.label == label)
-        s = {"field": label, "env": c.env_id, "density": c.density, "policy": pname, **summarize_cell(rows)}
-        summary.append(s)
-        episodes.extend(rows)
-    summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
-    aim = aim_check(summary)
+    jobs.sort(key=lambda j: -(j.case.seeds ** 0.5) * (1.5 if j.case.dim == 3 else 1.0))
+    return cases, jobs
+
+
+def cell_path(outp: Path, job: CellJob) -> Path:
+    """Where a finished cell is stored: ``cells/<policy>__<field>__<hash of its key>.json``."""
+    import hashlib
+    import re
+
+    h = hashlib.sha256(json.dumps(job.key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "-", f"{job.policy}__{job.case.label}")
+    return outp / CELLS_DIR / f"{stem}__{h}.json"
+
+
+def load_cell(path: Path, job: CellJob) -> Optional[dict]:
+    """A finished cell of ``job`` from disk, or None when absent, unreadable or of another key."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or json.loads(json.dumps(job.key, default=str)) != data.get("key"):
+        return None
+    rows = data.get("rows")
+    if not isinstance(rows, list) or len(rows) != job.case.seeds:
+        return None
+    return data
+
+
+def _progress(total: int, initial: int, verbose: bool):
+    """A tqdm bar ``cell i of N [elapsed, ETA]`` (None without tqdm or when quiet)."""
+    if not verbose:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover - tqdm comes with the train extra
+        return None
+    return tqdm(total=total, initial=initial, unit="cell", dynamic_ncols=True,
+                bar_format="cell {n} of {total} |{bar}| elapsed {elapsed}, ETA {remaining}")
+
+
+def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
+          include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
+          batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None,
+          executor: Optional[Executor] = None, fresh: bool = False) -> dict:
+    """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ..., "cells": ...}``.
+
+    Crash-safe and resumable: the output folder is checked for writability first; each finished
+    cell is written at once (atomically) to ``cells/`` and the result files are rewritten
+    (atomically) from all finished cells; a rerun into the same folder reuses the finished cells
+    whose key (policy, field, seeds, env kwargs, model files, package version) matches and runs
+    only the others (``fresh=True``: run them all again).
+
+    :param executor: where the cells run: any :class:`concurrent.futures.Executor` (the job,
+        :func:`run_cell`, is a picklable top-level function of a :class:`CellJob`); default: a
+        ``ProcessPoolExecutor`` of ``workers`` processes, or in this process for ``workers=1``.
+    :param batch: the most envs of one harness call (a cell with more episodes runs in waves).
+    """
+    from radar_avoid_gym.atomic import atomic_write_json, check_writable, remove_stale_temps
+
     outp = Path(out)
-    outp.mkdir(parents=True, exist_ok=True)
-    _write_csv(outp / "bench.csv", summary)
-    _write_csv(outp / "episodes.csv", episodes)
-    (outp / "bench.md").write_text(markdown(summary, aim, kind, wall, workers, cases))
-    (outp / "bench.json").write_text(json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind},
-                                                indent=2, default=str))
-    plot(summary, cases, outp)
+    cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch)
+    check_writable(outp, "bench --out")
+    check_writable(outp / CELLS_DIR, "bench --out")
+    remove_stale_temps(outp)
+    remove_stale_temps(outp / CELLS_DIR)  # left by a killed run
+    t0 = time.perf_counter()
+    done: dict[int, dict] = {}
+    if not fresh:
+        for i, j in enumerate(jobs):
+            cell = load_cell(cell_path(outp, j), j)
+            if cell is not None:
+                done[i] = cell
+    todo = [i for i in range(len(jobs)) if i not in done]
+    if verbose and done:
+        print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
+    bar = _progress(len(jobs), len(done), verbose)
+    say = (bar.write if bar is not None else print)
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(max_workers=workers) if workers > 1 and len(todo) > 1 else SerialExecutor()
+    try:
+        futures = {executor.submit(run_cell, jobs[i]): i for i in todo}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            cell = fut.result()
+            atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
+            done[i] = cell
+            _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
+                           workers=workers)
+            if bar is not None:
+                bar.update(1)
+            if verbose:
+                rows = cell["rows"]
+                say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
+                    f"  ({cell['wall_s']:.1f}s)")
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    wall = time.perf_counter() - t0
+    res = _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=wall, workers=workers,
+                         final=True)
     if verbose:
         print((outp / "bench.md").read_text())
-    return {"summary": summary, "aim": aim, "wall_s": wall}
+    return res
+
+
+def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
+                   final: bool = False) -> dict:
+    """Summaries of the finished cells -> the result files, each written to a temporary name and renamed."""
+    from radar_avoid_gym.atomic import atomic_write_many
+
+    order = {c.label: i for i, c in enumerate(cases)}
+    by_label = {c.label: c for c in cases}
+    summary, episodes = [], []
+    for cell in cells:
+        rows = cell["rows"]
+        label, pname = cell["key"]["field"], cell["key"]["policy"]
+        c = by_label[label]
+        summary.append({"field": label, "env": c.env_id, "density": c.density, "policy": pname, **summarize_cell(rows)})
+        episodes.extend(rows)
+    summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
+    episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0))
+    aim = aim_check(summary)
+    status = {"cells_done": len(cells), "cells_total": total}
+    md = markdown(summary, aim, kind, wall, workers, cases)
+    if len(cells) < total:
+        md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
+                        "continue).\n", 1)
+    texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
+             "bench.json": json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind, **status},
+                                      indent=2, default=str)}
+    atomic_write_many({outp / name: texts[name].encode() for name in RESULT_FILES})
+    if final:
+        plot(summary, cases, outp)
+    return {"summary": summary, "aim": aim, "wall_s": wall, **status}
 
 
 def aim_check(summary: list[dict]) -> Optional[dict]:
@@ -320,17 +505,20 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
     return "\n".join(lines)
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
+def _csv_text(rows: list[dict]) -> str:
+    """CSV text of dict rows (the union of their keys as the header); "" for no rows."""
+    import io
+
     if not rows:
-        path.write_text("")
-        return
+        return ""
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
 
 
 _COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
@@ -339,6 +527,8 @@ _COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e
 
 def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
     """success against density per policy, one panel per family; SVG always, PNG with matplotlib."""
+    from radar_avoid_gym.atomic import atomic_save, atomic_write_text
+
     fams = sorted({c.family for c in cases if c.family})
     panels = []
     for fam in fams:
@@ -382,7 +572,7 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
             svg.append(f'<text x="{x0 + pad}" y="{H + 12 + 14 * ci}" fill="{col}">{name}</text>')
     svg.append("</svg>")
     p = outp / "success_vs_density.svg"
-    p.write_text("\n".join(svg))
+    atomic_write_text(p, "\n".join(svg))
     written.append(p)
     try:
         import matplotlib
@@ -403,34 +593,66 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
         ax.set_ylim(-0.02, 1.02)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(outp / "success_vs_density.png", dpi=100)
+    atomic_save(outp / "success_vs_density.png", lambda buf: fig.savefig(buf, format="png", dpi=100))
     plt.close(fig)
     written.append(outp / "success_vs_density.png")
     return written
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid bench", description="benchmark reactive laws, shipped agents and the shielded policy")
+    p = argparse.ArgumentParser(
+        prog="radar-avoid bench", description="benchmark reactive laws, shipped agents and the shielded policy",
+        epilog="Each finished cell is saved at once in OUT/cells/; a rerun into the same folder continues from the "
+               "finished cells (--fresh runs them all again).")
     p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--full", action="store_true", help="the full suite (more densities and seeds; longer)")
     g.add_argument("--tiny", action="store_true", help="a tiny suite (tests)")
-    p.add_argument("--seeds", type=int, default=None, help="episodes per field (default: the suite's)")
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR", help="also bench a training output folder")
-    p.add_argument("--no-laws", action="store_true")
+    p.add_argument("--seeds", type=_positive_int, default=None, help="episodes per field (default: the suite's)")
+    p.add_argument("--workers", type=_positive_int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes (default: min(2, CPUs))")
+    p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR", type=_run_arg,
+                   help="also bench a training output folder under the name LABEL (repeatable)")
+    p.add_argument("--no-laws", action="store_true", help="skip the reactive laws")
     p.add_argument("--no-agents", action="store_true", help="skip the shipped agents")
-    p.add_argument("--only", nargs="*", default=None, help="only policies whose name contains one of these")
-    p.add_argument("--fields", nargs="*", default=None, help="only fields whose label contains one of these")
-    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("--only", nargs="+", default=None, metavar="NAME",
+                   help="only policies whose name contains one of these (e.g. law:safe agent:)")
+    p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
+                   help="only fields whose label contains one of these (e.g. forest wall)")
+    p.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
     return p
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _run_arg(text: str) -> tuple[str, str]:
+    label, sep, d = text.partition("=")
+    if not sep or not label or not d:
+        raise argparse.ArgumentTypeError(f"expected LABEL=DIR, got {text!r}")
+    if not (Path(d) / "train_meta.json").is_file():
+        raise argparse.ArgumentTypeError(f"{d!r} is not a training output folder (no train_meta.json)")
+    return label, d
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    a = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-    runs = dict(r.split("=", 1) for r in a.run)
+    parser = build_parser()
+    a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    runs = dict(a.run)
     kind = "full" if a.full else "tiny" if a.tiny else "default"
-    bench(a.out, kind, a.seeds, a.workers, runs, not a.no_laws, not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields)
+    try:
+        bench(a.out, kind, a.seeds, a.workers, runs, not a.no_laws, not a.no_agents, a.only, verbose=not a.quiet,
+              fields=a.fields, fresh=a.fresh)
+    except (ValueError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
     return 0
 
 

@@ -274,7 +274,9 @@ def train(
     from stable_baselines3.common.vec_env import VecNormalize
 
     if isinstance(venv, VecNormalize):
-        venv.save(str(outp / "vecnormalize.pkl"))
+        from .normstats import save_stats
+
+        save_stats(venv, outp / "vecnormalize.json")
     # a final checkpoint so that --resume can always continue from the end
     model.save(str(outp / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip"))
     if isinstance(venv, VecNormalize):

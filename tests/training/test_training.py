@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import inspect
 import json
-import pickle
 from pathlib import Path
 
 import gymnasium as gym
@@ -36,7 +35,7 @@ def test_tiny_training_each_algo(tmp_path, algo):
     meta = train.train(algo, "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, env_kwargs=TINY_2D,
                        hyperparams=SMALL[algo], **FAST)
     assert meta["timesteps"] >= 128 and meta["backend"] == "native"
-    for f in ("model.zip", "vecnormalize.pkl", "train_meta.json", "eval/evaluations.npz"):
+    for f in ("model.zip", "vecnormalize.json", "train_meta.json", "eval/evaluations.npz"):
         assert (tmp_path / f).exists(), f
     assert list((tmp_path / "checkpoints").glob("rl_model_*_steps.zip"))
     assert list((tmp_path / "tb").iterdir())
@@ -57,12 +56,16 @@ def test_save_load_round_trip(tmp_path):
     agents.ship(str(run), "tiny-ppo", dest=str(store), extra={"note": "test"})
     meta = json.loads((store / "tiny-ppo.json").read_text())
     assert meta["name"] == "tiny-ppo" and meta["seed"] == 0 and meta["note"] == "test" and "command" in meta
-    loaded = agents._load(store / "tiny-ppo.zip", store / "tiny-ppo.pkl", meta)
+    assert not list(store.glob("*.pkl")) and (store / "tiny-ppo.vecnormalize.json").exists()
+    loaded = agents.load_agent_from(store, "tiny-ppo")
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from radar_avoid_gym.training.envs import make_vec
+    from radar_avoid_gym.training.normstats import load_stats
 
     model = PPO.load(str(run / "model.zip"), device="cpu")
-    with open(run / "vecnormalize.pkl", "rb") as f:
-        vn = pickle.load(f)
+    vn = load_stats(run / "vecnormalize.json").apply_to(VecNormalize(make_vec("RadarAvoid2D-v0", 1, 0, TINY_2D)[0]))
     obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 8)).astype(np.float32)
     obs[:, 0] = np.abs(obs[:, 0])
     ref, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
