@@ -25,9 +25,16 @@ extras in ``hyperparams/radar_avoid.yml`` (training env kwargs, curriculum, eval
 
 Output folder ``--out``::
 
-    model.zip, vecnormalize.pkl (when normalising), train_meta.json,
-    checkpoints/rl_model_<N>_steps.zip (+ rl_model_vecnormalize_<N>_steps.pkl), curriculum.json,
-    eval/evaluations.npz (EvalCallback: rewards, lengths, successes), best_model.zip, tb/ (tensorboard)
+    model.zip, vecnormalize.json (when normalising; data only, :mod:`.normstats`), train_meta.json,
+    run.json (the run's identity), sessions.json (wall time of every session),
+    checkpoints/rl_model_<N>_steps.zip + rl_model_vecnormalize_<N>_steps.json + rl_model_<N>_steps.json
+    (the record, see :mod:`.checkpoints`), curriculum.json,
+    eval/evaluations.npz (EvalCallback: rewards, lengths, successes; kept across resumes), best_model.zip,
+    tb/ (tensorboard)
+
+Every file is written to a temporary name and renamed into place (:mod:`radar_avoid_gym.atomic`).
+Checkpoints come every 10% of the run by default and on SIGINT/SIGTERM (then the run stops;
+``--resume`` continues it). ``--timesteps`` is the run's total, also on resume.
 
 Seeds: training env i is seeded ``seed + i``; evaluation envs ``EVAL_SEED_OFFSET + seed + i``,
 never used in training; the benchmark uses seeds from ``BENCH_SEED_BASE`` on (see :mod:`.bench`).
@@ -38,9 +45,7 @@ from __future__ import annotations
 import argparse
 import ast
 import copy
-import glob
 import json
-import re
 import shlex
 import sys
 import time
@@ -93,15 +98,6 @@ def load_extras(env_id: str) -> dict:
     return copy.deepcopy(data.get(env_id, {}))
 
 
-def _eval_str(value: Any) -> Any:
-    """rl-zoo3 writes dicts as strings (``"dict(net_arch=[64, 64])"``); evaluate them safely."""
-    if not isinstance(value, str):
-        return value
-    import torch.nn as nn
-
-    return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "True": True, "False": False, "None": None})  # noqa: S307
-
-
 def parse_env_kwargs(items: Optional[Sequence[str]]) -> dict:
     """rl-zoo3 style ``key:value`` pairs (values are Python literals) -> dict."""
     out: dict[str, Any] = {}
@@ -116,17 +112,66 @@ def parse_env_kwargs(items: Optional[Sequence[str]]) -> dict:
     return out
 
 
-def last_checkpoint(out: Path) -> Optional[tuple[Path, Optional[Path], int]]:
-    """(model zip, vecnormalize pkl or None, steps) of the newest checkpoint in ``out/checkpoints``."""
-    best = None
-    for f in glob.glob(str(out / "checkpoints" / "rl_model_*_steps.zip")):
-        m = re.search(r"rl_model_(\d+)_steps\.zip$", f)
-        if m and (best is None or int(m.group(1)) > best[2]):
-            best = (Path(f), None, int(m.group(1)))
-    if best is None:
-        return None
-    vn = out / "checkpoints" / f"rl_model_vecnormalize_{best[2]}_steps.pkl"
-    return best[0], (vn if vn.exists() else None), best[2]
+class _SafeEval:
+    """Factory of an SB3 ``EvalCallback`` subclass (imported lazily) that keeps its history across resumes.
+
+    The subclass writes ``eval/evaluations.npz`` and ``best_model.zip`` atomically, starts from a
+    restored history (a resumed run appends to the evaluations before the kill), and counts its
+    calls from the resumed step so that evaluations fall on the same steps as in one uninterrupted run.
+    """
+
+    @staticmethod
+    def make(eval_env, outp: Path, history: dict, best: float, calls: int, **kw):
+        from stable_baselines3.common.callbacks import EvalCallback
+
+        from radar_avoid_gym.atomic import atomic_save
+
+        class SafeEval(EvalCallback):
+            def __init__(self) -> None:
+                super().__init__(eval_env, log_path=str(outp / "eval" / ".evaluations-in-progress"),
+                                 best_model_save_path=None, **kw)
+                self.evaluations_timesteps = list(history.get("timesteps", []))
+                self.evaluations_results = [list(r) for r in history.get("results", [])]
+                self.evaluations_length = [list(r) for r in history.get("ep_lengths", [])]
+                self.evaluations_successes = [list(r) for r in history.get("successes", [])]
+                self.best_mean_reward = best
+                self.n_calls = calls
+
+            def history(self) -> dict:
+                return {"timesteps": [int(t) for t in self.evaluations_timesteps],
+                        "results": [[float(x) for x in r] for r in self.evaluations_results],
+                        "ep_lengths": [[int(x) for x in r] for r in self.evaluations_length],
+                        "successes": [[bool(x) for x in r] for r in self.evaluations_successes]}
+
+            def write_npz(self) -> None:
+                if not self.evaluations_timesteps:
+                    return
+                h = self.history()
+                extra = {"successes": h["successes"]} if h["successes"] else {}
+                (outp / "eval").mkdir(parents=True, exist_ok=True)
+                atomic_save(outp / "eval" / "evaluations.npz",
+                            lambda buf: np.savez(buf, timesteps=h["timesteps"], results=h["results"],
+                                                 ep_lengths=h["ep_lengths"], **extra))
+                tmp = outp / "eval" / ".evaluations-in-progress.npz"
+                if tmp.exists():
+                    tmp.unlink()
+
+            def _on_step(self) -> bool:
+                n, best = len(self.evaluations_timesteps), self.best_mean_reward
+                cont = super()._on_step()
+                if len(self.evaluations_timesteps) != n:
+                    self.write_npz()
+                if self.best_mean_reward > best:
+                    atomic_save(outp / "best_model.zip", self.model.save)
+                return cont
+
+        return SafeEval()
+
+
+def _default_checkpoint_freq(total: int, configured: Optional[int]) -> int:
+    """At least every 10% of the run (``configured`` if smaller)."""
+    tenth = max(1, total // 10)
+    return min(int(configured), tenth) if configured else tenth
 
 
 def train(
@@ -142,6 +187,7 @@ def train(
     frame_stack: int = 0,
     curriculum: Optional[bool] = None,
     resume: bool = False,
+    force: bool = False,
     eval_freq: Optional[int] = None,
     eval_episodes: Optional[int] = None,
     checkpoint_freq: Optional[int] = None,
@@ -152,46 +198,71 @@ def train(
     native: bool = True,
     verbose: int = 0,
     command: Optional[str] = None,
+    handle_signals: bool = True,
+    log: Any = print,
 ) -> dict:
     """Train and save; returns the metadata written to ``out/train_meta.json``.
 
     :param algo: one of :data:`ALGOS`.
     :param env_id: a registered id (``RadarAvoid2D-v0`` / ``RadarAvoid3D-v0``).
-    :param out: output folder (see the module docstring).
-    :param timesteps: total environment steps (default: ``n_timesteps`` of the YAML). With
-        ``resume`` the run continues from the last checkpoint up to this total.
+    :param out: output folder (see the module docstring); checked for writability first. A folder
+        that holds another run (other algo, env, seed, kwargs or hyperparameters), or this run
+        without ``resume``, is refused unless ``force`` (which removes the old run's files).
+    :param timesteps: the run's *total* environment steps (default: ``n_timesteps`` of the YAML);
+        with ``resume`` the run continues from its newest complete checkpoint up to this total.
     :param seed: training seed (envs ``seed + i``; eval envs ``EVAL_SEED_OFFSET + seed + i``).
     :param env_kwargs: kwargs of the training and evaluation envs (default: ``radar_avoid.yml``'s).
     :param n_envs: parallel envs (default: the YAML's).
     :param shield: pass every command through the paper's eqs. 6-8 (:mod:`.shield`).
     :param frame_stack: stack this many observations (memory); 0/1 = off.
     :param curriculum: step field difficulty by eval success (default: on when the extras define one).
-    :param hyperparams: overrides of the YAML entry (model kwargs or rl-zoo3 keys).
+    :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, or the
+        YAML's ``checkpoint_freq`` if smaller). SIGINT/SIGTERM also write a checkpoint, then stop.
+    :param hyperparams: overrides of the YAML entry (model kwargs or rl-zoo3 keys), parsed by the
+        whitelist of :mod:`.hyperparams_parser`.
+    :param handle_signals: catch SIGINT/SIGTERM (main thread only): checkpoint, then return with
+        ``meta["interrupted"]`` set to the signal's name.
     """
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    import signal
+    import threading
+    from datetime import datetime, timezone
 
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    from radar_avoid_gym import ENV_IDS
+    from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable
+
+    from . import checkpoints as ckp
     from .curriculum import Curriculum, CurriculumCallback
     from .envs import make_vec, wrap_normalize
+    from .hyperparams_parser import parse_hyperparams, to_jsonable
+    from .normstats import load_stats, save_stats
 
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; allowed: {', '.join(ALGOS)}")
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; allowed: {', '.join(ENV_IDS)}")
+    for name, v in (("timesteps", timesteps), ("n_envs", n_envs), ("eval_freq", eval_freq),
+                    ("eval_episodes", eval_episodes), ("checkpoint_freq", checkpoint_freq)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
     t_start = time.perf_counter()
+    outp = check_writable(out, "train --out")
     try:
         import torch
 
         torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
     except Exception:  # noqa: BLE001
         pass
-    outp = Path(out)
-    outp.mkdir(parents=True, exist_ok=True)
-    hp = load_hyperparams(algo, env_id, hyperparams_file)
-    hp.update(hyperparams or {})
+    raw_hp = load_hyperparams(algo, env_id, hyperparams_file)
+    raw_hp.update(hyperparams or {})
+    hp = parse_hyperparams(raw_hp)
     extras = load_extras(env_id)
     if env_kwargs is None:
         env_kwargs = dict(extras.get("env_kwargs") or {})
     n_envs = int(n_envs or hp.get("n_envs", 1))
     total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
-    normalize = _eval_str(hp.get("normalize", False))
+    normalize = hp.get("normalize", False)
     wrappers = hp.get("env_wrapper") or []
     if isinstance(wrappers, (str, dict)):
         wrappers = [wrappers]
@@ -206,95 +277,156 @@ def train(
         raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
     eval_freq = int(eval_freq or extras.get("eval_freq", 20000))
     eval_episodes = int(eval_episodes or extras.get("eval_episodes", 10))
-    checkpoint_freq = int(checkpoint_freq or extras.get("checkpoint_freq", 50000))
-
-    ckpt = last_checkpoint(outp) if resume else None
-    cur_history: list = []
-    if ckpt is not None and cur is not None and (outp / "curriculum.json").exists():
-        saved = json.loads((outp / "curriculum.json").read_text())
-        cur.stage = int(saved.get("stage", 0))
-        cur_history = list(saved.get("history") or [])
+    checkpoint_freq = int(checkpoint_freq or _default_checkpoint_freq(total, extras.get("checkpoint_freq")))
+    identity = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed, "n_envs": n_envs,
+                "shield": bool(shield), "frame_stack": frame_stack, "backend": "native" if native else "dummy",
+                "curriculum": cur_cfg if cur is not None else None,
+                "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
+    ckp.check_identity(outp, identity, resume, force)
 
     venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
                              curriculum=cur is not None, native=native)
     eval_env, _ = make_vec(env_id, min(n_envs, eval_episodes), EVAL_SEED_OFFSET + seed, env_kwargs, shield=shield,
                            frame_stack=frame_stack, curriculum=cur is not None, native=native)
-    if ckpt is not None and ckpt[1] is not None:
-        venv = wrap_normalize(venv, normalize, str(ckpt[1]), training=True)
-    else:
-        venv = wrap_normalize(venv, normalize, training=True)
-    if normalize or (ckpt is not None and ckpt[1] is not None):
-        eval_env = wrap_normalize(eval_env, normalize or True, training=False)
+    venv = wrap_normalize(venv, normalize, training=True)
+    if normalize:
+        eval_env = wrap_normalize(eval_env, normalize, training=False)
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    vn = venv if isinstance(venv, VecNormalize) else None
 
     cls = algo_class(algo)
     tb = str(outp / "tb") if tensorboard else None
-    model_kwargs = {k: _eval_str(v) for k, v in hp.items() if k not in ZOO_KEYS}
+    model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     if algo == "td3" or (algo == "sac" and hp.get("noise_type")):
         if hp.get("noise_type"):
             from stable_baselines3.common.noise import NormalActionNoise
 
             d = venv.action_space.shape[0]
             model_kwargs["action_noise"] = NormalActionNoise(np.zeros(d), float(hp.get("noise_std", 0.1)) * np.ones(d))
-    if ckpt is not None:
-        model = cls.load(str(ckpt[0]), env=venv, device="cpu", tensorboard_log=tb)
+
+    record: dict = {}
+    ckpt = None
+    if resume:
+        def load(ck):
+            st = load_stats(ck.stats) if ck.stats is not None else None
+            return cls.load(str(ck.model), env=venv, device="cpu", tensorboard_log=tb), st
+
+        ckpt, (model, stats), skipped = ckp.find_resumable(outp, vn is not None, load)
+        for why in skipped:
+            log(f"skipping checkpoint at {why}")
+        if stats is not None:
+            stats.apply_to(vn)
+        record = ckpt.record
         done = int(model.num_timesteps)
+        model.set_random_seed(seed + done)  # a resumed run is reproducible from its checkpoint
+        if cur is not None and record.get("curriculum"):
+            cur.stage = int(record["curriculum"].get("stage", 0))
+        log(f"resuming at {done:,} of {total:,} steps" if done < total else
+            f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
     else:
+        ckp.write_identity(outp, identity)
         model = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu",
                     **model_kwargs)
         done = 0
 
-    per_env = lambda n: max(1, int(n) // n_envs)  # noqa: E731 - callbacks count calls, not steps
-    callbacks = []
+    sessions = ckp.read_sessions(outp) if ckpt is not None else []
+    session = {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from_steps": done,
+               "steps": done, "wall_s": 0.0, "end": "running"}
+    sessions.append(session)
+
+    def heartbeat(end: Optional[str] = None) -> None:
+        session["wall_s"] = time.perf_counter() - t_start
+        session["steps"] = int(model.num_timesteps)
+        if end:
+            session["end"] = end
+        ckp.write_sessions(outp, sessions)
+
+    heartbeat()
     cur_cb = CurriculumCallback(cur, venv, eval_env, verbose=verbose) if cur is not None else None
     if cur_cb is not None:
-        cur_cb.history = cur_history  # a resumed run keeps the earlier stage history
-    eval_cb = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=per_env(eval_freq),
-                           log_path=str(outp / "eval"), best_model_save_path=str(outp),
-                           deterministic=True, callback_after_eval=cur_cb, verbose=verbose)
-    callbacks.append(eval_cb)
-    callbacks.append(CheckpointCallback(save_freq=per_env(checkpoint_freq), save_path=str(outp / "checkpoints"),
-                                        save_vecnormalize=True, verbose=verbose))
+        cur_cb.history = list((record.get("curriculum") or {}).get("history") or [])
+    calls = done // n_envs
+    eval_cb = _SafeEval.make(eval_env, outp, record.get("evaluations") or {}, float(record.get("best_mean_reward", -np.inf)),
+                             calls, n_eval_episodes=eval_episodes, eval_freq=max(1, eval_freq // n_envs),
+                             deterministic=True, callback_after_eval=cur_cb, verbose=verbose)
+    if ckpt is not None:
+        eval_cb.write_npz()  # the history up to the checkpoint (a killed session's later evaluations are redone)
+
+    def curriculum_state() -> Optional[dict]:
+        return {"stage": cur.stage, "options": cur.options, "history": cur_cb.history} if cur is not None else None
+
+    def checkpoint() -> None:
+        ckp.save_checkpoint(outp, model, vn, {"evaluations": eval_cb.history(),
+                                              "best_mean_reward": float(eval_cb.best_mean_reward),
+                                              "curriculum": curriculum_state()})
+        heartbeat()
+
+    stop: dict = {"signal": None}
+
+    class Keeper(BaseCallback):
+        """Checkpoints at the first rollout start after every ``checkpoint_freq`` steps (the model has
+        then learned from every step it counts); stops learning after a signal; heartbeats."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next = (done // checkpoint_freq + 1) * checkpoint_freq
+            self.last_beat = time.perf_counter()
+            self.rollout_start = done
+
+        def _on_rollout_start(self) -> None:
+            self.rollout_start = int(self.model.num_timesteps)
+            if self.rollout_start >= self.next:
+                checkpoint()
+                self.next = (self.rollout_start // checkpoint_freq + 1) * checkpoint_freq
+
+        def _on_step(self) -> bool:
+            if stop["signal"] is not None:
+                # the steps of the unfinished rollout were not learned from: do not count them
+                self.model.num_timesteps = self.rollout_start
+                return False
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if time.perf_counter() - self.last_beat > 5.0:
+                self.last_beat = time.perf_counter()
+                heartbeat()
+                if cur is not None:
+                    atomic_write_json(outp / "curriculum.json", curriculum_state())
+
+    previous = {}
+    if handle_signals and threading.current_thread() is threading.main_thread():
+        def on_signal(signum, frame):
+            if stop["signal"] is not None:  # a second signal: stop at once
+                signal.signal(signum, previous.get(signum, signal.SIG_DFL))
+                raise KeyboardInterrupt
+            stop["signal"] = signum
+            log(f"{signal.Signals(signum).name}: saving a checkpoint, then stopping (send it again to stop at once)")
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, on_signal)
+    try:
+        remaining = max(0, total - done)
+        if remaining > 0:
+            model.learn(remaining, callback=CallbackList([eval_cb, Keeper()]), progress_bar=progress_bar,
+                        reset_num_timesteps=ckpt is None, tb_log_name=f"{algo}")
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+    interrupted = signal.Signals(stop["signal"]).name if stop["signal"] is not None else None
+    checkpoint()  # the final one (also after a signal), so that --resume always continues from here
+    atomic_save(outp / "model.zip", model.save)
+    if vn is not None:
+        save_stats(vn, outp / "vecnormalize.json")
     if cur is not None:
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        class _SaveCurriculum(BaseCallback):
-            def _on_step(self) -> bool:
-                return True
-
-            def _on_rollout_end(self) -> None:
-                (outp / "curriculum.json").write_text(json.dumps({"stage": cur.stage, "options": cur.options,
-                                                                   "history": cur_cb.history}))
-
-        callbacks.append(_SaveCurriculum())
-    remaining = max(0, total - done)
-    if remaining > 0:
-        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
-                    reset_num_timesteps=ckpt is None, tb_log_name=f"{algo}")
-    model.save(str(outp / "model.zip"))
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    if isinstance(venv, VecNormalize):
-        from .normstats import save_stats
-
-        save_stats(venv, outp / "vecnormalize.json")
-    # a final checkpoint so that --resume can always continue from the end
-    model.save(str(outp / "checkpoints" / f"rl_model_{model.num_timesteps}_steps.zip"))
-    if isinstance(venv, VecNormalize):
-        venv.save(str(outp / "checkpoints" / f"rl_model_vecnormalize_{model.num_timesteps}_steps.pkl"))
-    if cur is not None:
-        (outp / "curriculum.json").write_text(json.dumps({"stage": cur.stage, "options": cur.options,
-                                                           "history": cur_cb.history}))
-    wall = time.perf_counter() - t_start
-    prev_wall = 0.0
-    meta_path = outp / "train_meta.json"
-    if ckpt is not None and meta_path.exists():
-        prev_wall = float(json.loads(meta_path.read_text()).get("train_wall_s_total", 0.0))
+        atomic_write_json(outp / "curriculum.json", curriculum_state())
+    heartbeat(end=interrupted or "finished")
+    h = eval_cb.history()
     evals = None
-    if (outp / "eval" / "evaluations.npz").exists():
-        z = np.load(outp / "eval" / "evaluations.npz")
-        evals = {"timesteps": z["timesteps"].tolist(), "mean_reward": z["results"].mean(axis=1).tolist()}
-        if "successes" in z.files and len(z["successes"]):
-            evals["success_rate"] = z["successes"].mean(axis=1).tolist()
+    if h["timesteps"]:
+        evals = {"timesteps": h["timesteps"], "mean_reward": [float(np.mean(r)) for r in h["results"]]}
+        if h["successes"]:
+            evals["success_rate"] = [float(np.mean(r)) for r in h["successes"]]
     meta = {
         "algo": algo,
         "env_id": env_id,
@@ -302,67 +434,113 @@ def train(
         "seed": seed,
         "eval_seeds": f"{EVAL_SEED_OFFSET + seed}..{EVAL_SEED_OFFSET + seed + min(n_envs, eval_episodes) - 1} (streams)",
         "timesteps": int(model.num_timesteps),
-        "resumed_from": ckpt[2] if ckpt is not None else None,
+        "target_timesteps": total,
+        "resumed_from": ckpt.steps if ckpt is not None else None,
+        "interrupted": interrupted,
         "n_envs": n_envs,
         "backend": backend,
         "shield": bool(shield),
         "frame_stack": frame_stack,
         "normalize": bool(normalize),
+        "checkpoint_freq": checkpoint_freq,
         "curriculum": {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
                        "history": cur_cb.history} if cur is not None else None,
-        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in hp.items()},
-        "train_wall_s": wall,
-        "train_wall_s_total": prev_wall + wall,
+        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in raw_hp.items()},
+        "train_wall_s": session["wall_s"],
+        "train_wall_s_total": float(sum(float(s.get("wall_s", 0.0)) for s in sessions)),
+        "sessions": sessions,
         "command": command,
         "eval": evals,
     }
-    meta_path.write_text(json.dumps(meta, indent=2))
+    atomic_write_json(outp / "train_meta.json", meta, indent=2)
     venv.close()
     eval_env.close()
+    if interrupted:
+        log(f"stopped by {interrupted} at {meta['timesteps']:,} of {total:,} steps; checkpoint saved, --resume continues")
     return meta
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid train", description="train an SB3 agent on a RadarAvoid env")
-    p.add_argument("--algo", required=True, choices=ALGOS)
-    p.add_argument("--env", required=True, help="env id, e.g. RadarAvoid2D-v0")
+    from radar_avoid_gym import ENV_IDS
+
+    p = argparse.ArgumentParser(
+        prog="radar-avoid train", description="train an SB3 agent on a RadarAvoid env",
+        epilog="Checkpoints (every 10%% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
+               "--resume continues from the newest complete one up to --timesteps, the run's total.")
+    p.add_argument("--algo", required=True, choices=ALGOS, help="algorithm")
+    p.add_argument("--env", required=True, choices=ENV_IDS, metavar="ENV_ID", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
                    help="env kwargs, rl-zoo3 style (density:0.02 start:'[0,0]'); default: radar_avoid.yml's")
-    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the YAML's n_timesteps)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--n-envs", type=int, default=None)
+    p.add_argument("--timesteps", type=_positive_int, default=None,
+                   help="the run's total env steps, also on --resume (default: the YAML's n_timesteps)")
+    p.add_argument("--seed", type=_int, default=0, help="training seed (envs seed+i; default 0)")
+    p.add_argument("--out", required=True, help="output folder (refused if it holds another run, see --force)")
+    p.add_argument("--n-envs", type=_positive_int, default=None, help="parallel envs (default: the YAML's)")
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
-    p.add_argument("--frame-stack", type=int, default=0, help="stack N observations (memory)")
+    p.add_argument("--frame-stack", type=_int, default=0, help="stack N observations (memory; default 0 = off)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None)
-    g.add_argument("--no-curriculum", dest="curriculum", action="store_false")
-    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
-    p.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=None)
-    p.add_argument("--checkpoint-freq", type=int, default=None, help="env steps between checkpoints")
-    p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE", help="override YAML entries")
+    g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
+                   help="step the field density up by evaluation success (default: on unless --env-kwargs sets field)")
+    g.add_argument("--no-curriculum", dest="curriculum", action="store_false", help="no curriculum")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")
+    p.add_argument("--force", action="store_true",
+                   help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
+    p.add_argument("--eval-freq", type=_positive_int, default=None, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
+    p.add_argument("--checkpoint-freq", type=_positive_int, default=None,
+                   help="env steps between checkpoints (default: 10%% of --timesteps)")
+    p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
+                   help="override YAML entries (values: numbers, lists, dicts, nn.<activation>, lin_<x>; never code)")
     p.add_argument("--conf-file", default=None, help="another rl-zoo3 style YAML file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--no-tensorboard", action="store_true")
+    p.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
-    p.add_argument("-v", "--verbose", type=int, default=1)
+    p.add_argument("-v", "--verbose", type=_int, default=1, help="SB3 verbosity (0, 1, 2; default 1)")
     return p
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    from .checkpoints import ResumeError, RunMismatchError
+
     argv = list(sys.argv[1:] if argv is None else argv)
-    a = build_parser().parse_args(argv)
-    meta = train(
-        a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
-        env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,
-        n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, curriculum=a.curriculum, resume=a.resume,
-        eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
-        hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
-        progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard, native=not a.dummy, verbose=a.verbose,
-        command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),
-    )
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    try:
+        env_kwargs = parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None
+        hyper = parse_env_kwargs(a.hyperparams) if a.hyperparams else None
+        meta = train(
+            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs,
+            n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, curriculum=a.curriculum, resume=a.resume,
+            force=a.force, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
+            hyperparams=hyper, hyperparams_file=a.conf_file,
+            progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard, native=not a.dummy, verbose=a.verbose,
+            command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),
+        )
+    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
     print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "train_wall_s", "backend")}))
+    if meta.get("interrupted"):
+        import signal
+
+        return 128 + int(signal.Signals[meta["interrupted"]])
     return 0
 
 

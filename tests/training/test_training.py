@@ -16,6 +16,7 @@ pytest.importorskip("sb3_contrib")
 
 import radar_avoid_gym  # noqa: E402,F401
 from radar_avoid_gym.training import agents, bench, train  # noqa: E402
+from radar_avoid_gym.training.hyperparams_parser import parse_hyperparams  # noqa: E402
 from radar_avoid_gym.training.curriculum import Curriculum, CurriculumCallback  # noqa: E402
 from radar_avoid_gym.training.envs import get_field_options, make_vec, native_vector_env  # noqa: E402
 from radar_avoid_gym.training.shield import ShieldParams, ShieldWrapper, layout_for, shield_actions  # noqa: E402
@@ -150,9 +151,11 @@ def test_curriculum_resume_restores_stage(tmp_path):
     kw = dict(hyperparams=SMALL["ppo"], **FAST)
     kwargs = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
     train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=kwargs, curriculum=True, **kw)
-    cj = json.loads((tmp_path / "curriculum.json").read_text())
-    cj["stage"] = 2
-    (tmp_path / "curriculum.json").write_text(json.dumps(cj))
+    assert json.loads((tmp_path / "curriculum.json").read_text())["stage"] == 0
+    rec_path = tmp_path / "checkpoints" / "rl_model_64_steps.json"  # the stage is resumed from the checkpoint's record
+    rec = json.loads(rec_path.read_text())
+    rec["curriculum"]["stage"] = 2
+    rec_path.write_text(json.dumps(rec))
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=0, env_kwargs=kwargs,
                     curriculum=True, resume=True, **kw)
     assert m["curriculum"]["stage"] >= 2
@@ -221,7 +224,8 @@ def test_hyperparams_are_rl_zoo3_format():
             assert "policy" in entry and "n_timesteps" in entry
             for k in entry:
                 assert k in zoo_keys or k in ctor, (algo, env_id, k)
-            assert isinstance(train._eval_str(entry.get("policy_kwargs", "dict()")), dict)
+            parsed = parse_hyperparams(entry)
+            assert isinstance(parsed.get("policy_kwargs", {}), dict)
     assert train.hyperparams_path("recurrent-ppo").name == "ppo_lstm.yml"  # rl-zoo3's name for RecurrentPPO
 
 
