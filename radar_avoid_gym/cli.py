@@ -110,18 +110,62 @@ def _delegate(module: str, argv: Sequence[str]) -> int:
     return int(rc or 0)
 
 
+def _law(dim: int):
+    """argparse type: a reactive law of ``dim`` D (a one-line error naming the allowed ones otherwise)."""
+
+    def check(name: str) -> str:
+        from radar_avoid_gym.baselines import laws_for
+
+        allowed = laws_for(dim)
+        if name not in allowed:
+            raise argparse.ArgumentTypeError(f"unknown {dim}D law {name!r}; allowed: {', '.join(allowed)}")
+        return name
+
+    check.__name__ = f"{dim}D law"
+    return check
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
+    return v
+
+
+def _version() -> str:
+    from radar_avoid_gym import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
+    p = argparse.ArgumentParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
+                                "train, bench (radar-avoid COMMAND --help for each).")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
     d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--law-2d", default="turn", help="reactive law for the 2D episode (default turn)")
-    d.add_argument("--law-3d", default="perpendicular", help="reactive law for the 3D episode (default perpendicular)")
+    d.add_argument("--seed", type=_seed, default=0, help="episode seed (default 0)")
+    d.add_argument("--law-2d", type=_law(2), default="turn", help="reactive law for the 2D episode (default turn)")
+    d.add_argument("--law-3d", type=_law(3), default="perpendicular",
+                   help="reactive law for the 3D episode (default perpendicular)")
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=int, default=None, help="number of seeds per claim (default: the module's)")
+    f.add_argument("--seeds", type=_count, default=None, help="number of seeds per claim (default: the module's)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
@@ -141,7 +185,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         args, rest = parser.parse_known_args(argv[:1])
         return _delegate(args.module, argv[1:])
     args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, OSError) as e:  # bad input found past the parser: one line, no traceback
+        parser.exit(2, f"{parser.prog} {args.command}: error: {e}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

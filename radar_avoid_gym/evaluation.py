@@ -503,24 +503,34 @@ def rows_to_dicts(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]]) -> li
 
 
 def write_rows(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]], path: Union[str, Path]) -> Path:
-    """Write rows to ``path``: CSV for ``.csv``, JSON (a list of objects, NaN as null) for ``.json``."""
+    """Write rows to ``path``: CSV for ``.csv``, JSON (a list of objects, NaN as null) for ``.json``.
+
+    The file is written to a temporary name in the same folder and renamed into place
+    (:mod:`radar_avoid_gym.atomic`): a kill or a full disk leaves the previous file, never a part.
+    """
+    from radar_avoid_gym.atomic import atomic_write_text
+
     path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".json"):
+        raise ValueError(f"write_rows writes .csv or .json, got {path.name!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
     dicts = rows_to_dicts(rows)
-    if path.suffix.lower() == ".json":
+    if suffix == ".json":
         clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()} for d in dicts]
-        path.write_text(json.dumps(clean, indent=1))
+        atomic_write_text(path, json.dumps(clean, indent=1))
         return path
-    if path.suffix.lower() != ".csv":
-        raise ValueError(f"write_rows writes .csv or .json, got {path.name!r}")
+    import io
+
     names = [f.name for f in fields(EpisodeResult)]
     for d in dicts:
         names += [k for k in d if k not in names]
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=names)
-        w.writeheader()
-        for d in dicts:
-            w.writerow(d)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=names)
+    w.writeheader()
+    for d in dicts:
+        w.writerow(d)
+    atomic_write_text(path, buf.getvalue())
     return path
 
 
@@ -529,28 +539,54 @@ _INT = {f.name for f in fields(EpisodeResult) if f.type in ("int", int)}
 _FLOAT = {f.name for f in fields(EpisodeResult) if f.type in ("float", float)}
 
 
+def _typed(k: str, v: str, where: str) -> Any:
+    try:
+        if k in _BOOL:
+            if v not in ("True", "False"):
+                raise ValueError(v)
+            return v == "True"
+        if k in _INT:
+            return int(v)
+        if k in _FLOAT:
+            return float(v) if v not in ("", "nan") else float("nan")
+        if k == "seed":
+            return int(v) if v not in ("", "None") else None
+    except ValueError:
+        raise ValueError(f"{where}: column {k!r} has {v!r}, not a {'bool' if k in _BOOL else 'number'}") from None
+    return v
+
+
 def read_rows(path: Union[str, Path]) -> list[dict[str, Any]]:
-    """Read rows written by :func:`write_rows` back as dicts with typed values."""
+    """Read rows written by :func:`write_rows` back as dicts with typed values.
+
+    :raises ValueError: a file that is not complete (a row with fewer or more fields than the
+        header, a last line without its newline, truncated JSON) or holds a value of the wrong
+        type; the message names the file and the line.
+    """
     path = Path(path)
+    text = path.read_text()
     if path.suffix.lower() == ".json":
-        data = json.loads(path.read_text())
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not complete JSON ({e})") from None
+        if not isinstance(data, list) or not all(isinstance(d, dict) for d in data):
+            raise ValueError(f"{path}: expected a list of objects")
         return [{k: (float("nan") if v is None and k in _FLOAT else v) for k, v in d.items()} for d in data]
+    if text and not text.endswith("\n"):
+        raise ValueError(f"{path}: the last line has no newline: the file is truncated")
+    import io
+
     out = []
-    with path.open(newline="") as fh:
-        for d in csv.DictReader(fh):
-            row: dict[str, Any] = {}
-            for k, v in d.items():
-                if k in _BOOL:
-                    row[k] = v == "True"
-                elif k in _INT:
-                    row[k] = int(v)
-                elif k in _FLOAT:
-                    row[k] = float(v) if v not in ("", "nan") else float("nan")
-                elif k == "seed":
-                    row[k] = int(v) if v not in ("", "None") else None
-                else:
-                    row[k] = v
-            out.append(row)
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None:
+        return out
+    for row in reader:
+        where = f"{path}:{reader.line_num}"
+        if len(row) != len(header):
+            raise ValueError(f"{where}: {len(row)} fields, the header has {len(header)}: the file is truncated or damaged")
+        out.append({k: _typed(k, v, where) for k, v in zip(header, row)})
     return out
 
 

@@ -352,7 +352,7 @@ def section_memory(out: dict) -> None:
 
 # ---------------------------------------------------------------------- main
 def main(argv: Optional[list[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--quick", action="store_true", help="shorter measurements; skip the largest 3D vector env")
     parser.add_argument("--sections", default="single,vector,fields,laws,memory",
                         help="comma-separated subset of: single, vector, fields, laws, memory")

@@ -230,7 +230,7 @@ def train(
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
     from radar_avoid_gym import ENV_IDS
-    from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable
+    from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable, remove_stale_temps
 
     from . import checkpoints as ckp
     from .curriculum import Curriculum, CurriculumCallback
@@ -248,6 +248,9 @@ def train(
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
     t_start = time.perf_counter()
     outp = check_writable(out, "train --out")
+    for sub in (outp, outp / "checkpoints", outp / "eval"):
+        if sub.is_dir():
+            remove_stale_temps(sub)  # left by a killed write; never read
     try:
         import torch
 
