@@ -16,13 +16,14 @@ import errno
 import io
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterable, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["atomic_write_bytes", "atomic_write_many", "atomic_write_text", "atomic_write_json", "atomic_save", "check_writable",
+__all__ = ["atomic_write_bytes", "atomic_write_many", "atomic_write_set", "atomic_write_text", "atomic_write_json", "atomic_save", "check_writable",
            "remove_stale_temps", "TMP_SUFFIX"]
 
 TMP_SUFFIX = ".tmp"
@@ -86,6 +87,57 @@ def atomic_write_many(files: "dict[PathLike, bytes]") -> list[Path]:
                 pass
         raise
     return [p for _, p in temps]
+
+
+SET_STORE = ".results"
+
+
+def atomic_write_set(folder: PathLike, files: "dict[str, bytes]") -> list[Path]:
+    """Replace a *set* of files of ``folder`` at once: a reader never sees new and old files mixed.
+
+    The files are written into a new folder ``folder/.results/<generation>/``, which becomes
+    current with one atomic rename of the symlink ``.results/current``; each ``folder/<name>``
+    is a symlink to ``.results/current/<name>`` (made once, atomically replacing a plain file
+    of an older version). A kill at any moment leaves the previous complete set or the new one.
+    """
+    folder = Path(folder)
+    store = folder / SET_STORE
+    store.mkdir(parents=True, exist_ok=True)
+    gen = Path(tempfile.mkdtemp(prefix="set-", dir=str(store)))
+    try:
+        for name, data in files.items():
+            if "/" in name or name.startswith("."):
+                raise ValueError(f"atomic_write_set: {name!r} is not a plain file name")
+            fd = os.open(gen / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            try:
+                _write_all(fd, bytes(data))
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        os.chmod(gen, 0o755)
+        _replace_symlink(store / "current", gen.name)
+    except BaseException:
+        shutil.rmtree(gen, ignore_errors=True)
+        raise
+    for name in files:
+        link = folder / name
+        target = f"{SET_STORE}/current/{name}"
+        if not (link.is_symlink() and os.readlink(link) == target):
+            _replace_symlink(link, target)
+    for old in store.glob("set-*"):  # earlier generations (and those of killed writes)
+        if old.name != gen.name:
+            shutil.rmtree(old, ignore_errors=True)
+    return [folder / n for n in files]
+
+
+def _replace_symlink(link: Path, target: str) -> None:
+    tmp = link.parent / f".{link.name}.{os.getpid()}.{os.urandom(4).hex()}{TMP_SUFFIX}"
+    os.symlink(target, tmp)
+    try:
+        os.replace(tmp, link)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 def atomic_write_text(path: PathLike, text: str) -> Path:

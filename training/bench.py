@@ -26,7 +26,10 @@ timing out (stuck in front of the trees), not by collision (``random`` aside). 0
 previous "dense" level and is not dense for ``safe``.
 
 Writes to ``--out``: ``bench.md`` (the table), ``bench.csv`` (one row per policy and field),
-``episodes.csv`` (one row per episode, the harness's columns), ``bench.json``,
+``episodes.csv`` (one row per episode, the harness's columns), ``bench.json`` (with ``cells_done``
+and ``cells_total``) -- replaced as one set after every finished cell (they are links into
+``.results/current/``, switched by one atomic rename, :func:`radar_avoid_gym.atomic.atomic_write_set`),
+``cells/`` (each finished cell, written at once; a rerun into the folder continues from them),
 ``success_vs_density.png`` (matplotlib) and ``.svg``: success against density per policy, for the
 2D forest and the 3D mixed field.
 """
@@ -376,6 +379,8 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     check_writable(outp / CELLS_DIR, "bench --out")
     remove_stale_temps(outp)
     remove_stale_temps(outp / CELLS_DIR)  # left by a killed run
+    if (outp / ".results").is_dir():
+        remove_stale_temps(outp / ".results")
     t0 = time.perf_counter()
     done: dict[int, dict] = {}
     if not fresh:
@@ -384,28 +389,38 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
             if cell is not None:
                 done[i] = cell
     todo = [i for i in range(len(jobs)) if i not in done]
-    if verbose and done:
-        print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
+    if done:
+        if verbose:
+            print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
+        # the result files of every finished cell at once (a kill may have left them a cell behind)
+        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers)
     bar = _progress(len(jobs), len(done), verbose)
     say = (bar.write if bar is not None else print)
+    def finished(i: int, cell: dict) -> None:
+        atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
+        done[i] = cell
+        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
+                       workers=workers)
+        if bar is not None:
+            bar.update(1)
+        if verbose:
+            rows = cell["rows"]
+            say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
+                f"  ({cell['wall_s']:.1f}s)")
+
     own = executor is None
-    if own:
-        executor = ProcessPoolExecutor(max_workers=workers) if workers > 1 and len(todo) > 1 else SerialExecutor()
+    if own and (workers <= 1 or len(todo) <= 1):
+        executor = SerialExecutor()
+    elif own:
+        executor = ProcessPoolExecutor(max_workers=workers)
     try:
-        futures = {executor.submit(run_cell, jobs[i]): i for i in todo}
-        for fut in as_completed(futures):
-            i = futures[fut]
-            cell = fut.result()
-            atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
-            done[i] = cell
-            _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
-                           workers=workers)
-            if bar is not None:
-                bar.update(1)
-            if verbose:
-                rows = cell["rows"]
-                say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
-                    f"  ({cell['wall_s']:.1f}s)")
+        if isinstance(executor, SerialExecutor):  # one cell after the other, each saved before the next starts
+            for i in todo:
+                finished(i, executor.submit(run_cell, jobs[i]).result())
+        else:
+            futures = {executor.submit(run_cell, jobs[i]): i for i in todo}
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
     finally:
         if bar is not None:
             bar.close()
@@ -422,7 +437,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
 def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
                    final: bool = False) -> dict:
     """Summaries of the finished cells -> the result files, each written to a temporary name and renamed."""
-    from radar_avoid_gym.atomic import atomic_write_many
+    from radar_avoid_gym.atomic import atomic_write_set
 
     order = {c.label: i for i, c in enumerate(cases)}
     by_label = {c.label: c for c in cases}
@@ -444,7 +459,7 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
              "bench.json": json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind, **status},
                                       indent=2, default=str)}
-    atomic_write_many({outp / name: texts[name].encode() for name in RESULT_FILES})
+    atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES})
     if final:
         plot(summary, cases, outp)
     return {"summary": summary, "aim": aim, "wall_s": wall, **status}

@@ -64,8 +64,13 @@ def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
     total = json.loads((uninterrupted / "bench.json").read_text())["cells_total"]
     assert any(0 < n < total for n in after_kill), after_kill  # killed part-way at least once
     assert after_kill == sorted(after_kill)  # no finished cell was lost by a kill
-    partial = json.loads((out / "bench.json").read_text())  # the results so far, complete files
-    assert partial["cells_done"] == cells_before and partial["cells_total"] == total
+    # the result files are complete and at most the last finished cell behind (a kill between the two writes)
+    if (out / "bench.json").exists():
+        partial = json.loads((out / "bench.json").read_text())
+        assert cells_before - 1 <= partial["cells_done"] <= cells_before and partial["cells_total"] == total
+        assert len(table(out / "bench.csv")) == partial["cells_done"]
+    else:
+        assert cells_before == 1
     r = subprocess.run(CLI[:-1] + ["--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     if cells_before < total:
