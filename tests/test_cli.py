@@ -23,3 +23,72 @@ def test_demo_flies_the_reactive_laws_and_writes_pictures(tmp_path, capsys):
 def test_unknown_subcommand_is_an_error():
     with pytest.raises(SystemExit):
         build_parser().parse_args(["fly"])
+
+
+def test_version(capsys):
+    from radar_avoid_gym import __version__
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"radar-avoid {__version__}"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["demo", "--law-2d", "nosuchlaw"], "unknown 2D law 'nosuchlaw'; allowed: "),
+    (["demo", "--law-3d", "safe"], "unknown 3D law 'safe'"),
+    (["demo", "--seed", "-1"], "non-negative integer"),
+    (["train", "--algo", "ppo", "--env", "NoSuchEnv-v0", "--out", "x"], "invalid choice: 'NoSuchEnv-v0'"),
+    (["train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "x", "--timesteps", "0"], "positive integer"),
+    (["bench", "--tiny", "--fields", "nothing", "--out", "x"], "'nothing' matches no field"),
+    (["bench", "--tiny", "--only", "law:nosuchlaw", "--out", "x"], "matches no policy"),
+    (["bench", "--run", "nolabel", "--out", "x"], "expected LABEL=DIR"),
+])
+def test_bad_input_is_a_one_line_error(argv, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert "error:" in last and needle in last, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())  # nothing was written
+
+
+def _parsers():
+    from radar_avoid_gym import perf
+    from radar_avoid_gym.training import agents, bench, normstats, train
+
+    top = build_parser()
+    subs = top._subparsers._group_actions[0].choices  # noqa: SLF001
+    out = {"radar-avoid": top, "demo": subs["demo"], "figures": subs["figures"], "train": train.build_parser(),
+           "bench": bench.build_parser()}
+    for name, mod in (("perf", perf), ("ship", agents), ("normstats", normstats)):
+        import argparse
+
+        captured = {}
+        real = argparse.ArgumentParser.parse_args
+
+        def grab(self, args=None, namespace=None, _name=name):
+            captured[_name] = self
+            raise SystemExit(0)
+
+        argparse.ArgumentParser.parse_args = grab
+        try:
+            with pytest.raises(SystemExit):
+                mod.main([])
+        finally:
+            argparse.ArgumentParser.parse_args = real
+        out[name] = captured[name]
+    return out
+
+
+def test_help_text_for_every_option_without_rest_markup():
+    for name, parser in _parsers().items():
+        text = parser.format_help()
+        assert "``" not in text and ":mod:" not in text and ":func:" not in text, name
+        for action in parser._actions:  # noqa: SLF001
+            if action.dest in ("help", "command"):
+                continue
+            assert action.help and action.help.strip(), (name, action.dest)

@@ -144,3 +144,48 @@ def test_batched_evaluation_on_the_package_vector_env(mode):
     for s, b in zip(single, batched):
         assert b.path_length == pytest.approx(s.path_length, rel=1e-9)
         assert b.min_clearance == pytest.approx(s.min_clearance, rel=1e-9)
+
+
+def test_write_rows_killed_mid_way_leaves_the_old_file(tmp_path):
+    import subprocess
+    import sys
+
+    rows = evaluate("nominal", ENV2, EMPTY, seeds=[0, 1, 2])
+    path = write_rows(rows, tmp_path / "rows.csv")
+    old = path.read_bytes()
+    code = f"""
+import os, signal
+from radar_avoid_gym import atomic
+from radar_avoid_gym.evaluation import read_rows, write_rows
+def half_then_die(fd, data):
+    os.write(fd, bytes(data[: len(data) // 2]))
+    os.kill(os.getpid(), signal.SIGKILL)
+atomic._write_all = half_then_die
+rows = read_rows({str(path)!r})
+write_rows(rows + rows, {str(path)!r})
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+    assert r.returncode == -9
+    assert path.read_bytes() == old and len(read_rows(path)) == 3
+
+
+def test_read_rows_refuses_truncated_or_damaged_files(tmp_path):
+    rows = evaluate("nominal", ENV2, EMPTY, seeds=[0, 1, 2])
+    text = write_rows(rows, tmp_path / "rows.csv").read_text()
+    lines = text.splitlines(keepends=True)
+    cut = tmp_path / "cut.csv"
+    cut.write_text(text[: len(text) - len(lines[-1]) // 2])  # the last row cut half-way
+    with pytest.raises(ValueError, match="truncated"):
+        read_rows(cut)
+    cut.write_text(text[: len(text) - len(lines[-1]) // 2] + "\n")  # ... even with a newline after it
+    with pytest.raises(ValueError, match=r"cut.csv:4: \d+ fields, the header has \d+"):
+        read_rows(cut)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(lines[0] + lines[1].replace("True", "maybe", 1).replace("False", "maybe", 1))
+    with pytest.raises(ValueError, match="not a bool"):
+        read_rows(bad)
+    js = write_rows(rows, tmp_path / "rows.json").read_text()
+    (tmp_path / "cut.json").write_text(js[: len(js) // 2])
+    with pytest.raises(ValueError, match="not complete JSON"):
+        read_rows(tmp_path / "cut.json")
+    assert read_rows(write_rows([], tmp_path / "none.csv")) == []
