@@ -137,7 +137,7 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
     return names
 
 
-def build_policy(name: str, case: Case, runs: dict[str, str]) -> Any:
+def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool = False) -> Any:
     """The policy called ``name``: a law name (the harness builds it for the env), an agent, a shielded one."""
     kind, _, key = name.partition(":")
     if kind == "law":
@@ -149,7 +149,7 @@ def build_policy(name: str, case: Case, runs: dict[str, str]) -> Any:
     if kind in ("agent", "shielded"):
         base = load_agent(key)
     elif kind in ("run", "shielded-run"):
-        base = load_run(runs[key])
+        base = load_run(runs[key], trust_pickle=trust_pickle)
     else:
         raise ValueError(f"unknown policy {name!r}")
     if kind.startswith("shielded"):
@@ -170,6 +170,7 @@ class CellJob:
     case: Case
     runs: tuple = ()  #: ((label, run folder), ...) for ``run:``/``shielded-run:`` policies
     batch: int = 64
+    trust_pickle: bool = False  #: accept a run's old ``vecnormalize.pkl`` (unpickled, with a warning)
 
     @property
     def key(self) -> dict:
@@ -222,7 +223,7 @@ def run_cell(job: CellJob) -> dict:
     except Exception:  # noqa: BLE001
         pass
     case = job.case
-    policy = build_policy(job.policy, case, dict(job.runs))
+    policy = build_policy(job.policy, case, dict(job.runs), job.trust_pickle)
     seeds = case_seeds(case)
     t0 = time.perf_counter()
     rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
@@ -281,7 +282,7 @@ CELLS_DIR = "cells"
 
 def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict] = None, include_laws: bool = True,
          include_agents: bool = True, only: Optional[Sequence[str]] = None, fields: Optional[Sequence[str]] = None,
-         batch: int = 64) -> tuple[list[Case], list[CellJob]]:
+         batch: int = 64, trust_pickle: bool = False) -> tuple[list[Case], list[CellJob]]:
     """The fields and the cells of a bench, in submission order (longest first).
 
     :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection.
@@ -310,7 +311,7 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
         for p in names[c.dim]:
             if only and not any(o in p for o in only):
                 continue
-            jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch))
+            jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch, trust_pickle))
     if not jobs:
         raise ValueError("nothing to bench: the selection (--fields/--only/--no-laws/--no-agents) leaves no cell")
     # longest first for a better balance over the workers
@@ -357,7 +358,7 @@ def _progress(total: int, initial: int, verbose: bool):
 def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
           include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
           batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None,
-          executor: Optional[Executor] = None, fresh: bool = False) -> dict:
+          executor: Optional[Executor] = None, fresh: bool = False, trust_pickle: bool = False) -> dict:
     """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ..., "cells": ...}``.
 
     Crash-safe and resumable: the output folder is checked for writability first; each finished
@@ -374,7 +375,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     from radar_avoid_gym.atomic import atomic_write_json, check_writable, remove_stale_temps
 
     outp = Path(out)
-    cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch)
+    cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch, trust_pickle)
     check_writable(outp, "bench --out")
     check_writable(outp / CELLS_DIR, "bench --out")
     remove_stale_temps(outp)
@@ -635,6 +636,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
                    help="only fields whose label contains one of these (e.g. forest wall)")
     p.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="accept an old vecnormalize.pkl in a --run folder (it is unpickled: only for files you trust)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
     return p
 
@@ -665,7 +668,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     kind = "full" if a.full else "tiny" if a.tiny else "default"
     try:
         bench(a.out, kind, a.seeds, a.workers, runs, not a.no_laws, not a.no_agents, a.only, verbose=not a.quiet,
-              fields=a.fields, fresh=a.fresh)
+              fields=a.fields, fresh=a.fresh, trust_pickle=a.trust_pickle)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
     return 0
