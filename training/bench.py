@@ -398,6 +398,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     bar = _progress(len(jobs), len(done), verbose)
     say = (bar.write if bar is not None else print)
     def finished(i: int, cell: dict) -> None:
+        cell = dict(cell, key=jobs[i].key)  # the local key (an executor elsewhere may see other paths)
         atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
         done[i] = cell
         _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,

@@ -182,7 +182,7 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool) -> None
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         detail = ", ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} now" for k in diff[:4])
         raise RunMismatchError(f"{out} holds a different run ({detail}); use another --out, or --force to replace it")
-    if not resume:
+    if not resume and candidates(out):
         raise RunMismatchError(f"{out} already holds this run; --resume to continue it, or --force to start over")
 
 

@@ -38,19 +38,20 @@ def run_cli(out: Path, *extra: str, timeout: float = 120) -> subprocess.Complete
 
 
 def kill_at_random(out: Path, rng: random.Random, *extra: str, sig: int = signal.SIGKILL) -> int:
-    """Start a run, send ``sig`` at a random moment of its training; its return code."""
+    """Start a run, send ``sig`` at a random moment after it saved a checkpoint of its own; its return code."""
     p = subprocess.Popen(CLI + ["--out", str(out), *extra], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     t0 = time.monotonic()
-    marker = out / "sessions.json"
-    before = marker.stat().st_mtime_ns if marker.exists() else None
-    while time.monotonic() - t0 < 60 and p.poll() is None:  # training has started when the session is recorded
-        if marker.exists() and marker.stat().st_mtime_ns != before:
-            break
-        time.sleep(0.01)
-    time.sleep(rng.uniform(0.0, 1.0))
+    seen = {f: f.stat().st_mtime_ns for f in (out / "checkpoints").glob("rl_model_*_steps.json")}
+
+    def new_checkpoint() -> bool:
+        return any(seen.get(f) != f.stat().st_mtime_ns for f in (out / "checkpoints").glob("rl_model_*_steps.json"))
+
+    while time.monotonic() - t0 < 120 and p.poll() is None and not new_checkpoint():
+        time.sleep(0.005)
+    time.sleep(rng.uniform(0.0, 0.5))
     if p.poll() is None:
         p.send_signal(sig)
-    p.communicate(timeout=60)
+    p.communicate(timeout=120)
     return p.returncode
 
 
@@ -187,6 +188,12 @@ def test_another_run_in_out_is_refused_unless_forced(tmp_path):
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=1, force=True, **FAST)
     assert m["seed"] == 1 and m["resumed_from"] is None and len(m["sessions"]) == 1
     assert ckp.read_identity(tmp_path)["seed"] == 1
+    # this run, killed before its first checkpoint: nothing to lose, so a plain rerun may start it again
+    import shutil
+
+    shutil.rmtree(tmp_path / "checkpoints")
+    m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=1, **FAST)
+    assert m["timesteps"] == 64 and m["resumed_from"] is None
 
 
 def test_unwritable_out_fails_before_any_work(tmp_path, monkeypatch):
