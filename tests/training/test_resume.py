@@ -238,3 +238,27 @@ def test_disk_full_during_a_checkpoint_keeps_the_previous_ones(tmp_path, monkeyp
     assert not [n for n in after if n.endswith(".tmp")]  # the failed write cleaned up
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(out), timesteps=256, seed=0, resume=True, **FAST)
     assert m["timesteps"] == 256 and m["resumed_from"] == 128
+
+
+def test_sigint_in_process_checkpoints_then_returns(tmp_path):
+    import threading
+
+    out = tmp_path / "run"
+    first = ckp.paths(out, 64)["record"]
+
+    def interrupt_after_first_checkpoint():
+        t0 = time.monotonic()
+        while not first.exists() and time.monotonic() - t0 < 60:
+            time.sleep(0.002)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_after_first_checkpoint, daemon=True).start()
+    said = []
+    before = signal.getsignal(signal.SIGINT)
+    m = train.train("ppo", "RadarAvoid2D-v0", out=str(out), timesteps=100_000, seed=0, **dict(FAST, log=said.append))
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is restored
+    assert m["interrupted"] == "SIGINT" and 64 <= m["timesteps"] < 100_000 and m["timesteps"] % 64 == 0
+    assert any("SIGINT: saving a checkpoint" in s for s in said) and any("stopped by SIGINT" in s for s in said)
+    assert ckp.candidates(out)[0] == m["timesteps"]
+    ck, why = ckp.inspect(out, m["timesteps"], normalize=True)
+    assert ck is not None, why
