@@ -413,6 +413,12 @@ def train(
         if remaining > 0:
             model.learn(remaining, callback=CallbackList([eval_cb, Keeper()]), progress_bar=progress_bar,
                         reset_num_timesteps=ckpt is None, tb_log_name=f"{algo}")
+    except BaseException as e:  # a full disk, a second signal, ...: the session's record says so
+        try:
+            heartbeat(end=f"failed: {type(e).__name__}: {e}")
+        except Exception:  # noqa: BLE001 - the disk may still be full
+            pass
+        raise
     finally:
         for sig, h in previous.items():
             signal.signal(sig, h)

@@ -236,6 +236,7 @@ def test_disk_full_during_a_checkpoint_keeps_the_previous_ones(tmp_path, monkeyp
     after = {p.name: p.read_bytes() for p in (out / "checkpoints").iterdir()}
     assert {k: v for k, v in after.items() if k in before} == before  # nothing complete was damaged
     assert not [n for n in after if n.endswith(".tmp")]  # the failed write cleaned up
+    assert ckp.read_sessions(out)[-1]["end"].startswith("failed: OSError")
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(out), timesteps=256, seed=0, resume=True, **FAST)
     assert m["timesteps"] == 256 and m["resumed_from"] == 128
 
