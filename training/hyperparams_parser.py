@@ -12,7 +12,8 @@ activation_fn=nn.Tanh)"``, ``normalize: "{'norm_obs': True}"``, ``learning_rate:
 
 Anything else (a call of any other function, an attribute such as ``torch.os.system``, an
 operator, a comprehension, a lambda) raises :class:`ValueError` naming the key; nothing runs.
-A string that is not an expression (``MlpPolicy``, ``normal``) stays a string.
+A string that is not an expression (``MlpPolicy``, ``normal``) stays a string. Values that are
+already Python objects (a class or a schedule passed by a caller's code to ``train``) pass as they are.
 """
 
 from __future__ import annotations
@@ -184,6 +185,8 @@ def _check_plain(value: Any, key: str) -> Any:
                 raise ValueError(f"hyperparameter {key!r}: dict keys must be strings, got {k!r}")
             out[k] = _check_plain(v, f"{key}.{k}")
         return out
+    if callable(value):  # a class or schedule passed from Python by the caller's own code (not a string)
+        return value
     raise ValueError(f"hyperparameter {key!r}: a {type(value).__name__} value is not allowed; allowed: {_ALLOWED}")
 
 

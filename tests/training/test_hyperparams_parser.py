@@ -20,6 +20,9 @@ def test_accepted_values():
     assert isinstance(sched, LinearSchedule) and sched(1.0) == pytest.approx(3e-4) and sched(0.5) == pytest.approx(1.5e-4)
     assert parse_value("MlpPolicy") == "MlpPolicy" and parse_value(0.99) == 0.99 and parse_value("(1, 'step')") == (1, "step")
     assert parse_value([1, "dict(a=1)"]) == [1, {"a": 1}]
+    assert parse_hyperparams({"policy_kwargs": {"activation_fn": torch.nn.ELU}})["policy_kwargs"]["activation_fn"] is torch.nn.ELU
+    with pytest.raises(ValueError, match="a bytes value is not allowed"):
+        parse_hyperparams({"x": b"raw"})
 
 
 @pytest.mark.parametrize("text", [
