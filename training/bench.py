@@ -636,7 +636,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only policies whose name contains one of these (e.g. law:safe agent:)")
     p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
                    help="only fields whose label contains one of these (e.g. forest wall)")
-    p.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
+    r = p.add_mutually_exclusive_group()
+    r.add_argument("--resume", action="store_true",
+                   help="continue from the finished cells in --out (what a rerun into the same folder does anyway)")
+    r.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
     p.add_argument("--trust-pickle", action="store_true",
                    help="accept an old vecnormalize.pkl in a --run folder (it is unpickled: only for files you trust)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")

@@ -71,7 +71,7 @@ def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
         assert len(table(out / "bench.csv")) == partial["cells_done"]
     else:
         assert cells_before == 1
-    r = subprocess.run(CLI[:-1] + ["--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(CLI[:-1] + ["--resume", "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     if cells_before < total:
         assert f"resuming: {cells_before} of {total} cells already finished" in r.stdout
