@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import inspect
 import json
-import pickle
 from pathlib import Path
 
 import gymnasium as gym
@@ -17,6 +16,7 @@ pytest.importorskip("sb3_contrib")
 
 import radar_avoid_gym  # noqa: E402,F401
 from radar_avoid_gym.training import agents, bench, train  # noqa: E402
+from radar_avoid_gym.training.hyperparams_parser import parse_hyperparams  # noqa: E402
 from radar_avoid_gym.training.curriculum import Curriculum, CurriculumCallback  # noqa: E402
 from radar_avoid_gym.training.envs import get_field_options, make_vec, native_vector_env  # noqa: E402
 from radar_avoid_gym.training.shield import ShieldParams, ShieldWrapper, layout_for, shield_actions  # noqa: E402
@@ -36,7 +36,7 @@ def test_tiny_training_each_algo(tmp_path, algo):
     meta = train.train(algo, "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, env_kwargs=TINY_2D,
                        hyperparams=SMALL[algo], **FAST)
     assert meta["timesteps"] >= 128 and meta["backend"] == "native"
-    for f in ("model.zip", "vecnormalize.pkl", "train_meta.json", "eval/evaluations.npz"):
+    for f in ("model.zip", "vecnormalize.json", "train_meta.json", "eval/evaluations.npz"):
         assert (tmp_path / f).exists(), f
     assert list((tmp_path / "checkpoints").glob("rl_model_*_steps.zip"))
     assert list((tmp_path / "tb").iterdir())
@@ -57,12 +57,16 @@ def test_save_load_round_trip(tmp_path):
     agents.ship(str(run), "tiny-ppo", dest=str(store), extra={"note": "test"})
     meta = json.loads((store / "tiny-ppo.json").read_text())
     assert meta["name"] == "tiny-ppo" and meta["seed"] == 0 and meta["note"] == "test" and "command" in meta
-    loaded = agents._load(store / "tiny-ppo.zip", store / "tiny-ppo.pkl", meta)
+    assert not list(store.glob("*.pkl")) and (store / "tiny-ppo.vecnormalize.json").exists()
+    loaded = agents.load_agent_from(store, "tiny-ppo")
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from radar_avoid_gym.training.envs import make_vec
+    from radar_avoid_gym.training.normstats import load_stats
 
     model = PPO.load(str(run / "model.zip"), device="cpu")
-    with open(run / "vecnormalize.pkl", "rb") as f:
-        vn = pickle.load(f)
+    vn = load_stats(run / "vecnormalize.json").apply_to(VecNormalize(make_vec("RadarAvoid2D-v0", 1, 0, TINY_2D)[0]))
     obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 8)).astype(np.float32)
     obs[:, 0] = np.abs(obs[:, 0])
     ref, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
@@ -147,9 +151,11 @@ def test_curriculum_resume_restores_stage(tmp_path):
     kw = dict(hyperparams=SMALL["ppo"], **FAST)
     kwargs = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
     train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=kwargs, curriculum=True, **kw)
-    cj = json.loads((tmp_path / "curriculum.json").read_text())
-    cj["stage"] = 2
-    (tmp_path / "curriculum.json").write_text(json.dumps(cj))
+    assert json.loads((tmp_path / "curriculum.json").read_text())["stage"] == 0
+    rec_path = tmp_path / "checkpoints" / "rl_model_64_steps.json"  # the stage is resumed from the checkpoint's record
+    rec = json.loads(rec_path.read_text())
+    rec["curriculum"]["stage"] = 2
+    rec_path.write_text(json.dumps(rec))
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=0, env_kwargs=kwargs,
                     curriculum=True, resume=True, **kw)
     assert m["curriculum"]["stage"] >= 2
@@ -218,7 +224,8 @@ def test_hyperparams_are_rl_zoo3_format():
             assert "policy" in entry and "n_timesteps" in entry
             for k in entry:
                 assert k in zoo_keys or k in ctor, (algo, env_id, k)
-            assert isinstance(train._eval_str(entry.get("policy_kwargs", "dict()")), dict)
+            parsed = parse_hyperparams(entry)
+            assert isinstance(parsed.get("policy_kwargs", {}), dict)
     assert train.hyperparams_path("recurrent-ppo").name == "ppo_lstm.yml"  # rl-zoo3's name for RecurrentPPO
 
 
