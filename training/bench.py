@@ -621,6 +621,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only fields whose label contains one of these (e.g. forest wall)")
     p.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks: 'local' (start Ray "
+                   "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)")
     return p
 
 
@@ -648,11 +650,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     runs = dict(a.run)
     kind = "full" if a.full else "tiny" if a.tiny else "default"
+    executor = None
+    if a.ray is not None:  # Ray is optional: imported only here
+        from .distributed import make_executor
+
+        executor = make_executor(a.ray)
     try:
-        bench(a.out, kind, a.seeds, a.workers, runs, not a.no_laws, not a.no_agents, a.only, verbose=not a.quiet,
-              fields=a.fields, fresh=a.fresh)
+        bench(a.out, kind, a.seeds, a.workers if executor is None else executor.workers, runs, not a.no_laws,
+              not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
     return 0
 
 
