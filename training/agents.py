@@ -183,6 +183,10 @@ def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> Ag
     d = Path(run_dir)
     meta = json.loads((d / "train_meta.json").read_text())
     meta.setdefault("name", d.name)
+    if meta.get("backend") == "rllib":  # an RLlib checkpoint (the ray extra): same predict-style policy
+        from .rllib_backend import load_rllib_run
+
+        return load_rllib_run(d, best)
     return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.json", d / "vecnormalize.pkl", meta,
                  trust_pickle)
 

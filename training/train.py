@@ -347,12 +347,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-tensorboard", action="store_true")
     p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
     p.add_argument("-v", "--verbose", type=int, default=1)
+    # RLlib (optional, the ray extra): radar_avoid_gym.training.rllib_backend
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="sb3 (default) or rllib (RLlib's PPO)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="rllib: local (default), auto or HOST:PORT")
+    p.add_argument("--num-env-runners", type=int, default=0, help="rllib: remote env runners (0: sample here)")
+    p.add_argument("--rllib-sync", action="store_true", help="rllib: sync vector over single envs, not the native one")
     return p
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
+    if a.backend == "rllib":
+        from .rllib_backend import main_from_args
+
+        return main_from_args(a, argv)
     meta = train(
         a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
         env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,

@@ -1,0 +1,487 @@
+"""``radar-avoid train --backend rllib``: RLlib's PPO (new API stack) on the RadarAvoid envs.
+
+Example::
+
+    radar-avoid train --backend rllib --algo ppo --env RadarAvoid2D-v0 --timesteps 200000 --seed 0 --out runs/rl2d
+    radar-avoid train --backend rllib ... --ray HOST:PORT --num-env-runners 8   # env runners on a cluster
+    radar-avoid bench --run rl2d=runs/rl2d                                      # bench it like any run
+
+Environments: :func:`register_envs` registers each id with RLlib (``radar_avoid_gym/<id>``,
+see :func:`rllib_env_name`). The env creator builds the package's native batched vector env when
+RLlib asks for a vector env (``gym_env_vectorize_mode="vector_entry_point"``, the default here:
+one batched core per env runner for all its ``n_envs``; its NEXT_STEP autoreset is what RLlib's
+``SingleAgentEnvRunner`` expects) and a single ``gymnasium.make`` env otherwise
+(``--rllib-sync``: RLlib's ``SyncVectorEnv`` over single envs, a reference). Observations reach the
+policy raw (they are already bounded to [-1, 1]; no filter connector), so the checkpoint's
+RLModule alone is the policy.
+
+Hyperparameters: ``hyperparams/rllib_ppo.yml`` (keyed by env id; mirrors SB3's ``ppo.yml``),
+overridden by ``--hyperparams key:value``; an unknown key is an error. Training env kwargs default
+to ``radar_avoid.yml``'s, as for SB3. Not supported with this backend (an error): the shield in
+training, frame stacking, the curriculum, SAC/TD3/recurrent PPO.
+
+Output folder ``--out``::
+
+    rllib_checkpoint/          the final Algorithm checkpoint (Algorithm.save_to_path)
+    best_checkpoint/           the checkpoint with the best evaluation success
+    checkpoints/step_<N>/      every ``checkpoint_freq`` env steps (``--resume`` continues from the last)
+    eval/evaluations.npz       timesteps, results (returns), ep_lengths, successes -- as SB3's EvalCallback
+    train_meta.json            ``"backend": "rllib"`` (how :func:`.agents.load_run` knows to load it here)
+
+Evaluation during training: every ``eval_freq`` env steps, the evaluation harness
+(:func:`radar_avoid_gym.evaluation.evaluate`) plays ``eval_episodes`` episodes on seeds
+``EVAL_SEED_OFFSET + seed + i`` with the current deterministic policy (the mean action).
+
+:class:`RLlibPolicy` is the ``predict``-style adapter (the same signature as the SB3 agents'
+:class:`~.agents.AgentPolicy`), so ``evaluate``, the bench (``--run LABEL=DIR``) and the shield
+wrapper take an RLlib checkpoint unchanged. Loading a checkpoint needs Ray installed, not running.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import functools
+import inspect
+import json
+import re
+import shutil
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+ALGOS = ("ppo",)
+#: keys of an entry of ``rllib_ppo.yml`` that are not ``PPOConfig.training()`` keywords
+MODEL_KEYS = ("fcnet_hiddens", "fcnet_activation")
+META_KEYS = ("n_envs", "n_timesteps")
+FINAL_CHECKPOINT = "rllib_checkpoint"
+BEST_CHECKPOINT = "best_checkpoint"
+
+
+# ----------------------------------------------------------------------------------- envs
+def rllib_env_name(env_id: str) -> str:
+    """The name an env id is registered under with RLlib (``radar_avoid_gym/<env_id>``)."""
+    return f"radar_avoid_gym/{env_id}"
+
+
+def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
+    """RLlib's env creator: a vector env of ``num_envs`` (native core) when the key is given, else one env.
+
+    :param env_config: the env kwargs (an RLlib ``EnvContext`` or a dict), plus ``num_envs``
+        when RLlib builds a vector env through the vector entry point.
+    """
+    import gymnasium as gym
+
+    import radar_avoid_gym  # noqa: F401  (registers the ids in this worker)
+
+    kwargs = dict(env_config or {})
+    n = kwargs.pop("num_envs", None)
+    if n is None:
+        return gym.make(env_id, **kwargs)
+    return gym.make_vec(env_id, num_envs=int(n), vectorization_mode="vector_entry_point", **kwargs)
+
+
+def register_envs() -> list[str]:
+    """Register every RadarAvoid id with RLlib (:func:`rllib_env_name`); returns the names."""
+    from ray.tune.registry import register_env
+
+    import radar_avoid_gym
+
+    names = []
+    for env_id in radar_avoid_gym.ENV_IDS:
+        register_env(rllib_env_name(env_id), functools.partial(make_env, env_id))
+        names.append(rllib_env_name(env_id))
+    return names
+
+
+# ----------------------------------------------------------------------------------- config
+def hyperparams_path() -> Path:
+    return Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / "rllib_ppo.yml"))
+
+
+def load_hyperparams(env_id: str, path: Optional[str] = None) -> dict:
+    """The ``rllib_ppo.yml`` entry of ``env_id`` (or of another file ``path``)."""
+    import yaml
+
+    p = Path(path) if path else hyperparams_path()
+    data = yaml.safe_load(p.read_text()) or {}
+    if env_id not in data:
+        raise ValueError(f"no RLlib hyperparameters for {env_id!r} in {p}; keys: {', '.join(data)}")
+    return copy.deepcopy(data[env_id])
+
+
+def training_keys() -> set[str]:
+    """The keywords ``PPOConfig.training()`` accepts (its own and AlgorithmConfig's)."""
+    from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    keys = set()
+    for fn in (PPOConfig.training, AlgorithmConfig.training):
+        keys |= {n for n, p in inspect.signature(fn).parameters.items()
+                 if n != "self" and p.kind is inspect.Parameter.KEYWORD_ONLY}
+    return keys
+
+
+def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int = 16, seed: int = 0,
+                 hyperparams: Optional[dict] = None, num_env_runners: int = 0, vector: bool = True) -> Any:
+    """The ``PPOConfig`` of a run (new API stack, torch, one local learner).
+
+    :param n_envs: envs per env runner (one native vector env of this size with ``vector``).
+    :param num_env_runners: remote env runners (0: sample in the driver's local env runner).
+    :param hyperparams: ``PPOConfig.training()`` keywords plus ``fcnet_hiddens``/``fcnet_activation``.
+    :raises ValueError: an unknown hyperparameter, or a count out of range.
+    """
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    if int(n_envs) < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    if int(num_env_runners) < 0:
+        raise ValueError(f"num_env_runners must be >= 0, got {num_env_runners}")
+    hp = dict(hyperparams or {})
+    model = {k: hp.pop(k) for k in MODEL_KEYS if k in hp}
+    for k in META_KEYS:
+        hp.pop(k, None)
+    allowed = training_keys()
+    unknown = sorted(set(hp) - allowed)
+    if unknown:
+        raise ValueError(f"unknown RLlib PPO hyperparameter(s) {', '.join(unknown)}; allowed: "
+                         f"{', '.join(sorted(allowed | set(MODEL_KEYS) | set(META_KEYS)))}")
+    register_envs()
+    cfg = (PPOConfig()
+           .framework("torch")
+           .environment(rllib_env_name(env_id), env_config=dict(env_kwargs or {}))
+           .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs),
+                        gym_env_vectorize_mode="vector_entry_point" if vector else "sync")
+           .learners(num_learners=0)
+           .training(**hp)
+           .rl_module(model_config={k: (list(v) if k == "fcnet_hiddens" else v) for k, v in model.items()})
+           .debugging(seed=int(seed), log_level="ERROR"))
+    return cfg
+
+
+# ----------------------------------------------------------------------------------- policy
+class RLlibPolicy:
+    """An RLlib RLModule as a policy on raw env observations, SB3's ``predict`` signature.
+
+    ``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, None)``
+    takes one observation or an (N, obs) batch; deterministic actions are the mean of the
+    Gaussian, stochastic ones a sample (torch's generator). Actions are mapped to the env's
+    action box as RLlib's env runners do (``normalize_actions``: from [-1, 1], then clipped).
+
+    :param module: a torch RLModule (``forward_inference``).
+    :param meta: the run's metadata (``env_id``, ``name``, ...).
+    """
+
+    recurrent = False
+
+    def __init__(self, module: Any, meta: Optional[dict] = None) -> None:
+        self.module = module
+        self.meta = dict(meta or {})
+        self.name = self.meta.get("name", "rllib")
+        space = module.action_space
+        self.low = np.asarray(space.low, dtype=np.float32)
+        self.high = np.asarray(space.high, dtype=np.float32)
+        self.normalize_actions = bool(self.meta.get("normalize_actions", True))
+
+    def reset(self, seed: Optional[int] = None) -> None:
+        """Stateless (an MLP); nothing to forget."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        import torch
+        from ray.rllib.core.columns import Columns
+
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        x = torch.from_numpy(np.ascontiguousarray(np.atleast_2d(obs)))
+        with torch.no_grad():
+            out = self.module.forward_inference({Columns.OBS: x})
+            dist = self.module.get_inference_action_dist_cls().from_logits(out[Columns.ACTION_DIST_INPUTS])
+            if deterministic:
+                dist = dist.to_deterministic()
+            act = dist.sample().numpy().astype(np.float32).reshape(len(x), -1)
+        if self.normalize_actions:
+            act = self.low + (act + 1.0) * (self.high - self.low) / 2.0
+        act = np.clip(act, self.low, self.high).astype(np.float32)
+        return (act[0] if single else act), None
+
+
+def module_path(checkpoint: Path) -> Path:
+    """The RLModule inside an Algorithm checkpoint folder."""
+    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
+
+    return Path(checkpoint) / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE / DEFAULT_MODULE_ID
+
+
+def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None) -> RLlibPolicy:
+    """An :class:`RLlibPolicy` from an Algorithm checkpoint folder (no running Ray needed)."""
+    from .raysupport import require_ray
+
+    require_ray("loading an RLlib checkpoint", rllib=True)
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    p = module_path(Path(checkpoint))
+    if not p.is_dir():
+        raise FileNotFoundError(f"{checkpoint} is not an RLlib Algorithm checkpoint (no {p})")
+    module = RLModule.from_checkpoint(str(p))
+    module.eval()
+    return RLlibPolicy(module, meta)
+
+
+def load_rllib_run(run_dir: str | Path, best: bool = False) -> RLlibPolicy:
+    """The policy of a ``--backend rllib`` output folder (final or best checkpoint)."""
+    d = Path(run_dir)
+    meta = json.loads((d / "train_meta.json").read_text())
+    meta.setdefault("name", d.name)
+    ck = d / (BEST_CHECKPOINT if best else FINAL_CHECKPOINT)
+    if best and not ck.exists():
+        ck = d / FINAL_CHECKPOINT
+    return load_checkpoint(ck, meta)
+
+
+def is_rllib_run(meta: dict) -> bool:
+    """Whether a ``train_meta.json`` comes from this backend."""
+    return meta.get("backend") == "rllib"
+
+
+# ----------------------------------------------------------------------------------- train
+def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
+    """(folder, env steps) of the newest ``checkpoints/step_<N>``, or None."""
+    best = None
+    for p in (out / "checkpoints").glob("step_*"):
+        m = re.fullmatch(r"step_(\d+)", p.name)
+        if m and p.is_dir() and (best is None or int(m.group(1)) > best[1]):
+            best = (p, int(m.group(1)))
+    return best
+
+
+def _save(algo: Any, path: Path) -> Path:
+    if path.exists():
+        shutil.rmtree(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    algo.save_to_path(str(path.resolve()))
+    return path
+
+
+def _sampled(result: dict) -> int:
+    """The env steps one ``Algorithm.train()`` result sampled."""
+    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
+
+    return int(result.get(ENV_RUNNER_RESULTS, {}).get(NUM_ENV_STEPS_SAMPLED, 0) or 0)
+
+
+def evaluate_policy(policy: Any, env_id: str, env_kwargs: dict, seed: int, episodes: int) -> dict:
+    """The harness on ``episodes`` seeds ``EVAL_SEED_OFFSET + seed + i``: success, collision, returns, lengths."""
+    from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
+
+    from .train import EVAL_SEED_OFFSET
+
+    seeds = [EVAL_SEED_OFFSET + seed + i for i in range(episodes)]
+    rows = rows_to_dicts(evaluate(policy, env_id, env_kwargs, seeds=seeds, num_envs=min(episodes, 16)))
+    return {"success_rate": float(np.mean([bool(r["success"]) for r in rows])),
+            "collision_rate": float(np.mean([bool(r["collision"]) for r in rows])),
+            "returns": [float(r["sum_reward"]) for r in rows], "lengths": [int(r["steps"]) for r in rows],
+            "successes": [bool(r["success"]) for r in rows]}
+
+
+def _write_evals(outp: Path, evals: list[dict]) -> None:
+    """``eval/history.json`` (all records) and ``eval/evaluations.npz`` (SB3 EvalCallback's arrays)."""
+    d = outp / "eval"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "history.json").write_text(json.dumps(evals))
+    np.savez(d / "evaluations.npz", timesteps=np.array([e["timesteps"] for e in evals]),
+             results=np.array([e["returns"] for e in evals]), ep_lengths=np.array([e["lengths"] for e in evals]),
+             successes=np.array([e["successes"] for e in evals]))
+
+
+def train_rllib(
+    algo: str,
+    env_id: str,
+    *,
+    out: str,
+    timesteps: Optional[int] = None,
+    seed: int = 0,
+    env_kwargs: Optional[dict] = None,
+    n_envs: Optional[int] = None,
+    num_env_runners: int = 0,
+    vector: bool = True,
+    resume: bool = False,
+    eval_freq: Optional[int] = None,
+    eval_episodes: Optional[int] = None,
+    checkpoint_freq: Optional[int] = None,
+    hyperparams: Optional[dict] = None,
+    hyperparams_file: Optional[str] = None,
+    ray_address: Optional[str] = "local",
+    on_eval: Optional[Callable[[dict], None]] = None,
+    verbose: int = 1,
+    command: Optional[str] = None,
+) -> dict:
+    """Train RLlib's PPO and save; returns the metadata written to ``out/train_meta.json``.
+
+    :param algo: ``"ppo"`` (:data:`ALGOS`).
+    :param timesteps: total env steps (default: the YAML's ``n_timesteps``); training stops at the
+        first iteration that reaches it (an iteration samples ``train_batch_size_per_learner`` steps).
+    :param seed: RLlib's seed (``debugging(seed=)``: env runners, module init); evaluation seeds
+        ``EVAL_SEED_OFFSET + seed + i`` as in :func:`.train.train`.
+    :param num_env_runners: remote env runners (Ray actors, one CPU each); 0 samples in this process.
+    :param vector: the native vector env per env runner (else RLlib's sync vector over single envs).
+    :param resume: continue from the last ``checkpoints/step_<N>`` up to ``timesteps``.
+    :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
+    :param on_eval: called with each evaluation's record (``timesteps``, ``success_rate``, ...).
+    """
+    from .raysupport import init_ray, require_ray
+    from .train import EVAL_SEED_OFFSET, load_extras
+
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r} for the rllib backend; allowed: {', '.join(ALGOS)}")
+    ray = require_ray("--backend rllib", rllib=True)
+    t_start = time.perf_counter()
+    try:
+        import torch
+
+        torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+    except Exception:  # noqa: BLE001
+        pass
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    hp = load_hyperparams(env_id, hyperparams_file)
+    hp.update(hyperparams or {})
+    extras = load_extras(env_id)
+    if env_kwargs is None:
+        env_kwargs = dict(extras.get("env_kwargs") or {})
+    n_envs = int(n_envs or hp.get("n_envs", 1))
+    total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
+    if total < 1:
+        raise ValueError(f"timesteps must be >= 1, got {total}")
+    eval_freq = int(eval_freq or extras.get("eval_freq", 20000))
+    eval_episodes = int(eval_episodes or extras.get("eval_episodes", 10))
+    checkpoint_freq = int(checkpoint_freq or extras.get("checkpoint_freq", 50000))
+    for name, v in (("eval_freq", eval_freq), ("eval_episodes", eval_episodes), ("checkpoint_freq", checkpoint_freq)):
+        if v < 1:
+            raise ValueError(f"{name} must be >= 1, got {v}")
+    cfg = build_config(env_id, env_kwargs=env_kwargs, n_envs=n_envs, seed=seed, hyperparams=hp,
+                       num_env_runners=num_env_runners, vector=vector)
+    started = init_ray(ray_address, what="--backend rllib")
+    meta_path = outp / "train_meta.json"
+    try:
+        t_build = time.perf_counter()
+        algorithm = cfg.build_algo()
+        build_s = time.perf_counter() - t_build
+        ckpt = last_checkpoint(outp) if resume else None
+        done = 0
+        if ckpt is not None:
+            algorithm.restore_from_path(str(ckpt[0].resolve()))
+            done = ckpt[1]
+        evals: list[dict] = []
+        if ckpt is not None and (outp / "eval" / "history.json").exists():
+            evals = [e for e in json.loads((outp / "eval" / "history.json").read_text()) if e["timesteps"] <= done]
+        best = max((e["success_rate"] for e in evals), default=-1.0)
+        next_eval = (done // eval_freq + 1) * eval_freq
+        next_ckpt = (done // checkpoint_freq + 1) * checkpoint_freq
+        sample_s, sampled = 0.0, 0
+        while done < total:
+            t0 = time.perf_counter()
+            result = algorithm.train()
+            sample_s += time.perf_counter() - t0
+            n = _sampled(result)  # this iteration's env steps (a restored algorithm's counters may restart)
+            if n <= 0:
+                raise RuntimeError("an RLlib training iteration sampled no env steps")
+            sampled += n
+            done += n
+            if verbose:
+                print(f"  iteration {result.get('training_iteration')}: {done} / {total} env steps", flush=True)
+            if done >= next_eval or done >= total:
+                policy = RLlibPolicy(algorithm.get_module(), {"env_id": env_id})
+                ev = evaluate_policy(policy, env_id, env_kwargs, seed, eval_episodes)
+                rec = {"timesteps": done, **ev}
+                evals.append(rec)
+                _write_evals(outp, evals)
+                if verbose:
+                    print(f"  eval at {done}: success {ev['success_rate']:.2f}, collision {ev['collision_rate']:.2f}",
+                          flush=True)
+                if ev["success_rate"] > best:
+                    best = ev["success_rate"]
+                    _save(algorithm, outp / BEST_CHECKPOINT)
+                if on_eval is not None:
+                    on_eval({"timesteps": done, "success_rate": ev["success_rate"],
+                             "collision_rate": ev["collision_rate"], "mean_reward": float(np.mean(ev["returns"]))})
+                next_eval = (done // eval_freq + 1) * eval_freq
+            if done >= next_ckpt or done >= total:
+                _save(algorithm, outp / "checkpoints" / f"step_{done}")
+                next_ckpt = (done // checkpoint_freq + 1) * checkpoint_freq
+        _save(algorithm, outp / FINAL_CHECKPOINT)
+        if not (outp / BEST_CHECKPOINT).exists():
+            _save(algorithm, outp / BEST_CHECKPOINT)
+        algorithm.stop()
+    finally:
+        if started and ray.is_initialized():
+            ray.shutdown()
+    wall = time.perf_counter() - t_start
+    prev_wall = 0.0
+    if ckpt is not None and meta_path.exists():
+        prev_wall = float(json.loads(meta_path.read_text()).get("train_wall_s_total", 0.0))
+    meta = {
+        "algo": algo,
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "seed": seed,
+        "eval_seeds": f"{EVAL_SEED_OFFSET + seed}..{EVAL_SEED_OFFSET + seed + eval_episodes - 1}",
+        "timesteps": int(done),
+        "resumed_from": ckpt[1] if ckpt is not None else None,
+        "n_envs": n_envs,
+        "num_env_runners": int(num_env_runners),
+        "backend": "rllib",
+        "env_vectorization": "vector_entry_point" if vector else "sync",
+        "ray_version": ray.__version__,
+        "checkpoint": FINAL_CHECKPOINT,
+        "shield": False,
+        "frame_stack": 0,
+        "normalize": False,
+        "normalize_actions": True,
+        "curriculum": None,
+        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in hp.items()},
+        "build_s": build_s,
+        "train_steps_per_s": sampled / sample_s if sample_s > 0 else None,
+        "train_wall_s": wall,
+        "train_wall_s_total": prev_wall + wall,
+        "command": command,
+        "eval": {"timesteps": [e["timesteps"] for e in evals], "success_rate": [e["success_rate"] for e in evals],
+                 "mean_reward": [float(np.mean(e["returns"])) for e in evals]} if evals else None,
+    }
+    meta_path.write_text(json.dumps(meta, indent=2))
+    return meta
+
+
+def main_from_args(a: argparse.Namespace, argv: list) -> int:
+    """``radar-avoid train --backend rllib ...``: the parsed ``train`` arguments (see :func:`.train.build_parser`)."""
+    import shlex
+    import sys
+
+    from .raysupport import RayMissing
+    from .train import parse_env_kwargs
+
+    unsupported = [flag for flag, on in (("--shield", a.shield), ("--frame-stack", a.frame_stack > 1),
+                                         ("--curriculum", a.curriculum), ("--dummy", a.dummy)) if on]
+    if unsupported:
+        print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
+        return 2
+    try:
+        meta = train_rllib(
+            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
+            env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,
+            n_envs=a.n_envs, num_env_runners=a.num_env_runners, vector=not a.rllib_sync, resume=a.resume,
+            eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
+            hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
+            ray_address=a.ray or "local", verbose=a.verbose,
+            command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv))
+    except RayMissing as e:
+        print(f"radar-avoid train: error: {e}", file=sys.stderr)
+        return 2
+    except (ValueError, ConnectionError) as e:
+        print(f"radar-avoid train: error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "train_wall_s", "backend", "build_s",
+                                           "train_steps_per_s")}))
+    return 0
