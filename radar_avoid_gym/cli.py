@@ -1,4 +1,4 @@
-"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``.
+"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``, ``sweep``.
 
 Each subcommand imports what it needs lazily, so ``radar-avoid --help`` is instant
 and the core package keeps its small dependency set.
@@ -128,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),
         ("train", "radar_avoid_gym.training.train", "train an SB3 agent"),
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
+        ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)
@@ -137,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if argv and argv[0] in ("perf", "train", "bench"):
+    if argv and argv[0] in ("perf", "train", "bench", "sweep"):
         args, rest = parser.parse_known_args(argv[:1])
         return _delegate(args.module, argv[1:])
     args = parser.parse_args(argv)

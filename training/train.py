@@ -152,6 +152,7 @@ def train(
     native: bool = True,
     verbose: int = 0,
     command: Optional[str] = None,
+    extra_callbacks: Optional[list] = None,
 ) -> dict:
     """Train and save; returns the metadata written to ``out/train_meta.json``.
 
@@ -167,6 +168,7 @@ def train(
     :param frame_stack: stack this many observations (memory); 0/1 = off.
     :param curriculum: step field difficulty by eval success (default: on when the extras define one).
     :param hyperparams: overrides of the YAML entry (model kwargs or rl-zoo3 keys).
+    :param extra_callbacks: more SB3 callbacks (e.g. the sweep's reporter, :mod:`.sweep`).
     """
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
@@ -266,6 +268,7 @@ def train(
                                                                    "history": cur_cb.history}))
 
         callbacks.append(_SaveCurriculum())
+    callbacks += list(extra_callbacks or [])
     remaining = max(0, total - done)
     if remaining > 0:
         model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,

@@ -1,0 +1,493 @@
+"""``radar-avoid sweep SWEEP.yml --ray ADDRESS``: a grid or random search of training runs on Ray Tune.
+
+Each trial is the existing training function -- :func:`.train.train` (``backend: sb3``) or
+:func:`.rllib_backend.train_rllib` (``backend: rllib``) -- with its checkpoints and its
+evaluation on held-out seeds during training; every evaluation's success rate is reported to
+Tune (``eval_success``), and at the end the trained policy is evaluated on bench fields on
+the held-out seeds of :data:`.agents.HELDOUT_SEED_BASE` (``heldout_success``). The sweep writes one
+table of the trials and their held-out success (``sweep.md``, ``sweep.csv``).
+
+The sweep file (YAML; an unknown key is an error)::
+
+    name: ppo-2d-density          # experiment name: results in STORAGE/NAME/
+    storage: out/sweeps           # storage path (default out/sweeps; --storage overrides)
+    num_samples: 1                # repeats of the grid, each with fresh random draws
+    max_concurrent: 2             # trials at once (default: as many as the CPUs allow)
+    cpus_per_trial: 1
+    search_seed: 0                # seed of the random draws (reproducible random search)
+    metric: heldout_success       # how the table is sorted and the best trial chosen (or eval_success)
+    train:                        # fixed keyword arguments of the training function
+      backend: sb3                # or rllib
+      algo: ppo
+      env_id: RadarAvoid2D-v0
+      timesteps: 50000
+      env_kwargs: {density: 0.02}
+    search:                       # parameter -> one of grid / choice / uniform / loguniform / randint
+      seed: {grid: [0, 1]}
+      env_kwargs.density: {grid: [0.01, 0.03]}          # a dotted key sets one entry of a dict argument
+      hyperparams.learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
+    heldout:                      # the final evaluation of each trial
+      suite: default              # a bench suite (tiny, default, full) ...
+      fields: [forest-0.02]       # ... and fields of it with the trial's env id (default: all of them)
+      episodes: 16                # episodes per field (default: the suite's)
+
+Results: ``STORAGE/NAME/`` is Tune's experiment folder (its state, one folder per trial with
+Tune's ``result.json``); each trial's training output is ``runs/<trial id>/`` beside them (the
+usual ``train_meta.json``, checkpoints, ``eval/``, and ``trial_result.json``), benchable with
+``radar-avoid bench --run``; ``sweep.md`` / ``sweep.csv`` is the table.
+
+Resuming: ``radar-avoid sweep SWEEP.yml --resume`` after an interruption (a killed driver,
+a lost node) restores the experiment with Tune's ``Tuner.restore``: finished trials stay
+finished, unfinished and errored ones run again, and each of those continues from its last
+training checkpoint (the training functions' ``resume``). On a cluster of several machines the
+storage path must be on a filesystem every node sees (NFS) or Tune's cloud storage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import inspect
+import io
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+SPEC_KEYS = ("name", "storage", "num_samples", "max_concurrent", "cpus_per_trial", "search_seed", "metric", "train",
+             "search", "heldout")
+SEARCH_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
+METRICS = ("heldout_success", "eval_success")
+HELDOUT_KEYS = ("suite", "fields", "episodes")
+#: arguments the sweep sets itself (not allowed in ``train`` or ``search``)
+RESERVED = ("out", "resume", "progress_bar", "command", "verbose", "extra_callbacks", "on_eval", "ray_address")
+
+
+def train_arguments(backend: str) -> set[str]:
+    """The keyword arguments a sweep may give the training function of ``backend`` (plus ``backend``)."""
+    if backend == "sb3":
+        from .train import train as fn
+    elif backend == "rllib":
+        from .rllib_backend import train_rllib as fn
+    else:
+        raise ValueError(f"sweep train.backend must be 'sb3' or 'rllib', got {backend!r}")
+    params = inspect.signature(fn).parameters
+    return ({"algo", "env_id"} | {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}) \
+        - set(RESERVED) | {"backend"}
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep file (see the module docstring)."""
+
+    name: str
+    train: dict
+    search: dict = field(default_factory=dict)
+    storage: str = "out/sweeps"
+    num_samples: int = 1
+    max_concurrent: Optional[int] = None
+    cpus_per_trial: float = 1.0
+    search_seed: int = 0
+    metric: str = "heldout_success"
+    heldout: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "sweep") -> "SweepSpec":
+        """Validate ``data``; :class:`ValueError` naming the key and what is allowed."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(SPEC_KEYS))
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(SPEC_KEYS)}")
+        for k in ("name", "train"):
+            if k not in data:
+                raise ValueError(f"{source}: missing key {k!r}")
+        name = data["name"]
+        from .agents import check_name
+
+        check_name(name, f"{source}: name")
+        train = data["train"]
+        if not isinstance(train, dict):
+            raise ValueError(f"{source}: train must be a mapping of training arguments")
+        train = copy.deepcopy(train)
+        train.setdefault("backend", "sb3")
+        allowed = train_arguments(train["backend"])
+        bad = sorted(set(train) - allowed)
+        if bad:
+            raise ValueError(f"{source}: train: unknown argument(s) {', '.join(bad)} for backend "
+                             f"{train['backend']!r}; allowed: {', '.join(sorted(allowed))}")
+        search = data.get("search") or {}
+        if not isinstance(search, dict):
+            raise ValueError(f"{source}: search must be a mapping of parameter -> {{kind: values}}")
+        for key, spec in search.items():
+            head = str(key).split(".", 1)[0]
+            if head not in allowed or head == "backend":
+                raise ValueError(f"{source}: search: {key!r} is not a training argument; allowed: "
+                                 f"{', '.join(sorted(allowed - {'backend'}))} (dotted: env_kwargs.X, hyperparams.X)")
+            if "." in str(key) and head not in ("env_kwargs", "hyperparams"):
+                raise ValueError(f"{source}: search: dotted key {key!r}: only env_kwargs.X and hyperparams.X")
+            _check_search(key, spec, source)
+        if "env_id" not in train and "env_id" not in search:
+            raise ValueError(f"{source}: train.env_id (or search.env_id) is required")
+        if "algo" not in train and "algo" not in search:
+            raise ValueError(f"{source}: train.algo (or search.algo) is required")
+        num_samples = _int(data.get("num_samples", 1), "num_samples", source, 1)
+        max_concurrent = data.get("max_concurrent")
+        if max_concurrent is not None:
+            max_concurrent = _int(max_concurrent, "max_concurrent", source, 1)
+        cpus = data.get("cpus_per_trial", 1)
+        if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or cpus <= 0:
+            raise ValueError(f"{source}: cpus_per_trial must be a number > 0, got {cpus!r}")
+        metric = data.get("metric", "heldout_success")
+        if metric not in METRICS:
+            raise ValueError(f"{source}: metric must be one of {', '.join(METRICS)}, got {metric!r}")
+        heldout = data.get("heldout") or {}
+        if not isinstance(heldout, dict):
+            raise ValueError(f"{source}: heldout must be a mapping ({', '.join(HELDOUT_KEYS)})")
+        bad = sorted(set(heldout) - set(HELDOUT_KEYS))
+        if bad:
+            raise ValueError(f"{source}: heldout: unknown key(s) {', '.join(bad)}; allowed: {', '.join(HELDOUT_KEYS)}")
+        heldout = {"suite": heldout.get("suite", "default"), "fields": heldout.get("fields"),
+                   "episodes": heldout.get("episodes")}
+        if heldout["suite"] not in ("tiny", "default", "full"):
+            raise ValueError(f"{source}: heldout.suite must be tiny, default or full, got {heldout['suite']!r}")
+        if heldout["episodes"] is not None:
+            _int(heldout["episodes"], "heldout.episodes", source, 1)
+        if heldout["fields"] is not None:
+            from .bench import suite
+
+            labels = [c.label for c in suite(heldout["suite"])]
+            if not isinstance(heldout["fields"], list) or not heldout["fields"]:
+                raise ValueError(f"{source}: heldout.fields must be a non-empty list of field labels")
+            for f in heldout["fields"]:
+                if f not in labels:
+                    raise ValueError(f"{source}: heldout.fields: {f!r} is no field of the {heldout['suite']} suite; "
+                                     f"fields: {', '.join(labels)}")
+        return cls(name=name, train=train, search=dict(search), storage=str(data.get("storage", "out/sweeps")),
+                   num_samples=num_samples, max_concurrent=max_concurrent, cpus_per_trial=float(cpus),
+                   search_seed=_int(data.get("search_seed", 0), "search_seed", source, 0), metric=metric,
+                   heldout=heldout)
+
+    @classmethod
+    def from_yaml(cls, path: str) -> "SweepSpec":
+        import yaml
+
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"sweep file {path!r} does not exist")
+        return cls.from_dict(yaml.safe_load(p.read_text()), str(path))
+
+
+def _int(v: Any, name: str, source: str, lo: int) -> int:
+    if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+        raise ValueError(f"{source}: {name} must be an integer >= {lo}, got {v!r}")
+    return v
+
+
+def _check_search(key: str, spec: Any, source: str) -> None:
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in SEARCH_KINDS:
+        raise ValueError(f"{source}: search.{key}: expected one of {{{', '.join(k + ': ...' for k in SEARCH_KINDS)}}}, "
+                         f"got {spec!r}")
+    kind, v = next(iter(spec.items()))
+    if kind in ("grid", "choice"):
+        if not isinstance(v, list) or not v:
+            raise ValueError(f"{source}: search.{key}.{kind} must be a non-empty list")
+        return
+    if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                         for x in v) and v[0] < v[1]):
+        raise ValueError(f"{source}: search.{key}.{kind} must be [low, high] with low < high, got {v!r}")
+    if kind == "loguniform" and v[0] <= 0:
+        raise ValueError(f"{source}: search.{key}.loguniform needs low > 0, got {v!r}")
+    if kind == "randint" and not all(isinstance(x, int) for x in v):
+        raise ValueError(f"{source}: search.{key}.randint needs integers [low, high), got {v!r}")
+
+
+def param_space(spec: SweepSpec) -> dict:
+    """Tune's search space of ``spec.search`` (flat keys, dotted ones kept as they are)."""
+    from ray import tune
+
+    space = {}
+    for key, s in spec.search.items():
+        kind, v = next(iter(s.items()))
+        space[key] = {"grid": tune.grid_search, "choice": tune.choice}[kind](list(v)) if kind in ("grid", "choice") \
+            else {"uniform": tune.uniform, "loguniform": tune.loguniform, "randint": tune.randint}[kind](*v)
+    return space
+
+
+def trial_kwargs(base: dict, config: dict) -> dict:
+    """The training arguments of one trial: ``base`` with the sampled ``config`` set (dotted keys into dicts)."""
+    kw = copy.deepcopy(base)
+    for key, value in config.items():
+        head, _, rest = str(key).partition(".")
+        if rest:
+            d = kw.get(head)
+            kw[head] = d = dict(d or {})
+            d[rest] = value
+        else:
+            kw[head] = value
+    return kw
+
+
+# ----------------------------------------------------------------------------------- trial
+def heldout_eval(policy: Any, env_id: str, heldout: dict) -> dict:
+    """Success of ``policy`` on the held-out seeds of :data:`.agents.HELDOUT_SEED_BASE` over the chosen bench fields."""
+    from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
+
+    from .agents import HELDOUT_SEED_BASE
+    from .bench import suite, wilson
+
+    cases = [c for c in suite(heldout.get("suite") or "default") if c.env_id == env_id
+             and (not heldout.get("fields") or c.label in heldout["fields"])]
+    if not cases:
+        raise ValueError(f"heldout: no field of the {heldout.get('suite')} suite for {env_id} "
+                         f"(fields {heldout.get('fields')})")
+    k = n = 0
+    per_field = {}
+    for c in cases:
+        episodes = int(heldout.get("episodes") or c.seeds)
+        seeds = [HELDOUT_SEED_BASE + i for i in range(episodes)]
+        rows = rows_to_dicts(evaluate(policy, env_id, c.kwargs, seeds=seeds, num_envs=min(episodes, 64),
+                                      max_episode_steps=c.max_steps, label=c.label))
+        s = sum(bool(r["success"]) for r in rows)
+        per_field[c.label] = s / len(rows)
+        k, n = k + s, n + len(rows)
+    lo, hi = wilson(k, n)
+    return {"heldout_success": k / n, "heldout_lo": lo, "heldout_hi": hi, "heldout_episodes": n,
+            "heldout_fields": per_field}
+
+
+class _SB3Reporter:
+    """An SB3 callback that reports each evaluation of the EvalCallback (``eval/evaluations.npz``) to Tune."""
+
+    def __new__(cls, out: Path):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class Reporter(BaseCallback):
+            def __init__(self) -> None:
+                super().__init__()
+                self.path = out / "eval" / "evaluations.npz"
+                self.seen = 0
+
+            def _on_step(self) -> bool:
+                return True
+
+            def _on_rollout_end(self) -> None:
+                self.check()
+
+            def check(self) -> None:
+                import numpy as np
+
+                if not self.path.exists():
+                    return
+                try:
+                    z = np.load(self.path)
+                    ts = z["timesteps"]
+                    succ = z["successes"] if "successes" in z.files else None
+                except (OSError, ValueError, KeyError):
+                    return  # being written
+                if len(ts) > self.seen:
+                    self.seen = len(ts)
+                    s = float(np.mean(succ[-1])) if succ is not None and len(succ) else math.nan
+                    _report({"timesteps": int(ts[-1]), "eval_success": s,
+                             "eval_reward": float(np.mean(z["results"][-1]))})
+
+        return Reporter()
+
+
+def _report(metrics: dict) -> None:
+    from ray import tune
+
+    tune.report(dict(metrics))
+
+
+def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
+    """One Tune trial: train into ``root/runs/<trial id>`` (resuming from its last checkpoint), evaluate held out, report."""
+    from ray import tune
+
+    from .agents import load_run
+
+    ctx = tune.get_context()
+    out = Path(root) / "runs" / ctx.get_trial_id()
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "starts.txt", "a") as f:  # one line per (re)start of the trial: resumes are visible
+        f.write(f"{time.time():.3f}\n")
+    kw = trial_kwargs(base, config)
+    backend = kw.pop("backend", "sb3")
+    algo, env_id = kw.pop("algo"), kw.pop("env_id")
+    last: dict = {}
+    if backend == "rllib":
+        from .rllib_backend import train_rllib
+
+        def on_eval(rec: dict) -> None:
+            last.update(eval_success=rec["success_rate"])
+            _report({"timesteps": rec["timesteps"], "eval_success": rec["success_rate"],
+                     "eval_reward": rec["mean_reward"]})
+
+        meta = train_rllib(algo, env_id, out=str(out), resume=True, verbose=0, on_eval=on_eval,
+                           command=f"sweep trial {ctx.get_trial_id()}", **kw)
+    else:
+        from .train import train
+
+        reporter = _SB3Reporter(out)
+        meta = train(algo, env_id, out=str(out), resume=True, progress_bar=False, verbose=0,
+                     extra_callbacks=[reporter], command=f"sweep trial {ctx.get_trial_id()}", **kw)
+        reporter.check()
+    ev = meta.get("eval") or {}
+    eval_success = (ev.get("success_rate") or [math.nan])[-1]
+    ho = heldout_eval(load_run(str(out)), env_id, heldout)
+    result = {"timesteps": int(meta["timesteps"]), "eval_success": float(eval_success),
+              "train_wall_s_total": float(meta.get("train_wall_s_total", math.nan)), "run": str(out),
+              "done": True, **ho}
+    (out / "trial_result.json").write_text(json.dumps(result, indent=2))
+    _report(result)
+
+
+# ----------------------------------------------------------------------------------- driver
+def experiment_dir(spec: SweepSpec, storage: Optional[str] = None) -> Path:
+    return Path(storage or spec.storage).expanduser().resolve() / spec.name
+
+
+def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Optional[str] = None, resume: bool = False,
+          verbose: int = 1) -> dict:
+    """Run (or with ``resume``, restore and finish) the sweep; write the table; return ``{"rows", "path", ...}``.
+
+    :raises ValueError: ``resume`` without an experiment to restore, or a new sweep into an
+        existing experiment folder.
+    """
+    from .raysupport import init_ray, require_ray
+
+    ray = require_ray("radar-avoid sweep")
+    from ray import tune
+    from ray.tune.search.basic_variant import BasicVariantGenerator
+
+    exp = experiment_dir(spec, storage)
+    started = init_ray(ray_address, what="radar-avoid sweep")
+    t0 = time.perf_counter()
+    try:
+        trainable = tune.with_resources(
+            tune.with_parameters(run_trial, base=spec.train, heldout=spec.heldout, root=str(exp)), {"cpu": spec.cpus_per_trial})
+        if resume:
+            if not tune.Tuner.can_restore(str(exp)):
+                raise ValueError(f"--resume: no sweep to restore in {exp}")
+            tuner = tune.Tuner.restore(str(exp), trainable, resume_unfinished=True, resume_errored=True)
+        else:
+            if (exp / "tuner.pkl").exists() or tune.Tuner.can_restore(str(exp)):
+                raise ValueError(f"{exp} holds a sweep already: --resume to continue it, or another name/--storage")
+            tuner = tune.Tuner(
+                trainable, param_space=param_space(spec),
+                tune_config=tune.TuneConfig(num_samples=spec.num_samples, max_concurrent_trials=spec.max_concurrent,
+                                            search_alg=BasicVariantGenerator(random_state=spec.search_seed)),
+                run_config=tune.RunConfig(name=spec.name, storage_path=str(exp.parent), verbose=verbose,
+                                          failure_config=tune.FailureConfig(max_failures=2)))
+        grid = tuner.fit()
+        rows = table_rows(grid, spec)
+    finally:
+        if started and ray.is_initialized():
+            ray.shutdown()
+    wall = time.perf_counter() - t0
+    write_table(exp, spec, rows, wall)
+    return {"rows": rows, "path": str(exp), "wall_s": wall}
+
+
+def table_rows(grid: Any, spec: SweepSpec) -> list[dict]:
+    """One row per trial of a Tune ``ResultGrid``: its parameters, status and results."""
+    rows = []
+    for r in grid:
+        m = dict(r.metrics or {})
+        cfg = dict(r.config or {})
+        row = {"trial": m.get("trial_id") or (Path(str(r.path)).name if r.path else "?"),
+               "status": "ERROR" if r.error is not None else ("DONE" if m.get("done") else "UNFINISHED")}
+        row.update({k: cfg.get(k) for k in spec.search})
+        row.update({"timesteps": m.get("timesteps"), "eval_success": m.get("eval_success"),
+                    "heldout_success": m.get("heldout_success"), "heldout_lo": m.get("heldout_lo"),
+                    "heldout_hi": m.get("heldout_hi"), "heldout_episodes": m.get("heldout_episodes"),
+                    "train_wall_s": m.get("train_wall_s_total"), "run": m.get("run"),
+                    "error": (str(r.error).splitlines() or [""])[0][:200] if r.error is not None else ""})
+        rows.append(row)
+    key = spec.metric
+
+    def order(row: dict) -> tuple:
+        v = row.get(key)
+        return (0 if isinstance(v, (int, float)) and not math.isnan(v) else 1, -(v or 0), str(row["trial"]))
+
+    rows.sort(key=order)
+    return rows
+
+
+def _fmt(v: Any, pct: bool = False) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if pct:
+        return f"{100 * v:.0f}%"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown(spec: SweepSpec, rows: list[dict], wall: float, where: Path) -> str:
+    ho = spec.heldout
+    lines = [f"# radar-avoid sweep {spec.name}", "",
+             f"{len(rows)} trial(s), {sum(r['status'] == 'DONE' for r in rows)} done; sorted by {spec.metric}. "
+             f"Held out: {ho.get('suite')} suite, fields {', '.join(ho.get('fields') or ['all of the env'])}, "
+             f"{ho.get('episodes') or 'the suite'}'s episodes per field, seeds from the held-out base (never used "
+             f"in training, in the evaluations during training or in the bench). Fixed: "
+             f"{json.dumps(spec.train, default=str)}. {wall:.0f} s wall for this invocation. Results: {where}.", ""]
+    params = list(spec.search)
+    head = ["trial", "status", *params, "timesteps", "eval success", "held-out success [95% Wilson]", "n",
+            "train wall (s)", "run"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r["trial"]), r["status"] + (f" ({r['error']})" if r["error"] else ""),
+                 *[_fmt(r.get(p)) for p in params], _fmt(r["timesteps"]), _fmt(r["eval_success"], True),
+                 f"{_fmt(r['heldout_success'], True)} [{_fmt(r['heldout_lo'], True)}, {_fmt(r['heldout_hi'], True)}]",
+                 _fmt(r["heldout_episodes"]), _fmt(r["train_wall_s"]), str(r["run"] or "-")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(exp: Path, spec: SweepSpec, rows: list[dict], wall: float) -> None:
+    """``sweep.md`` and ``sweep.csv`` in the experiment folder."""
+    exp.mkdir(parents=True, exist_ok=True)
+    (exp / "sweep.md").write_text(markdown(spec, rows, wall, exp))
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    (exp / "sweep.csv").write_text(buf.getvalue())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="radar-avoid sweep", description="a grid/random search of training runs on Ray Tune")
+    p.add_argument("spec", metavar="SWEEP.yml", help="the sweep file (see the module docstring; an example: "
+                   "radar_avoid_gym/training/sweeps/ppo-2d.yml)")
+    p.add_argument("--ray", default="local", metavar="ADDRESS",
+                   help="local (default: start Ray here), auto (RAY_ADDRESS / this node's cluster) or HOST:PORT")
+    p.add_argument("--storage", default=None, help="storage path (default: the file's, else out/sweeps)")
+    p.add_argument("--resume", action="store_true", help="restore an interrupted sweep (Tune's Tuner.restore)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no Tune progress table")
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    from .raysupport import RayMissing
+
+    parser = build_parser()
+    a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        spec = SweepSpec.from_yaml(a.spec)
+        res = sweep(spec, a.ray, a.storage, a.resume, verbose=0 if a.quiet else 1)
+    except RayMissing as e:
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
+    except (ValueError, ConnectionError) as e:
+        parser.exit(2, f"{parser.prog}: error: {e}\n")
+    print((Path(res["path"]) / "sweep.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
