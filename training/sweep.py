@@ -379,8 +379,9 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
                 raise ValueError(f"{exp} holds a sweep already: --resume to continue it, or another name/--storage")
             tuner = tune.Tuner(
                 trainable, param_space=param_space(spec),
-                tune_config=tune.TuneConfig(num_samples=spec.num_samples, max_concurrent_trials=spec.max_concurrent,
-                                            search_alg=BasicVariantGenerator(random_state=spec.search_seed)),
+                # max_concurrent on the generator itself: Tune ignores max_concurrent_trials with a given one
+                tune_config=tune.TuneConfig(num_samples=spec.num_samples, search_alg=BasicVariantGenerator(
+                    random_state=spec.search_seed, max_concurrent=spec.max_concurrent or 0)),
                 run_config=tune.RunConfig(name=spec.name, storage_path=str(exp.parent), verbose=verbose,
                                           failure_config=tune.FailureConfig(max_failures=2)))
         grid = tuner.fit()
