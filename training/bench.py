@@ -194,7 +194,9 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
         files = agent_files(name)
     elif kind in ("run", "shielded-run"):
         d = Path(runs[name])
-        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl") if p.exists()]
+        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl",
+                             d / "rllib_checkpoint/learner_group/learner/rl_module/default_policy/module_state.pkl")
+                 if p.exists()]  # (the last: an RLlib run's weights, training/rllib_backend.py)
     else:
         return None
     h = hashlib.sha256()

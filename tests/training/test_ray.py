@@ -118,6 +118,9 @@ def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id
     # ... and the bench takes it unchanged, as a run and shielded
     res = bench.bench(str(tmp_path / "b"), "tiny", workers=1, runs={"rl": str(out)}, include_laws=False,
                       include_agents=False, fields=[field], verbose=False)
+    import hashlib
+
+    assert bench._policy_fingerprint("run", "rl", {"rl": str(out)}) != hashlib.sha256().hexdigest()[:16]  # weights hashed
     names = {s["policy"] for s in res["summary"]}
     assert names == {"run:rl", "shielded-run:rl"}
     case = next(c for c in bench.suite("tiny") if c.label == field)
