@@ -64,7 +64,8 @@ SEARCH_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
 METRICS = ("heldout_success", "eval_success")
 HELDOUT_KEYS = ("suite", "fields", "episodes")
 #: arguments the sweep sets itself (not allowed in ``train`` or ``search``)
-RESERVED = ("out", "resume", "progress_bar", "command", "verbose", "extra_callbacks", "on_eval", "ray_address")
+RESERVED = ("out", "resume", "force", "progress_bar", "command", "verbose", "extra_callbacks", "on_eval", "ray_address",
+            "handle_signals", "log")
 
 
 def train_arguments(backend: str) -> set[str]:
@@ -330,11 +331,17 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
         meta = train_rllib(algo, env_id, out=str(out), resume=True, verbose=0, on_eval=on_eval,
                            command=f"sweep trial {ctx.get_trial_id()}", **kw)
     else:
+        from .checkpoints import ResumeError, candidates
         from .train import train
 
         reporter = _SB3Reporter(out)
-        meta = train(algo, env_id, out=str(out), resume=True, progress_bar=False, verbose=0,
-                     extra_callbacks=[reporter], command=f"sweep trial {ctx.get_trial_id()}", **kw)
+        common = dict(out=str(out), progress_bar=False, verbose=0, extra_callbacks=[reporter], handle_signals=False,
+                      command=f"sweep trial {ctx.get_trial_id()}", log=lambda *a, **k: None, **kw)
+        resume = bool(candidates(out))  # a restarted trial continues from its newest complete checkpoint
+        try:
+            meta = train(algo, env_id, resume=resume, force=not resume, **common)
+        except ResumeError:  # none loads completely: start the trial over
+            meta = train(algo, env_id, resume=False, force=True, **common)
         reporter.check()
     ev = meta.get("eval") or {}
     eval_success = (ev.get("success_rate") or [math.nan])[-1]
