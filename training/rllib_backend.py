@@ -257,11 +257,16 @@ def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
     return best
 
 
+_SAVE_S = [0.0]  # seconds spent saving checkpoints in this process (for train_meta.json)
+
+
 def _save(algo: Any, path: Path) -> Path:
+    t0 = time.perf_counter()
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     algo.save_to_path(str(path.resolve()))
+    _SAVE_S[0] += time.perf_counter() - t0
     return path
 
 
@@ -308,6 +313,7 @@ def train_rllib(
     num_env_runners: int = 0,
     vector: bool = True,
     resume: bool = False,
+    force: bool = False,
     eval_freq: Optional[int] = None,
     eval_episodes: Optional[int] = None,
     checkpoint_freq: Optional[int] = None,
@@ -328,6 +334,8 @@ def train_rllib(
     :param num_env_runners: remote env runners (Ray actors, one CPU each); 0 samples in this process.
     :param vector: the native vector env per env runner (else RLlib's sync vector over single envs).
     :param resume: continue from the last ``checkpoints/step_<N>`` up to ``timesteps``.
+    :param force: start over in an ``out`` that holds a run (its files are removed); without it
+        (or ``resume``) such a folder is refused.
     :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
     :param on_eval: called with each evaluation's record (``timesteps``, ``success_rate``, ...).
     """
@@ -346,6 +354,15 @@ def train_rllib(
         pass
     outp = Path(out)
     outp.mkdir(parents=True, exist_ok=True)
+    artifacts = [outp / n for n in (FINAL_CHECKPOINT, BEST_CHECKPOINT, "checkpoints", "eval", "train_meta.json")]
+    if any(p.exists() for p in artifacts) and not resume:
+        if not force:
+            raise ValueError(f"{outp} already holds a run: --resume to continue it, or --force to start over")
+        for p in artifacts:
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
     hp = load_hyperparams(env_id, hyperparams_file)
     hp.update(hyperparams or {})
     extras = load_extras(env_id)
@@ -363,7 +380,9 @@ def train_rllib(
             raise ValueError(f"{name} must be >= 1, got {v}")
     cfg = build_config(env_id, env_kwargs=env_kwargs, n_envs=n_envs, seed=seed, hyperparams=hp,
                        num_env_runners=num_env_runners, vector=vector)
+    t_init = time.perf_counter()
     started = init_ray(ray_address, what="--backend rllib")
+    init_s = time.perf_counter() - t_init
     meta_path = outp / "train_meta.json"
     try:
         t_build = time.perf_counter()
@@ -380,7 +399,8 @@ def train_rllib(
         best = max((e["success_rate"] for e in evals), default=-1.0)
         next_eval = (done // eval_freq + 1) * eval_freq
         next_ckpt = (done // checkpoint_freq + 1) * checkpoint_freq
-        sample_s, sampled = 0.0, 0
+        sample_s, sampled, eval_s = 0.0, 0, 0.0
+        _SAVE_S[0] = 0.0
         while done < total:
             t0 = time.perf_counter()
             result = algorithm.train()
@@ -393,8 +413,10 @@ def train_rllib(
             if verbose:
                 print(f"  iteration {result.get('training_iteration')}: {done} / {total} env steps", flush=True)
             if done >= next_eval or done >= total:
+                t_ev = time.perf_counter()
                 policy = RLlibPolicy(algorithm.get_module(), {"env_id": env_id})
                 ev = evaluate_policy(policy, env_id, env_kwargs, seed, eval_episodes)
+                eval_s += time.perf_counter() - t_ev
                 rec = {"timesteps": done, **ev}
                 evals.append(rec)
                 _write_evals(outp, evals)
@@ -442,7 +464,11 @@ def train_rllib(
         "normalize_actions": True,
         "curriculum": None,
         "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in hp.items()},
+        "ray_init_s": init_s,
         "build_s": build_s,
+        "train_iterations_s": sample_s,
+        "eval_s": eval_s,
+        "checkpoint_s": _SAVE_S[0],
         "train_steps_per_s": sampled / sample_s if sample_s > 0 else None,
         "train_wall_s": wall,
         "train_wall_s_total": prev_wall + wall,
@@ -472,6 +498,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
             a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
             env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,
             n_envs=a.n_envs, num_env_runners=a.num_env_runners, vector=not a.rllib_sync, resume=a.resume,
+            force=getattr(a, "force", False),
             eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
             hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
             ray_address=a.ray or "local", verbose=a.verbose,

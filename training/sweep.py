@@ -321,6 +321,7 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
     algo, env_id = kw.pop("algo"), kw.pop("env_id")
     last: dict = {}
     if backend == "rllib":
+        from .rllib_backend import last_checkpoint as rllib_last
         from .rllib_backend import train_rllib
 
         def on_eval(rec: dict) -> None:
@@ -328,7 +329,8 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
             _report({"timesteps": rec["timesteps"], "eval_success": rec["success_rate"],
                      "eval_reward": rec["mean_reward"]})
 
-        meta = train_rllib(algo, env_id, out=str(out), resume=True, verbose=0, on_eval=on_eval,
+        resume = rllib_last(out) is not None
+        meta = train_rllib(algo, env_id, out=str(out), resume=resume, force=not resume, verbose=0, on_eval=on_eval,
                            command=f"sweep trial {ctx.get_trial_id()}", **kw)
     else:
         from .checkpoints import ResumeError, candidates

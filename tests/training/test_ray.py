@@ -134,7 +134,16 @@ def test_rllib_resume_and_native_vector_env(tmp_path, ray_address):
     out = tmp_path / "run"
     common = dict(out=str(out), seed=0, env_kwargs=TINY_2D, n_envs=2, eval_freq=10_000, eval_episodes=1,
                   checkpoint_freq=128, hyperparams=RLLIB_TINY, verbose=0)
-    rllib_backend.train_rllib("ppo", "RadarAvoid2D-v0", timesteps=128, **common)
+    from radar_avoid_gym.cli import main
+
+    argv = ["train", "--backend", "rllib", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--timesteps", "128",
+            "--out", str(out), "--n-envs", "2", "--eval-freq", "10000", "--eval-episodes", "1", "--checkpoint-freq",
+            "128", "--env-kwargs", *[f"{k}:{v!r}" for k, v in TINY_2D.items()], "--hyperparams",
+            *[f"{k}:{v!r}" for k, v in RLLIB_TINY.items()], "-v", "0"]
+    assert main(argv) == 0
+    assert json.loads((out / "train_meta.json").read_text())["command"].startswith("radar-avoid train --backend rllib")
+    with pytest.raises(ValueError, match="--resume"):  # an existing run is not overwritten silently
+        rllib_backend.train_rllib("ppo", "RadarAvoid2D-v0", timesteps=128, **common)
     meta = rllib_backend.train_rllib("ppo", "RadarAvoid2D-v0", timesteps=256, resume=True, **common)
     assert meta["resumed_from"] == 128 and meta["timesteps"] == 256
     # RLlib's env runner holds the package's batched vector env (one core for its n_envs) ...
