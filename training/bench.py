@@ -26,7 +26,10 @@ timing out (stuck in front of the trees), not by collision (``random`` aside). 0
 previous "dense" level and is not dense for ``safe``.
 
 Writes to ``--out``: ``bench.md`` (the table), ``bench.csv`` (one row per policy and field),
-``episodes.csv`` (one row per episode, the harness's columns), ``bench.json``,
+``episodes.csv`` (one row per episode, the harness's columns), ``bench.json`` (with ``cells_done``
+and ``cells_total``) -- replaced as one set after every finished cell (they are links into
+``.results/current/``, switched by one atomic rename, :func:`radar_avoid_gym.atomic.atomic_write_set`),
+``cells/`` (each finished cell, written at once; a rerun into the folder continues from them),
 ``success_vs_density.png`` (matplotlib) and ``.svg``: success against density per policy, for the
 2D forest and the 3D mixed field.
 """
@@ -134,7 +137,7 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
     return names
 
 
-def build_policy(name: str, case: Case, runs: dict[str, str]) -> Any:
+def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool = False) -> Any:
     """The policy called ``name``: a law name (the harness builds it for the env), an agent, a shielded one."""
     kind, _, key = name.partition(":")
     if kind == "law":
@@ -146,7 +149,7 @@ def build_policy(name: str, case: Case, runs: dict[str, str]) -> Any:
     if kind in ("agent", "shielded"):
         base = load_agent(key)
     elif kind in ("run", "shielded-run"):
-        base = load_run(runs[key])
+        base = load_run(runs[key], trust_pickle=trust_pickle)
     else:
         raise ValueError(f"unknown policy {name!r}")
     if kind.startswith("shielded"):
@@ -167,6 +170,7 @@ class CellJob:
     case: Case
     runs: tuple = ()  #: ((label, run folder), ...) for ``run:``/``shielded-run:`` policies
     batch: int = 64
+    trust_pickle: bool = False  #: accept a run's old ``vecnormalize.pkl`` (unpickled, with a warning)
 
     @property
     def key(self) -> dict:
@@ -221,7 +225,7 @@ def run_cell(job: CellJob) -> dict:
     except Exception:  # noqa: BLE001
         pass
     case = job.case
-    policy = build_policy(job.policy, case, dict(job.runs))
+    policy = build_policy(job.policy, case, dict(job.runs), job.trust_pickle)
     seeds = case_seeds(case)
     t0 = time.perf_counter()
     rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
@@ -280,7 +284,7 @@ CELLS_DIR = "cells"
 
 def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict] = None, include_laws: bool = True,
          include_agents: bool = True, only: Optional[Sequence[str]] = None, fields: Optional[Sequence[str]] = None,
-         batch: int = 64) -> tuple[list[Case], list[CellJob]]:
+         batch: int = 64, trust_pickle: bool = False) -> tuple[list[Case], list[CellJob]]:
     """The fields and the cells of a bench, in submission order (longest first).
 
     :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection.
@@ -309,7 +313,7 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
         for p in names[c.dim]:
             if only and not any(o in p for o in only):
                 continue
-            jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch))
+            jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch, trust_pickle))
     if not jobs:
         raise ValueError("nothing to bench: the selection (--fields/--only/--no-laws/--no-agents) leaves no cell")
     # longest first for a better balance over the workers
@@ -356,7 +360,7 @@ def _progress(total: int, initial: int, verbose: bool):
 def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
           include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
           batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None,
-          executor: Optional[Executor] = None, fresh: bool = False) -> dict:
+          executor: Optional[Executor] = None, fresh: bool = False, trust_pickle: bool = False) -> dict:
     """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ..., "cells": ...}``.
 
     Crash-safe and resumable: the output folder is checked for writability first; each finished
@@ -373,11 +377,13 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     from radar_avoid_gym.atomic import atomic_write_json, check_writable, remove_stale_temps
 
     outp = Path(out)
-    cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch)
+    cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch, trust_pickle)
     check_writable(outp, "bench --out")
     check_writable(outp / CELLS_DIR, "bench --out")
     remove_stale_temps(outp)
     remove_stale_temps(outp / CELLS_DIR)  # left by a killed run
+    if (outp / ".results").is_dir():
+        remove_stale_temps(outp / ".results")
     t0 = time.perf_counter()
     done: dict[int, dict] = {}
     if not fresh:
@@ -386,28 +392,39 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
             if cell is not None:
                 done[i] = cell
     todo = [i for i in range(len(jobs)) if i not in done]
-    if verbose and done:
-        print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
+    if done:
+        if verbose:
+            print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
+        # the result files of every finished cell at once (a kill may have left them a cell behind)
+        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers)
     bar = _progress(len(jobs), len(done), verbose)
     say = (bar.write if bar is not None else print)
+    def finished(i: int, cell: dict) -> None:
+        cell = dict(cell, key=jobs[i].key)  # the local key (an executor elsewhere may see other paths)
+        atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
+        done[i] = cell
+        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
+                       workers=workers)
+        if bar is not None:
+            bar.update(1)
+        if verbose:
+            rows = cell["rows"]
+            say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
+                f"  ({cell['wall_s']:.1f}s)")
+
     own = executor is None
-    if own:
-        executor = ProcessPoolExecutor(max_workers=workers) if workers > 1 and len(todo) > 1 else SerialExecutor()
+    if own and (workers <= 1 or len(todo) <= 1):
+        executor = SerialExecutor()
+    elif own:
+        executor = ProcessPoolExecutor(max_workers=workers)
     try:
-        futures = {executor.submit(run_cell, jobs[i]): i for i in todo}
-        for fut in as_completed(futures):
-            i = futures[fut]
-            cell = fut.result()
-            atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
-            done[i] = cell
-            _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
-                           workers=workers)
-            if bar is not None:
-                bar.update(1)
-            if verbose:
-                rows = cell["rows"]
-                say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
-                    f"  ({cell['wall_s']:.1f}s)")
+        if isinstance(executor, SerialExecutor):  # one cell after the other, each saved before the next starts
+            for i in todo:
+                finished(i, executor.submit(run_cell, jobs[i]).result())
+        else:
+            futures = {executor.submit(run_cell, jobs[i]): i for i in todo}
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
     finally:
         if bar is not None:
             bar.close()
@@ -424,7 +441,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
 def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
                    final: bool = False) -> dict:
     """Summaries of the finished cells -> the result files, each written to a temporary name and renamed."""
-    from radar_avoid_gym.atomic import atomic_write_many
+    from radar_avoid_gym.atomic import atomic_write_set
 
     order = {c.label: i for i, c in enumerate(cases)}
     by_label = {c.label: c for c in cases}
@@ -446,7 +463,7 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
              "bench.json": json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind, **status},
                                       indent=2, default=str)}
-    atomic_write_many({outp / name: texts[name].encode() for name in RESULT_FILES})
+    atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES})
     if final:
         plot(summary, cases, outp)
     return {"summary": summary, "aim": aim, "wall_s": wall, **status}
@@ -621,7 +638,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only policies whose name contains one of these (e.g. law:safe agent:)")
     p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
                    help="only fields whose label contains one of these (e.g. forest wall)")
-    p.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
+    r = p.add_mutually_exclusive_group()
+    r.add_argument("--resume", action="store_true",
+                   help="continue from the finished cells in --out (what a rerun into the same folder does anyway)")
+    r.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="accept an old vecnormalize.pkl in a --run folder (it is unpickled: only for files you trust)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks: 'local' (start Ray "
                    "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)")
@@ -659,7 +681,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = make_executor(a.ray)
     try:
         bench(a.out, kind, a.seeds, a.workers if executor is None else executor.workers, runs, not a.no_laws,
-              not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor)
+              not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor,
+              trust_pickle=a.trust_pickle)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
     finally:
