@@ -87,9 +87,29 @@ def init_ray(address: Optional[str] = "auto", num_cpus: Optional[int] = None, wh
         kwargs.update(num_cpus=num_cpus, include_dashboard=False)
         ray.init(**kwargs)
     else:
+        _check_reachable(addr)
         try:
             ray.init(address=addr, **kwargs)
         except ConnectionError as e:
             raise ConnectionError(f"--ray {address}: no Ray cluster there ({e}); start one with `ray start --head` "
                                   "or use --ray local") from e
     return True
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A ``HOST:PORT`` address must accept a TCP connection (Ray itself would retry for minutes).
+
+    :raises ConnectionError: nothing listens there.
+    """
+    import socket
+
+    if address == "auto" or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ValueError(f"--ray {address!r}: expected local, auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise ConnectionError(f"--ray {address}: no Ray cluster answers there ({e}); start one with "
+                              "`ray start --head`, or use --ray local") from e

@@ -119,3 +119,13 @@ def test_sweep_trial_kwargs_set_dotted_keys_without_touching_the_base():
     assert kw == {"algo": "ppo", "seed": 3, "env_kwargs": {"density": 0.04, "jitter": 5.0},
                   "hyperparams": {"learning_rate": 1e-3}}
     assert base["env_kwargs"]["density"] == 0.02
+
+
+def test_unreachable_or_malformed_addresses_fail_fast():
+    from radar_avoid_gym.training.raysupport import _check_reachable
+
+    with pytest.raises(ConnectionError, match="no Ray cluster answers"):
+        _check_reachable("127.0.0.1:1", timeout_s=2.0)
+    with pytest.raises(ValueError, match="HOST:PORT"):
+        _check_reachable("nonsense")
+    _check_reachable("auto")  # left to Ray (RAY_ADDRESS or this node's cluster)
