@@ -198,7 +198,9 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
         files = agent_files(name)
     elif kind in ("run", "shielded-run"):
         d = Path(runs[name])
-        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl") if p.exists()]
+        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl",
+                             d / "rllib_checkpoint/learner_group/learner/rl_module/default_policy/module_state.pkl")
+                 if p.exists()]  # (the last: an RLlib run's weights, training/rllib_backend.py)
     else:
         return None
     h = hashlib.sha256()
@@ -643,6 +645,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trust-pickle", action="store_true",
                    help="accept an old vecnormalize.pkl in a --run folder (it is unpickled: only for files you trust)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks: 'local' (start Ray "
+                   "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)")
     return p
 
 
@@ -670,11 +674,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     runs = dict(a.run)
     kind = "full" if a.full else "tiny" if a.tiny else "default"
+    executor = None
+    if a.ray is not None:  # Ray is optional: imported only here
+        from .distributed import make_executor
+
+        executor = make_executor(a.ray)
     try:
-        bench(a.out, kind, a.seeds, a.workers, runs, not a.no_laws, not a.no_agents, a.only, verbose=not a.quiet,
-              fields=a.fields, fresh=a.fresh, trust_pickle=a.trust_pickle)
+        bench(a.out, kind, a.seeds, a.workers if executor is None else executor.workers, runs, not a.no_laws,
+              not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor,
+              trust_pickle=a.trust_pickle)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
     return 0
 
 

@@ -200,6 +200,7 @@ def train(
     command: Optional[str] = None,
     handle_signals: bool = True,
     log: Any = print,
+    extra_callbacks: Optional[list] = None,
 ) -> dict:
     """Train and save; returns the metadata written to ``out/train_meta.json``.
 
@@ -222,6 +223,7 @@ def train(
         whitelist of :mod:`.hyperparams_parser`.
     :param handle_signals: catch SIGINT/SIGTERM (main thread only): checkpoint, then return with
         ``meta["interrupted"]`` set to the signal's name.
+    :param extra_callbacks: more SB3 callbacks (e.g. the sweep's reporter, :mod:`.sweep`).
     """
     import signal
     import threading
@@ -411,7 +413,8 @@ def train(
     try:
         remaining = max(0, total - done)
         if remaining > 0:
-            model.learn(remaining, callback=CallbackList([eval_cb, Keeper()]), progress_bar=progress_bar,
+            model.learn(remaining, callback=CallbackList([eval_cb, Keeper(), *(extra_callbacks or [])]),
+                        progress_bar=progress_bar,
                         reset_num_timesteps=ckpt is None, tb_log_name=f"{algo}")
     except BaseException as e:  # a full disk, a second signal, ...: the session's record says so
         try:
@@ -523,6 +526,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
     p.add_argument("-v", "--verbose", type=_int, default=1, help="SB3 verbosity (0, 1, 2; default 1)")
+    # RLlib (optional, the ray extra): radar_avoid_gym.training.rllib_backend
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="sb3 (default) or rllib (RLlib's PPO)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="rllib: local (default), auto or HOST:PORT")
+    p.add_argument("--num-env-runners", type=int, default=0, help="rllib: remote env runners (0: sample here)")
+    p.add_argument("--rllib-sync", action="store_true", help="rllib: sync vector over single envs, not the native one")
     return p
 
 
@@ -532,6 +540,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
+    if a.backend == "rllib":
+        from .rllib_backend import main_from_args
+
+        return main_from_args(a, argv)
     try:
         env_kwargs = parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None
         hyper = parse_env_kwargs(a.hyperparams) if a.hyperparams else None
