@@ -6,6 +6,7 @@ import errno
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -38,20 +39,42 @@ def run_cli(out: Path, *extra: str, timeout: float = 120) -> subprocess.Complete
 
 
 def kill_at_random(out: Path, rng: random.Random, *extra: str, sig: int = signal.SIGKILL) -> int:
-    """Start a run, send ``sig`` at a random moment after it saved a checkpoint of its own; its return code."""
+    """Start a run, send ``sig`` at a random moment with training left; the run's return code.
+
+    The moment: after ``k`` (random, 1 to 4) new checkpoints of this session (of the run's 16),
+    plus a random delay of up to about one checkpoint interval. So the signal lands at any phase
+    (training, evaluating, writing a checkpoint) but always with many checkpoints of work still to
+    do, whatever the machine's load (a fixed wall-clock delay after the first checkpoint could
+    outlast a fast run). All the randomness comes from ``rng`` (seeded).
+    """
+    k, delay = rng.randint(1, 4), rng.uniform(0.0, 0.25)
     p = subprocess.Popen(CLI + ["--out", str(out), *extra], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     t0 = time.monotonic()
-    seen = {f: f.stat().st_mtime_ns for f in (out / "checkpoints").glob("rl_model_*_steps.json")}
+    records = re.compile(r"rl_model_\d+_steps\.json")  # a checkpoint's record, written last
 
-    def new_checkpoint() -> bool:
-        return any(seen.get(f) != f.stat().st_mtime_ns for f in (out / "checkpoints").glob("rl_model_*_steps.json"))
+    def checkpoints() -> dict[Path, int]:
+        found = {}
+        for f in (out / "checkpoints").glob("rl_model_*_steps.json"):
+            try:
+                if records.fullmatch(f.name):
+                    found[f] = f.stat().st_mtime_ns
+            except FileNotFoundError:  # pragma: no cover - removed between listing and stat
+                pass
+        return found
 
-    while time.monotonic() - t0 < 120 and p.poll() is None and not new_checkpoint():
+    seen = checkpoints()
+
+    def new_checkpoints() -> int:
+        return sum(seen.get(f) != t for f, t in checkpoints().items())
+
+    while time.monotonic() - t0 < 120 and p.poll() is None and new_checkpoints() < k:
         time.sleep(0.005)
-    time.sleep(rng.uniform(0.0, 0.5))
+    time.sleep(delay)
     if p.poll() is None:
         p.send_signal(sig)
-    p.communicate(timeout=120)
+    _, err = p.communicate(timeout=120)
+    if p.returncode != -sig and p.returncode != 128 + sig:  # say why, for the assertions of the callers
+        print(f"kill_at_random: k={k} delay={delay:.3f}s rc={p.returncode}\n{err.decode(errors='replace')[-2000:]}")
     return p.returncode
 
 
