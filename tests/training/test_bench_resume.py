@@ -69,6 +69,12 @@ def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
         partial = json.loads((out / "bench.json").read_text())
         assert cells_before - 1 <= partial["cells_done"] <= cells_before and partial["cells_total"] == total
         assert len(table(out / "bench.csv")) == partial["cells_done"]
+        # ... and the cell they miss, if any, is the newest cell file (the one written just before the kill)
+        cells = sorted((out / "cells").glob("*.json"), key=lambda f: f.stat().st_mtime_ns)
+        key = lambda c: (c["key"]["policy"], c["key"]["field"])  # noqa: E731
+        on_disk = [key(json.loads(f.read_text())) for f in cells]
+        in_results = {(r["policy"], r["field"]) for r in table(out / "bench.csv")}
+        assert in_results <= set(on_disk) and set(on_disk[:-1]) <= in_results, (on_disk, in_results)
     else:
         assert cells_before == 1
     r = subprocess.run(CLI[:-1] + ["--resume", "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
