@@ -16,7 +16,9 @@ Everything here works on the packed layout of :mod:`radar_avoid_gym.geometry.pac
 A query names its slot. Each grid walk visits the cells its x-y box overlaps, tests each
 obstacle once (in the first visited cell it shares with the box) and its bounding box before
 the exact geometry. Per-query functions (``*_row``) are what the fused step kernel calls; the
-``*_batch`` drivers loop over rows. Default inlining, no fastmath (the results equal the numpy
+``*_batch`` drivers loop over rows. Default inlining (except the two per-row sensing queries,
+:func:`scan_row_2d` and :func:`clearance_row`, inlined into their few callers: the call,
+which hands over every table array, cost more than an uneventful query), no fastmath (the results equal the numpy
 reference oracles in ``tests/`` to rounding).
 """
 
@@ -418,7 +420,7 @@ def _min_sdf_run(obs, poly, items, cells, base, ib, c_from, c_to, dim, px, py, p
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def clearance_row(obs, poly, slots, cells, items, ground, dim, s, px, py, pz, cap, hint):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
     ``cap`` (m; inf: exact). ``hint``: a known upper bound of the answer (inf: none), e.g. the
@@ -579,7 +581,7 @@ def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, ra
 
 
 # ---------------------------------------------------------------------- 2D radar scan
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def scan_row_2d(obs, poly, slots, cells, items, s, px, py, ex, ey, max_range, half_angle, bins, out, scratch, edges):
     """Range (m) of the nearest obstacle point in each of ``bins`` equal slices of the sector of
     half angle ``half_angle`` (< pi/2) about the unit axis (ex, ey), written into ``out``
