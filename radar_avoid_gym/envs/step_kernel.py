@@ -109,7 +109,7 @@ def _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd):
     st[r, o_gd] = n
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, p, e):
     """Scan, clearance and observation of row ``r``. ``row`` (bins,), ``p``, ``e`` (3,): float64
     work space allocated once per kernel call (no array views or allocations per row)."""
