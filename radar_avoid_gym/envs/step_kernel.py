@@ -179,77 +179,81 @@ def core_kernel(st, prm, offs, actions, mask, mode, out, obs, poly, slots, cells
     vn = np.empty(d)
     xn = np.empty(d)
     for r in range(st.shape[0]):
+        dist = prev = 0.0
+        collision = invalid = resetting = False
         if mode == MODE_PLACE:
-            if mask[r]:
-                _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
-                _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, pbuf, ebuf)
-            continue
-        resetting = mask[r]
-        # 1. action -> velocity command (non-finite rows: the zero command)
-        invalid = False
-        for k in range(d):
-            a = actions[r, k]
-            vc[k] = a
-            if not math.isfinite(a):
-                invalid = True
-        if invalid:
+            if not mask[r]:
+                continue
+            _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
+        else:
+            resetting = mask[r]
+            # 1. action -> velocity command (non-finite rows: the zero command)
+            invalid = False
             for k in range(d):
-                vc[k] = 0.0
-        _saturate(vc, d, 1.0)
-        for k in range(d):
-            vc[k] = v_max * vc[k]
-        # 2. tracking_step: sat(v_cmd, v_max) -> acceleration loop -> integration
-        _saturate(vc, d, v_max)
-        for k in range(d):
-            acc[k] = (vc[k] - st[r, o_vel + k]) / tau_v
-        _saturate(acc, d, a_max)
-        for k in range(d):
-            vn[k] = st[r, o_vel + k] + acc[k] * dt
-        _saturate(vn, d, v_max)
-        for k in range(d):
-            old[k] = st[r, o_pos + k]
-            xn[k] = old[k] + (st[r, o_vel + k] + vn[k]) * (dt / 2.0)
-        # 3. swept collision where the last clearance leaves room for a contact
-        collision = False
-        if not resetting:
+                a = actions[r, k]
+                vc[k] = a
+                if not math.isfinite(a):
+                    invalid = True
+            if invalid:
+                for k in range(d):
+                    vc[k] = 0.0
+            _saturate(vc, d, 1.0)
+            for k in range(d):
+                vc[k] = v_max * vc[k]
+            # 2. tracking_step: sat(v_cmd, v_max) -> acceleration loop -> integration
+            _saturate(vc, d, v_max)
+            for k in range(d):
+                acc[k] = (vc[k] - st[r, o_vel + k]) / tau_v
+            _saturate(acc, d, a_max)
+            for k in range(d):
+                vn[k] = st[r, o_vel + k] + acc[k] * dt
+            _saturate(vn, d, v_max)
+            for k in range(d):
+                old[k] = st[r, o_pos + k]
+                xn[k] = old[k] + (st[r, o_vel + k] + vn[k]) * (dt / 2.0)
+            # 3. swept collision where the last clearance leaves room for a contact
+            collision = False
+            if not resetting:
+                s = 0.0
+                for k in range(d):
+                    s += (xn[k] - old[k]) * (xn[k] - old[k])
+                if st[r, o_cc] - radius <= math.sqrt(s) + 1e-9:
+                    hit, frac = swept_row(obs, poly, slots, cells, items, ground, d, r, old, xn, radius, scratch)
+                    if hit:
+                        for k in range(d):
+                            xn[k] = old[k] + frac * (xn[k] - old[k])
+                            vn[k] = 0.0
+                        collision = True
+            else:
+                invalid = False
+            for k in range(d):
+                st[r, o_pos + k] = xn[k]
+                st[r, o_vel + k] = vn[k]
+                st[r, o_acc + k] = acc[k]
+            # 4. the radar axis follows the velocity above min_speed
             s = 0.0
             for k in range(d):
-                s += (xn[k] - old[k]) * (xn[k] - old[k])
-            if st[r, o_cc] - radius <= math.sqrt(s) + 1e-9:
-                hit, frac = swept_row(obs, poly, slots, cells, items, ground, d, r, old, xn, radius, scratch)
-                if hit:
-                    for k in range(d):
-                        xn[k] = old[k] + frac * (xn[k] - old[k])
-                        vn[k] = 0.0
-                    collision = True
-        else:
-            invalid = False
-        for k in range(d):
-            st[r, o_pos + k] = xn[k]
-            st[r, o_vel + k] = vn[k]
-            st[r, o_acc + k] = acc[k]
-        # 4. the radar axis follows the velocity above min_speed
-        s = 0.0
-        for k in range(d):
-            s += vn[k] * vn[k]
-        speed = math.sqrt(s)
-        if speed >= min_speed:
+                s += vn[k] * vn[k]
+            speed = math.sqrt(s)
+            if speed >= min_speed:
+                for k in range(d):
+                    st[r, o_axis + k] = vn[k] / speed
+            # 5. goal distance (a reset row is placed back at its start: no progress)
+            prev = st[r, o_gd]
+            s = 0.0
             for k in range(d):
-                st[r, o_axis + k] = vn[k] / speed
-        # 5. goal distance (a reset row is placed back at its start: no progress)
-        prev = st[r, o_gd]
-        s = 0.0
-        for k in range(d):
-            t = st[r, o_goal + k] - xn[k]
-            s += t * t
-        dist = math.sqrt(s)
-        st[r, o_gd] = dist
-        if resetting:
-            _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
-            dist = st[r, o_gd]
-            prev = dist
-        # 6. sensing and the observation
+                t = st[r, o_goal + k] - xn[k]
+                s += t * t
+            dist = math.sqrt(s)
+            st[r, o_gd] = dist
+            if resetting:
+                _place(st, r, d, o_pos, o_vel, o_acc, o_axis, o_start, o_goal, o_gd)
+                dist = st[r, o_gd]
+                prev = dist
+        # 6. sensing and the observation (one call site: it is inlined once)
         _sense_and_observe(st, r, d, bins, prm, offs, obs, poly, slots, cells, items, ground, out, scratch, edges, row, pbuf, ebuf)
+        if mode == MODE_PLACE:
+            continue
         # 7. reward terms and termination
         success = dist <= goal_radius and not collision and not resetting
         clear = st[r, o_cc] - radius
