@@ -1,4 +1,4 @@
-"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``.
+"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``, ``sweep``.
 
 Each subcommand imports what it needs lazily, so ``radar-avoid --help`` is instant
 and the core package keeps its small dependency set.
@@ -116,14 +116,59 @@ def _delegate(module: str, argv: Sequence[str]) -> int:
     return int(rc or 0)
 
 
+def _law(dim: int):
+    """argparse type: a reactive law of ``dim`` D (a one-line error naming the allowed ones otherwise)."""
+
+    def check(name: str) -> str:
+        from radar_avoid_gym.baselines import laws_for
+
+        allowed = laws_for(dim)
+        if name not in allowed:
+            raise argparse.ArgumentTypeError(f"unknown {dim}D law {name!r}; allowed: {', '.join(allowed)}")
+        return name
+
+    check.__name__ = f"{dim}D law"
+    return check
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
+    return v
+
+
+def _version() -> str:
+    from radar_avoid_gym import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
+    p = argparse.ArgumentParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
+                                "train, bench (radar-avoid COMMAND --help for each).")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
     d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--law-2d", default=DEMO_RUNS[0][2], help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
-    d.add_argument("--law-3d", default=DEMO_RUNS[1][2], help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})")
+    d.add_argument("--seed", type=_seed, default=0, help="episode seed (default 0)")
+    d.add_argument("--law-2d", type=_law(2), default=DEMO_RUNS[0][2],
+                   help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
+    d.add_argument("--law-3d", type=_law(3), default=DEMO_RUNS[1][2],
+                   help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})")
     d.add_argument("--scenario-2d", default=DEMO_RUNS[0][1],
                    help=f"preset of the 2D episode (default {DEMO_RUNS[0][1]}; '' for the env's default field)")
     d.add_argument("--scenario-3d", default=DEMO_RUNS[1][1],
@@ -131,15 +176,16 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=int, default=None, help="number of seeds per claim (default 20; --quick: 3)")
+    f.add_argument("--seeds", type=_count, default=None, help="number of seeds per claim (default 20; --quick: 3)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
-    f.add_argument("--workers", type=int, default=None, help="worker processes (default: CPU count, at most 8)")
+    f.add_argument("--workers", type=_count, default=None, help="worker processes (default: CPU count, at most 8)")
     f.add_argument("--cache", default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),
         ("train", "radar_avoid_gym.training.train", "train an SB3 agent"),
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
+        ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)
@@ -149,11 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if argv and argv[0] in ("perf", "train", "bench"):
+    if argv and argv[0] in ("perf", "train", "bench", "sweep"):
         args, rest = parser.parse_known_args(argv[:1])
         return _delegate(args.module, argv[1:])
     args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, OSError) as e:  # bad input found past the parser: one line, no traceback
+        parser.exit(2, f"{parser.prog} {args.command}: error: {e}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

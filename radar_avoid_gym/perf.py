@@ -464,7 +464,7 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
 
 # ---------------------------------------------------------------------- main
 def main(argv: Optional[list[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--quick", action="store_true", help="shorter measurements; skip the largest 3D vector env")
     all_sections = ("jit", "single", "vector", "resets", "fields", "laws", "memory", "ppo")
     parser.add_argument("--sections", default=",".join(all_sections),
