@@ -6,7 +6,14 @@ Policies (names in the table):
 * ``agent:<name>`` -- every shipped agent (:func:`~.agents.list_agents`) of that dimension
   (a shipped agent trained with the shield in the loop is a shielded policy: ``shield`` in its json);
 * ``shielded:<name>`` -- a shipped unshielded agent whose command passes through eqs. 6-8 at run time;
-* ``run:<label>`` -- a training output folder given with ``--run LABEL=DIR`` (and ``shielded-run:``).
+* ``run:<label>`` -- a training output folder given with ``--run LABEL=DIR`` (and ``shielded-run:``);
+* ``memshield:<name>`` -- every shipped agent through the memory shield
+  (:class:`~.shield.MemoryShield`: eqs. 6-8 plus a margin from returns seen before; ``memshield-run:``);
+* ``law:<name>@dt=0.01`` -- each law again at the control period ``dt`` = 0.01 s (:data:`LAW_DT`; same
+  flight-time limit, so 5x the steps): at 0.05 s the sampled laws suffer the period-2 cycle of
+  ``docs/paper.md``, so a learned agent's win must also hold against them at 0.01 s. The table adds
+  ``law:<name>@best``, the better of its settings on that field (column ``setting``), and marks the best
+  policy of each field (column ``best``, a star in ``bench.md``: highest success, then fewest collisions).
 
 Every (policy, field) cell is one call of the evaluation harness
 :func:`radar_avoid_gym.evaluation.evaluate` with ``num_envs`` = the cell's episodes (one batched
@@ -51,6 +58,9 @@ from typing import Any, Optional, Sequence
 BENCH_SEED_BASE = 2_000_000
 #: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
 DENSE_DENSITY = 0.08
+#: the extra control periods (s) at which every law is benched (beside the env's default 0.05 s)
+LAW_DT = (0.01,)
+DEFAULT_DT = 0.05
 
 
 @dataclass(frozen=True)
@@ -115,7 +125,8 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
         try:
             from radar_avoid_gym.baselines import laws_for
 
-            names += [f"law:{n}" for n in laws_for(dim)]
+            for n in laws_for(dim):
+                names += [f"law:{n}"] + [f"law:{n}@dt={dt:g}" for dt in LAW_DT]
         except ImportError:
             pass
     if include_agents:
@@ -128,33 +139,69 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
             names.append(f"agent:{a}")
             if not info.get("shield"):
                 names.append(f"shielded:{a}")
+            names.append(f"memshield:{a}")
     for label, d in runs.items():
         meta = json.loads((Path(d) / "train_meta.json").read_text())
         if ("2D" in meta["env_id"]) == (dim == 2):
             names.append(f"run:{label}")
             if not meta.get("shield"):
                 names.append(f"shielded-run:{label}")
+            names.append(f"memshield-run:{label}")
     return names
+
+
+def policy_setting(name: str) -> tuple[str, dict]:
+    """``"law:turn@dt=0.01"`` -> ``("law:turn", {"dt": 0.01})``: a policy name and its env overrides.
+
+    :raises ValueError: a setting other than ``dt=<seconds>``.
+    """
+    base, sep, setting = name.partition("@")
+    if not sep:
+        return name, {}
+    key, eq, val = setting.partition("=")
+    if key != "dt" or not eq:
+        raise ValueError(f"policy {name!r}: the only setting is '@dt=<seconds>', got {setting!r}")
+    try:
+        dt = float(val)
+    except ValueError:
+        raise ValueError(f"policy {name!r}: dt must be a number of seconds, got {val!r}") from None
+    return base, {"dt": dt}
+
+
+def cell_env(policy: str, case: Case) -> tuple[dict, Optional[int]]:
+    """The env kwargs and step limit of a cell: the case's, with the policy's setting applied.
+
+    A ``@dt=`` setting keeps the flight time: a step limit override scales by ``case dt / dt``.
+    """
+    _, over = policy_setting(policy)
+    if not over:
+        return case.kwargs, case.max_steps
+    kwargs = {**case.kwargs, **over}
+    steps = case.max_steps
+    if steps is not None and "dt" in over:
+        steps = max(1, int(round(steps * float(case.kwargs.get("dt", DEFAULT_DT)) / over["dt"])))
+    return kwargs, steps
 
 
 def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool = False) -> Any:
     """The policy called ``name``: a law name (the harness builds it for the env), an agent, a shielded one."""
-    kind, _, key = name.partition(":")
+    kind, _, key = policy_setting(name)[0].partition(":")
     if kind == "law":
         return key
     from .agents import load_agent, load_run
     from .envs import env_info
     from .shield import ShieldedPolicy
 
-    if kind in ("agent", "shielded"):
+    if kind in ("agent", "shielded", "memshield"):
         base = load_agent(key)
-    elif kind in ("run", "shielded-run"):
+    elif kind in ("run", "shielded-run", "memshield-run"):
         base = load_run(runs[key], trust_pickle=trust_pickle)
     else:
         raise ValueError(f"unknown policy {name!r}")
-    if kind.startswith("shielded"):
+    if kind.startswith(("shielded", "memshield")):
         info = env_info(case.env_id, case.kwargs)
-        return ShieldedPolicy(base, info["dim"], info["bins"], info["params"], name=name)
+        return ShieldedPolicy(base, info["dim"], info["bins"], info["params"], name=name,
+                              memory=kind.startswith("memshield"))
     return base
 
 
@@ -176,9 +223,10 @@ class CellJob:
     def key(self) -> dict:
         """The identity of the cell's results (what a finished cell on disk must match to be reused)."""
         runs = dict(self.runs)
-        kind, _, name = self.policy.partition(":")
+        kind, _, name = policy_setting(self.policy)[0].partition(":")
+        kwargs, steps = cell_env(self.policy, self.case)
         return {"policy": self.policy, "field": self.case.label, "env_id": self.case.env_id,
-                "kwargs": self.case.kwargs, "seeds": case_seeds(self.case), "max_steps": self.case.max_steps,
+                "kwargs": kwargs, "seeds": case_seeds(self.case), "max_steps": steps,
                 "policy_files": _policy_fingerprint(kind, name, runs), "version": _version()}
 
 
@@ -192,11 +240,11 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
     """sha256 of the files behind an agent or a run (a retrained model does not reuse old cells)."""
     import hashlib
 
-    if kind in ("agent", "shielded"):
+    if kind in ("agent", "shielded", "memshield"):
         from .agents import agent_files
 
         files = agent_files(name)
-    elif kind in ("run", "shielded-run"):
+    elif kind in ("run", "shielded-run", "memshield-run"):
         d = Path(runs[name])
         files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl",
                              d / "rllib_checkpoint/learner_group/learner/rl_module/default_policy/module_state.pkl")
@@ -227,9 +275,10 @@ def run_cell(job: CellJob) -> dict:
     case = job.case
     policy = build_policy(job.policy, case, dict(job.runs), job.trust_pickle)
     seeds = case_seeds(case)
+    kwargs, steps = cell_env(job.policy, case)
     t0 = time.perf_counter()
-    rows = evaluate(policy, case.env_id, case.kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
-                    max_episode_steps=case.max_steps, label=case.label)
+    rows = evaluate(policy, case.env_id, kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
+                    max_episode_steps=steps, label=case.label)
     rows = rows_to_dicts(rows)
     for r in rows:
         r.update({"policy": job.policy, "field": case.label})
@@ -452,6 +501,7 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
         c = by_label[label]
         summary.append({"field": label, "env": c.env_id, "density": c.density, "policy": pname, **summarize_cell(rows)})
         episodes.extend(rows)
+    summary = mark_best(summary)
     summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
     episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0))
     aim = aim_check(summary)
@@ -469,10 +519,44 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     return {"summary": summary, "aim": aim, "wall_s": wall, **status}
 
 
+def _rank(s: dict) -> tuple:
+    """The order of "best": highest success, then fewest collisions."""
+    return (s["success"], -s["collision"])
+
+
+def mark_best(summary: list[dict]) -> list[dict]:
+    """Add ``law:<name>@best`` rows and the ``setting`` / ``best`` columns to the cell summaries.
+
+    ``law:<name>@best`` (per field, for a law benched at several settings) copies its best setting's
+    row, named in ``setting`` (``dt=0.05`` is the env's default period). ``best`` is true on the
+    benched rows (not the ``@best`` copies) of the highest success, then fewest collisions, of each field.
+    """
+    rows = [dict(s) for s in summary if not s["policy"].endswith("@best")]
+    for s in rows:
+        over = policy_setting(s["policy"])[1]
+        s["setting"] = f"dt={over['dt']:g}" if "dt" in over else (f"dt={DEFAULT_DT:g}" if s["policy"].startswith("law:") else "")
+    extra = []
+    for fld in dict.fromkeys(s["field"] for s in rows):
+        laws: dict[str, list[dict]] = {}
+        for s in rows:
+            if s["field"] == fld and s["policy"].startswith("law:"):
+                laws.setdefault(policy_setting(s["policy"])[0], []).append(s)
+        for base, variants in laws.items():
+            if len(variants) > 1:
+                extra.append(dict(max(variants, key=_rank), policy=f"{base}@best"))
+        top = max((_rank(s) for s in rows if s["field"] == fld), default=None)
+        for s in rows:
+            if s["field"] == fld:
+                s["best"] = _rank(s) == top
+    for s in extra:
+        s["best"] = False
+    return rows + extra
+
+
 def aim_check(summary: list[dict]) -> Optional[dict]:
     """Best learned/shielded vs best law on the dense forest: success gap (points) and collision rates."""
     dense = [s for s in summary if s["field"] == DENSE_FOREST]
-    laws = [s for s in dense if s["policy"].startswith("law:")]
+    laws = [s for s in dense if s["policy"].startswith("law:")]  # every setting (dt 0.05 and LAW_DT)
     learned = [s for s in dense if not s["policy"].startswith("law:")]
     if not laws or not learned:
         return None
@@ -503,16 +587,20 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
              f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
              f"vector env. {wall:.0f} s wall on {workers} worker(s). {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
              "trees/m^2, where the reactive laws break down.", "",
-             "| field | policy | n | success [95% Wilson] | collision | timeout | min clearance (m) | path ratio | "
-             "time to goal (s) | cost | decision (ms) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| field | policy | setting | n | success [95% Wilson] | collision | timeout | min clearance (m) | "
+             "path ratio | time to goal (s) | cost | decision (ms) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
+        name = f"**{s['policy']}** \u2605" if s.get("best") else s["policy"]
         lines.append(
-            f"| {s['field']} | {s['policy']} | {s['episodes']} | {_fmt(s['success'], True)} "
+            f"| {s['field']} | {name} | {s.get('setting', '')} | {s['episodes']} | {_fmt(s['success'], True)} "
             f"[{_fmt(s['success_lo'], True)}, {_fmt(s['success_hi'], True)}] | {_fmt(s['collision'], True)} | "
             f"{_fmt(s['timeout'], True)} | {_fmt(s['min_clearance_m'])} | {_fmt(s['path_ratio'])} | "
             f"{_fmt(s['time_to_goal_s'], nd=1)} | {_fmt(s['cost'], nd=0)} | {_fmt(s['decision_ms'], nd=3)} |")
-    lines += ["", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
+    lines += ["", "\u2605 (bold): the best policy of the field (highest success, then fewest collisions; ties all "
+              "marked). setting: the law's control period (``@dt=`` cells fly the same 100 s at that period); "
+              "`law:X@best` repeats the better setting of law X on that field.",
+              "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
               "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
               "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
     if aim:
@@ -554,7 +642,7 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
         labels = {c.label: c.density for c in cases if c.family == fam}
         curves: dict[str, list[tuple[float, float, float, float]]] = {}
         for s in summary:
-            if s["field"] in labels:
+            if s["field"] in labels and not s["policy"].endswith("@best"):
                 curves.setdefault(s["policy"], []).append((labels[s["field"]], s["success"], s["success_lo"], s["success_hi"]))
         panels.append((fam, {k: sorted(v) for k, v in curves.items()}))
     written = []

@@ -15,6 +15,7 @@ radar bins the nearest bin's range is used along the axis (conservative).
 
 from __future__ import annotations
 
+import math
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -25,21 +26,44 @@ from radar_avoid_gym.observation import ObservationLayout
 
 
 class ShieldParams:
-    """Physical constants the shield needs (defaults: the paper's)."""
+    """Physical constants the shields need (defaults: the paper's, and the env's ``dt``).
 
-    def __init__(self, radar_range: float = 15.0, v_max: float = 3.0, a_max: float = 3.0, r_avoid: float = 1.0) -> None:
+    :param radar_range: m; :param v_max: m/s; :param a_max: m/s^2; :param r_avoid: m (eq. 7).
+    :param dt: control period, s (the memory shield's dead reckoning).
+    :param margin: the memory shield's base margin from remembered returns, m (:func:`memory_margin`).
+    :param merge: a return within this distance (m) of a remembered one is not stored again.
+    :param capacity: remembered returns per vehicle.
+    :raises ValueError: a value out of its range (named).
+    """
+
+    def __init__(self, radar_range: float = 15.0, v_max: float = 3.0, a_max: float = 3.0, r_avoid: float = 1.0,
+                 dt: float = 0.05, margin: float = 1.0, merge: float = 0.25, capacity: int = 64) -> None:
+        for name, val in (("radar_range", radar_range), ("v_max", v_max), ("a_max", a_max), ("dt", dt)):
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ValueError(f"ShieldParams: {name} must be a finite number > 0, got {val!r}")
+        for name, val in (("r_avoid", r_avoid), ("margin", margin), ("merge", merge)):
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= 0):
+                raise ValueError(f"ShieldParams: {name} must be a finite number >= 0 (m), got {val!r}")
+        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or not 1 <= capacity <= 100_000:
+            raise ValueError(f"ShieldParams: capacity must be an integer in [1, 100000], got {capacity!r}")
         self.radar_range = float(radar_range)
         self.v_max = float(v_max)
         self.a_max = float(a_max)
         self.r_avoid = float(r_avoid)
+        self.dt = float(dt)
+        self.margin = float(margin)
+        self.merge = float(merge)
+        self.capacity = int(capacity)
 
     @classmethod
-    def from_env(cls, env: Any) -> "ShieldParams":
+    def from_env(cls, env: Any, **memory: Any) -> "ShieldParams":
+        """The constants of an env (``memory``: ``margin``, ``merge``, ``capacity`` overrides)."""
         cfg = getattr(env, "unwrapped", env).config
-        return cls(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid)
+        return cls(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid, cfg.vehicle.dt, **memory)
 
     def as_dict(self) -> dict:
-        return dict(radar_range=self.radar_range, v_max=self.v_max, a_max=self.a_max, r_avoid=self.r_avoid)
+        return dict(radar_range=self.radar_range, v_max=self.v_max, a_max=self.a_max, r_avoid=self.r_avoid,
+                    dt=self.dt, margin=self.margin, merge=self.merge, capacity=self.capacity)
 
 
 def layout_for(dim: int, bins: int = 1, params: Optional[ShieldParams] = None) -> ObservationLayout:
@@ -68,49 +92,248 @@ def shield_actions(obs: np.ndarray, actions: np.ndarray, layout: ObservationLayo
     return (v_mod / params.v_max).astype(np.float32)
 
 
-class ShieldWrapper(gym.Wrapper):
-    """Gymnasium wrapper: every action passes through :func:`shield_actions` (works with rl-zoo3's ``env_wrapper``)."""
+# ----------------------------------------------------------------------------------- memory shield
+def memory_margin(closing: np.ndarray, params: ShieldParams) -> np.ndarray:
+    """The memory shield's margin (m) toward a remembered point: ``margin + max(v . n, 0)^2 / (2 a_max)``.
 
-    def __init__(self, env: gym.Env) -> None:
+    ``closing`` is the vehicle's velocity component toward the point (m/s); the second term is
+    eq. 8's critical range along that direction, so the margin widens with the speed at which
+    the vehicle closes in.
+    """
+    c = np.maximum(np.asarray(closing, dtype=float), 0.0)
+    return params.margin + c * c / (2.0 * params.a_max)
+
+
+def project_cone(v: np.ndarray, normals: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+    """The point of the cone ``{w : w . n_i <= 0 for every row n_i of normals}`` closest to ``v``.
+
+    Exact Euclidean projection onto a polyhedral cone in 2 or 3 dimensions: the projection lies
+    in the relative interior of a face, whose span is the whole space (``v`` itself), one plane
+    ``n_i^perp``, (3D) one line ``n_i x n_j``, or the apex 0; every candidate is built and the
+    feasible one nearest ``v`` is returned (0 is always feasible). ``normals`` are unit vectors (m, d).
+    """
+    v = np.asarray(v, dtype=float)
+    n = np.asarray(normals, dtype=float).reshape(-1, v.shape[0])
+    if n.shape[0] == 0 or np.all(n @ v <= tol):
+        return v.copy()
+    cands = [np.zeros_like(v)]
+    cands.append(v[None, :] - (n @ v)[:, None] * n)  # onto each plane n_i^perp
+    if v.shape[0] == 3 and n.shape[0] > 1:
+        i, j = np.triu_indices(n.shape[0], 1)
+        u = np.cross(n[i], n[j])
+        nu = np.linalg.norm(u, axis=1)
+        ok = nu > 1e-9
+        u = u[ok] / nu[ok, None]
+        cands.append((u @ v)[:, None] * u)  # onto each line n_i x n_j (both signs: the coefficient picks one)
+    c = np.vstack([np.atleast_2d(x) for x in cands])
+    feasible = np.all(c @ n.T <= tol * (1.0 + np.linalg.norm(v)), axis=1)
+    feasible[0] = True
+    c = c[feasible]
+    return c[np.argmin(np.linalg.norm(c - v, axis=1))]
+
+
+class MemoryShield:
+    """A shield with memory: eqs. 6-8 on the current return, plus a margin from returns seen before.
+
+    The radar sees only a 40 deg cone along the velocity, so an obstacle beside the vehicle --
+    one it passed, or one the cone swept over while turning -- is invisible at the moment the
+    policy turns toward it; eqs. 6-8 alone (:func:`shield_actions`) then let the command through.
+    This shield keeps, per vehicle, what the observations have shown:
+
+    * **dead reckoning** of the position in a frame fixed at the episode start, from the
+      observed velocities by the env's own integration rule (``x' = x + (v + v') dt / 2``,
+      :mod:`radar_avoid_gym.dynamics`): exact up to float32 rounding of the observation;
+    * **remembered returns**: every step whose nearest range ``r`` is below the radar range
+      stores the point ``x + r e`` (``e`` the radar axis: where the crude radar puts the return);
+      a new point within ``merge`` metres of a stored one is not stored again; when all
+      ``capacity`` slots are taken the point farthest from the vehicle is replaced;
+    * the command: first eqs. 6-8 on the current return (unless ``basic=False``, for a policy
+      that applies them already), then its exact Euclidean projection (:func:`project_cone`)
+      onto ``{v_cmd : v_cmd . n_i <= 0}`` for every remembered point ``q_i`` inside its margin
+      (``|q_i - x| < memory_margin(v . n_i)``, ``n_i = (q_i - x) / |q_i - x|``).
+
+    **Guarantee** (what the property tests check): for every remembered point inside its margin,
+    the output command has no component toward it (``v_out . n_i <= 0``, up to float32 rounding);
+    ``|v_out| <= |v_in|`` (a projection onto a cone through 0); and a command that already
+    satisfies every constraint passes unchanged (after eqs. 6-8). It never needs to stop the
+    vehicle entirely when a feasible direction exists: 0 is the answer only when every
+    direction closes in on some remembered point.
+
+    **Assumptions** under which this keeps the vehicle clear of the obstacles it has seen:
+    static obstacles; the return lies on the radar axis (the crude radar's reading: a real
+    return may be up to half the field of view off the axis, so the remembered point can be off
+    by up to ``2 r sin(fov/4)``, 5.2 m at 15 m, 0.35 m at 1 m); the velocity loop can follow
+    the command (the margin's braking term assumes ``a_max`` available along ``n_i``); and
+    ``merge`` and ``capacity`` large enough for the field (a point not stored is not protected,
+    except by a stored one within ``merge``). It says nothing about obstacles never seen: the
+    shield cannot help where the cone never looked.
+
+    Batched: one memory per row of the observation batch; ``episode_start`` (SB3's flag)
+    clears the rows that start a new episode, and a change of batch size clears all.
+    """
+
+    def __init__(self, dim: int, bins: int = 1, params: Optional[ShieldParams] = None, basic: bool = True) -> None:
+        self.params = params or ShieldParams()
+        self.layout = layout_for(dim, bins, self.params)
+        self.dim = int(dim)
+        self.basic = bool(basic)
+        self._pos: Optional[np.ndarray] = None
+
+    def reset(self, batch: Optional[int] = None) -> None:
+        """Forget everything (``batch``: the number of rows of the next call, if known)."""
+        self._pos = None
+        if batch is not None:
+            self._alloc(batch)
+
+    def _alloc(self, b: int) -> None:
+        k = self.params.capacity
+        self._pos = np.zeros((b, self.dim))
+        self._v = np.zeros((b, self.dim))
+        self._fresh = np.ones(b, dtype=bool)
+        self._mem = np.zeros((b, k, self.dim))
+        self._valid = np.zeros((b, k), dtype=bool)
+
+    def clear(self, rows: np.ndarray) -> None:
+        """Forget the memory of the rows where ``rows`` (bool mask) is true."""
+        if self._pos is None:
+            return
+        rows = np.asarray(rows, dtype=bool)
+        self._pos[rows] = 0.0
+        self._v[rows] = 0.0
+        self._fresh[rows] = True
+        self._valid[rows] = False
+
+    @property
+    def position(self) -> np.ndarray:
+        """The dead-reckoned positions (B, d), m, in each row's episode-start frame."""
+        return self._pos.copy()
+
+    def memory(self, row: int) -> np.ndarray:
+        """The remembered points (k, d) of ``row``, m, in its episode-start frame."""
+        return self._mem[row][self._valid[row]].copy()
+
+    def observe(self, obs: np.ndarray, episode_start: Optional[np.ndarray] = None) -> None:
+        """Update the dead reckoning and the memory with observations (B, n)."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=float))
+        b = obs.shape[0]
+        if self._pos is None or self._pos.shape[0] != b:
+            self._alloc(b)
+        if episode_start is not None:
+            self.clear(np.asarray(episode_start, dtype=bool).reshape(b))
+        p, s = self.params, self.layout.slices
+        v = obs[:, s["velocity"]] * p.v_max
+        moved = ~self._fresh
+        self._pos[moved] += (self._v[moved] + v[moved]) * (p.dt / 2.0)
+        self._v = v
+        self._fresh[:] = False
+        rng = obs[:, s["ranges"]].min(axis=1)
+        e = obs[:, s["radar_axis"]]
+        e = e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-9)
+        for i in np.flatnonzero(rng < 1.0):
+            q = self._pos[i] + rng[i] * p.radar_range * e[i]
+            valid = self._valid[i]
+            if valid.any():
+                d = np.linalg.norm(self._mem[i] - q, axis=1)
+                if np.any(valid & (d <= p.merge)):
+                    continue
+            if not valid.all():
+                slot = int(np.argmin(valid))
+            else:
+                slot = int(np.argmax(np.linalg.norm(self._mem[i] - self._pos[i], axis=1)))
+            self._mem[i, slot] = q
+            self._valid[i, slot] = True
+
+    def constraints(self, row: int) -> np.ndarray:
+        """Unit normals (m, d) toward the remembered points of ``row`` inside their margin."""
+        q = self.memory(row) - self._pos[row]
+        d = np.linalg.norm(q, axis=1)
+        keep = d > 1e-9
+        q, d = q[keep], d[keep]
+        n = q / d[:, None]
+        inside = d < memory_margin(n @ self._v[row], self.params)
+        return n[inside]
+
+    def __call__(self, obs: np.ndarray, actions: np.ndarray, episode_start: Optional[np.ndarray] = None) -> np.ndarray:
+        """Observe ``obs`` (B, n), then shield the normalised ``actions`` (B, d); float32 (B, d), norm <= 1."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=float))
+        self.observe(obs, episode_start)
+        p = self.params
+        if self.basic:
+            a = shield_actions(obs, actions, self.layout, p).astype(float)
+        else:
+            a = np.atleast_2d(np.asarray(actions, dtype=float)).reshape(obs.shape[0], self.dim)
+            a = np.where(np.isfinite(a), a, 0.0)
+            a = a / np.maximum(1.0, np.linalg.norm(a, axis=1, keepdims=True))
+        for i in np.flatnonzero(self._valid.any(axis=1)):
+            n = self.constraints(i)
+            if len(n):
+                a[i] = project_cone(a[i], n)
+        return a.astype(np.float32)
+
+
+class ShieldWrapper(gym.Wrapper):
+    """Gymnasium wrapper: every action passes through :func:`shield_actions` (works with rl-zoo3's ``env_wrapper``).
+
+    ``memory=True``: through a :class:`MemoryShield` instead (cleared at every reset).
+    """
+
+    def __init__(self, env: gym.Env, memory: bool = False) -> None:
         super().__init__(env)
         u = env.unwrapped
         self.params = ShieldParams.from_env(u)
         self.layout = u.layout
+        self.memory = MemoryShield(u.dim, u.config.radar.bins, self.params) if memory else None
         self._obs: Optional[np.ndarray] = None
+        self._start = True
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self._obs = np.array(obs)
+        self._start = True
         return obs, info
 
     def step(self, action):
-        safe = shield_actions(self._obs[None], np.asarray(action)[None], self.layout, self.params)[0]
+        if self.memory is not None:
+            safe = self.memory(self._obs[None], np.asarray(action)[None], np.array([self._start]))[0]
+        else:
+            safe = shield_actions(self._obs[None], np.asarray(action)[None], self.layout, self.params)[0]
+        self._start = False
         obs, r, te, tr, info = self.env.step(safe)
         self._obs = np.array(obs)
         return obs, r, te, tr, info
 
 
-def make_vec_shield(venv, dim: int, bins: int, params: ShieldParams):
-    """An SB3 ``VecEnvWrapper`` that shields the batched actions of ``venv`` (raw, un-normalised obs)."""
+def make_vec_shield(venv, dim: int, bins: int, params: ShieldParams, memory: bool = False):
+    """An SB3 ``VecEnvWrapper`` that shields the batched actions of ``venv`` (raw, un-normalised obs).
+
+    ``memory=True``: a :class:`MemoryShield` (a row is cleared after its episode ends).
+    """
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     layout = layout_for(dim, bins, params)
+    mem = MemoryShield(dim, bins, params) if memory else None
 
     class VecShield(VecEnvWrapper):
         def __init__(self, v):
             super().__init__(v)
             self._obs = None
+            self._starts = None
 
         def reset(self):
             self._obs = self.venv.reset()
+            self._starts = np.ones(self.num_envs, dtype=bool)
             return self._obs
 
         def step_async(self, actions):
-            self.venv.step_async(shield_actions(self._obs, actions, layout, params))
+            if mem is not None:
+                self.venv.step_async(mem(self._obs, actions, self._starts))
+            else:
+                self.venv.step_async(shield_actions(self._obs, actions, layout, params))
 
         def step_wait(self):
             obs, r, d, infos = self.venv.step_wait()
             self._obs = obs
+            self._starts = np.asarray(d, dtype=bool).copy()
             return obs, r, d, infos
 
     return VecShield(venv)
@@ -121,16 +344,32 @@ class ShieldedPolicy:
 
     :param base: the policy (learned agent, reactive law, ...).
     :param dim: 2 or 3; :param bins: radar bins; :param params: physical constants.
+    :param memory: use the :class:`MemoryShield` (eqs. 6-8 plus the margin from remembered returns;
+        eqs. 6-8 are not applied twice when ``base`` applies them already, a shielded agent).
     """
 
-    def __init__(self, base: Any, dim: int, bins: int = 1, params: Optional[ShieldParams] = None, name: str = "") -> None:
+    def __init__(self, base: Any, dim: int, bins: int = 1, params: Optional[ShieldParams] = None, name: str = "",
+                 memory: bool = False) -> None:
         self.base = base
         self.params = params or ShieldParams()
         self.layout = layout_for(dim, bins, self.params)
-        self.name = name or f"shielded({getattr(base, 'name', type(base).__name__)})"
+        self.memory = MemoryShield(dim, bins, self.params, basic=not getattr(base, "shield", False)) if memory else None
+        kind = "memshield" if memory else "shielded"
+        self.name = name or f"{kind}({getattr(base, 'name', type(base).__name__)})"
+
+    def reset(self, seed: Optional[int] = None) -> None:
+        """Forget the memory (and the base policy's state, when it has a ``reset``)."""
+        if self.memory is not None:
+            self.memory.reset()
+        if hasattr(self.base, "reset"):
+            self.base.reset(seed=seed)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
         act, state = self.base.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
         obs = np.asarray(observation)
-        out = shield_actions(obs, np.asarray(act).reshape(-1, self.layout.dim), self.layout, self.params)
+        acts = np.asarray(act).reshape(-1, self.layout.dim)
+        if self.memory is not None:
+            out = self.memory(obs, acts, episode_start)
+        else:
+            out = shield_actions(obs, acts, self.layout, self.params)
         return (out[0] if obs.ndim == 1 else out), state
