@@ -33,19 +33,35 @@ class ShieldParams:
     :param margin: the memory shield's base margin from remembered returns, m (:func:`memory_margin`).
     :param merge: a return within this distance (m) of a remembered one is not stored again.
     :param capacity: remembered returns per vehicle.
+    :param fov_deg: the radar's full field of view, degrees (the memory shield's refutation test).
+    :param braking: add eq. 8's critical range along each direction to the margin (:func:`memory_margin`).
+    :param refute_tol: a remembered point inside the cone counts as refuted when it is closer than the
+        current range minus this (m; it absorbs the dead reckoning's rounding).
+    :param cone_exempt: constrain only remembered points outside the current cone (inside it, the radar
+        sees them now or has refuted them; eqs. 6-8 act on the current return).
+    :param keep_speed: scale the projected command back to the length asked (a direction inside the
+        same cone), so that the vehicle slides along remembered obstacles instead of slowing down.
     :raises ValueError: a value out of its range (named).
     """
 
     def __init__(self, radar_range: float = 15.0, v_max: float = 3.0, a_max: float = 3.0, r_avoid: float = 1.0,
-                 dt: float = 0.05, margin: float = 1.0, merge: float = 0.25, capacity: int = 64) -> None:
-        for name, val in (("radar_range", radar_range), ("v_max", v_max), ("a_max", a_max), ("dt", dt)):
+                 dt: float = 0.05, margin: float = 0.5, merge: float = 0.25, capacity: int = 64,
+                 fov_deg: float = 40.0, braking: bool = False, refute_tol: float = 0.05, cone_exempt: bool = True,
+                 keep_speed: bool = True) -> None:
+        for name, val in (("radar_range", radar_range), ("v_max", v_max), ("a_max", a_max), ("dt", dt),
+                          ("fov_deg", fov_deg)):
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ValueError(f"ShieldParams: {name} must be a finite number > 0, got {val!r}")
-        for name, val in (("r_avoid", r_avoid), ("margin", margin), ("merge", merge)):
+        for name, val in (("r_avoid", r_avoid), ("margin", margin), ("merge", merge), ("refute_tol", refute_tol)):
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= 0):
                 raise ValueError(f"ShieldParams: {name} must be a finite number >= 0 (m), got {val!r}")
         if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or not 1 <= capacity <= 100_000:
             raise ValueError(f"ShieldParams: capacity must be an integer in [1, 100000], got {capacity!r}")
+        if fov_deg >= 360:
+            raise ValueError(f"ShieldParams: fov_deg must be in (0, 360) degrees, got {fov_deg!r}")
+        for name, val in (("braking", braking), ("cone_exempt", cone_exempt), ("keep_speed", keep_speed)):
+            if not isinstance(val, (bool, np.bool_)):
+                raise ValueError(f"ShieldParams: {name} must be a bool, got {val!r}")
         self.radar_range = float(radar_range)
         self.v_max = float(v_max)
         self.a_max = float(a_max)
@@ -54,16 +70,24 @@ class ShieldParams:
         self.margin = float(margin)
         self.merge = float(merge)
         self.capacity = int(capacity)
+        self.fov_deg = float(fov_deg)
+        self.braking = bool(braking)
+        self.refute_tol = float(refute_tol)
+        self.cone_exempt = bool(cone_exempt)
+        self.keep_speed = bool(keep_speed)
 
     @classmethod
     def from_env(cls, env: Any, **memory: Any) -> "ShieldParams":
         """The constants of an env (``memory``: ``margin``, ``merge``, ``capacity`` overrides)."""
         cfg = getattr(env, "unwrapped", env).config
+        memory.setdefault("fov_deg", cfg.radar.fov_deg)
         return cls(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid, cfg.vehicle.dt, **memory)
 
     def as_dict(self) -> dict:
         return dict(radar_range=self.radar_range, v_max=self.v_max, a_max=self.a_max, r_avoid=self.r_avoid,
-                    dt=self.dt, margin=self.margin, merge=self.merge, capacity=self.capacity)
+                    dt=self.dt, margin=self.margin, merge=self.merge, capacity=self.capacity, fov_deg=self.fov_deg,
+                    braking=self.braking, refute_tol=self.refute_tol, cone_exempt=self.cone_exempt,
+                    keep_speed=self.keep_speed)
 
 
 def layout_for(dim: int, bins: int = 1, params: Optional[ShieldParams] = None) -> ObservationLayout:
@@ -94,14 +118,15 @@ def shield_actions(obs: np.ndarray, actions: np.ndarray, layout: ObservationLayo
 
 # ----------------------------------------------------------------------------------- memory shield
 def memory_margin(closing: np.ndarray, params: ShieldParams) -> np.ndarray:
-    """The memory shield's margin (m) toward a remembered point: ``margin + max(v . n, 0)^2 / (2 a_max)``.
+    """The memory shield's margin (m) toward a remembered point: ``margin`` (+ ``max(v . n, 0)^2 / (2 a_max)``
+    with ``params.braking``).
 
-    ``closing`` is the vehicle's velocity component toward the point (m/s); the second term is
+    ``closing`` is the vehicle's velocity component toward the point (m/s); the braking term is
     eq. 8's critical range along that direction, so the margin widens with the speed at which
-    the vehicle closes in.
+    the vehicle closes in (off by default: measured, it stops the agents in dense forests).
     """
     c = np.maximum(np.asarray(closing, dtype=float), 0.0)
-    return params.margin + c * c / (2.0 * params.a_max)
+    return params.margin + (c * c / (2.0 * params.a_max) if params.braking else 0.0 * c)
 
 
 def project_cone(v: np.ndarray, normals: np.ndarray, tol: float = 1e-12) -> np.ndarray:
@@ -147,6 +172,10 @@ class MemoryShield:
       stores the point ``x + r e`` (``e`` the radar axis: where the crude radar puts the return);
       a new point within ``merge`` metres of a stored one is not stored again; when all
       ``capacity`` slots are taken the point farthest from the vehicle is replaced;
+    * **refutation**: the radar reports the nearest obstacle point anywhere in its cone, so a
+      remembered point strictly inside the current cone and nearer than the current range (less
+      ``refute_tol``) is not on an obstacle -- typically a return that was off the axis -- and is
+      forgotten;
     * the command: first eqs. 6-8 on the current return (unless ``basic=False``, for a policy
       that applies them already), then its exact Euclidean projection (:func:`project_cone`)
       onto ``{v_cmd : v_cmd . n_i <= 0}`` for every remembered point ``q_i`` inside its margin
@@ -160,8 +189,8 @@ class MemoryShield:
     direction closes in on some remembered point.
 
     **Assumptions** under which this keeps the vehicle clear of the obstacles it has seen:
-    static obstacles; the return lies on the radar axis (the crude radar's reading: a real
-    return may be up to half the field of view off the axis, so the remembered point can be off
+    static obstacles; the return lies on the radar axis (the crude radar's reading, which the
+    refutation corrects in part: a real return may be up to half the field of view off the axis, so the remembered point can be off
     by up to ``2 r sin(fov/4)``, 5.2 m at 15 m, 0.35 m at 1 m); the velocity loop can follow
     the command (the margin's braking term assumes ``a_max`` available along ``n_i``); and
     ``merge`` and ``capacity`` large enough for the field (a point not stored is not protected,
@@ -192,6 +221,7 @@ class MemoryShield:
         self._fresh = np.ones(b, dtype=bool)
         self._mem = np.zeros((b, k, self.dim))
         self._valid = np.zeros((b, k), dtype=bool)
+        self._e = np.zeros((b, self.dim))
 
     def clear(self, rows: np.ndarray) -> None:
         """Forget the memory of the rows where ``rows`` (bool mask) is true."""
@@ -229,6 +259,13 @@ class MemoryShield:
         rng = obs[:, s["ranges"]].min(axis=1)
         e = obs[:, s["radar_axis"]]
         e = e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-9)
+        cos_half = math.cos(math.radians(p.fov_deg) / 2.0)
+        self._e = e
+        # refuted: strictly inside the cone and nearer than the range it reports now
+        q = self._mem - self._pos[:, None, :]
+        d = np.linalg.norm(q, axis=2)
+        inside = np.einsum("bkd,bd->bk", q, e) > (cos_half + 1e-6) * d
+        self._valid &= ~(inside & (d < (rng * p.radar_range - p.refute_tol)[:, None]))
         for i in np.flatnonzero(rng < 1.0):
             q = self._pos[i] + rng[i] * p.radar_range * e[i]
             valid = self._valid[i]
@@ -244,14 +281,20 @@ class MemoryShield:
             self._valid[i, slot] = True
 
     def constraints(self, row: int) -> np.ndarray:
-        """Unit normals (m, d) toward the remembered points of ``row`` inside their margin."""
+        """Unit normals (m, d) toward the remembered points of ``row`` inside their margin and out of the cone.
+
+        A point strictly inside the current cone is left to the radar (it sees it now, or has
+        refuted it): the memory covers what the cone does not.
+        """
         q = self.memory(row) - self._pos[row]
         d = np.linalg.norm(q, axis=1)
         keep = d > 1e-9
         q, d = q[keep], d[keep]
         n = q / d[:, None]
-        inside = d < memory_margin(n @ self._v[row], self.params)
-        return n[inside]
+        active = d < memory_margin(n @ self._v[row], self.params)
+        if self.params.cone_exempt:
+            active &= ~(n @ self._e[row] > math.cos(math.radians(self.params.fov_deg) / 2.0) + 1e-6)
+        return n[active]
 
     def __call__(self, obs: np.ndarray, actions: np.ndarray, episode_start: Optional[np.ndarray] = None) -> np.ndarray:
         """Observe ``obs`` (B, n), then shield the normalised ``actions`` (B, d); float32 (B, d), norm <= 1."""
@@ -267,7 +310,11 @@ class MemoryShield:
         for i in np.flatnonzero(self._valid.any(axis=1)):
             n = self.constraints(i)
             if len(n):
-                a[i] = project_cone(a[i], n)
+                w = project_cone(a[i], n)
+                nw = np.linalg.norm(w)
+                if p.keep_speed and nw > 1e-6:  # slide along the constraints at the asked speed (still in the cone)
+                    w = w * (np.linalg.norm(a[i]) / nw)
+                a[i] = w
         return a.astype(np.float32)
 
 

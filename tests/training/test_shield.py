@@ -47,16 +47,18 @@ def _obs(layout, v, e, r):
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(histories(), st.booleans())
-def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin(hist, basic):
+@given(histories(), st.booleans(), st.booleans(), st.booleans(), st.booleans())
+def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin(hist, basic, braking, exempt, keep):
     """Over random histories: the output never points toward a remembered return inside its margin.
 
     The returns and positions are rebuilt here independently of the shield (trapezoid dead
-    reckoning of the observed velocities; return = position + range * axis), with memory large
+    reckoning of the observed velocities; return = position + range * axis; a return strictly
+    inside the current cone and nearer than the current range is refuted), with memory large
     enough to hold every return (capacity >= T, merge 0), so the check covers every return seen.
     """
     dim, vel, axis, rng_norm, actions, margin = hist
-    p = ShieldParams(margin=margin, merge=0.0, capacity=64)
+    p = ShieldParams(margin=margin, merge=0.0, capacity=64, braking=braking, cone_exempt=exempt, keep_speed=keep)
+    cos_half = np.cos(np.radians(p.fov_deg) / 2)
     lay = layout_for(dim, 1, p)
     sh = MemoryShield(dim, 1, p, basic=basic)
     pos = np.zeros(dim)
@@ -70,6 +72,8 @@ def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin
             pos = pos + (v_prev + v) * p.dt / 2
         v_prev = v
         r = float(o[lay.slices["ranges"]][0])
+        in_cone = lambda q: (q - pos) @ e > (cos_half + 1e-6) * np.linalg.norm(q - pos)  # noqa: E731
+        seen = [q for q in seen if not (in_cone(q) and np.linalg.norm(q - pos) < r * p.radar_range - p.refute_tol)]
         if r < 1.0:
             seen.append(pos + r * p.radar_range * e)
         a_in = actions[t].copy()
@@ -85,11 +89,13 @@ def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin
                 continue
             n = (q - pos) / d
             closing = max(float(v @ n), 0.0)
-            if d < margin + closing ** 2 / (2 * p.a_max):
+            if exempt and in_cone(q):
+                continue  # left to the radar and eqs. 6-8
+            if d < margin + (closing ** 2 / (2 * p.a_max) if braking else 0.0):
                 inside.append(n)
                 assert out @ n <= TOL, (t, out @ n)  # no component toward it ...
                 assert out @ n <= max(0.0, n_in @ n) + TOL  # ... so never more than the policy asked
-        if not inside and r >= 1.0:  # nothing to avoid: the command passes unchanged
+        if not inside and r >= 1.0 or (not inside and not basic):  # nothing to avoid: the command passes unchanged
             np.testing.assert_allclose(out, n_in, atol=TOL)
 
 
@@ -138,13 +144,29 @@ def test_memory_shield_blocks_a_turn_toward_a_tree_out_of_the_cone():
     sh(_obs(lay, [0.0, 0.0], [1.0, 0.0], 0.6 / 15)[None], np.zeros((1, 2)), np.array([True]))
     # now the radar looks along +y and sees nothing; the policy asks for +x (toward the remembered tree)
     out = sh(_obs(lay, [0.0, 0.0], [0.0, 1.0], 1.0)[None], np.array([[1.0, 0.5]]))[0]
-    assert abs(out[0]) < 1e-6 and out[1] == pytest.approx(0.5 / np.hypot(1.0, 0.5), abs=1e-6)  # (normalised)
+    assert abs(out[0]) < 1e-6 and out[1] == pytest.approx(1.0, abs=1e-6)  # slides along it at the asked speed
+    slow = MemoryShield(2, 1, ShieldParams(margin=1.0, keep_speed=False))
+    slow(_obs(lay, [0.0, 0.0], [1.0, 0.0], 0.6 / 15)[None], np.zeros((1, 2)), np.array([True]))
+    out2 = slow(_obs(lay, [0.0, 0.0], [0.0, 1.0], 1.0)[None], np.array([[1.0, 0.5]]))[0]
+    assert abs(out2[0]) < 1e-6 and out2[1] == pytest.approx(0.5 / np.hypot(1.0, 0.5), abs=1e-6)  # the projection
     # eqs. 6-8 alone let it through
     plain = shield_actions(_obs(lay, [0.0, 0.0], [0.0, 1.0], 1.0)[None], np.array([[1.0, 0.5]]), lay, p)[0]
     assert plain[0] > 0.8
     # a new episode forgets the tree
     out = sh(_obs(lay, [0.0, 0.0], [0.0, 1.0], 1.0)[None], np.array([[1.0, 0.5]]), np.array([True]))[0]
     assert out[0] > 0.8
+
+
+def test_a_return_the_radar_now_contradicts_is_forgotten():
+    p = ShieldParams()
+    lay = layout_for(2, 1, p)
+    sh = MemoryShield(2, 1, p)
+    sh.observe(_obs(lay, [0.0, 0.0], [1.0, 0.0], 3.0 / 15)[None], np.array([True]))  # a return 3 m along +x
+    assert len(sh.memory(0)) == 1
+    sh.observe(_obs(lay, [0.0, 0.0], [0.0, 1.0], 1.0)[None])  # looking along +y: not in the cone, kept
+    assert len(sh.memory(0)) == 1
+    sh.observe(_obs(lay, [0.0, 0.0], [1.0, 0.0], 5.0 / 15)[None])  # along +x the nearest is 5 m: the 3 m one is gone
+    np.testing.assert_allclose(sh.memory(0), [[5.0, 0.0]], atol=1e-6)
 
 
 def test_shielded_policy_memory_on_the_env():
@@ -182,4 +204,4 @@ def test_params_from_env_and_round_trip():
     assert p.dt == 0.01 and p.r_avoid == 0.5 and p.margin == 2.0
     assert ShieldParams(**p.as_dict()).as_dict() == p.as_dict()
     # the four constants of older agent json files still load
-    assert ShieldParams(radar_range=15.0, v_max=3.0, a_max=3.0, r_avoid=1.0).margin == 1.0
+    assert ShieldParams(radar_range=15.0, v_max=3.0, a_max=3.0, r_avoid=1.0).margin == ShieldParams().margin
