@@ -511,7 +511,8 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
         md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
                         "continue).\n", 1)
     texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
-             "bench.json": json.dumps({"summary": summary, "aim": aim, "wall_s": wall, "suite": kind, **status},
+             "bench.json": json.dumps({"summary": summary, "aim": aim, "targets": targets(summary), "wall_s": wall,
+                                       "suite": kind, **status},
                                       indent=2, default=str)}
     atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES})
     if final:
@@ -551,6 +552,30 @@ def mark_best(summary: list[dict]) -> list[dict]:
     for s in extra:
         s["best"] = False
     return rows + extra
+
+
+def targets(summary: list[dict]) -> list[dict]:
+    """Issue 12's target per field: the best learned/shielded policy against the best law at any setting.
+
+    Where the best law succeeds < 90%, the learned one must succeed >= 10 points more; where it
+    succeeds >= 90%, not less; in both cases with a collision rate not above the law's.
+    """
+    out = []
+    for fld in dict.fromkeys(s["field"] for s in summary):
+        rows = [s for s in summary if s["field"] == fld and not s["policy"].endswith("@best")]
+        laws = [s for s in rows if s["policy"].startswith("law:")]
+        learned = [s for s in rows if not s["policy"].startswith("law:")]
+        if not laws or not learned:
+            continue
+        bl, ba = max(laws, key=_rank), max(learned, key=_rank)
+        need = 0.10 if bl["success"] < 0.9 else 0.0
+        met = ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
+        out.append({"field": fld, "best_law": bl["policy"], "law_success": bl["success"], "law_lo": bl["success_lo"],
+                    "law_hi": bl["success_hi"], "law_collision": bl["collision"], "best_learned": ba["policy"],
+                    "learned_success": ba["success"], "learned_lo": ba["success_lo"], "learned_hi": ba["success_hi"],
+                    "learned_collision": ba["collision"], "needed_points": 100 * need,
+                    "gap_points": 100 * (ba["success"] - bl["success"]), "met": bool(met)})
+    return out
 
 
 def aim_check(summary: list[dict]) -> Optional[dict]:
@@ -603,6 +628,20 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
               "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
               "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
               "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
+    tg = targets(summary)
+    if tg:
+        lines += ["**Targets per field** (issue 12; best law at any of its settings, best learned or shielded "
+                  "policy; success [95% Wilson], collisions):", "",
+                  "| field | best law | success | coll. | best learned | success | coll. | gap (needed) | met |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for t in tg:
+            lines.append(
+                f"| {t['field']} | {t['best_law']} | {_fmt(t['law_success'], True)} [{_fmt(t['law_lo'], True)}, "
+                f"{_fmt(t['law_hi'], True)}] | {_fmt(t['law_collision'], True)} | {t['best_learned']} | "
+                f"{_fmt(t['learned_success'], True)} [{_fmt(t['learned_lo'], True)}, {_fmt(t['learned_hi'], True)}] | "
+                f"{_fmt(t['learned_collision'], True)} | {t['gap_points']:+.0f} (>= {t['needed_points']:+.0f}) | "
+                f"{'yes' if t['met'] else 'NO'} |")
+        lines.append("")
     if aim:
         lines += [f"**Aim (dense forest, {DENSE_FOREST})**: best learned/shielded `{aim['best_learned']}` "
                   f"{100 * aim['best_learned_success']:.0f}% success ({100 * aim['best_learned_collision']:.0f}% collisions) vs best "

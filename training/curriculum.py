@@ -77,3 +77,72 @@ class CurriculumCallback(BaseCallback):
             if self.verbose:
                 print(f"curriculum: success {rate:.2f} -> stage {self.curriculum.stage} {self.curriculum.options}")
         return True
+
+
+#: named field distributions for :class:`FieldMix` (``env_kwargs["field_mix"]``): stages of field specs
+#: (a generator name under ``field`` and its options), easiest first
+FIELD_MIXES: dict[str, list[list[dict]]] = {
+    "suite2d": [
+        [{"field": "forest", "density": 0.01}, {"field": "forest", "density": 0.02}],
+        [{"field": "forest", "density": 0.02}, {"field": "forest", "density": 0.04}, {"field": "urban"},
+         {"field": "wall", "n_gaps": 2}],
+        [{"field": "forest", "density": 0.04}, {"field": "forest", "density": 0.06},
+         {"field": "forest", "density": 0.08}, {"field": "urban"}, {"field": "wall"}, {"field": "wall", "n_gaps": 2}],
+    ],
+}
+
+
+class FieldMix:
+    """A distribution of fields that hardens with the success rate (a curriculum over field kinds).
+
+    Each episode draws one spec of the current stage uniformly (with the env's seeded generator);
+    every finished episode is recorded, and when the success rate over the last ``window``
+    episodes reaches ``threshold`` the mix moves to the next stage (the window restarts). One
+    instance may serve several envs of one process (a DummyVecEnv): they then share the stage.
+
+    :param stages: lists of field specs, ``{"field": name, **generator options}``.
+    :raises ValueError: no stage, an empty stage, a spec without ``field``, a bad threshold/window.
+    """
+
+    def __init__(self, stages: Sequence[Sequence[dict]], threshold: float = 0.6, window: int = 50) -> None:
+        if not stages or any(not st for st in stages):
+            raise ValueError("FieldMix: stages must be a non-empty list of non-empty lists of field specs")
+        for st in stages:
+            for spec in st:
+                if not isinstance(spec, dict) or not isinstance(spec.get("field"), str):
+                    raise ValueError(f"FieldMix: each spec needs a generator name under 'field', got {spec!r}")
+        if not 0.0 < float(threshold) <= 1.0:
+            raise ValueError(f"FieldMix: threshold must be in (0, 1], got {threshold!r}")
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+            raise ValueError(f"FieldMix: window must be a positive integer, got {window!r}")
+        self.stages = [[dict(s) for s in st] for st in stages]
+        self.threshold = float(threshold)
+        self.window = int(window)
+        self.stage = 0
+        self._recent: list[bool] = []
+        self.history: list[dict[str, Any]] = []
+        self.episodes = 0
+
+    def sample(self, rng: np.random.Generator) -> dict:
+        """A field spec of the current stage (a copy)."""
+        st = self.stages[self.stage]
+        return dict(st[int(rng.integers(len(st)))])
+
+    def record(self, success: bool) -> bool:
+        """Count a finished episode; True when the stage advanced."""
+        self.episodes += 1
+        self._recent.append(bool(success))
+        self._recent = self._recent[-self.window:]
+        rate = float(np.mean(self._recent))
+        if len(self._recent) >= self.window and rate >= self.threshold and self.stage < len(self.stages) - 1:
+            self.stage += 1
+            self._recent = []
+            self.history.append({"episodes": self.episodes, "success_rate": rate, "stage": self.stage})
+            return True
+        return False
+
+    @classmethod
+    def named(cls, name: str, **kw: Any) -> "FieldMix":
+        if name not in FIELD_MIXES:
+            raise ValueError(f"unknown field mix {name!r}; known: {', '.join(FIELD_MIXES)}")
+        return cls(FIELD_MIXES[name], **kw)

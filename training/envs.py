@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any, Optional
 
 import gymnasium as gym
+import numpy as np
 
 import radar_avoid_gym  # noqa: F401  (registers the ids)
 from radar_avoid_gym.envs.setup import FieldSource
@@ -48,11 +49,59 @@ class CurriculumWrapper(gym.Wrapper):
         return dict(self.env.unwrapped.field_source.options)
 
 
+class FieldMixWrapper(gym.Wrapper):
+    """Draws each episode's field from a :class:`~.curriculum.FieldMix` (the env's seeded generator).
+
+    At every reset the field source becomes the drawn spec's generator and options (start and goal
+    as the env was built: from the generator unless given); the finished episode's ``is_success``
+    is recorded in the mix, which advances its stage on the success rate. The draw uses a generator
+    seeded from the reset seed (deterministic with the env's seeds).
+    """
+
+    def __init__(self, env: gym.Env, mix: Any) -> None:
+        super().__init__(env)
+        self.mix = mix
+        self._src = env.unwrapped.field_source
+        self._counted = True
+        self._rng: Optional[np.random.Generator] = None
+
+    def reset(self, **kwargs):
+        u = self.env.unwrapped
+        if kwargs.get("seed") is not None or self._rng is None:  # the draw's generator follows the reset seed
+            self._rng = np.random.default_rng([int(kwargs.get("seed") or 0), 0x6D6978])
+        spec = self.mix.sample(self._rng)
+        name = spec.pop("field")
+        s = self._src
+        u.field_source = FieldSource(s.dim, name, s.start, s.goal, spec, s.vehicle_radius, s.goal_radius)
+        self._counted = False
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, r, te, tr, info = self.env.step(action)
+        if (te or tr) and not self._counted:
+            self.mix.record(bool(info.get("is_success", False)))
+            self._counted = True
+        return obs, r, te, tr, info
+
+
+#: one FieldMix per (name, process): the train and evaluation envs of a run share the stage
+_MIXES: dict = {}
+
+
+def _field_mix(name: str):
+    from .curriculum import FieldMix
+
+    if name not in _MIXES:
+        _MIXES[name] = FieldMix.named(name)
+    return _MIXES[name]
+
+
 def env_info(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
     """dim, bins and the shield constants of an env id with kwargs."""
     from .shield import ShieldParams
 
-    e = gym.make(env_id, **(env_kwargs or {}))
+    kw = {k: v for k, v in (env_kwargs or {}).items() if k != "field_mix"}
+    e = gym.make(env_id, **kw)
     u = e.unwrapped
     out = {"dim": u.dim, "bins": u.config.radar.bins, "params": ShieldParams.from_env(u), "obs_size": u.layout.size}
     e.close()
@@ -80,6 +129,10 @@ def make_vec(
 
     env_kwargs = dict(env_kwargs or {})
     info = env_info(env_id, env_kwargs)
+    mix_name = env_kwargs.pop("field_mix", None)
+    if mix_name is not None:  # a distribution of fields (``FIELD_MIXES``): gymnasium envs, one wrapper each
+        native = False
+        mix = _field_mix(str(mix_name))
     if native:
         from radar_avoid_gym.sb3 import make_sb3_vec_env
 
@@ -90,7 +143,9 @@ def make_vec(
         def factory(i: int):
             def _make():
                 e = gym.make(env_id, **env_kwargs)
-                if curriculum:
+                if mix_name is not None:
+                    e = FieldMixWrapper(e, mix)
+                elif curriculum:
                     e = CurriculumWrapper(e)
                 e.reset(seed=seed + i)
                 e.action_space.seed(seed + i)

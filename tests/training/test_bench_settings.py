@@ -72,3 +72,17 @@ def test_tiny_bench_reads_the_new_cells(tmp_path):
     assert math.isclose(float(fast["time_s"]), int(fast["steps"]) * 0.05, rel_tol=1e-6)
     data = json.loads((tmp_path / "bench.json").read_text())
     assert any(s["policy"] == "law:turn@best" for s in data["summary"])
+
+
+def test_targets_per_field():
+    rows = mark_best([_row("f", "law:safe", 0.3, 0.0), _row("f", "law:safe@dt=0.01", 0.5, 0.0),
+                      _row("f", "agent:a", 0.65, 0.0), _row("f", "memshield:a", 0.55, 0.0),
+                      _row("g", "law:turn", 0.95, 0.0), _row("g", "agent:a", 0.95, 0.1),
+                      _row("h", "law:turn", 0.95, 0.1), _row("h", "memshield:a", 0.95, 0.0)])
+    t = {x["field"]: x for x in bench.targets(rows)}
+    # f: the law's best setting (dt=0.01, 50%) is the reference: +15 points at no more collisions
+    assert t["f"]["best_law"] == "law:safe@dt=0.01" and t["f"]["needed_points"] == 10 and t["f"]["met"]
+    assert not t["g"]["met"]  # as good, but more collisions
+    assert t["h"]["met"] and t["h"]["best_learned"] == "memshield:a"
+    md = bench.markdown(rows, None, "tiny", 0.0, 1, [Case("f", "RadarAvoid2D-v0", seeds=10)])
+    assert "**Targets per field**" in md and "| g | law:turn |" in md and "| NO |" in md
