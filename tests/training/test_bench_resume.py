@@ -68,7 +68,8 @@ def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
     if (out / "bench.json").exists():
         partial = json.loads((out / "bench.json").read_text())
         assert cells_before - 1 <= partial["cells_done"] <= cells_before and partial["cells_total"] == total
-        assert len(table(out / "bench.csv")) == partial["cells_done"]
+        cell_rows = [r for r in table(out / "bench.csv") if not r["policy"].endswith("@best")]  # (@best: copies)
+        assert len(cell_rows) == partial["cells_done"]
     else:
         assert cells_before == 1
     r = subprocess.run(CLI[:-1] + ["--resume", "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
@@ -89,11 +90,11 @@ def test_rerun_reuses_finished_cells_and_fresh_does_not(tmp_path, monkeypatch):
     real = bench.run_cell
     monkeypatch.setattr(bench, "run_cell", lambda job: ran.append(job.policy) or real(job))
     again = bench.bench(str(tmp_path), **kw)
-    assert ran == [] and again["cells_done"] == first["cells_done"] == 4
+    assert ran == [] and again["cells_done"] == first["cells_done"] == 8  # 2 fields x 2 laws x (dt 0.05, 0.01)
     bench.bench(str(tmp_path), **dict(kw, seeds=2))  # other seeds: other cells
-    assert len(ran) == 4
-    bench.bench(str(tmp_path), fresh=True, **dict(kw, seeds=2))
     assert len(ran) == 8
+    bench.bench(str(tmp_path), fresh=True, **dict(kw, seeds=2))
+    assert len(ran) == 16
 
 
 def test_any_executor_gives_the_same_results(tmp_path):
@@ -135,7 +136,7 @@ def test_disk_full_keeps_previous_results_then_rerun_finishes(tmp_path, monkeypa
         assert (tmp_path / n).read_bytes() == old[n], n
     assert not list(tmp_path.rglob(".*.tmp"))
     res = bench.bench(str(tmp_path), **kw)
-    assert res["cells_done"] == res["cells_total"] == 4
+    assert res["cells_done"] == res["cells_total"] == 8
 
 
 def test_read_only_out_fails_before_any_cell(tmp_path, monkeypatch):
@@ -167,4 +168,4 @@ def test_empty_selection_is_refused_and_keeps_results(tmp_path, capsys):
 def test_progress_says_cell_i_of_n(tmp_path, capsys):
     bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, include_agents=False, only=["turn"], verbose=True)
     err = capsys.readouterr().err
-    assert "cell 2 of 2" in err and "elapsed" in err and "ETA" in err
+    assert "cell 4 of 4" in err and "elapsed" in err and "ETA" in err
