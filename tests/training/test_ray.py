@@ -115,14 +115,14 @@ def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id
     assert again["returns"] == pytest.approx(last["returns"], rel=1e-5, abs=1e-6)
     act, state = policy.predict(np.zeros(policy.module.observation_space.shape, np.float32))
     assert state is None and act.shape == policy.module.action_space.shape and np.all(np.abs(act) <= 1)
-    # ... and the bench takes it unchanged, as a run and shielded
+    # ... and the bench takes it unchanged, as a run, shielded and memory-shielded
     res = bench.bench(str(tmp_path / "b"), "tiny", workers=1, runs={"rl": str(out)}, include_laws=False,
                       include_agents=False, fields=[field], verbose=False)
     import hashlib
 
     assert bench._policy_fingerprint("run", "rl", {"rl": str(out)}) != hashlib.sha256().hexdigest()[:16]  # weights hashed
     names = {s["policy"] for s in res["summary"]}
-    assert names == {"run:rl", "shielded-run:rl"}
+    assert names == {"run:rl", "shielded-run:rl", "memshield-run:rl"}
     case = next(c for c in bench.suite("tiny") if c.label == field)
     rows = rows_to_dicts(evaluate(policy, env_id, case.kwargs, seeds=bench.case_seeds(case),
                                   num_envs=case.seeds, max_episode_steps=case.max_steps))
