@@ -11,6 +11,12 @@ where ``r0 = range * e0`` and ``e0`` is the radar axis (the crude radar reports 
 along its axis). Everything comes from the observation alone (ranges, radar axis, velocity),
 so the same function serves the training wrapper and the deployed policy. With several
 radar bins the nearest bin's range is used along the axis (conservative).
+
+Eqs. 6-8 act on what the radar sees now. :class:`MemoryShield` adds what it has seen: it
+dead-reckons the position from the observed velocities, remembers the returns, and keeps the
+command from closing in on a remembered point within a margin (its guarantee and assumptions
+are in its docstring; ``ShieldedPolicy(..., memory=True)``, ``make_vec_shield(..., memory=True)``,
+``ShieldWrapper(env, memory=True)``).
 """
 
 from __future__ import annotations
