@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
+from radar_avoid_gym.argtypes import non_negative_int, positive_int
+
 
 #: The demo's default runs: (env id, scenario, law). Both fly to the goal on seed 0: the 2D
 #: forest of points with the random law (fig. 5, 20 of 20 seeds reach the goal) and the sparse
@@ -131,24 +133,8 @@ def _law(dim: int):
     return check
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {v}")
-    return v
 
 
 def _version() -> str:
@@ -164,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
     d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
-    d.add_argument("--seed", type=_seed, default=0, help="episode seed (default 0)")
+    d.add_argument("--seed", type=non_negative_int, default=0, help="episode seed (default 0)")
     d.add_argument("--law-2d", type=_law(2), default=DEMO_RUNS[0][2],
                    help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
     d.add_argument("--law-3d", type=_law(3), default=DEMO_RUNS[1][2],
@@ -176,9 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=_count, default=None, help="number of seeds per claim (default 20; --quick: 3)")
+    f.add_argument("--seeds", type=positive_int, default=None, help="number of seeds per claim (default 20; --quick: 3)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
-    f.add_argument("--workers", type=_count, default=None, help="worker processes (default: CPU count, at most 8)")
+    f.add_argument("--workers", type=positive_int, default=None, help="worker processes (default: CPU count, at most 8)")
     f.add_argument("--cache", default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (

@@ -55,6 +55,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
+from radar_avoid_gym.argtypes import positive_int
+
 BENCH_SEED_BASE = 2_000_000
 #: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
 DENSE_DENSITY = 0.08
@@ -754,8 +756,8 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--full", action="store_true", help="the full suite (more densities and seeds; longer)")
     g.add_argument("--tiny", action="store_true", help="a tiny suite (tests)")
-    p.add_argument("--seeds", type=_positive_int, default=None, help="episodes per field (default: the suite's)")
-    p.add_argument("--workers", type=_positive_int, default=min(2, os.cpu_count() or 1),
+    p.add_argument("--seeds", type=positive_int, default=None, help="episodes per field (default: the suite's)")
+    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
                    help="worker processes (default: min(2, CPUs))")
     p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR", type=_run_arg,
                    help="also bench a training output folder under the name LABEL (repeatable)")
@@ -777,14 +779,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
 def _run_arg(text: str) -> tuple[str, str]:

@@ -56,6 +56,8 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import yaml
 
+from radar_avoid_gym.argtypes import integer, positive_int
+
 ALGOS = ("ppo", "sac", "td3", "recurrent-ppo")
 #: rl-zoo3's algorithm names (hyperparameter file stems).
 ZOO_NAMES = {"ppo": "ppo", "sac": "sac", "td3": "td3", "recurrent-ppo": "ppo_lstm"}
@@ -472,21 +474,8 @@ def train(
     return meta
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
 
 
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -500,13 +489,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", required=True, choices=ENV_IDS, metavar="ENV_ID", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
                    help="env kwargs, rl-zoo3 style (density:0.02 start:'[0,0]'); default: radar_avoid.yml's")
-    p.add_argument("--timesteps", type=_positive_int, default=None,
+    p.add_argument("--timesteps", type=positive_int, default=None,
                    help="the run's total env steps, also on --resume (default: the YAML's n_timesteps)")
-    p.add_argument("--seed", type=_int, default=0, help="training seed (envs seed+i; default 0)")
+    p.add_argument("--seed", type=integer, default=0, help="training seed (envs seed+i; default 0)")
     p.add_argument("--out", required=True, help="output folder (refused if it holds another run, see --force)")
-    p.add_argument("--n-envs", type=_positive_int, default=None, help="parallel envs (default: the YAML's)")
+    p.add_argument("--n-envs", type=positive_int, default=None, help="parallel envs (default: the YAML's)")
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
-    p.add_argument("--frame-stack", type=_int, default=0, help="stack N observations (memory; default 0 = off)")
+    p.add_argument("--frame-stack", type=integer, default=0, help="stack N observations (memory; default 0 = off)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
                    help="step the field density up by evaluation success (default: on unless --env-kwargs sets field)")
@@ -515,9 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")
     p.add_argument("--force", action="store_true",
                    help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
-    p.add_argument("--eval-freq", type=_positive_int, default=None, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
-    p.add_argument("--checkpoint-freq", type=_positive_int, default=None,
+    p.add_argument("--eval-freq", type=positive_int, default=None, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=positive_int, default=None, help="episodes per evaluation")
+    p.add_argument("--checkpoint-freq", type=positive_int, default=None,
                    help="env steps between checkpoints (default: 10%% of --timesteps)")
     p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
                    help="override YAML entries (values: numbers, lists, dicts, nn.<activation>, lin_<x>; never code)")
@@ -525,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
-    p.add_argument("-v", "--verbose", type=_int, default=1, help="SB3 verbosity (0, 1, 2; default 1)")
+    p.add_argument("-v", "--verbose", type=integer, default=1, help="SB3 verbosity (0, 1, 2; default 1)")
     # RLlib (optional, the ray extra): radar_avoid_gym.training.rllib_backend
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="sb3 (default) or rllib (RLlib's PPO)")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="rllib: local (default), auto or HOST:PORT")
