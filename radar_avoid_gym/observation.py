@@ -32,8 +32,33 @@ GOAL_DISTANCE_SCALE = 100.0
 ALTITUDE_SCALE = 100.0
 
 
+class ColumnLayout:
+    """Named column ranges of a flat vector whose ``fields`` are (name, width) pairs, in order.
+
+    Shared by the observation layout and the core's state buffer layout.
+    """
+
+    @property
+    def fields(self) -> tuple[tuple[str, int], ...]:
+        raise NotImplementedError
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        """``name -> slice`` of every field."""
+        out, i = {}, 0
+        for name, n in self.fields:
+            out[name] = slice(i, i + n)
+            i += n
+        return out
+
+    @property
+    def size(self) -> int:
+        """Total width (the sum of the field widths)."""
+        return sum(n for _, n in self.fields)
+
+
 @dataclass(frozen=True)
-class ObservationLayout:
+class ObservationLayout(ColumnLayout):
     """Named slices of the flat observation for a ``dim``-D env with ``bins`` radar bins."""
 
     dim: int
@@ -54,17 +79,6 @@ class ObservationLayout:
             f.append(("altitude", 1))
         return tuple(f)
 
-    @property
-    def slices(self) -> dict[str, slice]:
-        out, i = {}, 0
-        for name, n in self.fields:
-            out[name] = slice(i, i + n)
-            i += n
-        return out
-
-    @property
-    def size(self) -> int:
-        return sum(n for _, n in self.fields)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) float32 arrays of the observation Box."""

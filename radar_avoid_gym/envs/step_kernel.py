@@ -19,7 +19,7 @@ from numba import njit
 
 from ..geometry.compiled import clearance_row, scan_row_2d, swept_row
 from ..geometry.scan3d import scan_row_3d
-from ..observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE
+from ..observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE, ColumnLayout
 
 PARAM_NAMES = (
     "v_max", "a_max", "tau_v", "dt", "radius", "r_max", "half_angle", "min_speed",
@@ -34,7 +34,7 @@ MODE_PLACE = 1
 
 
 @dataclass(frozen=True)
-class StateLayout:
+class StateLayout(ColumnLayout):
     """Named column ranges of the state buffer of a ``dim``-D core with ``bins`` radar bins."""
 
     dim: int
@@ -50,17 +50,6 @@ class StateLayout:
             ("collision", 1), ("success", 1), ("action_invalid", 1), ("terminated", 1),
         )
 
-    @property
-    def slices(self) -> dict[str, slice]:
-        out, i = {}, 0
-        for name, n in self.fields:
-            out[name] = slice(i, i + n)
-            i += n
-        return out
-
-    @property
-    def size(self) -> int:
-        return sum(n for _, n in self.fields)
 
 
 @njit(cache=True)
