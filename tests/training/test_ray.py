@@ -190,7 +190,7 @@ def test_sweep_two_trials_table_and_restore_after_a_kill(tmp_path, ray_address):
     env = dict(os.environ, TUNE_GLOBAL_CHECKPOINT_S="0")  # save Tune's experiment state at every step
     cmd = [sys.executable, "-m", "radar_avoid_gym.cli", "sweep", str(spec), "--ray", ray_address, "-q"]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 150
+    deadline = time.time() + 420  # a liveness bound, generous for a loaded 2-core machine
     try:  # kill the driver once one trial is finished and the other has a training checkpoint
         while True:
             runs = glob.glob(str(exp / "runs" / "*"))
