@@ -321,21 +321,28 @@ def _cell_range(lo, hi, o, cs, n):
 
 
 @njit(cache=True)
+def _slot_window(slots, s, xlo, ylo, xhi, yhi):
+    """Where the grid items of slot ``s`` start (obstacle, cell and item bases), its cells per x
+    column, and the inclusive cell ranges the query box [xlo, xhi] x [ylo, yhi] visits (empty,
+    i1 < i0, for an empty slot or a box off the grid)."""
+    base, cb, ib, nyi = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3]), int(slots[s, 5])
+    if int(slots[s, 1]) == 0:
+        return base, cb, ib, nyi, 0, -1, 0, -1
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
+    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
+    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    return base, cb, ib, nyi, i0x, i1x, i0y, i1y
+
+
+@njit(cache=True)
 def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
     """Write into ``out`` the global ids of the obstacles of slot ``s`` whose x-y bounding box
     overlaps [xlo, xhi] x [ylo, yhi]; return their count. An obstacle filed under several of
     the visited cells appears once per cell (every query here takes a minimum, so repeats only
     cost time; :meth:`World.candidates` removes them). ``out`` must hold the slot's grid items."""
-    n_obs = int(slots[s, 1])
-    if n_obs == 0:
-        return 0
-    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
-    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
-    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
-    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    base, cb, ib, nyi, i0x, i1x, i0y, i1y = _slot_window(slots, s, xlo, ylo, xhi, yhi)
     if i1x < i0x or i1y < i0y:
         return 0
-    nyi = int(ny)
     m = 0
     for cx in range(i0x, i1x + 1):
         c0 = cb + cx * nyi
@@ -353,16 +360,10 @@ def box_candidates(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
 def box_candidates_unique(slots, cells, items, obs, s, xlo, ylo, xhi, yhi, out):
     """:func:`box_candidates` with each obstacle once: it is taken in the first visited cell it
     is filed under (for the costly exact 3D cone ranges)."""
-    n_obs = int(slots[s, 1])
-    if n_obs == 0:
-        return 0
-    base, cb, ib = int(slots[s, 0]), int(slots[s, 2]), int(slots[s, 3])
-    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
-    i0x, i1x = _cell_range(xlo, xhi, ox, cs, nx)
-    i0y, i1y = _cell_range(ylo, yhi, oy, cs, ny)
+    base, cb, ib, nyi, i0x, i1x, i0y, i1y = _slot_window(slots, s, xlo, ylo, xhi, yhi)
     if i1x < i0x or i1y < i0y:
         return 0
-    nyi = int(ny)
+    nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
     m = 0
     for cx in range(i0x, i1x + 1):
         for cy in range(i0y, i1y + 1):
