@@ -7,7 +7,8 @@ and its evaluation on the default suite).
 
 ``load_agent(name)`` returns an :class:`AgentPolicy` with SB3's ``predict``: it applies the
 observation stack of training (frame stack, then VecNormalize's observation statistics), the
-model, and, for shielded agents, the shield (eqs. 6-8) on the raw observation.
+model, for residual agents the law it corrects (:mod:`.residual`: ``sat(law(obs) + scale * action)``),
+and, for shielded agents, the shield (eqs. 6-8) on the raw observation.
 
 Batched use: ``predict`` takes (N, obs) arrays (one row per env of a vector env) as well as a
 single observation. Frame stacking keeps one stack per row; a row whose ``episode_start`` is
@@ -87,6 +88,7 @@ class AgentPolicy:
     """
 
     def __init__(self, model: Any, meta: dict, vecnormalize: Any = None) -> None:
+        from .residual import ResidualSpec
         from .shield import ShieldParams, layout_for
 
         self.model = model
@@ -100,11 +102,29 @@ class AgentPolicy:
         self.params = ShieldParams(**meta["shield_params"]) if meta.get("shield_params") else ShieldParams()
         self.layout = layout_for(self.dim, self.bins, self.params)
         self.shield = bool(meta.get("shield"))
+        self.residual = ResidualSpec.from_meta(meta.get("residual"))
+        self._combiner = self._make_combiner() if self.residual is not None else None
         self._stack: Optional[np.ndarray] = None
 
+    def _make_combiner(self):
+        import gymnasium as gym
+
+        import radar_avoid_gym  # noqa: F401  (registers the ids)
+
+        from .residual import ResidualCombiner
+
+        kw = {k: v for k, v in (self.meta.get("env_kwargs") or {}).items() if k != "field_mix"}
+        env = gym.make(self.meta["env_id"], **kw)
+        try:
+            return ResidualCombiner.for_env(self.residual, env, seed=int(self.meta.get("seed", 0)))
+        finally:
+            env.close()
+
     def reset(self, seed: Optional[int] = None) -> None:
-        """Forget the frame stacks (the next call starts new episodes)."""
+        """Forget the frame stacks and the residual law's state (the next call starts new episodes)."""
         self._stack = None
+        if self._combiner is not None:
+            self._combiner.reset()
 
     def _stacked(self, obs: np.ndarray, episode_start: Optional[np.ndarray]) -> np.ndarray:
         if self.frame_stack <= 1:
@@ -131,6 +151,8 @@ class AgentPolicy:
             act, _ = self.model.predict(x, deterministic=deterministic)
             state = None
         act = np.clip(np.asarray(act, dtype=np.float32).reshape(len(x), -1), -1.0, 1.0)
+        if self._combiner is not None:
+            act = self._combiner(raw, act, episode_start)
         if self.shield:
             from .shield import shield_actions
 

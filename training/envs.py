@@ -10,8 +10,9 @@
 * with ``native=False`` (``radar-avoid train --dummy``, a fallback for comparisons) SB3's
   ``DummyVecEnv`` over ``gymnasium.make`` -- rl-zoo3's path -- with :class:`CurriculumWrapper`.
 
-Then, in order: ``VecMonitor`` (logging ``is_success``), the shield (:mod:`.shield`),
-``VecFrameStack`` (memory), ``VecNormalize`` -- the same stack at training, evaluation and deployment.
+Then, in order: ``VecMonitor`` (logging ``is_success``), the shield (:mod:`.shield`), the residual
+law (:mod:`.residual`: the policy's action corrects a reactive law's), ``VecFrameStack`` (memory),
+``VecNormalize`` -- the same stack at training, evaluation and deployment.
 """
 
 from __future__ import annotations
@@ -96,6 +97,16 @@ def _field_mix(name: str):
     return _MIXES[name]
 
 
+def field_mix_state(env_kwargs: Optional[dict]) -> Optional[dict]:
+    """The stage and stage history of the run's :class:`~.curriculum.FieldMix` (None without one)."""
+    name = (env_kwargs or {}).get("field_mix")
+    if name is None:
+        return None
+    mix = _field_mix(str(name))
+    return {"name": str(name), "stage": mix.stage, "episodes": mix.episodes, "threshold": mix.threshold,
+            "window": mix.window, "history": list(mix.history)}
+
+
 def env_info(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
     """dim, bins and the shield constants of an env id with kwargs."""
     from .shield import ShieldParams
@@ -118,12 +129,14 @@ def make_vec(
     frame_stack: int = 0,
     curriculum: bool = False,
     native: bool = True,
+    residual: Any = None,
 ):
     """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` seeded ``seed, seed+1, ...`` (see module doc).
 
     Returns ``(venv, backend)`` where ``backend`` is ``"native"`` or ``"dummy"``. ``curriculum``
     only matters for the DummyVecEnv fallback (its wrapper); the native env always takes new
-    field options. VecNormalize is not applied here (see :func:`wrap_normalize`).
+    field options. ``residual``: a :class:`~.residual.ResidualSpec` (the policy's action is added to
+    that law's). VecNormalize is not applied here (see :func:`wrap_normalize`).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecMonitor
 
@@ -161,6 +174,10 @@ def make_vec(
         from .shield import make_vec_shield
 
         venv = make_vec_shield(venv, info["dim"], info["bins"], info["params"])
+    if residual is not None:
+        from .residual import make_vec_residual
+
+        venv = make_vec_residual(venv, residual, seed=seed)
     if frame_stack and frame_stack > 1:
         venv = VecFrameStack(venv, n_stack=int(frame_stack))
     return venv, backend

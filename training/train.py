@@ -187,6 +187,8 @@ def train(
     n_envs: Optional[int] = None,
     shield: bool = False,
     frame_stack: int = 0,
+    residual: Optional[str] = None,
+    residual_scale: float = 0.5,
     curriculum: Optional[bool] = None,
     resume: bool = False,
     force: bool = False,
@@ -218,6 +220,8 @@ def train(
     :param n_envs: parallel envs (default: the YAML's).
     :param shield: pass every command through the paper's eqs. 6-8 (:mod:`.shield`).
     :param frame_stack: stack this many observations (memory); 0/1 = off.
+    :param residual: a law name: the policy's action corrects that law's command (:mod:`.residual`),
+        with authority ``residual_scale`` (action units, in (0, 2]).
     :param curriculum: step field difficulty by eval success (default: on when the extras define one).
     :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, or the
         YAML's ``checkpoint_freq`` if smaller). SIGINT/SIGTERM also write a checkpoint, then stop.
@@ -238,12 +242,15 @@ def train(
 
     from . import checkpoints as ckp
     from .curriculum import Curriculum, CurriculumCallback
-    from .envs import make_vec, wrap_normalize
+    from .envs import field_mix_state, make_vec, wrap_normalize
     from .hyperparams_parser import parse_hyperparams, to_jsonable
     from .normstats import load_stats, save_stats
 
+    from .residual import ResidualSpec
+
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; allowed: {', '.join(ALGOS)}")
+    spec = ResidualSpec(residual, residual_scale) if residual is not None else None
     if env_id not in ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; allowed: {', '.join(ENV_IDS)}")
     for name, v in (("timesteps", timesteps), ("n_envs", n_envs), ("eval_freq", eval_freq),
@@ -267,6 +274,10 @@ def train(
     extras = load_extras(env_id)
     if env_kwargs is None:
         env_kwargs = dict(extras.get("env_kwargs") or {})
+    if spec is not None:
+        from .envs import env_info
+
+        spec.check_dim(env_info(env_id, env_kwargs)["dim"])
     n_envs = int(n_envs or hp.get("n_envs", 1))
     total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
     normalize = hp.get("normalize", False)
@@ -289,12 +300,14 @@ def train(
                 "shield": bool(shield), "frame_stack": frame_stack, "backend": "native" if native else "dummy",
                 "curriculum": cur_cfg if cur is not None else None,
                 "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
+    if spec is not None:  # only then, so that earlier runs keep their identity
+        identity["residual"] = spec.as_dict()
     ckp.check_identity(outp, identity, resume, force)
 
     venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
-                             curriculum=cur is not None, native=native)
+                             curriculum=cur is not None, native=native, residual=spec)
     eval_env, _ = make_vec(env_id, min(n_envs, eval_episodes), EVAL_SEED_OFFSET + seed, env_kwargs, shield=shield,
-                           frame_stack=frame_stack, curriculum=cur is not None, native=native)
+                           frame_stack=frame_stack, curriculum=cur is not None, native=native, residual=spec)
     venv = wrap_normalize(venv, normalize, training=True)
     if normalize:
         eval_env = wrap_normalize(eval_env, normalize, training=False)
@@ -455,10 +468,12 @@ def train(
         "backend": backend,
         "shield": bool(shield),
         "frame_stack": frame_stack,
+        "residual": spec.as_dict() if spec is not None else None,
         "normalize": bool(normalize),
         "checkpoint_freq": checkpoint_freq,
         "curriculum": {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
                        "history": cur_cb.history} if cur is not None else None,
+        "field_mix": field_mix_state(env_kwargs),
         "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in raw_hp.items()},
         "train_wall_s": session["wall_s"],
         "train_wall_s_total": float(sum(float(s.get("wall_s", 0.0)) for s in sessions)),
@@ -496,6 +511,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=positive_int, default=None, help="parallel envs (default: the YAML's)")
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
     p.add_argument("--frame-stack", type=integer, default=0, help="stack N observations (memory; default 0 = off)")
+    p.add_argument("--residual", default=None, metavar="LAW",
+                   help="residual agent: the policy's action corrects this law's command (e.g. turn)")
+    p.add_argument("--residual-scale", type=float, default=0.5,
+                   help="residual authority in action units (fractions of v_max), in (0, 2]; default 0.5")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
                    help="step the field density up by evaluation success (default: on unless --env-kwargs sets field)")
@@ -538,7 +557,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         hyper = parse_env_kwargs(a.hyperparams) if a.hyperparams else None
         meta = train(
             a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs,
-            n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, curriculum=a.curriculum, resume=a.resume,
+            n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, residual=a.residual,
+            residual_scale=a.residual_scale, curriculum=a.curriculum, resume=a.resume,
             force=a.force, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
             hyperparams=hyper, hyperparams_file=a.conf_file,
             progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard, native=not a.dummy, verbose=a.verbose,

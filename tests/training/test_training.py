@@ -290,3 +290,49 @@ def test_shipped_agents_load():
         obs, _ = env.reset(seed=3)
         a, _ = pol.predict(obs, episode_start=np.array([True]))
         assert a.shape == env.action_space.shape
+
+
+def test_shipped_agents_hold_what_reproduces_them():
+    """Each shipped agent's JSON: its command parses to the recorded settings, and it has a held-out evaluation."""
+    import shlex
+
+    names = agents.list_agents()
+    if not names:
+        pytest.skip("no shipped agents yet")
+    parser = train.build_parser()
+    for n in names:
+        meta = agents.agent_info(n)
+        argv = shlex.split(meta["command"])
+        assert argv[:2] == ["radar-avoid", "train"], n
+        a = parser.parse_args(argv[2:])
+        assert (a.algo, a.env, a.seed) == (meta["algo"], meta["env_id"], meta["seed"]), n
+        assert a.timesteps <= meta["timesteps"] < a.timesteps + 8192, n  # whole rollouts past the budget
+        assert bool(a.shield) == bool(meta["shield"]) and int(a.frame_stack) == int(meta["frame_stack"] or 0), n
+        if a.env_kwargs is not None:
+            assert train.parse_env_kwargs(a.env_kwargs) == meta["env_kwargs"], n
+        assert (a.residual or None) == ((meta.get("residual") or {}).get("law")), n
+        if a.residual:
+            assert a.residual_scale == meta["residual"]["scale"], n
+        assert meta["train_wall_s"] > 0 and meta["dim"] in (2, 3) and meta["model_file"] == f"{n}.zip", n
+        cells = meta.get("eval_heldout") or []
+        assert cells, n
+        for c in cells:
+            assert 0.0 <= c["success_lo"] <= c["success"] <= c["success_hi"] <= 1.0, (n, c)
+            assert c["field"] in {case.label for case in bench.suite("default")}, (n, c)
+
+
+def test_bench_reads_every_shipped_agent():
+    names = agents.list_agents()
+    if not names:
+        pytest.skip("no shipped agents yet")
+    listed = bench.policy_names(2, {}, include_laws=False) + bench.policy_names(3, {}, include_laws=False)
+    for n in names:
+        assert f"agent:{n}" in listed and f"memshield:{n}" in listed, n
+        meta = agents.agent_info(n)
+        case = next(c for c in bench.suite("default") if c.env_id == meta["env_id"])
+        for kind in ("agent", "memshield"):
+            pol = bench.build_policy(f"{kind}:{n}", case, {})
+            env = gym.make(case.env_id, **case.kwargs)
+            obs, _ = env.reset(seed=1)
+            a, _ = pol.predict(obs[None], episode_start=np.array([True]))
+            assert a.shape == (1,) + env.action_space.shape and np.all(np.isfinite(a)), (kind, n)
