@@ -189,7 +189,9 @@ class MemoryShield:
 
     **Guarantee** (what the property tests check): for every remembered point inside its margin,
     the output command has no component toward it (``v_out . n_i <= 0``, up to float32 rounding);
-    ``|v_out| <= |v_in|`` (a projection onto a cone through 0); and a command that already
+    ``|v_out| <= |v_in|`` (a projection onto a cone through 0); when the radar reports a return,
+    no more component along its axis than eqs. 6-8 let through (``v_out . e <= max(v_68 . e, 0)``:
+    the rescaling to the asked speed is cut back where it would undo eqs. 6-8); and a command that already
     satisfies every constraint passes unchanged (after eqs. 6-8). It never needs to stop the
     vehicle entirely when a feasible direction exists: 0 is the answer only when every
     direction closes in on some remembered point.
@@ -313,6 +315,7 @@ class MemoryShield:
             a = np.atleast_2d(np.asarray(actions, dtype=float)).reshape(obs.shape[0], self.dim)
             a = np.where(np.isfinite(a), a, 0.0)
             a = a / np.maximum(1.0, np.linalg.norm(a, axis=1, keepdims=True))
+        detected = obs[:, self.layout.slices["ranges"]].min(axis=1) < 1.0
         for i in np.flatnonzero(self._valid.any(axis=1)):
             n = self.constraints(i)
             if len(n):
@@ -320,6 +323,10 @@ class MemoryShield:
                 nw = np.linalg.norm(w)
                 if p.keep_speed and nw > 1e-6:  # slide along the constraints at the asked speed (still in the cone)
                     w = w * (np.linalg.norm(a[i]) / nw)
+                if detected[i]:  # never more toward the current return than eqs. 6-8 let through
+                    toward, allowed = float(w @ self._e[i]), max(float(a[i] @ self._e[i]), 0.0)
+                    if toward > allowed:
+                        w = w * (allowed / toward)
                 a[i] = w
         return a.astype(np.float32)
 

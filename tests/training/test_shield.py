@@ -95,6 +95,9 @@ def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin
                 inside.append(n)
                 assert out @ n <= TOL, (t, out @ n)  # no component toward it ...
                 assert out @ n <= max(0.0, n_in @ n) + TOL  # ... so never more than the policy asked
+        if r < 1.0:  # never more toward the current return than eqs. 6-8 let through (rescaling included)
+            a68 = shield_actions(o[None], n_in[None], lay, p)[0].astype(float) if basic else n_in
+            assert out @ e <= max(float(a68 @ e), 0.0) + TOL, (t, out @ e, a68 @ e)
         if not inside and r >= 1.0 or (not inside and not basic):  # nothing to avoid: the command passes unchanged
             np.testing.assert_allclose(out, n_in, atol=TOL)
 
