@@ -90,8 +90,10 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
          {"field": "forest", "density": 0.08}, {"field": "urban"}, {"field": "wall"}, {"field": "wall", "n_gaps": 2}],
     ],
     "wall2d": [
-        [{"field": "wall", "wall_length": 30.0}, {"field": "wall", "n_gaps": 2}],
-        [{"field": "wall", "wall_length": 50.0}, {"field": "wall", "wall_length": 30.0, "wall_shift": 10.0},
+        [{"field": "wall", "wall_length": 20.0}, {"field": "wall", "n_gaps": 2}],
+        [{"field": "wall", "wall_length": 35.0}, {"field": "wall", "wall_length": 30.0, "wall_shift": 10.0},
+         {"field": "wall", "n_gaps": 1}],
+        [{"field": "wall", "wall_length": 50.0}, {"field": "wall", "wall_length": 50.0, "wall_shift": 15.0},
          {"field": "wall", "n_gaps": 1}],
         [{"field": "wall"}, {"field": "wall", "wall_length": 60.0, "wall_shift": 20.0}, {"field": "wall", "n_gaps": 1}],
     ],
@@ -151,6 +153,19 @@ class FieldMix:
             self.history.append({"episodes": self.episodes, "success_rate": rate, "stage": self.stage})
             return True
         return False
+
+    def restore(self, state: dict) -> None:
+        """Continue from a saved :func:`~.envs.field_mix_state` (a resumed run): stage, episodes, history.
+
+        :raises ValueError: a stage outside this mix's stages.
+        """
+        stage = int(state.get("stage", 0))
+        if not 0 <= stage < len(self.stages):
+            raise ValueError(f"FieldMix: saved stage {stage} is not one of this mix's {len(self.stages)} stages")
+        self.stage = stage
+        self.episodes = int(state.get("episodes", 0))
+        self.history = [dict(h) for h in state.get("history") or []]
+        self._recent = []
 
     @classmethod
     def named(cls, name: str, **kw: Any) -> "FieldMix":

@@ -85,24 +85,22 @@ class FieldMixWrapper(gym.Wrapper):
         return obs, r, te, tr, info
 
 
-#: one FieldMix per (name, process): the train and evaluation envs of a run share the stage
-_MIXES: dict = {}
+def new_field_mix(env_kwargs: Optional[dict]) -> Any:
+    """A fresh :class:`~.curriculum.FieldMix` for ``env_kwargs["field_mix"]`` (None without one).
 
-
-def _field_mix(name: str):
+    A run makes one and passes it to :func:`make_vec` for its training and evaluation envs, which
+    then share the stage; two runs in one process never share one.
+    """
     from .curriculum import FieldMix
 
-    if name not in _MIXES:
-        _MIXES[name] = FieldMix.named(name)
-    return _MIXES[name]
-
-
-def field_mix_state(env_kwargs: Optional[dict]) -> Optional[dict]:
-    """The stage and stage history of the run's :class:`~.curriculum.FieldMix` (None without one)."""
     name = (env_kwargs or {}).get("field_mix")
-    if name is None:
+    return None if name is None else FieldMix.named(str(name))
+
+
+def field_mix_state(mix: Any, name: Optional[str]) -> Optional[dict]:
+    """The stage and stage history of a run's :class:`~.curriculum.FieldMix` (None without one)."""
+    if mix is None:
         return None
-    mix = _field_mix(str(name))
     return {"name": str(name), "stage": mix.stage, "episodes": mix.episodes, "threshold": mix.threshold,
             "window": mix.window, "history": list(mix.history)}
 
@@ -130,13 +128,16 @@ def make_vec(
     curriculum: bool = False,
     native: bool = True,
     residual: Any = None,
+    field_mix: Any = None,
 ):
     """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` seeded ``seed, seed+1, ...`` (see module doc).
 
     Returns ``(venv, backend)`` where ``backend`` is ``"native"`` or ``"dummy"``. ``curriculum``
     only matters for the DummyVecEnv fallback (its wrapper); the native env always takes new
     field options. ``residual``: a :class:`~.residual.ResidualSpec` (the policy's action is added to
-    that law's). VecNormalize is not applied here (see :func:`wrap_normalize`).
+    that law's). ``field_mix``: the :class:`~.curriculum.FieldMix` to draw from when ``env_kwargs``
+    names one (default: a new one, :func:`new_field_mix`). VecNormalize is not applied here (see
+    :func:`wrap_normalize`).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecMonitor
 
@@ -145,7 +146,7 @@ def make_vec(
     mix_name = env_kwargs.pop("field_mix", None)
     if mix_name is not None:  # a distribution of fields (``FIELD_MIXES``): gymnasium envs, one wrapper each
         native = False
-        mix = _field_mix(str(mix_name))
+        mix = field_mix if field_mix is not None else new_field_mix({"field_mix": mix_name})
     if native:
         from radar_avoid_gym.sb3 import make_sb3_vec_env
 

@@ -242,7 +242,7 @@ def train(
 
     from . import checkpoints as ckp
     from .curriculum import Curriculum, CurriculumCallback
-    from .envs import field_mix_state, make_vec, wrap_normalize
+    from .envs import field_mix_state, make_vec, new_field_mix, wrap_normalize
     from .hyperparams_parser import parse_hyperparams, to_jsonable
     from .normstats import load_stats, save_stats
 
@@ -304,10 +304,12 @@ def train(
         identity["residual"] = spec.as_dict()
     ckp.check_identity(outp, identity, resume, force)
 
+    mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
     venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
-                             curriculum=cur is not None, native=native, residual=spec)
+                             curriculum=cur is not None, native=native, residual=spec, field_mix=mix)
     eval_env, _ = make_vec(env_id, min(n_envs, eval_episodes), EVAL_SEED_OFFSET + seed, env_kwargs, shield=shield,
-                           frame_stack=frame_stack, curriculum=cur is not None, native=native, residual=spec)
+                           frame_stack=frame_stack, curriculum=cur is not None, native=native, residual=spec,
+                           field_mix=mix)
     venv = wrap_normalize(venv, normalize, training=True)
     if normalize:
         eval_env = wrap_normalize(eval_env, normalize, training=False)
@@ -342,6 +344,8 @@ def train(
         model.set_random_seed(seed + done)  # a resumed run is reproducible from its checkpoint
         if cur is not None and record.get("curriculum"):
             cur.stage = int(record["curriculum"].get("stage", 0))
+        if mix is not None and record.get("field_mix"):
+            mix.restore(record["field_mix"])
         log(f"resuming at {done:,} of {total:,} steps" if done < total else
             f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
     else:
@@ -379,7 +383,8 @@ def train(
     def checkpoint() -> None:
         ckp.save_checkpoint(outp, model, vn, {"evaluations": eval_cb.history(),
                                               "best_mean_reward": float(eval_cb.best_mean_reward),
-                                              "curriculum": curriculum_state()})
+                                              "curriculum": curriculum_state(),
+                                              "field_mix": field_mix_state(mix, env_kwargs.get("field_mix"))})
         heartbeat()
 
     stop: dict = {"signal": None}
@@ -473,7 +478,7 @@ def train(
         "checkpoint_freq": checkpoint_freq,
         "curriculum": {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
                        "history": cur_cb.history} if cur is not None else None,
-        "field_mix": field_mix_state(env_kwargs),
+        "field_mix": field_mix_state(mix, env_kwargs.get("field_mix")),
         "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in raw_hp.items()},
         "train_wall_s": session["wall_s"],
         "train_wall_s_total": float(sum(float(s.get("wall_s", 0.0)) for s in sessions)),
