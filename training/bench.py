@@ -556,6 +556,13 @@ def mark_best(summary: list[dict]) -> list[dict]:
     return rows + extra
 
 
+def _best_learned(learned: list[dict], law_collision: float) -> dict:
+    """The learned/shielded row that answers the target: the most successful among those that collide
+    no more than the best law (then fewest collisions), or, when none does, the most successful."""
+    safe = [s for s in learned if s["collision"] <= law_collision + 1e-12]
+    return max(safe or learned, key=_rank)
+
+
 def targets(summary: list[dict]) -> list[dict]:
     """Issue 12's target per field: the best learned/shielded policy against the best law at any setting.
 
@@ -569,7 +576,8 @@ def targets(summary: list[dict]) -> list[dict]:
         learned = [s for s in rows if not s["policy"].startswith("law:")]
         if not laws or not learned:
             continue
-        bl, ba = max(laws, key=_rank), max(learned, key=_rank)
+        bl = max(laws, key=_rank)
+        ba = _best_learned(learned, bl["collision"])
         need = 0.10 if bl["success"] < 0.9 else 0.0
         met = ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
         out.append({"field": fld, "best_law": bl["policy"], "law_success": bl["success"], "law_lo": bl["success_lo"],
@@ -588,7 +596,7 @@ def aim_check(summary: list[dict]) -> Optional[dict]:
     if not laws or not learned:
         return None
     bl = max(laws, key=lambda s: (s["success"], -s["collision"]))
-    ba = max(learned, key=lambda s: (s["success"], -s["collision"]))
+    ba = _best_learned(learned, bl["collision"])
     gap = 100 * (ba["success"] - bl["success"])
     return {"best_law": bl["policy"], "best_law_success": bl["success"], "best_law_collision": bl["collision"],
             "best_learned": ba["policy"], "best_learned_success": ba["success"],

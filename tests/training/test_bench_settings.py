@@ -55,7 +55,7 @@ def test_mark_best_rows_and_marks():
 
 
 def test_tiny_bench_reads_the_new_cells(tmp_path):
-    res = bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, only=["law:turn", "memshield:ppo-2d"],
+    res = bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, only=["law:turn", "memshield:ppo-mix-2d"],
                       fields=["forest"], verbose=False)
     pols = {r["policy"] for r in res["summary"]}
     assert {"law:turn", "law:turn@dt=0.01", "law:turn@best"} <= pols
@@ -84,5 +84,12 @@ def test_targets_per_field():
     assert t["f"]["best_law"] == "law:safe@dt=0.01" and t["f"]["needed_points"] == 10 and t["f"]["met"]
     assert not t["g"]["met"]  # as good, but more collisions
     assert t["h"]["met"] and t["h"]["best_learned"] == "memshield:a"
+    # the answer is the most successful policy within the law's collision rate, not the most successful overall
+    krows = mark_best([_row("k", "law:safe", 0.2, 0.0), _row("k", "agent:a", 0.9, 0.05),
+                       _row("k", "memshield:a", 0.6, 0.0), _row("k", "memshield:b", 0.4, 0.0)])
+    (tk,) = bench.targets(krows)
+    assert tk["met"] and tk["best_learned"] == "memshield:a" and tk["gap_points"] == pytest.approx(40)
+    aim = bench.aim_check([dict(r, field=bench.DENSE_FOREST) for r in krows])
+    assert aim["met"] and aim["best_learned"] == "memshield:a"
     md = bench.markdown(rows, None, "tiny", 0.0, 1, [Case("f", "RadarAvoid2D-v0", seeds=10)])
     assert "**Targets per field**" in md and "| g | law:turn |" in md and "| NO |" in md
