@@ -1,4 +1,4 @@
-"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``, ``sweep``.
+"""The ``radar-avoid`` command line: ``demo``, ``figures``, ``perf``, ``train``, ``bench``, ``sweep``, ``ablation``.
 
 Each subcommand imports what it needs lazily, so ``radar-avoid --help`` is instant
 and the core package keeps its small dependency set.
@@ -172,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("train", "radar_avoid_gym.training.train", "train an SB3 agent"),
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
         ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
+        ("ablation", "radar_avoid_gym.training.ablation",
+         "train and evaluate algorithm / memory / shield variants at equal budgets (issue 12's table)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)
@@ -181,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if argv and argv[0] in ("perf", "train", "bench", "sweep"):
+    if argv and argv[0] in ("perf", "train", "bench", "sweep", "ablation"):
         args, rest = parser.parse_known_args(argv[:1])
         return _delegate(args.module, argv[1:])
     args = parser.parse_args(argv)
