@@ -349,6 +349,21 @@ def _write_results(outp: Path, runs: list[Run], records: dict, cells: dict, case
 
 
 # ----------------------------------------------------------------------------------- run
+def plan(fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str]] = None,
+         timesteps: int = DEFAULT_TIMESTEPS, episodes: int = DEFAULT_EPISODES, seed: int = SEED,
+         suite_kind: str = "default", table: Optional[dict] = None) -> tuple[list, list[Run]]:
+    """The fields and the runs (field-major, in variant order) of an ablation.
+
+    :raises ValueError: bad input, named by its parameter.
+    """
+    for name, v in (("--timesteps", timesteps), ("--episodes", episodes)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    cases = select_cases(fields, episodes, suite_kind)
+    chosen = select_variants(variants, table)
+    return cases, [make_run(v, args, c, timesteps, seed) for c in cases for v, args in chosen.items()]
+
+
 def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str]] = None,
              timesteps: int = DEFAULT_TIMESTEPS, episodes: int = DEFAULT_EPISODES, fresh: bool = False,
              seed: int = SEED, threads: int = 1, suite_kind: str = "default", verbose: bool = True,
@@ -366,12 +381,9 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
 
     from .bench import cell_path, load_cell, run_cell
 
-    for name, v in (("--timesteps", timesteps), ("--episodes", episodes), ("--threads", threads)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    cases = select_cases(fields, episodes, suite_kind)
-    chosen = select_variants(variants, table)
-    runs = [make_run(v, args, c, timesteps, seed) for c in cases for v, args in chosen.items()]
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"--threads must be a positive integer, got {threads!r}")
+    cases, runs = plan(fields, variants, timesteps, episodes, seed, suite_kind, table)
     outp = Path(out)
     for sub in (outp, outp / RUNS_DIR, outp / CELLS_DIR):
         check_writable(sub, "ablation --out")
