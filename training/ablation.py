@@ -92,6 +92,14 @@ class Run:
         return outp / RUNS_DIR / f"{self.name}.json"
 
 
+class Interrupted(RuntimeError):
+    """Training stopped by SIGINT/SIGTERM (its checkpoint is saved; a rerun continues): ``code`` = 128 + signal."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
 def _arg_error(msg: str) -> None:
     raise ValueError(msg)
 
@@ -255,8 +263,8 @@ def train_run(run: Run, outp: Path, fresh: bool = False, log: Any = print) -> di
         if rc == 0:
             break
         if isinstance(rc, int) and rc > 128:  # stopped by a signal, checkpoint saved
-            raise RuntimeError(f"training {run.variant} on {run.case.label} stopped by signal {rc - 128}; "
-                               "rerun to continue from its checkpoint")
+            raise Interrupted(f"training {run.variant} on {run.case.label} stopped by signal {rc - 128}; "
+                              "rerun the same command to continue from its checkpoint", rc)
     if rc != 0:
         raise RuntimeError(f"training {run.variant} on {run.case.label} failed (exit {rc}); see the messages above")
     meta = json.loads((d / "train_meta.json").read_text())
@@ -470,6 +478,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         ablation(a.out, a.fields, a.variants, a.timesteps, a.episodes, fresh=a.fresh, threads=a.threads,
                  verbose=not a.quiet)
+    except Interrupted as e:
+        print(f"{parser.prog}: {e}", file=sys.stderr)
+        return e.code
     except (ValueError, OSError, RuntimeError) as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
     return 0

@@ -146,3 +146,14 @@ def test_the_cli_subcommand_gives_one_line_errors(tmp_path, capsys, argv, needle
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert needle in err[-1] and "Traceback" not in "\n".join(err)
+
+
+def test_help_names_every_option_and_every_variant():
+    parser = abl.build_parser()
+    text = parser.format_help()
+    assert "``" not in text and ":mod:" not in text
+    for action in parser._actions:  # noqa: SLF001
+        if action.dest != "help":
+            assert action.help and action.help.strip(), action.dest
+    for v in abl.VARIANTS:
+        assert v in text
