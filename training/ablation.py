@@ -9,9 +9,8 @@ bench's held-out seeds (from :data:`~.bench.BENCH_SEED_BASE`), through the bench
 ``agent`` in the table) and through the memory shield at run time (``memshield-run:``,
 ``memshield``). Success comes with its 95% Wilson interval (:func:`~.bench.summarize_cell`).
 
-Adding a row is one line of :data:`VARIANTS` (e.g. ``"residual": "--algo ppo --frame-stack 4
---residual turn"`` once ``train`` takes ``--residual``); the columns algo / memory / train shield
-are read from the parsed arguments.
+Adding a row is one line of :data:`VARIANTS` (e.g. ``"residual-turn": "--algo ppo --frame-stack 4
+--residual turn"``); the columns algo / memory / train shield are read from the parsed arguments.
 
 Output folder ``--out`` (default ``ablation-out/``)::
 
@@ -56,6 +55,8 @@ VARIANTS: dict[str, str] = {
     "ppo-fs4": "--algo ppo --frame-stack 4",
     "sac-fs4": "--algo sac --frame-stack 4",
     "recurrent-ppo": "--algo recurrent-ppo",
+    "ppo-fs4-shield": "--algo ppo --frame-stack 4 --shield",
+    "residual-turn": "--algo ppo --frame-stack 4 --residual turn",
 }
 #: the fields of the table: labels of :func:`~.bench.suite` ``("default")``
 FIELDS = ("forest-dense", "village-3D")
