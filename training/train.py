@@ -222,7 +222,9 @@ def train(
     :param frame_stack: stack this many observations (memory); 0/1 = off.
     :param residual: a law name: the policy's action corrects that law's command (:mod:`.residual`),
         with authority ``residual_scale`` (action units, in (0, 2]).
-    :param curriculum: step field difficulty by eval success (default: on when the extras define one).
+    :param curriculum: step field difficulty by eval success (default: on when the extras define one
+        and ``env_kwargs`` set neither the field, a field mix, nor an option the stages set, such as
+        ``density``; asked for with such an option, a ``ValueError``).
     :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, or the
         YAML's ``checkpoint_freq`` if smaller). SIGINT/SIGTERM also write a checkpoint, then stop.
     :param hyperparams: overrides of the YAML entry (model kwargs or rl-zoo3 keys), parsed by the
@@ -288,8 +290,12 @@ def train(
         shield = True
     frame_stack = int(frame_stack or hp.get("frame_stack", 0) or 0)
     cur_cfg = extras.get("curriculum")
-    if curriculum is None:  # on by default, unless the field was overridden (its options may differ)
-        curriculum = bool(cur_cfg) and "field" not in env_kwargs
+    staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
+    if curriculum is None:  # on by default, unless the field or an option the stages set was given
+        curriculum = bool(cur_cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
+    elif curriculum and staged:
+        raise ValueError(f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
+                         "or train without the curriculum (--no-curriculum)")
     cur = Curriculum.from_config(cur_cfg) if curriculum else None
     if curriculum and cur is None:
         raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
@@ -522,7 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="residual authority in action units (fractions of v_max), in (0, 2]; default 0.5")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
-                   help="step the field density up by evaluation success (default: on unless --env-kwargs sets field)")
+                   help="step the field density up by evaluation success (default: on unless --env-kwargs sets field, field_mix or density)")
     g.add_argument("--no-curriculum", dest="curriculum", action="store_false", help="no curriculum")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")

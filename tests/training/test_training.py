@@ -336,3 +336,16 @@ def test_bench_reads_every_shipped_agent():
             obs, _ = env.reset(seed=1)
             a, _ = pol.predict(obs[None], episode_start=np.array([True]))
             assert a.shape == (1,) + env.action_space.shape and np.all(np.isfinite(a)), (kind, n)
+
+
+def test_a_given_density_turns_the_default_curriculum_off(tmp_path):
+    """--env-kwargs density:0.08 trains at 0.08 (the curriculum would set its own densities); asking for both is an error."""
+    common = dict(timesteps=64, seed=0, n_envs=2, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+                  progress_bar=False, tensorboard=False, eval_freq=64, eval_episodes=2)
+    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "a"), env_kwargs={"density": 0.08}, **common)
+    assert meta["curriculum"] is None and meta["env_kwargs"] == {"density": 0.08}
+    with pytest.raises(ValueError, match="density"):
+        train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "b"), env_kwargs={"density": 0.08}, curriculum=True,
+                    **common)
+    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "c"), env_kwargs={"jitter": 5.0}, **common)
+    assert meta["curriculum"] is not None  # other kwargs keep the default curriculum
