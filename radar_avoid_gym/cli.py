@@ -145,7 +145,7 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
-                                "train, bench (radar-avoid COMMAND --help for each).")
+                                "train, bench, sweep, ablation (radar-avoid COMMAND --help for each).")
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
         ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
         ("ablation", "radar_avoid_gym.training.ablation",
-         "train and evaluate algorithm / memory / shield variants at equal budgets (issue 12's table)"),
+         "train and evaluate algorithm / memory / shield variants at equal budgets (the README's ablation table)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)

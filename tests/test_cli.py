@@ -60,12 +60,12 @@ def test_bad_input_is_a_one_line_error(argv, needle, capsys, tmp_path, monkeypat
 
 def _parsers():
     from radar_avoid_gym import perf
-    from radar_avoid_gym.training import agents, bench, normstats, train
+    from radar_avoid_gym.training import ablation, agents, bench, normstats, sweep, train
 
     top = build_parser()
     subs = top._subparsers._group_actions[0].choices  # noqa: SLF001
     out = {"radar-avoid": top, "demo": subs["demo"], "figures": subs["figures"], "train": train.build_parser(),
-           "bench": bench.build_parser()}
+           "bench": bench.build_parser(), "ablation": ablation.build_parser(), "sweep": sweep.build_parser()}
     for name, mod in (("perf", perf), ("ship", agents), ("normstats", normstats)):
         import argparse
 
