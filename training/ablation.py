@@ -167,27 +167,27 @@ def select_cases(fields: Optional[Sequence[str]], episodes: int, suite_kind: str
     from .bench import suite
 
     cases = {c.label: c for c in suite(suite_kind)}
-    fields = list(FIELDS if fields is None else fields)
-    if not fields:
-        raise ValueError("--fields: give at least one field label (or leave the option out)")
-    for f in fields:
-        if f not in cases:
-            raise ValueError(f"--fields: {f!r} is no field of the {suite_kind} bench suite; fields: {', '.join(cases)}")
-    if len(set(fields)) != len(fields):
-        raise ValueError(f"--fields: a field is named twice: {' '.join(fields)}")
+    fields = _check_names("--fields", FIELDS if fields is None else fields, cases,
+                          f"field label of the {suite_kind} bench suite")
     return [dataclasses.replace(cases[f], seeds=episodes) for f in fields]
+
+
+def _check_names(option: str, names: Sequence[str], known: Any, what: str) -> list[str]:
+    """``names`` as a list if it is non-empty, every name is in ``known`` and none repeats; else a ``ValueError``."""
+    names = list(names)
+    if not names:
+        raise ValueError(f"{option}: give at least one {what} (or leave the option out)")
+    for n in names:
+        if n not in known:
+            raise ValueError(f"{option}: {n!r} is no {what}; known: {', '.join(known)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"{option}: a name is given twice: {' '.join(names)}")
+    return names
 
 
 def select_variants(variants: Optional[Sequence[str]], table: Optional[dict] = None) -> dict[str, str]:
     table = VARIANTS if table is None else table
-    names = list(table if variants is None else variants)
-    if not names:
-        raise ValueError("--variants: give at least one variant (or leave the option out)")
-    for v in names:
-        if v not in table:
-            raise ValueError(f"--variants: unknown variant {v!r}; variants: {', '.join(table)}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"--variants: a variant is named twice: {' '.join(names)}")
+    names = _check_names("--variants", table if variants is None else variants, table, "variant")
     return {v: table[v] for v in names}
 
 

@@ -119,7 +119,7 @@ def test_a_rerun_trains_and_evaluates_nothing(first, monkeypatch):
 
 
 @pytest.mark.parametrize("kw, needle", [
-    ({"variants": ["nope"]}, "--variants: unknown variant 'nope'"),
+    ({"variants": ["nope"]}, "--variants: 'nope' is no variant"),
     ({"fields": ["nope"]}, "--fields: 'nope' is no field"),
     ({"timesteps": 0}, "--timesteps must be a positive integer"),
     ({"episodes": 0}, "--episodes must be a positive integer"),
@@ -134,7 +134,7 @@ def test_bad_input_names_the_parameter(tmp_path, kw, needle):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--variants", "nope"], "--variants: unknown variant 'nope'"),
+    (["--variants", "nope"], "--variants: 'nope' is no variant"),
     (["--fields", "forest"], "--fields: 'forest' is no field"),
     (["--timesteps", "0"], "--timesteps: expected a positive integer"),
 ])
