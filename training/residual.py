@@ -130,30 +130,9 @@ def make_vec_residual(venv, spec: ResidualSpec, seed: int = 0):
 
     ``venv`` must yield raw (un-normalised, un-stacked) observations; the action space is unchanged.
     """
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    from .vecwrap import observed_action_wrapper
 
     combiner = ResidualCombiner.for_env(spec, venv, seed=seed)
-
-    class VecResidual(VecEnvWrapper):
-        def __init__(self, v):
-            super().__init__(v)
-            self.combiner = combiner
-            self._obs = None
-            self._starts = None
-
-        def reset(self):
-            self._obs = self.venv.reset()
-            self._starts = np.ones(self.num_envs, dtype=bool)
-            self.combiner.reset()
-            return self._obs
-
-        def step_async(self, actions):
-            self.venv.step_async(self.combiner(self._obs, actions, self._starts))
-
-        def step_wait(self):
-            obs, r, d, infos = self.venv.step_wait()
-            self._obs = obs
-            self._starts = np.asarray(d, dtype=bool).copy()
-            return obs, r, d, infos
-
-    return VecResidual(venv)
+    wrapped = observed_action_wrapper(venv, combiner, on_reset=combiner.reset)
+    wrapped.combiner = combiner
+    return wrapped

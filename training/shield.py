@@ -368,35 +368,15 @@ def make_vec_shield(venv, dim: int, bins: int, params: ShieldParams, memory: boo
 
     ``memory=True``: a :class:`MemoryShield` (a row is cleared after its episode ends).
     """
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    from .vecwrap import observed_action_wrapper
 
     layout = layout_for(dim, bins, params)
     mem = MemoryShield(dim, bins, params) if memory else None
 
-    class VecShield(VecEnvWrapper):
-        def __init__(self, v):
-            super().__init__(v)
-            self._obs = None
-            self._starts = None
+    def transform(obs, actions, starts):
+        return mem(obs, actions, starts) if mem is not None else shield_actions(obs, actions, layout, params)
 
-        def reset(self):
-            self._obs = self.venv.reset()
-            self._starts = np.ones(self.num_envs, dtype=bool)
-            return self._obs
-
-        def step_async(self, actions):
-            if mem is not None:
-                self.venv.step_async(mem(self._obs, actions, self._starts))
-            else:
-                self.venv.step_async(shield_actions(self._obs, actions, layout, params))
-
-        def step_wait(self):
-            obs, r, d, infos = self.venv.step_wait()
-            self._obs = obs
-            self._starts = np.asarray(d, dtype=bool).copy()
-            return obs, r, d, infos
-
-    return VecShield(venv)
+    return observed_action_wrapper(venv, transform)
 
 
 class ShieldedPolicy:
