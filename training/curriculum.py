@@ -97,17 +97,6 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
          {"field": "wall", "n_gaps": 1}],
         [{"field": "wall"}, {"field": "wall", "wall_length": 60.0, "wall_shift": 20.0}, {"field": "wall", "n_gaps": 1}],
     ],
-    "suite2d-wall": [
-        [{"field": "forest", "density": 0.01}, {"field": "forest", "density": 0.02}, {"field": "wall", "wall_length": 20.0}],
-        [{"field": "forest", "density": 0.02}, {"field": "forest", "density": 0.04}, {"field": "urban"},
-         {"field": "wall", "wall_length": 35.0}, {"field": "wall", "n_gaps": 2}],
-        [{"field": "forest", "density": 0.04}, {"field": "forest", "density": 0.06}, {"field": "urban"},
-         {"field": "wall", "wall_length": 50.0}, {"field": "wall", "wall_length": 50.0, "wall_shift": 15.0},
-         {"field": "wall", "n_gaps": 1}],
-        [{"field": "forest", "density": 0.04}, {"field": "forest", "density": 0.06}, {"field": "forest", "density": 0.08},
-         {"field": "urban"}, {"field": "wall"}, {"field": "wall", "wall_length": 60.0, "wall_shift": 20.0},
-         {"field": "wall", "n_gaps": 1}],
-    ],
     "suite3d": [
         [{"field": "mixed", "density": 0.5}, {"field": "mixed", "density": 1.0}, {"field": "village"}],
         [{"field": "mixed", "density": 1.0}, {"field": "mixed", "density": 2.0}, {"field": "village"},
