@@ -18,7 +18,7 @@ RLModule alone is the policy.
 Hyperparameters: ``hyperparams/rllib_ppo.yml`` (keyed by env id; mirrors SB3's ``ppo.yml``),
 overridden by ``--hyperparams key:value``; an unknown key is an error. Training env kwargs default
 to ``radar_avoid.yml``'s, as for SB3. Not supported with this backend (an error): the shield in
-training, frame stacking, the curriculum, SAC/TD3/recurrent PPO.
+training, frame stacking, the curriculum, a residual law, SAC/TD3/recurrent PPO.
 
 Output folder ``--out``::
 
@@ -489,7 +489,8 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
     from .train import parse_env_kwargs
 
     unsupported = [flag for flag, on in (("--shield", a.shield), ("--frame-stack", a.frame_stack > 1),
-                                         ("--curriculum", a.curriculum), ("--dummy", a.dummy)) if on]
+                                         ("--curriculum", a.curriculum), ("--dummy", a.dummy),
+                                         ("--residual", a.residual is not None)) if on]
     if unsupported:
         print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
         return 2

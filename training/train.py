@@ -247,7 +247,6 @@ def train(
     from .envs import field_mix_state, make_vec, new_field_mix, wrap_normalize
     from .hyperparams_parser import parse_hyperparams, to_jsonable
     from .normstats import load_stats, save_stats
-
     from .residual import ResidualSpec
 
     if algo not in ALGOS:

@@ -138,3 +138,9 @@ def test_cli_residual_flag_is_validated(tmp_path, capsys):
                     "--timesteps", "64"])
     assert e.value.code == 2
     assert "climb" in capsys.readouterr().err
+
+
+def test_rllib_backend_refuses_a_residual(tmp_path, capsys):
+    rc = train.main(["--algo", "ppo", "--env", "RadarAvoid3D-v0", "--out", str(tmp_path / "x"), "--backend", "rllib",
+                     "--residual", "turn", "--timesteps", "64"])
+    assert rc == 2 and "--residual not supported with --backend rllib" in capsys.readouterr().err
