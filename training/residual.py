@@ -11,7 +11,8 @@ and ``sat`` scales the sum down to norm 1 when it is longer (the env's own actio
 env sees the same command). This is residual policy learning (Silver et al. 2018; Johannink et
 al. 2019): SB3 initialises the action head with gain 0.01, so a fresh policy outputs ``r ~ 0``
 and training starts from the law's behaviour instead of from random flight; the learned part only
-has to find where the law is wrong.
+has to find where the law is wrong. A residual action outside ``[-1, 1]`` is clipped to it, a NaN
+entry counts as 0 (so a broken policy output leaves the law's command).
 
 The law keeps its recurrent state (``safe``, ``climb``, ``combined``) per row and restarts it with
 each episode; its random generator (``random``) is seeded. The combination happens below the
@@ -79,7 +80,7 @@ class ResidualSpec:
 
 
 def saturate_rows(a: np.ndarray, limit: float = 1.0) -> np.ndarray:
-    """Rows of ``a`` scaled down to norm ``limit`` where longer (direction kept); NaN rows become 0."""
+    """Rows of ``a`` scaled down to norm ``limit`` where longer (direction kept); NaN and infinite entries become 0."""
     a = np.nan_to_num(np.asarray(a, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     n = np.linalg.norm(a, axis=1, keepdims=True)
     return np.where(n > limit, a * (limit / np.where(n > 0, n, 1.0)), a)
