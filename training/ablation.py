@@ -289,10 +289,6 @@ def _torch_threads() -> Optional[int]:
 
 
 # ----------------------------------------------------------------------------------- table
-def _pct(v: float) -> str:
-    return "-" if isinstance(v, float) and math.isnan(v) else f"{100 * v:.0f}%"
-
-
 def machine_note(threads: int) -> str:
     return (f"{os.cpu_count()} CPU cores ({platform.machine()}), one training process at a time, "
             f"torch {threads} thread(s)")
@@ -320,6 +316,7 @@ def summarize(runs: list[Run], records: dict[str, dict], cells: dict[tuple, dict
 def markdown(rows: list[dict], cases: list, timesteps: int, seed: int, episodes: int, note: str,
              done: int, total: int) -> str:
     from .bench import BENCH_SEED_BASE
+    from .bench import _fmt as fmt
 
     fields = "; ".join(f"{c.label} = {c.env_id} {json.dumps(c.kwargs)}" for c in cases)
     lines = [f"Budget {timesteps:,} env steps per run (training seed {seed}, each field alone, no curriculum; "
@@ -331,10 +328,10 @@ def markdown(rows: list[dict], cases: list, timesteps: int, seed: int, episodes:
     lines += ["| field | variant | algo | memory | shield | n | success [95% CI] | collision | timeout | "
               "train wall s | n_envs |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in rows:
-        wall = "-" if isinstance(s["train_wall_s"], float) and math.isnan(s["train_wall_s"]) else f"{s['train_wall_s']:.0f}"
         lines.append(f"| {s['field']} | {s['variant']} | {s['algo']} | {s['memory']} | {s['shield']} | {s['episodes']} | "
-                     f"{_pct(s['success'])} [{_pct(s['success_lo'])}, {_pct(s['success_hi'])}] | {_pct(s['collision'])} | "
-                     f"{_pct(s['timeout'])} | {wall} | {s['n_envs'] if s['n_envs'] is not None else '-'} |")
+                     f"{fmt(s['success'], True)} [{fmt(s['success_lo'], True)}, {fmt(s['success_hi'], True)}] | "
+                     f"{fmt(s['collision'], True)} | {fmt(s['timeout'], True)} | {fmt(s['train_wall_s'], nd=0)} | "
+                     f"{s['n_envs'] if s['n_envs'] is not None else '-'} |")
     lines.append("")
     return "\n".join(lines)
 

@@ -111,10 +111,10 @@ class AgentPolicy:
 
         import radar_avoid_gym  # noqa: F401  (registers the ids)
 
+        from .envs import gym_kwargs
         from .residual import ResidualCombiner
 
-        kw = {k: v for k, v in (self.meta.get("env_kwargs") or {}).items() if k != "field_mix"}
-        env = gym.make(self.meta["env_id"], **kw)
+        env = gym.make(self.meta["env_id"], **gym_kwargs(self.meta.get("env_kwargs")))
         try:
             return ResidualCombiner.for_env(self.residual, env, seed=int(self.meta.get("seed", 0)))
         finally:

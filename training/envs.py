@@ -105,12 +105,16 @@ def field_mix_state(mix: Any, name: Optional[str]) -> Optional[dict]:
             "window": mix.window, "history": list(mix.history)}
 
 
+def gym_kwargs(env_kwargs: Optional[dict]) -> dict:
+    """The kwargs of ``gymnasium.make`` among a run's env kwargs (all but ``field_mix``, a training option)."""
+    return {k: v for k, v in (env_kwargs or {}).items() if k != "field_mix"}
+
+
 def env_info(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
     """dim, bins and the shield constants of an env id with kwargs."""
     from .shield import ShieldParams
 
-    kw = {k: v for k, v in (env_kwargs or {}).items() if k != "field_mix"}
-    e = gym.make(env_id, **kw)
+    e = gym.make(env_id, **gym_kwargs(env_kwargs))
     u = e.unwrapped
     out = {"dim": u.dim, "bins": u.config.radar.bins, "params": ShieldParams.from_env(u), "obs_size": u.layout.size}
     e.close()

@@ -134,6 +134,4 @@ def make_vec_residual(venv, spec: ResidualSpec, seed: int = 0):
     from .vecwrap import observed_action_wrapper
 
     combiner = ResidualCombiner.for_env(spec, venv, seed=seed)
-    wrapped = observed_action_wrapper(venv, combiner, on_reset=combiner.reset)
-    wrapped.combiner = combiner
-    return wrapped
+    return observed_action_wrapper(venv, combiner, on_reset=combiner.reset)
