@@ -84,6 +84,11 @@ from .setup import FieldSource, check_action, prepare_env
 __all__ = ["RadarAvoidVectorEnv", "RadarAvoid2DVectorEnv", "RadarAvoid3DVectorEnv", "SubEnv"]
 
 
+#: the most sub-environments one vector env holds (each costs ~70 kB and its share of a reset;
+#: 4096 reset in ~2.4 s and ~280 MB on one core); more is a ``ValueError`` before anything is allocated
+MAX_NUM_ENVS = 4096
+
+
 def _autoreset_mode(value: Any) -> AutoresetMode:
     if isinstance(value, AutoresetMode):
         return value
@@ -116,8 +121,9 @@ class RadarAvoidVectorEnv(VectorEnv):
         restack_threshold: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
+                or not 1 <= num_envs <= MAX_NUM_ENVS):
+            raise ValueError(f"num_envs must be an integer in [1, {MAX_NUM_ENVS}], got {num_envs!r}")
         if max_episode_steps is not None and (
             isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
         ):
