@@ -12,7 +12,8 @@ __version__ = "0.1.0"
 
 #: Steps before truncation at the default 0.05 s control period (100 s of flight). The envs
 #: truncate themselves after ``max_flight_time`` seconds (``round(max_flight_time / dt)`` steps),
-#: so the registered specs carry no ``max_episode_steps``; an explicit one adds a ``TimeLimit``.
+#: so the registered specs carry no ``max_episode_steps`` (a registered one would not follow
+#: ``dt``); an explicit ``max_episode_steps`` of ``gymnasium.make`` / ``make_vec`` replaces it.
 MAX_EPISODE_STEPS = 2000
 
 _ENVS = {

@@ -8,6 +8,18 @@ rename (a power loss keeps the old or the new file too).
 
 Also :func:`check_writable`: try a folder before any long work, so that a read-only or
 missing output folder fails at once with a message naming it.
+
+Symbolic links: a *file* link at ``path`` is replaced by the new file (the rename replaces the
+link, never what it points to). A *folder* link is never written through: given ``root`` (an
+output folder), the writers refuse a ``path`` any of whose folders below ``root`` is a symbolic
+link (:class:`UnsafePathError`), and :func:`real_dir` makes the subfolders of an output folder
+as real folders, refusing linked ones; the set store ``.results`` of :func:`atomic_write_set`
+is always checked so. ``root`` itself (and its parents) are the caller's choice and followed.
+The check runs just before each write (a link made in the microseconds between the check and
+the write is not caught).
+
+JSON: :func:`json_text` (and so :func:`atomic_write_json`) writes strict JSON: NaN and
++-Infinity become ``null``, so no file written here holds a bare ``NaN`` that strict parsers reject.
 """
 
 from __future__ import annotations
@@ -15,18 +27,109 @@ from __future__ import annotations
 import errno
 import io
 import json
+import math
 import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Iterable, Union
+from typing import Any, Callable, Iterable, Optional, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
 __all__ = ["atomic_write_bytes", "atomic_write_many", "atomic_write_set", "atomic_write_text", "atomic_write_json", "atomic_save", "check_writable",
-           "remove_stale_temps", "TMP_SUFFIX"]
+           "remove_stale_temps", "TMP_SUFFIX", "UnsafePathError", "real_dir", "check_no_linked_dirs", "finite_json",
+           "json_text"]
 
 TMP_SUFFIX = ".tmp"
+
+
+class UnsafePathError(ValueError):
+    """A folder below an output folder is a symbolic link: writing through it would write elsewhere."""
+
+
+def _linked(p: Path, what: str) -> UnsafePathError:
+    try:
+        target = os.readlink(p)
+    except OSError:
+        target = "?"
+    return UnsafePathError(f"{what}: {str(p)!r} is a symbolic link (to {target!r}); refusing to write through a "
+                           "linked folder -- remove the link (what it points to is not touched) or choose another "
+                           "folder")
+
+
+def _below(folder: Path, root: Path, what: str) -> tuple[str, ...]:
+    """The parts of ``folder`` below ``root`` (ValueError if it is not inside or climbs with ``..``)."""
+    try:
+        parts = folder.relative_to(root).parts
+    except ValueError:
+        raise ValueError(f"{what}: {str(folder)!r} is not inside {str(root)!r}") from None
+    if ".." in parts:
+        raise ValueError(f"{what}: {str(folder)!r} climbs out of {str(root)!r} ('..')")
+    return parts
+
+
+def check_no_linked_dirs(folder: PathLike, root: PathLike, what: str = "output folder") -> Path:
+    """``folder`` if none of its folders from ``root`` (exclusive) down to itself is a symbolic link.
+
+    Missing folders are fine (nothing is written through them). ``root`` itself is not checked.
+
+    :raises UnsafePathError: naming ``what`` and the linked folder.
+    :raises ValueError: ``folder`` is not inside ``root``.
+    """
+    folder, root = Path(folder), Path(root)
+    p = root
+    for part in _below(folder, root, what):
+        p = p / part
+        if p.is_symlink():
+            raise _linked(p, what)
+    return folder
+
+
+def real_dir(folder: PathLike, root: PathLike, what: str = "output folder") -> Path:
+    """Make ``folder`` (and its missing parents below ``root``) as real folders, refusing symbolic links.
+
+    ``root`` is created if missing (and followed if it is a link: it is the caller's choice).
+
+    :raises UnsafePathError: a folder below ``root`` on the way is a symbolic link.
+    :raises NotADirectoryError: one is a file.
+    """
+    folder, root = Path(folder), Path(root)
+    parts = _below(folder, root, what)
+    root.mkdir(parents=True, exist_ok=True)
+    p = root
+    for part in parts:
+        p = p / part
+        try:
+            os.mkdir(p)
+        except FileExistsError:
+            pass
+        if p.is_symlink():  # (checked after mkdir: a link made meanwhile is caught too)
+            raise _linked(p, what)
+        if not p.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, f"{what}: {str(p)!r} is not a folder", str(p))
+    return folder
+
+
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, +-Infinity) replaced by None (JSON null).
+
+    Dicts, lists and tuples are copied (tuples become lists, as JSON writes them); other values are kept.
+    """
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
+def json_text(obj: Any, **dumps_kwargs: Any) -> str:
+    """``json.dumps`` writing strict JSON: non-finite floats become ``null`` (also those a ``default`` returns)."""
+    default = dumps_kwargs.pop("default", None)
+    if default is not None:
+        dumps_kwargs["default"] = lambda o: finite_json(default(o))
+    return json.dumps(finite_json(obj), allow_nan=False, **dumps_kwargs)
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -36,13 +139,18 @@ def _write_all(fd: int, data: bytes) -> None:
         view = view[n:]
 
 
-def atomic_write_bytes(path: PathLike, data: bytes) -> Path:
+def atomic_write_bytes(path: PathLike, data: bytes, root: Optional[PathLike] = None) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename (see the module doc).
 
     On any error (disk full, permission, a signal's exception) the temporary file is
     removed, the old ``path`` is untouched and the error propagates.
+
+    :param root: an output folder containing ``path``: no folder between it and ``path`` may be a
+        symbolic link (:class:`UnsafePathError`).
     """
     path = Path(path)
+    if root is not None:
+        check_no_linked_dirs(path.parent, root)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=str(path.parent))
     try:
         try:
@@ -92,17 +200,23 @@ def atomic_write_many(files: "dict[PathLike, bytes]") -> list[Path]:
 SET_STORE = ".results"
 
 
-def atomic_write_set(folder: PathLike, files: "dict[str, bytes]") -> list[Path]:
+def atomic_write_set(folder: PathLike, files: "dict[str, bytes]", root: Optional[PathLike] = None) -> list[Path]:
     """Replace a *set* of files of ``folder`` at once: a reader never sees new and old files mixed.
 
     The files are written into a new folder ``folder/.results/<generation>/``, which becomes
     current with one atomic rename of the symlink ``.results/current``; each ``folder/<name>``
     is a symlink to ``.results/current/<name>`` (made once, atomically replacing a plain file
     of an older version). A kill at any moment leaves the previous complete set or the new one.
+
+    A symbolic link at ``.results`` (or, with ``root``, at a folder between ``root`` and ``folder``)
+    is refused (:class:`UnsafePathError`); one at ``folder/<name>`` is replaced.
     """
     folder = Path(folder)
+    if root is not None:
+        check_no_linked_dirs(folder, root)
     store = folder / SET_STORE
-    store.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    real_dir(store, folder, "result set")
     gen = Path(tempfile.mkdtemp(prefix="set-", dir=str(store)))
     try:
         for name, data in files.items():
@@ -125,7 +239,14 @@ def atomic_write_set(folder: PathLike, files: "dict[str, bytes]") -> list[Path]:
         if not (link.is_symlink() and os.readlink(link) == target):
             _replace_symlink(link, target)
     for old in store.glob("set-*"):  # earlier generations (and those of killed writes)
-        if old.name != gen.name:
+        if old.name == gen.name:
+            continue
+        if old.is_symlink():  # not ours: remove the link, never what it points to
+            try:
+                old.unlink()
+            except OSError:
+                pass
+        else:
             shutil.rmtree(old, ignore_errors=True)
     return [folder / n for n in files]
 
@@ -140,14 +261,15 @@ def _replace_symlink(link: Path, target: str) -> None:
         raise
 
 
-def atomic_write_text(path: PathLike, text: str) -> Path:
+def atomic_write_text(path: PathLike, text: str, root: Optional[PathLike] = None) -> Path:
     """:func:`atomic_write_bytes` of UTF-8 text."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+    return atomic_write_bytes(path, text.encode("utf-8"), root=root)
 
 
-def atomic_write_json(path: PathLike, obj: Any, **dumps_kwargs: Any) -> Path:
-    """:func:`atomic_write_bytes` of ``json.dumps(obj, **dumps_kwargs)``."""
-    return atomic_write_text(path, json.dumps(obj, **dumps_kwargs))
+def atomic_write_json(path: PathLike, obj: Any, root: Optional[PathLike] = None, **dumps_kwargs: Any) -> Path:
+    """:func:`atomic_write_bytes` of :func:`json_text` ``(obj, **dumps_kwargs)``: strict JSON, NaN and
+    +-Infinity written as ``null`` (a reader maps them back where a field may be NaN)."""
+    return atomic_write_text(path, json_text(obj, **dumps_kwargs), root=root)
 
 
 def atomic_save(path: PathLike, save: Callable[[io.BytesIO], Any]) -> Path:

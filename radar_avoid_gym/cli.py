@@ -12,13 +12,19 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
-from radar_avoid_gym.argtypes import non_negative_int, positive_int
+from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
 
 
 #: The demo's default runs: (env id, scenario, law). Both fly to the goal on seed 0: the 2D
 #: forest of points with the random law (fig. 5, 20 of 20 seeds reach the goal) and the sparse
 #: 3D field with the perpendicular law (fig. 8).
 DEMO_RUNS = (("RadarAvoid2D-v0", "paper-fig5", "random"), ("RadarAvoid3D-v0", "paper-fig8", "perpendicular"))
+#: bounds of the demo's seed (numpy's seeds are below 2**32), of the figures' seeds per claim and worker processes
+MAX_SEED = 2**32 - 1
+MAX_FIGURE_SEEDS = 10_000
+MAX_WORKERS = 256
+#: the subcommands whose own module parses their arguments
+DELEGATED = ("perf", "train", "bench", "sweep", "ablation")
 
 
 def demo_episode(env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True):
@@ -133,6 +139,27 @@ def _law(dim: int):
     return check
 
 
+def _scenario(dim: int):
+    """argparse type: a preset of ``dim`` D, or '' for the env's default field (a one-line error otherwise)."""
+
+    def check(name: str) -> str:
+        from radar_avoid_gym.scenarios import scenario_names
+
+        allowed = scenario_names(dim)
+        if name and name not in allowed:
+            raise argparse.ArgumentTypeError(f"unknown {dim}D scenario {name!r:.80}; allowed: {', '.join(allowed)} "
+                                             "or '' (the env's default field)")
+        return name
+
+    check.__name__ = f"{dim}D scenario"
+    return check
+
+
+def _folder(text: str) -> str:
+    """argparse type: a non-empty folder name."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder name, got ''")
+    return text
 
 
 
@@ -144,28 +171,30 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
+    p = OneLineParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
                                 "train, bench, sweep, ablation (radar-avoid COMMAND --help for each).")
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D and a 3D episode with the reactive laws, print metrics, write pictures")
-    d.add_argument("--out", default="out/demo", help="folder for pictures and metrics (default out/demo)")
-    d.add_argument("--seed", type=non_negative_int, default=0, help="episode seed (default 0)")
+    d.add_argument("--out", type=_folder, default="out/demo", help="folder for pictures and metrics (default out/demo)")
+    d.add_argument("--seed", type=int_in(0, MAX_SEED), default=0, help="episode seed (default 0)")
     d.add_argument("--law-2d", type=_law(2), default=DEMO_RUNS[0][2],
                    help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
     d.add_argument("--law-3d", type=_law(3), default=DEMO_RUNS[1][2],
                    help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})")
-    d.add_argument("--scenario-2d", default=DEMO_RUNS[0][1],
+    d.add_argument("--scenario-2d", type=_scenario(2), default=DEMO_RUNS[0][1],
                    help=f"preset of the 2D episode (default {DEMO_RUNS[0][1]}; '' for the env's default field)")
-    d.add_argument("--scenario-3d", default=DEMO_RUNS[1][1],
+    d.add_argument("--scenario-3d", type=_scenario(3), default=DEMO_RUNS[1][1],
                    help=f"preset of the 3D episode (default {DEMO_RUNS[1][1]}; '' for the env's default field)")
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
-    f.add_argument("--out", default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=positive_int, default=None, help="number of seeds per claim (default 20; --quick: 3)")
+    f.add_argument("--out", type=_folder, default="out/figures", help="folder for the PNGs and claim tables")
+    f.add_argument("--seeds", type=int_in(1, MAX_FIGURE_SEEDS), default=None,
+                   help="number of seeds per claim (default 20; --quick: 3)")
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
-    f.add_argument("--workers", type=positive_int, default=None, help="worker processes (default: CPU count, at most 8)")
-    f.add_argument("--cache", default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
+    f.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=None,
+                   help="worker processes (default: CPU count, at most 8)")
+    f.add_argument("--cache", type=_folder, default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),
@@ -180,17 +209,38 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def validate_args(argv: Sequence[str]) -> argparse.Namespace:
+    """Parse a ``radar-avoid`` command line and run the checks that come before any work, doing none.
+
+    ``train``, ``sweep`` and ``ablation``: their own ``validate_args`` (arguments, hyperparameters, the
+    sweep file, the ablation's plan); ``perf`` and ``bench``: the subcommand name only (their own
+    parsers check the rest when they run); ``demo`` and ``figures``: their arguments. Bad input
+    exits with code 2 and one line ``...: error: ...``.
+    """
+    import importlib
+
+    argv = list(argv)
+    parser = build_parser()
+    if argv and argv[0] in DELEGATED:
+        args, _ = parser.parse_known_args(argv[:1])
+        mod = importlib.import_module(args.module)
+        if hasattr(mod, "validate_args") and argv[0] in ("train", "sweep", "ablation"):
+            mod.validate_args(argv[1:])
+        return args
+    return parser.parse_args(argv)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if argv and argv[0] in ("perf", "train", "bench", "sweep", "ablation"):
+    if argv and argv[0] in DELEGATED:
         args, rest = parser.parse_known_args(argv[:1])
         return _delegate(args.module, argv[1:])
-    args = parser.parse_args(argv)
+    args = validate_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ValueError, TypeError, OSError) as e:  # bad input found past the parser: one line, no traceback
-        parser.exit(2, f"{parser.prog} {args.command}: error: {e}\n")
+        parser.exit(2, f"{parser.prog} {args.command}: error: {one_line(e)}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

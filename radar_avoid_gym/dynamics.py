@@ -28,18 +28,20 @@ import numpy as np
 def saturate_norm(u: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
     """Scale each row of ``u`` (B, d) down to Euclidean norm at most ``limit`` (direction kept).
 
-    The norm is taken after dividing by the largest component, so rows as large as 1e300 keep
-    their direction instead of overflowing to inf (and then to a zero command).
+    The norm of a row whose squares overflow (entries up to DBL_MAX) is taken after dividing by
+    its largest component, and such a row (its norm exceeds any finite ``limit``) is scaled from
+    that divided row, so it keeps its direction instead of overflowing to inf or 0.
     """
+    u = np.asarray(u, dtype=float)
     n = np.sqrt(np.einsum("ij,ij->i", u, u))
-    over = ~np.isfinite(n) & np.all(np.isfinite(u), axis=1)
-    if over.any():  # the squares overflowed: take the norm of the rows scaled by their largest entry
-        big = np.max(np.abs(u[over]), axis=1)
-        w = u[over] / big[:, None]
-        n[over] = np.sqrt(np.einsum("ij,ij->i", w, w)) * big
-    lim = np.asarray(limit, dtype=float)
+    lim = np.broadcast_to(np.asarray(limit, dtype=float), n.shape)
     scale = np.where(n > lim, lim / np.where(n > 0, n, 1.0), 1.0)
-    return u * scale[:, None]
+    out = u * scale[:, None]
+    over = ~np.isfinite(n) & np.all(np.isfinite(u), axis=1)
+    if over.any():  # the squares overflowed: scale the rows divided by their largest entry
+        w = u[over] / np.max(np.abs(u[over]), axis=1)[:, None]
+        out[over] = w * (lim[over] / np.sqrt(np.einsum("ij,ij->i", w, w)))[:, None]
+    return out
 
 
 def nominal_velocity_command(position: np.ndarray, goal: np.ndarray, tau_x: float, v_max: float) -> np.ndarray:

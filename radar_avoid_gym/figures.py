@@ -43,6 +43,7 @@ import json
 import math
 import multiprocessing
 import os
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -109,14 +110,32 @@ def rest_extent(bearing_deg: float, goal_beyond: float, v_mag_fraction: float = 
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval (95 % by default) of a rate k / n."""
+    """Wilson score interval (95 % by default) of a rate k / n; ``(nan, nan)`` for ``n = 0``.
+
+    Always ``0 <= lo <= k / n <= hi <= 1`` in floating point, with the exact endpoints
+    ``lo = 0`` at ``k = 0`` and ``hi = 1`` at ``k = n`` (the textbook formula rounds
+    ``hi(n, n)`` to 0.9999999999999999 for many n, which made error bars negative).
+
+    :raises ValueError: ``n`` or ``k`` not an integer with ``0 <= k <= n``, or ``z`` not finite and > 0.
+    """
+    for name, v in (("n", n), ("k", k)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise ValueError(f"wilson: {name} must be an integer, got {v!r:.80}")
+    k, n = int(k), int(n)
+    if n < 0 or not 0 <= k <= max(n, 0):
+        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
+    if isinstance(z, bool) or not isinstance(z, (int, float)) or not (math.isfinite(z) and z > 0):
+        raise ValueError(f"wilson: z must be a finite number > 0, got {z!r:.80}")
     if n == 0:
         return float("nan"), float("nan")
     p = k / n
-    den = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / den
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, c - h), min(1.0, c + h)
+    z2 = z * z
+    # the endpoints (2k + z^2 -+ z sqrt(z^2 + 4k(n-k)/n)) / (2(n + z^2)): no 1 - p cancellation
+    root = z * math.sqrt(z2 + 4.0 * k * (n - k) / n)
+    den = 2.0 * (n + z2)
+    lo = 0.0 if k == 0 else (2.0 * k + z2 - root) / den
+    hi = 1.0 if k == n else (2.0 * k + z2 + root) / den
+    return max(0.0, min(lo, p)), min(1.0, max(hi, p))
 
 
 def bootstrap_median(values: Sequence[float], n_boot: int = 2000, seed: int = 0) -> tuple[float, float]:
@@ -166,24 +185,32 @@ def _job_file(cache_dir: Path, job: Job) -> Path:
 
     digest = hashlib.sha1(repr((job.key, job.env_id, sorted(job.env_kwargs.items()), job.law, job.seeds,
                                 sorted(job.law_params.items()), job.record, job.walls)).encode()).hexdigest()[:16]
-    return cache_dir / f"{digest}.pkl"
+    return cache_dir / f"{digest}.npz"
 
 
 def _run_cached(args: tuple) -> tuple[str, list[EpisodeResult], list[Trajectory]]:
+    """A job's output, from its cache file when that holds it (data only: :mod:`.episode_store`, no pickle).
+
+    A cache file that is malformed or of another job is recomputed (with a warning line), never trusted.
+    """
     job, cache_dir = args
     if cache_dir is None:
         return _run(job)
-    import pickle
+    from .episode_store import load_episodes, save_episodes
+    from .jsonio import RecordError
 
     path = _job_file(Path(cache_dir), job)
-    if path.exists():
-        with path.open("rb") as fh:
-            return pickle.load(fh)
+    if path.is_file() and not path.is_symlink():
+        try:
+            key, rows, trajs = load_episodes(path)
+            if key == job.key:
+                return key, rows, trajs
+            why = f"it holds job {key!r:.60}, not {job.key!r:.60}"
+        except RecordError as e:
+            why = str(e)
+        print(f"radar-avoid figures: warning: cache file {path.name}: {why}; running the job again", file=sys.stderr)
     out = _run(job)
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("wb") as fh:
-        pickle.dump(out, fh)
-    tmp.replace(path)
+    save_episodes(path, *out)
     return out
 
 
@@ -197,7 +224,10 @@ def _run_all(jobs: Sequence[Job], workers: int, cache_dir: Optional[Path] = None
         outputs = map(_run_cached, order)
         pool = None
     else:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        from .workers import exit_with_parent
+
+        pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(order))), mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=exit_with_parent, initargs=(os.getpid(),))
         outputs = pool.map(_run_cached, order)
     try:
         for key, rows, trajs in outputs:

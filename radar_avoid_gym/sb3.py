@@ -42,7 +42,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from .envs.vector import RadarAvoidVectorEnv, SubEnv
+from .envs.vector import MAX_NUM_ENVS, RadarAvoidVectorEnv, SubEnv
 
 __all__ = ["DEFAULT_INFO_KEYS", "RadarAvoidSB3VecEnv", "make_sb3_vec_env"]
 
@@ -128,6 +128,15 @@ class RadarAvoidSB3VecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         return obs
+
+    def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
+        """Seed environment ``i`` with ``seed + i`` at the next reset (SB3's convention).
+
+        :raises ValueError: ``seed`` not None or an integer >= 0 (a bool is not read as 0/1).
+        """
+        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        return super().seed(None if seed is None else int(seed))
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -219,10 +228,16 @@ def make_sb3_vec_env(
     :param seed: environment ``i`` is seeded with ``seed + i`` at the first reset (None: random).
     :param monitor: wrap in SB3's ``VecMonitor`` (episode statistics for logging and ``evaluate_policy``).
     :param env_kwargs: environment arguments (``field``, ``max_episode_steps``, ...).
+    :raises ValueError: ``n_envs`` not an integer in [1, :data:`~radar_avoid_gym.envs.vector.MAX_NUM_ENVS`],
+        ``seed`` not None or an integer >= 0 (checked before anything is built), or a bad env argument.
     """
-    venv: VecEnv = RadarAvoidSB3VecEnv(env_id, num_envs=n_envs, info_keys=info_keys, **env_kwargs)
+    if isinstance(n_envs, (bool, np.bool_)) or not isinstance(n_envs, (int, np.integer)) or not 1 <= n_envs <= MAX_NUM_ENVS:
+        raise ValueError(f"n_envs must be an integer in [1, {MAX_NUM_ENVS}], got {n_envs!r}")
+    if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")  # before the envs are built
+    venv: VecEnv = RadarAvoidSB3VecEnv(env_id, num_envs=int(n_envs), info_keys=info_keys, **env_kwargs)
     if seed is not None:
-        venv.seed(seed)
+        venv.seed(int(seed))
     if monitor:
         venv = VecMonitor(venv)
     return venv

@@ -4,7 +4,9 @@
 >>> env = gym.make("RadarAvoid2D-v0", scenario="paper-fig5")   # explicit kwargs override the preset
 
 The env calls :func:`scenario_kwargs` ``(name, dim)`` and merges the result *under*
-the caller's explicit keyword arguments. Every preset is a row of
+the caller's explicit keyword arguments; an explicit ``field`` other than the preset's drops
+the preset's generator options (``scenario="paper-fig5", field="wall"`` is a wall with the
+preset's endpoints and ``dt``, not a wall given ``tree_radius`` and ``density``). Every preset is a row of
 :data:`SCENARIOS` (a :class:`Scenario`): its env settings, the law the paper
 flies in it, the figure and claim it serves. ``docs/paper.md`` prints the same
 table; :func:`preset_table_markdown` writes it.
@@ -89,16 +91,22 @@ def paper_wall(y: float = PAPER_WALL.y, x_min: float = PAPER_WALL.x_min, x_max: 
     :param y: the wall's line, m.
     :param x_min, x_max: its ends, m (``x_max > x_min``).
     :param thickness: full thickness, m (0: a zero-thickness wall, solid for the swept test).
-    :raises ValueError: for a non-finite coordinate, ``x_max <= x_min`` or a negative thickness.
+    :raises ValueError: for a value that is not a finite real number (bools included), a coordinate
+        beyond :data:`~radar_avoid_gym.geometry.packed.MAX_EXTENT`, ``x_max <= x_min`` or a
+        negative thickness.
     """
     import math
+    from numbers import Real
 
+    from radar_avoid_gym.geometry.packed import MAX_EXTENT
     from radar_avoid_gym.geometry.primitives import Segment
     from radar_avoid_gym.geometry.world import World
 
     for name, v in (("y", y), ("x_min", x_min), ("x_max", x_max), ("thickness", thickness)):
-        if not math.isfinite(float(v)):
-            raise ValueError(f"paper_wall {name} must be finite (m), got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(float(v)):
+            raise ValueError(f"paper_wall {name} must be a finite real number (m), got {v!r}")
+        if name != "thickness" and not abs(float(v)) <= MAX_EXTENT:
+            raise ValueError(f"paper_wall {name} must lie in [{-MAX_EXTENT:g}, {MAX_EXTENT:g}] m, got {v!r}")
     if not x_max > x_min:
         raise ValueError(f"paper_wall needs x_max > x_min (m), got x_min={x_min!r}, x_max={x_max!r}")
     if thickness < 0:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import errno
+import json
+import math
 import os
 import subprocess
 import sys
@@ -84,3 +86,65 @@ def test_check_writable(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="Read-only file system"):
         atomic.check_writable(tmp_path, "out")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["file", "new"]  # no test file left behind
+
+
+def _strict_load(text: str):
+    def refuse(name):
+        raise ValueError(f"bare {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_is_strict_non_finite_floats_become_null(tmp_path):
+    import numpy as np
+
+    obj = {"nan": float("nan"), "inf": float("inf"), "ninf": -math.inf, "np": np.float64("nan"), "ok": 1.5,
+           "nested": [{"x": (float("nan"), 2)}], "odd": object()}
+    p = atomic.atomic_write_json(tmp_path / "a.json", obj, default=lambda o: float("nan"), indent=1)
+    data = _strict_load(p.read_text())  # no bare NaN / Infinity anywhere
+    assert data == {"nan": None, "inf": None, "ninf": None, "np": None, "ok": 1.5, "nested": [{"x": [None, 2]}],
+                    "odd": None}
+    assert atomic.json_text({"a": [math.nan]}) == '{"a": [null]}'
+    assert obj["nan"] != obj["nan"]  # the caller's object is not changed
+
+
+def test_writers_refuse_linked_folders_below_root(tmp_path):
+    root, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    root.mkdir()
+    elsewhere.mkdir()
+    (root / "sub").symlink_to(elsewhere)
+    for write in (lambda: atomic.atomic_write_bytes(root / "sub" / "f", b"x", root=root),
+                  lambda: atomic.atomic_write_json(root / "sub" / "deeper" / "f.json", {}, root=root),
+                  lambda: atomic.real_dir(root / "sub" / "deeper", root)):
+        with pytest.raises(atomic.UnsafePathError, match="sub.* is a symbolic link"):
+            write()
+    assert list(elsewhere.iterdir()) == []
+    # a file link is replaced, not written through; root itself may be a link
+    (tmp_path / "target.txt").write_text("keep")
+    (root / "f.txt").symlink_to(tmp_path / "target.txt")
+    (tmp_path / "root-link").symlink_to(root)
+    atomic.atomic_write_text(tmp_path / "root-link" / "f.txt", "new", root=tmp_path / "root-link")
+    assert (tmp_path / "target.txt").read_text() == "keep" and not (root / "f.txt").is_symlink()
+    assert atomic.real_dir(root / "a" / "b", root) == root / "a" / "b" and (root / "a" / "b").is_dir()
+    (root / "file").write_text("x")
+    with pytest.raises(NotADirectoryError, match="is not a folder"):
+        atomic.real_dir(root / "file" / "b", root)
+    with pytest.raises(ValueError, match="not inside"):
+        atomic.real_dir(tmp_path / "other", root)
+
+
+def test_file_set_refuses_a_linked_store_and_never_follows_old_generations(tmp_path):
+    folder, elsewhere = tmp_path / "f", tmp_path / "elsewhere"
+    folder.mkdir()
+    elsewhere.mkdir()
+    (folder / atomic.SET_STORE).symlink_to(elsewhere)
+    with pytest.raises(atomic.UnsafePathError, match=r"\.results"):
+        atomic.atomic_write_set(folder, {"a.csv": b"1"})
+    assert list(elsewhere.iterdir()) == []
+    (folder / atomic.SET_STORE).unlink()
+    atomic.atomic_write_set(folder, {"a.csv": b"1"})
+    (elsewhere / "precious").write_text("keep")
+    (folder / atomic.SET_STORE / "set-planted").symlink_to(elsewhere)
+    atomic.atomic_write_set(folder, {"a.csv": b"2"})
+    assert (elsewhere / "precious").read_text() == "keep" and not (folder / atomic.SET_STORE / "set-planted").exists()
+    assert (folder / "a.csv").read_bytes() == b"2"

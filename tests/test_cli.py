@@ -39,9 +39,9 @@ def test_version(capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["demo", "--law-2d", "nosuchlaw"], "unknown 2D law 'nosuchlaw'; allowed: "),
     (["demo", "--law-3d", "safe"], "unknown 3D law 'safe'"),
-    (["demo", "--seed", "-1"], "non-negative integer"),
+    (["demo", "--seed", "-1"], "expected an integer in [0, "),
     (["train", "--algo", "ppo", "--env", "NoSuchEnv-v0", "--out", "x"], "invalid choice: 'NoSuchEnv-v0'"),
-    (["train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "x", "--timesteps", "0"], "positive integer"),
+    (["train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "x", "--timesteps", "0"], "expected an integer in [1, "),
     (["bench", "--tiny", "--fields", "nothing", "--out", "x"], "'nothing' matches no field"),
     (["bench", "--tiny", "--only", "law:nosuchlaw", "--out", "x"], "matches no policy"),
     (["bench", "--run", "nolabel", "--out", "x"], "expected LABEL=DIR"),

@@ -248,3 +248,13 @@ def test_tracking_step_saturates_the_velocity_command_first():
     np.testing.assert_allclose(a_lim, [[3.0 / TAU_V, 0.0]])
     np.testing.assert_array_equal(v_fast, v_lim)
     assert math.isclose(float(norms(v_lim)[0]), 3.0 / TAU_V * 0.05)
+
+
+@pytest.mark.parametrize("row", [[1.797e308, 1.797e308], [-1.797e308, 1.797e308], [1e308, 1e308],
+                                 [1.797e308, 1e-300], [1.797e308, 0.0, -1.797e308]])
+def test_saturate_norm_keeps_the_direction_of_rows_up_to_dbl_max(row):
+    u = np.array([row])
+    out = saturate_norm(u, 3.0)
+    direction = np.array(row) / np.max(np.abs(row))
+    expected = 3.0 * direction / np.linalg.norm(direction)
+    np.testing.assert_allclose(out[0], expected, rtol=1e-12)

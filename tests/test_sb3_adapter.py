@@ -124,3 +124,19 @@ def test_seeding_and_bad_arguments():
         RadarAvoidSB3VecEnv(RadarAvoid2DVectorEnv(num_envs=2))
     with pytest.raises(ValueError, match="info_keys"):
         RadarAvoidSB3VecEnv("RadarAvoid2D-v0", info_keys="some")
+
+
+@pytest.mark.parametrize("seed", [True, np.True_, -1, 1.5, "1"])
+def test_bad_seeds_and_n_envs_are_refused_before_anything_is_built(seed):
+    with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
+        make_sb3_vec_env("RadarAvoid2D-v0", n_envs=2, seed=seed)
+    venv = RadarAvoidSB3VecEnv("RadarAvoid2D-v0", num_envs=2, **KW)
+    with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
+        venv.seed(seed)
+    for n in (0, 4097, True, 2.0):
+        with pytest.raises(ValueError, match=r"n_envs must be an integer in \[1, 4096\]"):
+            make_sb3_vec_env("RadarAvoid2D-v0", n_envs=n)
+    # a NumPy integer seed is the Python one
+    a = make_sb3_vec_env("RadarAvoid2D-v0", n_envs=2, seed=np.int64(5), monitor=False, **KW).reset()
+    b = make_sb3_vec_env("RadarAvoid2D-v0", n_envs=2, seed=5, monitor=False, **KW).reset()
+    np.testing.assert_array_equal(a, b)

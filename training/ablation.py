@@ -46,7 +46,7 @@ import time
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
-from radar_avoid_gym.argtypes import positive_int
+from radar_avoid_gym.argtypes import OneLineParser, count_text, int_in, one_line
 
 #: row name -> the arguments of ``radar-avoid train`` (everything but env, field, budget, seed and output,
 #: which the ablation sets alike for every row). Adding a row is one line.
@@ -62,6 +62,10 @@ VARIANTS: dict[str, str] = {
 FIELDS = ("forest-dense", "village-3D")
 DEFAULT_TIMESTEPS = 400_000
 DEFAULT_EPISODES = 32
+#: bounds of the budget (``radar-avoid train``'s), of the episodes per cell and of torch's threads
+MAX_TIMESTEPS = 10**10
+MAX_EPISODES = 10_000
+MAX_THREADS = 256
 SEED = 0
 #: how each trained run is evaluated: table name -> the bench's policy kind (``<kind>:<label>``)
 EVAL_MODES = {"agent": "run", "memshield": "memshield-run"}
@@ -154,9 +158,27 @@ def make_run(variant: str, variant_args: str, case: Any, timesteps: int, seed: i
         raise ValueError(f"--variants: variant {variant!r} ({variant_args!r}): {e}") from None
     if a.backend != "sb3":
         raise ValueError(f"--variants: variant {variant!r}: only the sb3 backend is supported")
+    _check_variant(variant, variant_args, [*argv, "--out", "-"])
     parsed = {"algo": a.algo, "frame_stack": int(a.frame_stack or 0), "shield": bool(a.shield), "n_envs": a.n_envs}
     h = hashlib.sha256(json.dumps({"argv": argv, "hyperparams": _hyperparams_hash(a.algo)}).encode()).hexdigest()[:10]
     return Run(variant, variant_args, case, tuple(argv), parsed, h)
+
+
+def _check_variant(variant: str, variant_args: str, argv: list) -> None:
+    """Every check ``radar-avoid train`` runs before training (:func:`.train.validate_args`), on a variant's argv."""
+    import contextlib
+    import io
+
+    from .train import validate_args
+
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            validate_args(argv)
+    except SystemExit:
+        msg = err.getvalue().strip().splitlines()[-1:] or ["invalid arguments"]
+        raise ValueError(f"--variants: variant {variant!r} ({variant_args!r}): "
+                         f"{msg[0].split('error: ', 1)[-1]}") from None
 
 
 def select_cases(fields: Optional[Sequence[str]], episodes: int, suite_kind: str = "default") -> list:
@@ -227,8 +249,10 @@ def _set_threads(threads: int) -> None:
 
 def load_record(run: Run, outp: Path) -> Optional[dict]:
     """The record of a finished ``run`` (None when absent, unreadable, of other args, or its model is gone)."""
+    from radar_avoid_gym.jsonio import read_json
+
     try:
-        rec = json.loads(run.record_path(outp).read_text())
+        rec = read_json(run.record_path(outp), expect=dict)
     except (OSError, ValueError):
         return None
     if not isinstance(rec, dict) or rec.get("args") != list(run.args) or not (run.dir(outp) / "model.zip").is_file():
@@ -268,7 +292,9 @@ def train_run(run: Run, outp: Path, fresh: bool = False, log: Any = print) -> di
                               "rerun the same command to continue from its checkpoint", rc)
     if rc != 0:
         raise RuntimeError(f"training {run.variant} on {run.case.label} failed (exit {rc}); see the messages above")
-    meta = json.loads((d / "train_meta.json").read_text())
+    from radar_avoid_gym.jsonio import read_json
+
+    meta = read_json(d / "train_meta.json", expect=dict)
     rec = {"variant": run.variant, "field": run.case.label, "env_id": run.case.env_id, "env_kwargs": run.case.kwargs,
            "command": "radar-avoid train " + shlex.join(argv), "args": list(run.args), "variant_args": run.variant_args,
            "algo": meta["algo"], "frame_stack": meta["frame_stack"], "shield": meta["shield"], "seed": meta["seed"],
@@ -362,9 +388,9 @@ def plan(fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str
 
     :raises ValueError: bad input, named by its parameter.
     """
-    for name, v in (("--timesteps", timesteps), ("--episodes", episodes)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    for name, v, hi in (("--timesteps", timesteps, MAX_TIMESTEPS), ("--episodes", episodes, MAX_EPISODES)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+            raise ValueError(f"{name} must be an integer in [1, {count_text(hi)}], got {v!r:.80}")
     cases = select_cases(fields, episodes, suite_kind)
     chosen = select_variants(variants, table)
     return cases, [make_run(v, args, c, timesteps, seed) for c in cases for v, args in chosen.items()]
@@ -387,8 +413,8 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
 
     from .bench import cell_path, load_cell, run_cell
 
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise ValueError(f"--threads must be a positive integer, got {threads!r}")
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= MAX_THREADS:
+        raise ValueError(f"--threads must be an integer in [1, {MAX_THREADS}], got {threads!r:.80}")
     cases, runs = plan(fields, variants, timesteps, episodes, seed, suite_kind, table)
     outp = Path(out)
     for sub in (outp, outp / RUNS_DIR, outp / CELLS_DIR):
@@ -408,7 +434,7 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
             records[r.name] = rec
             for mode in EVAL_MODES:
                 job = cell_job(r, mode, outp)
-                cell = load_cell(cell_path(outp, job), job)
+                cell = load_cell(cell_path(outp, job), job, log=_warn)  # a broken cell: a warning, evaluated again
                 if cell is not None:
                     cells[(r.name, mode)] = cell
         if records:
@@ -445,8 +471,12 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
     return {**res, "trained": trained, "evaluated": evaluated}
 
 
+def _warn(msg: str) -> None:
+    print(f"radar-avoid ablation: warning: {msg}", file=sys.stderr, flush=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="radar-avoid ablation",
         description="PPO against SAC and recurrent PPO, frame stack against none, memory shield against none, "
                     "on the dense forest and the 3D village, at equal budgets (issue 12)",
@@ -457,11 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"fields: labels of the default bench suite (default: {' '.join(FIELDS)})")
     p.add_argument("--variants", nargs="+", default=None, metavar="NAME",
                    help=f"rows (default: all: {' '.join(VARIANTS)})")
-    p.add_argument("--timesteps", type=positive_int, default=DEFAULT_TIMESTEPS,
+    p.add_argument("--timesteps", type=int_in(1, MAX_TIMESTEPS), default=DEFAULT_TIMESTEPS,
                    help=f"training budget of every run, env steps (default {DEFAULT_TIMESTEPS:,})")
-    p.add_argument("--episodes", type=positive_int, default=DEFAULT_EPISODES,
+    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=DEFAULT_EPISODES,
                    help=f"evaluation episodes per cell, bench seeds (default {DEFAULT_EPISODES})")
-    p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=int_in(1, MAX_THREADS), default=1, help=f"torch threads (default 1, at most {MAX_THREADS})")
     r = p.add_mutually_exclusive_group()
     r.add_argument("--resume", action="store_true",
                    help="continue from the finished runs and cells in --out (what a rerun does anyway)")
@@ -470,9 +500,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, list, list]:
+    """Parse ``radar-avoid ablation`` arguments and plan the runs (:func:`plan`), training nothing.
+
+    Bad input exits with code 2 and one line ``radar-avoid ablation: error: ...``.
+    :returns: the arguments, the fields and the runs.
+    """
+    parser = build_parser()
+    a = parser.parse_args(list(argv))
+    try:
+        if not a.out.strip():
+            raise ValueError("--out must name a folder, got ''")
+        cases, runs = plan(a.fields, a.variants, a.timesteps, a.episodes)
+    except (ValueError, TypeError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
+    return a, cases, runs
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
-    a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    a, _, _ = validate_args(list(sys.argv[1:] if argv is None else argv))
     try:
         ablation(a.out, a.fields, a.variants, a.timesteps, a.episodes, fresh=a.fresh, threads=a.threads,
                  verbose=not a.quiet)
@@ -480,7 +527,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"{parser.prog}: {e}", file=sys.stderr)
         return e.code
     except (ValueError, OSError, RuntimeError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     return 0
 
 

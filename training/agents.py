@@ -20,17 +20,26 @@ wave, where it resets every env). A caller that passes no ``episode_start`` must
 Shipping (``python -m radar_avoid_gym.training.agents RUN_DIR NAME [--best]``) copies a training run
 and adds its evaluation on held-out seeds (:data:`HELDOUT_SEED_BASE`: neither training,
 nor the evaluations during training, nor the bench use them).
+
+Loading unpickles nothing: every loader (:func:`load_agent`, :func:`load_agent_from`,
+:func:`load_run`, shipping) reads the metadata through :func:`read_meta` (bounded JSON, every
+field the loaders use checked by :func:`validate_meta`) and the model through
+:func:`~.modelio.load_model_safely`, from its model record (``NAME.json``'s ``"model"`` entry for an
+agent, ``model.json`` / ``best_model.json`` beside a run's zip). A zip without a record (an older
+run) loads only with ``trust_pickle=True`` (CLI ``--trust-pickle``): SB3's own load, with a warning.
 """
 
 from __future__ import annotations
 
-import json
+import inspect
 import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
+
+from radar_avoid_gym.jsonio import RecordError, expect_bool, expect_dict, expect_int, expect_keys, expect_str, read_json
 
 
 #: seeds of the evaluation stored in a shipped agent's metadata (training < 1000, EvalCallback
@@ -39,6 +48,14 @@ HELDOUT_SEED_BASE = 1_500_000
 
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+#: the radar's largest bin count (``RadarConfig``: ``radar_bins`` in [1, 64])
+MAX_BINS = 64
+#: the largest frame stack a run's metadata may ask for
+MAX_FRAME_STACK = 64
+#: the values of a run's ``backend`` (SB3 on the native or the DummyVecEnv path, RLlib)
+BACKENDS = ("native", "dummy", "rllib")
+MAX_SEED = 2**32 - 1  # what numpy and SB3 seed with
+MAX_STEPS = 10**15
 
 
 def check_name(name: str, what: str = "agent name") -> str:
@@ -50,6 +67,102 @@ def check_name(name: str, what: str = "agent name") -> str:
         raise ValueError(f"{what} {name!r} is not allowed: use letters, digits, '.', '_' and '-' (no path separators, "
                          "no '..', at most 100 characters)")
     return name
+
+
+def _shield_fields() -> dict[str, type]:
+    """ShieldParams' fields and the type of each (from its defaults: bool, int or float)."""
+    from .shield import ShieldParams
+
+    sig = inspect.signature(ShieldParams.__init__)
+    return {n: type(p.default) for n, p in sig.parameters.items() if n != "self"}
+
+
+def validate_meta(meta: Any, what: str) -> dict:
+    """A copy of run or agent metadata (``train_meta.json``, ``NAME.json``) whose fields the loaders use are checked.
+
+    Checked (absent or null means the default where there is one): ``env_id`` (required; one of
+    :data:`radar_avoid_gym.ENV_IDS`, so that no other module is ever imported by ``gymnasium.make``),
+    ``algo`` (required; :data:`.train.ALGOS`, ``ppo`` for RLlib), ``backend`` (:data:`BACKENDS`),
+    ``dim`` (2 or 3, the env id's), ``frame_stack`` (0..:data:`MAX_FRAME_STACK`), ``bins``
+    (1..:data:`MAX_BINS`), ``shield``/``normalize``/``normalize_actions`` (booleans),
+    ``shield_params`` (ShieldParams' fields only, each typed and in its range), ``residual``
+    (:meth:`.residual.ResidualSpec.from_meta`, its law existing in ``dim``), ``env_kwargs`` (an object;
+    the env checks its values when a loader builds it), ``seed`` (0..2**32-1), ``name``,
+    ``timesteps``/``target_timesteps`` (0..1e15), ``n_envs`` (1..4096), ``model`` (an object; see
+    :func:`.modelio.validate_model_record`). Other keys (notes, evaluations) pass unread.
+    The result has ``dim`` and ``frame_stack`` filled in.
+
+    :raises RecordError: one line naming ``what``, the field and the allowed range.
+    """
+    from radar_avoid_gym import ENV_IDS
+
+    from .residual import ResidualSpec
+    from .shield import ShieldParams
+    from .train import ALGOS
+
+    m = dict(expect_dict(meta, what))
+    for k in ("env_id", "algo"):
+        if k not in m:
+            raise RecordError(f"{what} has no {k!r}")
+    env_id = expect_str(m["env_id"], what, "env_id", allowed=ENV_IDS, max_len=100)
+    backend = m.get("backend")
+    if backend is not None:
+        expect_str(backend, what, "backend", allowed=BACKENDS)
+    expect_str(m["algo"], what, "algo", allowed=("ppo",) if backend == "rllib" else ALGOS)
+    dim = 2 if "2D" in env_id else 3
+    if m.get("dim") is not None and expect_int(m["dim"], what, "dim", 2, 3) != dim:
+        raise RecordError(f"{what}: 'dim' is {m['dim']}, but env_id {env_id} is {dim}D")
+    m["dim"] = dim
+    m["frame_stack"] = (expect_int(m["frame_stack"], what, "frame_stack", 0, MAX_FRAME_STACK)
+                        if m.get("frame_stack") is not None else 0)
+    if m.get("bins") is not None:
+        expect_int(m["bins"], what, "bins", 1, MAX_BINS)
+    for k in ("shield", "normalize", "normalize_actions"):
+        if m.get(k) is not None:
+            expect_bool(m[k], what, k)
+    if m.get("seed") is not None:
+        expect_int(m["seed"], what, "seed", 0, MAX_SEED)
+    if m.get("name") is not None:
+        expect_str(m["name"], what, "name", max_len=100)
+    for k in ("timesteps", "target_timesteps"):
+        if m.get(k) is not None:
+            expect_int(m[k], what, k, 0, MAX_STEPS)
+    if m.get("n_envs") is not None:
+        expect_int(m["n_envs"], what, "n_envs", 1, 4096)
+    ek = m.get("env_kwargs")
+    m["env_kwargs"] = dict(expect_dict(ek, what, "env_kwargs")) if ek is not None else {}
+    if m["env_kwargs"].get("field_mix") is not None:
+        expect_str(m["env_kwargs"]["field_mix"], what, "env_kwargs: 'field_mix'", max_len=100)
+    sp = m.get("shield_params")
+    if sp is not None:
+        fields = _shield_fields()
+        expect_keys(expect_dict(sp, what, "shield_params"), f"{what}: 'shield_params'", fields)
+        for k, v in sp.items():
+            key = f"shield_params: {k!r}"
+            if fields[k] is bool:
+                expect_bool(v, what, key)
+            elif fields[k] is int:
+                expect_int(v, what, key, 1, 100_000)
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not -1e9 <= v <= 1e9:
+                raise RecordError(f"{what}: {key} must be a finite number, got {v!r:.80}")
+        try:
+            ShieldParams(**sp)
+        except ValueError as e:
+            raise RecordError(f"{what}: 'shield_params': {e}") from None
+    if m.get("residual"):
+        try:
+            ResidualSpec.from_meta(m["residual"]).check_dim(dim)
+        except ValueError as e:
+            raise RecordError(f"{what}: 'residual': {e}") from None
+    if m.get("model") is not None:
+        expect_dict(m["model"], what, "model")
+    return m
+
+
+def read_meta(path: Path, what: Optional[str] = None) -> dict:
+    """Run or agent metadata from ``path``: bounded JSON (:func:`~radar_avoid_gym.jsonio.read_json`), then :func:`validate_meta`."""
+    what = what or str(path)
+    return validate_meta(read_json(path, what, expect=dict), what)
 
 
 def agents_dir() -> Path:
@@ -68,7 +181,7 @@ def agent_info(name: str) -> dict:
     p = agents_dir() / f"{name}.json"
     if not p.exists():
         raise KeyError(f"unknown agent {name!r}; shipped: {', '.join(list_agents()) or 'none'}")
-    return json.loads(p.read_text())
+    return read_meta(p)
 
 
 def agent_files(name: str) -> list[Path]:
@@ -81,8 +194,9 @@ def agent_files(name: str) -> list[Path]:
 class AgentPolicy:
     """A trained model as a policy on raw env observations, SB3 ``predict`` signature.
 
-    :param model: an SB3 model (``predict``).
-    :param meta: metadata (``env_id``, ``algo``, ``shield``, ``frame_stack``, ...).
+    :param model: an SB3 model or policy (``predict``).
+    :param meta: metadata (``env_id``, ``algo``, ``shield``, ``frame_stack``, ...), checked by
+        :func:`validate_meta` (the loaders pass it checked, with ``bins`` and ``shield_params`` of the env).
     :param vecnormalize: observation statistics with ``normalize_obs`` (a :class:`~.normstats.NormStats`
         or an SB3 VecNormalize), or None.
     """
@@ -91,6 +205,7 @@ class AgentPolicy:
         from .residual import ResidualSpec
         from .shield import ShieldParams, layout_for
 
+        meta = validate_meta(meta, str(meta.get("name", "agent metadata")) if isinstance(meta, dict) else "metadata")
         self.model = model
         self.meta = meta
         self.name = meta.get("name", "agent")
@@ -116,7 +231,7 @@ class AgentPolicy:
 
         env = gym.make(self.meta["env_id"], **gym_kwargs(self.meta.get("env_kwargs")))
         try:
-            return ResidualCombiner.for_env(self.residual, env, seed=int(self.meta.get("seed", 0)))
+            return ResidualCombiner.for_env(self.residual, env, seed=int(self.meta.get("seed") or 0))
         finally:
             env.close()
 
@@ -160,57 +275,114 @@ class AgentPolicy:
         return (act[0] if single else act), state
 
 
-def _load(zip_path: Path, stats_json: Path, stats_pkl: Optional[Path], meta: dict,
-          trust_pickle: bool = False) -> AgentPolicy:
-    """Model ``zip_path`` and the statistics ``stats_json`` (or the old ``stats_pkl``, when trusted)."""
-    from .normstats import find_stats
-    from .train import algo_class
+def _env_facts(meta: dict, what: str) -> dict:
+    """``meta`` with ``bins`` and ``shield_params`` of its env (built once with its ``env_kwargs``), checked against them.
 
+    :raises RecordError: the env refuses the kwargs, or ``bins`` differs from the env's.
+    """
+    from .envs import env_info
+
+    m = dict(meta)
+    try:
+        info = env_info(m["env_id"], m["env_kwargs"])
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError) as e:
+        msg = " ".join(str(e).split())
+        raise RecordError(f"{what}: 'env_kwargs' are refused by {m['env_id']} ({type(e).__name__}: {msg:.300})") from None
+    if m.get("bins") is not None and m["bins"] != info["bins"]:
+        raise RecordError(f"{what}: 'bins' is {m['bins']}, but its env (env_kwargs) has {info['bins']} radar bins")
+    m["bins"] = info["bins"]
+    if m.get("shield_params") is None:
+        m["shield_params"] = info["params"].as_dict()
+    m["_obs_size"] = info["obs_size"]
+    return m
+
+
+def _policy(zip_path: Path, stats: Any, meta: dict, record: Optional[dict], what: str,
+            trust_pickle: bool = False, record_what: Optional[str] = None) -> AgentPolicy:
+    """The :class:`AgentPolicy` of a model zip, its statistics and its metadata (validated), loaded without unpickling.
+
+    ``record`` is the zip's model record (``record_what`` names it in errors); None loads with SB3's
+    own load only when ``trust_pickle``. ``what`` names the metadata.
+    """
+    from .modelio import load_model
+
+    m = _env_facts(validate_meta(meta, what), what)
+    obs_size = m.pop("_obs_size")
+    model = load_model(zip_path, record, m["algo"], trust_pickle=trust_pickle, what=record_what or f"{what}: 'model'")
+    want = (obs_size * max(1, m["frame_stack"]),)
+    got = tuple(model.observation_space.shape)
+    if got != want:
+        raise RecordError(f"{zip_path}: the model observes shape {list(got)}, but {m['env_id']} with frame_stack "
+                          f"{m['frame_stack']} gives {list(want)} ({what})")
+    if tuple(model.action_space.shape) != (m["dim"],):
+        raise RecordError(f"{zip_path}: the model acts in shape {list(model.action_space.shape)}, the env in "
+                          f"[{m['dim']}] ({what})")
+    if stats is not None and tuple(np.shape(stats.obs_mean)) != want:
+        raise RecordError(f"{what}: the statistics are of observation shape {list(np.shape(stats.obs_mean))}, "
+                          f"the model's {list(want)}")
+    return AgentPolicy(model, m, stats)
+
+
+def _load(zip_path: Path, stats_json: Path, stats_pkl: Optional[Path], meta: dict, record: Optional[dict],
+          what: str, trust_pickle: bool = False, record_what: Optional[str] = None) -> AgentPolicy:
+    """Model ``zip_path`` with its model ``record``, the statistics ``stats_json`` (or the old ``stats_pkl``, when trusted)."""
+    from .normstats import find_stats
+
+    meta = validate_meta(meta, what)
     if not zip_path.exists():
         raise FileNotFoundError(f"no model file {zip_path}")
     stats = find_stats(stats_json, stats_pkl, trust_pickle=trust_pickle)
     if stats is None and meta.get("normalize"):
         raise FileNotFoundError(f"{zip_path} was trained with VecNormalize but {stats_json} is missing")
-    model = algo_class(meta["algo"]).load(str(zip_path), device="cpu")
-    return AgentPolicy(model, meta, stats)
+    return _policy(zip_path, stats, meta, record, what, trust_pickle, record_what)
 
 
 def load_agent(name: str, trust_pickle: bool = False) -> AgentPolicy:
     """The shipped agent ``name`` as a policy with SB3's ``predict`` (see :func:`list_agents`).
 
-    ``trust_pickle``: also accept statistics stored as an old ``NAME.pkl`` (unpickled, with a warning).
+    The model is rebuilt from the record in ``NAME.json`` (nothing is unpickled). ``trust_pickle``:
+    also accept statistics stored as an old ``NAME.pkl`` and a zip without a record (both
+    unpickled, with a warning).
     """
     meta = agent_info(name)
     d = agents_dir()
-    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, trust_pickle)
+    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, meta.get("model"),
+                 str(d / f"{name}.json"), trust_pickle)
 
 
 def load_agent_from(store: str | Path, name: str, trust_pickle: bool = False) -> AgentPolicy:
-    """The agent ``name`` of another agent store (a folder written by :func:`ship` with ``dest``)."""
+    """The agent ``name`` of another agent store (a folder written by :func:`ship` with ``dest``); see :func:`load_agent`."""
     check_name(name)
     d = Path(store)
     p = d / f"{name}.json"
     if not p.exists():
         raise KeyError(f"no agent {name!r} in {d}")
-    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", json.loads(p.read_text()),
-                 trust_pickle)
+    meta = read_meta(p)
+    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, meta.get("model"),
+                 str(p), trust_pickle)
 
 
 def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> AgentPolicy:
     """A policy from a ``radar-avoid train`` output folder (``model.zip`` or ``best_model.zip``).
 
-    Statistics come from ``vecnormalize.json``; an older run with only ``vecnormalize.pkl`` needs
-    ``trust_pickle=True`` (a pickle can run code; a warning is issued).
+    The model is rebuilt from its record (``model.json`` / ``best_model.json``, :mod:`.modelio`) and
+    its weights; nothing is unpickled. Statistics come from ``vecnormalize.json``. An older run,
+    with only ``vecnormalize.pkl`` or a zip without a record, needs ``trust_pickle=True`` (a pickle
+    can run code; a warning is issued). An RLlib run loads through :func:`.rllib_backend.load_rllib_run`.
     """
+    from .modelio import read_sidecar, sidecar_path
+
     d = Path(run_dir)
-    meta = json.loads((d / "train_meta.json").read_text())
+    meta = read_meta(d / "train_meta.json")
     meta.setdefault("name", d.name)
     if meta.get("backend") == "rllib":  # an RLlib checkpoint (the ray extra): same predict-style policy
         from .rllib_backend import load_rllib_run
 
-        return load_rllib_run(d, best)
-    return _load(d / ("best_model.zip" if best else "model.zip"), d / "vecnormalize.json", d / "vecnormalize.pkl", meta,
-                 trust_pickle)
+        return load_rllib_run(d, best, trust_pickle=trust_pickle, meta=meta)
+    zp = d / ("best_model.zip" if best else "model.zip")
+    record = read_sidecar(zp) if zp.exists() else None
+    return _load(zp, d / "vecnormalize.json", d / "vecnormalize.pkl", meta, record, str(d / "train_meta.json"),
+                 trust_pickle, str(sidecar_path(zp)))
 
 
 def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[list] = None) -> list[dict]:
@@ -233,35 +405,46 @@ def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[
 
 def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None,
          evaluate_episodes: int = 0, trust_pickle: bool = False) -> Path:
-    """Copy a training run into the agent store as ``name`` (model, statistics as JSON, metadata).
+    """Copy a training run into the agent store as ``name`` (model, statistics as JSON, metadata with the model record).
 
-    ``name`` must be a plain name (:func:`check_name`). Every file is written atomically.
+    ``name`` must be a plain name (:func:`check_name`). The run is loaded first, the safe way
+    (its metadata validated, the model rebuilt from its record), so that nothing broken is shipped;
+    a run without a model record (older) needs ``trust_pickle`` (SB3's load, with a warning), and
+    then ships with a record made from the loaded model. Every file is written atomically.
     ``evaluate_episodes > 0``: also evaluate it on the default suite's fields of its dimension on
     held-out seeds (:func:`heldout_eval`) and store the results as ``eval_heldout``.
     """
     from radar_avoid_gym.atomic import atomic_write_bytes, atomic_write_json, check_writable
 
-    from .envs import env_info
+    from .modelio import load_model_trusted, model_record, read_sidecar, sidecar_path
     from .normstats import find_stats, save_stats
 
     check_name(name)
     d = Path(run_dir)
     out = check_writable(Path(dest) if dest else agents_dir(), "agent store")
-    meta = json.loads((d / "train_meta.json").read_text())
+    meta = read_meta(d / "train_meta.json")
     model = d / ("best_model.zip" if best else "model.zip")
     if not model.exists():
         raise FileNotFoundError(f"no model file {model}")
     stats = find_stats(d / "vecnormalize.json", d / "vecnormalize.pkl", trust_pickle=trust_pickle)
-    info = env_info(meta["env_id"])
-    meta.update({"name": name, "dim": info["dim"], "bins": info["bins"], "shield_params": info["params"].as_dict(),
-                 "model_file": f"{name}.zip", "from_checkpoint": model.name})
+    record = read_sidecar(model)
+    if record is None:
+        if not trust_pickle:
+            raise RecordError(f"{model} has no model record ({sidecar_path(model).name}; an older run): loading it "
+                              "would unpickle its data, which can run code: pass --trust-pickle only for a run you trust")
+        record = model_record(load_model_trusted(model, meta["algo"]))
+    meta = _env_facts(meta, str(d / "train_meta.json"))
+    meta.pop("_obs_size")
+    meta.update({"name": name, "model_file": f"{name}.zip", "from_checkpoint": model.name, "model": record})
     meta.update(extra or {})
+    what = str(out / f"{name}.json")
+    _policy(model, stats, meta, meta.get("model"), what)  # refuses what would not load from the store
     atomic_write_bytes(out / f"{name}.zip", model.read_bytes())
     if stats is not None:
         save_stats(stats, out / f"{name}.vecnormalize.json")
     atomic_write_json(out / f"{name}.json", meta, indent=2)
     if evaluate_episodes > 0:
-        pol = _load(out / f"{name}.zip", out / f"{name}.vecnormalize.json", None, meta)
+        pol = _load(out / f"{name}.zip", out / f"{name}.vecnormalize.json", None, meta, meta.get("model"), what)
         meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], evaluate_episodes)
         atomic_write_json(out / f"{name}.json", meta, indent=2)
     return out / f"{name}.json"
@@ -277,7 +460,8 @@ def main(argv: Optional[list] = None) -> int:
     p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes per field (0: none)")
     p.add_argument("--dest", default=None, help="agent store folder (default: the package's training/agents)")
     p.add_argument("--trust-pickle", action="store_true",
-                   help="accept an old vecnormalize.pkl in the run (it is unpickled: only for files you trust)")
+                   help="accept an old vecnormalize.pkl and a model zip without a model record in the run (both are "
+                        "unpickled, which can run code, with a warning: only for files you trust)")
     a = p.parse_args(argv)
     try:
         print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes,

@@ -38,7 +38,16 @@ and ``cells_total``) -- replaced as one set after every finished cell (they are 
 ``.results/current/``, switched by one atomic rename, :func:`radar_avoid_gym.atomic.atomic_write_set`),
 ``cells/`` (each finished cell, written at once; a rerun into the folder continues from them),
 ``success_vs_density.png`` (matplotlib) and ``.svg``: success against density per policy, for the
-2D forest and the 3D mixed field.
+2D forest and the 3D mixed field. ``--out`` itself may be a symbolic link (it is followed); a
+linked folder inside it (``cells``, ``.results``) is refused with an error, so nothing is ever
+written outside ``--out`` (:func:`radar_avoid_gym.atomic.real_dir`). A finished cell in ``cells/``
+that is unreadable or malformed (not the bench's JSON, wrong fields, out-of-range values, another
+key) is a broken cache entry: a warning line names it and the cell runs again.
+
+Workers: ``--workers`` is 1 to the number of CPUs this process may use (:func:`max_workers`):
+each worker runs one single-threaded cell at a time and holds a few hundred MB, so more
+processes than CPUs only cost memory. The pool's processes exit when the bench dies, even by
+SIGKILL (:func:`radar_avoid_gym.workers.exit_with_parent`).
 """
 
 from __future__ import annotations
@@ -55,7 +64,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
-from radar_avoid_gym.argtypes import positive_int
+from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
+from radar_avoid_gym.workers import exit_with_parent, max_workers
 
 BENCH_SEED_BASE = 2_000_000
 #: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
@@ -63,6 +73,26 @@ DENSE_DENSITY = 0.08
 #: the extra control periods (s) at which every law is benched (beside the env's default 0.05 s)
 LAW_DT = (0.01,)
 DEFAULT_DT = 0.05
+#: the most episodes per field (``--seeds``): 10,000 give a Wilson half-width below 1 point
+MAX_SEEDS = 10_000
+
+
+def check_workers(workers: Any) -> int:
+    """``workers`` if it is an integer in ``1..max_workers()``; else ValueError naming ``--workers`` and the range."""
+    hi = max_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= hi:
+        raise ValueError(f"--workers must be an integer in 1..{hi} (the CPUs this process may use), "
+                         f"got {workers!r:.80}")
+    return workers
+
+
+def _workers_arg(text: str) -> int:
+    """argparse type of ``--workers`` (:func:`check_workers`)."""
+    try:
+        return check_workers(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer in 1..{max_workers()} (the CPUs this process may "
+                                         f"use), got {text!r:.80}") from None
 
 
 @dataclass(frozen=True)
@@ -143,8 +173,11 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
                 names.append(f"shielded:{a}")
             names.append(f"memshield:{a}")
     for label, d in runs.items():
-        meta = json.loads((Path(d) / "train_meta.json").read_text())
-        if ("2D" in meta["env_id"]) == (dim == 2):
+        from radar_avoid_gym.jsonio import expect_str, read_json
+
+        what = f"--run {label}: {Path(d) / 'train_meta.json'}"
+        meta = read_json(Path(d) / "train_meta.json", what, expect=dict)  # bounded; RecordError names the file
+        if ("2D" in expect_str(meta.get("env_id"), what, "env_id", max_len=200)) == (dim == 2):
             names.append(f"run:{label}")
             if not meta.get("shield"):
                 names.append(f"shielded-run:{label}")
@@ -301,14 +334,13 @@ class SerialExecutor(Executor):
 
 # ----------------------------------------------------------------------------------- stats
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial proportion."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    """95% Wilson score interval of a binomial proportion: :func:`radar_avoid_gym.figures.wilson`.
+
+    ``0 <= lo <= successes / n <= hi <= 1`` always (exactly 0 at no success, exactly 1 at all).
+    """
+    from radar_avoid_gym.figures import wilson as _wilson
+
+    return _wilson(successes, n, z)
 
 
 def summarize_cell(rows: list[dict]) -> dict:
@@ -338,8 +370,11 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
          batch: int = 64, trust_pickle: bool = False) -> tuple[list[Case], list[CellJob]]:
     """The fields and the cells of a bench, in submission order (longest first).
 
-    :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection.
+    :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection; ``seeds``
+        outside ``1..MAX_SEEDS``.
     """
+    if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS):
+        raise ValueError(f"--seeds must be an integer in 1..{MAX_SEEDS}, got {seeds!r:.80}")
     runs = dict(runs or {})
     all_cases = suite(kind, seeds)
     cases = all_cases
@@ -382,18 +417,206 @@ def cell_path(outp: Path, job: CellJob) -> Path:
     return outp / CELLS_DIR / f"{stem}__{h}.json"
 
 
-def load_cell(path: Path, job: CellJob) -> Optional[dict]:
-    """A finished cell of ``job`` from disk, or None when absent, unreadable or of another key."""
+#: keys of a finished cell on disk (what :func:`run_cell` returns)
+CELL_KEYS = ("key", "rows", "wall_s")
+#: float columns of a cell's rows that are NaN (JSON null) where undefined (no success, no straight line)
+NULLABLE_COLUMNS = frozenset({"path_ratio", "time_to_goal"})
+#: float columns of a cell's rows that may be negative (every other float column is >= 0)
+SIGNED_COLUMNS = frozenset({"sum_reward", "min_clearance"})
+#: the most steps (and episode index) a row may claim
+_MAX_COUNT = 10**9
+
+
+def row_columns() -> dict[str, str]:
+    """The columns of a cell's rows and their types (``bool``, ``int``, ``seed``, ``float``, ``str``):
+    :class:`~radar_avoid_gym.evaluation.EpisodeResult`'s fields plus ``field``."""
+    from dataclasses import fields as dc_fields
+
+    from radar_avoid_gym.evaluation import EpisodeResult
+
+    out = {}
+    for f in dc_fields(EpisodeResult):
+        t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        out[f.name] = "seed" if f.name == "seed" else t
+    out["field"] = "str"
+    return out
+
+
+def _check_row(row: Any, what: str, columns: dict[str, str]) -> dict:
+    """One episode row of a cell, checked column by column (null -> NaN where allowed)."""
+    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+                                        expect_str)
+
+    expect_dict(row, what)
+    missing = [k for k in columns if k not in row]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(missing)}")
+    expect_keys(row, what, columns)
+    out: dict[str, Any] = {}
+    for k, t in columns.items():
+        v = row[k]
+        if t == "bool":
+            out[k] = expect_bool(v, what, k)
+        elif t == "int":
+            out[k] = expect_int(v, what, k, 0, _MAX_COUNT)
+        elif t == "seed":
+            out[k] = expect_int(v, what, k, 0, 2**63 - 1)
+        elif t == "float":
+            if k in NULLABLE_COLUMNS and (v is None or (isinstance(v, float) and math.isnan(v))):
+                out[k] = math.nan  # (older cells hold a bare NaN)
+            else:
+                out[k] = expect_float(v, what, k, lo=None if k in SIGNED_COLUMNS else 0.0)
+        else:
+            out[k] = expect_str(v, what, k)
+    return out
+
+
+def read_cell(path: Path, job: CellJob) -> dict:
+    """The finished cell of ``job`` in ``path``, validated: ``{"key", "rows", "wall_s"}``.
+
+    Checked: bounded, data-only JSON (:func:`radar_avoid_gym.jsonio.read_json`), exactly the keys
+    :data:`CELL_KEYS`, the key of ``job``, ``wall_s`` >= 0, one row per seed of the cell (the
+    cell's seeds, policy, field and env), each with every column of :func:`row_columns` of its
+    type and range (counts and distances >= 0; null only in :data:`NULLABLE_COLUMNS`, read as NaN).
+
+    :raises RecordError: naming the file and what is wrong (also for a symbolic link: not followed).
+    :raises OSError: unreadable.
+    """
+    from radar_avoid_gym.atomic import json_text
+    from radar_avoid_gym.jsonio import RecordError, expect_float, expect_keys, expect_list, read_json
+
+    what = f"bench cell {path}"
+    if Path(path).is_symlink():
+        raise RecordError(f"{what} is a symbolic link (not followed)")
+    data = read_json(path, what, expect=dict)
+    missing = [k for k in CELL_KEYS if k not in data]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(missing)}")
+    expect_keys(data, what, CELL_KEYS)
+    key = json.loads(json_text(job.key, default=str))
+    if data["key"] != key:
+        raise RecordError(f"{what} holds another cell (its 'key' is not that of {job.policy} on {job.case.label})")
+    wall = expect_float(data["wall_s"], what, "wall_s", lo=0.0)
+    rows = expect_list(data["rows"], what, "rows")
+    if len(rows) != job.case.seeds:
+        raise RecordError(f"{what}: 'rows' must hold the cell's {job.case.seeds} episodes, got {len(rows)}")
+    columns = row_columns()
+    rows = [_check_row(r, f"{what}: rows[{i}]", columns) for i, r in enumerate(rows)]
+    want = {"policy": job.policy, "field": job.case.label, "env_id": job.case.env_id}
+    for i, r in enumerate(rows):
+        for k, v in want.items():
+            if r[k] != v:
+                raise RecordError(f"{what}: rows[{i}]: {k!r} must be {v!r}, got {r[k]!r:.80}")
+    if sorted(r["seed"] for r in rows) != case_seeds(job.case):
+        raise RecordError(f"{what}: the rows' seeds are not the cell's {case_seeds(job.case)[0]}.."
+                          f"{case_seeds(job.case)[-1]}")
+    return {"key": data["key"], "rows": rows, "wall_s": wall}
+
+
+def load_cell(path: Path, job: CellJob, log: Optional[Any] = None) -> Optional[dict]:
+    """A finished cell of ``job`` from disk (:func:`read_cell`), or None: absent, or broken.
+
+    A broken cell (unreadable, malformed, out of range, another key) is a broken cache entry:
+    it is run again (its file is replaced when it finishes); ``log`` (a ``str -> None``), if
+    given, gets one line naming the file and why.
+    """
+    path = Path(path)
+    if not path.is_symlink() and not path.exists():
+        return None
     try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
+        return read_cell(path, job)
+    except (ValueError, OSError) as e:  # (RecordError is a ValueError)
+        if log is not None:
+            log(f"{e}; running the cell again")
         return None
-    if not isinstance(data, dict) or json.loads(json.dumps(job.key, default=str)) != data.get("key"):
-        return None
-    rows = data.get("rows")
-    if not isinstance(rows, list) or len(rows) != job.case.seeds:
-        return None
-    return data
+
+
+def _warn(msg: str) -> None:
+    print(f"radar-avoid bench: warning: {msg}", file=sys.stderr, flush=True)
+
+
+#: the columns of a result set's ``summary`` rows (bench.json) and their kinds
+SUMMARY_COLUMNS = {
+    "field": "str", "env": "str", "density": "float?", "policy": "str", "episodes": "count",
+    "success": "rate", "success_lo": "rate", "success_hi": "rate", "collision": "rate", "timeout": "rate",
+    "min_clearance_m": "float?", "mean_min_clearance_m": "float?", "path_ratio": "float?",
+    "time_to_goal_s": "float?", "cost": "float?", "decision_ms": "float?", "setting": "str", "best": "bool"}
+TARGET_COLUMNS = {
+    "field": "str", "best_law": "str", "law_success": "rate", "law_lo": "rate", "law_hi": "rate",
+    "law_collision": "rate", "best_learned": "str", "learned_success": "rate", "learned_lo": "rate",
+    "learned_hi": "rate", "learned_collision": "rate", "needed_points": "points", "gap_points": "points",
+    "met": "bool"}
+AIM_COLUMNS = {
+    "best_law": "str", "best_law_success": "rate", "best_law_collision": "rate", "best_learned": "str",
+    "best_learned_success": "rate", "best_learned_collision": "rate", "gap_points": "points", "met": "bool"}
+RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "cells_total")
+
+
+def _check_record(rec: Any, what: str, columns: dict[str, str]) -> dict:
+    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+                                        expect_str)
+
+    expect_dict(rec, what)
+    missing = [k for k in columns if k not in rec]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(missing)}")
+    expect_keys(rec, what, columns)
+    out: dict[str, Any] = {}
+    for k, t in columns.items():
+        v = rec[k]
+        if t == "str":
+            out[k] = expect_str(v, what, k)
+        elif t == "bool":
+            out[k] = expect_bool(v, what, k)
+        elif t == "count":
+            out[k] = expect_int(v, what, k, 0, _MAX_COUNT)
+        elif t == "rate":
+            out[k] = expect_float(v, what, k, 0.0, 1.0)
+        elif t == "points":
+            out[k] = expect_float(v, what, k, -100.0, 100.0)
+        else:  # "float?": a number, or null for NaN
+            out[k] = math.nan if v is None else expect_float(v, what, k)
+    return out
+
+
+def read_results(path: Any) -> dict:
+    """A bench result set (``bench.json``, or the ``--out`` folder holding it), validated.
+
+    Bounded, data-only JSON (:func:`radar_avoid_gym.jsonio.read_json`) with exactly the keys
+    :data:`RESULT_KEYS`: ``summary`` rows of :data:`SUMMARY_COLUMNS` (rates in [0, 1], the
+    Wilson interval around the success rate; null -> NaN), ``targets`` rows of
+    :data:`TARGET_COLUMNS`, ``aim`` (null or :data:`AIM_COLUMNS`), ``wall_s`` >= 0, the suite,
+    and ``0 <= cells_done <= cells_total``.
+
+    :raises RecordError: naming the file and the field.
+    :raises OSError: unreadable.
+    """
+    from radar_avoid_gym.jsonio import (RecordError, expect_float, expect_int, expect_keys, expect_list, expect_str,
+                                        read_json)
+
+    p = Path(path)
+    if p.is_dir():
+        p = p / "bench.json"
+    what = f"bench result set {p}"
+    data = read_json(p, what, expect=dict)
+    missing = [k for k in RESULT_KEYS if k not in data]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(missing)}")
+    expect_keys(data, what, RESULT_KEYS)
+    summary = [_check_record(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
+               for i, r in enumerate(expect_list(data["summary"], what, "summary"))]
+    for i, s in enumerate(summary):
+        if not s["success_lo"] <= s["success"] <= s["success_hi"]:
+            raise RecordError(f"{what}: summary[{i}]: the interval [success_lo, success_hi] = "
+                              f"[{s['success_lo']}, {s['success_hi']}] must hold success = {s['success']}")
+    targets_ = [_check_record(r, f"{what}: targets[{i}]", TARGET_COLUMNS)
+                for i, r in enumerate(expect_list(data["targets"], what, "targets"))]
+    aim = None if data["aim"] is None else _check_record(data["aim"], f"{what}: aim", AIM_COLUMNS)
+    total = expect_int(data["cells_total"], what, "cells_total", 0, _MAX_COUNT)
+    return {"summary": summary, "aim": aim, "targets": targets_,
+            "wall_s": expect_float(data["wall_s"], what, "wall_s", lo=0.0),
+            "suite": expect_str(data["suite"], what, "suite", allowed=("tiny", "default", "full")),
+            "cells_done": expect_int(data["cells_done"], what, "cells_done", 0, total), "cells_total": total}
 
 
 def _progress(total: int, initial: int, verbose: bool):
@@ -424,22 +647,27 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         :func:`run_cell`, is a picklable top-level function of a :class:`CellJob`); default: a
         ``ProcessPoolExecutor`` of ``workers`` processes, or in this process for ``workers=1``.
     :param batch: the most envs of one harness call (a cell with more episodes runs in waves).
+    :param workers: local worker processes, 1..:func:`max_workers` (not checked with an ``executor``).
+    :raises ValueError: bad input (named), a symbolic link to a folder inside ``out``
+        (:class:`~radar_avoid_gym.atomic.UnsafePathError`).
     """
-    from radar_avoid_gym.atomic import atomic_write_json, check_writable, remove_stale_temps
+    from radar_avoid_gym.atomic import SET_STORE, atomic_write_json, check_writable, real_dir, remove_stale_temps
 
+    if executor is None:
+        check_workers(workers)
     outp = Path(out)
     cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch, trust_pickle)
     check_writable(outp, "bench --out")
+    for sub in (CELLS_DIR, SET_STORE):  # real folders, never links to elsewhere (before anything is read or removed)
+        real_dir(outp / sub, outp, "bench --out")
     check_writable(outp / CELLS_DIR, "bench --out")
-    remove_stale_temps(outp)
-    remove_stale_temps(outp / CELLS_DIR)  # left by a killed run
-    if (outp / ".results").is_dir():
-        remove_stale_temps(outp / ".results")
+    for sub in (outp, outp / CELLS_DIR, outp / SET_STORE):
+        remove_stale_temps(sub)  # left by a killed run
     t0 = time.perf_counter()
     done: dict[int, dict] = {}
     if not fresh:
         for i, j in enumerate(jobs):
-            cell = load_cell(cell_path(outp, j), j)
+            cell = load_cell(cell_path(outp, j), j, log=_warn)
             if cell is not None:
                 done[i] = cell
     todo = [i for i in range(len(jobs)) if i not in done]
@@ -452,7 +680,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     say = (bar.write if bar is not None else print)
     def finished(i: int, cell: dict) -> None:
         cell = dict(cell, key=jobs[i].key)  # the local key (an executor elsewhere may see other paths)
-        atomic_write_json(cell_path(outp, jobs[i]), cell, default=str)
+        atomic_write_json(cell_path(outp, jobs[i]), cell, root=outp, default=str)
         done[i] = cell
         _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
                        workers=workers)
@@ -467,7 +695,8 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     if own and (workers <= 1 or len(todo) <= 1):
         executor = SerialExecutor()
     elif own:
-        executor = ProcessPoolExecutor(max_workers=workers)
+        executor = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=exit_with_parent,
+                                       initargs=(os.getpid(),))
     try:
         if isinstance(executor, SerialExecutor):  # one cell after the other, each saved before the next starts
             for i in todo:
@@ -492,7 +721,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
 def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
                    final: bool = False) -> dict:
     """Summaries of the finished cells -> the result files, each written to a temporary name and renamed."""
-    from radar_avoid_gym.atomic import atomic_write_set
+    from radar_avoid_gym.atomic import atomic_write_set, json_text
 
     order = {c.label: i for i, c in enumerate(cases)}
     by_label = {c.label: c for c in cases}
@@ -513,10 +742,10 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
         md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
                         "continue).\n", 1)
     texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
-             "bench.json": json.dumps({"summary": summary, "aim": aim, "targets": targets(summary), "wall_s": wall,
-                                       "suite": kind, **status},
-                                      indent=2, default=str)}
-    atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES})
+             "bench.json": json_text({"summary": summary, "aim": aim, "targets": targets(summary), "wall_s": wall,
+                                      "suite": kind, **status},
+                                     indent=2, default=str)}  # strict JSON: NaN (no density, no success) as null
+    atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES}, root=outp)
     if final:
         plot(summary, cases, outp)
     return {"summary": summary, "aim": aim, "wall_s": wall, **status}
@@ -741,7 +970,9 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
     for ax, (fam, curves) in zip(axes[0], panels):
         for name, pts in sorted(curves.items()):
             x = [q[0] for q in pts]
-            ax.errorbar(x, [q[1] for q in pts], yerr=[[q[1] - q[2] for q in pts], [q[3] - q[1] for q in pts]],
+            # (never negative: the interval holds the rate; max() also guards a rate read from elsewhere)
+            ax.errorbar(x, [q[1] for q in pts], yerr=[[max(0.0, q[1] - q[2]) for q in pts],
+                                                      [max(0.0, q[3] - q[1]) for q in pts]],
                         label=name, marker="o", capsize=2, linestyle="--" if name.startswith("law:") else "-")
         ax.set_title(f"success vs density: {fam}")
         ax.set_xlabel("density")
@@ -756,7 +987,7 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="radar-avoid bench", description="benchmark reactive laws, shipped agents and the shielded policy",
         epilog="Each finished cell is saved at once in OUT/cells/; a rerun into the same folder continues from the "
                "finished cells (--fresh runs them all again).")
@@ -764,9 +995,10 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--full", action="store_true", help="the full suite (more densities and seeds; longer)")
     g.add_argument("--tiny", action="store_true", help="a tiny suite (tests)")
-    p.add_argument("--seeds", type=positive_int, default=None, help="episodes per field (default: the suite's)")
-    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes (default: min(2, CPUs))")
+    p.add_argument("--seeds", type=int_in(1, MAX_SEEDS), default=None,
+                   help=f"episodes per field, 1..{MAX_SEEDS} (default: the suite's)")
+    p.add_argument("--workers", type=_workers_arg, default=min(2, max_workers()),
+                   help=f"worker processes, 1..{max_workers()} (the CPUs here; default: min(2, CPUs))")
     p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR", type=_run_arg,
                    help="also bench a training output folder under the name LABEL (repeatable)")
     p.add_argument("--no-laws", action="store_true", help="skip the reactive laws")
@@ -780,7 +1012,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue from the finished cells in --out (what a rerun into the same folder does anyway)")
     r.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
     p.add_argument("--trust-pickle", action="store_true",
-                   help="accept an old vecnormalize.pkl in a --run folder (it is unpickled: only for files you trust)")
+                   help="accept, in a --run folder, an old vecnormalize.pkl and a model zip or RLlib checkpoint without "
+                        "a model record (they are unpickled, which can run code; a warning is issued): only for files "
+                        "you trust")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks: 'local' (start Ray "
                    "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)")
@@ -813,7 +1047,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor,
               trust_pickle=a.trust_pickle)
     except (ValueError, OSError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     finally:
         if executor is not None:
             executor.shutdown(cancel_futures=True)

@@ -7,17 +7,23 @@ temporary name and renamed into place, in this order:
 * ``rl_model_vecnormalize_<N>_steps.json`` -- the VecNormalize statistics (:mod:`.normstats`),
   when the run normalises;
 * ``rl_model_<N>_steps.json`` -- the record, written last: the sha256 and size of the two
-  files above, the evaluation history up to ``N``, the best mean reward so far, the
+  files above, the model record (:mod:`.modelio`: what ``--resume`` loads the zip by, without
+  unpickling), the evaluation history up to ``N``, the best mean reward so far, the
   curriculum state. A checkpoint without its record is incomplete (killed while written).
 
 :func:`find_resumable` takes the newest checkpoint whose record, model and statistics are all
 present and intact and whose model loads; it skips broken ones (a 0-byte zip, missing
-statistics) and, when none is usable, raises :class:`ResumeError` naming what is missing in each.
+statistics, a record that :func:`validate_record` refuses: a missing evaluation history, a
+curriculum stage outside this run's stages, ...) and, when none is usable, raises
+:class:`ResumeError` naming what is wrong in each. Every record is read with
+:func:`radar_avoid_gym.jsonio.read_json` (bounded, data only).
 
 ``OUT/run.json`` holds the run's identity (algo, env id and kwargs, seed, n_envs, shield, frame
 stack, curriculum, normalisation, hyperparameters); :func:`check_identity` refuses an ``--out``
 that holds another run, and ``OUT/sessions.json`` the wall time of every session (a killed
-session counts up to its last heartbeat), so that resumed runs sum their wall time.
+session counts up to its last heartbeat), so that resumed runs sum their wall time. A start that
+failed before its first checkpoint does not own its folder (:func:`owns_folder`): the next start
+takes it over, and ``--resume`` there finds nothing to resume.
 """
 
 from __future__ import annotations
@@ -31,13 +37,16 @@ from pathlib import Path
 from typing import Any, Callable, Optional
 
 from radar_avoid_gym.atomic import atomic_save, atomic_write_json
+from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+                                    expect_list, expect_str, read_json)
 
 RECORD_FORMAT = "radar-avoid-gym/checkpoint/1"
 RUN_FORMAT = "radar-avoid-gym/run/1"
 _ZIP = re.compile(r"rl_model_(\d+)_steps\.zip$")
 #: files and folders of a run that ``--force`` removes before starting over
-RUN_ARTIFACTS = ("checkpoints", "eval", "model.zip", "best_model.zip", "vecnormalize.json", "vecnormalize.pkl",
-                 "train_meta.json", "curriculum.json", "run.json", "sessions.json")
+RUN_ARTIFACTS = ("checkpoints", "eval", "model.zip", "model.json", "best_model.zip", "best_model.json",
+                 "vecnormalize.json", "vecnormalize.pkl", "train_meta.json", "curriculum.json", "run.json",
+                 "sessions.json")
 
 
 class ResumeError(ValueError):
@@ -63,7 +72,12 @@ def paths(out: Path, steps: int) -> dict[str, Path]:
 
 
 def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> Path:
-    """Write a checkpoint at ``model.num_timesteps`` (see the module doc); returns the record's path."""
+    """Write a checkpoint at ``model.num_timesteps`` (see the module doc); returns the record's path.
+
+    The record's ``"model"`` entry is the model record (:func:`.modelio.model_record`: algorithm,
+    spaces, architecture, counters) that ``--resume`` checks the zip against; nothing is unpickled.
+    """
+    from .modelio import model_record
     from .normstats import save_stats
 
     steps = int(model.num_timesteps)
@@ -74,8 +88,157 @@ def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> P
     if vecnormalize is not None:
         save_stats(vecnormalize, p["stats"])
         files["stats"] = {"name": p["stats"].name, "sha256": _sha256(p["stats"]), "size": p["stats"].stat().st_size}
-    atomic_write_json(p["record"], {"format": RECORD_FORMAT, "steps": steps, "files": files, **record}, indent=1)
+    atomic_write_json(p["record"], {"format": RECORD_FORMAT, "steps": steps, "files": files,
+                                    "model": model_record(model), **record}, indent=1)
     return p["record"]
+
+
+#: the keys of a checkpoint record, and the largest counts one may hold
+RECORD_KEYS = ("format", "steps", "files", "evaluations", "best_mean_reward", "curriculum", "field_mix")
+#: keys a record may hold (older ones lack them): "model", the model record (checked by .modelio when loading)
+OPTIONAL_RECORD_KEYS = ("model",)
+EVAL_KEYS = ("timesteps", "results", "ep_lengths", "successes")
+MAX_RECORD_STEPS = 10**12
+MAX_HISTORY = 1_000_000
+MAX_EPISODES = 100_000
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+@dataclass(frozen=True)
+class RunShape:
+    """What a checkpoint record of this run may hold: its curriculum stages and its field mix.
+
+    :param curriculum_stages: the stages (generator options) of the run's curriculum; None: the run has none.
+    :param field_mix: ``(name, number of stages)`` of the run's field mix; None: the run has none.
+    """
+
+    curriculum_stages: Optional[list] = None
+    field_mix: Optional[tuple[str, int]] = None
+
+
+def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunShape] = None,
+                    what: str = "checkpoint record") -> dict:
+    """``rec`` if it is a complete checkpoint record of ``steps`` for a run of ``shape``.
+
+    Checked: every key of :data:`RECORD_KEYS` (and no other), the format, the steps, the files
+    (names, sha256, sizes), the evaluation history (equal lengths, timesteps rising up to
+    ``steps``, finite rewards), ``best_mean_reward`` (a number or -inf), the curriculum (null for a
+    run without one; else its stage within the run's stages, its options, the history) and
+    the field mix (null without one; else the mix of the run, its stage in range, ...). Without
+    ``shape`` the curriculum and field mix are checked for their form only.
+
+    :raises RecordError: naming the record, the field and what is allowed.
+    """
+    expect_dict(rec, what)
+    missing = [k for k in RECORD_KEYS if k not in rec]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(missing)} (it is not a complete checkpoint record)")
+    expect_keys(rec, what, RECORD_KEYS + OPTIONAL_RECORD_KEYS)
+    if rec["format"] != RECORD_FORMAT:
+        raise RecordError(f"{what}: 'format' must be {RECORD_FORMAT!r}, got {rec['format']!r:.80}")
+    expect_int(rec["steps"], what, "steps", steps, steps)
+    files = expect_dict(rec["files"], what, "files")
+    expect_keys(files, f"{what}: 'files'", ("model", "stats"))
+    names = paths(Path("."), steps)
+    for k in ["model"] + (["stats"] if normalize else []):
+        if k not in files:
+            raise RecordError(f"{what} lists no {k} file")
+    for k, entry in files.items():
+        w = f"{what}: files.{k}"
+        expect_dict(entry, w)
+        expect_keys(entry, w, ("name", "sha256", "size"))
+        expect_str(entry.get("name"), w, "name", allowed=[names[k].name])
+        sha = expect_str(entry.get("sha256"), w, "sha256", max_len=64)
+        if not _SHA256.fullmatch(sha):
+            raise RecordError(f"{w}: 'sha256' must be 64 hex digits, got {sha!r:.80}")
+        expect_int(entry.get("size"), w, "size", 0, 2**50)
+    _check_evaluations(rec["evaluations"], steps, what)
+    best = rec["best_mean_reward"]
+    if not (isinstance(best, (int, float)) and not isinstance(best, bool) and best == float("-inf")):
+        expect_float(best, what, "best_mean_reward")
+    _check_curriculum(rec["curriculum"], steps, what, shape)
+    _check_field_mix(rec["field_mix"], what, shape)
+    return rec
+
+
+def _check_evaluations(ev: Any, steps: int, what: str) -> None:
+    w = f"{what}: evaluations"
+    expect_dict(ev, w)
+    missing = [k for k in EVAL_KEYS if k not in ev]
+    if missing:
+        raise RecordError(f"{w} lacks {', '.join(missing)}")
+    expect_keys(ev, w, EVAL_KEYS)
+    ts = expect_list(ev["timesteps"], w, "timesteps", MAX_HISTORY)
+    last = 0
+    for t in ts:
+        expect_int(t, w, "timesteps", last, steps)
+        last = t
+    n = len(ts)
+    for k, check in (("results", lambda x, k: expect_float(x, w, k)), ("ep_lengths", lambda x, k: expect_int(x, w, k, 0)),
+                     ("successes", lambda x, k: expect_bool(x, w, k))):
+        rows = expect_list(ev[k], w, k, MAX_HISTORY)
+        if len(rows) != n and not (k == "successes" and not rows):  # successes: empty when none were logged
+            raise RecordError(f"{w}: {k!r} holds {len(rows)} entries for {n} timesteps")
+        for r in rows:
+            for x in expect_list(r, w, k, MAX_EPISODES):
+                check(x, k)
+
+
+def _check_curriculum(cur: Any, steps: int, what: str, shape: Optional[RunShape]) -> None:
+    w = f"{what}: curriculum"
+    stages = shape.curriculum_stages if shape is not None else None
+    if cur is None:
+        if stages is not None:
+            raise RecordError(f"{w} is null, but this run has a curriculum of {len(stages)} stages")
+        return
+    expect_dict(cur, w)
+    if shape is not None and stages is None:
+        raise RecordError(f"{w} is set, but this run has no curriculum")
+    expect_keys(cur, w, ("stage", "options", "history"))
+    for k in ("stage", "options", "history"):
+        if k not in cur:
+            raise RecordError(f"{w} lacks {k!r}")
+    hi = len(stages) - 1 if stages is not None else None
+    expect_int(cur["stage"], w, "stage", 0, hi)
+    expect_dict(cur["options"], w, "options")  # informative: a resumed run takes the options of its stage
+    for h in expect_list(cur["history"], w, "history", MAX_HISTORY):
+        hw = f"{w}: history entry"
+        expect_dict(h, hw)
+        expect_keys(h, hw, ("timesteps", "success_rate", "stage", "advanced"))
+        expect_int(h.get("timesteps"), hw, "timesteps", 0, steps)
+        expect_float(h.get("success_rate"), hw, "success_rate", 0.0, 1.0)
+        expect_int(h.get("stage"), hw, "stage", 0, hi)
+        expect_bool(h.get("advanced"), hw, "advanced")
+
+
+def _check_field_mix(mix: Any, what: str, shape: Optional[RunShape]) -> None:
+    w = f"{what}: field_mix"
+    want = shape.field_mix if shape is not None else None
+    if mix is None:
+        if want is not None:
+            raise RecordError(f"{w} is null, but this run draws its fields from the mix {want[0]!r}")
+        return
+    expect_dict(mix, w)
+    if shape is not None and want is None:
+        raise RecordError(f"{w} is set, but this run has no field mix")
+    keys = ("name", "stage", "episodes", "threshold", "window", "history")
+    expect_keys(mix, w, keys)
+    for k in keys:
+        if k not in mix:
+            raise RecordError(f"{w} lacks {k!r}")
+    expect_str(mix["name"], w, "name", allowed=[want[0]] if want is not None else None, max_len=200)
+    hi = want[1] - 1 if want is not None else None
+    expect_int(mix["stage"], w, "stage", 0, hi)
+    expect_int(mix["episodes"], w, "episodes", 0, MAX_RECORD_STEPS)
+    expect_float(mix["threshold"], w, "threshold", 0.0, 1.0)
+    expect_int(mix["window"], w, "window", 1, MAX_RECORD_STEPS)
+    for h in expect_list(mix["history"], w, "history", MAX_HISTORY):
+        hw = f"{w}: history entry"
+        expect_dict(h, hw)
+        expect_keys(h, hw, ("episodes", "success_rate", "stage"))
+        expect_int(h.get("episodes"), hw, "episodes", 0, MAX_RECORD_STEPS)
+        expect_float(h.get("success_rate"), hw, "success_rate", 0.0, 1.0)
+        expect_int(h.get("stage"), hw, "stage", 0, hi)
 
 
 @dataclass
@@ -93,33 +256,40 @@ def candidates(out: Path) -> list[int]:
     return sorted(steps, reverse=True)
 
 
-def inspect(out: Path, steps: int, normalize: bool) -> tuple[Optional[Checkpoint], str]:
-    """The checkpoint of ``steps`` if its files are complete and intact, else (None, what is wrong)."""
+def inspect(out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = None) -> tuple[Optional[Checkpoint], str]:
+    """The checkpoint of ``steps`` if its record is valid (:func:`validate_record`, for a run of ``shape``)
+    and its files are complete and intact, else (None, what is wrong)."""
     p = paths(out, steps)
     if not p["record"].exists():
         return None, f"{p['record'].name} is missing (the checkpoint was not completely written)"
     try:
-        rec = json.loads(p["record"].read_text())
-    except (OSError, ValueError) as e:
+        rec = read_json(p["record"], p["record"].name, expect=dict)
+    except OSError as e:
         return None, f"{p['record'].name} is unreadable ({e})"
-    if not isinstance(rec, dict) or rec.get("format") != RECORD_FORMAT or rec.get("steps") != steps:
-        return None, f"{p['record'].name} is not a checkpoint record of {steps} steps"
-    files = rec.get("files") or {}
+    except RecordError as e:
+        return None, str(e)
+    try:
+        validate_record(rec, steps, normalize, shape, p["record"].name)
+    except RecordError as e:
+        return None, str(e)
+    files = rec["files"]
     need = ["model"] + (["stats"] if normalize else [])
     for k in need:
-        want = files.get(k)
+        want = files[k]
         f = p[k]
-        if not want:
-            return None, f"{p['record'].name} lists no {k} file"
         if not f.exists():
             return None, f"{f.name} is missing"
-        if f.stat().st_size != want.get("size") or _sha256(f) != want.get("sha256"):
+        if f.stat().st_size != want["size"] or _sha256(f) != want["sha256"]:
             return None, f"{f.name} does not match its record (truncated or changed)"
     return Checkpoint(steps, p["model"], p["stats"] if normalize else None, rec), ""
 
 
-def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any]) -> tuple[Checkpoint, Any, list[str]]:
+def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any],
+                   shape: Optional[RunShape] = None) -> tuple[Checkpoint, Any, list[str]]:
     """The newest complete checkpoint and ``load(checkpoint)``'s result; the reasons older ones were skipped.
+
+    A checkpoint whose record is not valid for a run of ``shape`` (:func:`validate_record`) is skipped
+    with the reason, as one with a broken file.
 
     :raises ResumeError: no checkpoint at all, or none that is complete and loads.
     """
@@ -129,7 +299,7 @@ def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any]
                           "(start without --resume)")
     skipped = []
     for n in steps:
-        ck, why = inspect(out, n, normalize)
+        ck, why = inspect(out, n, normalize, shape)
         if ck is not None:
             try:
                 return ck, load(ck), skipped
@@ -142,45 +312,89 @@ def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any]
 
 # ----------------------------------------------------------------------------------- identity
 def read_identity(out: Path) -> Optional[dict]:
+    """The identity in ``out/run.json``; None when there is no such file.
+
+    :raises RecordError: the file is not a run record (not JSON, too large or deep, another format,
+        no identity object).
+    :raises OSError: the file cannot be read.
+    """
     p = Path(out) / "run.json"
     if not p.exists():
         return None
-    try:
-        data = json.loads(p.read_text())
-    except ValueError:
-        return {"unreadable": True}
-    return data.get("identity") if isinstance(data, dict) else {"unreadable": True}
+    data = read_json(p, str(p), expect=dict)
+    if data.get("format") != RUN_FORMAT:
+        raise RecordError(f"{p}: 'format' must be {RUN_FORMAT!r}, got {data.get('format')!r:.80}")
+    expect_keys(data, str(p), ("format", "identity"))
+    return expect_dict(data.get("identity"), str(p), "identity")
 
 
 def _norm(x: Any) -> Any:
     return json.loads(json.dumps(x, sort_keys=True, default=str))
 
 
-def check_identity(out: Path, identity: dict, resume: bool, force: bool) -> None:
-    """Refuse an ``out`` that holds another run, or this run without ``resume`` (unless ``force``).
+def owns_folder(out: Path) -> bool:
+    """Whether ``out`` holds a run that wrote something to keep: a checkpoint, or a finished model.
 
-    With ``force`` the previous run's files (:data:`RUN_ARTIFACTS`) are removed first.
+    A start that failed before its first checkpoint leaves only ``run.json`` / ``sessions.json`` (and
+    perhaps evaluations): nothing to resume, so the folder is free for the next start.
     """
     out = Path(out)
-    old = read_identity(out)
-    has_run = old is not None or (out / "train_meta.json").exists() or bool(candidates(out))
-    if not has_run:
+    return bool(candidates(out)) or (out / "train_meta.json").exists() or (out / "model.zip").exists()
+
+
+def _remove_run(out: Path) -> None:
+    for name in RUN_ARTIFACTS:
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+def check_identity(out: Path, identity: dict, resume: bool, force: bool,
+                   log: Optional[Callable[[str], Any]] = None) -> None:
+    """Refuse an ``out`` that holds another run, or this run without ``resume`` (unless ``force``).
+
+    With ``force`` the previous run's files (:data:`RUN_ARTIFACTS`) are removed first. A folder whose
+    run never wrote a checkpoint (:func:`owns_folder`: a start that failed) is not owned by it: a new
+    start takes it over (saying so through ``log``) and ``resume`` there is a :class:`ResumeError`
+    (nothing to resume).
+
+    :raises ValueError: ``resume`` and ``force`` together (they contradict each other).
+    :raises ResumeError: ``resume`` with no checkpoint in ``out``.
+    :raises RunMismatchError: ``out`` holds another run, or this one without ``resume``, or a
+        ``run.json`` that is not a run record.
+    """
+    out = Path(out)
+    if resume and force:
+        raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
+                         "removes it and starts over); give one of them")
+    owned = owns_folder(out)
+    if resume and not candidates(out):
+        raise ResumeError(f"nothing to resume: {out / 'checkpoints'} holds no checkpoint (start without --resume)")
+    leftovers = [n for n in RUN_ARTIFACTS if (out / n).exists()]
+    if not owned:
+        if leftovers:
+            if log is not None:
+                log(f"taking over {out}: the run there never wrote a checkpoint (a start that failed); "
+                    f"removing its {', '.join(leftovers)}")
+            _remove_run(out)
         return
     if force:
-        for name in RUN_ARTIFACTS:
-            p = out / name
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
+        _remove_run(out)
         return
+    try:
+        old = read_identity(out)
+    except (RecordError, OSError) as e:
+        raise RunMismatchError(f"{out} holds a training run whose run.json cannot be used ({e}); use another --out, "
+                               "or --force to replace it") from None
     new = _norm(identity)
     if old is None:
         raise RunMismatchError(f"{out} holds a training run without run.json (an older version or another tool); "
                                "use another --out, or --force to replace it")
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-        detail = ", ".join(f"{k}: {old.get(k)!r} there, {new.get(k)!r} now" for k in diff[:4])
+        detail = ", ".join(f"{k}: {old.get(k)!r:.200} there, {new.get(k)!r:.200} now" for k in diff[:4])
         raise RunMismatchError(f"{out} holds a different run ({detail}); use another --out, or --force to replace it")
     if not resume and candidates(out):
         raise RunMismatchError(f"{out} already holds this run; --resume to continue it, or --force to start over")
@@ -191,13 +405,39 @@ def write_identity(out: Path, identity: dict) -> None:
 
 
 # ----------------------------------------------------------------------------------- sessions
-def read_sessions(out: Path) -> list[dict]:
+SESSION_KEYS = ("started_utc", "from_steps", "steps", "wall_s", "end")
+
+
+def read_sessions(out: Path, log: Optional[Callable[[str], Any]] = None) -> list[dict]:
+    """The sessions of ``out/sessions.json``; an unreadable file or a malformed entry is left out, said through ``log``.
+
+    (The sessions are the run's wall-time accounting only: a damaged file never stops a resume.)
+    """
     p = Path(out) / "sessions.json"
-    try:
-        data = json.loads(p.read_text())
-        return [s for s in data if isinstance(s, dict)] if isinstance(data, list) else []
-    except (OSError, ValueError):
+    if not p.exists():
         return []
+    say = log or (lambda *_: None)
+    try:
+        data = read_json(p, "sessions.json", expect=list)
+    except (RecordError, OSError) as e:
+        say(f"ignoring {p} ({e}): the wall time of the earlier sessions is not counted")
+        return []
+    out_list = []
+    for i, s in enumerate(data[:MAX_HISTORY]):
+        w = f"sessions.json entry {i}"
+        try:
+            expect_dict(s, w)
+            expect_keys(s, w, SESSION_KEYS)
+            expect_str(s.get("started_utc"), w, "started_utc", max_len=64)
+            expect_int(s.get("from_steps"), w, "from_steps", 0, MAX_RECORD_STEPS)
+            expect_int(s.get("steps"), w, "steps", 0, MAX_RECORD_STEPS)
+            expect_float(s.get("wall_s"), w, "wall_s", 0.0)
+            expect_str(s.get("end"), w, "end", max_len=2000)
+        except RecordError as e:
+            say(f"ignoring {e}: its wall time is not counted")
+            continue
+        out_list.append(s)
+    return out_list
 
 
 def write_sessions(out: Path, sessions: list[dict]) -> None:

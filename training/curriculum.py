@@ -20,11 +20,30 @@ class Curriculum:
     """Ordered difficulty stages and the success threshold that advances them."""
 
     def __init__(self, stages: Sequence[dict], threshold: float = 0.7) -> None:
-        if not stages:
-            raise ValueError("a curriculum needs at least one stage")
+        if isinstance(stages, (str, bytes, dict)) or not isinstance(stages, Sequence) or not stages:
+            raise ValueError(f"a curriculum needs a non-empty list of stages (dicts of field options), got {stages!r:.80}")
+        for st in stages:
+            if not isinstance(st, dict) or not all(isinstance(k, str) for k in st):
+                raise ValueError(f"a curriculum stage must be a dict of field options, got {st!r:.80}")
+        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not 0.0 < float(threshold) <= 1.0:
+            raise ValueError(f"curriculum threshold must be a number in (0, 1], got {threshold!r:.80}")
         self.stages = [dict(s) for s in stages]
         self.threshold = float(threshold)
         self.stage = 0
+
+    def restore(self, state: Any) -> None:
+        """Continue at a saved stage (``{"stage": i, ...}`` of a checkpoint record, a resumed run).
+
+        :raises ValueError: ``state`` is not a dict, or its stage is not an integer in
+            ``[0, len(stages) - 1]`` (a stage of another curriculum is never clamped or wrapped).
+        """
+        if not isinstance(state, dict):
+            raise ValueError(f"curriculum state must be a dict with a 'stage', got {state!r:.80}")
+        stage = state.get("stage")
+        if isinstance(stage, bool) or not isinstance(stage, int) or not 0 <= stage < len(self.stages):
+            raise ValueError(f"curriculum stage must be an integer in [0, {len(self.stages) - 1}] (this run's "
+                             f"{len(self.stages)} stages), got {stage!r:.80}")
+        self.stage = stage
 
     @property
     def options(self) -> dict:
@@ -43,8 +62,14 @@ class Curriculum:
 
     @classmethod
     def from_config(cls, cfg: Optional[dict]) -> Optional["Curriculum"]:
+        """The curriculum of ``{"stages": [...], "threshold": x}`` (None for an empty config).
+
+        :raises ValueError: not a dict, no stages, an unknown key, a bad stage or threshold.
+        """
         if not cfg:
             return None
+        if not isinstance(cfg, dict) or "stages" not in cfg or set(cfg) - {"stages", "threshold"}:
+            raise ValueError(f"a curriculum config is {{stages: [...], threshold: x}}, got {cfg!r:.80}")
         return cls(cfg["stages"], cfg.get("threshold", 0.7))
 
 
@@ -157,14 +182,20 @@ class FieldMix:
     def restore(self, state: dict) -> None:
         """Continue from a saved :func:`~.envs.field_mix_state` (a resumed run): stage, episodes, history.
 
-        :raises ValueError: a stage outside this mix's stages.
+        :raises ValueError: not a dict, a stage outside this mix's stages, a bad episode count or history.
         """
-        stage = int(state.get("stage", 0))
-        if not 0 <= stage < len(self.stages):
-            raise ValueError(f"FieldMix: saved stage {stage} is not one of this mix's {len(self.stages)} stages")
+        if not isinstance(state, dict):
+            raise ValueError(f"FieldMix: saved state must be a dict, got {state!r:.80}")
+        stage, episodes, history = state.get("stage", 0), state.get("episodes", 0), state.get("history") or []
+        if isinstance(stage, bool) or not isinstance(stage, int) or not 0 <= stage < len(self.stages):
+            raise ValueError(f"FieldMix: saved stage {stage!r:.80} is not one of this mix's {len(self.stages)} stages")
+        if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 0:
+            raise ValueError(f"FieldMix: saved episodes must be an integer >= 0, got {episodes!r:.80}")
+        if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+            raise ValueError(f"FieldMix: saved history must be a list of dicts, got {history!r:.80}")
         self.stage = stage
-        self.episodes = int(state.get("episodes", 0))
-        self.history = [dict(h) for h in state.get("history") or []]
+        self.episodes = episodes
+        self.history = [dict(h) for h in history]
         self._recent = []
 
     @classmethod

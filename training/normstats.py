@@ -17,7 +17,6 @@ executes anything. :func:`read_pickle_stats` reads an old pickle only when the c
 
 from __future__ import annotations
 
-import json
 import math
 import pickle
 import sys
@@ -102,8 +101,8 @@ class NormStats:
         """Validate a parsed document (see the module doc); ``where`` names it in errors."""
 
         def num(x: Any, name: str, lo: float = -math.inf, lo_open: bool = False) -> float:
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise ValueError(f"{where}: {name} must be a finite number, got {x!r}")
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not abs(x) <= 1e300:  # NaN, inf, 10**400
+                raise ValueError(f"{where}: {name} must be a finite number, got {x!r:.80}")
             if x < lo or (lo_open and x == lo):
                 raise ValueError(f"{where}: {name} must be {'>' if lo_open else '>='} {lo}, got {x!r}")
             return float(x)
@@ -142,13 +141,11 @@ def save_stats(stats: Union[NormStats, Any], path: Union[str, Path]) -> Path:
 
 
 def load_stats(path: Union[str, Path]) -> NormStats:
-    """Read and validate a statistics JSON file (never runs code)."""
+    """Read and validate a statistics JSON file (bounded, :func:`~radar_avoid_gym.jsonio.read_json`; never runs code)."""
+    from radar_avoid_gym.jsonio import read_json
+
     p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{p}: not a statistics JSON file ({e})") from None
-    return NormStats.from_dict(data, where=str(p))
+    return NormStats.from_dict(read_json(p, f"{p} (statistics)"), where=str(p))
 
 
 def read_pickle_stats(path: Union[str, Path], trust: bool = False) -> NormStats:

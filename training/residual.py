@@ -24,7 +24,6 @@ observations) and :class:`~.agents.AgentPolicy` (deployment; the metadata's ``re
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any, Optional
 
@@ -50,10 +49,11 @@ class ResidualSpec:
     def __post_init__(self) -> None:
         from radar_avoid_gym.baselines import LAWS
 
-        if self.law not in LAWS:
-            raise ValueError(f"residual law {self.law!r} is unknown; allowed: {', '.join(LAWS)}")
+        if not isinstance(self.law, str) or self.law not in LAWS:
+            raise ValueError(f"residual law {self.law!r:.80} is unknown; allowed: {', '.join(LAWS)}")
         s = self.scale
-        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or not 0.0 < s <= MAX_SCALE:
+        # (0 < s <= MAX_SCALE is False for NaN and infinities, and compares huge integers exactly)
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not 0.0 < s <= MAX_SCALE:
             raise ValueError(f"residual scale must be a number in (0, {MAX_SCALE:g}], got {s!r}")
         object.__setattr__(self, "scale", float(s))
 
@@ -62,7 +62,7 @@ class ResidualSpec:
         from radar_avoid_gym.baselines import LAWS, laws_for
 
         if dim not in LAWS[self.law].classes:
-            raise ValueError(f"residual law {self.law!r} exists in {LAWS[self.law].dims}D, not {dim}D; "
+            raise ValueError(f"residual law {self.law!r} exists in {'/'.join(map(str, LAWS[self.law].dims))}D, not {dim}D; "
                              f"{dim}D laws: {', '.join(laws_for(dim, include_variants=True))}")
         return self
 
@@ -74,8 +74,8 @@ class ResidualSpec:
         """The spec of a metadata ``residual`` entry (``{"law", "scale"}``), or None for none."""
         if not entry:
             return None
-        if not isinstance(entry, dict) or set(entry) - {"law", "scale"} or "law" not in entry:
-            raise ValueError(f"residual entry must be {{'law': NAME, 'scale': S}}, got {entry!r}")
+        if not isinstance(entry, dict) or set(entry) - {"law", "scale"} or not isinstance(entry.get("law"), str):
+            raise ValueError(f"residual entry must be {{'law': NAME, 'scale': S}}, got {entry!r:.120}")
         return cls(entry["law"], entry.get("scale", 0.5))
 
 

@@ -35,6 +35,14 @@ Evaluation during training: every ``eval_freq`` env steps, the evaluation harnes
 :class:`RLlibPolicy` is the ``predict``-style adapter (the same signature as the SB3 agents'
 :class:`~.agents.AgentPolicy`), so ``evaluate``, the bench (``--run LABEL=DIR``) and the shield
 wrapper take an RLlib checkpoint unchanged. Loading a checkpoint needs Ray installed, not running.
+
+Loading unpickles nothing: every checkpoint folder above also holds ``radar_avoid_module.pt`` (the
+policy module's state dict, ``torch.save``) and ``radar_avoid_module.json`` (its class, spaces and
+``model_config``, checked field by field); :func:`load_checkpoint` rebuilds the module from them and
+reads the weights with ``weights_only=True``. RLlib's own ``RLModule.from_checkpoint`` (which
+unpickles ``class_and_ctor_args.pkl``) is used only for a checkpoint without them and only with
+``trust_pickle=True`` (``--trust-pickle``), with a warning. (``--resume`` restores the run's own
+checkpoint with RLlib's ``restore_from_path``.)
 """
 
 from __future__ import annotations
@@ -103,13 +111,17 @@ def hyperparams_path() -> Path:
 
 
 def load_hyperparams(env_id: str, path: Optional[str] = None) -> dict:
-    """The ``rllib_ppo.yml`` entry of ``env_id`` (or of another file ``path``)."""
-    import yaml
+    """The ``rllib_ppo.yml`` entry of ``env_id`` (or of another file ``path``).
+
+    :raises ValueError: one line naming the file: unreadable, not (safe) YAML, no mapping entry for ``env_id``.
+    """
+    from .hyperparams_parser import read_yaml
 
     p = Path(path) if path else hyperparams_path()
-    data = yaml.safe_load(p.read_text()) or {}
-    if env_id not in data:
-        raise ValueError(f"no RLlib hyperparameters for {env_id!r} in {p}; keys: {', '.join(data)}")
+    data = read_yaml(p, "--conf-file" if path else "RLlib hyperparameter file") or {}
+    if not isinstance(data, dict) or env_id not in data or not isinstance(data[env_id], dict):
+        keys = ", ".join(map(str, data))[:300] if isinstance(data, dict) else type(data).__name__
+        raise ValueError(f"no RLlib hyperparameters (a mapping) for {env_id!r} in {p}; keys: {keys}")
     return copy.deepcopy(data[env_id])
 
 
@@ -132,15 +144,18 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
     :param n_envs: envs per env runner (one native vector env of this size with ``vector``).
     :param num_env_runners: remote env runners (0: sample in the driver's local env runner).
     :param hyperparams: ``PPOConfig.training()`` keywords plus ``fcnet_hiddens``/``fcnet_activation``.
-    :raises ValueError: an unknown hyperparameter, or a count out of range.
+    :raises ValueError: an unknown hyperparameter, a value out of its range (the ranges of the SB3
+        keys of the same meaning, :func:`.hyperparams_parser.check_rllib_hyperparams`), or a count out of range.
     """
     from ray.rllib.algorithms.ppo import PPOConfig
+
+    from .hyperparams_parser import check_rllib_hyperparams
 
     if int(n_envs) < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     if int(num_env_runners) < 0:
         raise ValueError(f"num_env_runners must be >= 0, got {num_env_runners}")
-    hp = dict(hyperparams or {})
+    hp = check_rllib_hyperparams(dict(hyperparams or {}))
     model = {k: hp.pop(k) for k in MODEL_KEYS if k in hp}
     for k in META_KEYS:
         hp.pop(k, None)
@@ -215,30 +230,206 @@ def module_path(checkpoint: Path) -> Path:
     return Path(checkpoint) / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE / DEFAULT_MODULE_ID
 
 
-def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None) -> RLlibPolicy:
-    """An :class:`RLlibPolicy` from an Algorithm checkpoint folder (no running Ray needed)."""
+#: the safe copy of a checkpoint's policy module, written beside RLlib's own files by :func:`save_module_safely`
+#: (RLlib's ``RLModule.from_checkpoint`` unpickles ``class_and_ctor_args.pkl``; these are read as data)
+MODULE_STATE = "radar_avoid_module.pt"
+MODULE_RECORD = "radar_avoid_module.json"
+MODULE_FORMAT = "radar-avoid-gym/rllib-module/1"
+#: the RLModule classes the safe loader rebuilds
+MODULE_CLASSES = ("DefaultPPOTorchRLModule",)
+#: the ``model_config`` keys a module record may hold (any other key must have RLlib's default value)
+MODULE_CONFIG_KEYS = ("fcnet_hiddens", "fcnet_activation", "fcnet_use_layernorm", "head_fcnet_hiddens",
+                      "head_fcnet_activation", "head_fcnet_use_layernorm", "free_log_std", "log_std_clip_param",
+                      "vf_share_layers")
+#: activations by name (RLlib's ``get_activation_fn`` for torch)
+MODULE_ACTIVATIONS = ("tanh", "relu", "elu", "swish", "silu", "linear")
+
+
+def _config_dict(model_config: Any) -> dict:
+    import dataclasses
+
+    if model_config is None:
+        return {}
+    if dataclasses.is_dataclass(model_config):
+        return dataclasses.asdict(model_config)
+    return dict(model_config)
+
+
+def module_record(module: Any) -> dict:
+    """The JSON record a policy module is rebuilt from: class, spaces, ``inference_only``, ``model_config``.
+
+    :raises ValueError: a module class other than :data:`MODULE_CLASSES`, or a ``model_config``
+        setting outside :data:`MODULE_CONFIG_KEYS` that differs from RLlib's default.
+    """
+    import dataclasses
+
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+    from .modelio import box_record
+
+    name = type(module).__name__
+    if name not in MODULE_CLASSES:
+        raise ValueError(f"module_record: {name} is not one of {', '.join(MODULE_CLASSES)}")
+    defaults = dataclasses.asdict(DefaultModelConfig())
+    cfg = _config_dict(module.model_config)
+    other = sorted(k for k, v in cfg.items() if k not in MODULE_CONFIG_KEYS and v != defaults.get(k, None))
+    if other:
+        raise ValueError(f"module_record: model_config settings {', '.join(other)} are not recorded")
+    mc = {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in cfg.items() if k in MODULE_CONFIG_KEYS}
+    rec = {"format": MODULE_FORMAT, "module_class": name,
+           "observation_space": box_record(module.observation_space, "observation_space"),
+           "action_space": box_record(module.action_space, "action_space"),
+           "inference_only": bool(module.inference_only), "model_config": mc}
+    validate_module_record(rec, "module record")
+    return rec
+
+
+def validate_module_record(rec: Any, what: str) -> dict:
+    """The constructor arguments of a module record (:func:`module_record`), every field checked.
+
+    :raises RecordError: a field missing, of the wrong type or out of range (named), unknown keys.
+    """
+    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+                                        expect_list, expect_str)
+
+    from .modelio import MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record
+
+    keys = ("format", "module_class", "observation_space", "action_space", "inference_only", "model_config")
+    expect_keys(expect_dict(rec, what), what, keys)
+    for k in keys:
+        if k not in rec:
+            raise RecordError(f"{what} has no {k!r}")
+    expect_str(rec["format"], what, "format", allowed=(MODULE_FORMAT,))
+    cls = expect_str(rec["module_class"], what, "module_class", allowed=MODULE_CLASSES)
+    obs = box_from_record(rec["observation_space"], f"{what}: 'observation_space'")
+    act = box_from_record(rec["action_space"], f"{what}: 'action_space'")
+    if len(obs.shape) != 1 or len(act.shape) != 1:
+        raise RecordError(f"{what}: the MLP module takes flat spaces; got shapes {list(obs.shape)}, {list(act.shape)}")
+    mc_in = expect_dict(rec["model_config"], what, "model_config")
+    expect_keys(mc_in, f"{what}: 'model_config'", MODULE_CONFIG_KEYS)
+    mc: dict[str, Any] = {}
+    widths = []
+    for k, v in mc_in.items():
+        key = f"model_config: {k!r}"
+        if k.endswith("_hiddens"):
+            mc[k] = [expect_int(n, what, key, 1, MAX_WIDTH) for n in expect_list(v, what, key, max_len=MAX_LAYERS)]
+            widths += mc[k]
+        elif k.endswith("_activation"):
+            mc[k] = expect_str(v, what, key, allowed=MODULE_ACTIVATIONS)
+        elif k == "log_std_clip_param":
+            if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 1e300:
+                raise RecordError(f"{what}: {key} must be a number in [0, 1000], got {v!r:.40}")
+            mc[k] = expect_float(v, what, key, 0.0, 1000.0)
+        else:
+            mc[k] = expect_bool(v, what, key)
+    n_in, n_out = int(obs.shape[0]), int(act.shape[0])
+    params, prev = 0, n_in
+    for w in widths + [2 * n_out + 1]:
+        params += (prev + 1) * w
+        prev = max(prev, w)
+    if 3 * params > MAX_PARAMS:
+        raise RecordError(f"{what}: 'model_config' describes about {3 * params:,} parameters; at most "
+                          f"{MAX_PARAMS:,} are allowed")
+    return {"module_class": cls, "observation_space": obs, "action_space": act,
+            "inference_only": expect_bool(rec["inference_only"], what, "inference_only"), "model_config": mc}
+
+
+def save_module_safely(module: Any, folder: Path) -> Path:
+    """Write :data:`MODULE_STATE` (the module's state dict, ``torch.save``) and :data:`MODULE_RECORD` (written last) into ``folder``."""
+    import torch
+
+    from radar_avoid_gym.atomic import atomic_save, atomic_write_json
+
+    rec = module_record(module)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    sd = {k: v.detach().cpu() for k, v in module.state_dict().items()}
+    atomic_save(folder / MODULE_STATE, lambda buf: torch.save(sd, buf))
+    return atomic_write_json(folder / MODULE_RECORD, rec, indent=1)
+
+
+def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
+    """The policy module of a checkpoint folder, rebuilt from :data:`MODULE_RECORD`, weights read with ``weights_only``.
+
+    :raises RecordError: the record is invalid, or the state is missing, unreadable or of another architecture.
+    """
+    from radar_avoid_gym.jsonio import RecordError, read_json
+
+    from .modelio import MAX_ENTRY_BYTES, load_state_dict_checked, torch_load_weights
+
+    d = Path(folder)
+    what = what or str(d / MODULE_RECORD)
+    kw = validate_module_record(read_json(d / MODULE_RECORD, what, expect=dict), what)
+    sp = d / MODULE_STATE
+    if not sp.is_file():
+        raise RecordError(f"{d}: {MODULE_STATE} is missing (the module record names no weights)")
+    if sp.stat().st_size > MAX_ENTRY_BYTES:
+        raise RecordError(f"{sp} is {sp.stat().st_size:,} bytes; at most {MAX_ENTRY_BYTES:,} are read")
+    sd = torch_load_weights(sp.read_bytes(), str(sp))
+    from ray.rllib.algorithms.ppo.ppo_catalog import PPOCatalog
+    from ray.rllib.algorithms.ppo.torch.default_ppo_torch_rl_module import DefaultPPOTorchRLModule
+
+    kw.pop("module_class")
+    try:
+        module = DefaultPPOTorchRLModule(catalog_class=PPOCatalog, **kw)
+    except Exception as e:  # noqa: BLE001 - RLlib's catalog raises many kinds for a bad config
+        raise RecordError(f"{what}: the module cannot be built from its record ({type(e).__name__}: {e})") from None
+    load_state_dict_checked(module, sd, str(sp))
+    module.eval()
+    return module
+
+
+def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_pickle: bool = False) -> RLlibPolicy:
+    """An :class:`RLlibPolicy` from an Algorithm checkpoint folder (no running Ray needed), without unpickling.
+
+    The module is rebuilt from the checkpoint's :data:`MODULE_RECORD` and :data:`MODULE_STATE`
+    (:func:`load_module_safely`). A checkpoint without them (an older run) loads only with
+    ``trust_pickle``: RLlib's ``RLModule.from_checkpoint``, which unpickles, with a warning.
+
+    :raises RecordError: no record and not ``trust_pickle`` (naming the trust flag), or an invalid record.
+    """
+    import warnings
+
+    from radar_avoid_gym.jsonio import RecordError
+
     from .raysupport import require_ray
 
     require_ray("loading an RLlib checkpoint", rllib=True)
-    from ray.rllib.core.rl_module.rl_module import RLModule
-
-    p = module_path(Path(checkpoint))
+    ck = Path(checkpoint)
+    if (ck / MODULE_RECORD).exists():
+        return RLlibPolicy(load_module_safely(ck), meta)
+    p = module_path(ck)
     if not p.is_dir():
         raise FileNotFoundError(f"{checkpoint} is not an RLlib Algorithm checkpoint (no {p})")
+    if not trust_pickle:
+        raise RecordError(f"{ck} has no {MODULE_RECORD} (an older run): loading its module would unpickle "
+                          "class_and_ctor_args.pkl, which can run code: pass --trust-pickle (trust_pickle=True) only "
+                          "for a checkpoint you trust")
+    warnings.warn(f"{p}: loading with RLlib's RLModule.from_checkpoint, which unpickles and can run code, because the "
+                  "caller trusts it (trust_pickle / --trust-pickle)", UserWarning, stacklevel=2)
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
     module = RLModule.from_checkpoint(str(p))
     module.eval()
     return RLlibPolicy(module, meta)
 
 
-def load_rllib_run(run_dir: str | Path, best: bool = False) -> RLlibPolicy:
-    """The policy of a ``--backend rllib`` output folder (final or best checkpoint)."""
+def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool = False,
+                   meta: Optional[dict] = None) -> RLlibPolicy:
+    """The policy of a ``--backend rllib`` output folder (final or best checkpoint); see :func:`load_checkpoint`.
+
+    ``meta``: the run's ``train_meta.json``, already read and checked (:func:`.agents.read_meta`); read here if None.
+    """
+    from .agents import read_meta
+
     d = Path(run_dir)
-    meta = json.loads((d / "train_meta.json").read_text())
-    meta.setdefault("name", d.name)
+    if meta is None:
+        meta = read_meta(d / "train_meta.json")
+        meta.setdefault("name", d.name)
     ck = d / (BEST_CHECKPOINT if best else FINAL_CHECKPOINT)
     if best and not ck.exists():
         ck = d / FINAL_CHECKPOINT
-    return load_checkpoint(ck, meta)
+    return load_checkpoint(ck, meta, trust_pickle=trust_pickle)
 
 
 def is_rllib_run(meta: dict) -> bool:
@@ -266,6 +457,7 @@ def _save(algo: Any, path: Path) -> Path:
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     algo.save_to_path(str(path.resolve()))
+    save_module_safely(algo.get_module(), path)  # what load_checkpoint reads (RLlib's own files are pickles)
     _SAVE_S[0] += time.perf_counter() - t0
     return path
 

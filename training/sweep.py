@@ -58,11 +58,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
+from radar_avoid_gym.argtypes import count_text
+
 SPEC_KEYS = ("name", "storage", "num_samples", "max_concurrent", "cpus_per_trial", "search_seed", "metric", "train",
              "search", "heldout")
 SEARCH_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
 METRICS = ("heldout_success", "eval_success")
 HELDOUT_KEYS = ("suite", "fields", "episodes")
+#: bounds of the sweep file's counts: repeats of the grid, trials in all, trials at once, CPUs per
+#: trial, values of one grid / choice, episodes per held-out field
+MAX_SAMPLES = 10_000
+MAX_TRIALS = 10_000
+MAX_CONCURRENT = 1024
+MAX_CPUS_PER_TRIAL = 1024
+MAX_GRID = 1000
+MAX_HELDOUT_EPISODES = 10_000
 #: arguments the sweep sets itself (not allowed in ``train`` or ``search``)
 RESERVED = ("out", "resume", "force", "progress_bar", "command", "verbose", "extra_callbacks", "on_eval", "ray_address",
             "handle_signals", "log")
@@ -136,13 +146,23 @@ class SweepSpec:
             raise ValueError(f"{source}: train.env_id (or search.env_id) is required")
         if "algo" not in train and "algo" not in search:
             raise ValueError(f"{source}: train.algo (or search.algo) is required")
-        num_samples = _int(data.get("num_samples", 1), "num_samples", source, 1)
+        for key, value in train.items():
+            _check_train_value(train["backend"], key, value, f"{source}: train.{key}", train.get("algo"))
+        for key, spec in search.items():
+            kind, values = next(iter(spec.items()))
+            for value in _search_values(kind, values):
+                _check_train_value(train["backend"], str(key), value, f"{source}: search.{key}.{kind}", train.get("algo"))
+        num_samples = _int(data.get("num_samples", 1), "num_samples", source, 1, MAX_SAMPLES)
+        trials = num_samples * math.prod(len(next(iter(sp.values()))) for sp in search.values() if "grid" in sp)
+        if trials > MAX_TRIALS:
+            raise ValueError(f"{source}: the sweep has {trials:,} trials (num_samples x the grid sizes); at most "
+                             f"{MAX_TRIALS:,}")
         max_concurrent = data.get("max_concurrent")
         if max_concurrent is not None:
-            max_concurrent = _int(max_concurrent, "max_concurrent", source, 1)
+            max_concurrent = _int(max_concurrent, "max_concurrent", source, 1, MAX_CONCURRENT)
         cpus = data.get("cpus_per_trial", 1)
-        if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or cpus <= 0:
-            raise ValueError(f"{source}: cpus_per_trial must be a number > 0, got {cpus!r}")
+        if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or not 0 < cpus <= MAX_CPUS_PER_TRIAL:
+            raise ValueError(f"{source}: cpus_per_trial must be a number in (0, {MAX_CPUS_PER_TRIAL}], got {cpus!r:.80}")
         metric = data.get("metric", "heldout_success")
         if metric not in METRICS:
             raise ValueError(f"{source}: metric must be one of {', '.join(METRICS)}, got {metric!r}")
@@ -157,7 +177,7 @@ class SweepSpec:
         if heldout["suite"] not in ("tiny", "default", "full"):
             raise ValueError(f"{source}: heldout.suite must be tiny, default or full, got {heldout['suite']!r}")
         if heldout["episodes"] is not None:
-            _int(heldout["episodes"], "heldout.episodes", source, 1)
+            _int(heldout["episodes"], "heldout.episodes", source, 1, MAX_HELDOUT_EPISODES)
         if heldout["fields"] is not None:
             from .bench import suite
 
@@ -170,41 +190,120 @@ class SweepSpec:
                                      f"fields: {', '.join(labels)}")
         return cls(name=name, train=train, search=dict(search), storage=str(data.get("storage", "out/sweeps")),
                    num_samples=num_samples, max_concurrent=max_concurrent, cpus_per_trial=float(cpus),
-                   search_seed=_int(data.get("search_seed", 0), "search_seed", source, 0), metric=metric,
+                   search_seed=_int(data.get("search_seed", 0), "search_seed", source, 0, 2**32 - 1), metric=metric,
                    heldout=heldout)
 
     @classmethod
     def from_yaml(cls, path: str) -> "SweepSpec":
-        import yaml
+        """The validated sweep file ``path``; :class:`ValueError` on one line naming the file (also for broken YAML)."""
+        from .hyperparams_parser import read_yaml
 
         p = Path(path)
         if not p.is_file():
-            raise ValueError(f"sweep file {path!r} does not exist")
-        return cls.from_dict(yaml.safe_load(p.read_text()), str(path))
+            raise ValueError(f"sweep file {path!r:.200} does not exist")
+        return cls.from_dict(read_yaml(p, "sweep file"), str(path))
 
 
-def _int(v: Any, name: str, source: str, lo: int) -> int:
-    if not isinstance(v, int) or isinstance(v, bool) or v < lo:
-        raise ValueError(f"{source}: {name} must be an integer >= {lo}, got {v!r}")
+def _int(v: Any, name: str, source: str, lo: int, hi: Optional[int] = None) -> int:
+    if not isinstance(v, int) or isinstance(v, bool) or v < lo or (hi is not None and v > hi):
+        raise ValueError(f"{source}: {name} must be an integer {f'in [{lo}, {count_text(hi)}]' if hi is not None else f'>= {lo}'}, "
+                         f"got {v!r:.80}")
     return v
+
+
+def _count_bounds() -> dict[str, tuple[int, int]]:
+    """The range of each count argument of the training functions (as ``radar-avoid train`` checks them)."""
+    from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
+
+    from .hyperparams_parser import MAX_FRAME_STACK
+    from .train import MAX_ENV_RUNNERS, MAX_EVAL_EPISODES, MAX_SEED, MAX_TIMESTEPS
+
+    return {"timesteps": (1, MAX_TIMESTEPS), "n_envs": (1, MAX_NUM_ENVS), "eval_freq": (1, MAX_TIMESTEPS),
+            "eval_episodes": (1, MAX_EVAL_EPISODES), "checkpoint_freq": (1, MAX_TIMESTEPS), "seed": (0, MAX_SEED),
+            "frame_stack": (0, MAX_FRAME_STACK), "num_env_runners": (0, MAX_ENV_RUNNERS)}
+
+
+def _check_train_value(backend: str, key: str, value: Any, where: str, algo: Any = None) -> None:
+    """One training argument of the sweep (``key``, or ``hyperparams.X`` / ``env_kwargs.X``), before any trial runs.
+
+    Counts are checked against the ranges of ``radar-avoid train``, hyperparameters against their
+    ranges (:mod:`.hyperparams_parser`), the other arguments for their type.
+    :raises ValueError: naming ``where`` and what is allowed.
+    """
+    from radar_avoid_gym import ENV_IDS
+
+    from .hyperparams_parser import check_hyperparams, check_rllib_hyperparams, parse_hyperparams
+
+    head, _, rest = key.partition(".")
+    counts = _count_bounds()
+
+    def hyper(name: str, v: Any) -> None:
+        try:
+            if backend == "rllib":
+                check_rllib_hyperparams({name: v})
+            else:
+                check_hyperparams(parse_hyperparams({name: v}), algo if isinstance(algo, str) else None)
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+
+    if head in counts and not rest:
+        lo, hi = counts[head]
+        if value is not None or head == "seed":
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+                raise ValueError(f"{where} must be an integer in [{lo}, {count_text(hi)}], got {value!r:.80}")
+    elif head in ("hyperparams", "env_kwargs") and not rest:
+        if value is not None and (not isinstance(value, dict) or not all(isinstance(k, str) for k in value)):
+            raise ValueError(f"{where} must be a mapping with string keys, got {value!r:.80}")
+        if head == "hyperparams":
+            for k, v in (value or {}).items():
+                hyper(k, v)
+    elif head == "hyperparams":
+        hyper(rest, value)
+    elif head == "env_id" and value not in ENV_IDS:
+        raise ValueError(f"{where}: unknown env id {value!r:.80}; allowed: {', '.join(ENV_IDS)}")
+    elif head == "algo":
+        from .rllib_backend import ALGOS as RLLIB_ALGOS
+        from .train import ALGOS
+
+        allowed = RLLIB_ALGOS if backend == "rllib" else ALGOS
+        if value not in allowed:
+            raise ValueError(f"{where}: unknown algo {value!r:.80} for backend {backend}; allowed: {', '.join(allowed)}")
+    elif head in ("shield", "native", "vector", "tensorboard") and not isinstance(value, bool):
+        raise ValueError(f"{where} must be true or false, got {value!r:.80}")
+    elif head == "curriculum" and value is not None and not isinstance(value, bool):
+        raise ValueError(f"{where} must be true, false or null, got {value!r:.80}")
+    elif head == "residual_scale":
+        from .residual import MAX_SCALE
+
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SCALE:
+            raise ValueError(f"{where} must be a number in (0, {MAX_SCALE:g}], got {value!r:.80}")
+
+
+def _search_values(kind: str, values: list) -> list:
+    """The values of a search entry a trial may get, as far as they can be checked: every grid / choice
+    value; the endpoints of a uniform / loguniform range; the lowest and highest integer of a randint."""
+    if kind == "randint":
+        return [values[0], values[1] - 1]
+    return list(values)
 
 
 def _check_search(key: str, spec: Any, source: str) -> None:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in SEARCH_KINDS:
         raise ValueError(f"{source}: search.{key}: expected one of {{{', '.join(k + ': ...' for k in SEARCH_KINDS)}}}, "
-                         f"got {spec!r}")
+                         f"got {spec!r:.200}")
     kind, v = next(iter(spec.items()))
     if kind in ("grid", "choice"):
-        if not isinstance(v, list) or not v:
-            raise ValueError(f"{source}: search.{key}.{kind} must be a non-empty list")
+        if not isinstance(v, list) or not v or len(v) > MAX_GRID:
+            raise ValueError(f"{source}: search.{key}.{kind} must be a non-empty list of at most {MAX_GRID} values")
         return
     if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                         for x in v) and v[0] < v[1]):
-        raise ValueError(f"{source}: search.{key}.{kind} must be [low, high] with low < high, got {v!r}")
+                                                         and math.isfinite(x) for x in v) and v[0] < v[1]):
+        raise ValueError(f"{source}: search.{key}.{kind} must be [low, high] of finite numbers with low < high, "
+                         f"got {v!r:.200}")
     if kind == "loguniform" and v[0] <= 0:
-        raise ValueError(f"{source}: search.{key}.loguniform needs low > 0, got {v!r}")
+        raise ValueError(f"{source}: search.{key}.loguniform needs low > 0, got {v!r:.200}")
     if kind == "randint" and not all(isinstance(x, int) for x in v):
-        raise ValueError(f"{source}: search.{key}.randint needs integers [low, high), got {v!r}")
+        raise ValueError(f"{source}: search.{key}.randint needs integers [low, high), got {v!r:.200}")
 
 
 def param_space(spec: SweepSpec) -> dict:
@@ -472,7 +571,9 @@ def write_table(exp: Path, spec: SweepSpec, rows: list[dict], wall: float) -> No
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="radar-avoid sweep", description="a grid/random search of training runs on Ray Tune")
+    from radar_avoid_gym.argtypes import OneLineParser
+
+    p = OneLineParser(prog="radar-avoid sweep", description="a grid/random search of training runs on Ray Tune")
     p.add_argument("spec", metavar="SWEEP.yml", help="the sweep file (see the module docstring; an example: "
                    "radar_avoid_gym/training/sweeps/ppo-2d.yml)")
     p.add_argument("--ray", default="local", metavar="ADDRESS",
@@ -483,18 +584,40 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, SweepSpec]:
+    """Parse ``radar-avoid sweep`` arguments and check the sweep file, without Ray and without running anything.
+
+    Bad input exits with code 2 and one line ``radar-avoid sweep: error: ...``.
+    """
+    from radar_avoid_gym.argtypes import one_line
+
+    from .raysupport import resolve_address
+
+    parser = build_parser()
+    a = parser.parse_args(list(argv))
+    try:
+        resolve_address(a.ray)
+        if a.storage is not None and not a.storage.strip():
+            raise ValueError("--storage must name a folder, got ''")
+        spec = SweepSpec.from_yaml(a.spec)
+    except (ValueError, TypeError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
+    return a, spec
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    from radar_avoid_gym.argtypes import one_line
+
     from .raysupport import RayMissing
 
     parser = build_parser()
-    a = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    a, spec = validate_args(list(sys.argv[1:] if argv is None else argv))
     try:
-        spec = SweepSpec.from_yaml(a.spec)
         res = sweep(spec, a.ray, a.storage, a.resume, verbose=0 if a.quiet else 1)
     except RayMissing as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
-    except (ValueError, ConnectionError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
+    except (ValueError, ConnectionError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     print((Path(res["path"]) / "sweep.md").read_text())
     return 0
 

@@ -56,12 +56,27 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import yaml
 
-from radar_avoid_gym.argtypes import integer, positive_int
+from radar_avoid_gym.argtypes import OneLineParser, count_text, float_in, int_in, one_line
 
 ALGOS = ("ppo", "sac", "td3", "recurrent-ppo")
 #: rl-zoo3's algorithm names (hyperparameter file stems).
 ZOO_NAMES = {"ppo": "ppo", "sac": "sac", "td3": "td3", "recurrent-ppo": "ppo_lstm"}
 EVAL_SEED_OFFSET = 1_000_000
+#: bounds of the size arguments (checked before anything is built): a run's total env steps and the
+#: step counts between evaluations and checkpoints; episodes per evaluation; the training seed (the
+#: eval seeds ``EVAL_SEED_OFFSET + seed + i`` stay below 2**32, numpy's limit); SB3's verbosity
+MAX_TIMESTEPS = 10**10
+MAX_EVAL_EPISODES = 10_000
+MAX_SEED = 2**31 - 1
+MAX_VERBOSE = 2
+MAX_ENV_RUNNERS = 1024
+#: the most env steps of one on-policy rollout (``n_steps * n_envs``) and the most bytes of
+#: observations a rollout or replay buffer may ask for (both are allocated at once)
+MAX_ROLLOUT = 2**22
+MAX_BUFFER_BYTES = 16 * 2**30
+#: model arguments ``train`` sets itself or that need Python objects (not hyperparameter values)
+_NOT_HYPERPARAMS = ("self", "policy", "env", "seed", "verbose", "tensorboard_log", "device", "_init_setup_model",
+                    "action_noise", "replay_buffer_class", "rollout_buffer_class")
 #: Keys of an rl-zoo3 hyperparameter entry that are not model-constructor arguments.
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "frame_stack", "callback",
             "vec_env_wrapper", "noise_type", "noise_std", "normalize_kwargs")
@@ -86,31 +101,51 @@ def hyperparams_path(algo: str) -> Path:
 
 
 def load_hyperparams(algo: str, env_id: str, path: Optional[str] = None) -> dict:
-    """The rl-zoo3 entry for ``env_id`` in ``<algo>.yml`` (or ``path``)."""
+    """The rl-zoo3 entry for ``env_id`` in ``<algo>.yml`` (or ``path``, ``--conf-file``).
+
+    :raises ValueError: one line naming the file: unreadable, not (safe) YAML, not a mapping of env
+        ids, no entry for ``env_id``, or an entry that is not a mapping.
+    """
+    from .hyperparams_parser import read_yaml
+
     p = Path(path) if path else hyperparams_path(algo)
-    data = yaml.safe_load(p.read_text())
+    data = read_yaml(p, "--conf-file" if path else "hyperparameter file")
+    if not isinstance(data, dict):
+        raise ValueError(f"{p}: expected a mapping of env ids to hyperparameters, got {type(data).__name__}")
     if env_id not in data:
-        raise ValueError(f"no hyperparameters for {env_id!r} in {p}; keys: {', '.join(data)}")
+        raise ValueError(f"no hyperparameters for {env_id!r} in {p}; keys: {', '.join(map(str, data))[:300]}")
+    if not isinstance(data[env_id], dict):
+        raise ValueError(f"{p}: the entry of {env_id} must be a mapping of hyperparameters, got "
+                         f"{type(data[env_id]).__name__}")
     return copy.deepcopy(data[env_id])
 
 
 def load_extras(env_id: str) -> dict:
+    from .hyperparams_parser import read_yaml
+
     p = Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / "radar_avoid.yml"))
-    data = yaml.safe_load(p.read_text()) or {}
+    data = read_yaml(p, "training extras") or {}
     return copy.deepcopy(data.get(env_id, {}))
 
 
-def parse_env_kwargs(items: Optional[Sequence[str]]) -> dict:
-    """rl-zoo3 style ``key:value`` pairs (values are Python literals) -> dict."""
+def parse_env_kwargs(items: Optional[Sequence[str]], option: str = "--env-kwargs") -> dict:
+    """rl-zoo3 style ``key:value`` pairs (values are Python literals, else strings) -> dict.
+
+    :raises ValueError: an item without ``:``, an empty key, or a value nested too deeply to read.
+    """
     out: dict[str, Any] = {}
     for item in items or []:
         if ":" not in item:
-            raise ValueError(f"--env-kwargs expects key:value, got {item!r}")
+            raise ValueError(f"{option} expects key:value, got {item!r:.80}")
         k, v = item.split(":", 1)
+        if not k.strip():
+            raise ValueError(f"{option} expects key:value with a name before the colon, got {item!r:.80}")
         try:
             out[k] = ast.literal_eval(v)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError, TypeError):
             out[k] = v
+        except (RecursionError, MemoryError):
+            raise ValueError(f"{option}: the value of {k!r:.40} is nested too deeply") from None
     return out
 
 
@@ -127,6 +162,8 @@ class _SafeEval:
         from stable_baselines3.common.callbacks import EvalCallback
 
         from radar_avoid_gym.atomic import atomic_save
+
+        from .modelio import write_sidecar
 
         class SafeEval(EvalCallback):
             def __init__(self) -> None:
@@ -165,15 +202,194 @@ class _SafeEval:
                     self.write_npz()
                 if self.best_mean_reward > best:
                     atomic_save(outp / "best_model.zip", self.model.save)
+                    write_sidecar(outp / "best_model.zip", self.model)  # best_model.json: its model record
                 return cont
 
         return SafeEval()
+
+
+def steps_per_round(model: Any) -> Optional[int]:
+    """The env steps SB3 collects between two checks of ``total_timesteps`` (None when it varies).
+
+    On-policy (PPO, recurrent PPO): one rollout, ``n_steps * n_envs``; off-policy (SAC, TD3) with
+    ``train_freq`` in steps: ``train_freq * n_envs``; ``train_freq`` in episodes: None.
+    """
+    n_envs = int(getattr(model, "n_envs", 1) or 1)
+    if getattr(model, "n_steps", None):
+        return int(model.n_steps) * n_envs
+    tf = getattr(model, "train_freq", None)
+    if tf is not None and getattr(getattr(tf, "unit", None), "value", None) == "step":
+        return int(tf.frequency) * n_envs
+    return None
+
+
+def _say_rounding(model: Any, algo: str, done: int, total: int, log: Any) -> None:
+    """Say, before training, where the run will stop when ``total`` is not a whole number of rounds."""
+    chunk = steps_per_round(model)
+    remaining = total - done
+    if chunk and remaining > 0 and remaining % chunk:
+        reach = done + -(-remaining // chunk) * chunk
+        per = (f"n_steps {model.n_steps} x n_envs {model.n_envs}" if getattr(model, "n_steps", None)
+               else f"train_freq {model.train_freq.frequency} x n_envs {model.n_envs}")
+        log(f"{algo} collects {chunk:,} env steps per round ({per}) and, as SB3's learn() does, runs whole rounds: "
+            f"this session runs to {reach:,} steps for --timesteps {total:,} (train_meta.json records both: "
+            f"timesteps {reach:,}, target_timesteps {total:,})")
 
 
 def _default_checkpoint_freq(total: int, configured: Optional[int]) -> int:
     """At least every 10% of the run (``configured`` if smaller)."""
     tenth = max(1, total // 10)
     return min(int(configured), tenth) if configured else tenth
+
+
+def _count(name: str, v: Any, lo: int, hi: int) -> int:
+    """``v`` if it is an integer in ``[lo, hi]``; else a ``ValueError`` naming ``name`` and the range."""
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {count_text(hi)}], got {v!r:.80}")
+    return int(v)
+
+
+def _max_num_envs() -> int:
+    from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
+
+    return MAX_NUM_ENVS
+
+
+def _check_model_arguments(algo: str, hp: dict, model_kwargs: dict) -> None:
+    """Refuse hyperparameters the algorithm's constructor does not take, and policies other than its MLP ones."""
+    import inspect
+
+    cls = algo_class(algo)
+    allowed = set(inspect.signature(cls.__init__).parameters) - set(_NOT_HYPERPARAMS)
+    unknown = sorted(set(model_kwargs) - allowed)
+    if unknown:
+        raise ValueError(f"hyperparameter(s) {', '.join(map(repr, unknown))[:300]} are not arguments of "
+                         f"{cls.__name__}; allowed: {', '.join(sorted(allowed))}")
+    policies = sorted(k for k in getattr(cls, "policy_aliases", {}) if k.startswith("Mlp"))
+    policy = hp.get("policy", "MlpPolicy")
+    if policy not in policies:
+        raise ValueError(f"hyperparameter 'policy' must be one of {', '.join(policies)} for {algo} (vector "
+                         f"observations), got {policy!r:.80}")
+
+
+def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack: int) -> None:
+    """Refuse rollout / replay buffers beyond :data:`MAX_ROLLOUT` / :data:`MAX_BUFFER_BYTES` (allocated at once)."""
+    import inspect
+
+    defaults = {n: p.default for n, p in inspect.signature(algo_class(algo).__init__).parameters.items()}
+    obs_bytes = 4 * obs_size * max(1, frame_stack)
+    if algo in ("ppo", "recurrent-ppo"):
+        n_steps = int(hp.get("n_steps", defaults.get("n_steps", 2048)))
+        rollout = n_steps * n_envs
+        if not 2 <= rollout <= MAX_ROLLOUT:
+            raise ValueError(f"n_steps x n_envs = {n_steps} x {n_envs} = {rollout:,} env steps per rollout; it must "
+                             f"be in [2, {MAX_ROLLOUT:,}] (the rollout buffer is allocated at once)")
+        need = rollout * obs_bytes
+    else:
+        size = int(hp.get("buffer_size", defaults.get("buffer_size", 1_000_000)))
+        need = 2 * size * obs_bytes  # observations and next observations
+    if need > MAX_BUFFER_BYTES:
+        raise ValueError(f"the {'rollout' if algo in ('ppo', 'recurrent-ppo') else 'replay'} buffer would hold "
+                         f"{need / 2**30:.1f} GiB of observations; at most {MAX_BUFFER_BYTES / 2**30:.0f} GiB "
+                         "(fewer n_steps / n_envs / buffer_size / frame stack)")
+
+
+def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] = None, seed: int = 0,
+            env_kwargs: Optional[dict] = None, n_envs: Optional[int] = None, shield: bool = False,
+            frame_stack: int = 0, residual: Optional[str] = None, residual_scale: float = 0.5,
+            curriculum: Optional[bool] = None, resume: bool = False, force: bool = False,
+            eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None,
+            checkpoint_freq: Optional[int] = None, hyperparams: Optional[dict] = None,
+            hyperparams_file: Optional[str] = None, native: bool = True, verbose: int = 0) -> dict:
+    """Every check of :func:`train`'s arguments, without training: the run's settings, or a ``ValueError``.
+
+    Reads the hyperparameter files and builds one env (``gymnasium.make``, to check the env kwargs);
+    writes nothing and builds no vector env or model. :func:`train` runs it first; ``radar-avoid
+    train`` runs it (:func:`validate_args`) before anything else, so that a bad value is one line.
+
+    :returns: a dict of the resolved settings: ``residual`` (a ResidualSpec or None),
+        ``raw_hyperparams``, ``hyperparams`` (parsed and range-checked), ``env_kwargs``, ``n_envs``,
+        ``timesteps``, ``normalize``, ``shield``, ``frame_stack``, ``curriculum_config``,
+        ``curriculum`` (a :class:`.curriculum.Curriculum` or None), ``eval_freq``, ``eval_episodes``,
+        ``checkpoint_freq``, ``identity`` (``run.json``'s), ``env_info``.
+    :raises ValueError: naming the parameter and the allowed range (also for a bad hyperparameter
+        file or value, or env kwargs the env refuses).
+    """
+    from radar_avoid_gym import ENV_IDS
+
+    from .curriculum import Curriculum
+    from .envs import env_info, new_field_mix
+    from .hyperparams_parser import MAX_FRAME_STACK, check_hyperparams, parse_hyperparams, to_jsonable
+    from .residual import ResidualSpec
+
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r:.80}; allowed: {', '.join(ALGOS)}")
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r:.80}; allowed: {', '.join(ENV_IDS)}")
+    if not isinstance(out, (str, Path)) or not str(out).strip():
+        raise ValueError(f"out must name a folder, got {out!r:.80}")
+    if resume and force:
+        raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
+                         "removes it and starts over); give one of them")
+    max_envs = _max_num_envs()
+    for name, v, hi in (("timesteps", timesteps, MAX_TIMESTEPS), ("n_envs", n_envs, max_envs),
+                        ("eval_freq", eval_freq, MAX_TIMESTEPS), ("eval_episodes", eval_episodes, MAX_EVAL_EPISODES),
+                        ("checkpoint_freq", checkpoint_freq, MAX_TIMESTEPS)):
+        if v is not None:
+            _count(name, v, 1, hi)
+    _count("seed", seed, 0, MAX_SEED)
+    _count("frame_stack", frame_stack, 0, MAX_FRAME_STACK)
+    _count("verbose", verbose, 0, MAX_VERBOSE)
+    if curriculum is not None and not isinstance(curriculum, bool):
+        raise ValueError(f"curriculum must be True, False or None, got {curriculum!r:.80}")
+    for name, v in (("env_kwargs", env_kwargs), ("hyperparams", hyperparams)):
+        if v is not None and (not isinstance(v, dict) or not all(isinstance(k, str) for k in v)):
+            raise ValueError(f"{name} must be a dict with string keys, got {v!r:.80}")
+    spec = ResidualSpec(residual, residual_scale) if residual is not None else None
+    raw_hp = load_hyperparams(algo, env_id, hyperparams_file)
+    raw_hp.update(hyperparams or {})
+    if not all(isinstance(k, str) for k in raw_hp):
+        raise ValueError(f"hyperparameter names must be strings, got {sorted(map(repr, raw_hp))[:5]}")
+    hp = check_hyperparams(parse_hyperparams(raw_hp), algo)
+    extras = load_extras(env_id)
+    if env_kwargs is None:
+        env_kwargs = dict(extras.get("env_kwargs") or {})
+    info = env_info(env_id, env_kwargs)  # the env checks its kwargs (one env, no vector env)
+    new_field_mix(env_kwargs)  # an unknown field mix is an error here
+    if spec is not None:
+        spec.check_dim(info["dim"])
+    n_envs = int(n_envs or hp.get("n_envs", 1))
+    total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
+    normalize = hp.get("normalize", False)
+    if hp.get("env_wrapper"):  # the shield (the only wrapper check_hyperparams lets through)
+        shield = True
+    frame_stack = int(frame_stack or hp.get("frame_stack", 0) or 0)
+    model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    _check_model_arguments(algo, hp, model_kwargs)
+    _check_buffers(algo, hp, n_envs, int(info["obs_size"]), frame_stack)
+    cur_cfg = extras.get("curriculum")
+    staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
+    if curriculum is None:  # on by default, unless the field or an option the stages set was given
+        curriculum = bool(cur_cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
+    elif curriculum and staged:
+        raise ValueError(f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
+                         "or train without the curriculum (--no-curriculum)")
+    cur = Curriculum.from_config(cur_cfg) if curriculum else None
+    if curriculum and cur is None:
+        raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
+    eval_freq = _count("eval_freq", int(eval_freq or extras.get("eval_freq", 20000)), 1, MAX_TIMESTEPS)
+    eval_episodes = _count("eval_episodes", int(eval_episodes or extras.get("eval_episodes", 10)), 1, MAX_EVAL_EPISODES)
+    checkpoint_freq = int(checkpoint_freq or _default_checkpoint_freq(total, extras.get("checkpoint_freq")))
+    identity = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed, "n_envs": n_envs,
+                "shield": bool(shield), "frame_stack": frame_stack, "backend": "native" if native else "dummy",
+                "curriculum": cur_cfg if cur is not None else None,
+                "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
+    if spec is not None:  # only then, so that earlier runs keep their identity
+        identity["residual"] = spec.as_dict()
+    return {"residual": spec, "raw_hyperparams": raw_hp, "hyperparams": hp, "env_kwargs": env_kwargs,
+            "n_envs": n_envs, "timesteps": total, "normalize": normalize, "shield": bool(shield),
+            "frame_stack": frame_stack, "curriculum_config": cur_cfg, "curriculum": cur, "eval_freq": eval_freq,
+            "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info}
 
 
 def train(
@@ -239,25 +455,22 @@ def train(
 
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-    from radar_avoid_gym import ENV_IDS
     from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable, remove_stale_temps
 
     from . import checkpoints as ckp
-    from .curriculum import Curriculum, CurriculumCallback
+    from .curriculum import CurriculumCallback
     from .envs import field_mix_state, make_vec, new_field_mix, wrap_normalize
-    from .hyperparams_parser import parse_hyperparams, to_jsonable
     from .normstats import load_stats, save_stats
-    from .residual import ResidualSpec
 
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algo {algo!r}; allowed: {', '.join(ALGOS)}")
-    spec = ResidualSpec(residual, residual_scale) if residual is not None else None
-    if env_id not in ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; allowed: {', '.join(ENV_IDS)}")
-    for name, v in (("timesteps", timesteps), ("n_envs", n_envs), ("eval_freq", eval_freq),
-                    ("eval_episodes", eval_episodes), ("checkpoint_freq", checkpoint_freq)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    plan = prepare(algo, env_id, out=out, timesteps=timesteps, seed=seed, env_kwargs=env_kwargs, n_envs=n_envs,
+                   shield=shield, frame_stack=frame_stack, residual=residual, residual_scale=residual_scale,
+                   curriculum=curriculum, resume=resume, force=force, eval_freq=eval_freq, eval_episodes=eval_episodes,
+                   checkpoint_freq=checkpoint_freq, hyperparams=hyperparams, hyperparams_file=hyperparams_file,
+                   native=native, verbose=verbose)
+    spec, raw_hp, hp, env_kwargs = plan["residual"], plan["raw_hyperparams"], plan["hyperparams"], plan["env_kwargs"]
+    n_envs, total, normalize, shield = plan["n_envs"], plan["timesteps"], plan["normalize"], plan["shield"]
+    frame_stack, cur_cfg, cur, identity = plan["frame_stack"], plan["curriculum_config"], plan["curriculum"], plan["identity"]
+    eval_freq, eval_episodes, checkpoint_freq = plan["eval_freq"], plan["eval_episodes"], plan["checkpoint_freq"]
     t_start = time.perf_counter()
     outp = check_writable(out, "train --out")
     for sub in (outp, outp / "checkpoints", outp / "eval"):
@@ -269,45 +482,7 @@ def train(
         torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
     except Exception:  # noqa: BLE001
         pass
-    raw_hp = load_hyperparams(algo, env_id, hyperparams_file)
-    raw_hp.update(hyperparams or {})
-    hp = parse_hyperparams(raw_hp)
-    extras = load_extras(env_id)
-    if env_kwargs is None:
-        env_kwargs = dict(extras.get("env_kwargs") or {})
-    if spec is not None:
-        from .envs import env_info
-
-        spec.check_dim(env_info(env_id, env_kwargs)["dim"])
-    n_envs = int(n_envs or hp.get("n_envs", 1))
-    total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
-    normalize = hp.get("normalize", False)
-    wrappers = hp.get("env_wrapper") or []
-    if isinstance(wrappers, (str, dict)):
-        wrappers = [wrappers]
-    if any("ShieldWrapper" in str(w) for w in wrappers):
-        shield = True
-    frame_stack = int(frame_stack or hp.get("frame_stack", 0) or 0)
-    cur_cfg = extras.get("curriculum")
-    staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
-    if curriculum is None:  # on by default, unless the field or an option the stages set was given
-        curriculum = bool(cur_cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
-    elif curriculum and staged:
-        raise ValueError(f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
-                         "or train without the curriculum (--no-curriculum)")
-    cur = Curriculum.from_config(cur_cfg) if curriculum else None
-    if curriculum and cur is None:
-        raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
-    eval_freq = int(eval_freq or extras.get("eval_freq", 20000))
-    eval_episodes = int(eval_episodes or extras.get("eval_episodes", 10))
-    checkpoint_freq = int(checkpoint_freq or _default_checkpoint_freq(total, extras.get("checkpoint_freq")))
-    identity = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed, "n_envs": n_envs,
-                "shield": bool(shield), "frame_stack": frame_stack, "backend": "native" if native else "dummy",
-                "curriculum": cur_cfg if cur is not None else None,
-                "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
-    if spec is not None:  # only then, so that earlier runs keep their identity
-        identity["residual"] = spec.as_dict()
-    ckp.check_identity(outp, identity, resume, force)
+    ckp.check_identity(outp, identity, resume, force, log=log)
 
     mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
     venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
@@ -336,20 +511,28 @@ def train(
     ckpt = None
     if resume:
         def load(ck):
-            st = load_stats(ck.stats) if ck.stats is not None else None
-            return cls.load(str(ck.model), env=venv, device="cpu", tensorboard_log=tb), st
+            # a fresh model of this run's own (validated) hyperparameters, the checkpoint's state dicts loaded
+            # into it with weights_only and its counters from the record: nothing of the zip is unpickled
+            from .modelio import load_state_into
 
-        ckpt, (model, stats), skipped = ckp.find_resumable(outp, vn is not None, load)
+            st = load_stats(ck.stats) if ck.stats is not None else None
+            fresh = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
+                        device="cpu", **model_kwargs)
+            return load_state_into(fresh, ck.model, ck.record.get("model"), ck.model.name, ck.steps), st
+
+        shape = ckp.RunShape(cur.stages if cur is not None else None,
+                             (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None)
+        ckpt, (model, stats), skipped = ckp.find_resumable(outp, vn is not None, load, shape)
         for why in skipped:
             log(f"skipping checkpoint at {why}")
         if stats is not None:
             stats.apply_to(vn)
         record = ckpt.record
         done = int(model.num_timesteps)
-        model.set_random_seed(seed + done)  # a resumed run is reproducible from its checkpoint
-        if cur is not None and record.get("curriculum"):
-            cur.stage = int(record["curriculum"].get("stage", 0))
-        if mix is not None and record.get("field_mix"):
+        model.set_random_seed((seed + done) % 2**32)  # a resumed run is reproducible from its checkpoint
+        if cur is not None:  # the record was validated for this run's curriculum and field mix (shape)
+            cur.restore(record["curriculum"])
+        if mix is not None:
             mix.restore(record["field_mix"])
         log(f"resuming at {done:,} of {total:,} steps" if done < total else
             f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
@@ -359,7 +542,8 @@ def train(
                     **model_kwargs)
         done = 0
 
-    sessions = ckp.read_sessions(outp) if ckpt is not None else []
+    _say_rounding(model, algo, done, total, log)
+    sessions = ckp.read_sessions(outp, log) if ckpt is not None else []
     session = {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from_steps": done,
                "steps": done, "wall_s": 0.0, "end": "running"}
     sessions.append(session)
@@ -452,7 +636,10 @@ def train(
             signal.signal(sig, h)
     interrupted = signal.Signals(stop["signal"]).name if stop["signal"] is not None else None
     checkpoint()  # the final one (also after a signal), so that --resume always continues from here
+    from .modelio import write_sidecar
+
     atomic_save(outp / "model.zip", model.save)
+    write_sidecar(outp / "model.zip", model)  # model.json: the record the model loads from without unpickling
     if vn is not None:
         save_stats(vn, outp / "vecnormalize.json")
     if cur is not None:
@@ -506,7 +693,10 @@ def train(
 def build_parser() -> argparse.ArgumentParser:
     from radar_avoid_gym import ENV_IDS
 
-    p = argparse.ArgumentParser(
+    from .hyperparams_parser import MAX_FRAME_STACK
+    from .residual import MAX_SCALE
+
+    p = OneLineParser(
         prog="radar-avoid train", description="train an SB3 agent on a RadarAvoid env",
         epilog="Checkpoints (every 10%% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
                "--resume continues from the newest complete one up to --timesteps, the run's total.")
@@ -514,28 +704,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", required=True, choices=ENV_IDS, metavar="ENV_ID", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
                    help="env kwargs, rl-zoo3 style (density:0.02 start:'[0,0]'); default: radar_avoid.yml's")
-    p.add_argument("--timesteps", type=positive_int, default=None,
+    p.add_argument("--timesteps", type=int_in(1, MAX_TIMESTEPS), default=None,
                    help="the run's total env steps, also on --resume (default: the YAML's n_timesteps)")
-    p.add_argument("--seed", type=integer, default=0, help="training seed (envs seed+i; default 0)")
+    p.add_argument("--seed", type=int_in(0, MAX_SEED), default=0, help="training seed (envs seed+i; default 0)")
     p.add_argument("--out", required=True, help="output folder (refused if it holds another run, see --force)")
-    p.add_argument("--n-envs", type=positive_int, default=None, help="parallel envs (default: the YAML's)")
+    p.add_argument("--n-envs", type=int_in(1, _max_num_envs()), default=None,
+                   help=f"parallel envs, at most {_max_num_envs()} (default: the YAML's)")
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
-    p.add_argument("--frame-stack", type=integer, default=0, help="stack N observations (memory; default 0 = off)")
+    p.add_argument("--frame-stack", type=int_in(0, MAX_FRAME_STACK), default=0,
+                   help=f"stack N observations, at most {MAX_FRAME_STACK} (memory; default 0 = off)")
     p.add_argument("--residual", default=None, metavar="LAW",
                    help="residual agent: the policy's action corrects this law's command (e.g. turn)")
-    p.add_argument("--residual-scale", type=float, default=0.5,
+    p.add_argument("--residual-scale", type=float_in(0.0, MAX_SCALE, lo_open=True), default=0.5,
                    help="residual authority in action units (fractions of v_max), in (0, 2]; default 0.5")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
                    help="step the field density up by evaluation success (default: on unless --env-kwargs sets field, field_mix or density)")
     g.add_argument("--no-curriculum", dest="curriculum", action="store_false", help="no curriculum")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")
-    p.add_argument("--force", action="store_true",
-                   help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
-    p.add_argument("--eval-freq", type=positive_int, default=None, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=positive_int, default=None, help="episodes per evaluation")
-    p.add_argument("--checkpoint-freq", type=positive_int, default=None,
+    rf = p.add_mutually_exclusive_group()
+    rf.add_argument("--resume", action="store_true",
+                    help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")
+    rf.add_argument("--force", action="store_true",
+                    help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
+    p.add_argument("--eval-freq", type=int_in(1, MAX_TIMESTEPS), default=None, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int_in(1, MAX_EVAL_EPISODES), default=None,
+                   help=f"episodes per evaluation, at most {MAX_EVAL_EPISODES:,}")
+    p.add_argument("--checkpoint-freq", type=int_in(1, MAX_TIMESTEPS), default=None,
                    help="env steps between checkpoints (default: 10%% of --timesteps)")
     p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
                    help="override YAML entries (values: numbers, lists, dicts, nn.<activation>, lin_<x>; never code)")
@@ -543,13 +737,79 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
-    p.add_argument("-v", "--verbose", type=integer, default=1, help="SB3 verbosity (0, 1, 2; default 1)")
+    p.add_argument("-v", "--verbose", type=int_in(0, MAX_VERBOSE), default=1, help="SB3 verbosity (0, 1, 2; default 1)")
     # RLlib (optional, the ray extra): radar_avoid_gym.training.rllib_backend
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="sb3 (default) or rllib (RLlib's PPO)")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="rllib: local (default), auto or HOST:PORT")
-    p.add_argument("--num-env-runners", type=int, default=0, help="rllib: remote env runners (0: sample here)")
+    p.add_argument("--num-env-runners", type=int_in(0, MAX_ENV_RUNNERS), default=None,
+                   help="rllib: remote env runners (default 0: sample here)")
     p.add_argument("--rllib-sync", action="store_true", help="rllib: sync vector over single envs, not the native one")
     return p
+
+
+#: options of the rllib backend only (an error with ``--backend sb3``, where they would be ignored)
+RLLIB_OPTIONS = (("--ray", "ray", None), ("--num-env-runners", "num_env_runners", None), ("--rllib-sync", "rllib_sync", False))
+
+
+def _check_cli(a: argparse.Namespace) -> None:
+    """Contradictory or unused options of ``radar-avoid train`` (``ValueError``)."""
+    if a.resume and a.force:
+        raise ValueError("--resume and --force contradict each other (--resume continues the run in --out, "
+                         "--force removes it and starts over); give one of them")
+    if not a.out.strip():
+        raise ValueError("--out must name a folder, got ''")
+    if a.backend == "sb3":  # (the sb3-only options with --backend rllib: rllib_backend.main_from_args)
+        unused = [flag for flag, dest, default in RLLIB_OPTIONS if getattr(a, dest) != default]
+        if unused:
+            raise ValueError(f"{', '.join(unused)} {'is' if len(unused) == 1 else 'are'} for --backend rllib only "
+                             "(the sb3 backend trains here, in this process); drop it, or add --backend rllib")
+
+
+def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> None:
+    """The checks of ``--backend rllib`` that need no Ray: hyperparameter ranges, env kwargs."""
+    from .envs import env_info
+    from .hyperparams_parser import check_rllib_hyperparams
+    from .rllib_backend import ALGOS as RLLIB_ALGOS
+    from .rllib_backend import load_hyperparams as rllib_hyperparams
+
+    if a.algo not in RLLIB_ALGOS:
+        raise ValueError(f"--algo {a.algo} is not supported with --backend rllib; allowed: {', '.join(RLLIB_ALGOS)}")
+    hp = rllib_hyperparams(a.env, a.conf_file)
+    hp.update(hyper or {})
+    check_rllib_hyperparams(hp)
+    env_info(a.env, env_kwargs if env_kwargs is not None else dict(load_extras(a.env).get("env_kwargs") or {}))
+
+
+def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dict]]:
+    """Parse ``radar-avoid train`` arguments and run every check that comes before training.
+
+    Nothing is written and nothing trains: the arguments, then :func:`prepare` (sb3) or the
+    hyperparameter and env checks of the rllib backend. Bad input exits with code 2 and one line
+    ``radar-avoid train: error: ...`` (argparse's usage line above it for a bad option).
+
+    :returns: the parsed arguments and :func:`prepare`'s settings (None for ``--backend rllib``).
+    """
+    parser = build_parser()
+    a = parser.parse_args(list(argv))
+    try:
+        _check_cli(a)
+        env_kwargs = parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None
+        hyper = parse_env_kwargs(a.hyperparams, "--hyperparams") if a.hyperparams else None
+        if a.backend == "rllib":
+            _check_rllib(a, env_kwargs, hyper)
+            if a.num_env_runners is None:
+                a.num_env_runners = 0
+            return a, None
+        plan = prepare(
+            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs, n_envs=a.n_envs,
+            shield=a.shield, frame_stack=a.frame_stack, residual=a.residual, residual_scale=a.residual_scale,
+            curriculum=a.curriculum, resume=a.resume, force=a.force, eval_freq=a.eval_freq,
+            eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq, hyperparams=hyper,
+            hyperparams_file=a.conf_file, native=not a.dummy, verbose=a.verbose)
+    except (ValueError, TypeError, OSError) as e:
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
+    a.parsed_env_kwargs, a.parsed_hyperparams = env_kwargs, hyper
+    return a, plan
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -557,26 +817,24 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    a = parser.parse_args(argv)
+    a, _ = validate_args(argv)
     if a.backend == "rllib":
         from .rllib_backend import main_from_args
 
         return main_from_args(a, argv)
     try:
-        env_kwargs = parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None
-        hyper = parse_env_kwargs(a.hyperparams) if a.hyperparams else None
         meta = train(
-            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs,
+            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=a.parsed_env_kwargs,
             n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, residual=a.residual,
             residual_scale=a.residual_scale, curriculum=a.curriculum, resume=a.resume,
             force=a.force, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
-            hyperparams=hyper, hyperparams_file=a.conf_file,
+            hyperparams=a.parsed_hyperparams, hyperparams_file=a.conf_file,
             progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard, native=not a.dummy, verbose=a.verbose,
             command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),
         )
     except (ResumeError, RunMismatchError, ValueError, TypeError, OSError) as e:
-        parser.exit(2, f"{parser.prog}: error: {e}\n")
-    print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "train_wall_s", "backend")}))
+        parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
+    print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "target_timesteps", "train_wall_s", "backend")}))
     if meta.get("interrupted"):
         import signal
 

@@ -9,8 +9,9 @@ slot only).
 Step, for every vehicle at once (world frame, metres, seconds):
 
 1. the action is sanitised (non-finite rows become a zero command) and
-   norm-saturated: v_cmd = v_max * a / max(1, |a|) (the norm of a huge action is taken
-   without overflow);
+   norm-saturated: v_cmd = v_max * a / max(1, |a|) (an action whose squares overflow, up to
+   entries of DBL_MAX, is divided by its largest entry before its norm is taken, so it
+   saturates along its direction);
 2. the paper's acceleration loop and the limited double integrator
    (:mod:`radar_avoid_gym.dynamics`) give the new position and velocity;
 3. the swept collision test runs from the old to the new position (only where
@@ -103,20 +104,8 @@ class RadarAvoidCore:
             "w_time": reward.time, "w_proximity": reward.proximity,
         }
         self._params = np.array([float(values[n]) for n in PARAM_NAMES])
-        st = self.state
-        self.position = st[:, sl["position"]]
-        self.velocity = st[:, sl["velocity"]]
-        self.acceleration = st[:, sl["acceleration"]]
-        self.axis = st[:, sl["axis"]]
-        self.start = st[:, sl["start"]]
-        self.goal = st[:, sl["goal"]]
-        self.ranges = st[:, sl["ranges"]]
-        self.true_ranges = st[:, sl["true_ranges"]]
-        self.center_clearance = st[:, sl["center_clearance"].start]
-        self.goal_distance = st[:, sl["goal_distance"].start]
         self._o = {n: sl[n].start for n, _ in self.state_layout.fields}
-        self._cols = {n: st[:, sl[n].start] for n in
-                      ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
+        self._bind_views()
         self.axis[:, 0] = 1.0
         self.ranges[:] = radar.range
         self.true_ranges[:] = radar.range
@@ -129,6 +118,39 @@ class RadarAvoidCore:
         self._no_reset = np.zeros(b, dtype=np.bool_)
         self._no_actions = np.zeros((b, dim))
         self._stacked: Optional[tuple[World, np.ndarray]] = None
+
+    #: attributes that are views of :attr:`state` (rebuilt, never copied, by pickle and deepcopy)
+    _VIEWS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges",
+              "center_clearance", "goal_distance", "_cols")
+
+    def _bind_views(self) -> None:
+        """Make the named column attributes views of :attr:`state` (the kernel writes only ``state``)."""
+        st, sl = self.state, self.state_layout.slices
+        for name in ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges"):
+            setattr(self, name, st[:, sl[name]])
+        self.center_clearance = st[:, sl["center_clearance"].start]
+        self.goal_distance = st[:, sl["goal_distance"].start]
+        self._cols = {n: st[:, sl[n].start] for n in
+                      ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
+
+    def __getstate__(self) -> dict:
+        """The state for ``pickle`` / ``copy.deepcopy``: without the column views of :attr:`state`
+        (a copied view would be a detached array the kernel never writes), the slot table (rebuilt
+        from :attr:`worlds`) and the stacked-world cache."""
+        state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS and k != "table"}
+        state["_stacked"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore the state, rebind the column views to the restored :attr:`state` buffer and
+        reinstall each vehicle's world in a new slot table (the table keys shared worlds by
+        object identity, which a copy does not keep)."""
+        self.__dict__.update(state)
+        self._bind_views()
+        self.table = SlotTable(self.num_envs, self.dim, self.dim == 3)
+        for i, world in enumerate(self.worlds):
+            if world is not None:
+                self.table.set(i, world)
 
     # ------------------------------------------------------------------ fields and resets
     @property

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -12,6 +13,49 @@ from .core import REWARD_TERMS, RadarAvoidCore
 from .setup import check_action, prepare_env
 
 _ONE = np.zeros(1, dtype=np.int64)
+
+
+def make_time_limit() -> Optional[int]:
+    """The step limit of the ``TimeLimit`` that a ``gymnasium.make`` call in progress wraps its
+    env in, or None (no such call, or it adds no ``TimeLimit``).
+
+    ``gymnasium.make`` keeps ``max_episode_steps`` to itself: the env is built without it and its
+    ``spec`` says None, the ``TimeLimit`` comes after. So the env reads it from the innermost
+    ``make`` call on the stack, as ``make`` resolves it: its ``max_episode_steps`` argument, else
+    the ``EnvSpec``'s (``gymnasium.make(env.spec)``); ``-1`` (no ``TimeLimit``) reads as None.
+
+    :raises ValueError: a limit that is not an integer >= 1 (``True``, ``0``, ``3000.0``, ...).
+    """
+    make_code = gym.envs.registration.make.__code__
+    frame = sys._getframe(1)
+    try:
+        while frame is not None and frame.f_code is not make_code:
+            frame = frame.f_back
+        if frame is None:
+            return None
+        local = frame.f_locals
+    finally:
+        del frame
+    limit = local.get("max_episode_steps")
+    if limit is None:
+        limit = getattr(local.get("env_spec"), "max_episode_steps", None)
+    if limit is None or (type(limit) is int and limit == -1):
+        return None
+    if isinstance(limit, (bool, np.bool_)) or not isinstance(limit, (int, np.integer)) or limit < 1:
+        raise ValueError(f"max_episode_steps must be None, -1 (no TimeLimit) or an integer >= 1, got {limit!r}")
+    return int(limit)
+
+
+def check_seed(seed: Any) -> Optional[int]:
+    """``seed`` as an int for ``reset``: None or an integer >= 0 (a bool is refused, not read as 0/1).
+
+    :raises ValueError: any other value.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
 
 
 class RadarAvoidEnv(gym.Env):
@@ -33,8 +77,10 @@ class RadarAvoidEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.config, self.field_source = prepare_env(dim, scenario, field, start, goal, kwargs, ("render_mode",))
         cfg = self.config
-        #: steps before this env truncates itself: round(max_flight_time / dt) (None: no limit)
-        self.max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt)
+        #: steps before this env truncates itself: the ``max_episode_steps`` of the
+        #: ``gymnasium.make`` call building it, else round(max_flight_time / dt) (None: no limit)
+        limit = make_time_limit()
+        self.max_episode_steps = limit if limit is not None else cfg.task.max_steps(cfg.vehicle.dt)
         self._elapsed = 0
         self._done = True  # no episode yet: step() needs a reset first
         self._action_shape = (dim,)
@@ -49,6 +95,12 @@ class RadarAvoidEnv(gym.Env):
         self.field = None
         self._trail: list[np.ndarray] = []
         self._figure_window = None
+
+    def __getstate__(self) -> dict:
+        """The state for ``pickle`` / ``copy.deepcopy``, without the ``"human"`` render window."""
+        state = self.__dict__.copy()
+        state["_figure_window"] = None
+        return state
 
     # ------------------------------------------------------------------ public helpers
     @property
@@ -66,7 +118,7 @@ class RadarAvoidEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"reset options must be None or a dict, got {options!r}")
         if options:
@@ -143,10 +195,10 @@ _DOC_ARGS = """
 
     | argument | default | meaning |
     |---|---|---|
-    | `scenario` | None | a named preset (`radar_avoid_gym.scenarios`); its settings are overridden by the explicit arguments |
+    | `scenario` | None | a named preset (`radar_avoid_gym.scenarios`); its settings are overridden by the explicit arguments (an explicit `field` other than the preset's drops the preset's options for its field) |
     | `field` | see above | generator name (`empty`, `forest`, `wall`, `urban`{extra}), a `World`, {pymunk}|
     | generator options | | e.g. `density=0.02`, `tree_radius=0.3`; see `radar_avoid_gym.fields` |
-    | `start`, `goal` | drawn by the generator | endpoints (m); the field covers the region between them |
+    | `start`, `goal` | drawn by the generator | endpoints (m), real numbers (no bools) within +-`radar_avoid_gym.geometry.packed.MAX_EXTENT`; the field covers the region between them |
     | `dt` | 0.05 | control period, s, in [1e-4, 0.2] |
     | `radar_range` | 15 | m, in (0, 200] |
     | `radar_fov_deg` | 40 | full angle, deg, in (0, 180) |
@@ -173,11 +225,12 @@ _DOC_COMMON = """
     commands `v_max` along the diagonal). It then passes through the paper's acceleration
     loop `a_cmd = sat((v_cmd - v) / tau_v, a_max)`. An action with a NaN or infinite
     component is replaced by the zero command (brake toward hover) and the step's info
-    says `action_invalid=True`; out-of-range finite actions are saturated as above (a huge
-    one, e.g. 1e200, is scaled before its norm is taken, so it commands `v_max` along its
-    direction). An action that is not a real array of shape `({d},)` (bool, complex, strings,
-    `(1, {d})`, `({d}, 1)`, another size) raises `TypeError`/`ValueError` naming it, and so does
-    `step()` after the episode ended without a `reset()`.
+    says `action_invalid=True`; out-of-range finite actions are saturated as above: a huge
+    one, up to entries of DBL_MAX (`[1.797e308] * {d}`, whose squares overflow), is divided by
+    its largest entry before its norm is taken, so it commands `v_max` along its direction.
+    An action that is not a real array of shape `({d},)` (bool, complex, strings, `(1, {d})`,
+    `({d}, 1)`, another size) raises `TypeError`/`ValueError` naming it, and so does `step()`
+    after the episode ended without a `reset()`.
 
     ## Observation Space
 
@@ -205,7 +258,9 @@ _DOC_COMMON = """
     ## Starting State
 
     At rest at the start, radar axis pointing at the goal. The field is drawn by its generator
-    from the env's seeded `np_random` at every reset (a fixed `World` stays fixed).
+    from the env's seeded `np_random` at every reset (a fixed `World` stays fixed). The env
+    pickles and deep-copies at any point (`pickle`, `copy.deepcopy`): the copy steps exactly like
+    its original, from its own state and generator.
 
     ## Episode End
 
@@ -216,9 +271,11 @@ _DOC_COMMON = """
 
     ### Truncation
     After `max_flight_time` seconds of flight (default 100 s), i.e. `round(max_flight_time / dt)`
-    steps (2000 at the default `dt`): the env truncates itself, so the limit follows `dt`.
-    `gymnasium.make(id, max_episode_steps=N)` adds a `TimeLimit` of N steps on top (the first
-    limit reached ends the episode; pass `max_flight_time=math.inf` to let N alone decide).
+    steps (2000 at the default `dt`): the env truncates itself, so the limit follows `dt`
+    (`max_flight_time=math.inf`: no limit). `gymnasium.make(id, max_episode_steps=N)` makes N
+    steps the limit instead: the env adopts N (`env.unwrapped.max_episode_steps`) and the
+    `TimeLimit` that `make` adds ends the episode at the same step; this is what
+    `gymnasium.make_vec(id, N, max_episode_steps=...)` does too.
 
     ## Info
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..config import RadarConfig, RadarNoise, RewardConfig, TaskConfig, VehicleConfig
 from ..fields import FIELD_DIMS, GENERATORS, generate_field
+from ..geometry.packed import MAX_EXTENT
 from ..geometry.world import World
 
 
@@ -101,8 +102,10 @@ CONFIG_ARGUMENTS = tuple(ARGUMENT_FIELDS)
 def resolve_scenario(dim: int, scenario: Any, given: Mapping[str, Any]) -> dict[str, Any]:
     """The env keyword arguments: the preset ``scenario`` (if any) overridden by the ``given`` ones.
 
-    Presets come from ``radar_avoid_gym.scenarios.scenario_kwargs(name, dim)`` (imported lazily);
-    an unknown name raises ``ValueError`` there, listing the known ones.
+    A given ``field`` other than the preset's drops the preset's generator options (they belong to
+    the preset's field); its configuration and endpoints stay. Presets come from
+    ``radar_avoid_gym.scenarios.scenario_kwargs(name, dim)`` (imported lazily); an unknown name
+    raises ``ValueError`` there, listing the known ones.
     """
     if scenario is None:
         return dict(given)
@@ -110,24 +113,45 @@ def resolve_scenario(dim: int, scenario: Any, given: Mapping[str, Any]) -> dict[
         raise ValueError(f"scenario must be a preset name (str) or None, got {scenario!r}")
     from radar_avoid_gym.scenarios import scenario_kwargs
 
-    merged = dict(scenario_kwargs(scenario, dim))
-    merged.update(given)
-    return merged
+    preset = dict(scenario_kwargs(scenario, dim))
+    if "field" in given and not _same_field(given["field"], preset.get("field")):
+        # the preset's generator options belong to the preset's field, not to the one chosen instead
+        preset = {k: v for k, v in preset.items() if k in ARGUMENT_FIELDS or k in ("start", "goal")}
+    preset.update(given)
+    return preset
+
+
+def _same_field(a: Any, b: Any) -> bool:
+    """Whether two ``field`` arguments name the same field (equal generator names, or the same object)."""
+    if isinstance(a, str) and isinstance(b, str):
+        return a == b
+    return a is b
 
 
 def _point(value: Any, dim: int, name: str) -> Optional[np.ndarray]:
+    """``value`` as ``dim`` float coordinates (m), or None when not given.
+
+    :raises ValueError: not ``dim`` real numbers (a bool among them included: numpy would read
+        ``[True, False, 10.0]`` as floats), a NaN or inf, or a coordinate beyond the geometry's
+        extent cap :data:`~radar_avoid_gym.geometry.packed.MAX_EXTENT`.
+    """
     if value is None:
         return None
-    msg = f"{name} must be {dim} finite real coordinates (m), got {value!r}"
+    interval = f"[{-MAX_EXTENT:g}, {MAX_EXTENT:g}]"
+    msg = f"{name} must be {dim} finite real coordinates (m), each in {interval}, got {value!r}"
     try:
         raw = np.asarray(value)
     except Exception:  # ragged sequences and the like
         raise ValueError(msg) from None
     if raw.dtype.kind not in "iuf" or raw.shape != (dim,):
         raise ValueError(msg)
+    if not isinstance(value, np.ndarray) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ValueError(msg)
     arr = raw.astype(float)
     if not np.all(np.isfinite(arr)):
         raise ValueError(msg)
+    if not np.all(np.abs(arr) <= MAX_EXTENT):
+        raise ValueError(f"{name} coordinates must lie in {interval} m (the geometry's extent cap), got {value!r}")
     return arr
 
 
@@ -169,10 +193,11 @@ class FieldSource:
                 allowed = sorted(n for n, dims in FIELD_DIMS.items() if dim in dims)
                 raise ValueError(f"field {field!r} is not a {dim}D generator; allowed: {', '.join(allowed)}")
             self.name = field
-            # a dry run validates every option (and the endpoints) now, not at the first reset;
-            # it draws from its own generator, never from the environment's
-            generate_field(field, dim, np.random.default_rng(0), start=self.start, goal=self.goal,
-                           vehicle_radius=self.vehicle_radius, **self.options)
+            # a dry run validates every option (and the endpoints, the default ones included) now,
+            # not at the first reset; it draws from its own generator, never from the environment's
+            dry = generate_field(field, dim, np.random.default_rng(0), start=self.start, goal=self.goal,
+                                 vehicle_radius=self.vehicle_radius, **self.options)
+            self._check_apart(np.array(dry.start), np.array(dry.goal))
         else:
             world = _as_world(field, dim)
             if self.options:

@@ -53,31 +53,32 @@ class StateLayout(ColumnLayout):
 
 
 @njit(cache=True)
-def _norm(x, d):
+def _saturate(x, d, limit):
+    """Scale ``x[:d]`` (finite entries) down to Euclidean norm ``limit`` if it is longer.
+
+    When the sum of squares overflows (entries above about 1.3e154), ``x`` is first divided by
+    its largest magnitude, so even entries near DBL_MAX keep their direction and saturate to
+    ``limit`` instead of reading as an infinite norm (which would scale them to zero)."""
     s = 0.0
     for k in range(d):
         s += x[k] * x[k]
-    n = math.sqrt(s)
-    if not math.isfinite(n):  # squares overflowed (entries finite): scale by the largest first
-        big = 0.0
-        for k in range(d):
-            big = max(big, abs(x[k]))
-        if math.isfinite(big) and big > 0.0:
-            s = 0.0
+    if math.isfinite(s):
+        n = math.sqrt(s)
+        if n > limit:
+            f = limit / n
             for k in range(d):
-                y = x[k] / big
-                s += y * y
-            n = math.sqrt(s) * big
-    return n
-
-
-@njit(cache=True)
-def _saturate(x, d, limit):
-    n = _norm(x, d)
-    if n > limit:
-        f = limit / (n if n > 0.0 else 1.0)
-        for k in range(d):
-            x[k] = x[k] * f
+                x[k] = x[k] * f
+        return
+    big = 0.0
+    for k in range(d):
+        big = max(big, abs(x[k]))
+    s = 0.0
+    for k in range(d):
+        x[k] = x[k] / big
+        s += x[k] * x[k]
+    f = limit / math.sqrt(s)  # the scaled norm is in [1, sqrt(d)]: no overflow, no underflow
+    for k in range(d):
+        x[k] = x[k] * f
 
 
 @njit(cache=True)

@@ -14,10 +14,12 @@ Arguments are those of the single environment (``field``, generator options, ``d
 argument               default         meaning
 =====================  ==============  ====================================================
 ``num_envs``           1               N, the number of sub-environments
-``max_episode_steps``  None            sub-env ``i`` is truncated after that many steps;
-                                       None: after ``max_flight_time`` s of flight,
-                                       ``round(max_flight_time / dt)`` steps (the single env's
-                                       limit; ``max_flight_time=math.inf``: never)
+``max_episode_steps``  None            sub-env ``i`` is truncated after that many steps
+                                       (it replaces the flight-time limit, as
+                                       ``gymnasium.make(id, max_episode_steps=N)`` does for
+                                       the single env); None: after ``max_flight_time`` s of
+                                       flight, ``round(max_flight_time / dt)`` steps
+                                       (``max_flight_time=math.inf``: never)
 ``scenario``           None            a named preset, as for the single env
 ``autoreset_mode``     ``NEXT_STEP``   ``AutoresetMode.NEXT_STEP``, ``SAME_STEP`` or
                                        ``DISABLED`` (or their names as strings)
@@ -65,6 +67,11 @@ with a boolean mask ``_key`` of the sub-environments it is for (all of them at e
 (and ``episode_statistics``) ``info["episode"]`` holds, for the masked sub-environments,
 ``r`` (return), ``l`` (length in steps), ``success``, ``collision`` and ``cost`` (the sum of the
 per-step cost), with the mask ``info["_episode"]``. The arrays are new at every call.
+
+Copies
+------
+``pickle`` and ``copy.deepcopy`` give an independent vector env (its own state buffer, world
+table and generators) that steps exactly like the original.
 """
 
 from __future__ import annotations
@@ -177,17 +184,17 @@ class RadarAvoidVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             return [None] * n
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
             return [int(seed) + i for i in range(n)]
         if isinstance(seed, (list, tuple, np.ndarray)) and len(seed) == n:
             out = []
             for s in seed:
-                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer))):
+                if s is not None and (isinstance(s, (bool, np.bool_)) or not isinstance(s, (int, np.integer)) or s < 0):
                     break
                 out.append(None if s is None else int(s))
             else:
                 return out
-        raise ValueError(f"seed must be None, an int, or a list of {n} ints or Nones, got {seed!r}")
+        raise ValueError(f"seed must be None, an int >= 0, or a list of {n} ints >= 0 or Nones, got {seed!r}")
 
     def _new_episodes(self, idx: np.ndarray) -> None:
         """Draw a new field for each sub-environment in ``idx`` from its own generator."""
@@ -240,7 +247,7 @@ class RadarAvoidVectorEnv(VectorEnv):
     def reset(self, *, seed: Any = None, options: Optional[dict] = None):
         """Reset all sub-environments (or those in ``options["reset_mask"]``); see the module docstring for seeding."""
         seeds = self._seeds(seed)
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) else None)
+        super().reset(seed=seeds[0] if isinstance(seed, (int, np.integer)) else None)  # a checked Python int
         mask = np.ones(self.num_envs, dtype=bool)
         if options:
             unknown = sorted(set(options) - {"reset_mask"})

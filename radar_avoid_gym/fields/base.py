@@ -32,7 +32,7 @@ import numpy as np
 
 from radar_avoid_gym.geometry.primitives import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
 from radar_avoid_gym.geometry.compiled import pair_sdf
-from radar_avoid_gym.geometry.packed import empty_poly
+from radar_avoid_gym.geometry.packed import MAX_EXTENT, empty_poly
 from radar_avoid_gym.geometry.packed import finish_rows as finish_row_boxes
 from radar_avoid_gym.geometry.world import World, pack_shapes
 
@@ -118,7 +118,8 @@ class Field:
         (x-y: the padded box around start and goal; z in 3D: from 0 to above the tallest
         obstacle and the endpoints). Advisory, for rendering and out-of-bounds checks.
 
-    Immutable: attributes cannot be set after construction.
+    Immutable: attributes cannot be set after construction. Pickles and copies (``copy.deepcopy``)
+    to an equal Field.
     """
 
     __slots__ = ("_shapes", "start", "goal", "dim", "ground", "bounds", "_world")
@@ -160,6 +161,18 @@ class Field:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Field is immutable (cannot set {name!r})")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The slots, for ``pickle`` and ``copy`` (a Field has no ``__dict__``)."""
+        return {name: getattr(self, name) for name in self.__slots__}
+
+    def __setstate__(self, state: Mapping[str, Any]) -> None:
+        """Restore the slots (bypassing the immutability guard); the arrays become read-only again."""
+        for name in self.__slots__:
+            value = state[name]
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            object.__setattr__(self, name, value)
 
     @property
     def shapes(self) -> tuple:
@@ -304,12 +317,14 @@ def check_dim(generator: str, dim: Any, dims: Sequence[int]) -> int:
     return int(dim)
 
 
-def check_count(generator: str, what: str, n: float) -> int:
-    """``round(n)`` as an obstacle count, refused above :data:`MAX_OBSTACLES`."""
+def check_count(
+    generator: str, what: str, n: float, hint: str = "lower density or padding, or bring start and goal closer"
+) -> int:
+    """``round(n)`` as an obstacle count, refused above :data:`MAX_OBSTACLES` (before anything is
+    allocated for them); ``hint`` names the arguments that set the count."""
     if not n <= MAX_OBSTACLES:
         raise ValueError(
-            f"{generator}: the field would hold about {n:.0f} {what} (more than {MAX_OBSTACLES}); "
-            "lower the density or bring start and goal closer"
+            f"{generator}: the field would hold about {n:.3g} {what} (at most {MAX_OBSTACLES} allowed); {hint}"
         )
     return int(round(n))
 
@@ -318,19 +333,31 @@ def check_count(generator: str, what: str, n: float) -> int:
 def resolve_point(generator: str, name: str, value: Any, dim: int, default: Sequence[float]) -> np.ndarray:
     """The endpoint ``name`` (``"start"``/``"goal"``): ``value`` checked, or ``default`` when None.
 
-    :raises ValueError: when ``value`` is not ``dim`` finite numbers, or in 3D lies less than
-        :data:`CLEARANCE_MARGIN` above the ground.
+    :raises ValueError: when ``value`` is not ``dim`` finite real numbers (bools are refused),
+        has a coordinate beyond :data:`~radar_avoid_gym.geometry.packed.MAX_EXTENT`, or in 3D
+        lies less than :data:`CLEARANCE_MARGIN` above the ground.
     """
     if value is None:
         return np.array(default, dtype=float)
+    msg = f"{generator} {name} must be {dim} finite real coordinates (m), got {value!r}"
     try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{generator} {name} must be {dim} finite coordinates (m), got {value!r}") from None
-    if arr.shape != (dim,):
-        raise ValueError(f"{generator} {name} must be {dim} finite coordinates (m), got shape {arr.shape}")
+        raw = np.asarray(value)
+    except Exception:  # ragged sequences and the like
+        raise ValueError(msg) from None
+    if raw.dtype.kind not in "iuf":  # strings, bools, complex, objects
+        raise ValueError(msg)
+    if raw.shape != (dim,):
+        raise ValueError(f"{generator} {name} must be {dim} finite coordinates (m), got shape {raw.shape}")
+    if not isinstance(value, np.ndarray) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ValueError(msg)  # numpy reads [True, False, 10.0] as floats
+    arr = raw.astype(float)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{generator} {name} must be finite, got {arr.tolist()}")
+    if not np.all(np.abs(arr) <= MAX_EXTENT):
+        raise ValueError(
+            f"{generator} {name} coordinates must lie in [{-MAX_EXTENT:g}, {MAX_EXTENT:g}] m (the geometry's "
+            f"extent cap), got {arr.tolist()}"
+        )
     if dim == 3 and arr[2] < CLEARANCE_MARGIN:
         raise ValueError(
             f"{generator} {name} z must be >= {CLEARANCE_MARGIN:g} m (clear of the ground), got {arr[2]:g}"

@@ -117,6 +117,8 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     lo, hi = region_around(s, g, opt["padding"])
     area = float(np.prod(hi - lo))
     scale = opt["density"] * area
+    # every row at once (a wire span is three: two poles and the wire), before anything is drawn
+    check_count(NAME, "obstacles", (TREE_RATE + BUILDING_RATE + SPHERE_RATE + 3 * SPAN_RATE) * scale)
     avoid_xy = np.stack([s[:2], g[:2]])
     parts: list = []  # packed rows (radar_avoid_gym.geometry.packed), primitives only on demand
 

@@ -1,6 +1,6 @@
 """``village``: low houses scattered at random (3D only).
 
-Houses are :class:`Box` es standing on the ground: footprint sides uniform in
+Houses are :class:`Box` es standing on the ground (made as packed rows; the primitives on demand): footprint sides uniform in
 [6, 12] m, heights uniform in [3, 8] m, yaw uniform in [0, pi), centres
 uniform in the box around start and goal padded by ``padding`` (default
 20 m); their number is ``round(density * area)``. Houses may overlap (a
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.primitives import Box
+from radar_avoid_gym.geometry.compiled import BOX, OBS_COLS
 
 from .base import (
     CLEARANCE_MARGIN,
@@ -28,7 +28,7 @@ from .base import (
     check_count,
     check_dim,
     field_bounds,
-    finish_field,
+    finish_rows,
     jitter_endpoints,
     jitter_option,
     padding_option,
@@ -36,6 +36,7 @@ from .base import (
     real,
     region_around,
     resolve_endpoints,
+    rows_world,
     sample_away,
 )
 
@@ -79,10 +80,13 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     keep = np.hypot(half[:, 0], half[:, 1]) + CLEARANCE_MARGIN + max(j_s, j_g)
     xy, ok = sample_away(rng, n, lo, hi, np.stack([s[:2], g[:2]]), keep)
     xy, half, height, yaw = xy[ok], half[ok], height[ok], yaw[ok]  # a house with no room is dropped
-    shapes = tuple(
-        Box((x, y, h / 2.0), (hx, hy, h / 2.0), a)
-        for (x, y), (hx, hy), h, a in zip(xy.tolist(), half.tolist(), height.tolist(), yaw.tolist())
-    )
+    # packed rows straight away (radar_avoid_gym.geometry.packed); primitives only when asked for
+    rows = np.zeros((len(xy), OBS_COLS))
+    rows[:, 0] = BOX
+    rows[:, 1:3], rows[:, 3] = xy, height / 2.0
+    rows[:, 4:6], rows[:, 6] = half, height / 2.0
+    rows[:, 7], rows[:, 8] = np.cos(yaw), np.sin(yaw)
     bounds = field_bounds(lo, hi, dim, s, g, HEIGHT_RANGE[1], opt["padding"])
-    s, g = jitter_endpoints(NAME, dim, shapes, rng, s, g, j_s, j_g, bounds)
-    return finish_field(NAME, dim, shapes, s, g, bounds, CLEARANCE_MARGIN)
+    if j_s > 0.0 or j_g > 0.0:
+        s, g = jitter_endpoints(NAME, dim, rows_world(dim, rows, None, bounds), rng, s, g, j_s, j_g, bounds)
+    return finish_rows(NAME, dim, rows, None, s, g, bounds, CLEARANCE_MARGIN)

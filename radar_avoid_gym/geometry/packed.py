@@ -30,7 +30,13 @@ world frame):
 
 The grid is bounded: a field's cells are at least ``cell_size`` wide and at most
 :data:`MAX_GRID_SIDE` per axis, so a field that spans 1e5 m (or an obstacle of radius 1e20 m)
-takes larger cells instead of gigabytes. Extents beyond :data:`MAX_EXTENT` raise ``ValueError``.
+takes larger cells instead of gigabytes.
+
+Everything lives in the cube ``[-MAX_EXTENT, MAX_EXTENT]`` (m) on every axis: each obstacle wholly
+(its coordinates, its size, and the two together), a region's corners, and the points, radii and
+ranges of a query. :func:`check_rows` enforces it for the obstacles, with a ``ValueError`` naming
+the obstacle and its parameter. The cap is where float64 keeps the compiled queries exact
+(see :data:`MAX_EXTENT`).
 
 :class:`SlotTable` gives each of B vehicles its own slot in one set of arrays: installing a new
 field writes that slot only (in place when it fits, else at the end), never restacking the others.
@@ -50,8 +56,14 @@ from . import compiled as C
 
 #: Most grid cells per axis of one field.
 MAX_GRID_SIDE = 512
-#: Largest x-y extent (m) of a field, obstacles included.
-MAX_EXTENT = 1e200
+#: Largest coordinate magnitude (m) the geometry accepts, on every axis: obstacles (wholly, sizes
+#: included), regions, query points, radii and radar ranges lie in [-MAX_EXTENT, MAX_EXTENT].
+#: Chosen by measurement against a 100-digit reference (``tests/geometry/geo_extent_cases.py``):
+#: float64 rounding in the kernels grows as about 1e-16 times the coordinates, so a zero-thickness
+#: wall starts to tunnel through the swept test (contact within :data:`~.compiled.CONTACT_TOLERANCE`,
+#: 1e-7 m) from about 5e8 m, and clearance loses a millimetre from about 1e13 m. At 1e7 m the
+#: largest error measured is 1.4e-9 m, 70 times below the contact tolerance.
+MAX_EXTENT = 1e7
 
 OBS_COLS = C.OBS_COLS
 KINDS = (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX, C.CIRCLE, C.SEGMENT, C.POLYGON)
@@ -79,23 +91,168 @@ def empty_poly() -> np.ndarray:
     return np.zeros((0, 8, 5))
 
 
-def finish_rows(obs: np.ndarray, poly: np.ndarray) -> None:
-    """Fill the bounding-box columns of packed rows (in place); unknown kinds raise ValueError."""
+def finish_rows(obs: np.ndarray, poly: np.ndarray, what: str = "rows") -> None:
+    """Fill the bounding-box columns of packed rows (in place). Unknown kinds and polygon rows that
+    do not point at 3 to 8 vertices of ``poly`` raise ValueError (before the compiled fill reads
+    them); the parameters themselves are checked by :func:`check_rows`."""
     if len(obs):
         kinds = obs[:, 0]
         ok = np.isin(kinds, KINDS)
         if not ok.all():
-            raise ValueError(f"unknown obstacle kind(s) {sorted(set(kinds[~ok].tolist()))}; known: {KINDS}")
+            i = int(np.flatnonzero(~ok)[0])
+            raise ValueError(f"{what}[{i}]: unknown obstacle kind {float(kinds[i])!r}; known: {KINDS}")
+        _check_polygon_refs(obs, poly, what)
         C.fill_boxes(obs, poly)
+
+
+def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
+    rows = np.flatnonzero(obs[:, 0] == C.POLYGON)
+    if len(rows) == 0:
+        return
+    if poly.ndim != 3 or poly.shape[1:] != (8, 5):
+        raise ValueError(f"poly must be a (P, 8, 5) polygon table, got shape {poly.shape}")
+    idx, cnt = obs[rows, 1], obs[rows, 2]
+    bad = ~((idx >= 0) & (idx < len(poly)) & (idx == np.floor(idx)) & (cnt >= 3) & (cnt <= poly.shape[1])
+            & (cnt == np.floor(cnt)))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): polygon index {float(idx[k])!r} must be an integer in "
+                         f"[0, {len(poly) - 1}] and vertex count {float(cnt[k])!r} one in [3, {poly.shape[1]}]")
+
+
+#: Per kind: the primitive's name and, per parameter column p0.., its name and role: "c" a
+#: coordinate (|v| <= MAX_EXTENT), "s" a size (0 <= v <= MAX_EXTENT), "p" a positive size
+#: (0 < v <= MAX_EXTENT, as the primitive requires), "u" a cosine / sine.
+_PARAMS = {
+    C.CIRCLE: ("Circle", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"))),
+    C.SEGMENT: ("Segment", (("a[0]", "c"), ("a[1]", "c"), ("b[0]", "c"), ("b[1]", "c"), ("radius", "s"))),
+    C.POLYGON: ("Polygon", ()),
+    C.SPHERE: ("Sphere", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("radius", "s"))),
+    C.CAPSULE: ("Capsule", (("a[0]", "c"), ("a[1]", "c"), ("a[2]", "c"), ("b[0]", "c"), ("b[1]", "c"),
+                            ("b[2]", "c"), ("radius", "s"))),
+    C.CYLINDER: ("Cylinder", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"), ("z_min", "c"),
+                              ("z_max", "c"))),
+    C.BOX: ("Box", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("half_extents[0]", "p"),
+                    ("half_extents[1]", "p"), ("half_extents[2]", "p"), ("cos(yaw)", "u"), ("sin(yaw)", "u"))),
+}
+_KINDS_OF_DIM = {2: (C.CIRCLE, C.SEGMENT, C.POLYGON), 3: (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX)}
+
+
+def extent_interval() -> str:
+    """``"[-1e+07, 1e+07] m"``: the supported coordinate range, for error messages."""
+    return f"[{-MAX_EXTENT:g}, {MAX_EXTENT:g}] m"
+
+
+def _z_extent(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest z (m) of 3D packed rows (0 for 2D kinds)."""
+    k = obs[:, 0]
+    zlo = np.zeros(len(obs))
+    zhi = np.zeros(len(obs))
+    m = k == C.SPHERE
+    zlo[m], zhi[m] = obs[m, 3] - obs[m, 4], obs[m, 3] + obs[m, 4]
+    m = k == C.CAPSULE
+    zlo[m] = np.minimum(obs[m, 3], obs[m, 6]) - obs[m, 7]
+    zhi[m] = np.maximum(obs[m, 3], obs[m, 6]) + obs[m, 7]
+    m = k == C.CYLINDER
+    zlo[m], zhi[m] = obs[m, 4], obs[m, 5]
+    m = k == C.BOX
+    zlo[m], zhi[m] = obs[m, 3] - obs[m, 6], obs[m, 3] + obs[m, 6]
+    return zlo, zhi
+
+
+def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows") -> None:
+    """Refuse packed rows (N, 13) that the kernels cannot answer exactly, with a ``ValueError`` that
+    names the obstacle (``what[i]``, its kind) and the parameter: a kind of the other dimension, a
+    NaN / inf parameter, a coordinate outside [-MAX_EXTENT, MAX_EXTENT] m, a size (radius, half
+    extent) outside [0, MAX_EXTENT] m (a box's half extents must be > 0), an obstacle that reaches
+    beyond MAX_EXTENT on some axis (its coordinates plus its size), a cylinder with z_min >= z_max,
+    a box whose (cos, sin) of yaw is not a unit pair, a polygon row that does not point at 3 to 8
+    finite vertices in ``poly``. The bounding-box columns must already be filled
+    (:func:`finish_rows`)."""
+    interval = extent_interval()
+    kinds = obs[:, 0]
+    ok = np.isin(kinds, _KINDS_OF_DIM[dim])
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        names = ", ".join(f"{_PARAMS[k][0]} ({k})" for k in _KINDS_OF_DIM[dim])
+        raise ValueError(f"{what}[{i}]: kind {float(kinds[i])!r} is not a {dim}D obstacle; a {dim}D world holds "
+                         f"{names}")
+    for code, (kind_name, params) in _PARAMS.items():
+        rows = np.flatnonzero(kinds == code)
+        if len(rows) == 0:
+            continue
+        if code == C.POLYGON:
+            _check_polygon_rows(obs, poly, rows, what, interval)
+            continue
+        vals = obs[rows, 1:1 + len(params)]
+        for j, (pname, role) in enumerate(params):
+            v = vals[:, j]
+            if role == "c":
+                bad = ~(np.abs(v) <= MAX_EXTENT)
+                rule = f"must be finite and in {interval} (MAX_EXTENT)"
+            elif role in "sp":
+                bad = ~(((v >= 0.0) if role == "s" else (v > 0.0)) & (v <= MAX_EXTENT))
+                rule = f"must be finite and in {'[' if role == 's' else '('}0, {MAX_EXTENT:g}] m (MAX_EXTENT)"
+            else:
+                bad = ~np.isfinite(v)
+                rule = "must be finite"
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"{what}[{int(rows[k])}] ({kind_name}): {pname} = {float(v[k])!r} {rule}")
+        if code == C.CYLINDER:
+            bad = ~(vals[:, 3] < vals[:, 4])
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"{what}[{int(rows[k])}] (Cylinder): z_min {float(vals[k, 3])!r} must be < "
+                                 f"z_max {float(vals[k, 4])!r}")
+        if code == C.BOX:
+            bad = ~(np.abs(vals[:, 6] ** 2 + vals[:, 7] ** 2 - 1.0) <= 1e-9)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"{what}[{int(rows[k])}] (Box): (cos(yaw), sin(yaw)) = ({float(vals[k, 6])!r}, "
+                                 f"{float(vals[k, 7])!r}) must be a unit pair")
+    # each obstacle wholly inside the cube: its coordinates plus its size
+    zlo, zhi = _z_extent(obs) if dim == 3 else (np.zeros(len(obs)), np.zeros(len(obs)))
+    reach = np.stack([-obs[:, 9], -obs[:, 10], obs[:, 11], obs[:, 12], -zlo, zhi], axis=1)
+    bad = ~np.all(reach <= MAX_EXTENT, axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        j = int(np.argmax(np.where(np.isnan(reach[i]), np.inf, reach[i])))
+        axis, sign = "xyxyzz"[j], (-1.0 if j in (0, 1, 4) else 1.0)
+        kind_name = _PARAMS[int(kinds[i])][0]
+        raise ValueError(
+            f"{what}[{i}] ({kind_name}) reaches {axis} = {float(sign * reach[i, j])!r} m (its coordinates plus "
+            f"its size); every obstacle must lie within {interval} on every axis (MAX_EXTENT)"
+        )
+
+
+def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, what: str, interval: str) -> None:
+    _check_polygon_refs(obs, poly, what)
+    idx, cnt = obs[rows, 1], obs[rows, 2]
+    tables = poly[idx.astype(np.int64)]  # (n, 8, 5)
+    used = np.arange(poly.shape[1])[None, :] < cnt[:, None]
+    bad_vertex = used & ~np.all(np.abs(tables[:, :, :2]) <= MAX_EXTENT, axis=2)
+    if bad_vertex.any():
+        k, j = (int(v[0]) for v in np.nonzero(bad_vertex))
+        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{j}] = {tables[k, j, :2].tolist()} must be "
+                         f"finite and in {interval} (MAX_EXTENT)")
+    bad = ~np.all(np.isfinite(tables), axis=(1, 2))
+    if bad.any():
+        raise ValueError(f"{what}[{int(rows[int(np.flatnonzero(bad)[0])])}] (Polygon): its edge table holds NaN or inf")
 
 
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:
     """(ox, oy, cell, nx, ny) of a bounded grid over the x-y box [lo, hi]."""
-    ext = np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float)
-    if not (np.all(np.isfinite(ext)) and np.all(np.abs(lo) <= MAX_EXTENT) and np.all(np.abs(hi) <= MAX_EXTENT)):
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    ext = hi - lo
+    if not (np.all(np.abs(lo) <= MAX_EXTENT) and np.all(np.abs(hi) <= MAX_EXTENT) and np.all(ext >= 0.0)):
         raise ValueError(
-            f"the field spans x-y [{lo.tolist()}, {hi.tolist()}] m, beyond the supported +-{MAX_EXTENT:g} m"
+            f"the field spans x-y [{lo.tolist()}, {hi.tolist()}] m, beyond the supported {extent_interval()} "
+            "(MAX_EXTENT)"
         )
+    if not (isinstance(cell_size, (int, float, np.integer, np.floating)) and not isinstance(cell_size, (bool, np.bool_))
+            and math.isfinite(cell_size) and cell_size > 0):
+        raise ValueError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
     cell = max(float(cell_size), float(ext.max()) / MAX_GRID_SIDE)
     nx = max(1, min(MAX_GRID_SIDE, int(math.ceil(ext[0] / cell))))
     ny = max(1, min(MAX_GRID_SIDE, int(math.ceil(ext[1] / cell))))
@@ -125,7 +282,13 @@ class SlotTable:
     """
 
     def __init__(self, n: int, dim: int, ground: bool) -> None:
-        self.n, self.dim, self.ground = n, dim, ground
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"SlotTable needs n >= 1 slots (an integer), got {n!r:.80}")
+        if isinstance(dim, (bool, np.bool_)) or dim not in (2, 3):
+            raise ValueError(f"SlotTable dim must be 2 or 3, got {dim!r:.80}")
+        if not isinstance(ground, (bool, np.bool_)):
+            raise ValueError(f"SlotTable ground must be a bool, got {ground!r:.80}")
+        self.n, self.dim, self.ground = int(n), int(dim), bool(ground)
         self.obs = np.zeros((0, OBS_COLS))
         self.poly = empty_poly()
         self.cells = np.zeros(0, np.int64)
@@ -168,9 +331,16 @@ class SlotTable:
         return region["obs"][2] + region["cells"][2] + region["items"][2]
 
     def set(self, i: int, world) -> None:
-        """Install ``world`` (a single-field World of this table's dim) in slot ``i``."""
+        """Install ``world`` (a single-field World of this table's dim) in slot ``i`` (an integer in
+        [0, n - 1]); the table's own ``ground`` applies to every slot."""
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.n:
+            raise ValueError(f"slot index must be an integer in [0, {self.n - 1}], got {i!r:.80}")
         if self._owner_world[i] is world:
             return
+        pw = getattr(world, "packed", None)
+        if not isinstance(pw, PackedWorld) or pw.n_slots != 1 or pw.dim != self.dim:
+            raise ValueError(f"slot {i} takes a single-field World of dim {self.dim}, got {type(world).__name__}"
+                             + (f" (dim {pw.dim}, {pw.n_slots} fields)" if isinstance(pw, PackedWorld) else ""))
         old = self._region[i]
         self._release(i)
         key = id(world)

@@ -2,7 +2,11 @@
 
 All coordinates are in metres in the world frame (x east, y north, z up).
 Every primitive is an immutable, validated value; a :class:`~radar_avoid_gym.geometry.world.World`
-packs a list of them into flat arrays for batched queries.
+packs a list of them into flat arrays for batched queries. Coordinates must lie in
+[-MAX_EXTENT, MAX_EXTENT] and sizes (radii, half extents) in [0, MAX_EXTENT]
+(:data:`~radar_avoid_gym.geometry.packed.MAX_EXTENT`, 1e7 m, where float64 keeps the queries
+exact); a World also refuses an obstacle whose coordinates plus size reach beyond it. Bad values
+raise ``ValueError`` naming the parameter.
 
 2D primitives: :class:`Circle` (tree, pillar), :class:`Segment` (wall, fence:
 a segment with a half-thickness ``radius``, i.e. a capsule), :class:`Polygon`
@@ -21,6 +25,8 @@ from dataclasses import dataclass
 from typing import Sequence, Union
 
 import numpy as np
+
+from . import packed as _packed
 
 __all__ = [
     "Circle",
@@ -43,7 +49,17 @@ def _is_real(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
-def _point(value: Sequence[float], dim: int, name: str) -> tuple[float, ...]:
+def _holds_bool(value) -> bool:
+    """Whether a nested sequence holds a bool (numpy reads ``[True, 2.0]`` as floats)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return False
+
+
+def _point(value: Sequence[float], dim: int, name: str, coordinates: bool = True) -> tuple[float, ...]:
+    """``dim`` finite reals; as ``coordinates`` (m) each must lie in [-MAX_EXTENT, MAX_EXTENT]."""
     raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in "iuf":
@@ -55,7 +71,18 @@ def _point(value: Sequence[float], dim: int, name: str) -> tuple[float, ...]:
         raise ValueError(f"{name} must be a point of {dim} coordinates, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if coordinates and not np.all(np.abs(arr) <= _packed.MAX_EXTENT):
+        raise ValueError(f"{name} coordinates must lie in {_packed.extent_interval()} (MAX_EXTENT), got {arr.tolist()}")
     return tuple(float(v) for v in arr)
+
+
+def _coordinate(value: float, name: str) -> float:
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a real number (m), got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and abs(v) <= _packed.MAX_EXTENT):
+        raise ValueError(f"{name} must be finite and in {_packed.extent_interval()} (MAX_EXTENT), got {value!r}")
+    return v
 
 
 def _positive(value: float, name: str, allow_zero: bool = False) -> float:
@@ -63,9 +90,9 @@ def _positive(value: float, name: str, allow_zero: bool = False) -> float:
         raise ValueError(f"{name} must be a real number (m), got {value!r}")
     v = float(value)
     ok = (v >= 0.0) if allow_zero else (v > 0.0)
-    if not math.isfinite(v) or not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    if not math.isfinite(v) or not ok or v > _packed.MAX_EXTENT:
+        interval = f"{'[' if allow_zero else '('}0, {_packed.MAX_EXTENT:g}] m"
+        raise ValueError(f"{name} must be finite and in {interval} (MAX_EXTENT), got {value!r}")
     return v
 
 
@@ -116,11 +143,24 @@ class Polygon:
     vertices: tuple[tuple[float, float], ...]
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.vertices, dtype=float)
+        try:
+            raw = np.asarray(self.vertices)
+        except (TypeError, ValueError):  # ragged
+            raise ValueError(f"Polygon.vertices must be at least 3 points (x, y) of real coordinates (m), "
+                             f"got {self.vertices!r:.200}") from None
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(f"Polygon.vertices must be real coordinates (m), got dtype {raw.dtype}: "
+                             f"{self.vertices!r:.200}")
+        if not isinstance(self.vertices, np.ndarray) and _holds_bool(self.vertices):
+            raise ValueError(f"Polygon.vertices must be real coordinates (m), not bools: {self.vertices!r:.200}")
+        pts = raw.astype(float)
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
             raise ValueError(f"Polygon.vertices must be at least 3 points (x, y), got shape {pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise ValueError("Polygon.vertices must be finite")
+        if not np.all(np.abs(pts) <= _packed.MAX_EXTENT):
+            raise ValueError(f"Polygon.vertices must lie in {_packed.extent_interval()} (MAX_EXTENT), "
+                             f"got {pts.tolist()!r:.200}")
         hull = convex_hull(pts)
         if len(hull) < 3:
             raise ValueError("Polygon.vertices are degenerate (collinear); area must be > 0")
@@ -135,6 +175,8 @@ class Polygon:
         """A ``width`` (along the rotated x axis) by ``depth`` rectangle rotated by ``yaw`` radians."""
         width = _positive(width, "rectangle width")
         depth = _positive(depth, "rectangle depth")
+        if not (_is_real(yaw) and math.isfinite(float(yaw))):
+            raise ValueError(f"rectangle yaw must be a finite real number (rad), got {yaw!r}")
         c, s = math.cos(yaw), math.sin(yaw)
         cx, cy = _point(center, 2, "rectangle center")
         corners = []
@@ -187,9 +229,9 @@ class Cylinder:
         object.__setattr__(self, "radius", _positive(self.radius, "Cylinder.radius", allow_zero=True))
         if not (_is_real(self.z_min) and _is_real(self.z_max)):
             raise ValueError(f"Cylinder z_min and z_max must be real numbers (m), got {self.z_min!r}, {self.z_max!r}")
-        z0, z1 = float(self.z_min), float(self.z_max)
-        if not (math.isfinite(z0) and math.isfinite(z1) and z1 > z0):
-            raise ValueError(f"Cylinder needs finite z_min < z_max, got {self.z_min!r}, {self.z_max!r}")
+        z0, z1 = _coordinate(self.z_min, "Cylinder.z_min"), _coordinate(self.z_max, "Cylinder.z_max")
+        if not z1 > z0:
+            raise ValueError(f"Cylinder needs z_min < z_max, got {self.z_min!r}, {self.z_max!r}")
         object.__setattr__(self, "z_min", z0)
         object.__setattr__(self, "z_max", z1)
 
@@ -204,7 +246,7 @@ class Box:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point(self.center, 3, "Box.center"))
-        he = _point(self.half_extents, 3, "Box.half_extents")
+        he = _point(self.half_extents, 3, "Box.half_extents", coordinates=False)
         for i, h in enumerate(he):
             _positive(h, f"Box.half_extents[{i}]")
         object.__setattr__(self, "half_extents", he)

@@ -21,6 +21,16 @@ Point obstacles: a Circle / Sphere / Cylinder of radius 0 is a point (a vertical
 the cylinder); its clearance is the distance to it, a swept body of radius ``r`` collides
 when its path comes within ``r`` (plus :data:`CONTACT_TOLERANCE`) of it, and the radar sees
 it when it lies inside the sector / cone.
+
+Arguments. Points (``points``, ``start``, ``end``, ``positions``, ``axes``) are real arrays of
+shape (M, dim), one row per query (a single point is ``[[x, y]]`` / ``[[x, y, z]]``; a 1-D
+array is refused, so that one point and a batch never read alike), finite, with every
+coordinate in [-MAX_EXTENT, MAX_EXTENT] m (:data:`~radar_avoid_gym.geometry.packed.MAX_EXTENT`,
+1e7 m: within it float64 keeps every query exact to far below a millimetre; the obstacles,
+sizes included, must lie within it too). Anything else raises ``ValueError`` naming the
+argument and the allowed range, before any kernel runs. The compiled env step calls the
+kernels directly and validates nothing per step; its inputs are checked where they enter
+(configs, endpoints, Worlds).
 """
 
 from __future__ import annotations
@@ -29,9 +39,13 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+import math
+
 from . import compiled as C
-from .packed import PackedWorld, build_grid, empty_poly, finish_rows
+from . import packed as _packed
+from .packed import PackedWorld, build_grid, check_rows, empty_poly, extent_interval, finish_rows
 from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from .primitives import _holds_bool
 from . import scan3d
 from .scan3d import scan_batch_3d
 
@@ -42,9 +56,59 @@ DEFAULT_CELL_SIZE = 5.0
 #: zero-thickness wall solid despite the finite precision of the line search).
 CONTACT_TOLERANCE = C.CONTACT_TOLERANCE
 
+#: Most radar bins one scan may ask for.
+MAX_BINS = 4096
+
+
+def _number(value, name: str, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
+            unit: str = "m") -> float:
+    """``value`` as a float in the interval, else ``ValueError`` naming ``name`` and the interval
+    (bools, strings, None, NaN and inf are refused; ``hi`` may be inf for an open top)."""
+    interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'} {unit}"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number in {interval}, got {value!r:.80}")
+    v = float(value)
+    if math.isnan(v) or not ((lo < v) if lo_open else (lo <= v)) or not ((v < hi) if hi_open else (v <= hi)):
+        raise ValueError(f"{name} must be in {interval}, got {value!r:.80}")
+    return v
+
+
+def _check_dim(dim) -> None:
+    if isinstance(dim, (bool, np.bool_)) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
+        raise ValueError(f"dim must be the integer 2 or 3, got {dim!r:.80}")
+
+
+def _real_table(value, name: str, row_shape: tuple) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array (the same array when it already is one) of rows of
+    ``row_shape``, else ValueError naming ``name``."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real array of rows {row_shape}, got {value!r:.80}") from None
+    if raw.dtype.kind not in "iuf" or raw.ndim < 1 or (raw.size and raw.size % math.prod(row_shape)):
+        raise ValueError(f"{name} must be a real array of rows {row_shape}, got shape {raw.shape}, dtype {raw.dtype}")
+    return np.ascontiguousarray(raw, dtype=np.float64)
+
+
+def _check_given_boxes(dim: int, obs: np.ndarray, poly: np.ndarray) -> None:
+    """:func:`check_rows` on ``obs``, whose filled bounding-box columns must moreover hold each
+    obstacle's own box (to 1e-9 relative: rounding in another formula), or the grid would file it
+    short."""
+    own = obs.copy()
+    finish_rows(own, poly)
+    check_rows(dim, own, poly, "rows")
+    lo_ok = obs[:, 9:11] <= own[:, 9:11] + 1e-9 * (1.0 + np.abs(own[:, 9:11]))
+    hi_ok = obs[:, 11:13] >= own[:, 11:13] - 1e-9 * (1.0 + np.abs(own[:, 11:13]))
+    bad = ~(np.all(lo_ok, axis=1) & np.all(hi_ok, axis=1))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"rows[{i}]: its bounding-box columns {obs[i, 9:13].tolist()} do not hold the obstacle "
+                         f"({own[i, 9:13].tolist()}); pass boxes=None to have them filled")
+
 
 def pack_shapes(dim: int, shapes: Sequence) -> tuple[np.ndarray, np.ndarray]:
     """Packed rows (N, 13) and polygon table (P, 8, 5) of primitives of dimension ``dim``."""
+    _check_dim(dim)
     allowed = (Circle, Segment, Polygon) if dim == 2 else (Sphere, Capsule, Cylinder, Box)
     obs = np.zeros((len(shapes), C.OBS_COLS))
     polys = []
@@ -122,16 +186,41 @@ def unpack_shapes(dim: int, obs: np.ndarray, poly: np.ndarray) -> tuple:
     return tuple(out)
 
 
+def _as_points(points, d: int, name: str) -> np.ndarray:
+    """``points`` as a C-contiguous float64 (M, d) array, or ValueError (see the module docstring)."""
+    want = (f"{name} must be a real array of shape (M, {d}), one row per point (a single point is "
+            f"[[{', '.join('xyz'[:d])}]])")
+    try:
+        raw = np.asarray(points)
+    except (TypeError, ValueError):  # ragged
+        raise ValueError(f"{want}, got {points!r:.80}") from None
+    if raw.dtype.kind not in "iuf" or (not isinstance(points, np.ndarray) and _holds_bool(points)):
+        raise ValueError(f"{want}, got {points!r:.80} (dtype {raw.dtype})")
+    if raw.ndim != 2 or raw.shape[1] != d:
+        raise ValueError(f"{want}, got shape {raw.shape}")
+    p = np.ascontiguousarray(raw, dtype=np.float64)
+    inside = np.abs(p) <= _packed.MAX_EXTENT
+    if not inside.all():
+        k = int(np.flatnonzero(~inside.all(axis=1))[0])
+        rule = "finite" if not np.all(np.isfinite(p[k])) else f"in {extent_interval()} (MAX_EXTENT)"
+        raise ValueError(f"{name} must be finite with every coordinate in {extent_interval()} (MAX_EXTENT); "
+                         f"row {k} is {p[k].tolist()}, not {rule}")
+    return p
+
+
 class World:
     """Obstacles of one or several fields, with batched compiled geometric queries.
 
-    :param dim: 2 or 3.
-    :param shapes: primitives of that dimension (see :mod:`radar_avoid_gym.geometry.primitives`).
-    :param ground: 3D only: the half-space z < 0 is solid (collision, radar echo).
-    :param region: optional ``(lo, hi)`` corners (m) of the area the field covers; the
-        spatial index spans it together with the obstacles' bounding boxes.
-    :param cell_size: smallest spatial index cell edge in metres (the grid keeps at most
-        512 cells per axis, so a huge field gets larger cells).
+    :param dim: the integer 2 or 3.
+    :param shapes: primitives of that dimension (see :mod:`radar_avoid_gym.geometry.primitives`),
+        each lying wholly (sizes included) within [-MAX_EXTENT, MAX_EXTENT] m on every axis; an
+        obstacle that reaches beyond raises ``ValueError`` naming ``shapes[i]``.
+    :param ground: a bool or None (None: True in 3D); 3D only: the half-space z < 0 is solid
+        (collision, radar echo).
+    :param region: optional ``(lo, hi)`` x-y corners (m, lo <= hi, within MAX_EXTENT) of the area
+        the field covers; the spatial index spans it together with the obstacles' bounding boxes.
+    :param cell_size: smallest spatial index cell edge, in (0, MAX_EXTENT] m (the grid keeps at
+        most 512 cells per axis, so a huge field gets larger cells).
     """
 
     def __init__(
@@ -142,8 +231,12 @@ class World:
         region: Optional[tuple[Sequence[float], Sequence[float]]] = None,
         cell_size: float = DEFAULT_CELL_SIZE,
     ) -> None:
+        _check_dim(dim)
+        if isinstance(shapes, (str, bytes)) or not hasattr(shapes, "__iter__"):
+            raise ValueError(f"shapes must be a sequence of obstacle primitives, got {shapes!r:.80}")
         shapes = tuple(shapes)
-        obs, poly = pack_shapes(dim if dim in (2, 3) else 2, shapes) if dim in (2, 3) else (None, None)
+        obs, poly = pack_shapes(dim, shapes)
+        check_rows(dim, obs, poly, "shapes")
         self._init(dim, obs, poly, ground, region, cell_size, shapes)
 
     @classmethod
@@ -159,26 +252,34 @@ class World:
     ) -> "World":
         """A World straight from packed rows (the generators' fast path; ``shapes`` is built on
         first access). ``obs`` (N, 13) needs only the kind and parameter columns filled (``boxes=True``:
-        the bounding-box columns are filled too). The rows are used as they are (not copied)."""
+        the bounding-box columns are filled too, and are checked to hold each obstacle). The rows
+        are used as they are (not copied).
+
+        The rows are checked like primitives (:func:`~radar_avoid_gym.geometry.packed.check_rows`:
+        kinds of ``dim``, finite parameters, everything within MAX_EXTENT): a bad row raises
+        ``ValueError`` naming ``rows[i]`` and its parameter."""
+        _check_dim(dim)
         out = object.__new__(cls)
-        obs = np.ascontiguousarray(obs, dtype=float).reshape(-1, C.OBS_COLS)
-        poly = empty_poly() if poly is None else np.ascontiguousarray(poly, dtype=float).reshape(-1, 8, 5)
-        if boxes is None:
+        obs = _real_table(obs, "obs", (C.OBS_COLS,)).reshape(-1, C.OBS_COLS)
+        poly = empty_poly() if poly is None else _real_table(poly, "poly", (MAX_POLYGON_VERTICES, 5)).reshape(
+            -1, MAX_POLYGON_VERTICES, 5)
+        if not boxes:
             finish_rows(obs, poly)
+            check_rows(dim, obs, poly, "rows")
+        else:
+            _check_given_boxes(dim, obs, poly)
         out._init(dim, obs, poly, ground, region, cell_size, None)
         return out
 
     def _init(self, dim, obs, poly, ground, region, cell_size, shapes) -> None:
-        if dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+        _check_dim(dim)
+        if ground is not None and not isinstance(ground, (bool, np.bool_)):
+            raise ValueError(f"ground must be True, False or None (3D: True), got {ground!r:.80}")
         if ground is None:
             ground = dim == 3
         if ground and dim == 2:
             raise ValueError("ground=True is only meaningful for a 3D world (dim=3)")
-        if isinstance(cell_size, bool) or not isinstance(cell_size, (int, float, np.integer, np.floating)) or not (
-            np.isfinite(cell_size) and cell_size > 0
-        ):
-            raise ValueError(f"cell_size must be > 0 m, got {cell_size!r}")
+        _number(cell_size, "cell_size", 0.0, _packed.MAX_EXTENT, lo_open=True)
         self.dim = dim
         self.ground = bool(ground)
         self.cell_size = float(cell_size)
@@ -204,6 +305,8 @@ class World:
                 raise ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}") from None
             if rlo.shape != (2,) or rhi.shape != (2,) or np.any(rhi < rlo) or not np.all(np.isfinite([rlo, rhi])):
                 raise ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}")
+            if not (np.all(np.abs(rlo) <= _packed.MAX_EXTENT) and np.all(np.abs(rhi) <= _packed.MAX_EXTENT)):
+                raise ValueError(f"region corners must lie in {extent_interval()} (MAX_EXTENT), got {region!r}")
             lo_list.append(rlo)
             hi_list.append(rhi)
         if not lo_list:
@@ -235,8 +338,12 @@ class World:
     @staticmethod
     def stack(worlds: Sequence["World"]) -> "World":
         """One World answering queries for each of ``worlds`` (query with ``world_index``)."""
+        worlds = list(worlds)
         if not worlds:
             raise ValueError("World.stack needs at least one world")
+        for i, w in enumerate(worlds):
+            if not isinstance(w, World):
+                raise ValueError(f"World.stack takes Worlds; worlds[{i}] is a {type(w).__name__}")
         first = worlds[0]
         for w in worlds:
             if w.dim != first.dim or w.ground != first.ground:
@@ -275,24 +382,33 @@ class World:
             if self.n_worlds != 1:
                 raise ValueError("world_index is required for a stacked World")
             return np.zeros(n, dtype=np.int64)
-        w = np.asarray(world_index, dtype=np.int64).reshape(-1)
-        if w.shape != (n,):
-            w = np.broadcast_to(w, (n,)).copy()
+        want = f"world_index must be integers in [0, {self.n_worlds - 1}], one for all points or one per point ({n})"
+        try:
+            raw = np.asarray(world_index)
+        except (TypeError, ValueError):
+            raise ValueError(f"{want}, got {world_index!r:.80}") from None
+        if raw.dtype.kind not in "iu" or (not isinstance(world_index, np.ndarray) and _holds_bool(world_index)):
+            raise ValueError(f"{want}, got {world_index!r:.80}")
+        if raw.ndim > 1 or (raw.ndim == 1 and raw.shape[0] not in (1, n)):
+            raise ValueError(f"{want}, got shape {raw.shape}")
+        w = np.broadcast_to(raw, (n,))
         if n and (w.min() < 0 or w.max() >= self.n_worlds):
-            raise ValueError(f"world_index must be in [0, {self.n_worlds - 1}]")
-        return np.ascontiguousarray(w)
+            raise ValueError(f"{want}, got values from {w.min()} to {w.max()}")
+        return np.ascontiguousarray(w, dtype=np.int64)
 
     def _points(self, points, name: str = "points") -> np.ndarray:
-        p = np.asarray(points, dtype=float)
-        if p.ndim == 1:
-            p = p[None, :]
-        if p.ndim != 2 or p.shape[1] != self.dim:
-            raise ValueError(f"{name} must have shape (M, {self.dim}), got {np.shape(points)}")
-        return np.ascontiguousarray(p)
+        return _as_points(points, self.dim, name)
 
     # ------------------------------------------------------------------ queries
     def candidates(self, world: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(query, obstacle id) pairs whose x-y bounding boxes overlap the query boxes [lo, hi] (M, 2)."""
+        """(query, obstacle id) pairs whose x-y bounding boxes overlap the query boxes [lo, hi] (M, 2) m;
+        ``world`` (M,) gives each query's field (integers in [0, n_worlds - 1])."""
+        lo = _as_points(lo, 2, "lo")
+        hi = _as_points(hi, 2, "hi")
+        if lo.shape != hi.shape or np.any(hi < lo):
+            raise ValueError(f"lo and hi must be boxes of one shape (M, 2) with lo <= hi, got shapes {lo.shape}, "
+                             f"{hi.shape}")
+        world = self._world_index(world, len(lo))
         p = self.packed
         scratch = np.empty(max(len(p.items), 1), np.int64)
         qs, ids = [], []
@@ -313,12 +429,15 @@ class World:
         answer is capped at that value and only nearby cells are visited; without it (or with
         ``inf``) the search widens until it is exact. A world without obstacles answers
         ``inf`` (2D) or the altitude (3D with ground).
+
+        :param points: (M, dim) m, world frame, finite, within MAX_EXTENT (see the module docstring).
+        :param world_index: the field of each point (stacked Worlds): an integer or (M,) integers.
+        :param max_distance: None, or a number in [0, inf] m.
+        :return: (M,) float64, m.
         """
         p = self._points(points)
         w = self._world_index(world_index, len(p))
-        cap = np.inf if max_distance is None else float(max_distance)
-        if not cap >= 0.0:  # NaN or negative
-            raise ValueError(f"max_distance must be >= 0 m or None, got {max_distance!r}")
+        cap = np.inf if max_distance is None else _number(max_distance, "max_distance", 0.0, math.inf)
         out = np.empty(len(p))
         pk = self.packed
         C.clearance_batch(pk.obs, pk.poly, pk.slots, pk.cells, pk.items, self.ground, self.dim, w, p, cap, out)
@@ -330,11 +449,15 @@ class World:
         :return: ``(hit, fraction)``: ``hit[k]`` is True when the moving body touches an
             obstacle (distance <= radius) anywhere on the segment, and ``fraction[k]`` in
             [0, 1] is where along the segment the first contact happens (1.0 when none).
+
+        ``start``, ``end``: (M, dim) m, one segment per row (see the module docstring); ``radius``
+        in [0, MAX_EXTENT] m; ``world_index`` as for :meth:`clearance`.
         """
         p0 = self._points(start, "start")
         p1 = self._points(end, "end")
         if p0.shape != p1.shape:
-            raise ValueError("start and end must have the same shape")
+            raise ValueError(f"start and end must have the same shape (M, {self.dim}), got {p0.shape} and {p1.shape}")
+        radius = _number(radius, "radius", 0.0, _packed.MAX_EXTENT)
         w = self._world_index(world_index, len(p0))
         hit = np.zeros(len(p0), dtype=bool)
         frac = np.ones(len(p0))
@@ -350,9 +473,26 @@ class World:
         about the unit axis; bin 0 is the rightmost (most clockwise seen from above). The range
         is the distance to the nearest obstacle point inside the slice (exact). 3D: see
         :mod:`radar_avoid_gym.geometry.scan3d`. Inside an obstacle every bin reads 0.
+
+        :param positions: (M, dim) m, the radar apexes (see the module docstring).
+        :param axes: (M, dim) unit axes (norm within 1e-6 of 1).
+        :param max_range: in (0, MAX_EXTENT] m.
+        :param half_angle: in (0, pi/2) rad (half the field of view).
+        :param bins: an integer in [1, :data:`MAX_BINS`].
+        :return: (M, bins) float64, m.
         """
         p = self._points(positions, "positions")
         u = self._points(axes, "axes")
+        if u.shape != p.shape:
+            raise ValueError(f"axes must have the shape of positions, (M, {self.dim}) = {p.shape}, got {u.shape}")
+        norm = np.sqrt(np.einsum("ij,ij->i", u, u))
+        if not np.all(np.abs(norm - 1.0) <= 1e-6):
+            k = int(np.flatnonzero(~(np.abs(norm - 1.0) <= 1e-6))[0])
+            raise ValueError(f"axes must be unit vectors (norm within 1e-6 of 1); row {k} has norm {norm[k]:g}")
+        max_range = _number(max_range, "max_range", 0.0, _packed.MAX_EXTENT, lo_open=True)
+        half_angle = _number(half_angle, "half_angle", 0.0, math.pi / 2, lo_open=True, hi_open=True, unit="rad")
+        if isinstance(bins, (bool, np.bool_)) or not isinstance(bins, (int, np.integer)) or not 1 <= bins <= MAX_BINS:
+            raise ValueError(f"bins must be an integer in [1, {MAX_BINS}], got {bins!r:.80}")
         w = self._world_index(world_index, len(p))
         out = np.empty((len(p), int(bins)))
         pk = self.packed
@@ -374,6 +514,8 @@ class World:
         """
         import pymunk
 
+        if not isinstance(space, pymunk.Space):
+            raise ValueError(f"from_pymunk takes a pymunk.Space, got {type(space).__name__}")
         shapes = []
         for s in space.shapes:
             if s.body.body_type != pymunk.Body.STATIC:

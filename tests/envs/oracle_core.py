@@ -281,7 +281,9 @@ class RadarAvoidCore:
         return _merge([(rows, fn(world, w, *(a[rows] for a in arrays))) for world, w, rows in groups], len(idx))
 
     def _scan(self, world: World, w: np.ndarray, p: np.ndarray, e: np.ndarray) -> np.ndarray:
-        return self.radar.scan(world, w, p, e)
+        # what Radar.scan does, on the oracle's own World (Radar.scan accepts the package's World only)
+        c = self.radar.config
+        return world.radar_scan(p, e, c.range, c.half_angle, c.bins, world_index=w)
 
     def _clearance(self, world: World, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         cap = self.radar_config.range

@@ -10,7 +10,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import radar_avoid_gym  # noqa: F401
@@ -130,3 +130,100 @@ def test_user_worlds(dim, data):
 def test_primitive_types(bad):
     with pytest.raises(ValueError):
         bad()
+
+
+# ---------------------------------------------------------------- hostile arguments, all together
+BIG = 1.797e308
+huge = st.sampled_from([1e7, -1e7, 1e7 + 1.0, 9.9e6, 1.4e154, 1e155, -BIG, 1e12, 1e308])
+coordinate = st.one_of(st.floats(-300, 300, allow_nan=False), st.integers(-300, 300), huge, st.booleans(),
+                       st.sampled_from([float("nan"), float("inf"), np.True_, np.float32(3.5), "1", None]))
+point = st.one_of(st.none(), st.lists(coordinate, min_size=1, max_size=4), weird)
+number = st.one_of(st.floats(-10, 700, allow_nan=False), st.integers(-5, 700), st.booleans(),
+                   st.sampled_from([float("nan"), float("inf"), -1.0, 1e300, np.True_, "2"]))
+OPTIONS = {
+    "empty": ("padding", "jitter"),
+    "forest": ("density", "tree_radius", "padding"),
+    "wall": ("wall_length", "n_gaps", "gap_width", "thickness", "wall_shift"),
+    "urban": ("block_size", "street_width", "fill", "padding"),
+    "village": ("density", "padding"),
+    "mixed": ("density", "padding"),
+}
+small = {"density": st.one_of(st.floats(0.0, 0.05), number), "padding": st.one_of(st.floats(0.0, 60.0), number),
+         "fill": st.one_of(st.floats(0.0, 1.0), number), "n_gaps": st.one_of(st.integers(-1, 6), number)}
+HUGE_ACTIONS = [[BIG, BIG, BIG], [-BIG, BIG, 0.0], [1e308, -1e308, 1e308], [np.inf, 0.0, 0.0], [np.nan, 1.0, 1.0],
+                [0.3, -0.2, 0.1], [1.0, 1.0, 1.0], [-np.inf, BIG, 2.0]]
+
+
+CATEGORIES = ("scenario", "options", "start", "goal", "config", "max_episode_steps", "seed", "num_envs")
+
+
+@st.composite
+def hostile_case(draw, dim, vector):
+    """(kwargs, seed, num_envs): every argument plausible except those of a few drawn categories."""
+    bad = draw(st.sets(st.sampled_from(CATEGORIES), max_size=2), label="hostile")
+    fields = [f for f in OPTIONS if dim == 3 or f not in ("village", "mixed")]
+    kw = {}
+    scenario = draw(st.sampled_from(["nope", True, 3] if "scenario" in bad else
+                                    [None, None, f"paper-fig{5 if dim == 2 else 8}", "paper-fig7" if dim == 2 else None]))
+    if scenario is not None:
+        kw["scenario"] = scenario
+    field = draw(st.sampled_from(fields + [None]))
+    if field is not None:
+        kw["field"] = field
+        for name in draw(st.lists(st.sampled_from(OPTIONS[field]), max_size=3, unique=True)):
+            kw[name] = draw(number if "options" in bad else small.get(name, st.floats(1.0, 60.0)))
+    z = [10.0] if dim == 3 else []
+    plain = st.lists(st.floats(-300, 300, allow_nan=False), min_size=2, max_size=2).map(lambda xy: xy + z)
+    for name in ("start", "goal"):
+        if name in bad:
+            kw[name] = draw(point)
+        elif draw(st.booleans()):
+            kw[name] = draw(plain)
+    if "config" in bad:
+        for name in draw(st.lists(st.sampled_from(["goal_radius", "dt", "max_flight_time", "radar_bins", "v_max"]),
+                                  min_size=1, max_size=2, unique=True)):
+            kw[name] = draw(number)
+    steps = draw(st.sampled_from([0, True, 2.5, "3", -7] if "max_episode_steps" in bad else [None, None, -1, 1, 3, 3000]))
+    if steps is not None:
+        kw["max_episode_steps"] = steps
+    seed = draw(st.sampled_from([True, -1, np.True_, 1.5, "0"] if "seed" in bad else [None, 0, 7, np.int64(3)]))
+    n = draw(st.sampled_from([0, 4097, True, 2.0] if "num_envs" in bad else [1, 2, 3]))
+    return kw, seed, n
+
+
+def _finite_step(env, obs, reward=0.0):
+    assert np.all(np.isfinite(obs)), obs
+    assert env.observation_space.contains(obs), obs
+    assert np.all(np.isfinite(reward)), reward
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(dim=st.sampled_from([2, 3]), vector=st.booleans(), data=st.data())
+def test_hostile_arguments_succeed_or_raise_a_clear_error(dim, vector, data):
+    """make() + reset() + a few steps: success, or a ValueError/TypeError with a message; never
+    another exception, never a NaN reward or observation."""
+    kw, seed, n = data.draw(hostile_case(dim, vector), label="case")
+    raw = data.draw(st.lists(st.sampled_from(HUGE_ACTIONS), min_size=1, max_size=4), label="actions")
+    env_id = f"RadarAvoid{dim}D-v0"
+    try:
+        if vector:
+            env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+        else:
+            env = gym.make(env_id, disable_env_checker=True, **kw)
+        obs, info = env.reset(seed=seed)
+        _finite_step(env, obs)
+        ended = False  # vector env: sub-envs whose episode ended reset at the next step, ignoring the action
+        for a in raw:
+            act = np.array(a[:dim]) if not vector else np.tile(np.array(a[:dim]), (env.num_envs, 1))
+            obs, reward, term, trunc, info = env.step(act)
+            _finite_step(env, obs, reward)
+            invalid = (not np.all(np.isfinite(a[:dim]))) & ~np.asarray(ended)
+            assert np.all(np.asarray(info["action_invalid"]) == invalid)
+            ended = term | trunc
+            if not vector and ended:
+                obs, info = env.reset()
+                ended = False
+        event("ran")
+    except (ValueError, TypeError) as err:
+        assert _error_ok(err), repr(err)
+        event(f"{type(err).__name__}")

@@ -200,6 +200,52 @@ def test_counts_scale_with_density_and_area(name: str, key: str, lo: float, hi: 
     assert n_big == pytest.approx(n_lo * (340.0 / 140.0) ** 2, rel=0.1)
 
 
+@pytest.mark.parametrize("name,dim", CASES)
+def test_field_pickles_and_deep_copies(name: str, dim: int) -> None:
+    import copy
+    import pickle
+
+    for touch_shapes in (False, True):
+        f = generate_field(name, dim, rng(3))
+        if touch_shapes:
+            f.shapes  # the lazily built primitives travel too
+        for twin in (pickle.loads(pickle.dumps(f)), copy.deepcopy(f)):
+            assert twin == f and twin is not f
+            assert not twin.start.flags.writeable and not twin.goal.flags.writeable
+            assert twin.bounds is None or not twin.bounds.flags.writeable
+            with pytest.raises(AttributeError, match="immutable"):
+                twin.start = np.zeros(dim)
+            pts = np.stack([f.start, f.goal])
+            np.testing.assert_array_equal(twin.world().clearance(pts), f.world().clearance(pts))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_urban_rows_are_those_of_its_primitives(dim: int) -> None:
+    # the generator packs its blocks directly; packing the primitives they stand for gives the same rows
+    from radar_avoid_gym.geometry.world import pack_shapes
+
+    for options in ({}, {"yaw_jitter": 0.7, "fill": 1.0}, {"block_size": 7.3, "street_width": 5.1, "yaw_jitter": 0.2}):
+        f = generate_field("urban", dim, rng(1), **options)
+        packed = f.world().packed
+        obs, poly = pack_shapes(dim, f.shapes)
+        assert len(obs) == len(packed.obs) > 0
+        if dim == 2:
+            assert all(isinstance(s, Polygon) and len(s.vertices) == 4 for s in f.shapes)
+            np.testing.assert_array_equal(packed.poly[packed.obs[:, 1].astype(int)], poly)
+            np.testing.assert_array_equal(packed.obs[:, 2:], obs[:, 2:])
+        else:
+            assert all(isinstance(s, Box) for s in f.shapes)
+            np.testing.assert_allclose(packed.obs, obs, rtol=0, atol=1e-12)
+
+
+def test_urban_big_grids_keep_a_default_goal_in_the_streets() -> None:
+    # a period of 160 m or more used to snap the default goal onto the start
+    for b, w in ((150.0, 10.0), (20.0, 140.0), (500.0, 200.0)):
+        f = generate_field("urban", 2, rng(), block_size=b, street_width=w, fill=1.0)
+        np.testing.assert_array_equal(f.goal - f.start, [b + w, 0.0])
+        assert endpoint_clearance(f).min() >= w / 2.0 - 1e-9
+
+
 def test_urban_fill() -> None:
     empty = generate_field("urban", 2, rng(), fill=0.0)
     full = generate_field("urban", 2, rng(), fill=1.0)
@@ -308,7 +354,7 @@ def test_wall_endpoints_too_close() -> None:
 
 
 def test_huge_region_is_refused() -> None:
-    with pytest.raises(ValueError, match="lower the density"):
+    with pytest.raises(ValueError, match="lower density or padding, or bring start and goal closer"):
         generate_field("forest", 2, rng(), start=(0.0, 0.0), goal=(1e6, 1e6))
 
 

@@ -8,7 +8,7 @@ import pytest
 
 import radar_avoid_gym  # noqa: F401
 from radar_avoid_gym.geometry import Capsule, Circle, Polygon, Segment, Sphere, World
-from radar_avoid_gym.geometry.packed import MAX_GRID_SIDE
+from radar_avoid_gym.geometry.packed import MAX_EXTENT, MAX_GRID_SIDE
 
 
 def test_far_apart_obstacles_keep_the_grid_small_and_exact():
@@ -21,16 +21,18 @@ def test_far_apart_obstacles_keep_the_grid_small_and_exact():
 
 
 def test_a_huge_obstacle_is_solid_and_seen():
-    w = World(2, [Circle((5.0, 5.0), 1e20)])
-    assert w.clearance([[0.0, 0.0]])[0] < -1e19
-    hit, frac = w.swept_collision([[5.0, 5.0 - 2e20]], [[5.0, 5.0 - 0.5e20]], 0.0)
-    assert hit[0] and 0.0 < frac[0] < 1.0
-    w3 = World(3, [Sphere((0.0, 0.0, 1e12), 1e12 - 10.0)], ground=False)  # (1e20 - 10 rounds to 1e20)
-    assert w3.radar_scan([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], 15.0, 0.3, 1)[0, 0] == pytest.approx(10.0, abs=1e-3)
+    """Obstacles as large as the extent cap allows keep the grid small and the queries exact."""
+    r = MAX_EXTENT / 2
+    w = World(2, [Circle((5.0, 5.0), r)])
+    assert w.clearance([[0.0, 0.0]])[0] == pytest.approx(-(r - np.hypot(5.0, 5.0)), abs=1e-9)
+    hit, frac = w.swept_collision([[5.0, 5.0 - 0.9 * MAX_EXTENT]], [[5.0, 5.0 - 0.1 * MAX_EXTENT]], 0.0)
+    assert hit[0] and frac[0] == pytest.approx((0.9 - 0.5) / 0.8, abs=1e-12)
+    w3 = World(3, [Sphere((0.0, 0.0, r), r - 10.0)], ground=False)
+    assert w3.radar_scan([[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]], 15.0, 0.3, 1)[0, 0] == pytest.approx(10.0, abs=1e-9)
 
 
 def test_beyond_the_supported_extent_is_a_clear_error():
-    with pytest.raises(ValueError, match="supported"):
+    with pytest.raises(ValueError, match=r"Circle.radius.*\[0, 1e\+07\] m.*MAX_EXTENT"):
         World(2, [Circle((0.0, 0.0), 1e300)])
 
 

@@ -208,7 +208,8 @@ def test_scan_2d_behind_beyond_range_inside(shape):
 def test_scan_2d_empty_and_far():
     world = World(2, [Circle((0.0, 0.0), 1.0)])
     np.testing.assert_array_equal(World(2, []).radar_scan([[0.0, 0.0]], [[1.0, 0.0]], R, 0.3, 3), np.full((1, 3), R))
-    np.testing.assert_array_equal(world.radar_scan([[500.0, 500.0]], [[-1.0, -1.0]], R, 0.3, 2), np.full((1, 2), R))
+    d = -math.sqrt(0.5)
+    np.testing.assert_array_equal(world.radar_scan([[500.0, 500.0]], [[d, d]], R, 0.3, 2), np.full((1, 2), R))
     assert world.radar_scan(np.zeros((0, 2)), np.zeros((0, 2)), R, 0.3, 2).shape == (0, 2)
 
 

@@ -121,8 +121,12 @@ def test_a_rerun_trains_and_evaluates_nothing(first, monkeypatch):
 @pytest.mark.parametrize("kw, needle", [
     ({"variants": ["nope"]}, "--variants: 'nope' is no variant"),
     ({"fields": ["nope"]}, "--fields: 'nope' is no field"),
-    ({"timesteps": 0}, "--timesteps must be a positive integer"),
-    ({"episodes": 0}, "--episodes must be a positive integer"),
+    ({"timesteps": 0}, "--timesteps must be an integer in .1, 10_000_000_000., got 0"),
+    ({"timesteps": 10**11}, "--timesteps must be an integer in .1, 10_000_000_000., got 100000000000"),
+    ({"episodes": 0}, "--episodes must be an integer in .1, 10000., got 0"),
+    ({"threads": 10**6}, "--threads must be an integer in .1, 256., got 1000000"),
+    ({"table": {"bad": "--algo ppo --hyperparams gamma:2"}, "variants": ["bad"]},
+     "--variants: variant 'bad' .* hyperparameter 'gamma' must be a finite number in"),
     ({"table": {"bad": "--algo nope"}, "variants": ["bad"]}, "--variants: variant 'bad'"),
     ({"table": {"bad": "--algo ppo --timesteps 5"}, "variants": ["bad"]}, "which the ablation sets for every row"),
 ])
@@ -136,7 +140,9 @@ def test_bad_input_names_the_parameter(tmp_path, kw, needle):
 @pytest.mark.parametrize("argv, needle", [
     (["--variants", "nope"], "--variants: 'nope' is no variant"),
     (["--fields", "forest"], "--fields: 'forest' is no field"),
-    (["--timesteps", "0"], "--timesteps: expected a positive integer"),
+    (["--timesteps", "0"], "--timesteps: expected an integer in [1, 10_000_000_000], got '0'"),
+    (["--episodes", "1e9"], "--episodes: expected an integer in [1, 10000], got '1e9'"),
+    (["--threads", "-1"], "--threads: expected an integer in [1, 256], got '-1'"),
 ])
 def test_the_cli_subcommand_gives_one_line_errors(tmp_path, capsys, argv, needle):
     from radar_avoid_gym.cli import main
