@@ -7,11 +7,11 @@ and the core package keeps its small dependency set.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
+from radar_avoid_gym.atomic import json_text
 from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
 
 
@@ -94,7 +94,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"collision={row.collision!s:5s} time={row.time_s:6.1f}s path={row.path_length:6.1f}m "
             f"ratio={row.path_ratio:.2f} min_clearance={row.min_clearance:.2f}m cost={row.sum_cost:.0f}  -> {picture}"
         )
-    (out / "demo_metrics.json").write_text(json.dumps(rows, indent=2))
+    (out / "demo_metrics.json").write_text(json_text(rows, indent=2))
     print(f"metrics written to {out / 'demo_metrics.json'}")
     return 0
 

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -555,7 +554,7 @@ def write_rows(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]], path: Un
     The file is written to a temporary name in the same folder and renamed into place
     (:mod:`radar_avoid_gym.atomic`): a kill or a full disk leaves the previous file, never a part.
     """
-    from radar_avoid_gym.atomic import atomic_write_text
+    from radar_avoid_gym.atomic import atomic_write_text, json_text
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -564,8 +563,7 @@ def write_rows(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]], path: Un
     path.parent.mkdir(parents=True, exist_ok=True)
     dicts = rows_to_dicts(rows)
     if suffix == ".json":
-        clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()} for d in dicts]
-        atomic_write_text(path, json.dumps(clean, indent=1))
+        atomic_write_text(path, json_text(dicts, indent=1))  # NaN and +-inf as null
         return path
     import io
 

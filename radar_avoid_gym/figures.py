@@ -39,7 +39,6 @@ the project's non-paper variants are dashed.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import multiprocessing
 import os
@@ -52,8 +51,9 @@ from typing import Any, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from radar_avoid_gym.baselines.avoidance import cycle_angle, cycle_speed
+from radar_avoid_gym.atomic import json_text
 from radar_avoid_gym.evaluation import EpisodeResult, Trajectory, evaluate, write_rows
-from radar_avoid_gym.scenarios import PAPER_WALL, get_scenario, paper_wall, wall_crossing_x
+from radar_avoid_gym.scenarios import PAPER_WALL, get_scenario, paper_wall
 
 __all__ = [
     "main",
@@ -969,7 +969,7 @@ def main(
     files["claims_csv"] = out / "claims.csv"
     _write_csv(files["claims_csv"], [{**asdict(c), "verdict": c.verdict} for c in claims])
     files["claims_json"] = out / "claims.json"
-    files["claims_json"].write_text(json.dumps([{**asdict(c), "verdict": c.verdict} for c in claims], indent=1))
+    files["claims_json"].write_text(json_text([{**asdict(c), "verdict": c.verdict} for c in claims], indent=1))
     files["episodes_csv"] = write_rows(all_rows, out / "episodes.csv")
     fmt = lambda m: f"{m['success_rate']:.2f}"  # noqa: E731
     files["density_md"] = out / "density.md"

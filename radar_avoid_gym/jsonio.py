@@ -107,9 +107,9 @@ def expect_keys(record: dict, what: str, allowed: Iterable[str]) -> dict:
 def expect_int(value: Any, what: str, key: Any = None, lo: Optional[int] = None, hi: Optional[int] = None) -> int:
     """``value`` as an int if it is a JSON integer (not a bool, not a float) in ``[lo, hi]``."""
     if isinstance(value, bool) or not isinstance(value, int):
-        raise RecordError(f"{_name(what, key)} must be an integer{_range(lo, hi)}, got {value!r}")
+        raise RecordError(f"{_name(what, key)} must be an integer{_range(lo, hi)}, got {value!r:.80}")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise RecordError(f"{_name(what, key)} must be an integer{_range(lo, hi)}, got {value!r}")
+        raise RecordError(f"{_name(what, key)} must be an integer{_range(lo, hi)}, got {value!r:.80}")
     return int(value)
 
 
@@ -117,11 +117,14 @@ def expect_float(value: Any, what: str, key: Any = None, lo: Optional[float] = N
                  finite: bool = True) -> float:
     """``value`` as a float if it is a JSON number (not a bool) in ``[lo, hi]`` (finite unless ``finite=False``)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RecordError(f"{_name(what, key)} must be a number{_range(lo, hi)}, got {value!r}")
-    x = float(value)
+        raise RecordError(f"{_name(what, key)} must be a number{_range(lo, hi)}, got {value!r:.80}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range (10**400)
+        x = math.inf if value > 0 else -math.inf
     if (finite and not math.isfinite(x)) or math.isnan(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
         raise RecordError(f"{_name(what, key)} must be a {'finite ' if finite else ''}number{_range(lo, hi)}, "
-                          f"got {value!r}")
+                          f"got {value!r:.80}")
     return x
 
 

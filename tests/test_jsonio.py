@@ -88,3 +88,10 @@ def test_any_text_reads_or_is_a_record_error(value, cut):
         jsonio.parse_json(text, "fuzz")
     except RecordError as e:
         assert "fuzz" in str(e)
+
+
+@pytest.mark.parametrize("value", [10**400, -10**400])
+def test_expect_float_turns_integers_beyond_the_float_range_into_a_record_error(value):
+    with pytest.raises(RecordError, match="finite number"):
+        jsonio.expect_float(value, "rec", "x")
+    assert jsonio.expect_float(value, "rec", "x", finite=False) in (float("inf"), float("-inf"))

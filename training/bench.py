@@ -281,9 +281,11 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
         files = agent_files(name)
     elif kind in ("run", "shielded-run", "memshield-run"):
         d = Path(runs[name])
-        files = [p for p in (d / "model.zip", d / "vecnormalize.json", d / "vecnormalize.pkl",
-                             d / "rllib_checkpoint/learner_group/learner/rl_module/default_policy/module_state.pkl")
-                 if p.exists()]  # (the last: an RLlib run's weights, training/rllib_backend.py)
+        rl = d / "rllib_checkpoint"  # an RLlib run's weights and their record (training/rllib_backend.py)
+        files = [p for p in (d / "model.zip", d / "model.json", d / "vecnormalize.json", d / "vecnormalize.pkl",
+                             d / "train_meta.json", rl / "radar_avoid_module.pt", rl / "radar_avoid_module.json",
+                             rl / "learner_group/learner/rl_module/default_policy/module_state.pkl")
+                 if p.is_file()]
     else:
         return None
     h = hashlib.sha256()
@@ -929,7 +931,7 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
     # ---- SVG (no dependency)
     W, H, pad = 460, 320, 50
     svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W * len(panels)}" height="{H + 20 * 8}" font-family="sans-serif" font-size="11">',
-           f'<rect width="100%" height="100%" fill="white"/>']
+           '<rect width="100%" height="100%" fill="white"/>']
     for pi, (fam, curves) in enumerate(panels):
         x0 = pi * W
         xs = [p[0] for c in curves.values() for p in c]

@@ -122,7 +122,7 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
 
     Checked: every key of :data:`RECORD_KEYS` (and no other), the format, the steps, the files
     (names, sha256, sizes), the evaluation history (equal lengths, timesteps rising up to
-    ``steps``, finite rewards), ``best_mean_reward`` (a number or -inf), the curriculum (null for a
+    ``steps``, finite rewards), ``best_mean_reward`` (a number, or null/-inf before the first evaluation), the curriculum (null for a
     run without one; else its stage within the run's stages, its options, the history) and
     the field mix (null without one; else the mix of the run, its stage in range, ...). Without
     ``shape`` the curriculum and field mix are checked for their form only.
@@ -153,8 +153,9 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
             raise RecordError(f"{w}: 'sha256' must be 64 hex digits, got {sha!r:.80}")
         expect_int(entry.get("size"), w, "size", 0, 2**50)
     _check_evaluations(rec["evaluations"], steps, what)
-    best = rec["best_mean_reward"]
-    if not (isinstance(best, (int, float)) and not isinstance(best, bool) and best == float("-inf")):
+    best = rec["best_mean_reward"]  # null: no evaluation yet (-inf, which strict JSON writes as null)
+    if best is not None and not (isinstance(best, (int, float)) and not isinstance(best, bool)
+                                 and best == float("-inf")):
         expect_float(best, what, "best_mean_reward")
     _check_curriculum(rec["curriculum"], steps, what, shape)
     _check_field_mix(rec["field_mix"], what, shape)

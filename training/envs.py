@@ -142,9 +142,19 @@ def make_vec(
     that law's). ``field_mix``: the :class:`~.curriculum.FieldMix` to draw from when ``env_kwargs``
     names one (default: a new one, :func:`new_field_mix`). VecNormalize is not applied here (see
     :func:`wrap_normalize`).
+
+    :raises ValueError: ``n_envs`` outside ``[1, MAX_NUM_ENVS]`` or ``frame_stack`` outside ``[0, 64]``
+        (before any env is built), or env kwargs the env refuses.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecMonitor
 
+    from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
+
+    from .hyperparams_parser import MAX_FRAME_STACK
+
+    for name, v, lo, hi in (("n_envs", n_envs, 1, MAX_NUM_ENVS), ("frame_stack", frame_stack, 0, MAX_FRAME_STACK)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise ValueError(f"make_vec: {name} must be an integer in [{lo}, {hi}], got {v!r:.80}")
     env_kwargs = dict(env_kwargs or {})
     info = env_info(env_id, env_kwargs)
     mix_name = env_kwargs.pop("field_mix", None)
@@ -188,17 +198,14 @@ def make_vec(
     return venv, backend
 
 
-def wrap_normalize(venv, normalize: Any, path: Optional[str] = None, training: bool = True):
-    """Apply ``VecNormalize`` (``normalize`` is bool or rl-zoo3's dict of its kwargs); load stats from ``path``."""
+def wrap_normalize(venv, normalize: Any, training: bool = True):
+    """Apply ``VecNormalize`` (``normalize`` is bool or rl-zoo3's dict of its kwargs).
+
+    Saved statistics are restored from their JSON file (:mod:`.normstats`), never from SB3's pickle.
+    """
     from stable_baselines3.common.vec_env import VecNormalize
 
-    if not normalize and path is None:
-        return venv
-    if path is not None:
-        venv = VecNormalize.load(path, venv)
-        venv.training = training
-        if not training:
-            venv.norm_reward = False
+    if not normalize:
         return venv
     kw = dict(normalize) if isinstance(normalize, dict) else {}
     kw.setdefault("gamma", 0.99)

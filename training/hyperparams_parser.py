@@ -221,6 +221,8 @@ MAX_STEPS = 10**10
 #: the largest size of one layer of ``net_arch`` (and of ``lstm_hidden_size``), and the most layers
 MAX_LAYER_SIZE = 4096
 MAX_LAYERS = 16
+#: the most weights between the hidden layers of one network (4 layers of 4096 units: 50 million)
+MAX_HIDDEN_WEIGHTS = 3 * 4096 * 4096
 #: the most stacked observations (``frame_stack``)
 MAX_FRAME_STACK = 64
 #: the largest PPO rollout (``n_steps``), minibatch (``batch_size``) and replay buffer (``buffer_size``)
@@ -339,7 +341,12 @@ def _train_freq(v: Any, key: str) -> Any:
 def _layers(v: Any, key: str) -> list:
     if not isinstance(v, (list, tuple)) or len(v) > MAX_LAYERS:
         raise _err(key, f"a list of at most {MAX_LAYERS} layer sizes, each in [1, {MAX_LAYER_SIZE}]", v)
-    return [_int(1, MAX_LAYER_SIZE)(x, key) for x in v]
+    sizes = [_int(1, MAX_LAYER_SIZE)(x, key) for x in v]
+    weights = sum(a * b for a, b in zip(sizes, sizes[1:]))
+    if weights > MAX_HIDDEN_WEIGHTS:
+        raise ValueError(f"hyperparameter {key!r}: layers {sizes} hold {weights:,} weights between them; at most "
+                         f"{MAX_HIDDEN_WEIGHTS:,} (fewer or narrower layers)")
+    return sizes
 
 
 def _net_arch(v: Any, key: str) -> Any:

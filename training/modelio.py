@@ -613,7 +613,7 @@ def load_state_into(model: Any, zip_path: Union[str, Path], record: Any = None, 
     what = what or str(zp)
     if record is not None:
         spec = validate_model_record(record, f"{what} (model record)")
-        mine = validate_model_record(model_record(model), "the model").architecture()
+        mine = {k: v for k, v in model_record(model).items() if k != "counters"}
         theirs = spec.architecture()
         if mine != theirs:
             diff = [k for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k)]

@@ -127,7 +127,7 @@ class NormStats:
         return cls(mean, var, num(o.get("count"), "obs_rms.count", 0.0, True), num(r.get("mean"), "ret_rms.mean"),
                    num(r.get("var"), "ret_rms.var", 0.0), num(r.get("count"), "ret_rms.count", 0.0, True),
                    num(d.get("clip_obs"), "clip_obs", 0.0, True), num(d.get("clip_reward"), "clip_reward", 0.0, True),
-                   num(d.get("gamma"), "gamma", 0.0), num(d.get("epsilon"), "epsilon", 0.0), d["norm_obs"],
+                   num(d.get("gamma"), "gamma", 0.0), num(d.get("epsilon"), "epsilon", 0.0, True), d["norm_obs"],
                    d["norm_reward"])
 
 

@@ -34,7 +34,16 @@ Output folder ``--out``::
 
 Every file is written to a temporary name and renamed into place (:mod:`radar_avoid_gym.atomic`).
 Checkpoints come every 10% of the run by default and on SIGINT/SIGTERM (then the run stops;
-``--resume`` continues it). ``--timesteps`` is the run's total, also on resume.
+``--resume`` continues it). ``--timesteps`` is the run's total, also on resume; PPO collects whole
+rollouts (``n_steps * n_envs`` steps; SAC/TD3 ``train_freq * n_envs``), as SB3's ``learn()`` does, so
+a total between two of them runs to the next: the run says so before training and
+``train_meta.json`` records both (``timesteps`` run, ``target_timesteps`` asked). A start that failed
+before its first checkpoint does not own ``--out``: the next start takes it over (with a log line).
+
+Every argument is checked before anything is built (:func:`prepare`; ``radar-avoid train`` runs it
+through :func:`validate_args`): sizes are bounded (``n_envs`` by the vector env's ``MAX_NUM_ENVS``,
+the step counts by :data:`MAX_TIMESTEPS`, ...), hyperparameters are checked by key
+(:mod:`.hyperparams_parser`), and bad input is a one-line ``ValueError`` / CLI error.
 
 Seeds: training env i is seeded ``seed + i``; evaluation envs ``EVAL_SEED_OFFSET + seed + i``,
 never used in training; the benchmark uses seeds from ``BENCH_SEED_BASE`` on (see :mod:`.bench`).
@@ -54,7 +63,6 @@ from pathlib import Path
 from typing import Any, Optional, Sequence
 
 import numpy as np
-import yaml
 
 from radar_avoid_gym.argtypes import OneLineParser, count_text, float_in, int_in, one_line
 
@@ -392,6 +400,12 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
             "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info}
 
 
+def _best_reward(record: dict) -> float:
+    """A checkpoint record's best mean reward; -inf when there is none yet (written as null, or absent)."""
+    best = record.get("best_mean_reward")
+    return -np.inf if best is None else float(best)
+
+
 def train(
     algo: str,
     env_id: str,
@@ -469,7 +483,7 @@ def train(
                    native=native, verbose=verbose)
     spec, raw_hp, hp, env_kwargs = plan["residual"], plan["raw_hyperparams"], plan["hyperparams"], plan["env_kwargs"]
     n_envs, total, normalize, shield = plan["n_envs"], plan["timesteps"], plan["normalize"], plan["shield"]
-    frame_stack, cur_cfg, cur, identity = plan["frame_stack"], plan["curriculum_config"], plan["curriculum"], plan["identity"]
+    frame_stack, cur, identity = plan["frame_stack"], plan["curriculum"], plan["identity"]
     eval_freq, eval_episodes, checkpoint_freq = plan["eval_freq"], plan["eval_episodes"], plan["checkpoint_freq"]
     t_start = time.perf_counter()
     outp = check_writable(out, "train --out")
@@ -560,7 +574,7 @@ def train(
     if cur_cb is not None:
         cur_cb.history = list((record.get("curriculum") or {}).get("history") or [])
     calls = done // n_envs
-    eval_cb = _SafeEval.make(eval_env, outp, record.get("evaluations") or {}, float(record.get("best_mean_reward", -np.inf)),
+    eval_cb = _SafeEval.make(eval_env, outp, record.get("evaluations") or {}, _best_reward(record),
                              calls, n_eval_episodes=eval_episodes, eval_freq=max(1, eval_freq // n_envs),
                              deterministic=True, callback_after_eval=cur_cb, verbose=verbose)
     if ckpt is not None:

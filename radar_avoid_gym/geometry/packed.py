@@ -53,6 +53,7 @@ from typing import Optional
 import numpy as np
 
 from . import compiled as C
+from .rowcheck import first_bad_row
 
 #: Most grid cells per axis of one field.
 MAX_GRID_SIDE = 512
@@ -117,7 +118,8 @@ def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{what}[{int(rows[k])}] (Polygon): polygon index {float(idx[k])!r} must be an integer in "
-                         f"[0, {len(poly) - 1}] and vertex count {float(cnt[k])!r} one in [3, {poly.shape[1]}]")
+                         f"[0, P - 1] (P = {len(poly)} polygons in poly) and vertex count {float(cnt[k])!r} one in "
+                         f"[3, {poly.shape[1]}]")
 
 
 #: Per kind: the primitive's name and, per parameter column p0.., its name and role: "c" a
@@ -160,16 +162,29 @@ def _z_extent(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return zlo, zhi
 
 
-def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows") -> None:
+def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows", given_boxes: bool = False) -> None:
     """Refuse packed rows (N, 13) that the kernels cannot answer exactly, with a ``ValueError`` that
     names the obstacle (``what[i]``, its kind) and the parameter: a kind of the other dimension, a
     NaN / inf parameter, a coordinate outside [-MAX_EXTENT, MAX_EXTENT] m, a size (radius, half
     extent) outside [0, MAX_EXTENT] m (a box's half extents must be > 0), an obstacle that reaches
     beyond MAX_EXTENT on some axis (its coordinates plus its size), a cylinder with z_min >= z_max,
-    a box whose (cos, sin) of yaw is not a unit pair, a polygon row that does not point at 3 to 8
-    finite vertices in ``poly``. The bounding-box columns must already be filled
-    (:func:`finish_rows`)."""
+    a box whose (cos, sin) of yaw is not a unit pair, a polygon row that does not point at the edge
+    table of a convex counter-clockwise polygon of 3 to 8 finite vertices in ``poly``, and (with
+    ``given_boxes``) bounding-box columns that do not hold the obstacle. The bounding-box columns
+    are not read otherwise. One compiled pass (:mod:`.rowcheck`); numpy names the culprit."""
+    if len(obs) == 0:
+        return
+    bad = int(first_bad_row(np.ascontiguousarray(obs, dtype=np.float64), np.ascontiguousarray(poly, dtype=np.float64),
+                            int(dim), float(MAX_EXTENT), bool(given_boxes)))
+    if bad >= 0:
+        with np.errstate(all="ignore"):  # NaN and huge values are what is being explained
+            _explain_rows(dim, obs, poly, what, given_boxes, bad)
+
+
+def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, given_boxes: bool, bad: int) -> None:
+    """Raise the ValueError that names the first refused row's problem (``bad``: the compiled check's row)."""
     interval = extent_interval()
+    obs = given.copy()
     kinds = obs[:, 0]
     ok = np.isin(kinds, _KINDS_OF_DIM[dim])
     if not ok.all():
@@ -177,12 +192,13 @@ def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows") 
         names = ", ".join(f"{_PARAMS[k][0]} ({k})" for k in _KINDS_OF_DIM[dim])
         raise ValueError(f"{what}[{i}]: kind {float(kinds[i])!r} is not a {dim}D obstacle; a {dim}D world holds "
                          f"{names}")
+    is_poly = kinds == C.POLYGON
+    if is_poly.any():
+        _check_polygon_rows(obs, poly, np.flatnonzero(is_poly), what, interval)
+    C.fill_boxes(obs, poly)  # the obstacles' own boxes (the copy's)
     for code, (kind_name, params) in _PARAMS.items():
         rows = np.flatnonzero(kinds == code)
-        if len(rows) == 0:
-            continue
-        if code == C.POLYGON:
-            _check_polygon_rows(obs, poly, rows, what, interval)
+        if len(rows) == 0 or code == C.POLYGON:
             continue
         vals = obs[rows, 1:1 + len(params)]
         for j, (pname, role) in enumerate(params):
@@ -224,21 +240,54 @@ def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows") 
             f"{what}[{i}] ({kind_name}) reaches {axis} = {float(sign * reach[i, j])!r} m (its coordinates plus "
             f"its size); every obstacle must lie within {interval} on every axis (MAX_EXTENT)"
         )
+    if given_boxes:
+        lo_ok = given[:, 9:11] <= obs[:, 9:11] + 1e-9 * (1.0 + np.abs(obs[:, 9:11]))
+        hi_ok = given[:, 11:13] >= obs[:, 11:13] - 1e-9 * (1.0 + np.abs(obs[:, 11:13]))
+        off = ~(np.all(lo_ok, axis=1) & np.all(hi_ok, axis=1))
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            raise ValueError(f"{what}[{i}]: its bounding-box columns {given[i, 9:13].tolist()} do not hold the "
+                             f"obstacle ({obs[i, 9:13].tolist()}); pass boxes=None to have them filled")
+    raise ValueError(f"{what}[{bad}]: its parameters {given[bad, :9].tolist()} are outside the ranges check_rows "
+                     f"states (unused columns must be finite)")
 
 
 def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, what: str, interval: str) -> None:
+    """The polygon rows ``rows`` point at edge tables that are what ``world.pack_polygons`` writes
+    for a convex counter-clockwise polygon: all 8 vertices (the kernels read the padding too) finite
+    and within the cube, each used edge's outward unit normal and offset d = n.v, the padding
+    repeating vertex 0 with a zero normal and d = 1."""
     _check_polygon_refs(obs, poly, what)
-    idx, cnt = obs[rows, 1], obs[rows, 2]
-    tables = poly[idx.astype(np.int64)]  # (n, 8, 5)
-    used = np.arange(poly.shape[1])[None, :] < cnt[:, None]
-    bad_vertex = used & ~np.all(np.abs(tables[:, :, :2]) <= MAX_EXTENT, axis=2)
+    idx, cnt = obs[rows, 1].astype(np.int64), obs[rows, 2].astype(np.int64)
+    tables = poly[idx]  # (n, 8, 5)
+    verts = tables[:, :, :2]
+    bad_vertex = ~np.all(np.abs(verts) <= MAX_EXTENT, axis=2)
     if bad_vertex.any():
         k, j = (int(v[0]) for v in np.nonzero(bad_vertex))
-        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{j}] = {tables[k, j, :2].tolist()} must be "
+        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{j}] = {verts[k, j].tolist()} must be "
                          f"finite and in {interval} (MAX_EXTENT)")
-    bad = ~np.all(np.isfinite(tables), axis=(1, 2))
-    if bad.any():
+    if not np.all(np.isfinite(tables)):
+        bad = ~np.all(np.isfinite(tables), axis=(1, 2))
         raise ValueError(f"{what}[{int(rows[int(np.flatnonzero(bad)[0])])}] (Polygon): its edge table holds NaN or inf")
+    j = np.arange(poly.shape[1])[None, :]
+    used = j < cnt[:, None]
+    nxt = np.where(used, (j + 1) % cnt[:, None], 0)
+    edge = np.take_along_axis(verts, nxt[:, :, None], axis=1) - verts
+    length = np.hypot(edge[:, :, 0], edge[:, :, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nrm = np.stack([edge[:, :, 1], -edge[:, :, 0]], axis=2) / length[:, :, None]
+        d = np.einsum("pkj,pkj->pk", nrm, verts)
+        after = np.take_along_axis(edge, nxt[:, :, None], axis=1)
+        turn = edge[:, :, 0] * after[:, :, 1] - edge[:, :, 1] * after[:, :, 0]
+    tol = 1e-9 * (1.0 + np.abs(d))
+    ok_used = ((length > 0.0) & np.all(np.abs(tables[:, :, 2:4] - nrm) <= 1e-9, axis=2)
+               & (np.abs(tables[:, :, 4] - d) <= tol) & (turn >= -1e-9 * length * np.roll(length, -1, axis=1)))
+    ok_pad = np.all(verts == verts[:, :1], axis=2) & np.all(tables[:, :, 2:4] == 0.0, axis=2) & (tables[:, :, 4] == 1.0)
+    bad = ~np.all(np.where(used, ok_used, ok_pad), axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): its edge table in poly[{int(idx[k])}] is not that of a "
+                         f"convex counter-clockwise polygon of its {int(cnt[k])} vertices (world.pack_polygons writes it)")
 
 
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:

@@ -90,22 +90,6 @@ def _real_table(value, name: str, row_shape: tuple) -> np.ndarray:
     return np.ascontiguousarray(raw, dtype=np.float64)
 
 
-def _check_given_boxes(dim: int, obs: np.ndarray, poly: np.ndarray) -> None:
-    """:func:`check_rows` on ``obs``, whose filled bounding-box columns must moreover hold each
-    obstacle's own box (to 1e-9 relative: rounding in another formula), or the grid would file it
-    short."""
-    own = obs.copy()
-    finish_rows(own, poly)
-    check_rows(dim, own, poly, "rows")
-    lo_ok = obs[:, 9:11] <= own[:, 9:11] + 1e-9 * (1.0 + np.abs(own[:, 9:11]))
-    hi_ok = obs[:, 11:13] >= own[:, 11:13] - 1e-9 * (1.0 + np.abs(own[:, 11:13]))
-    bad = ~(np.all(lo_ok, axis=1) & np.all(hi_ok, axis=1))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"rows[{i}]: its bounding-box columns {obs[i, 9:13].tolist()} do not hold the obstacle "
-                         f"({own[i, 9:13].tolist()}); pass boxes=None to have them filled")
-
-
 def pack_shapes(dim: int, shapes: Sequence) -> tuple[np.ndarray, np.ndarray]:
     """Packed rows (N, 13) and polygon table (P, 8, 5) of primitives of dimension ``dim``."""
     _check_dim(dim)
@@ -263,11 +247,9 @@ class World:
         obs = _real_table(obs, "obs", (C.OBS_COLS,)).reshape(-1, C.OBS_COLS)
         poly = empty_poly() if poly is None else _real_table(poly, "poly", (MAX_POLYGON_VERTICES, 5)).reshape(
             -1, MAX_POLYGON_VERTICES, 5)
+        check_rows(dim, obs, poly, "rows", given_boxes=bool(boxes))
         if not boxes:
-            finish_rows(obs, poly)
-            check_rows(dim, obs, poly, "rows")
-        else:
-            _check_given_boxes(dim, obs, poly)
+            C.fill_boxes(obs, poly)  # (the rows are valid: the compiled fill reads only what they name)
         out._init(dim, obs, poly, ground, region, cell_size, None)
         return out
 

@@ -160,7 +160,7 @@ def test_world_index_is_checked(index, match):
     (lambda: World.from_rows(2, np.zeros((2, 5))), r"obs must be a real array of rows \(13,\)"),
     (lambda: World.from_rows(2, [["a"] * 13]), r"obs must be a real array"),
     (lambda: World.from_rows(2, np.zeros((1, 13))), r"rows\[0\]: kind 0\.0 is not a 2D obstacle"),
-    (lambda: World.from_rows(3, np.full((1, 13), 5.0)), r"rows\[0\]: unknown obstacle kind 5\.0"),
+    (lambda: World.from_rows(3, np.full((1, 13), 5.0)), r"rows\[0\]: kind 5\.0 is not a 3D obstacle; a 3D world holds Sphere \(0\)"),
 ])
 def test_world_construction_refuses_bad_arguments_by_name(make, match):
     with pytest.raises(ValueError, match=match):
@@ -183,7 +183,7 @@ def test_packed_rows_are_checked_like_primitives():
     # a polygon row must point at real vertices before the compiled fill reads them
     obs2, poly2 = pack_shapes(2, [W2.shapes[0]])
     obs2[0, 0] = 12.0  # POLYGON, index 0 into an empty table
-    with pytest.raises(ValueError, match=r"rows\[0\] \(Polygon\): polygon index 5\.0 must be an integer in \[0, -1\]"):
+    with pytest.raises(ValueError, match=r"rows\[0\] \(Polygon\): polygon index 5\.0 must be an integer in \[0, P - 1\] \(P = 0 polygons"):
         World.from_rows(2, obs2, poly2)
 
 

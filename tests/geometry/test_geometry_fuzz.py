@@ -138,6 +138,7 @@ def test_packed_rows(dim, data):
     boxes = data.draw(st.sampled_from([None, True]))
     world, err = _call(lambda: World.from_rows(dim, obs, poly, ground=dim == 3, boxes=boxes))
     if err is not None:
+        assert "rows[" in str(err) or "poly" in str(err), str(err)  # names the row (the slow path found it)
         return
     pts = np.array([[0.5, 0.5, 3.0][:dim], [20.0, -3.0, 1.0][:dim]])
     c = world.clearance(pts)

@@ -143,7 +143,7 @@ def test_sigkill_of_the_bench_ends_its_workers(tmp_path):
 @needs_proc
 def test_the_watchdog_alone_ends_an_orphaned_worker(tmp_path):
     """Without PR_SET_PDEATHSIG (other systems): the parent-watching thread ends the worker."""
-    code = textwrap.dedent(f"""
+    code = textwrap.dedent("""
         import multiprocessing as mp, os, sys, time
         from radar_avoid_gym import workers
         def work(parent):

@@ -47,7 +47,7 @@ ENV_VALUES = st.one_of(JUNK, st.sampled_from(["'empty'", "'forest'", "[0,0]", "[
 
 def mostly(good, junk=JUNK, level: int = 3):
     """A value from ``good``, or ``level`` times in ten junk (low levels: most cases get past the parser)."""
-    return st.integers(0, 9).flatmap(lambda i: junk if i < level else good)
+    return st.sampled_from([False] * (10 - level) + [True] * level).flatmap(lambda j: junk if j else good)
 
 
 def key_value(keys, values):
@@ -134,14 +134,21 @@ def conf_paths(files):
 # ----------------------------------------------------------------------------------- train
 def train_argv(data, files, out: str) -> list[str]:
     level = data.draw(st.sampled_from([0, 0, 1, 3]), label="junk level")
+    given = st.sampled_from([True] * 9 + [False])
     base: list[str] = []
-    if data.draw(st.integers(0, 9)) > 0:
+    if data.draw(given):
         base += ["--algo", data.draw(mostly(st.sampled_from(train.ALGOS), level=level))]
-    if data.draw(st.integers(0, 9)) > 0:
+    if data.draw(given):
         base += ["--env", data.draw(mostly(st.sampled_from(["RadarAvoid2D-v0", "RadarAvoid3D-v0"]), level=level))]
-    if data.draw(st.integers(0, 9)) > 0:
+    if data.draw(given):
         base += ["--out", data.draw(mostly(st.just(out), level=level))]
-    return base + option_argv(data, train.build_parser(), train_values(files, level), 4)
+    values = train_values(files, level)
+    deep = []  # the checks past the parser: hyperparameters, env kwargs, the hyperparameter file
+    for flag, dest, n in (("--hyperparams", "hyperparams", 3), ("--env-kwargs", "env_kwargs", 2),
+                          ("--conf-file", "conf_file", 1)):
+        if data.draw(st.booleans(), label=f"with {flag}"):
+            deep += [flag, *data.draw(st.lists(values[dest], min_size=1, max_size=n))]
+    return base + option_argv(data, train.build_parser(), values, 3) + deep
 
 
 def train_values(files, level: int) -> dict:

@@ -284,7 +284,7 @@ def evil_module(tmp_path, monkeypatch) -> tuple[str, Path]:
 
 def test_control_gym_make_imports_the_module_of_a_foreign_id(evil_module):
     name, marker = evil_module
-    with pytest.raises(Exception):
+    with pytest.raises(gym.error.NameNotFound):  # after importing the module
         gym.make(f"{name}:Foo2D-v0")
     assert marker.exists()  # what a foreign env id in a record would do
 

@@ -19,7 +19,6 @@ pytest.importorskip("stable_baselines3")
 from radar_avoid_gym.training import checkpoints as ckp  # noqa: E402
 from radar_avoid_gym.training import hyperparams_parser as hpp  # noqa: E402
 from radar_avoid_gym.training import sweep, train  # noqa: E402
-from radar_avoid_gym.training.checkpoints import ResumeError  # noqa: E402
 from radar_avoid_gym.training.curriculum import Curriculum  # noqa: E402
 
 ENV = "RadarAvoid2D-v0"
@@ -184,6 +183,8 @@ def test_train_bounds_sizes_before_writing(tmp_path, monkeypatch, kw, needle):
     ("policy_kwargs:dict(net_arch=[100000000])", "hyperparameter 'policy_kwargs.net_arch' must be an integer in [1, 4096]"),
     ("policy_kwargs:dict(net_arch=[8,8,8,8,8,8,8,8,8,8,8,8,8,8,8,8,8])", "a list of at most 16 layer sizes"),
     ("policy_kwargs:dict(net_arch=dict(pi=[64],vf=[0]))", "hyperparameter 'policy_kwargs.net_arch.vf' must be"),
+    ("policy_kwargs:dict(net_arch=[4096]*16)", "'[4096] * 16' is not allowed"),
+    ("policy_kwargs:dict(net_arch=[4096,4096,4096,4096,4096])", "hold 67,108,864 weights between them; at most 50,331,648"),
     ("policy_kwargs:dict(nope=1)", "hyperparameter 'policy_kwargs': unknown key(s) 'nope'"),
     ("normalize:{'norm_obs':True,'clip_obs':-1}", "hyperparameter 'normalize.clip_obs' must be a finite number > 0"),
     ("n_envs:1000000", "hyperparameter 'n_envs' must be an integer in [1, 4096]"),
@@ -199,6 +200,18 @@ def test_hyperparameters_are_checked_by_key_in_one_line(tmp_path, capsys, item, 
     line = one_line_error(capsys, train.main, [*CLI, item, "--out", str(tmp_path / "run"), "--timesteps", "64"])
     assert needle in line
     assert not (tmp_path / "run").exists()
+
+
+def test_make_vec_bounds_its_sizes_before_building_an_env(monkeypatch):
+    from radar_avoid_gym.training import envs
+
+    monkeypatch.setattr(envs, "env_info", lambda *a, **k: pytest.fail("an env was built"))
+    for kw, needle in (({"n_envs": 10**6}, r"n_envs must be an integer in \[1, 4096\], got 1000000"),
+                       ({"n_envs": 0}, r"n_envs must be an integer in \[1, 4096\], got 0"),
+                       ({"n_envs": 2, "frame_stack": -1}, r"frame_stack must be an integer in \[0, 64\], got -1")):
+        n = kw.pop("n_envs")
+        with pytest.raises(ValueError, match=needle):
+            envs.make_vec(ENV, n, 0, TINY_2D, **kw)
 
 
 def test_hyperparameter_ranges_accept_the_shipped_files():
