@@ -91,6 +91,10 @@ class RadarNoise:
         return self.range_std > 0 or self.miss_prob > 0 or self.false_alarm_prob > 0
 
 
+#: the most angular bins of the radar (``radar_bins``)
+MAX_RADAR_BINS = 64
+
+
 @dataclass(frozen=True)
 class RadarConfig:
     """The crude radar: one cone along the velocity, split into ``bins`` angular bins."""
@@ -104,7 +108,7 @@ class RadarConfig:
     def __post_init__(self) -> None:
         check_range("radar_range", self.range, 0.0, 200.0, lo_open=True, unit="m")
         check_range("radar_fov_deg", self.fov_deg, 0.0, 180.0, lo_open=True, hi_open=True, unit="deg")
-        object.__setattr__(self, "bins", int(check_range("radar_bins", self.bins, 1, 64, integer=True)))
+        object.__setattr__(self, "bins", int(check_range("radar_bins", self.bins, 1, MAX_RADAR_BINS, integer=True)))
         check_range("radar_min_speed", self.min_speed, 0.0, 1.0, lo_open=True, unit="m/s")
         if not isinstance(self.noise, RadarNoise):
             raise ValueError(f"noise must be a RadarNoise, got {type(self.noise).__name__}")

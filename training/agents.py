@@ -39,7 +39,10 @@ from typing import Any, Optional
 
 import numpy as np
 
+from radar_avoid_gym.config import MAX_RADAR_BINS
 from radar_avoid_gym.jsonio import RecordError, expect_bool, expect_dict, expect_int, expect_keys, expect_str, read_json
+
+from .hyperparams_parser import MAX_FRAME_STACK as HP_MAX_FRAME_STACK
 
 
 #: seeds of the evaluation stored in a shipped agent's metadata (training < 1000, EvalCallback
@@ -48,10 +51,8 @@ HELDOUT_SEED_BASE = 1_500_000
 
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
-#: the radar's largest bin count (``RadarConfig``: ``radar_bins`` in [1, 64])
-MAX_BINS = 64
-#: the largest frame stack a run's metadata may ask for
-MAX_FRAME_STACK = 64
+#: the radar's largest bin count (``radar_bins``) and the largest frame stack a run's metadata may ask for
+MAX_BINS, MAX_FRAME_STACK = MAX_RADAR_BINS, HP_MAX_FRAME_STACK
 #: the values of a run's ``backend`` (SB3 on the native or the DummyVecEnv path, RLlib)
 BACKENDS = ("native", "dummy", "rllib")
 MAX_SEED = 2**32 - 1  # what numpy and SB3 seed with

@@ -515,6 +515,7 @@ def train_rllib(
     on_eval: Optional[Callable[[dict], None]] = None,
     verbose: int = 1,
     command: Optional[str] = None,
+    trust_pickle: bool = False,
 ) -> dict:
     """Train RLlib's PPO and save; returns the metadata written to ``out/train_meta.json``.
 
@@ -530,7 +531,12 @@ def train_rllib(
         (or ``resume``) such a folder is refused.
     :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
     :param on_eval: called with each evaluation's record (``timesteps``, ``success_rate``, ...).
+    :param trust_pickle: with ``resume``, restore a folder that is not marked as this user's
+        (:mod:`radar_avoid_gym.provenance`): RLlib's ``restore_from_path`` unpickles its state.
+    :raises UntrustedFolderError: ``resume`` in a folder not marked as this user's, without ``trust_pickle``.
     """
+    from radar_avoid_gym.provenance import mark_own, require_own
+
     from .raysupport import init_ray, require_ray
     from .train import EVAL_SEED_OFFSET, load_extras
 
@@ -555,6 +561,10 @@ def train_rllib(
                 shutil.rmtree(p)
             elif p.exists():
                 p.unlink()
+    if not resume:
+        mark_own(outp)  # a resume unpickles RLlib's state only in a folder this user's radar-avoid made
+    elif last_checkpoint(outp) is not None:
+        require_own(outp, "--resume", trust_pickle)  # (before any build) restore_from_path unpickles
     hp = load_hyperparams(env_id, hyperparams_file)
     hp.update(hyperparams or {})
     extras = load_extras(env_id)
@@ -691,7 +701,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
             a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
             env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,
             n_envs=a.n_envs, num_env_runners=a.num_env_runners, vector=not a.rllib_sync, resume=a.resume,
-            force=getattr(a, "force", False),
+            force=getattr(a, "force", False), trust_pickle=getattr(a, "trust_pickle", False),
             eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
             hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
             ray_address=a.ray or "local", verbose=a.verbose,

@@ -429,8 +429,10 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
                      "eval_reward": rec["mean_reward"]})
 
         resume = rllib_last(out) is not None
+        # trust_pickle: the trial folder lies in the sweep's experiment folder, which sweep() made or
+        # checked as this user's (a trial may restart on another node, under another user's key)
         meta = train_rllib(algo, env_id, out=str(out), resume=resume, force=not resume, verbose=0, on_eval=on_eval,
-                           command=f"sweep trial {ctx.get_trial_id()}", **kw)
+                           command=f"sweep trial {ctx.get_trial_id()}", trust_pickle=True, **kw)
     else:
         from .checkpoints import ResumeError, candidates
         from .train import train
@@ -460,12 +462,19 @@ def experiment_dir(spec: SweepSpec, storage: Optional[str] = None) -> Path:
 
 
 def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Optional[str] = None, resume: bool = False,
-          verbose: int = 1) -> dict:
+          verbose: int = 1, trust_pickle: bool = False) -> dict:
     """Run (or with ``resume``, restore and finish) the sweep; write the table; return ``{"rows", "path", ...}``.
+
+    A new sweep marks its experiment folder as this user's (:mod:`radar_avoid_gym.provenance`);
+    ``resume`` restores only such a folder (Tune's ``Tuner.restore`` unpickles its state), or
+    another one with ``trust_pickle``.
 
     :raises ValueError: ``resume`` without an experiment to restore, or a new sweep into an
         existing experiment folder.
+    :raises UntrustedFolderError: ``resume`` of a folder not marked as this user's, without ``trust_pickle``.
     """
+    from radar_avoid_gym.provenance import mark_own, require_own
+
     from .raysupport import init_ray, require_ray
 
     ray = require_ray("radar-avoid sweep")
@@ -473,6 +482,8 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
     from ray.tune.search.basic_variant import BasicVariantGenerator
 
     exp = experiment_dir(spec, storage)
+    if resume and exp.is_dir():
+        require_own(exp, "sweep --resume", trust_pickle)  # (before Ray starts)
     started = init_ray(ray_address, what="radar-avoid sweep")
     t0 = time.perf_counter()
     try:
@@ -485,6 +496,8 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
         else:
             if (exp / "tuner.pkl").exists() or tune.Tuner.can_restore(str(exp)):
                 raise ValueError(f"{exp} holds a sweep already: --resume to continue it, or another name/--storage")
+            exp.mkdir(parents=True, exist_ok=True)
+            mark_own(exp)
             tuner = tune.Tuner(
                 trainable, param_space=param_space(spec),
                 # max_concurrent on the generator itself: Tune ignores max_concurrent_trials with a given one
@@ -580,6 +593,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local (default: start Ray here), auto (RAY_ADDRESS / this node's cluster) or HOST:PORT")
     p.add_argument("--storage", default=None, help="storage path (default: the file's, else out/sweeps)")
     p.add_argument("--resume", action="store_true", help="restore an interrupted sweep (Tune's Tuner.restore)")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="--resume a sweep folder not made by radar-avoid under this user account (Tune's state is "
+                        "unpickled, which can run code; a warning is issued): only for folders you trust")
     p.add_argument("-q", "--quiet", action="store_true", help="no Tune progress table")
     return p
 
@@ -613,7 +629,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     a, spec = validate_args(list(sys.argv[1:] if argv is None else argv))
     try:
-        res = sweep(spec, a.ray, a.storage, a.resume, verbose=0 if a.quiet else 1)
+        res = sweep(spec, a.ray, a.storage, a.resume, verbose=0 if a.quiet else 1, trust_pickle=a.trust_pickle)
     except RayMissing as e:
         parser.exit(2, f"{parser.prog}: error: {e}\n")
     except (ValueError, ConnectionError, OSError) as e:

@@ -184,11 +184,14 @@ class _SafeEval:
                 self.best_mean_reward = best
                 self.n_calls = calls
 
-            def history(self) -> dict:
-                return {"timesteps": [int(t) for t in self.evaluations_timesteps],
-                        "results": [[float(x) for x in r] for r in self.evaluations_results],
-                        "ep_lengths": [[int(x) for x in r] for r in self.evaluations_length],
-                        "successes": [[bool(x) for x in r] for r in self.evaluations_successes]}
+            def history(self, upto: Optional[int] = None) -> dict:
+                """The evaluations so far; ``upto``: only those at or before that many steps."""
+                n = len(self.evaluations_timesteps) if upto is None else sum(
+                    int(t) <= upto for t in self.evaluations_timesteps)
+                return {"timesteps": [int(t) for t in self.evaluations_timesteps[:n]],
+                        "results": [[float(x) for x in r] for r in self.evaluations_results[:n]],
+                        "ep_lengths": [[int(x) for x in r] for r in self.evaluations_length[:n]],
+                        "successes": [[bool(x) for x in r] for r in self.evaluations_successes[:n]]}
 
             def write_npz(self) -> None:
                 if not self.evaluations_timesteps:
@@ -584,7 +587,9 @@ def train(
         return {"stage": cur.stage, "options": cur.options, "history": cur_cb.history} if cur is not None else None
 
     def checkpoint() -> None:
-        ckp.save_checkpoint(outp, model, vn, {"evaluations": eval_cb.history(),
+        # (after a signal the unfinished rollout's steps are not counted: nor are its evaluations,
+        # which the resumed run does again)
+        ckp.save_checkpoint(outp, model, vn, {"evaluations": eval_cb.history(upto=int(model.num_timesteps)),
                                               "best_mean_reward": float(eval_cb.best_mean_reward),
                                               "curriculum": curriculum_state(),
                                               "field_mix": field_mix_state(mix, env_kwargs.get("field_mix"))})
@@ -758,11 +763,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-env-runners", type=int_in(0, MAX_ENV_RUNNERS), default=None,
                    help="rllib: remote env runners (default 0: sample here)")
     p.add_argument("--rllib-sync", action="store_true", help="rllib: sync vector over single envs, not the native one")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="rllib --resume: restore a run folder not made by radar-avoid under this user account "
+                        "(RLlib's saved state is unpickled, which can run code; a warning is issued): only for folders "
+                        "you trust")
     return p
 
 
 #: options of the rllib backend only (an error with ``--backend sb3``, where they would be ignored)
-RLLIB_OPTIONS = (("--ray", "ray", None), ("--num-env-runners", "num_env_runners", None), ("--rllib-sync", "rllib_sync", False))
+RLLIB_OPTIONS = (("--ray", "ray", None), ("--num-env-runners", "num_env_runners", None), ("--rllib-sync", "rllib_sync", False),
+                 ("--trust-pickle", "trust_pickle", False))
 
 
 def _check_cli(a: argparse.Namespace) -> None:

@@ -281,6 +281,8 @@ class World:
             hi_list.append(obs[:, 11:13].max(axis=0))
         if region is not None:
             try:
+                if _holds_bool(region) or isinstance(region, (str, bytes)) or len(region) != 2:
+                    raise ValueError
                 rlo = np.asarray(region[0], dtype=float)[:2]
                 rhi = np.asarray(region[1], dtype=float)[:2]
             except (TypeError, ValueError, IndexError):

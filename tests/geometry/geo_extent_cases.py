@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field
-from decimal import Decimal
 from typing import Callable, Optional
 
 import numpy as np
@@ -181,7 +180,7 @@ def swept_errors(case: Case, world: World, rng: np.random.Generator, n: int = 8)
     out = []
     for radius in RADII:
         touch = radius + CONTACT_TOLERANCE
-        p0s, p1s, must = [], [], []
+        p0s, p1s = [], []
         for k in range(2 * n):
             if k < n:  # crossing
                 t0 = case.tangents[0]

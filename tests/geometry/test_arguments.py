@@ -153,6 +153,8 @@ def test_world_index_is_checked(index, match):
     (lambda: World(2, [], region=((0.0, 0.0), (-1.0, 1.0))), r"region must be \(lo, hi\) corners with lo <= hi"),
     (lambda: World(2, [], region=((0.0, 0.0), (2e7, 1.0))), r"region corners must lie in \[-1e\+07, 1e\+07\] m"),
     (lambda: World(2, [], region=5), r"region must be \(lo, hi\) corners"),
+    (lambda: World(2, [], region=((0.0, True), (1.0, 1.0))), r"region must be \(lo, hi\) corners"),
+    (lambda: World(2, [], region="ab"), r"region must be \(lo, hi\) corners"),
     (lambda: World.stack([]), r"World.stack needs at least one world"),
     (lambda: World.stack([W2, "w"]), r"World.stack takes Worlds; worlds\[1\] is a str"),
     (lambda: World.stack([W2, W3]), r"one dimension"),
