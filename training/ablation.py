@@ -266,11 +266,11 @@ def train_run(run: Run, outp: Path, fresh: bool = False, log: Any = print) -> di
     A folder left by a killed run continues from its newest checkpoint; ``fresh`` starts over.
     :raises RuntimeError: training failed or was stopped by a signal (the checkpoint stays; a rerun continues).
     """
-    from radar_avoid_gym.atomic import atomic_write_json
+    from radar_avoid_gym.atomic import atomic_write_json, check_no_linked_dirs
 
     from . import train as train_mod
 
-    d = run.dir(outp)
+    d = check_no_linked_dirs(run.dir(outp), outp, "ablation --out")  # (a planted link would take the run elsewhere)
     argv = [*run.args, "--out", str(d)]
     if fresh:
         tries = [["--force"]]
@@ -301,7 +301,7 @@ def train_run(run: Run, outp: Path, fresh: bool = False, log: Any = print) -> di
            "budget": meta["target_timesteps"], "timesteps": meta["timesteps"], "n_envs": meta["n_envs"],
            "train_wall_s": meta["train_wall_s_total"], "sessions": len(meta.get("sessions") or []),
            "backend": meta["backend"], "run_dir": str(d), "torch_threads": _torch_threads()}
-    atomic_write_json(run.record_path(outp), rec, indent=1)
+    atomic_write_json(run.record_path(outp), rec, root=outp, indent=1)
     return rec
 
 
@@ -364,7 +364,7 @@ def markdown(rows: list[dict], cases: list, timesteps: int, seed: int, episodes:
 
 def _write_results(outp: Path, runs: list[Run], records: dict, cells: dict, cases: list, timesteps: int, seed: int,
                    episodes: int, note: str, wall: float) -> dict:
-    from radar_avoid_gym.atomic import atomic_write_set
+    from radar_avoid_gym.atomic import atomic_write_set, json_text
 
     rows = summarize(runs, records, cells)
     total = len(runs) * len(EVAL_MODES)
@@ -376,7 +376,7 @@ def _write_results(outp: Path, runs: list[Run], records: dict, cells: dict, case
            "runs_done": sum(r.name in records for r in runs), "runs_total": len(runs),
            "cells_done": len(cells), "cells_total": total}
     atomic_write_set(outp, {"ablation.md": md.encode(),
-                            "ablation.json": json.dumps(res, indent=2, default=str).encode()})
+                            "ablation.json": json_text(res, indent=2, default=str).encode()})
     return res
 
 
@@ -409,7 +409,7 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
     :param table: variant table (default :data:`VARIANTS`).
     :raises ValueError: bad input, named by its parameter.
     """
-    from radar_avoid_gym.atomic import atomic_write_json, check_writable, remove_stale_temps
+    from radar_avoid_gym.atomic import atomic_write_json, check_writable, real_dir, remove_stale_temps
 
     from .bench import cell_path, load_cell, run_cell
 
@@ -418,6 +418,8 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
     cases, runs = plan(fields, variants, timesteps, episodes, seed, suite_kind, table)
     outp = Path(out)
     for sub in (outp, outp / RUNS_DIR, outp / CELLS_DIR):
+        if sub != outp:  # (--out itself may be a link: the user's choice; nothing below it may be)
+            real_dir(sub, outp, "ablation --out")
         check_writable(sub, "ablation --out")
         remove_stale_temps(sub)  # left by a killed write
     _set_threads(threads)
@@ -459,7 +461,7 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
                 continue
             job = cell_job(r, mode, outp)
             cell = dict(run_cell(job), key=job.key)
-            atomic_write_json(cell_path(outp, job), cell, default=str)  # as the bench stores a finished cell
+            atomic_write_json(cell_path(outp, job), cell, root=outp, default=str)  # as the bench stores a finished cell
             cells[(r.name, mode)] = cell
             evaluated.append(f"{r.name}:{mode}")
             k = sum(bool(x["success"]) for x in cell["rows"])

@@ -283,8 +283,9 @@ def _check_model_arguments(algo: str, hp: dict, model_kwargs: dict) -> None:
                          f"observations), got {policy!r:.80}")
 
 
-def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack: int) -> None:
-    """Refuse rollout / replay buffers beyond :data:`MAX_ROLLOUT` / :data:`MAX_BUFFER_BYTES` (allocated at once)."""
+def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack: int, total: Optional[int] = None) -> None:
+    """Refuse rollout / replay buffers beyond :data:`MAX_ROLLOUT` / :data:`MAX_BUFFER_BYTES` (allocated at once),
+    and an on-policy ``total`` below one rollout (SB3 would run a whole rollout: several times what was asked)."""
     import inspect
 
     defaults = {n: p.default for n, p in inspect.signature(algo_class(algo).__init__).parameters.items()}
@@ -295,6 +296,10 @@ def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack:
         if not 2 <= rollout <= MAX_ROLLOUT:
             raise ValueError(f"n_steps x n_envs = {n_steps} x {n_envs} = {rollout:,} env steps per rollout; it must "
                              f"be in [2, {MAX_ROLLOUT:,}] (the rollout buffer is allocated at once)")
+        if total is not None and total < rollout:
+            raise ValueError(f"--timesteps {total:,} is less than one rollout, n_steps x n_envs = {n_steps} x {n_envs} "
+                             f"= {rollout:,} env steps, which {algo} always runs whole: give --timesteps >= {rollout:,}, "
+                             "or fewer n_steps (--hyperparams n_steps:N) or --n-envs")
         need = rollout * obs_bytes
     else:
         size = int(hp.get("buffer_size", defaults.get("buffer_size", 1_000_000)))
@@ -377,7 +382,7 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     frame_stack = int(frame_stack or hp.get("frame_stack", 0) or 0)
     model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     _check_model_arguments(algo, hp, model_kwargs)
-    _check_buffers(algo, hp, n_envs, int(info["obs_size"]), frame_stack)
+    _check_buffers(algo, hp, n_envs, int(info["obs_size"]), frame_stack, total)
     cur_cfg = extras.get("curriculum")
     staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
     if curriculum is None:  # on by default, unless the field or an option the stages set was given

@@ -17,8 +17,10 @@ from radar_avoid_gym.training.train import load_hyperparams  # noqa: E402
 BUDGET = 1500
 EPISODES = 2
 FIELD = "forest-tiny"
-# the shipped rows, with fewer EvalCallback episodes during training (the only change, to keep the test short)
-TABLE = {"ppo": abl.VARIANTS["ppo"] + " --eval-episodes 2", "sac-fs4": abl.VARIANTS["sac-fs4"] + " --eval-episodes 2"}
+# the shipped rows, with fewer EvalCallback episodes during training, and PPO with shorter rollouts so
+# that one fits in the budget (n_steps 64 x 16 envs), to keep the test short
+TABLE = {"ppo": abl.VARIANTS["ppo"] + " --eval-episodes 2 --hyperparams n_steps:64",
+         "sac-fs4": abl.VARIANTS["sac-fs4"] + " --eval-episodes 2"}
 
 
 def outcome(rows):
@@ -163,3 +165,29 @@ def test_help_names_every_option_and_every_variant():
             assert action.help and action.help.strip(), action.dest
     for v in abl.VARIANTS:
         assert v in text
+
+
+@pytest.mark.parametrize("linked", [abl.RUNS_DIR, abl.CELLS_DIR])
+def test_a_planted_folder_link_is_refused_before_anything_trains(tmp_path, linked):
+    from radar_avoid_gym.atomic import UnsafePathError
+
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    out.mkdir()
+    elsewhere.mkdir()
+    (out / linked).symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(UnsafePathError, match="link"):
+        run(out)
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_a_planted_run_folder_link_is_refused(tmp_path):
+    from radar_avoid_gym.atomic import UnsafePathError
+
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    (out / abl.RUNS_DIR).mkdir(parents=True)
+    elsewhere.mkdir()
+    _, runs = abl.plan([FIELD], list(TABLE), BUDGET, EPISODES, 0, "tiny", TABLE)
+    runs[0].dir(out).symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(UnsafePathError):
+        abl.train_run(runs[0], out, fresh=False)
+    assert list(elsewhere.iterdir()) == []

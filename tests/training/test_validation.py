@@ -409,6 +409,14 @@ def test_a_budget_ppo_cannot_hit_exactly_is_said_and_recorded_as_run(tmp_path, c
     assert not any("per round" in s for s in said)
 
 
+def test_a_budget_below_one_rollout_is_refused_before_anything_is_built(tmp_path, capsys):
+    # the default n_steps 2048 x n_envs 2: --timesteps 64 would run 4,096 steps
+    argv = [a for a in CLI if a not in ("n_steps:32",)] + ["--out", str(tmp_path / "run"), "--timesteps", "64"]
+    line = one_line_error(capsys, train.main, argv)
+    assert "--timesteps 64 is less than one rollout" in line and ">= " in line
+    assert not (tmp_path / "run").exists()
+
+
 def test_sessions_json_that_is_damaged_never_stops_a_resume(tmp_path):
     out = tmp_path / "run"
     train.train("ppo", ENV, out=str(out), timesteps=64, seed=0, env_kwargs=TINY_2D, log=lambda *a: None, **FAST)
