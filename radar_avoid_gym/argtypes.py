@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Callable
+from typing import Any, Callable
 
 
 def integer(text: str) -> int:
@@ -40,31 +40,24 @@ def non_negative_int(text: str) -> int:
 
 def int_in(lo: int, hi: int) -> Callable[[str], int]:
     """An argparse type: an integer in ``[lo, hi]`` (a one-line error naming the range otherwise)."""
-    what = f"an integer in [{lo}, {count_text(hi)}]"
-
-    def check(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r:.80}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r:.80}")
-        return v
-
-    check.__name__ = what
-    return check
+    return _bounded(int, f"an integer in [{lo}, {count_text(hi)}]", lambda v: lo <= v <= hi)
 
 
 def float_in(lo: float, hi: float, lo_open: bool = False) -> Callable[[str], float]:
     """An argparse type: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``); never NaN or inf."""
-    what = f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    return _bounded(float, f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]",
+                    lambda v: math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi)
 
-    def check(text: str) -> float:
+
+def _bounded(convert: Callable[[str], Any], what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:
+    """An argparse type: ``convert(text)`` if it converts and ``ok`` holds, else a one-line error saying ``what``."""
+
+    def check(text: str) -> Any:
         try:
-            v = float(text)
+            v = convert(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r:.80}") from None
-        if not (math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi):
+        if not ok(v):
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r:.80}")
         return v
 

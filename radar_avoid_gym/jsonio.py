@@ -94,9 +94,15 @@ def expect_list(value: Any, what: str, key: Any = None, max_len: Optional[int] =
     return value
 
 
-def expect_keys(record: dict, what: str, allowed: Iterable[str]) -> dict:
-    """``record`` if it has no key outside ``allowed``; else :class:`RecordError` naming the unknown keys."""
-    allowed = set(allowed)
+def expect_keys(record: dict, what: str, allowed: Iterable[str], required: Iterable[str] = (),
+                note: str = "") -> dict:
+    """``record`` if it has every key of ``required`` and none outside ``allowed`` (``required`` counts as
+    allowed); else :class:`RecordError` naming the missing keys (then ``note``), or the unknown ones."""
+    required = list(required)
+    missing = [k for k in required if k not in record]
+    if missing:
+        raise RecordError(f"{what} lacks {', '.join(map(str, missing))}{note}")
+    allowed = set(allowed) | set(required)
     unknown = sorted(str(k) for k in record if k not in allowed)
     if unknown:
         raise RecordError(f"{what} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: "

@@ -446,14 +446,11 @@ def row_columns() -> dict[str, str]:
 
 def _check_row(row: Any, what: str, columns: dict[str, str]) -> dict:
     """One episode row of a cell, checked column by column (null -> NaN where allowed)."""
-    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+    from radar_avoid_gym.jsonio import (expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                         expect_str)
 
     expect_dict(row, what)
-    missing = [k for k in columns if k not in row]
-    if missing:
-        raise RecordError(f"{what} lacks {', '.join(missing)}")
-    expect_keys(row, what, columns)
+    expect_keys(row, what, (), required=columns)
     out: dict[str, Any] = {}
     for k, t in columns.items():
         v = row[k]
@@ -491,10 +488,7 @@ def read_cell(path: Path, job: CellJob) -> dict:
     if Path(path).is_symlink():
         raise RecordError(f"{what} is a symbolic link (not followed)")
     data = read_json(path, what, expect=dict)
-    missing = [k for k in CELL_KEYS if k not in data]
-    if missing:
-        raise RecordError(f"{what} lacks {', '.join(missing)}")
-    expect_keys(data, what, CELL_KEYS)
+    expect_keys(data, what, (), required=CELL_KEYS)
     key = json.loads(json_text(job.key, default=str))
     if data["key"] != key:
         raise RecordError(f"{what} holds another cell (its 'key' is not that of {job.policy} on {job.case.label})")
@@ -555,14 +549,11 @@ RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "ce
 
 
 def _check_record(rec: Any, what: str, columns: dict[str, str]) -> dict:
-    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+    from radar_avoid_gym.jsonio import (expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                         expect_str)
 
     expect_dict(rec, what)
-    missing = [k for k in columns if k not in rec]
-    if missing:
-        raise RecordError(f"{what} lacks {', '.join(missing)}")
-    expect_keys(rec, what, columns)
+    expect_keys(rec, what, (), required=columns)
     out: dict[str, Any] = {}
     for k, t in columns.items():
         v = rec[k]
@@ -601,10 +592,7 @@ def read_results(path: Any) -> dict:
         p = p / "bench.json"
     what = f"bench result set {p}"
     data = read_json(p, what, expect=dict)
-    missing = [k for k in RESULT_KEYS if k not in data]
-    if missing:
-        raise RecordError(f"{what} lacks {', '.join(missing)}")
-    expect_keys(data, what, RESULT_KEYS)
+    expect_keys(data, what, (), required=RESULT_KEYS)
     summary = [_check_record(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
                for i, r in enumerate(expect_list(data["summary"], what, "summary"))]
     for i, s in enumerate(summary):

@@ -130,10 +130,8 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
     :raises RecordError: naming the record, the field and what is allowed.
     """
     expect_dict(rec, what)
-    missing = [k for k in RECORD_KEYS if k not in rec]
-    if missing:
-        raise RecordError(f"{what} lacks {', '.join(missing)} (it is not a complete checkpoint record)")
-    expect_keys(rec, what, RECORD_KEYS + OPTIONAL_RECORD_KEYS)
+    expect_keys(rec, what, OPTIONAL_RECORD_KEYS, required=RECORD_KEYS,
+                note=" (it is not a complete checkpoint record)")
     if rec["format"] != RECORD_FORMAT:
         raise RecordError(f"{what}: 'format' must be {RECORD_FORMAT!r}, got {rec['format']!r:.80}")
     expect_int(rec["steps"], what, "steps", steps, steps)
@@ -165,10 +163,7 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
 def _check_evaluations(ev: Any, steps: int, what: str) -> None:
     w = f"{what}: evaluations"
     expect_dict(ev, w)
-    missing = [k for k in EVAL_KEYS if k not in ev]
-    if missing:
-        raise RecordError(f"{w} lacks {', '.join(missing)}")
-    expect_keys(ev, w, EVAL_KEYS)
+    expect_keys(ev, w, (), required=EVAL_KEYS)
     ts = expect_list(ev["timesteps"], w, "timesteps", MAX_HISTORY)
     last = 0
     for t in ts:
@@ -195,10 +190,7 @@ def _check_curriculum(cur: Any, steps: int, what: str, shape: Optional[RunShape]
     expect_dict(cur, w)
     if shape is not None and stages is None:
         raise RecordError(f"{w} is set, but this run has no curriculum")
-    expect_keys(cur, w, ("stage", "options", "history"))
-    for k in ("stage", "options", "history"):
-        if k not in cur:
-            raise RecordError(f"{w} lacks {k!r}")
+    expect_keys(cur, w, (), required=("stage", "options", "history"))
     hi = len(stages) - 1 if stages is not None else None
     expect_int(cur["stage"], w, "stage", 0, hi)
     expect_dict(cur["options"], w, "options")  # informative: a resumed run takes the options of its stage
@@ -223,10 +215,7 @@ def _check_field_mix(mix: Any, what: str, shape: Optional[RunShape]) -> None:
     if shape is not None and want is None:
         raise RecordError(f"{w} is set, but this run has no field mix")
     keys = ("name", "stage", "episodes", "threshold", "window", "history")
-    expect_keys(mix, w, keys)
-    for k in keys:
-        if k not in mix:
-            raise RecordError(f"{w} lacks {k!r}")
+    expect_keys(mix, w, (), required=keys)
     expect_str(mix["name"], w, "name", allowed=[want[0]] if want is not None else None, max_len=200)
     hi = want[1] - 1 if want is not None else None
     expect_int(mix["stage"], w, "stage", 0, hi)

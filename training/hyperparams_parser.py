@@ -401,14 +401,19 @@ POLICY_KWARGS: dict[str, Callable[[Any, str], Any]] = {
 }
 
 
+def _checked_kwargs(v: dict, key: str, checks: dict[str, Callable[[Any, str], Any]]) -> dict:
+    """Each entry of the dict ``v`` through its check in ``checks``; an unknown key is a ``ValueError``."""
+    bad = sorted(set(v) - set(checks))
+    if bad:
+        raise ValueError(f"hyperparameter {key!r}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
+                         f"{', '.join(checks)}")
+    return {k: checks[k](x, f"{key}.{k}") for k, x in v.items()}
+
+
 def _policy_kwargs(v: Any, key: str) -> dict:
     if not isinstance(v, dict):
         raise _err(key, "a dict of policy arguments, e.g. dict(net_arch=[64, 64])", v)
-    bad = sorted(set(v) - set(POLICY_KWARGS))
-    if bad:
-        raise ValueError(f"hyperparameter {key!r}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
-                         f"{', '.join(POLICY_KWARGS)}")
-    return {k: POLICY_KWARGS[k](x, f"{key}.{k}") for k, x in v.items()}
+    return _checked_kwargs(v, key, POLICY_KWARGS)
 
 
 NORMALIZE_KWARGS: dict[str, Callable[[Any, str], Any]] = {
@@ -423,11 +428,7 @@ def _normalize(v: Any, key: str) -> Any:
         return v
     if not isinstance(v, dict):
         raise _err(key, "true, false or a dict of VecNormalize arguments (norm_obs, norm_reward, ...)", v)
-    bad = sorted(set(v) - set(NORMALIZE_KWARGS))
-    if bad:
-        raise ValueError(f"hyperparameter {key!r}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
-                         f"{', '.join(NORMALIZE_KWARGS)}")
-    return {k: NORMALIZE_KWARGS[k](x, f"{key}.{k}") for k, x in v.items()}
+    return _checked_kwargs(v, key, NORMALIZE_KWARGS)
 
 
 def _env_wrapper(v: Any, key: str) -> Any:
