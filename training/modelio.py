@@ -384,10 +384,7 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
 
     expect_dict(rec, what)
     keys = ("format", "algo", "policy", "observation_space", "action_space", "policy_kwargs", "counters")
-    expect_keys(rec, what, keys)
-    for k in keys:
-        if k not in rec:
-            raise RecordError(f"{what} has no {k!r} (a model record needs {', '.join(keys)})")
+    expect_keys(rec, what, (), required=keys, note=f" (a model record needs {', '.join(keys)})")
     expect_str(rec["format"], what, "format", allowed=(MODEL_FORMAT,))
     a = expect_str(rec["algo"], what, "algo", allowed=tuple(ALGO_POLICIES))
     if algo is not None and a != algo:
@@ -402,10 +399,7 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
         raise RecordError(f"{what}: 'action_space' bounds must be finite")
     kwr = expect_dict(rec["policy_kwargs"], what, "policy_kwargs")
     need = POLICY_KWARGS[a]
-    expect_keys(kwr, f"{what}: 'policy_kwargs'", need)
-    missing = [k for k in need if k not in kwr]
-    if missing:
-        raise RecordError(f"{what}: 'policy_kwargs' has no {', '.join(map(repr, missing))}")
+    expect_keys(kwr, f"{what}: 'policy_kwargs'", (), required=need)
     pk = "policy_kwargs"
     kw: dict[str, Any] = {}
     kw["net_arch"], lists = _arch_lists(kwr["net_arch"], what, a)
@@ -437,12 +431,8 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
     if n > MAX_PARAMS:
         raise RecordError(f"{what}: 'policy_kwargs' describe about {n:,} parameters; at most {MAX_PARAMS:,} are allowed")
     cr = expect_dict(rec["counters"], what, "counters")
-    expect_keys(cr, f"{what}: 'counters'", _COUNTERS)
-    counters = {}
-    for k in _COUNTERS:
-        if k not in cr:
-            raise RecordError(f"{what}: 'counters' has no {k!r}")
-        counters[k] = expect_int(cr[k], what, f"counters: {k!r}", 0, MAX_COUNTER)
+    expect_keys(cr, f"{what}: 'counters'", (), required=_COUNTERS)
+    counters = {k: expect_int(cr[k], what, f"counters: {k!r}", 0, MAX_COUNTER) for k in _COUNTERS}
     cls = _algo_class(a).policy_aliases[alias]
     return ModelSpec(a, alias, cls, obs, act, kw, counters, rec)
 
