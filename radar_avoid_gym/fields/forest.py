@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.compiled import CIRCLE, CYLINDER, OBS_COLS
+from radar_avoid_gym.geometry.compiled import OBS_COLS
+from radar_avoid_gym.geometry.kinds import CIRCLE, CYLINDER
 
 from .base import (
     CLEARANCE_MARGIN,

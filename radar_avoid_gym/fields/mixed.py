@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.compiled import BOX, CAPSULE, CYLINDER, OBS_COLS, SPHERE
+from radar_avoid_gym.geometry.compiled import OBS_COLS
+from radar_avoid_gym.geometry.kinds import BOX, CAPSULE, CYLINDER, SPHERE
 
 from .base import (
     CLEARANCE_MARGIN,

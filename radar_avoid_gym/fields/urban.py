@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.compiled import BOX, OBS_COLS, POLYGON
+from radar_avoid_gym.geometry.compiled import OBS_COLS
+from radar_avoid_gym.geometry.kinds import BOX, POLYGON
 from radar_avoid_gym.geometry.primitives import MAX_POLYGON_VERTICES
 
 from .base import (

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.compiled import BOX, OBS_COLS
+from radar_avoid_gym.geometry.compiled import OBS_COLS
+from radar_avoid_gym.geometry.kinds import BOX
 
 from .base import (
     CLEARANCE_MARGIN,

@@ -29,15 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
-# 2D kinds
-CIRCLE = 10
-SEGMENT = 11
-POLYGON = 12
-# 3D kinds (the codes of the exact cone module)
-SPHERE = 0
-CAPSULE = 1
-CYLINDER = 2
-BOX = 3
+from .kinds import BOX, CAPSULE, CIRCLE, CYLINDER, POLYGON, SEGMENT, SPHERE  # noqa: F401 (re-exported)
+
 
 OBS_COLS = 13
 SLOT_COLS = 9

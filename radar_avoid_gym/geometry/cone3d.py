@@ -84,6 +84,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .kinds import BOX, CAPSULE, CYLINDER, SPHERE
+
 __all__ = [
     "SPHERE",
     "CAPSULE",
@@ -98,10 +100,6 @@ __all__ = [
     "bin_projection",
 ]
 
-SPHERE = 0
-CAPSULE = 1
-CYLINDER = 2
-BOX = 3
 #: Length of an obstacle's parameter row.
 PARAM_LEN = 8
 #: Stated error bound (m): a reported range r satisfies d - RANGE_TOL <= r <= d.

@@ -53,6 +53,7 @@ from typing import Optional
 import numpy as np
 
 from . import compiled as C
+from . import kinds as K
 from .rowcheck import first_bad_row
 
 #: Most grid cells per axis of one field.
@@ -67,7 +68,7 @@ MAX_GRID_SIDE = 512
 MAX_EXTENT = 1e7
 
 OBS_COLS = C.OBS_COLS
-KINDS = (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX, C.CIRCLE, C.SEGMENT, C.POLYGON)
+KINDS = K.KINDS
 SLOT_COLS = C.SLOT_COLS
 
 
@@ -107,7 +108,7 @@ def finish_rows(obs: np.ndarray, poly: np.ndarray, what: str = "rows") -> None:
 
 
 def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
-    rows = np.flatnonzero(obs[:, 0] == C.POLYGON)
+    rows = np.flatnonzero(obs[:, 0] == K.POLYGON)
     if len(rows) == 0:
         return
     if poly.ndim != 3 or poly.shape[1:] != (8, 5):
@@ -126,18 +127,18 @@ def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
 #: coordinate (|v| <= MAX_EXTENT), "s" a size (0 <= v <= MAX_EXTENT), "p" a positive size
 #: (0 < v <= MAX_EXTENT, as the primitive requires), "u" a cosine / sine.
 _PARAMS = {
-    C.CIRCLE: ("Circle", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"))),
-    C.SEGMENT: ("Segment", (("a[0]", "c"), ("a[1]", "c"), ("b[0]", "c"), ("b[1]", "c"), ("radius", "s"))),
-    C.POLYGON: ("Polygon", ()),
-    C.SPHERE: ("Sphere", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("radius", "s"))),
-    C.CAPSULE: ("Capsule", (("a[0]", "c"), ("a[1]", "c"), ("a[2]", "c"), ("b[0]", "c"), ("b[1]", "c"),
+    K.CIRCLE: ("Circle", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"))),
+    K.SEGMENT: ("Segment", (("a[0]", "c"), ("a[1]", "c"), ("b[0]", "c"), ("b[1]", "c"), ("radius", "s"))),
+    K.POLYGON: ("Polygon", ()),
+    K.SPHERE: ("Sphere", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("radius", "s"))),
+    K.CAPSULE: ("Capsule", (("a[0]", "c"), ("a[1]", "c"), ("a[2]", "c"), ("b[0]", "c"), ("b[1]", "c"),
                             ("b[2]", "c"), ("radius", "s"))),
-    C.CYLINDER: ("Cylinder", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"), ("z_min", "c"),
+    K.CYLINDER: ("Cylinder", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"), ("z_min", "c"),
                               ("z_max", "c"))),
-    C.BOX: ("Box", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("half_extents[0]", "p"),
+    K.BOX: ("Box", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("half_extents[0]", "p"),
                     ("half_extents[1]", "p"), ("half_extents[2]", "p"), ("cos(yaw)", "u"), ("sin(yaw)", "u"))),
 }
-_KINDS_OF_DIM = {2: (C.CIRCLE, C.SEGMENT, C.POLYGON), 3: (C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX)}
+_KINDS_OF_DIM = {2: K.KINDS_2D, 3: K.KINDS_3D}
 
 
 def extent_interval() -> str:
@@ -150,14 +151,14 @@ def _z_extent(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     k = obs[:, 0]
     zlo = np.zeros(len(obs))
     zhi = np.zeros(len(obs))
-    m = k == C.SPHERE
+    m = k == K.SPHERE
     zlo[m], zhi[m] = obs[m, 3] - obs[m, 4], obs[m, 3] + obs[m, 4]
-    m = k == C.CAPSULE
+    m = k == K.CAPSULE
     zlo[m] = np.minimum(obs[m, 3], obs[m, 6]) - obs[m, 7]
     zhi[m] = np.maximum(obs[m, 3], obs[m, 6]) + obs[m, 7]
-    m = k == C.CYLINDER
+    m = k == K.CYLINDER
     zlo[m], zhi[m] = obs[m, 4], obs[m, 5]
-    m = k == C.BOX
+    m = k == K.BOX
     zlo[m], zhi[m] = obs[m, 3] - obs[m, 6], obs[m, 3] + obs[m, 6]
     return zlo, zhi
 
@@ -192,13 +193,13 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
         names = ", ".join(f"{_PARAMS[k][0]} ({k})" for k in _KINDS_OF_DIM[dim])
         raise ValueError(f"{what}[{i}]: kind {float(kinds[i])!r} is not a {dim}D obstacle; a {dim}D world holds "
                          f"{names}")
-    is_poly = kinds == C.POLYGON
+    is_poly = kinds == K.POLYGON
     if is_poly.any():
         _check_polygon_rows(obs, poly, np.flatnonzero(is_poly), what, interval)
     C.fill_boxes(obs, poly)  # the obstacles' own boxes (the copy's)
     for code, (kind_name, params) in _PARAMS.items():
         rows = np.flatnonzero(kinds == code)
-        if len(rows) == 0 or code == C.POLYGON:
+        if len(rows) == 0 or code == K.POLYGON:
             continue
         vals = obs[rows, 1:1 + len(params)]
         for j, (pname, role) in enumerate(params):
@@ -215,13 +216,13 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
                 raise ValueError(f"{what}[{int(rows[k])}] ({kind_name}): {pname} = {float(v[k])!r} {rule}")
-        if code == C.CYLINDER:
+        if code == K.CYLINDER:
             bad = ~(vals[:, 3] < vals[:, 4])
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
                 raise ValueError(f"{what}[{int(rows[k])}] (Cylinder): z_min {float(vals[k, 3])!r} must be < "
                                  f"z_max {float(vals[k, 4])!r}")
-        if code == C.BOX:
+        if code == K.BOX:
             bad = ~(np.abs(vals[:, 6] ** 2 + vals[:, 7] ** 2 - 1.0) <= 1e-9)
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
@@ -410,7 +411,7 @@ class SlotTable:
             if len(poly):
                 self.poly[pb:pb + len(poly)] = poly
                 rows = self.obs[ob:ob + len(obs)]
-                m = rows[:, 0] == C.POLYGON
+                m = rows[:, 0] == K.POLYGON
                 rows[m, 1] += pb
             self.cells[cb:cb + len(cells)] = cells
             self.items[ib:ib + len(items)] = items

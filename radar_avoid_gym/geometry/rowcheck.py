@@ -24,7 +24,7 @@ import math
 
 from numba import njit
 
-from . import compiled as C
+from . import kinds as K
 
 #: Relative tolerance of the derived quantities (normals, offsets, boxes, unit pairs).
 TOL = 1e-9
@@ -77,16 +77,16 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
         zlo = zhi = 0.0
         used = 8
         ok = False
-        if dim == 2 and k == C.CIRCLE:
+        if dim == 2 and k == K.CIRCLE:
             used = 3
             ok = _c(p[0], m) and _c(p[1], m) and _s(p[2], m)
             xlo, ylo, xhi, yhi = p[0] - p[2], p[1] - p[2], p[0] + p[2], p[1] + p[2]
-        elif dim == 2 and k == C.SEGMENT:
+        elif dim == 2 and k == K.SEGMENT:
             used = 5
             ok = _c(p[0], m) and _c(p[1], m) and _c(p[2], m) and _c(p[3], m) and _s(p[4], m)
             xlo, xhi = min(p[0], p[2]) - p[4], max(p[0], p[2]) + p[4]
             ylo, yhi = min(p[1], p[3]) - p[4], max(p[1], p[3]) + p[4]
-        elif dim == 2 and k == C.POLYGON:
+        elif dim == 2 and k == K.POLYGON:
             used = 2
             idx, cnt = p[0], p[1]
             ok = (idx >= 0.0 and idx < npoly and idx == math.floor(idx) and cnt >= 3.0 and cnt <= poly.shape[1]
@@ -98,24 +98,24 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
                 for j in range(poly.shape[1]):
                     xlo, xhi = min(xlo, poly[q, j, 0]), max(xhi, poly[q, j, 0])
                     ylo, yhi = min(ylo, poly[q, j, 1]), max(yhi, poly[q, j, 1])
-        elif dim == 3 and k == C.SPHERE:
+        elif dim == 3 and k == K.SPHERE:
             used = 4
             ok = _c(p[0], m) and _c(p[1], m) and _c(p[2], m) and _s(p[3], m)
             xlo, ylo, xhi, yhi = p[0] - p[3], p[1] - p[3], p[0] + p[3], p[1] + p[3]
             zlo, zhi = p[2] - p[3], p[2] + p[3]
-        elif dim == 3 and k == C.CAPSULE:
+        elif dim == 3 and k == K.CAPSULE:
             used = 7
             ok = (_c(p[0], m) and _c(p[1], m) and _c(p[2], m) and _c(p[3], m) and _c(p[4], m) and _c(p[5], m)
                   and _s(p[6], m))
             xlo, xhi = min(p[0], p[3]) - p[6], max(p[0], p[3]) + p[6]
             ylo, yhi = min(p[1], p[4]) - p[6], max(p[1], p[4]) + p[6]
             zlo, zhi = min(p[2], p[5]) - p[6], max(p[2], p[5]) + p[6]
-        elif dim == 3 and k == C.CYLINDER:
+        elif dim == 3 and k == K.CYLINDER:
             used = 5
             ok = _c(p[0], m) and _c(p[1], m) and _s(p[2], m) and _c(p[3], m) and _c(p[4], m) and p[3] < p[4]
             xlo, ylo, xhi, yhi = p[0] - p[2], p[1] - p[2], p[0] + p[2], p[1] + p[2]
             zlo, zhi = p[3], p[4]
-        elif dim == 3 and k == C.BOX:
+        elif dim == 3 and k == K.BOX:
             ok = (_c(p[0], m) and _c(p[1], m) and _c(p[2], m) and p[3] > 0.0 and p[4] > 0.0 and p[5] > 0.0
                   and p[3] <= m and p[4] <= m and p[5] <= m and abs(p[6] * p[6] + p[7] * p[7] - 1.0) <= TOL)
             c, sn = abs(p[6]), abs(p[7])

@@ -42,6 +42,7 @@ import numpy as np
 import math
 
 from . import compiled as C
+from . import kinds as K
 from . import packed as _packed
 from .packed import PackedWorld, build_grid, check_rows, empty_poly, extent_interval, finish_rows
 from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
@@ -102,26 +103,26 @@ def pack_shapes(dim: int, shapes: Sequence) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"shapes[{i}] is a {type(s).__name__}; a {dim}D world accepts {names}")
         row = obs[i]
         if isinstance(s, Circle):
-            row[0] = C.CIRCLE
+            row[0] = K.CIRCLE
             row[1:4] = (*s.center, s.radius)
         elif isinstance(s, Segment):
-            row[0] = C.SEGMENT
+            row[0] = K.SEGMENT
             row[1:6] = (*s.a, *s.b, s.radius)
         elif isinstance(s, Polygon):
-            row[0] = C.POLYGON
+            row[0] = K.POLYGON
             row[1:3] = (len(polys), len(s.vertices))
             polys.append(s.vertices)
         elif isinstance(s, Sphere):
-            row[0] = C.SPHERE
+            row[0] = K.SPHERE
             row[1:5] = (*s.center, s.radius)
         elif isinstance(s, Capsule):
-            row[0] = C.CAPSULE
+            row[0] = K.CAPSULE
             row[1:8] = (*s.a, *s.b, s.radius)
         elif isinstance(s, Cylinder):
-            row[0] = C.CYLINDER
+            row[0] = K.CYLINDER
             row[1:6] = (*s.center, s.radius, s.z_min, s.z_max)
         else:
-            row[0] = C.BOX
+            row[0] = K.BOX
             row[1:9] = (*s.center, *s.half_extents, np.cos(s.yaw), np.sin(s.yaw))
     poly = pack_polygons(polys)
     finish_rows(obs, poly)
@@ -151,18 +152,18 @@ def unpack_shapes(dim: int, obs: np.ndarray, poly: np.ndarray) -> tuple:
     out = []
     for row in obs:
         k, p = int(row[0]), row[1:9]
-        if k == C.CIRCLE:
+        if k == K.CIRCLE:
             out.append(Circle((p[0], p[1]), p[2]))
-        elif k == C.SEGMENT:
+        elif k == K.SEGMENT:
             out.append(Segment((p[0], p[1]), (p[2], p[3]), p[4]))
-        elif k == C.POLYGON:
+        elif k == K.POLYGON:
             v = poly[int(p[0]), : int(p[1]), :2]
             out.append(Polygon(tuple(map(tuple, v.tolist()))))
-        elif k == C.SPHERE:
+        elif k == K.SPHERE:
             out.append(Sphere((p[0], p[1], p[2]), p[3]))
-        elif k == C.CAPSULE:
+        elif k == K.CAPSULE:
             out.append(Capsule((p[0], p[1], p[2]), (p[3], p[4], p[5]), p[6]))
-        elif k == C.CYLINDER:
+        elif k == K.CYLINDER:
             out.append(Cylinder((p[0], p[1]), p[2], p[3], p[4]))
         else:
             yaw = float(np.arctan2(p[7], p[6]))
@@ -339,7 +340,7 @@ class World:
         for w in worlds:
             p = w.packed
             o = p.obs.copy()
-            o[o[:, 0] == C.POLYGON, 1] += pb
+            o[o[:, 0] == K.POLYGON, 1] += pb
             obs.append(o)
             poly.append(p.poly)
             s = p.slots.copy()
