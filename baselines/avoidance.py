@@ -7,7 +7,8 @@ ends in ``_deg``.
 
 Equations (paper numbering, corrected as in ``docs/paper.md``):
 
-* nominal tracking, eq. 5: ``v_nom = sat((x_f - x) / tau_x, v_max)``;
+* nominal tracking, eq. 5: ``v_nom = sat((x_f - x) / tau_x, v_max)``
+  (:func:`radar_avoid_gym.dynamics.nominal_command`, re-exported here);
 * critical range, eq. 8: ``r_cr = (v . e0)^2 / (2 a_max)``, the stopping distance
   toward the obstacle; here ``v . e0`` is clipped at 0 (a vehicle moving away from
   the obstacle needs no stopping distance toward it). With one radar bin
@@ -33,8 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from radar_avoid_gym.dynamics import nominal_command
+
 __all__ = [
-    "saturate",
     "nominal_command",
     "critical_range",
     "k_avoid",
@@ -57,22 +59,6 @@ VERTICAL_EPS = 1e-9
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
-
-
-def saturate(u: np.ndarray, limit: float) -> np.ndarray:
-    """Rows of ``u`` (B, d) scaled down to Euclidean norm at most ``limit`` (direction kept)."""
-    n = np.sqrt(_dot(u, u))
-    scale = np.where(n > limit, limit / np.where(n > 0, n, 1.0), 1.0)
-    return u * scale[:, None]
-
-
-def nominal_command(goal_vector: np.ndarray, tau_x: float, v_max: float) -> np.ndarray:
-    """Eq. 5: ``sat(goal_vector / tau_x, v_max)`` (m/s), ``goal_vector`` = x_f - x (m).
-
-    The observation saturates the goal distance at 100 m; the command is the
-    same as with the exact distance whenever that exceeds ``v_max * tau_x``.
-    """
-    return saturate(goal_vector / tau_x, v_max)
 
 
 def critical_range(velocity: np.ndarray, e0: np.ndarray, a_max: float) -> np.ndarray:

@@ -38,10 +38,11 @@ from typing import Any, ClassVar, Optional
 
 import numpy as np
 
+from radar_avoid_gym.dynamics import saturate_norm
 from radar_avoid_gym.envs.setup import EnvConfig
 from radar_avoid_gym.observation import ObservationLayout
 
-from .avoidance import basic_modification, bin_directions, critical_range, k_avoid, nominal_command, saturate
+from .avoidance import basic_modification, bin_directions, critical_range, k_avoid, nominal_command
 
 #: Actions are saturated to this norm (a hair below 1 so float32 rounding never exceeds it).
 ACTION_NORM_LIMIT = 1.0 - 1e-6
@@ -243,7 +244,7 @@ class ReactivePolicy:
         p = self.perceive(obs2)
         v_cmd, new_state = self._command(p, st, draws)
         v_cmd = np.where(np.isfinite(v_cmd), v_cmd, 0.0)
-        actions = saturate(v_cmd / self.config.vehicle.v_max, ACTION_NORM_LIMIT).astype(np.float32)
+        actions = saturate_norm(v_cmd / self.config.vehicle.v_max, ACTION_NORM_LIMIT).astype(np.float32)
         out_state = new_state if self.state_size else None
         return (actions[0] if single else actions), out_state
 

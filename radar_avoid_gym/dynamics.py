@@ -5,7 +5,7 @@ d = 2 or 3, world frame, metres and seconds.
 
 Model (paper eqs. 1-3): x'' = a, |v| <= v_max, |a| <= a_max.
 
-Nominal tracking (eqs. 4-5, docs/paper.md): v_cmd = sat(( x_f - x) / tau_x, v_max),
+Nominal tracking (eqs. 4-5, docs/paper.md): v_cmd = sat((x_f - x) / tau_x, v_max),
 a_cmd = sat((v_cmd - v) / tau_v, a_max), where sat(u, m) scales u down to norm m.
 
 Integration over one control period dt with the acceleration held constant:
@@ -28,6 +28,11 @@ import numpy as np
 def saturate_norm(u: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
     """Scale each row of ``u`` (B, d) down to Euclidean norm at most ``limit`` (direction kept).
 
+    The one numpy norm saturation of the package (laws, shields, residual policies, the test
+    oracles); the step kernel's compiled ``_saturate`` does the same arithmetic per row, and
+    ``tests/test_saturation.py`` checks that they agree. ``limit`` (in the units of ``u``) is a
+    scalar or one value per row; rows with a NaN or an infinite entry are the caller's to clean.
+
     The norm of a row whose squares overflow (entries up to DBL_MAX) is taken after dividing by
     its largest component, and such a row (its norm exceeds any finite ``limit``) is scaled from
     that divided row, so it keeps its direction instead of overflowing to inf or 0.
@@ -44,9 +49,14 @@ def saturate_norm(u: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
     return out
 
 
-def nominal_velocity_command(position: np.ndarray, goal: np.ndarray, tau_x: float, v_max: float) -> np.ndarray:
-    """The nominal velocity command (m/s) toward ``goal``: sat((goal - position) / tau_x, v_max)."""
-    return saturate_norm((goal - position) / tau_x, v_max)
+def nominal_command(goal_vector: np.ndarray, tau_x: float, v_max: float) -> np.ndarray:
+    """Eq. 5, the nominal velocity command (m/s): ``sat(goal_vector / tau_x, v_max)``.
+
+    ``goal_vector`` (B, d) is x_f - x (m), ``tau_x`` the position time constant (s), ``v_max``
+    the speed limit (m/s). The observation saturates the goal distance at 100 m; the command
+    is the same as with the exact distance whenever that exceeds ``v_max * tau_x``.
+    """
+    return saturate_norm(goal_vector / tau_x, v_max)
 
 
 def acceleration_command(v_cmd: np.ndarray, velocity: np.ndarray, tau_v: float, a_max: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import pytest
 from radar_avoid_gym.dynamics import (
     acceleration_command,
     integrate,
-    nominal_velocity_command,
+    nominal_command,
     saturate_norm,
     tracking_step,
 )
@@ -63,7 +63,7 @@ def _straight_flight(distance: float, dt: float, t_end: float, direction: np.nda
     goal = distance * direction[None, :]
     xs = [x[0].copy()]
     for _ in range(int(round(t_end / dt))):
-        v_cmd = nominal_velocity_command(x, goal, TAU_X, V_MAX)
+        v_cmd = nominal_command(goal - x, TAU_X, V_MAX)
         x, v, _ = tracking_step(x, v, v_cmd, dt, V_MAX, A_MAX, TAU_V)
         xs.append(x[0].copy())
     return np.array(xs)
@@ -210,12 +210,12 @@ def test_saturate_norm_keeps_direction_and_caps_the_norm():
         assert np.all(out[~nz] == 0.0)
 
 
-def test_nominal_velocity_command():
+def test_nominal_command():
     rng = np.random.default_rng(8)
     for dim in (2, 3):
         x = rng.uniform(-100.0, 100.0, (1000, dim))
         g = x + rng.normal(scale=1.0, size=(1000, dim)) * rng.choice([0.01, 0.3, 5.0, 50.0], size=(1000, 1))
-        cmd = nominal_velocity_command(x, g, TAU_X, V_MAX)
+        cmd = nominal_command(g - x, TAU_X, V_MAX)
         raw = (g - x) / TAU_X
         close = norms(raw) <= V_MAX
         assert close.any() and (~close).any()
@@ -224,7 +224,7 @@ def test_nominal_velocity_command():
         unit_dir = (g - x)[~close] / norms(g - x)[~close][:, None]
         np.testing.assert_allclose(cmd[~close], V_MAX * unit_dir, rtol=1e-12, atol=1e-12)
     # at the goal the command is zero
-    np.testing.assert_array_equal(nominal_velocity_command(np.ones((1, 2)), np.ones((1, 2)), TAU_X, V_MAX), [[0.0, 0.0]])
+    np.testing.assert_array_equal(nominal_command(np.zeros((1, 2)), TAU_X, V_MAX), [[0.0, 0.0]])
 
 
 def test_acceleration_command():

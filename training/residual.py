@@ -29,6 +29,8 @@ from typing import Any, Optional
 
 import numpy as np
 
+from radar_avoid_gym.dynamics import saturate_norm
+
 #: the largest residual authority (action units; 2 lets the residual reverse any law command)
 MAX_SCALE = 2.0
 
@@ -80,10 +82,10 @@ class ResidualSpec:
 
 
 def saturate_rows(a: np.ndarray, limit: float = 1.0) -> np.ndarray:
-    """Rows of ``a`` scaled down to norm ``limit`` where longer (direction kept); NaN and infinite entries become 0."""
+    """Rows of ``a`` (B, d) scaled down to norm ``limit`` where longer (direction kept, also for entries up to
+    DBL_MAX); NaN and infinite entries become 0 first. The saturation is :func:`~radar_avoid_gym.dynamics.saturate_norm`."""
     a = np.nan_to_num(np.asarray(a, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
-    n = np.linalg.norm(a, axis=1, keepdims=True)
-    return np.where(n > limit, a * (limit / np.where(n > 0, n, 1.0)), a)
+    return saturate_norm(a, limit)
 
 
 class ResidualCombiner:

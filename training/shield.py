@@ -28,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from radar_avoid_gym.baselines import avoidance
+from radar_avoid_gym.dynamics import saturate_norm
 from radar_avoid_gym.observation import ObservationLayout
 
 
@@ -110,8 +111,7 @@ def shield_actions(obs: np.ndarray, actions: np.ndarray, layout: ObservationLayo
     a = np.atleast_2d(np.asarray(actions, dtype=float))
     a = np.where(np.isfinite(a), a, 0.0)
     s = layout.slices
-    n = np.linalg.norm(a, axis=1, keepdims=True)
-    v_cmd = params.v_max * a / np.maximum(1.0, n)
+    v_cmd = params.v_max * saturate_norm(a, 1.0)  # the env's command: v_max * a / max(1, |a|)
     rng_norm = obs[:, s["ranges"]].min(axis=1)
     r = rng_norm * params.radar_range
     e0 = obs[:, s["radar_axis"]]
@@ -314,7 +314,7 @@ class MemoryShield:
         else:
             a = np.atleast_2d(np.asarray(actions, dtype=float)).reshape(obs.shape[0], self.dim)
             a = np.where(np.isfinite(a), a, 0.0)
-            a = a / np.maximum(1.0, np.linalg.norm(a, axis=1, keepdims=True))
+            a = saturate_norm(a, 1.0)
         detected = obs[:, self.layout.slices["ranges"]].min(axis=1) < 1.0
         for i in np.flatnonzero(self._valid.any(axis=1)):
             n = self.constraints(i)
