@@ -20,7 +20,8 @@ and of ``DummyVecEnv``, so the data equal a ``DummyVecEnv`` of single environmen
 the same way.
 
 Per-environment infos copy the native info keys named by ``info_keys`` (default
-:data:`DEFAULT_INFO_KEYS`, ``"all"`` for every key, nested ``reward_terms`` included) plus
+:data:`DEFAULT_INFO_KEYS`, ``"all"`` for every key of
+:data:`~radar_avoid_gym.envs.core.INFO_KEYS`, nested ``reward_terms`` included) plus
 ``episode`` at episode ends (``r``, ``l``, ``success``, ``collision``, ``cost``; a
 ``VecMonitor`` replaces it with its own, which ``evaluate_policy`` then reads).
 
@@ -42,6 +43,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
+from .envs.core import INFO_KEYS
 from .envs.vector import MAX_NUM_ENVS, RadarAvoidVectorEnv, SubEnv
 
 __all__ = ["DEFAULT_INFO_KEYS", "RadarAvoidSB3VecEnv", "make_sb3_vec_env"]
@@ -85,15 +87,18 @@ class RadarAvoidSB3VecEnv(VecEnv):
         if isinstance(info_keys, str):
             if info_keys != "all":
                 raise ValueError(f"info_keys must be a sequence of info keys or 'all', got {info_keys!r}")
-            self.info_keys: Optional[tuple[str, ...]] = None
+            self.info_keys: tuple[str, ...] = INFO_KEYS
         else:
             self.info_keys = tuple(info_keys)
+            unknown = [k for k in self.info_keys if k not in INFO_KEYS]
+            if unknown:
+                raise ValueError(f"unknown info_keys {unknown}; the info keys are {list(INFO_KEYS)}")
         self._actions: Optional[np.ndarray] = None
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
 
     # ------------------------------------------------------------------ infos
     def _columns(self, info: dict) -> tuple[list[str], list[list]]:
-        keys = [k for k in info if not k.startswith("_")] if self.info_keys is None else list(self.info_keys)
+        keys = list(self.info_keys)  # (in the vector env's info, built by envs.core.build_info)
         cols = []
         for k in keys:
             v = info[k]

@@ -31,8 +31,9 @@ environment does (field at reset, then noise at every sensing).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -45,10 +46,83 @@ from .step_kernel import MODE_PLACE, MODE_STEP, PARAM_NAMES, StateLayout, core_k
 
 #: Names of the reward terms, in ``info["reward_terms"]``.
 REWARD_TERMS = ("progress", "time", "proximity", "goal", "collision")
-#: The info keys of every step (single env: values; vector env: arrays with ``_key`` masks).
-INFO_KEYS = ("position", "velocity", "radar", "radar_axis", "clearance", "cost", "goal_distance",
-             "collision", "is_success", "action_invalid", "reward_terms")
+#: The state columns of the reward terms, in the order of :data:`REWARD_TERMS`.
 _TERM_COLUMNS = ("progress", "time", "proximity", "goal_term", "collision_term")
+#: Every step info key, in order, with how :func:`build_info` reads it and the state field it reads:
+#: "copy" the field as it is (position m, velocity m/s, radar ranges m, unit radar axis, goal distance m);
+#: "clearance" the hull clearance ``center_clearance - radius`` (m); "cost" 1.0 while that clearance
+#: is below ``r_avoid``, else 0.0; "event" the step's flag (False where the step's events do not
+#: count); "terms" the reward terms (:data:`REWARD_TERMS`, 0.0 where events do not count).
+INFO_FIELDS: tuple[tuple[str, str, str], ...] = (
+    ("position", "copy", "position"), ("velocity", "copy", "velocity"), ("radar", "copy", "ranges"),
+    ("radar_axis", "copy", "axis"), ("clearance", "clearance", "center_clearance"),
+    ("cost", "cost", "center_clearance"), ("goal_distance", "copy", "goal_distance"),
+    ("collision", "event", "collision"), ("is_success", "event", "success"),
+    ("action_invalid", "event", "action_invalid"), ("reward_terms", "terms", ""),
+)
+#: The state fields of several columns (d or bins), read as arrays even with one column.
+_VECTOR_FIELDS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges")
+#: The info keys of every step (single env: values; vector env: arrays with ``_key`` masks).
+INFO_KEYS: tuple[str, ...] = tuple(key for key, _, _ in INFO_FIELDS)
+
+
+#: Per ``how`` of :data:`INFO_FIELDS`: the expression of an info value for one state row
+#: (``rows`` the row, ``cols`` its Python floats, ``events`` a bool) and for all rows (``rows``
+#: (B, n_cols), ``cols`` its columns, ``events`` None or a (B,) bool mask); ``{a}``/``{b}``: the
+#: field's first and past-the-end columns.
+_INFO_EXPRESSIONS = {
+    "copy": ("rows[{a}:{b}]", "rows[:, {a}:{b}]"),
+    "value": ("cols[{a}]", "cols[{a}]"),
+    "clearance": ("cols[{a}] - radius", "cols[{a}] - radius"),
+    "cost": ("(1.0 if cols[{a}] - radius < r_avoid else 0.0)", "(cols[{a}] - radius < r_avoid).astype(_float64)"),
+    "event": ("(events and cols[{a}] > 0.5)", "_gate(events, cols[{a}] > 0.5, False)"),
+    "term": ("(cols[{a}] if events else 0.0)", "_gate(events, cols[{a}], 0.0)"),
+}
+
+
+def _gate(events: Optional[np.ndarray], value: np.ndarray, fill: Any) -> np.ndarray:
+    """``value`` where a row's step events count (``events`` None: every row), else ``fill``."""
+    return value if events is None else np.where(events, value, fill)
+
+
+@functools.lru_cache(maxsize=None)
+def info_builder(layout: StateLayout, batch: bool) -> Callable[[np.ndarray, Any, Any, float, float], dict[str, Any]]:
+    """The step info builder of a state layout: ``build(rows, cols, events, radius, r_avoid)``.
+
+    Its keys and their order are :data:`INFO_KEYS`, each value read from the state as
+    :data:`INFO_FIELDS` says (radius and ``r_avoid`` in m). It is the one builder of the single
+    env's info (``batch`` False: ``rows`` a fresh copy of one state row, ``cols`` its
+    ``tolist()``, ``events`` a bool: Python floats and bools, 1D views of the copy) and of the
+    vector env's (``batch`` True: ``rows`` a fresh copy of the whole state, ``cols`` its ``.T``,
+    ``events`` None or a (B,) mask: (B,) and (B, k) arrays); the vector env adds its ``_key``
+    masks and the SB3 adapter splits that per environment. ``events`` False (a mask's False
+    rows) read the step's events as False and its reward terms as 0.0 (after a reset).
+
+    The function is generated once per layout from :data:`INFO_FIELDS` as a single dict display
+    (a loop over the fields at every step cost a third more than the hand-written dict it
+    replaces); its source is only column numbers and the fixed expressions above.
+    """
+    sl = layout.slices
+    k = 1 if batch else 0
+
+    def expr(how: str, field: str) -> str:
+        if how == "copy" and field not in _VECTOR_FIELDS:
+            how = "value"
+        return _INFO_EXPRESSIONS[how][k].format(a=sl[field].start, b=sl[field].stop)
+
+    items = []
+    for key, how, field in INFO_FIELDS:
+        if how == "terms":
+            terms = ", ".join(f"{t!r}: {expr('term', col)}" for t, col in zip(REWARD_TERMS, _TERM_COLUMNS))
+            items.append(f"{key!r}: {{{terms}}}")
+        else:
+            items.append(f"{key!r}: {expr(how, field)}")
+    source = "def build(rows, cols, events, radius, r_avoid):\n    return {" + ", ".join(items) + "}\n"
+    namespace: dict[str, Any] = {"_gate": _gate, "_float64": np.float64}
+    exec(compile(source, f"<info_builder dim={layout.dim} bins={layout.bins} batch={batch}>", "exec"), namespace)
+    build = namespace["build"]
+    build.source = source
+    return build
 
 
 @dataclass
@@ -119,19 +193,21 @@ class RadarAvoidCore:
         self._no_actions = np.zeros((b, dim))
         self._stacked: Optional[tuple[World, np.ndarray]] = None
 
-    #: attributes that are views of :attr:`state` (rebuilt, never copied, by pickle and deepcopy)
+    #: attributes that are views of :attr:`state` or built from its layout (rebuilt, never copied, by pickle and deepcopy)
     _VIEWS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges",
-              "center_clearance", "goal_distance", "_cols")
+              "center_clearance", "goal_distance", "_cols", "_row_info", "_batch_info")
 
     def _bind_views(self) -> None:
         """Make the named column attributes views of :attr:`state` (the kernel writes only ``state``)."""
         st, sl = self.state, self.state_layout.slices
-        for name in ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges"):
+        for name in _VECTOR_FIELDS:
             setattr(self, name, st[:, sl[name]])
         self.center_clearance = st[:, sl["center_clearance"].start]
         self.goal_distance = st[:, sl["goal_distance"].start]
         self._cols = {n: st[:, sl[n].start] for n in
                       ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
+        self._row_info = info_builder(self.state_layout, False)  # (generated code: rebuilt, not pickled)
+        self._batch_info = info_builder(self.state_layout, True)
 
     def __getstate__(self) -> dict:
         """The state for ``pickle`` / ``copy.deepcopy``: without the column views of :attr:`state`
@@ -231,24 +307,17 @@ class RadarAvoidCore:
     def row_info(self, i: int, events: bool = True) -> tuple[float, bool, dict]:
         """(reward, terminated, info) of vehicle ``i`` after a step (``events`` False: after a
         reset, when the step's events and rewards are zero). The info keys are :data:`INFO_KEYS`."""
-        row = self.state[i].copy()  # the arrays below are views of this fresh copy
-        v = row.tolist()
-        o, d, b = self._o, self.dim, self.radar_config.bins
-        clear = v[o["center_clearance"]] - self.vehicle.radius
-        info = {
-            "position": row[o["position"]:o["position"] + d],
-            "velocity": row[o["velocity"]:o["velocity"] + d],
-            "radar": row[o["ranges"]:o["ranges"] + b],
-            "radar_axis": row[o["axis"]:o["axis"] + d],
-            "clearance": clear,
-            "cost": 1.0 if clear < self.task.r_avoid else 0.0,
-            "goal_distance": v[o["goal_distance"]],
-            "collision": events and v[o["collision"]] > 0.5,
-            "is_success": events and v[o["success"]] > 0.5,
-            "action_invalid": events and v[o["action_invalid"]] > 0.5,
-            "reward_terms": {k: (v[o[col]] if events else 0.0) for k, col in zip(REWARD_TERMS, _TERM_COLUMNS)},
-        }
-        return v[o["reward"]], events and v[o["terminated"]] > 0.5, info
+        row = self.state[i].copy()  # the arrays in the info are views of this fresh copy
+        info = self._row_info(row, row.tolist(), bool(events), self.vehicle.radius, self.task.r_avoid)
+        o = self._o
+        return float(row[o["reward"]]), events and float(row[o["terminated"]]) > 0.5, info
+
+    def batch_info(self, events: Optional[np.ndarray] = None) -> dict[str, Any]:
+        """The info of every vehicle after a step, keys :data:`INFO_KEYS`: new arrays with a leading
+        axis B (``events``: a (B,) bool mask of the rows whose step events and rewards count; None:
+        all of them)."""
+        rows = self.state.copy()
+        return self._batch_info(rows, rows.T, events, self.vehicle.radius, self.task.r_avoid)
 
     def step(self, actions: np.ndarray, reset: Optional[np.ndarray] = None) -> StepOutput:
         """Advance all vehicles by one control period with normalised actions (B, dim).

@@ -213,31 +213,15 @@ class RadarAvoidVectorEnv(VectorEnv):
         """Infos of all sub-environments; ``events`` (a mask) says whose step events (collision, ...) count."""
         c, n = self.core, self.num_envs
         m = np.ones(n, dtype=bool)
-
-        def ev(a: Optional[np.ndarray], fill: Any) -> np.ndarray:
-            if a is None:
-                return np.full(n, fill)
-            return a.copy() if events is None else np.where(events, a, fill)
-
-        info: dict[str, Any] = {
-            "position": c.position.copy(),
-            "velocity": c.velocity.copy(),
-            "radar": c.ranges.copy(),
-            "radar_axis": c.axis.copy(),
-            "clearance": c.clearance(),
-            "cost": c.cost(),
-            "goal_distance": c.goal_distance.copy(),
-            "collision": ev(None if out is None else out.collision, False),
-            "is_success": ev(None if out is None else out.success, False),
-            "action_invalid": ev(None if out is None else out.action_invalid, False),
-        }
+        info = c.batch_info(np.zeros(n, dtype=bool) if out is None else events)
+        terms_in = info.pop("reward_terms")
         out_info: dict[str, Any] = {}
         for k, v in info.items():
             out_info[k] = v
             out_info["_" + k] = m.copy()
         terms: dict[str, Any] = {}
-        for k in REWARD_TERMS:
-            terms[k] = ev(None if out is None else out.terms[k], 0.0)
+        for k, v in terms_in.items():
+            terms[k] = v
             terms["_" + k] = m.copy()
         out_info["reward_terms"] = terms
         out_info["_reward_terms"] = m.copy()
