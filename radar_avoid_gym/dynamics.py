@@ -1,7 +1,10 @@
 """Point-mass double integrator with Euclidean-norm limits, and the paper's nominal tracking law.
 
 All functions are batched over a leading axis: arrays of shape (B, d) with
-d = 2 or 3, world frame, metres and seconds.
+d = 2 or 3, world frame, metres and seconds. The reactive laws (``baselines``), the
+shields and residual policies (``training``) use its saturation and eq. 5; the step kernel
+(:mod:`radar_avoid_gym.envs.step_kernel`) does the same arithmetic compiled, and the numpy
+reference core of the tests (``tests/envs/oracle_core.py``) steps with :func:`tracking_step`.
 
 Model (paper eqs. 1-3): x'' = a, |v| <= v_max, |a| <= a_max.
 

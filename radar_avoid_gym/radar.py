@@ -20,7 +20,6 @@ import numpy as np
 
 from .config import RadarConfig
 from .geometry.primitives import _holds_bool
-from .geometry.world import World
 
 
 def _real_rows(value, name: str, dim: int | None = None) -> np.ndarray:
@@ -58,20 +57,12 @@ def update_axis(axis: np.ndarray, velocity: np.ndarray, min_speed: float) -> np.
 
 
 class Radar:
-    """Scans a :class:`World` for a batch of vehicles and applies the optional noise model."""
+    """The radar's optional noise model (the scan itself is the step kernel's, or :meth:`~radar_avoid_gym.geometry.world.World.radar_scan`)."""
 
     def __init__(self, config: RadarConfig) -> None:
         if not isinstance(config, RadarConfig):
             raise ValueError(f"config must be a RadarConfig, got {type(config).__name__}")
         self.config = config
-
-    def scan(self, world: World, world_index: np.ndarray, position: np.ndarray, axis: np.ndarray) -> np.ndarray:
-        """True ranges (B, bins) in metres, ``config.range`` where a bin sees nothing (the arguments
-        as for :meth:`World.radar_scan`: positions (B, d) m, unit axes (B, d))."""
-        if not isinstance(world, World):
-            raise ValueError(f"world must be a World, got {type(world).__name__}")
-        c = self.config
-        return world.radar_scan(position, axis, c.range, c.half_angle, c.bins, world_index=world_index)
 
     def add_noise(self, ranges: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         """Noisy copy of ``ranges`` (B, bins); row ``i`` draws only from ``rngs[i]``.

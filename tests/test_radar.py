@@ -1,4 +1,4 @@
-"""Radar pointing (update_axis), the Radar wrapper and its optional noise model."""
+"""Radar pointing (update_axis) and the optional noise model of Radar."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from radar_avoid_gym.config import RadarConfig, RadarNoise
-from radar_avoid_gym.geometry import Circle, Sphere, World
+from radar_avoid_gym.geometry import Sphere, World
 from radar_avoid_gym.radar import Radar, update_axis
 
 
@@ -46,19 +46,7 @@ def test_update_axis_over_a_stop_keeps_the_last_direction():
     np.testing.assert_allclose(axis, [[0.0, 0.0, -1.0]])
 
 
-# ------------------------------------------------------------------ the wrapper
-def test_radar_scan_uses_the_config():
-    world = World(2, [Circle((10.0, 0.0), 1.0), Circle((8.0, 5.0), 0.5)])
-    cfg = RadarConfig(range=12.0, fov_deg=90.0, bins=3)
-    radar = Radar(cfg)
-    p = np.array([[0.0, 0.0]])
-    e = np.array([[1.0, 0.0]])
-    got = radar.scan(world, np.zeros(1, dtype=np.int64), p, e)
-    ref = world.radar_scan(p, e, 12.0, math.radians(45.0), 3)
-    np.testing.assert_array_equal(got, ref)
-    assert got.shape == (1, 3) and got[0, 1] == pytest.approx(9.0) and got[0, 2] < 12.0
-
-
+# ------------------------------------------------------------------ the noise model
 def _ranges(b=6, bins=5, r=15.0, seed=0):
     rng = np.random.default_rng(seed)
     out = rng.uniform(0.0, r, (b, bins))
@@ -98,6 +86,12 @@ def test_noise_is_deterministic_per_generator_and_rowwise():
     assert np.all((a >= 0.0) & (a <= 15.0))
 
 
+def _scan(radar: Radar, world: World, p: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """True ranges (B, bins) m of ``world`` with the radar's range, field of view and bins."""
+    c = radar.config
+    return world.radar_scan(p, e, c.range, c.half_angle, c.bins)
+
+
 def test_miss_prob_one_reports_nothing():
     radar = _noisy(RadarNoise(range_std=0.5, miss_prob=1.0))
     out = radar.add_noise(_ranges(), [np.random.default_rng(k) for k in range(6)])
@@ -110,7 +104,7 @@ def test_false_alarm_prob_one_on_an_empty_world():
     b = 50
     p = np.zeros((b, 3))
     e = np.tile([[1.0, 0.0, 0.0]], (b, 1))
-    ranges = radar.scan(world, np.zeros(b, dtype=np.int64), p, e)
+    ranges = _scan(radar, world, p, e)
     np.testing.assert_array_equal(ranges, np.full((b, 7), 15.0))
     out = radar.add_noise(ranges, [np.random.default_rng(k) for k in range(b)])
     assert np.all((out >= 0.0) & (out < 15.0))
@@ -142,7 +136,7 @@ def test_noise_on_a_real_scan_3d():
     radar = _noisy(RadarNoise(range_std=0.1), bins=1)
     p = np.array([[0.0, 0.0, 5.0]])
     e = np.array([[1.0, 0.0, 0.0]])
-    clean = radar.scan(world, np.zeros(1, dtype=np.int64), p, e)
+    clean = _scan(radar, world, p, e)
     assert clean[0, 0] == pytest.approx(7.0)
     noisy = radar.add_noise(clean, [np.random.default_rng(0)])
     assert noisy[0, 0] != clean[0, 0] and abs(noisy[0, 0] - 7.0) < 1.0
@@ -172,10 +166,6 @@ def test_radar_refuses_bad_arguments_by_name():
     with pytest.raises(ValueError, match=r"config must be a RadarConfig, got dict"):
         Radar({"range": 15.0})
     radar = Radar(RadarConfig(bins=2))
-    with pytest.raises(ValueError, match=r"world must be a World, got str"):
-        radar.scan("world", np.zeros(1, np.int64), np.zeros((1, 2)), np.array([[1.0, 0.0]]))
-    with pytest.raises(ValueError, match=r"bins|positions must be a real array of shape \(M, 2\)"):
-        radar.scan(World(2, []), None, np.zeros(2), np.array([[1.0, 0.0]]))
     rngs = [np.random.default_rng(0)]
     for ranges, match in [(np.full(2, 7.0), r"ranges must be a finite real array of shape \(B, d\)"),
                           (np.array([[math.nan, 7.0]]), r"ranges .* NaN or inf"),

@@ -432,11 +432,6 @@ def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool =
     return load_checkpoint(ck, meta, trust_pickle=trust_pickle)
 
 
-def is_rllib_run(meta: dict) -> bool:
-    """Whether a ``train_meta.json`` comes from this backend."""
-    return meta.get("backend") == "rllib"
-
-
 # ----------------------------------------------------------------------------------- train
 def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
     """(folder, env steps) of the newest ``checkpoints/step_<N>``, or None."""

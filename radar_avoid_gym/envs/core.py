@@ -146,8 +146,6 @@ class RadarAvoidCore:
     :param radar: the sensor.
     :param task: r_avoid and goal radius.
     :param reward: reward weights.
-    :param restack_threshold: accepted for compatibility and ignored (the fixed-slot table
-        never restacks).
     """
 
     def __init__(
@@ -158,7 +156,6 @@ class RadarAvoidCore:
         radar: RadarConfig,
         task: TaskConfig,
         reward: RewardConfig,
-        restack_threshold: Optional[int] = None,
     ) -> None:
         self.dim, self.num_envs = dim, num_envs
         self.vehicle, self.radar_config, self.task, self.reward_config = vehicle, radar, task, reward

@@ -25,8 +25,6 @@ argument               default         meaning
                                        ``DISABLED`` (or their names as strings)
 ``episode_statistics`` True            report ``info["episode"]`` at episode ends (turn it
                                        off to use Gymnasium's ``RecordEpisodeStatistics``)
-``restack_threshold``  None            accepted (None or an integer >= 0) and ignored: the
-                                       fixed-slot world table never restacks
 =====================  ==============  ====================================================
 
 Seeding
@@ -125,7 +123,6 @@ class RadarAvoidVectorEnv(VectorEnv):
         autoreset_mode: Any = AutoresetMode.NEXT_STEP,
         episode_statistics: bool = True,
         render_mode: Optional[str] = None,
-        restack_threshold: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
         if (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
@@ -139,11 +136,7 @@ class RadarAvoidVectorEnv(VectorEnv):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if not isinstance(episode_statistics, (bool, np.bool_)):
             raise ValueError(f"episode_statistics must be True or False, got {episode_statistics!r}")
-        if restack_threshold is not None and (
-            isinstance(restack_threshold, bool) or not isinstance(restack_threshold, (int, np.integer)) or restack_threshold < 0
-        ):
-            raise ValueError(f"restack_threshold must be None or an integer >= 0, got {restack_threshold!r}")
-        own = ("num_envs", "max_episode_steps", "autoreset_mode", "episode_statistics", "render_mode", "restack_threshold")
+        own = ("num_envs", "max_episode_steps", "autoreset_mode", "episode_statistics", "render_mode")
         self.config, self.field_source = prepare_env(dim, scenario, field, start, goal, kwargs, own)
         cfg = self.config
         if max_episode_steps is None:
@@ -154,7 +147,7 @@ class RadarAvoidVectorEnv(VectorEnv):
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.episode_statistics = bool(episode_statistics)
         self.render_mode = render_mode
-        self.core = RadarAvoidCore(dim, self.num_envs, cfg.vehicle, cfg.radar, cfg.task, cfg.reward, restack_threshold)
+        self.core = RadarAvoidCore(dim, self.num_envs, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
         self.layout = self.core.layout
         low, high = self.layout.bounds()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)

@@ -257,34 +257,6 @@ def sdf_3d(obs, i, px, py, pz):
 
 
 @njit(cache=True)
-def projection_3d(obs, i, px, py, pz):
-    """Nearest point of obstacle ``i`` to p (p itself when inside)."""
-    kind = int(obs[i, 0])
-    if kind == SPHERE or kind == CAPSULE:
-        if kind == SPHERE:
-            qx, qy, qz, r = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
-        else:
-            qx, qy, qz = _seg_proj_3d(px, py, pz, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5], obs[i, 6])
-            r = obs[i, 7]
-        dx, dy, dz = px - qx, py - qy, pz - qz
-        n = math.sqrt(dx * dx + dy * dy + dz * dz)
-        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
-        return qx + dx * s, qy + dy * s, qz + dz * s
-    if kind == CYLINDER:
-        dx, dy = px - obs[i, 1], py - obs[i, 2]
-        n = math.sqrt(dx * dx + dy * dy)
-        r = obs[i, 3]
-        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
-        return obs[i, 1] + dx * s, obs[i, 2] + dy * s, min(max(pz, obs[i, 4]), obs[i, 5])
-    lx, ly, lz = _box_local(obs, i, px, py, pz)
-    lx = min(max(lx, -obs[i, 4]), obs[i, 4])
-    ly = min(max(ly, -obs[i, 5]), obs[i, 5])
-    lz = min(max(lz, -obs[i, 6]), obs[i, 6])
-    c, s = obs[i, 7], obs[i, 8]
-    return obs[i, 1] + c * lx - s * ly, obs[i, 2] + s * lx + c * ly, obs[i, 3] + lz
-
-
-@njit(cache=True)
 def sdf_any(obs, poly, i, dim, px, py, pz):
     if dim == 2:
         return sdf_2d(obs, poly, i, px, py)

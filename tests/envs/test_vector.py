@@ -350,10 +350,10 @@ def test_slot_table_installs_one_slot_and_answers_like_each_world():
         np.testing.assert_array_equal(view.clearance(pts, world_index=np.full(50, i)), w.clearance(pts))
 
 
-def test_restack_threshold_is_validated():
-    for bad in (-3, 1.5, "2", True):
+def test_removed_restack_threshold_is_an_unknown_argument_and_episode_statistics_is_validated():
+    for value in (None, 3):
         with pytest.raises(ValueError, match="restack_threshold"):
-            RadarAvoid2DVectorEnv(num_envs=2, restack_threshold=bad)
+            RadarAvoid2DVectorEnv(num_envs=2, restack_threshold=value)
     for bad in ("no", 1, None):
         with pytest.raises(ValueError, match="episode_statistics"):
             RadarAvoid2DVectorEnv(num_envs=2, episode_statistics=bad)
