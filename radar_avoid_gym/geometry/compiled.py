@@ -29,15 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
-# 2D kinds
-CIRCLE = 10
-SEGMENT = 11
-POLYGON = 12
-# 3D kinds (the codes of the exact cone module)
-SPHERE = 0
-CAPSULE = 1
-CYLINDER = 2
-BOX = 3
+from .kinds import BOX, CAPSULE, CIRCLE, CYLINDER, POLYGON, SEGMENT, SPHERE  # noqa: F401 (re-exported)
+
 
 OBS_COLS = 13
 SLOT_COLS = 9
@@ -261,34 +254,6 @@ def sdf_3d(obs, i, px, py, pz):
     qx, qy, qz = abs(lx) - obs[i, 4], abs(ly) - obs[i, 5], abs(lz) - obs[i, 6]
     a, b, c = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     return math.sqrt(a * a + b * b + c * c) + min(max(qx, max(qy, qz)), 0.0)
-
-
-@njit(cache=True)
-def projection_3d(obs, i, px, py, pz):
-    """Nearest point of obstacle ``i`` to p (p itself when inside)."""
-    kind = int(obs[i, 0])
-    if kind == SPHERE or kind == CAPSULE:
-        if kind == SPHERE:
-            qx, qy, qz, r = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
-        else:
-            qx, qy, qz = _seg_proj_3d(px, py, pz, obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4], obs[i, 5], obs[i, 6])
-            r = obs[i, 7]
-        dx, dy, dz = px - qx, py - qy, pz - qz
-        n = math.sqrt(dx * dx + dy * dy + dz * dz)
-        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
-        return qx + dx * s, qy + dy * s, qz + dz * s
-    if kind == CYLINDER:
-        dx, dy = px - obs[i, 1], py - obs[i, 2]
-        n = math.sqrt(dx * dx + dy * dy)
-        r = obs[i, 3]
-        s = r / (n if n > 0.0 else 1.0) if n > r else 1.0
-        return obs[i, 1] + dx * s, obs[i, 2] + dy * s, min(max(pz, obs[i, 4]), obs[i, 5])
-    lx, ly, lz = _box_local(obs, i, px, py, pz)
-    lx = min(max(lx, -obs[i, 4]), obs[i, 4])
-    ly = min(max(ly, -obs[i, 5]), obs[i, 5])
-    lz = min(max(lz, -obs[i, 6]), obs[i, 6])
-    c, s = obs[i, 7], obs[i, 8]
-    return obs[i, 1] + c * lx - s * ly, obs[i, 2] + s * lx + c * ly, obs[i, 3] + lz
 
 
 @njit(cache=True)

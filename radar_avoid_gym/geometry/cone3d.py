@@ -84,6 +84,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .kinds import BOX, CAPSULE, CYLINDER, SPHERE
+
 __all__ = [
     "SPHERE",
     "CAPSULE",
@@ -98,10 +100,6 @@ __all__ = [
     "bin_projection",
 ]
 
-SPHERE = 0
-CAPSULE = 1
-CYLINDER = 2
-BOX = 3
 #: Length of an obstacle's parameter row.
 PARAM_LEN = 8
 #: Stated error bound (m): a reported range r satisfies d - RANGE_TOL <= r <= d.
@@ -956,111 +954,3 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
             d = z / m
             if d <= max_range and d < out[b]:
                 out[b] = d
-
-
-# ---------------------------------------------------------------------------- measurement
-def benchmark(n_states: int = 3000, seed: int = 0, bins: int = 1, half_angle_deg: float = 20.0, repeats: int = 7) -> dict:
-    """Per-call cost (ns, thread CPU time, best of ``repeats``) of :func:`obstacle_range_3d` by kind
-    and path, and of :func:`ground_range_3d`, on random obstacles near a 15 m cone.
-
-    Paths: ``fast`` (the obstacle's nearest point lies in a bin, or it is rejected before any
-    iteration), ``miss`` (straddles a bounding test, ends without a return), ``hit`` (a return
-    from the iterative path). For ``radar-avoid perf`` and the closing note of the exact-radar issue.
-    """
-    import time
-
-    rng = np.random.default_rng(seed)
-    alpha = math.radians(half_angle_deg)
-    max_range = 15.0
-
-    @njit
-    def loop(kinds, Q, P, E, alpha, bins, reps, out):  # pragma: no cover - timed
-        for _ in range(reps):
-            for i in range(len(kinds)):
-                for b in range(bins):
-                    out[i, b] = max_range
-                obstacle_range_3d(kinds[i], Q[i], P[i], E[i], alpha, max_range, bins, out[i])
-
-    @njit
-    def gloop(P, E, alpha, bins, reps, out):  # pragma: no cover - timed
-        for _ in range(reps):
-            for i in range(len(P)):
-                for b in range(bins):
-                    out[i, b] = max_range
-                ground_range_3d(P[i], E[i], alpha, max_range, bins, out[i])
-
-    def unit(v):
-        return v / np.linalg.norm(v)
-
-    def draw(kind):
-        p = rng.uniform(-5, 5, 3)
-        e = unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.3]))
-        while True:
-            v = unit(rng.normal(size=3))
-            if v @ e >= math.cos(1.6 * alpha):
-                break
-        c = p + v * rng.uniform(0.0, 19.0)
-        q = np.zeros(PARAM_LEN)
-        if kind == SPHERE:
-            q[:4] = [*c, rng.uniform(0.05, 3.0)]
-        elif kind == CAPSULE:
-            d = unit(rng.normal(size=3)) * rng.uniform(0.0, 8.0)
-            q[:7] = [*(c - d), *(c + d), rng.choice([0.0, 0.02, 0.3])]
-        elif kind == CYLINDER:
-            q[:5] = [c[0], c[1], rng.uniform(0.05, 2.0), c[2] - rng.uniform(0, 12), c[2] + rng.uniform(0.01, 12)]
-        else:
-            yaw = rng.uniform(-np.pi, np.pi)
-            q[:8] = [*c, *rng.uniform(0.05, 5.0, 3), math.cos(yaw), math.sin(yaw)]
-        return q, p, e
-
-    result: dict = {}
-    names = {SPHERE: "sphere", CAPSULE: "capsule", CYLINDER: "cylinder", BOX: "box"}
-    for kind in (SPHERE, CAPSULE, CYLINDER, BOX):
-        rows = [draw(kind) for _ in range(n_states)]
-        Q = np.array([r[0] for r in rows])
-        P = np.array([r[1] for r in rows])
-        E = np.array([r[2] for r in rows])
-        paths = []
-        for q, p, e in rows:
-            dx, dy, dz, d0 = _nearest(kind, q, p)
-            hx, hy, hz, ux, uy, uz = radar_frame(e)
-            reg = np.empty(_REG_LEN)
-            path = "fast"
-            if 0.0 < d0 <= max_range and kind != SPHERE:
-                out = np.full(bins, max_range)
-                obstacle_range_3d(kind, q, p, e, alpha, max_range, bins, out)
-                for b in range(bins):
-                    _fill_region(reg, e, hx, hy, hz, ux, uy, uz, alpha, bins, b)
-                    if _in_region(reg, dx, dy, dz):
-                        continue
-                    bc = _bounding(kind, q, p)
-                    if _sphere_bin(reg, bc[0], bc[1], bc[2], bc[3]) <= max_range:
-                        path = "hit" if out[b] < max_range else ("miss" if path == "fast" else path)
-            paths.append(path)
-        paths = np.array(paths)
-        kinds = np.full(n_states, kind, dtype=np.int64)
-        for path in ("fast", "miss", "hit"):
-            m = paths == path
-            if not m.any():
-                continue
-            args = (kinds[m], Q[m], P[m], E[m])
-            out = np.empty((int(m.sum()), bins))
-            loop(*args, alpha, bins, 1, out)
-            reps = max(1, 6000 // int(m.sum()))
-            best = np.inf
-            for _ in range(repeats):
-                t = time.thread_time()
-                loop(*args, alpha, bins, reps, out)
-                best = min(best, time.thread_time() - t)
-            result[f"{names[kind]}/{path}"] = (best / (reps * m.sum()) * 1e9, int(m.sum()))
-    P = np.column_stack([rng.uniform(-5, 5, (n_states, 2)), rng.uniform(0.1, 14.0, n_states)])
-    E = np.array([unit(rng.normal(size=3)) for _ in range(n_states)])
-    out = np.empty((n_states, bins))
-    gloop(P, E, alpha, bins, 1, out)
-    best = np.inf
-    for _ in range(repeats):
-        t = time.thread_time()
-        gloop(P, E, alpha, bins, 2, out)
-        best = min(best, time.thread_time() - t)
-    result["ground"] = (best / (2 * n_states) * 1e9, n_states)
-    return result
