@@ -21,7 +21,6 @@ within range). Since upper >= d, the second is stronger than the bound itself.
 from __future__ import annotations
 
 import math
-import time
 
 import numba
 import numpy as np
