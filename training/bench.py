@@ -444,30 +444,16 @@ def row_columns() -> dict[str, str]:
     return out
 
 
+def _row_type(name: str, t: str) -> str:
+    """The :func:`_check_columns` type of a cell row's column ``name`` of :func:`row_columns` type ``t``."""
+    if t == "float":
+        return "float?" if name in NULLABLE_COLUMNS else ("float" if name in SIGNED_COLUMNS else "distance")
+    return "count" if t == "int" else t
+
+
 def _check_row(row: Any, what: str, columns: dict[str, str]) -> dict:
     """One episode row of a cell, checked column by column (null -> NaN where allowed)."""
-    from radar_avoid_gym.jsonio import (expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                        expect_str)
-
-    expect_dict(row, what)
-    expect_keys(row, what, (), required=columns)
-    out: dict[str, Any] = {}
-    for k, t in columns.items():
-        v = row[k]
-        if t == "bool":
-            out[k] = expect_bool(v, what, k)
-        elif t == "int":
-            out[k] = expect_int(v, what, k, 0, _MAX_COUNT)
-        elif t == "seed":
-            out[k] = expect_int(v, what, k, 0, 2**63 - 1)
-        elif t == "float":
-            if k in NULLABLE_COLUMNS and (v is None or (isinstance(v, float) and math.isnan(v))):
-                out[k] = math.nan  # (older cells hold a bare NaN)
-            else:
-                out[k] = expect_float(v, what, k, lo=None if k in SIGNED_COLUMNS else 0.0)
-        else:
-            out[k] = expect_str(v, what, k)
-    return out
+    return _check_columns(row, what, {k: _row_type(k, t) for k, t in columns.items()})
 
 
 def read_cell(path: Path, job: CellJob) -> dict:
@@ -548,28 +534,27 @@ AIM_COLUMNS = {
 RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "cells_total")
 
 
-def _check_record(rec: Any, what: str, columns: dict[str, str]) -> dict:
+def _check_columns(rec: Any, what: str, columns: dict[str, str]) -> dict:
+    """``rec`` (a JSON object with exactly the keys of ``columns``), each value checked by its column's type.
+
+    Types: ``str``, ``bool``, ``count`` (an integer in [0, 1e9]), ``seed`` (an integer >= 0),
+    ``rate`` ([0, 1]), ``points`` ([-100, 100]), ``distance`` (a number >= 0), ``float`` (any
+    finite number), ``float?`` (such a number, or null or a bare NaN, read as NaN).
+    """
     from radar_avoid_gym.jsonio import (expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                         expect_str)
 
     expect_dict(rec, what)
     expect_keys(rec, what, (), required=columns)
-    out: dict[str, Any] = {}
-    for k, t in columns.items():
-        v = rec[k]
-        if t == "str":
-            out[k] = expect_str(v, what, k)
-        elif t == "bool":
-            out[k] = expect_bool(v, what, k)
-        elif t == "count":
-            out[k] = expect_int(v, what, k, 0, _MAX_COUNT)
-        elif t == "rate":
-            out[k] = expect_float(v, what, k, 0.0, 1.0)
-        elif t == "points":
-            out[k] = expect_float(v, what, k, -100.0, 100.0)
-        else:  # "float?": a number, or null for NaN
-            out[k] = math.nan if v is None else expect_float(v, what, k)
-    return out
+    checks = {"str": lambda v, k: expect_str(v, what, k), "bool": lambda v, k: expect_bool(v, what, k),
+              "count": lambda v, k: expect_int(v, what, k, 0, _MAX_COUNT),
+              "seed": lambda v, k: expect_int(v, what, k, 0, 2**63 - 1),
+              "rate": lambda v, k: expect_float(v, what, k, 0.0, 1.0),
+              "points": lambda v, k: expect_float(v, what, k, -100.0, 100.0),
+              "distance": lambda v, k: expect_float(v, what, k, 0.0), "float": lambda v, k: expect_float(v, what, k),
+              "float?": lambda v, k: (math.nan if v is None or (isinstance(v, float) and math.isnan(v))
+                                      else expect_float(v, what, k))}
+    return {k: checks[t](rec[k], k) for k, t in columns.items()}
 
 
 def read_results(path: Any) -> dict:
@@ -593,15 +578,15 @@ def read_results(path: Any) -> dict:
     what = f"bench result set {p}"
     data = read_json(p, what, expect=dict)
     expect_keys(data, what, (), required=RESULT_KEYS)
-    summary = [_check_record(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
+    summary = [_check_columns(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
                for i, r in enumerate(expect_list(data["summary"], what, "summary"))]
     for i, s in enumerate(summary):
         if not s["success_lo"] <= s["success"] <= s["success_hi"]:
             raise RecordError(f"{what}: summary[{i}]: the interval [success_lo, success_hi] = "
                               f"[{s['success_lo']}, {s['success_hi']}] must hold success = {s['success']}")
-    targets_ = [_check_record(r, f"{what}: targets[{i}]", TARGET_COLUMNS)
+    targets_ = [_check_columns(r, f"{what}: targets[{i}]", TARGET_COLUMNS)
                 for i, r in enumerate(expect_list(data["targets"], what, "targets"))]
-    aim = None if data["aim"] is None else _check_record(data["aim"], f"{what}: aim", AIM_COLUMNS)
+    aim = None if data["aim"] is None else _check_columns(data["aim"], f"{what}: aim", AIM_COLUMNS)
     total = expect_int(data["cells_total"], what, "cells_total", 0, _MAX_COUNT)
     return {"summary": summary, "aim": aim, "targets": targets_,
             "wall_s": expect_float(data["wall_s"], what, "wall_s", lo=0.0),
