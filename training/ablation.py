@@ -1,4 +1,4 @@
-"""``radar-avoid ablation``: algorithm, memory and shield, side by side at equal budgets (issue 12, item 5).
+"""``radar-avoid ablation``: algorithm, memory and shield, side by side at equal budgets.
 
 Every *variant* (a row name -> the arguments of ``radar-avoid train``, :data:`VARIANTS`) is trained
 on each *field* (a :class:`~.bench.Case` of the default bench suite, taken by label, so that its
@@ -481,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="radar-avoid ablation",
         description="PPO against SAC and recurrent PPO, frame stack against none, memory shield against none, "
-                    "on the dense forest and the 3D village, at equal budgets (issue 12)",
+                    "on the dense forest and the 3D village, at equal budgets",
         epilog="Each finished run and cell is saved at once under OUT; a rerun into the same folder continues "
                f"(--fresh starts over). Variants: {'; '.join(f'{k} = {v}' for k, v in VARIANTS.items())}.")
     p.add_argument("--out", default="ablation-out", help="output folder (default ablation-out)")

@@ -844,7 +844,7 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
               "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
     tg = targets(summary)
     if tg:
-        lines += ["**Targets per field** (issue 12; best law at any of its settings, best learned or shielded "
+        lines += ["**Targets per field** (best law at any of its settings, best learned or shielded "
                   "policy; success [95% Wilson], collisions):", "",
                   "| field | best law | success | coll. | best learned | success | coll. | gap (needed) | met |",
                   "|---|---|---|---|---|---|---|---|---|"]
