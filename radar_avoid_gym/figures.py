@@ -54,6 +54,7 @@ from radar_avoid_gym.baselines.avoidance import cycle_angle, cycle_speed
 from radar_avoid_gym.atomic import json_text
 from radar_avoid_gym.evaluation import EpisodeResult, Trajectory, evaluate, write_rows
 from radar_avoid_gym.scenarios import PAPER_WALL, get_scenario, paper_wall
+from radar_avoid_gym.stats import wilson
 
 __all__ = [
     "main",
@@ -109,33 +110,6 @@ def rest_extent(bearing_deg: float, goal_beyond: float, v_mag_fraction: float = 
     return goal_beyond * (math.tan(math.radians(bearing_deg)) - 1.0 / math.tan(phi))
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval (95 % by default) of a rate k / n; ``(nan, nan)`` for ``n = 0``.
-
-    Always ``0 <= lo <= k / n <= hi <= 1`` in floating point, with the exact endpoints
-    ``lo = 0`` at ``k = 0`` and ``hi = 1`` at ``k = n`` (the textbook formula rounds
-    ``hi(n, n)`` to 0.9999999999999999 for many n, which made error bars negative).
-
-    :raises ValueError: ``n`` or ``k`` not an integer with ``0 <= k <= n``, or ``z`` not finite and > 0.
-    """
-    for name, v in (("n", n), ("k", k)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"wilson: {name} must be an integer, got {v!r:.80}")
-    k, n = int(k), int(n)
-    if n < 0 or not 0 <= k <= max(n, 0):
-        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
-    if isinstance(z, bool) or not isinstance(z, (int, float)) or not (math.isfinite(z) and z > 0):
-        raise ValueError(f"wilson: z must be a finite number > 0, got {z!r:.80}")
-    if n == 0:
-        return float("nan"), float("nan")
-    p = k / n
-    z2 = z * z
-    # the endpoints (2k + z^2 -+ z sqrt(z^2 + 4k(n-k)/n)) / (2(n + z^2)): no 1 - p cancellation
-    root = z * math.sqrt(z2 + 4.0 * k * (n - k) / n)
-    den = 2.0 * (n + z2)
-    lo = 0.0 if k == 0 else (2.0 * k + z2 - root) / den
-    hi = 1.0 if k == n else (2.0 * k + z2 + root) / den
-    return max(0.0, min(lo, p)), min(1.0, max(hi, p))
 
 
 def bootstrap_median(values: Sequence[float], n_boot: int = 2000, seed: int = 0) -> tuple[float, float]:

@@ -66,6 +66,7 @@ from typing import Any, Optional, Sequence
 
 from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
 from radar_avoid_gym.workers import exit_with_parent, max_workers
+from radar_avoid_gym.stats import wilson
 
 BENCH_SEED_BASE = 2_000_000
 #: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
@@ -333,16 +334,6 @@ class SerialExecutor(Executor):
             f.set_exception(e)
         return f
 
-
-# ----------------------------------------------------------------------------------- stats
-def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial proportion: :func:`radar_avoid_gym.figures.wilson`.
-
-    ``0 <= lo <= successes / n <= hi <= 1`` always (exactly 0 at no success, exactly 1 at all).
-    """
-    from radar_avoid_gym.figures import wilson as _wilson
-
-    return _wilson(successes, n, z)
 
 
 def summarize_cell(rows: list[dict]) -> dict:
