@@ -23,9 +23,10 @@ name               dims  law
 ``combined``       3     turn (eqs. 14-15) beyond r_cr + r_avoid, hover-climb inside it
 ``turn_follow``    2     NOT the paper's: ``turn`` whose magnitude beats eq. 6's leftover (no rest point)
 ``random_cycle``   2, 3  NOT the paper's: ``random`` kicking below the sampled loop's cycle speed (no creep)
+``wall_follow``    2     NOT the paper's: follow a seen wall at a set clearance, leave when the goal is clear
 =================  ====  ===================================================================
 
-``LAWS[name].paper`` is False for the two variants; :data:`PAPER_LAWS` lists the paper's laws.
+``LAWS[name].paper`` is False for the variants; :data:`PAPER_LAWS` lists the paper's laws.
 
 See :mod:`.laws` for the choices the paper leaves open and :mod:`.policy` for the
 ``predict`` contract (batching, seeding, recurrent state).
@@ -54,6 +55,7 @@ from .laws import (
     TurnFollow2DLaw,
 )
 from .policy import Perception, ReactivePolicy
+from .wall_follow import WallFollow2DLaw
 
 __all__ = [
     "LAWS",
@@ -75,6 +77,7 @@ __all__ = [
     "Combined3DLaw",
     "TurnFollow2DLaw",
     "RandomCycleLaw",
+    "WallFollow2DLaw",
     "PAPER_LAWS",
     "VARIANTS",
 ]
@@ -114,6 +117,8 @@ LAWS: Mapping[str, LawInfo] = MappingProxyType(
                              paper=False, d2=TurnFollow2DLaw),
         "random_cycle": _info("random_cycle", "NOT the paper's: random kick below the sampled loop's cycle speed",
                               paper=False, d2=RandomCycleLaw, d3=RandomCycleLaw),
+        "wall_follow": _info("wall_follow", "NOT the paper's: follow a seen wall at a set clearance, leave when the goal is clear",
+                             paper=False, d2=WallFollow2DLaw),
     }
 )
 

@@ -46,6 +46,8 @@ from .avoidance import basic_modification, bin_directions, critical_range, k_avo
 
 #: Actions are saturated to this norm (a hair below 1 so float32 rounding never exceeds it).
 ACTION_NORM_LIMIT = 1.0 - 1e-6
+#: How a law reads a radar of several bins (see :class:`Perception`; not the paper's).
+BIN_READINGS = ("bearing", "min_range")
 
 
 @dataclass
@@ -57,6 +59,12 @@ class Perception:
     range the paper's laws use. ``e0``: unit direction of that detection -- the bin's
     centre direction; with the default single bin the radar axis, i.e. the velocity
     direction (the paper's ``r0 = range * v / |v|``). ``r_cr``, ``k``: eqs. 8 and 7.
+
+    Several bins (NOT the paper's: its radar has one bin): with ``bin_reading="bearing"``
+    (default) ``r0`` is the nearest bin's range and ``e0`` that bin's centre direction, so the
+    bearing feeds eq. 6 and every augmentation built on ``e0`` (the turn ``R(gamma) e0``, eq. 13,
+    eqs. 14-15, the sidestep); with ``"min_range"`` ``r0`` is the same and ``e0`` the radar axis,
+    which is what a one-bin radar with the same cone reports. With one bin both are the paper's.
     ``v_nom``: eq. 5. ``v_mod``, ``active``: eq. 6 and where it applies; ``critical``: active and
     ``r0 <= r_cr + r_avoid`` (inside the critical range, where ``k = 1``).
     """
@@ -91,6 +99,9 @@ class ReactivePolicy:
         (the paper's 1 m).
     :param conservative_r_cr: use the nominal command instead of the velocity in eq. 8
         (the paper's "more conservative estimate"); default False, the printed eq. 8.
+    :param bin_reading: how a radar of several bins is read (NOT the paper's, see
+        :class:`Perception`): ``"bearing"`` (default, the nearest bin's centre direction is
+        ``e0``) or ``"min_range"`` (``e0`` is the radar axis); no effect with one bin.
     """
 
     #: Registry name of the law.
@@ -109,6 +120,7 @@ class ReactivePolicy:
         seed: Optional[int] = None,
         r_avoid: Optional[float] = None,
         conservative_r_cr: bool = False,
+        bin_reading: str = "bearing",
     ) -> None:
         if not isinstance(config, EnvConfig):
             raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
@@ -129,6 +141,9 @@ class ReactivePolicy:
         if not (self.r_avoid >= 0.0 and np.isfinite(self.r_avoid)):
             raise ValueError(f"r_avoid must be a finite number >= 0 m, got {r_avoid!r}")
         self.conservative_r_cr = bool(conservative_r_cr)
+        if bin_reading not in BIN_READINGS:
+            raise ValueError(f"bin_reading must be one of {BIN_READINGS}, got {bin_reading!r:.80}")
+        self.bin_reading = bin_reading
         self._bin_dirs_cache: Optional[np.ndarray] = None
         self.random_draws = 0  # uniforms per row per call; set by laws that draw
         self._seed = seed
@@ -138,7 +153,8 @@ class ReactivePolicy:
     @property
     def params(self) -> dict[str, Any]:
         """The law's parameters (for reports): common ones plus those of the subclass."""
-        return {"r_avoid": self.r_avoid, "conservative_r_cr": self.conservative_r_cr, **self._params()}
+        return {"r_avoid": self.r_avoid, "conservative_r_cr": self.conservative_r_cr, "bin_reading": self.bin_reading,
+                **self._params()}
 
     def _params(self) -> dict[str, Any]:
         return {}
@@ -173,7 +189,7 @@ class ReactivePolicy:
         detected = seen.any(axis=1)
         nearest = np.argmin(np.where(seen, ranges, np.inf), axis=1)
         r0 = np.where(detected, ranges[np.arange(b), nearest], radar.range)
-        if radar.bins == 1:
+        if radar.bins == 1 or self.bin_reading == "min_range":
             e0 = axis.copy()
         else:
             e0 = bin_directions(axis, radar.bins, radar.half_angle)[np.arange(b), nearest]

@@ -27,7 +27,7 @@ MAX_SEED = 2**32 - 1
 MAX_FIGURE_SEEDS = 10_000
 MAX_WORKERS = 256
 #: the subcommands whose own module parses their arguments
-DELEGATED = ("perf", "train", "bench", "sweep", "ablation", "multi")
+DELEGATED = ("perf", "train", "bench", "sweep", "ablation", "multi", "sensors")
 
 
 def demo_episode(env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True,
@@ -198,7 +198,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     d = sub.add_parser("demo", help="fly a 2D, a 3D and a 2D moving-obstacle episode with the reactive laws, "
-                                    "print metrics, write pictures")
+                                    "print metrics, write pictures",
+                       description="Fly three seeded episodes with the paper's reactive laws -- a 2D forest, a 3D "
+                                   "field and a 2D field of moving obstacles -- print one line of metrics for each and "
+                                   "write a captioned picture of each flight and demo_metrics.json to --out.")
     d.add_argument("--out", type=_folder, default="out/demo", help="folder for pictures and metrics (default out/demo)")
     d.add_argument("--seed", type=int_in(0, MAX_SEED), default=0, help="episode seed (default 0)")
     d.add_argument("--law-2d", type=_law(2), default=DEMO_RUNS[0][2],
@@ -230,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("ablation", "radar_avoid_gym.training.ablation",
          "train and evaluate algorithm / memory / shield variants at equal budgets (the README's ablation table)"),
         ("multi", "radar_avoid_gym.multi.evaluate", "fly one reactive law in every vehicle of a multi-vehicle field"),
+        ("sensors", "radar_avoid_gym.sensorstudy.cli",
+         "the sensor study: the reactive laws against radar field of view, bins and range (docs/sensors.md)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)

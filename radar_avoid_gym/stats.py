@@ -1,11 +1,13 @@
-"""Statistics shared by the bench, the sweeps, the ablation and the figures.
+"""Statistics and table formatting shared by the bench, the sweeps, the ablation and the figures.
 
-One source for the binomial interval every table and plot reports.
+One source for the binomial interval every table and plot reports (:func:`wilson`) and for the
+cells of their tables (:func:`fmt_cell`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Optional
 
 import numpy as np
 
@@ -40,3 +42,21 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     lo = 0.0 if k == 0 else (2.0 * k + z2 - root) / den
     hi = 1.0 if k == n else (2.0 * k + z2 + root) / den
     return max(0.0, min(lo, p)), min(1.0, max(hi, p))
+
+
+def fmt_cell(v: Any, pct: bool = False, nd: Optional[int] = None) -> str:
+    """A table cell of a value: ``-`` for None or NaN; ``pct``: a rate in [0, 1] as a whole percentage
+    (``0.25`` -> ``25%``); ``nd``: a number with ``nd`` decimals; otherwise floats with 4 significant
+    digits and anything else as ``str``.
+
+    The one formatter of the bench, sweep and ablation tables.
+    """
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if pct:
+        return f"{100 * v:.0f}%"
+    if nd is not None:
+        return f"{v:.{nd}f}"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)

@@ -341,8 +341,9 @@ def summarize(runs: list[Run], records: dict[str, dict], cells: dict[tuple, dict
 
 def markdown(rows: list[dict], cases: list, timesteps: int, seed: int, episodes: int, note: str,
              done: int, total: int) -> str:
-    from .bench import BENCH_SEED_BASE
-    from .bench import _fmt as fmt
+    from radar_avoid_gym.stats import fmt_cell as fmt
+
+    from .seeds import BENCH_SEED_BASE
 
     fields = "; ".join(f"{c.label} = {c.env_id} {json.dumps(c.kwargs)}" for c in cases)
     lines = [f"Budget {timesteps:,} env steps per run (training seed {seed}, each field alone, no curriculum; "

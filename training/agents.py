@@ -17,8 +17,9 @@ reset. The evaluation harness passes ``episode_start`` (all True at the first st
 wave, where it resets every env). A caller that passes no ``episode_start`` must call
 :meth:`AgentPolicy.reset` between episodes.
 
-Shipping (``python -m radar_avoid_gym.training.agents RUN_DIR NAME [--best]``) copies a training run
-and adds its evaluation on held-out seeds (:data:`HELDOUT_SEED_BASE`: neither training,
+Shipping (``python -m radar_avoid_gym.training.agents RUN_DIR NAME [--best] [--dest FOLDER]``) copies a
+training run into ``FOLDER`` (default ``./agents`` under the current directory, :data:`DEFAULT_DEST`;
+:func:`ship` called without ``dest`` writes to the package's own store) and adds its evaluation on held-out seeds (:data:`HELDOUT_SEED_BASE`: neither training,
 nor the evaluations during training, nor the bench use them).
 
 Loading unpickles nothing: every loader (:func:`load_agent`, :func:`load_agent_from`,
@@ -31,139 +32,34 @@ run) loads only with ``trust_pickle=True`` (CLI ``--trust-pickle``): SB3's own l
 
 from __future__ import annotations
 
-import inspect
-import re
+import argparse
+import sys
 from importlib import resources
 from pathlib import Path
 from typing import Any, Optional
 
+import gymnasium as gym
 import numpy as np
 
-from radar_avoid_gym.config import MAX_RADAR_BINS
-from radar_avoid_gym.jsonio import RecordError, expect_bool, expect_dict, expect_int, expect_keys, expect_str, read_json
+import radar_avoid_gym  # noqa: F401  (registers the ids)
+from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
+from radar_avoid_gym.atomic import atomic_write_bytes, atomic_write_json, check_writable
+from radar_avoid_gym.jsonio import RecordError
 
-from .hyperparams_parser import MAX_FRAME_STACK as HP_MAX_FRAME_STACK
+from .envs import env_info, gym_kwargs
+from .meta import (BACKENDS, MAX_BINS, MAX_FRAME_STACK, MAX_SEED, MAX_STEPS, check_name,  # noqa: F401  (re-exported)
+                   read_meta, validate_meta)
+from .modelio import load_model, load_model_trusted, model_record, read_sidecar, sidecar_path
+from .normstats import find_stats, save_stats
+from .residual import ResidualCombiner, ResidualSpec
+from .rllib_backend import load_rllib_run
+from .seeds import HELDOUT_SEED_BASE  # noqa: F401  (re-exported: the seeds of the stored held-out evaluation)
+from .shield import ShieldParams, layout_for, shield_actions
+from .suites import heldout_eval
 
-
-#: seeds of the evaluation stored in a shipped agent's metadata (training < 1000, EvalCallback
-#: 1,000,000+, bench 2,000,000+)
-HELDOUT_SEED_BASE = 1_500_000
-
-
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
-#: the radar's largest bin count (``radar_bins``) and the largest frame stack a run's metadata may ask for
-MAX_BINS, MAX_FRAME_STACK = MAX_RADAR_BINS, HP_MAX_FRAME_STACK
-#: the values of a run's ``backend`` (SB3 on the native or the DummyVecEnv path, RLlib)
-BACKENDS = ("native", "dummy", "rllib")
-MAX_SEED = 2**32 - 1  # what numpy and SB3 seed with
-MAX_STEPS = 10**15
-
-
-def check_name(name: str, what: str = "agent name") -> str:
-    """``name`` if it is a plain file name stem (letters, digits, ``.``, ``_``, ``-``; no separators, no ``..``).
-
-    :raises ValueError: otherwise (``"../x"``, ``"a/b"``, ``""``, ...).
-    """
-    if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name or len(name) > 100:
-        raise ValueError(f"{what} {name!r} is not allowed: use letters, digits, '.', '_' and '-' (no path separators, "
-                         "no '..', at most 100 characters)")
-    return name
-
-
-def _shield_fields() -> dict[str, type]:
-    """ShieldParams' fields and the type of each (from its defaults: bool, int or float)."""
-    from .shield import ShieldParams
-
-    sig = inspect.signature(ShieldParams.__init__)
-    return {n: type(p.default) for n, p in sig.parameters.items() if n != "self"}
-
-
-def validate_meta(meta: Any, what: str) -> dict:
-    """A copy of run or agent metadata (``train_meta.json``, ``NAME.json``) whose fields the loaders use are checked.
-
-    Checked (absent or null means the default where there is one): ``env_id`` (required; one of
-    :data:`radar_avoid_gym.ENV_IDS`, so that no other module is ever imported by ``gymnasium.make``),
-    ``algo`` (required; :data:`.train.ALGOS`, ``ppo`` for RLlib), ``backend`` (:data:`BACKENDS`),
-    ``dim`` (2 or 3, the env id's), ``frame_stack`` (0..:data:`MAX_FRAME_STACK`), ``bins``
-    (1..:data:`MAX_BINS`), ``shield``/``normalize``/``normalize_actions`` (booleans),
-    ``shield_params`` (ShieldParams' fields only, each typed and in its range), ``residual``
-    (:meth:`.residual.ResidualSpec.from_meta`, its law existing in ``dim``), ``env_kwargs`` (an object;
-    the env checks its values when a loader builds it), ``seed`` (0..2**32-1), ``name``,
-    ``timesteps``/``target_timesteps`` (0..1e15), ``n_envs`` (1..4096), ``model`` (an object; see
-    :func:`.modelio.validate_model_record`). Other keys (notes, evaluations) pass unread.
-    The result has ``dim`` and ``frame_stack`` filled in.
-
-    :raises RecordError: one line naming ``what``, the field and the allowed range.
-    """
-    from radar_avoid_gym import ENV_IDS
-
-    from .residual import ResidualSpec
-    from .shield import ShieldParams
-    from .train import ALGOS
-
-    m = dict(expect_dict(meta, what))
-    for k in ("env_id", "algo"):
-        if k not in m:
-            raise RecordError(f"{what} has no {k!r}")
-    env_id = expect_str(m["env_id"], what, "env_id", allowed=ENV_IDS, max_len=100)
-    backend = m.get("backend")
-    if backend is not None:
-        expect_str(backend, what, "backend", allowed=BACKENDS)
-    expect_str(m["algo"], what, "algo", allowed=("ppo",) if backend == "rllib" else ALGOS)
-    dim = 2 if "2D" in env_id else 3
-    if m.get("dim") is not None and expect_int(m["dim"], what, "dim", 2, 3) != dim:
-        raise RecordError(f"{what}: 'dim' is {m['dim']}, but env_id {env_id} is {dim}D")
-    m["dim"] = dim
-    m["frame_stack"] = (expect_int(m["frame_stack"], what, "frame_stack", 0, MAX_FRAME_STACK)
-                        if m.get("frame_stack") is not None else 0)
-    if m.get("bins") is not None:
-        expect_int(m["bins"], what, "bins", 1, MAX_BINS)
-    for k in ("shield", "normalize", "normalize_actions"):
-        if m.get(k) is not None:
-            expect_bool(m[k], what, k)
-    if m.get("seed") is not None:
-        expect_int(m["seed"], what, "seed", 0, MAX_SEED)
-    if m.get("name") is not None:
-        expect_str(m["name"], what, "name", max_len=100)
-    for k in ("timesteps", "target_timesteps"):
-        if m.get(k) is not None:
-            expect_int(m[k], what, k, 0, MAX_STEPS)
-    if m.get("n_envs") is not None:
-        expect_int(m["n_envs"], what, "n_envs", 1, 4096)
-    ek = m.get("env_kwargs")
-    m["env_kwargs"] = dict(expect_dict(ek, what, "env_kwargs")) if ek is not None else {}
-    if m["env_kwargs"].get("field_mix") is not None:
-        expect_str(m["env_kwargs"]["field_mix"], what, "env_kwargs: 'field_mix'", max_len=100)
-    sp = m.get("shield_params")
-    if sp is not None:
-        fields = _shield_fields()
-        expect_keys(expect_dict(sp, what, "shield_params"), f"{what}: 'shield_params'", fields)
-        for k, v in sp.items():
-            key = f"shield_params: {k!r}"
-            if fields[k] is bool:
-                expect_bool(v, what, key)
-            elif fields[k] is int:
-                expect_int(v, what, key, 1, 100_000)
-            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not -1e9 <= v <= 1e9:
-                raise RecordError(f"{what}: {key} must be a finite number, got {v!r:.80}")
-        try:
-            ShieldParams(**sp)
-        except ValueError as e:
-            raise RecordError(f"{what}: 'shield_params': {e}") from None
-    if m.get("residual"):
-        try:
-            ResidualSpec.from_meta(m["residual"]).check_dim(dim)
-        except ValueError as e:
-            raise RecordError(f"{what}: 'residual': {e}") from None
-    if m.get("model") is not None:
-        expect_dict(m["model"], what, "model")
-    return m
-
-
-def read_meta(path: Path, what: Optional[str] = None) -> dict:
-    """Run or agent metadata from ``path``: bounded JSON (:func:`~radar_avoid_gym.jsonio.read_json`), then :func:`validate_meta`."""
-    what = what or str(path)
-    return validate_meta(read_json(path, what, expect=dict), what)
+#: where ``python -m radar_avoid_gym.training.agents`` writes a shipped agent unless ``--dest`` says otherwise
+#: (a folder under the current directory; :func:`load_agent_from` loads from it)
+DEFAULT_DEST = "agents"
 
 
 def agents_dir() -> Path:
@@ -203,9 +99,6 @@ class AgentPolicy:
     """
 
     def __init__(self, model: Any, meta: dict, vecnormalize: Any = None) -> None:
-        from .residual import ResidualSpec
-        from .shield import ShieldParams, layout_for
-
         meta = validate_meta(meta, str(meta.get("name", "agent metadata")) if isinstance(meta, dict) else "metadata")
         self.model = model
         self.meta = meta
@@ -223,13 +116,6 @@ class AgentPolicy:
         self._stack: Optional[np.ndarray] = None
 
     def _make_combiner(self):
-        import gymnasium as gym
-
-        import radar_avoid_gym  # noqa: F401  (registers the ids)
-
-        from .envs import gym_kwargs
-        from .residual import ResidualCombiner
-
         env = gym.make(self.meta["env_id"], **gym_kwargs(self.meta.get("env_kwargs")))
         try:
             return ResidualCombiner.for_env(self.residual, env, seed=int(self.meta.get("seed") or 0))
@@ -270,8 +156,6 @@ class AgentPolicy:
         if self._combiner is not None:
             act = self._combiner(raw, act, episode_start)
         if self.shield:
-            from .shield import shield_actions
-
             act = shield_actions(raw, act, self.layout, self.params)
         return (act[0] if single else act), state
 
@@ -281,8 +165,6 @@ def _env_facts(meta: dict, what: str) -> dict:
 
     :raises RecordError: the env refuses the kwargs, or ``bins`` differs from the env's.
     """
-    from .envs import env_info
-
     m = dict(meta)
     try:
         info = env_info(m["env_id"], m["env_kwargs"])
@@ -305,8 +187,6 @@ def _policy(zip_path: Path, stats: Any, meta: dict, record: Optional[dict], what
     ``record`` is the zip's model record (``record_what`` names it in errors); None loads with SB3's
     own load only when ``trust_pickle``. ``what`` names the metadata.
     """
-    from .modelio import load_model
-
     m = _env_facts(validate_meta(meta, what), what)
     obs_size = m.pop("_obs_size")
     model = load_model(zip_path, record, m["algo"], trust_pickle=trust_pickle, what=record_what or f"{what}: 'model'")
@@ -327,8 +207,6 @@ def _policy(zip_path: Path, stats: Any, meta: dict, record: Optional[dict], what
 def _load(zip_path: Path, stats_json: Path, stats_pkl: Optional[Path], meta: dict, record: Optional[dict],
           what: str, trust_pickle: bool = False, record_what: Optional[str] = None) -> AgentPolicy:
     """Model ``zip_path`` with its model ``record``, the statistics ``stats_json`` (or the old ``stats_pkl``, when trusted)."""
-    from .normstats import find_stats
-
     meta = validate_meta(meta, what)
     if not zip_path.exists():
         raise FileNotFoundError(f"no model file {zip_path}")
@@ -371,37 +249,15 @@ def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> Ag
     with only ``vecnormalize.pkl`` or a zip without a record, needs ``trust_pickle=True`` (a pickle
     can run code; a warning is issued). An RLlib run loads through :func:`.rllib_backend.load_rllib_run`.
     """
-    from .modelio import read_sidecar, sidecar_path
-
     d = Path(run_dir)
     meta = read_meta(d / "train_meta.json")
     meta.setdefault("name", d.name)
     if meta.get("backend") == "rllib":  # an RLlib checkpoint (the ray extra): same predict-style policy
-        from .rllib_backend import load_rllib_run
-
         return load_rllib_run(d, best, trust_pickle=trust_pickle, meta=meta)
     zp = d / ("best_model.zip" if best else "model.zip")
     record = read_sidecar(zp) if zp.exists() else None
     return _load(zp, d / "vecnormalize.json", d / "vecnormalize.pkl", meta, record, str(d / "train_meta.json"),
                  trust_pickle, str(sidecar_path(zp)))
-
-
-def heldout_eval(policy: Any, env_id: str, episodes: int = 16, fields: Optional[list] = None) -> list[dict]:
-    """The policy on bench fields of its dimension (default: all of the default suite's) on :data:`HELDOUT_SEED_BASE` seeds."""
-    from radar_avoid_gym.evaluation import evaluate
-
-    from .bench import summarize_cell, suite
-
-    out = []
-    for c in suite("default"):
-        if c.env_id != env_id or (fields and c.label not in fields):
-            continue
-        seeds = [HELDOUT_SEED_BASE + i for i in range(episodes)]
-        rows = evaluate(policy, env_id, c.kwargs, seeds=seeds, num_envs=episodes, max_episode_steps=c.max_steps)
-        s = summarize_cell(rows)
-        out.append({"field": c.label, "kwargs": c.kwargs, "seeds": f"{seeds[0]}..{seeds[-1]}",
-                    **{k: s[k] for k in ("episodes", "success", "success_lo", "success_hi", "collision", "timeout")}})
-    return out
 
 
 def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None,
@@ -415,11 +271,6 @@ def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] =
     ``evaluate_episodes > 0``: also evaluate it on the default suite's fields of its dimension on
     held-out seeds (:func:`heldout_eval`) and store the results as ``eval_heldout``.
     """
-    from radar_avoid_gym.atomic import atomic_write_bytes, atomic_write_json, check_writable
-
-    from .modelio import load_model_trusted, model_record, read_sidecar, sidecar_path
-    from .normstats import find_stats, save_stats
-
     check_name(name)
     d = Path(run_dir)
     out = check_writable(Path(dest) if dest else agents_dir(), "agent store")
@@ -446,33 +297,49 @@ def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] =
     atomic_write_json(out / f"{name}.json", meta, indent=2)
     if evaluate_episodes > 0:
         pol = _load(out / f"{name}.zip", out / f"{name}.vecnormalize.json", None, meta, meta.get("model"), what)
-        meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], evaluate_episodes)
+        meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], episodes=evaluate_episodes)
         atomic_write_json(out / f"{name}.json", meta, indent=2)
     return out / f"{name}.json"
 
 
-def main(argv: Optional[list] = None) -> int:
-    import argparse
+#: the most held-out episodes per field ``--episodes`` may ask for
+MAX_SHIP_EPISODES = 10_000
 
-    p = argparse.ArgumentParser(prog="python -m radar_avoid_gym.training.agents", description="ship a training run")
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``python -m radar_avoid_gym.training.agents RUN_DIR NAME``."""
+    p = OneLineParser(
+        prog="python -m radar_avoid_gym.training.agents",
+        description="ship a training run as an agent: its model, statistics and metadata (with a held-out "
+                    f"evaluation) as NAME.zip, NAME.vecnormalize.json and NAME.json in --dest (default: "
+                    f"./{DEFAULT_DEST}, a folder under the current directory; load it with "
+                    "agents.load_agent_from(FOLDER, NAME))")
     p.add_argument("run_dir", help="a radar-avoid train output folder")
     p.add_argument("name", help="the agent's name (letters, digits, '.', '_', '-')")
     p.add_argument("--best", action="store_true", help="ship best_model.zip (EvalCallback's) instead of model.zip")
-    p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes per field (0: none)")
-    p.add_argument("--dest", default=None, help="agent store folder (default: the package's training/agents)")
+    p.add_argument("--episodes", type=int_in(0, MAX_SHIP_EPISODES), default=16,
+                   help=f"held-out evaluation episodes per field, 0..{MAX_SHIP_EPISODES:,} (0: none; default 16)")
+    p.add_argument("--dest", default=DEFAULT_DEST,
+                   help=f"agent store folder (default: ./{DEFAULT_DEST} under the current directory; the package's "
+                        "own store, where list_agents() looks, only when named here)")
     p.add_argument("--trust-pickle", action="store_true",
                    help="accept an old vecnormalize.pkl and a model zip without a model record in the run (both are "
                         "unpickled, which can run code, with a warning: only for files you trust)")
+    return p
+
+
+def main(argv: Optional[list] = None) -> int:
+    p = build_parser()
     a = p.parse_args(argv)
+    if not a.dest.strip():
+        p.exit(2, f"{p.prog}: error: --dest must name a folder, got ''\n")
     try:
         print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes,
                    trust_pickle=a.trust_pickle))
     except (ValueError, OSError) as e:
-        p.exit(2, f"{p.prog}: error: {e}\n")
+        p.exit(2, f"{p.prog}: error: {one_line(e)}\n")
     return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    import sys
-
     sys.exit(main())

@@ -54,23 +54,34 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import os
 import sys
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
 from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
+from radar_avoid_gym.atomic import (SET_STORE, atomic_save, atomic_write_json, atomic_write_set, atomic_write_text,
+                                    check_writable, json_text, real_dir, remove_stale_temps)
+from radar_avoid_gym.baselines import laws_for
+from radar_avoid_gym.evaluation import EpisodeResult, evaluate, rows_to_dicts
+from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
+                                    expect_list, expect_str, read_json)
+from radar_avoid_gym.stats import fmt_cell, wilson  # noqa: F401  (wilson: the bench's interval, re-exported)
 from radar_avoid_gym.workers import exit_with_parent, max_workers
-from radar_avoid_gym.stats import wilson
 
-BENCH_SEED_BASE = 2_000_000
-#: the dense forest's density (trees/m^2): the best reactive law succeeds <= 10% there (module doc)
-DENSE_DENSITY = 0.08
+from .agents import agent_files, agent_info, list_agents, load_agent, load_run
+from .envs import env_info
+from .seeds import BENCH_SEED_BASE
+from .settings import RESUME_HELP
+from .shield import ShieldedPolicy
+from .suites import DENSE_DENSITY, DENSE_FOREST, SUITES, Case, case_seeds, suite, summarize_cell  # noqa: F401
+
 #: the extra control periods (s) at which every law is benched (beside the env's default 0.05 s)
 LAW_DT = (0.01,)
 DEFAULT_DT = 0.05
@@ -96,75 +107,13 @@ def _workers_arg(text: str) -> int:
                                          f"use), got {text!r:.80}") from None
 
 
-@dataclass(frozen=True)
-class Case:
-    """One field of the suite."""
-
-    label: str
-    env_id: str
-    kwargs: dict = field(default_factory=dict)
-    family: str = ""  #: curve of the density plot ("" = not plotted)
-    density: float = math.nan
-    seeds: int = 16
-    max_steps: Optional[int] = None  #: time limit override (None: the registered 2000 steps)
-
-    @property
-    def dim(self) -> int:
-        return 2 if "2D" in self.env_id else 3
-
-
-DENSE_FOREST = "forest-dense"
-
-
-def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
-    """The benchmark fields: ``tiny`` (tests), ``default`` (<= 5 min on 2 cores), ``full``."""
-    E2, E3 = "RadarAvoid2D-v0", "RadarAvoid3D-v0"
-    if kind == "tiny":
-        s = seeds or 2
-        return [
-            Case("forest-tiny", E2, {"start": [0.0, 0.0], "goal": [15.0, 0.0], "density": 0.02}, "forest-2D", 0.02, s, 200),
-            Case("empty-3D-tiny", E3, {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0]}, "", math.nan, s, 200),
-        ]
-    n = seeds or (16 if kind == "default" else 64)
-    nd = seeds or (32 if kind == "default" else 128)
-    if kind == "default":
-        forest = [0.01, 0.02, 0.04, 0.06, DENSE_DENSITY]
-        mixed = [0.5, 1.0, 2.0]
-    else:
-        forest = [0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, DENSE_DENSITY, 0.1, 0.12]
-        mixed = [0.25, 0.5, 1.0, 1.5, 2.0, 3.0]
-    cases = []
-    for d in forest:
-        dense = d == DENSE_DENSITY
-        cases.append(Case(DENSE_FOREST if dense else f"forest-{d:g}", E2, {"density": d}, "forest-2D", d, nd if dense else n))
-    cases += [
-        Case("wall", E2, {"field": "wall"}, "", math.nan, n),
-        Case("urban", E2, {"field": "urban"}, "", math.nan, n),
-        Case("village-3D", E3, {"field": "village"}, "", math.nan, n),
-    ]
-    for d in mixed:
-        cases.append(Case(f"mixed-3D-{d:g}", E3, {"field": "mixed", "density": d}, "mixed-3D", d, n))
-    if kind == "full":
-        cases += [Case("wall-gaps", E2, {"field": "wall", "n_gaps": 2}, "", math.nan, n),
-                  Case("forest-3D", E3, {"field": "forest", "density": 0.01}, "", math.nan, n),
-                  Case("urban-3D", E3, {"field": "urban"}, "", math.nan, n)]
-    return cases
-
-
 # ----------------------------------------------------------------------------------- policies
 def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, include_agents: bool = True) -> list[str]:
     names: list[str] = []
     if include_laws:
-        try:
-            from radar_avoid_gym.baselines import laws_for
-
-            for n in laws_for(dim):
-                names += [f"law:{n}"] + [f"law:{n}@dt={dt:g}" for dt in LAW_DT]
-        except ImportError:
-            pass
+        for n in laws_for(dim):
+            names += [f"law:{n}"] + [f"law:{n}@dt={dt:g}" for dt in LAW_DT]
     if include_agents:
-        from .agents import agent_info, list_agents
-
         for a in list_agents():
             info = agent_info(a)
             if int(info.get("dim", 0)) != dim:
@@ -174,8 +123,6 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
                 names.append(f"shielded:{a}")
             names.append(f"memshield:{a}")
     for label, d in runs.items():
-        from radar_avoid_gym.jsonio import expect_str, read_json
-
         what = f"--run {label}: {Path(d) / 'train_meta.json'}"
         meta = read_json(Path(d) / "train_meta.json", what, expect=dict)  # bounded; RecordError names the file
         if ("2D" in expect_str(meta.get("env_id"), what, "env_id", max_len=200)) == (dim == 2):
@@ -224,10 +171,6 @@ def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool
     kind, _, key = policy_setting(name)[0].partition(":")
     if kind == "law":
         return key
-    from .agents import load_agent, load_run
-    from .envs import env_info
-    from .shield import ShieldedPolicy
-
     if kind in ("agent", "shielded", "memshield"):
         base = load_agent(key)
     elif kind in ("run", "shielded-run", "memshield-run"):
@@ -239,10 +182,6 @@ def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool
         return ShieldedPolicy(base, info["dim"], info["bins"], info["params"], name=name,
                               memory=kind.startswith("memshield"))
     return base
-
-
-def case_seeds(case: Case) -> list[int]:
-    return [BENCH_SEED_BASE + i for i in range(case.seeds)]
 
 
 @dataclass(frozen=True)
@@ -277,8 +216,6 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
     import hashlib
 
     if kind in ("agent", "shielded", "memshield"):
-        from .agents import agent_files
-
         files = agent_files(name)
     elif kind in ("run", "shielded-run", "memshield-run"):
         d = Path(runs[name])
@@ -302,8 +239,6 @@ def run_cell(job: CellJob) -> dict:
     A top-level function whose result depends only on ``job`` (seeded episodes), so that any
     :class:`concurrent.futures.Executor` -- local processes, a cluster -- gives the same rows.
     """
-    from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
-
     try:
         import torch
 
@@ -334,22 +269,6 @@ class SerialExecutor(Executor):
             f.set_exception(e)
         return f
 
-
-
-def summarize_cell(rows: list[dict]) -> dict:
-    """The harness's :func:`~radar_avoid_gym.evaluation.summarize` plus the Wilson interval, in the table's names."""
-    from radar_avoid_gym.evaluation import rows_to_dicts, summarize
-
-    rows = rows_to_dicts(rows)
-    s = summarize(rows)
-    n = int(s["episodes"])
-    k = sum(bool(r["success"]) for r in rows)
-    lo, hi = wilson(k, n)
-    return {"episodes": n, "success": s["success_rate"], "success_lo": lo, "success_hi": hi,
-            "collision": s["collision_rate"], "timeout": s["timeout_rate"],
-            "min_clearance_m": s["min_clearance_min"], "mean_min_clearance_m": s["min_clearance_mean"],
-            "path_ratio": s["path_ratio_mean"], "time_to_goal_s": s["time_to_goal_mean"],
-            "cost": s["sum_cost_mean"], "decision_ms": s["decision_ms_mean"]}
 
 
 # ----------------------------------------------------------------------------------- run
@@ -425,8 +344,6 @@ def row_columns() -> dict[str, str]:
     :class:`~radar_avoid_gym.evaluation.EpisodeResult`'s fields plus ``field``."""
     from dataclasses import fields as dc_fields
 
-    from radar_avoid_gym.evaluation import EpisodeResult
-
     out = {}
     for f in dc_fields(EpisodeResult):
         t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
@@ -458,9 +375,6 @@ def read_cell(path: Path, job: CellJob) -> dict:
     :raises RecordError: naming the file and what is wrong (also for a symbolic link: not followed).
     :raises OSError: unreadable.
     """
-    from radar_avoid_gym.atomic import json_text
-    from radar_avoid_gym.jsonio import RecordError, expect_float, expect_keys, expect_list, read_json
-
     what = f"bench cell {path}"
     if Path(path).is_symlink():
         raise RecordError(f"{what} is a symbolic link (not followed)")
@@ -523,6 +437,8 @@ AIM_COLUMNS = {
     "best_law": "str", "best_law_success": "rate", "best_law_collision": "rate", "best_learned": "str",
     "best_learned_success": "rate", "best_learned_collision": "rate", "gap_points": "points", "met": "bool"}
 RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "cells_total")
+#: keys a result set may hold (older ones lack them): ``scope``, what the run covered (:meth:`Scope.as_dict`)
+OPTIONAL_RESULT_KEYS = ("scope",)
 
 
 def _check_columns(rec: Any, what: str, columns: dict[str, str]) -> dict:
@@ -532,9 +448,6 @@ def _check_columns(rec: Any, what: str, columns: dict[str, str]) -> dict:
     ``rate`` ([0, 1]), ``points`` ([-100, 100]), ``distance`` (a number >= 0), ``float`` (any
     finite number), ``float?`` (such a number, or null or a bare NaN, read as NaN).
     """
-    from radar_avoid_gym.jsonio import (expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                        expect_str)
-
     expect_dict(rec, what)
     expect_keys(rec, what, (), required=columns)
     checks = {"str": lambda v, k: expect_str(v, what, k), "bool": lambda v, k: expect_bool(v, what, k),
@@ -560,15 +473,12 @@ def read_results(path: Any) -> dict:
     :raises RecordError: naming the file and the field.
     :raises OSError: unreadable.
     """
-    from radar_avoid_gym.jsonio import (RecordError, expect_float, expect_int, expect_keys, expect_list, expect_str,
-                                        read_json)
-
     p = Path(path)
     if p.is_dir():
         p = p / "bench.json"
     what = f"bench result set {p}"
     data = read_json(p, what, expect=dict)
-    expect_keys(data, what, (), required=RESULT_KEYS)
+    expect_keys(data, what, OPTIONAL_RESULT_KEYS, required=RESULT_KEYS)
     summary = [_check_columns(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
                for i, r in enumerate(expect_list(data["summary"], what, "summary"))]
     for i, s in enumerate(summary):
@@ -597,10 +507,47 @@ def _progress(total: int, initial: int, verbose: bool):
                 bar_format="cell {n} of {total} |{bar}| elapsed {elapsed}, ETA {remaining}")
 
 
+#: the record of a bench folder's settings, written before any cell runs (what ``--resume`` checks)
+RUN_RECORD = "bench-run.json"
+RUN_FORMAT = "radar-avoid-gym/bench-run/1"
+
+
+def run_settings(scope: "Scope", runs: dict) -> dict:
+    """The settings that make a bench run what it is (``--resume`` refuses another): its scope and its ``--run`` folders."""
+    return {**{k: v for k, v in scope.as_dict().items() if k not in ("default_suite", "judged")},
+            "runs": {str(k): str(Path(v).resolve()) for k, v in sorted(dict(runs).items())}}
+
+
+def check_resume(outp: Path, settings: dict) -> None:
+    """Refuse ``--resume`` into ``outp`` unless it holds a bench (:data:`RUN_RECORD`) of exactly these settings.
+
+    :raises ValueError: no bench there (nothing to resume), an unreadable record, or other settings
+        (naming each that differs, there and now).
+    """
+    p = outp / RUN_RECORD
+    if not p.exists():
+        raise ValueError(f"--resume: nothing to resume: {outp} holds no bench ({RUN_RECORD} is missing); run without "
+                         "--resume to start one")
+    try:
+        rec = read_json(p, str(p), expect=dict)
+    except (RecordError, OSError) as e:
+        raise ValueError(f"--resume: {e}; run without --resume (or with --fresh) to start over") from None
+    if rec.get("format") != RUN_FORMAT or not isinstance(rec.get("settings"), dict):
+        raise ValueError(f"--resume: {p} is not a bench record (format {RUN_FORMAT!r}); run without --resume")
+    old = rec["settings"]
+    new = json.loads(json.dumps(settings))
+    if old != new:
+        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+        detail = "; ".join(f"{k}: {old.get(k)!r:.120} there, {new.get(k)!r:.120} now" for k in diff[:4])
+        raise ValueError(f"--resume: {outp} holds a bench of other settings ({detail}); resume it with its own "
+                         "settings, or run without --resume")
+
+
 def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
           include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
           batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None,
-          executor: Optional[Executor] = None, fresh: bool = False, trust_pickle: bool = False) -> dict:
+          executor: Optional[Executor] = None, fresh: bool = False, trust_pickle: bool = False,
+          resume: bool = False) -> dict:
     """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ..., "cells": ...}``.
 
     Crash-safe and resumable: the output folder is checked for writability first; each finished
@@ -614,18 +561,30 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         ``ProcessPoolExecutor`` of ``workers`` processes, or in this process for ``workers=1``.
     :param batch: the most envs of one harness call (a cell with more episodes runs in waves).
     :param workers: local worker processes, 1..:func:`max_workers` (not checked with an ``executor``).
+    :param resume: continue the bench in ``out`` from its finished cells, refusing a bench of other
+        settings there (suite, ``fields``, ``seeds``, ``only``, laws, agents, ``runs``: its
+        :data:`RUN_RECORD`) and a folder that holds none. Without it a rerun also reuses the matching
+        finished cells, but takes any folder.
     :raises ValueError: bad input (named), a symbolic link to a folder inside ``out``
-        (:class:`~radar_avoid_gym.atomic.UnsafePathError`).
+        (:class:`~radar_avoid_gym.atomic.UnsafePathError`), ``resume`` with ``fresh``, ``resume``
+        into a folder without a bench or with another bench's settings.
     """
-    from radar_avoid_gym.atomic import SET_STORE, atomic_write_json, check_writable, real_dir, remove_stale_temps
-
     if executor is None:
         check_workers(workers)
+    if resume and fresh:
+        raise ValueError("--resume and --fresh contradict each other (--resume continues the bench in --out, "
+                         "--fresh runs every cell again); give one of them")
     outp = Path(out)
     cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch, trust_pickle)
+    scope = Scope(kind, tuple(fields) if fields is not None else None, seeds, tuple(only) if only is not None else None,
+                  bool(include_laws), bool(include_agents))
+    settings = run_settings(scope, runs or {})
+    if resume:
+        check_resume(outp, settings)
     check_writable(outp, "bench --out")
     for sub in (CELLS_DIR, SET_STORE):  # real folders, never links to elsewhere (before anything is read or removed)
         real_dir(outp / sub, outp, "bench --out")
+    atomic_write_json(outp / RUN_RECORD, {"format": RUN_FORMAT, "settings": settings}, root=outp, indent=1)
     check_writable(outp / CELLS_DIR, "bench --out")
     for sub in (outp, outp / CELLS_DIR, outp / SET_STORE):
         remove_stale_temps(sub)  # left by a killed run
@@ -641,7 +600,8 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         if verbose:
             print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
         # the result files of every finished cell at once (a kill may have left them a cell behind)
-        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers)
+        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers,
+                       scope=scope)
     bar = _progress(len(jobs), len(done), verbose)
     say = (bar.write if bar is not None else print)
     def finished(i: int, cell: dict) -> None:
@@ -649,7 +609,7 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         atomic_write_json(cell_path(outp, jobs[i]), cell, root=outp, default=str)
         done[i] = cell
         _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
-                       workers=workers)
+                       workers=workers, scope=scope)
         if bar is not None:
             bar.update(1)
         if verbose:
@@ -678,17 +638,20 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
             executor.shutdown(wait=True, cancel_futures=True)
     wall = time.perf_counter() - t0
     res = _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=wall, workers=workers,
-                         final=True)
+                         final=True, scope=scope)
     if verbose:
         print((outp / "bench.md").read_text())
     return res
 
 
 def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
-                   final: bool = False) -> dict:
-    """Summaries of the finished cells -> the result files, each written to a temporary name and renamed."""
-    from radar_avoid_gym.atomic import atomic_write_set, json_text
+                   final: bool = False, scope: Optional[Scope] = None) -> dict:
+    """Summaries of the finished cells -> the result files, each written to a temporary name and renamed.
 
+    ``scope`` (default: the whole suite ``kind``): the targets and the aim are judged (and written) only
+    when :attr:`Scope.judged`; otherwise ``targets`` is empty and ``aim`` null.
+    """
+    scope = scope or Scope(kind)
     order = {c.label: i for i, c in enumerate(cases)}
     by_label = {c.label: c for c in cases}
     summary, episodes = [], []
@@ -701,15 +664,16 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     summary = mark_best(summary)
     summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
     episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0))
-    aim = aim_check(summary)
+    aim = aim_check(summary) if scope.judged else None
     status = {"cells_done": len(cells), "cells_total": total}
-    md = markdown(summary, aim, kind, wall, workers, cases)
+    md = markdown(summary, aim, kind, wall, workers, cases, scope)
     if len(cells) < total:
         md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
                         "continue).\n", 1)
     texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
-             "bench.json": json_text({"summary": summary, "aim": aim, "targets": targets(summary), "wall_s": wall,
-                                      "suite": kind, **status},
+             "bench.json": json_text({"summary": summary, "aim": aim,
+                                      "targets": targets(summary) if scope.judged else [], "wall_s": wall,
+                                      "suite": kind, "scope": scope.as_dict(), **status},
                                      indent=2, default=str)}  # strict JSON: NaN (no density, no success) as null
     atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES}, root=outp)
     if final:
@@ -751,18 +715,42 @@ def mark_best(summary: list[dict]) -> list[dict]:
     return rows + extra
 
 
-def _best_learned(learned: list[dict], law_collision: float) -> dict:
-    """The learned/shielded row that answers the target: the most successful among those that collide
-    no more than the best law (then fewest collisions), or, when none does, the most successful."""
-    safe = [s for s in learned if s["collision"] <= law_collision + 1e-12]
-    return max(safe or learned, key=_rank)
+#: the text of the rule that picks the learned policy answering a target (bench.md, docstrings)
+TARGET_RULE = ("the answer is the most successful learned or shielded policy (then fewest collisions) among "
+               "those with some success that collide no more than the best law; when none of those collides "
+               "that little, the most successful learned policy (the target is then not met: too many "
+               "collisions); a policy with 0% success is never the answer ('-' when no learned policy "
+               "succeeded at all)")
+
+
+def _best_learned(learned: list[dict], law_collision: float) -> Optional[dict]:
+    """The learned/shielded row that answers a target, or None when no learned row succeeded at all.
+
+    The rule (:data:`TARGET_RULE`): among the rows with success > 0, the most successful (then fewest
+    collisions) of those that collide no more than the best law; if none of them does, the most
+    successful row with success > 0. A 0 %-success row never answers: it would "win" on
+    collisions alone (a policy that never leaves the start collides with nothing).
+    """
+    succeeded = [s for s in learned if s["success"] > 0.0]
+    if not succeeded:
+        return None
+    safe = [s for s in succeeded if s["collision"] <= law_collision + 1e-12]
+    return max(safe or succeeded, key=_rank)
+
+
+def _no_answer(learned: list[dict]) -> dict:
+    """The stand-in row of "no learned policy succeeded": 0 % success, the widest interval and the fewest collisions."""
+    return {"policy": "-", "success": 0.0, "success_lo": 0.0, "success_hi": max(s["success_hi"] for s in learned),
+            "collision": min(s["collision"] for s in learned)}
 
 
 def targets(summary: list[dict]) -> list[dict]:
     """The bench's target per field: the best learned/shielded policy against the best law at any setting.
 
     Where the best law succeeds < 90%, the learned one must succeed >= 10 points more; where it
-    succeeds >= 90%, not less; in both cases with a collision rate not above the law's.
+    succeeds >= 90%, not less; in both cases with a collision rate not above the law's. The learned
+    policy that answers is chosen by :func:`_best_learned` (:data:`TARGET_RULE`). Only the default
+    suite, unnarrowed, is judged (:func:`judged_scope`); the caller decides.
     """
     out = []
     for fld in dict.fromkeys(s["field"] for s in summary):
@@ -773,8 +761,10 @@ def targets(summary: list[dict]) -> list[dict]:
             continue
         bl = max(laws, key=_rank)
         ba = _best_learned(learned, bl["collision"])
+        found = ba is not None
+        ba = ba if found else _no_answer(learned)
         need = 0.10 if bl["success"] < 0.9 else 0.0
-        met = ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
+        met = found and ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
         out.append({"field": fld, "best_law": bl["policy"], "law_success": bl["success"], "law_lo": bl["success_lo"],
                     "law_hi": bl["success_hi"], "law_collision": bl["collision"], "best_learned": ba["policy"],
                     "learned_success": ba["success"], "learned_lo": ba["success_lo"], "learned_hi": ba["success_hi"],
@@ -784,33 +774,155 @@ def targets(summary: list[dict]) -> list[dict]:
 
 
 def aim_check(summary: list[dict]) -> Optional[dict]:
-    """Best learned/shielded vs best law on the dense forest: success gap (points) and collision rates."""
+    """Best learned/shielded (:func:`_best_learned`) vs best law on the dense forest: success gap (points) and collision rates."""
     dense = [s for s in summary if s["field"] == DENSE_FOREST]
     laws = [s for s in dense if s["policy"].startswith("law:")]  # every setting (dt 0.05 and LAW_DT)
-    learned = [s for s in dense if not s["policy"].startswith("law:")]
+    learned = [s for s in dense if not s["policy"].startswith("law:") and not s["policy"].endswith("@best")]
     if not laws or not learned:
         return None
-    bl = max(laws, key=lambda s: (s["success"], -s["collision"]))
+    bl = max(laws, key=_rank)
     ba = _best_learned(learned, bl["collision"])
+    found = ba is not None
+    ba = ba if found else _no_answer(learned)
     gap = 100 * (ba["success"] - bl["success"])
     return {"best_law": bl["policy"], "best_law_success": bl["success"], "best_law_collision": bl["collision"],
             "best_learned": ba["policy"], "best_learned_success": ba["success"],
             "best_learned_collision": ba["collision"], "gap_points": gap,
-            "met": bool(gap >= 10 and ba["collision"] <= bl["collision"])}
+            "met": bool(found and gap >= 10 - 1e-9 and ba["collision"] <= bl["collision"] + 1e-12)}
 
 
-def _fmt(v: Any, pct: bool = False, nd: int = 2) -> str:
-    if isinstance(v, float) and math.isnan(v):
-        return "-"
-    return f"{100 * v:.0f}%" if pct else f"{v:.{nd}f}"
+# ----------------------------------------------------------------------------------- scope
+@dataclass(frozen=True)
+class Scope:
+    """What a bench run covers, and so whether its results are judged against the targets.
+
+    :param kind: the suite (``tiny``, ``default``, ``full``).
+    :param fields: the ``--fields`` terms (None: every field of the suite).
+    :param seeds: the ``--seeds`` override (None: the suite's episodes).
+    :param only: the ``--only`` terms (None: every policy).
+    :param laws: whether the reactive laws are benched (not ``--no-laws``).
+    :param agents: whether the shipped agents are benched (not ``--no-agents``).
+    """
+
+    kind: str = "default"
+    fields: Optional[tuple] = None
+    seeds: Optional[int] = None
+    only: Optional[tuple] = None
+    laws: bool = True
+    agents: bool = True
+
+    @property
+    def default_suite(self) -> bool:
+        """Whether the run covers the project's default suite as it is: every field, its episodes."""
+        return self.kind == "default" and self.fields is None and self.seeds is None
+
+    @property
+    def judged(self) -> bool:
+        """Whether the targets are judged: the default suite with every law and every shipped agent
+        (``--run`` folders may be added); a narrowed or custom suite has no target verdicts."""
+        return self.default_suite and self.only is None and self.laws and self.agents
+
+    def title(self, n_cases: int) -> str:
+        """The suite's name in ``bench.md``: "default suite" only for the default suite as it is."""
+        if self.default_suite:
+            return "default suite"
+        what = [f"{self.kind} suite" if self.kind != "default" else "custom suite: the default suite's fields"]
+        if self.fields is not None:
+            what.append(f"narrowed to {n_cases} field(s) by --fields {' '.join(self.fields)}")
+        if self.seeds is not None:
+            what.append(f"{self.seeds} episode(s) per field (--seeds)")
+        return ", ".join(what)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "fields": list(self.fields) if self.fields is not None else None,
+                "seeds": self.seeds, "only": list(self.only) if self.only is not None else None,
+                "laws": self.laws, "agents": self.agents, "default_suite": self.default_suite, "judged": self.judged}
+
+
+# ----------------------------------------------------------------------------------- field notes
+def geometry_notes(case: Case) -> list[str]:
+    """Reasons, computed from the field and the sensor configuration, why a field may defeat a reactive law.
+
+    Built from the env of the case (its config and the field of the first bench seed), flying level
+    toward the goal. So far: in 3D, the ground (the solid plane z = 0) is inside the radar cone at
+    the start (or at the goal's altitude) when the cone's lower edge, ``half_angle`` below the
+    heading, meets the ground at ``h / sin(half_angle - pitch)`` m, nearer than the radar range
+    (``h``: the altitude, m; ``pitch``: the heading's climb angle toward the goal): the radar then
+    returns the ground, and a law that turns away from every return (e.g. ``perpendicular``) is
+    pushed off its path from the first step.
+    """
+    return list(_geometry_notes(case.env_id, json.dumps(case.kwargs, sort_keys=True, default=str)))
+
+
+@functools.lru_cache(maxsize=256)
+def _geometry_notes(env_id: str, kwargs_json: str) -> tuple[str, ...]:
+    import gymnasium as gym
+    import numpy as np
+
+    from .envs import gym_kwargs
+
+    env = gym.make(env_id, **gym_kwargs(json.loads(kwargs_json)))
+    try:
+        env.reset(seed=BENCH_SEED_BASE)
+        u = env.unwrapped
+        if u.dim != 3 or not getattr(u.world, "ground", False):
+            return ()
+        start = np.asarray(u.core.position, dtype=float).reshape(-1, 3)[0]
+        goal = np.asarray(u.goal, dtype=float).reshape(-1, 3)[0]
+        rng_m, half = float(u.config.radar.range), float(u.config.radar.half_angle)
+    finally:
+        env.close()
+    d = goal - start
+    horiz = float(np.hypot(d[0], d[1]))
+    pitch = math.atan2(float(d[2]), horiz) if horiz > 0 or d[2] != 0 else 0.0
+    notes = []
+    for where, h in (("at the start", float(start[2])), ("at the goal's altitude", float(goal[2]))):
+        down = half - pitch  # the lower edge's angle below the horizontal
+        if h <= 0 or down <= 0:
+            continue
+        reach = h / math.sin(down)
+        if reach < rng_m:
+            notes.append(f"the ground is inside the radar cone {where}: at {h:g} m altitude the cone's lower edge "
+                         f"({math.degrees(half):g} deg below the heading"
+                         + (f", {math.degrees(pitch):+.1f} deg climb" if abs(pitch) > 1e-9 else "")
+                         + f") meets the ground {h:g} / sin({math.degrees(down):g} deg) = {reach:.1f} m ahead, "
+                         f"within the {rng_m:g} m range, so the radar returns the ground")
+        if where == "at the start" and abs(goal[2] - start[2]) < 1e-9:
+            break  # level flight: the goal's altitude is the start's
+    return tuple(notes)
+
+
+def defeated_laws(summary: list[dict]) -> dict[str, list[str]]:
+    """Field -> the laws (every setting) with 0 % success there, in the summary's order."""
+    out: dict[str, list[str]] = {}
+    for s in summary:
+        if s["policy"].startswith("law:") and not s["policy"].endswith("@best") and s["success"] <= 0.0:
+            out.setdefault(s["field"], []).append(s["policy"])
+    return out
+
+
+def field_notes(summary: list[dict], cases: Sequence[Case]) -> list[str]:
+    """One line per field that defeats a law (0 % success) and has a geometric reason (:func:`geometry_notes`)."""
+    by_label = {c.label: c for c in cases}
+    lines = []
+    for fld, laws in defeated_laws(summary).items():
+        case = by_label.get(fld)
+        reasons = geometry_notes(case) if case is not None else []
+        if reasons:
+            lines.append(f"- {fld}: {', '.join(laws)} {'fails' if len(laws) == 1 else 'fail'} (0% success); "
+                         + "; ".join(reasons) + ".")
+    return lines
 
 
 def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, workers: int,
-             cases: Optional[list[Case]] = None) -> str:
+             cases: Optional[list[Case]] = None, scope: Optional[Scope] = None) -> str:
+    """``bench.md``: the table, then (only for the judged default suite, :attr:`Scope.judged`) the
+    targets per field and the dense-forest aim, then notes on fields that defeat a law."""
     cases = cases or []
+    scope = scope or Scope(kind)
     per_cell = sorted({c.seeds for c in cases})
     limits = sorted({c.max_steps or 2000 for c in cases})
-    lines = [f"# radar-avoid bench ({kind} suite)", "",
+    lines = [f"# radar-avoid bench ({scope.title(len(cases))})", "",
              f"Episodes per cell: {', '.join(map(str, per_cell))} ({DENSE_FOREST}: "
              f"{next((c.seeds for c in cases if c.label == DENSE_FOREST), '-')}); time limit "
              f"{'/'.join(map(str, limits))} steps (dt 0.05 s). Seeds from {BENCH_SEED_BASE} (never used in training "
@@ -823,36 +935,42 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
     for s in summary:
         name = f"**{s['policy']}** \u2605" if s.get("best") else s["policy"]
         lines.append(
-            f"| {s['field']} | {name} | {s.get('setting', '')} | {s['episodes']} | {_fmt(s['success'], True)} "
-            f"[{_fmt(s['success_lo'], True)}, {_fmt(s['success_hi'], True)}] | {_fmt(s['collision'], True)} | "
-            f"{_fmt(s['timeout'], True)} | {_fmt(s['min_clearance_m'])} | {_fmt(s['path_ratio'])} | "
-            f"{_fmt(s['time_to_goal_s'], nd=1)} | {_fmt(s['cost'], nd=0)} | {_fmt(s['decision_ms'], nd=3)} |")
+            f"| {s['field']} | {name} | {s.get('setting', '')} | {s['episodes']} | {fmt_cell(s['success'], True)} "
+            f"[{fmt_cell(s['success_lo'], True)}, {fmt_cell(s['success_hi'], True)}] | {fmt_cell(s['collision'], True)} | "
+            f"{fmt_cell(s['timeout'], True)} | {fmt_cell(s['min_clearance_m'], nd=2)} | {fmt_cell(s['path_ratio'], nd=2)} | "
+            f"{fmt_cell(s['time_to_goal_s'], nd=1)} | {fmt_cell(s['cost'], nd=0)} | {fmt_cell(s['decision_ms'], nd=3)} |")
     lines += ["", "\u2605 (bold): the best policy of the field (highest success, then fewest collisions; ties all "
               "marked). setting: the law's control period (``@dt=`` cells fly the same 100 s at that period); "
               "`law:X@best` repeats the better setting of law X on that field.",
               "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
               "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
               "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
-    tg = targets(summary)
+    tg = targets(summary) if scope.judged else []
     if tg:
         lines += ["**Targets per field** (best law at any of its settings, best learned or shielded "
-                  "policy; success [95% Wilson], collisions):", "",
+                  "policy; success [95% Wilson], collisions). Rule: " + TARGET_RULE + ".", "",
                   "| field | best law | success | coll. | best learned | success | coll. | gap (needed) | met |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for t in tg:
             lines.append(
-                f"| {t['field']} | {t['best_law']} | {_fmt(t['law_success'], True)} [{_fmt(t['law_lo'], True)}, "
-                f"{_fmt(t['law_hi'], True)}] | {_fmt(t['law_collision'], True)} | {t['best_learned']} | "
-                f"{_fmt(t['learned_success'], True)} [{_fmt(t['learned_lo'], True)}, {_fmt(t['learned_hi'], True)}] | "
-                f"{_fmt(t['learned_collision'], True)} | {t['gap_points']:+.0f} (>= {t['needed_points']:+.0f}) | "
+                f"| {t['field']} | {t['best_law']} | {fmt_cell(t['law_success'], True)} [{fmt_cell(t['law_lo'], True)}, "
+                f"{fmt_cell(t['law_hi'], True)}] | {fmt_cell(t['law_collision'], True)} | {t['best_learned']} | "
+                f"{fmt_cell(t['learned_success'], True)} [{fmt_cell(t['learned_lo'], True)}, {fmt_cell(t['learned_hi'], True)}] | "
+                f"{fmt_cell(t['learned_collision'], True)} | {t['gap_points']:+.0f} (>= {t['needed_points']:+.0f}) | "
                 f"{'yes' if t['met'] else 'NO'} |")
         lines.append("")
-    if aim:
+    elif not scope.judged:
+        lines += ["No target verdicts: the targets are judged on the default suite as it is, with every law and "
+                  "shipped agent (`radar-avoid bench`, optionally with `--run`), not on a narrowed or custom suite.", ""]
+    if aim and scope.judged:
         lines += [f"**Aim (dense forest, {DENSE_FOREST})**: best learned/shielded `{aim['best_learned']}` "
                   f"{100 * aim['best_learned_success']:.0f}% success ({100 * aim['best_learned_collision']:.0f}% collisions) vs best "
                   f"law `{aim['best_law']}` {100 * aim['best_law_success']:.0f}% ({100 * aim['best_law_collision']:.0f}% collisions): "
                   f"{aim['gap_points']:+.0f} points -> aim {'MET' if aim['met'] else 'NOT met'} "
                   "(needs >= +10 points at no higher collision rate).", ""]
+    notes = field_notes(summary, cases)
+    if notes:
+        lines += ["**Fields that defeat a law, and why** (from the field and the radar's configuration):", "", *notes, ""]
     return "\n".join(lines)
 
 
@@ -878,8 +996,6 @@ _COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e
 
 def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
     """success against density per policy, one panel per family; SVG always, PNG with matplotlib."""
-    from radar_avoid_gym.atomic import atomic_save, atomic_write_text
-
     fams = sorted({c.family for c in cases if c.family})
     panels = []
     for fam in fams:
@@ -975,7 +1091,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only fields whose label contains one of these (e.g. forest wall)")
     r = p.add_mutually_exclusive_group()
     r.add_argument("--resume", action="store_true",
-                   help="continue from the finished cells in --out (what a rerun into the same folder does anyway)")
+                   help=RESUME_HELP.format(what="bench", record="records (the finished cells in --out)",
+                                           settings="suite, --fields, --seeds, --only, --no-laws, --no-agents, --run"))
     r.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
     p.add_argument("--trust-pickle", action="store_true",
                    help="accept, in a --run folder, an old vecnormalize.pkl and a model zip or RLlib checkpoint without "
@@ -1011,7 +1128,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         bench(a.out, kind, a.seeds, a.workers if executor is None else executor.workers, runs, not a.no_laws,
               not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor,
-              trust_pickle=a.trust_pickle)
+              trust_pickle=a.trust_pickle, resume=a.resume)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     finally:

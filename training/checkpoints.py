@@ -6,6 +6,9 @@ temporary name and renamed into place, in this order:
 * ``rl_model_<N>_steps.zip`` -- the SB3 model;
 * ``rl_model_vecnormalize_<N>_steps.json`` -- the VecNormalize statistics (:mod:`.normstats`),
   when the run normalises;
+* ``rl_model_replay_buffer_<N>_steps.npz`` -- the filled part of the replay buffer (SAC, TD3), as
+  data (:func:`save_replay_buffer`; read with ``allow_pickle=False``), so that a resumed run
+  continues with the transitions it had;
 * ``rl_model_<N>_steps.json`` -- the record, written last: the sha256 and size of the two
   files above, the model record (:mod:`.modelio`: what ``--resume`` loads the zip by, without
   unpickling), the evaluation history up to ``N``, the best mean reward so far, the
@@ -40,6 +43,9 @@ from radar_avoid_gym.atomic import atomic_save, atomic_write_json
 from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                     expect_list, expect_str, read_json)
 
+from .modelio import model_record
+from .normstats import save_stats
+
 RECORD_FORMAT = "radar-avoid-gym/checkpoint/1"
 RUN_FORMAT = "radar-avoid-gym/run/1"
 _ZIP = re.compile(r"rl_model_(\d+)_steps\.zip$")
@@ -66,9 +72,73 @@ def _sha256(p: Path) -> str:
 
 
 def paths(out: Path, steps: int) -> dict[str, Path]:
+    """The files of the checkpoint of ``steps`` in ``out/checkpoints``: model, statistics, replay buffer, record."""
     d = Path(out) / "checkpoints"
     return {"model": d / f"rl_model_{steps}_steps.zip", "stats": d / f"rl_model_vecnormalize_{steps}_steps.json",
+            "replay_buffer": d / f"rl_model_replay_buffer_{steps}_steps.npz",
             "record": d / f"rl_model_{steps}_steps.json"}
+
+
+#: the arrays of an SB3 replay buffer saved in a checkpoint (``next_observations`` is None with
+#: ``optimize_memory_usage``, then not saved)
+REPLAY_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _replay_buffer(model: Any) -> Any:
+    """The model's SB3 ``ReplayBuffer`` (SAC, TD3), or None (on-policy algorithms)."""
+    rb = getattr(model, "replay_buffer", None)
+    return rb if rb is not None and hasattr(rb, "observations") and hasattr(rb, "pos") else None
+
+
+def save_replay_buffer(path: Path, model: Any) -> Optional[Path]:
+    """Write the filled part of the model's replay buffer to ``path`` atomically, as data (``.npz``, no pickle).
+
+    The filled part is the first ``pos`` rows (all ``buffer_size`` rows once the buffer has wrapped),
+    with the write position and the wrapped flag. None (nothing written) for a model without one.
+    SB3's own ``save_replay_buffer`` pickles the buffer object; a checkpoint stays loadable without
+    unpickling (:func:`load_replay_buffer` reads it with ``allow_pickle=False``).
+    """
+    import numpy as np
+
+    rb = _replay_buffer(model)
+    if rb is None:
+        return None
+    n = rb.buffer_size if rb.full else rb.pos
+    arrays = {k: getattr(rb, k)[:n] for k in REPLAY_ARRAYS if getattr(rb, k, None) is not None}
+    atomic_save(path, lambda buf: np.savez(buf, pos=np.int64(rb.pos), full=np.bool_(rb.full), **arrays))
+    return Path(path)
+
+
+def load_replay_buffer(path: Path, model: Any) -> int:
+    """Fill the model's (empty, same-shaped) replay buffer from a :func:`save_replay_buffer` file; returns the
+    number of transitions restored (``pos``, or ``buffer_size`` once wrapped, times the buffer's ``n_envs``).
+
+    :raises ValueError: the model has no replay buffer, or the file's arrays do not fit it (another
+        buffer size, observation or action shape, dtype), naming the array.
+    """
+    import numpy as np
+
+    rb = _replay_buffer(model)
+    if rb is None:
+        raise ValueError(f"{Path(path).name}: the model has no replay buffer to restore")
+    with np.load(path, allow_pickle=False) as z:
+        pos, full = int(z["pos"]), bool(z["full"])
+        if not 0 <= pos < rb.buffer_size:
+            raise ValueError(f"{Path(path).name}: write position {pos} outside the buffer of {rb.buffer_size} rows")
+        n = rb.buffer_size if full else pos
+        for k in REPLAY_ARRAYS:
+            target = getattr(rb, k, None)
+            if target is None:
+                continue
+            if k not in z.files:
+                raise ValueError(f"{Path(path).name}: no {k!r} array for this model's replay buffer")
+            a = z[k]
+            if a.shape != (n, *target.shape[1:]) or a.dtype != target.dtype:
+                raise ValueError(f"{Path(path).name}: {k!r} is {a.dtype}{list(a.shape)}, the model's buffer needs "
+                                 f"{target.dtype}{[n, *target.shape[1:]]}")
+            target[:n] = a
+    rb.pos, rb.full = pos, full
+    return n * int(getattr(rb, "n_envs", 1))
 
 
 def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> Path:
@@ -77,9 +147,6 @@ def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> P
     The record's ``"model"`` entry is the model record (:func:`.modelio.model_record`: algorithm,
     spaces, architecture, counters) that ``--resume`` checks the zip against; nothing is unpickled.
     """
-    from .modelio import model_record
-    from .normstats import save_stats
-
     steps = int(model.num_timesteps)
     p = paths(out, steps)
     p["model"].parent.mkdir(parents=True, exist_ok=True)
@@ -88,6 +155,9 @@ def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> P
     if vecnormalize is not None:
         save_stats(vecnormalize, p["stats"])
         files["stats"] = {"name": p["stats"].name, "sha256": _sha256(p["stats"]), "size": p["stats"].stat().st_size}
+    if save_replay_buffer(p["replay_buffer"], model) is not None:  # SAC, TD3: resumed with the transitions seen
+        rb = p["replay_buffer"]
+        files["replay_buffer"] = {"name": rb.name, "sha256": _sha256(rb), "size": rb.stat().st_size}
     atomic_write_json(p["record"], {"format": RECORD_FORMAT, "steps": steps, "files": files,
                                     "model": model_record(model), **record}, indent=1)
     return p["record"]
@@ -136,7 +206,7 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
         raise RecordError(f"{what}: 'format' must be {RECORD_FORMAT!r}, got {rec['format']!r:.80}")
     expect_int(rec["steps"], what, "steps", steps, steps)
     files = expect_dict(rec["files"], what, "files")
-    expect_keys(files, f"{what}: 'files'", ("model", "stats"))
+    expect_keys(files, f"{what}: 'files'", ("model", "stats", "replay_buffer"))
     names = paths(Path("."), steps)
     for k in ["model"] + (["stats"] if normalize else []):
         if k not in files:
@@ -237,6 +307,7 @@ class Checkpoint:
     model: Path
     stats: Optional[Path]
     record: dict = field(default_factory=dict)
+    replay_buffer: Optional[Path] = None  #: the replay buffer's file (SAC, TD3; None: none saved)
 
 
 def candidates(out: Path) -> list[int]:
@@ -263,7 +334,7 @@ def inspect(out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = 
     except RecordError as e:
         return None, str(e)
     files = rec["files"]
-    need = ["model"] + (["stats"] if normalize else [])
+    need = ["model"] + (["stats"] if normalize else []) + (["replay_buffer"] if "replay_buffer" in files else [])
     for k in need:
         want = files[k]
         f = p[k]
@@ -271,7 +342,8 @@ def inspect(out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = 
             return None, f"{f.name} is missing"
         if f.stat().st_size != want["size"] or _sha256(f) != want["sha256"]:
             return None, f"{f.name} does not match its record (truncated or changed)"
-    return Checkpoint(steps, p["model"], p["stats"] if normalize else None, rec), ""
+    return Checkpoint(steps, p["model"], p["stats"] if normalize else None, rec,
+                      p["replay_buffer"] if "replay_buffer" in files else None), ""
 
 
 def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any],

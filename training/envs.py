@@ -25,6 +25,8 @@ import numpy as np
 import radar_avoid_gym  # noqa: F401  (registers the ids)
 from radar_avoid_gym.envs.setup import FieldSource
 
+from .fieldmix import FieldMix
+
 
 class CurriculumWrapper(gym.Wrapper):
     """Lets the field generator's options change between episodes: ``set_field_options(**opts)``.
@@ -86,19 +88,17 @@ class FieldMixWrapper(gym.Wrapper):
 
 
 def new_field_mix(env_kwargs: Optional[dict]) -> Any:
-    """A fresh :class:`~.curriculum.FieldMix` for ``env_kwargs["field_mix"]`` (None without one).
+    """A fresh :class:`~.fieldmix.FieldMix` for ``env_kwargs["field_mix"]`` (None without one).
 
     A run makes one and passes it to :func:`make_vec` for its training and evaluation envs, which
     then share the stage; two runs in one process never share one.
     """
-    from .curriculum import FieldMix
-
     name = (env_kwargs or {}).get("field_mix")
     return None if name is None else FieldMix.named(str(name))
 
 
 def field_mix_state(mix: Any, name: Optional[str]) -> Optional[dict]:
-    """The stage and stage history of a run's :class:`~.curriculum.FieldMix` (None without one)."""
+    """The stage and stage history of a run's :class:`~.fieldmix.FieldMix` (None without one)."""
     if mix is None:
         return None
     return {"name": str(name), "stage": mix.stage, "episodes": mix.episodes, "threshold": mix.threshold,

@@ -55,8 +55,12 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from radar_avoid_gym.atomic import atomic_write_json
 from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                     expect_list, expect_str, parse_json, read_json)
+
+from .hyperparams_parser import ACTIVATIONS, OPTIMIZERS
+from .settings import algo_class
 
 __all__ = ["MODEL_FORMAT", "ALGO_POLICIES", "ModelSpec", "model_record", "validate_model_record", "box_record",
            "box_from_record", "load_model_safely", "load_state_into", "load_model_trusted", "load_model",
@@ -121,8 +125,6 @@ def algo_name(model: Any) -> str:
 
 
 def _algo_class(algo: str) -> Any:
-    from .train import algo_class
-
     return algo_class(algo)
 
 
@@ -224,8 +226,6 @@ def model_record(model: Any) -> dict:
     import torch
 
     from stable_baselines3.common.torch_layers import FlattenExtractor
-
-    from .hyperparams_parser import ACTIVATIONS, OPTIMIZERS
 
     algo = algo_name(model)
     pol = model.policy
@@ -379,8 +379,6 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
     :raises RecordError: a field missing, of the wrong type or out of range (named), unknown keys.
     """
     import torch
-
-    from .hyperparams_parser import ACTIVATIONS, OPTIMIZERS
 
     expect_dict(rec, what)
     keys = ("format", "algo", "policy", "observation_space", "action_space", "policy_kwargs", "counters")
@@ -680,8 +678,6 @@ def sidecar_path(zip_path: Union[str, Path]) -> Path:
 
 def write_sidecar(zip_path: Union[str, Path], model: Any) -> Path:
     """Write ``model``'s record beside ``zip_path`` (atomically; after the zip, so a record never precedes its model)."""
-    from radar_avoid_gym.atomic import atomic_write_json
-
     return atomic_write_json(sidecar_path(zip_path), model_record(model), indent=1)
 
 

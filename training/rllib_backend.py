@@ -61,6 +61,16 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from radar_avoid_gym.jsonio import RecordError
+
+from .checkpoints import RunMismatchError, read_identity, write_identity
+from .hyperparams_parser import check_rllib_hyperparams, read_yaml
+from .meta import read_meta
+from .modelio import (MAX_ENTRY_BYTES, MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record, box_record,
+                      load_state_dict_checked, torch_load_weights)
+from .seeds import EVAL_SEED_OFFSET
+from .settings import default_eval_freq, load_extras, parse_env_kwargs
+
 ALGOS = ("ppo",)
 #: keys of an entry of ``rllib_ppo.yml`` that are not ``PPOConfig.training()`` keywords
 MODEL_KEYS = ("fcnet_hiddens", "fcnet_activation")
@@ -115,8 +125,6 @@ def load_hyperparams(env_id: str, path: Optional[str] = None) -> dict:
 
     :raises ValueError: one line naming the file: unreadable, not (safe) YAML, no mapping entry for ``env_id``.
     """
-    from .hyperparams_parser import read_yaml
-
     p = Path(path) if path else hyperparams_path()
     data = read_yaml(p, "--conf-file" if path else "RLlib hyperparameter file") or {}
     if not isinstance(data, dict) or env_id not in data or not isinstance(data[env_id], dict):
@@ -148,8 +156,6 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
         keys of the same meaning, :func:`.hyperparams_parser.check_rllib_hyperparams`), or a count out of range.
     """
     from ray.rllib.algorithms.ppo import PPOConfig
-
-    from .hyperparams_parser import check_rllib_hyperparams
 
     if int(n_envs) < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
@@ -265,8 +271,6 @@ def module_record(module: Any) -> dict:
 
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-    from .modelio import box_record
-
     name = type(module).__name__
     if name not in MODULE_CLASSES:
         raise ValueError(f"module_record: {name} is not one of {', '.join(MODULE_CLASSES)}")
@@ -291,8 +295,6 @@ def validate_module_record(rec: Any, what: str) -> dict:
     """
     from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
                                         expect_list, expect_str)
-
-    from .modelio import MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record
 
     keys = ("format", "module_class", "observation_space", "action_space", "inference_only", "model_config")
     expect_keys(expect_dict(rec, what), what, keys)
@@ -355,8 +357,6 @@ def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
     """
     from radar_avoid_gym.jsonio import RecordError, read_json
 
-    from .modelio import MAX_ENTRY_BYTES, load_state_dict_checked, torch_load_weights
-
     d = Path(folder)
     what = what or str(d / MODULE_RECORD)
     kw = validate_module_record(read_json(d / MODULE_RECORD, what, expect=dict), what)
@@ -390,8 +390,6 @@ def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_p
     """
     import warnings
 
-    from radar_avoid_gym.jsonio import RecordError
-
     from .raysupport import require_ray
 
     require_ray("loading an RLlib checkpoint", rllib=True)
@@ -418,10 +416,8 @@ def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool =
                    meta: Optional[dict] = None) -> RLlibPolicy:
     """The policy of a ``--backend rllib`` output folder (final or best checkpoint); see :func:`load_checkpoint`.
 
-    ``meta``: the run's ``train_meta.json``, already read and checked (:func:`.agents.read_meta`); read here if None.
+    ``meta``: the run's ``train_meta.json``, already read and checked (:func:`.meta.read_meta`); read here if None.
     """
-    from .agents import read_meta
-
     d = Path(run_dir)
     if meta is None:
         meta = read_meta(d / "train_meta.json")
@@ -433,6 +429,30 @@ def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool =
 
 
 # ----------------------------------------------------------------------------------- train
+def check_rllib_identity(outp: Path, identity: dict, resume: bool) -> None:
+    """Write the run's identity (``run.json``) at a new start; with ``resume``, refuse a folder whose
+    ``run.json`` holds another run (other algo, env, env kwargs, seed, n_envs, env vectorisation,
+    hyperparameters). A folder of an older version (no ``run.json``) is resumed as it is.
+
+    :raises RunMismatchError: ``resume`` into another run's folder (naming what differs), or an unusable ``run.json``.
+    """
+    if not resume:
+        write_identity(outp, identity)
+        return
+    try:
+        old = read_identity(outp)
+    except (RecordError, OSError) as e:
+        raise RunMismatchError(f"{outp} holds a run whose run.json cannot be used ({e}); use another --out, or "
+                               "--force to replace it") from None
+    if old is None:
+        return
+    new = json.loads(json.dumps(identity, sort_keys=True, default=str))
+    if old != new:
+        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+        detail = ", ".join(f"{k}: {old.get(k)!r:.200} there, {new.get(k)!r:.200} now" for k in diff[:4])
+        raise RunMismatchError(f"{outp} holds a different run ({detail}); use another --out, or --force to replace it")
+
+
 def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
     """(folder, env steps) of the newest ``checkpoints/step_<N>``, or None."""
     best = None
@@ -467,8 +487,6 @@ def _sampled(result: dict) -> int:
 def evaluate_policy(policy: Any, env_id: str, env_kwargs: dict, seed: int, episodes: int) -> dict:
     """The harness on ``episodes`` seeds ``EVAL_SEED_OFFSET + seed + i``: success, collision, returns, lengths."""
     from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
-
-    from .train import EVAL_SEED_OFFSET
 
     seeds = [EVAL_SEED_OFFSET + seed + i for i in range(episodes)]
     rows = rows_to_dicts(evaluate(policy, env_id, env_kwargs, seeds=seeds, num_envs=min(episodes, 16)))
@@ -533,7 +551,6 @@ def train_rllib(
     from radar_avoid_gym.provenance import mark_own, require_own
 
     from .raysupport import init_ray, require_ray
-    from .train import EVAL_SEED_OFFSET, load_extras
 
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r} for the rllib backend; allowed: {', '.join(ALGOS)}")
@@ -569,12 +586,15 @@ def train_rllib(
     total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
     if total < 1:
         raise ValueError(f"timesteps must be >= 1, got {total}")
-    eval_freq = int(eval_freq or extras.get("eval_freq", 20000))
+    eval_freq = int(eval_freq or default_eval_freq(total, extras.get("eval_freq")))
     eval_episodes = int(eval_episodes or extras.get("eval_episodes", 10))
     checkpoint_freq = int(checkpoint_freq or extras.get("checkpoint_freq", 50000))
     for name, v in (("eval_freq", eval_freq), ("eval_episodes", eval_episodes), ("checkpoint_freq", checkpoint_freq)):
         if v < 1:
             raise ValueError(f"{name} must be >= 1, got {v}")
+    identity = {"backend": "rllib", "algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed,
+                "n_envs": n_envs, "vector": bool(vector), "hyperparams": hp}
+    check_rllib_identity(outp, identity, resume)
     cfg = build_config(env_id, env_kwargs=env_kwargs, n_envs=n_envs, seed=seed, hyperparams=hp,
                        num_env_runners=num_env_runners, vector=vector)
     t_init = time.perf_counter()
@@ -683,7 +703,6 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
     import sys
 
     from .raysupport import RayMissing
-    from .train import parse_env_kwargs
 
     unsupported = [flag for flag, on in (("--shield", a.shield), ("--frame-stack", a.frame_stack > 1),
                                          ("--curriculum", a.curriculum), ("--dummy", a.dummy),

@@ -48,6 +48,7 @@ from __future__ import annotations
 import argparse
 import copy
 import csv
+import dataclasses
 import inspect
 import io
 import json
@@ -59,6 +60,13 @@ from pathlib import Path
 from typing import Any, Optional, Sequence
 
 from radar_avoid_gym.argtypes import count_text
+from radar_avoid_gym.atomic import atomic_write_json
+from radar_avoid_gym.jsonio import RecordError, read_json
+from radar_avoid_gym.stats import fmt_cell
+
+from . import suites
+from .settings import RESUME_HELP
+from .suites import heldout_total
 
 SPEC_KEYS = ("name", "storage", "num_samples", "max_concurrent", "cpus_per_trial", "search_seed", "metric", "train",
              "search", "heldout")
@@ -179,9 +187,7 @@ class SweepSpec:
         if heldout["episodes"] is not None:
             _int(heldout["episodes"], "heldout.episodes", source, 1, MAX_HELDOUT_EPISODES)
         if heldout["fields"] is not None:
-            from .bench import suite
-
-            labels = [c.label for c in suite(heldout["suite"])]
+            labels = [c.label for c in suites.suite(heldout["suite"])]
             if not isinstance(heldout["fields"], list) or not heldout["fields"]:
                 raise ValueError(f"{source}: heldout.fields must be a non-empty list of field labels")
             for f in heldout["fields"]:
@@ -334,30 +340,10 @@ def trial_kwargs(base: dict, config: dict) -> dict:
 
 # ----------------------------------------------------------------------------------- trial
 def heldout_eval(policy: Any, env_id: str, heldout: dict) -> dict:
-    """Success of ``policy`` on the held-out seeds of :data:`.agents.HELDOUT_SEED_BASE` over the chosen bench fields."""
-    from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
-
-    from .agents import HELDOUT_SEED_BASE
-    from .bench import suite, wilson
-
-    cases = [c for c in suite(heldout.get("suite") or "default") if c.env_id == env_id
-             and (not heldout.get("fields") or c.label in heldout["fields"])]
-    if not cases:
-        raise ValueError(f"heldout: no field of the {heldout.get('suite')} suite for {env_id} "
-                         f"(fields {heldout.get('fields')})")
-    k = n = 0
-    per_field = {}
-    for c in cases:
-        episodes = int(heldout.get("episodes") or c.seeds)
-        seeds = [HELDOUT_SEED_BASE + i for i in range(episodes)]
-        rows = rows_to_dicts(evaluate(policy, env_id, c.kwargs, seeds=seeds, num_envs=min(episodes, 64),
-                                      max_episode_steps=c.max_steps, label=c.label))
-        s = sum(bool(r["success"]) for r in rows)
-        per_field[c.label] = s / len(rows)
-        k, n = k + s, n + len(rows)
-    lo, hi = wilson(k, n)
-    return {"heldout_success": k / n, "heldout_lo": lo, "heldout_hi": hi, "heldout_episodes": n,
-            "heldout_fields": per_field}
+    """Pooled success of ``policy`` on the held-out seeds over the sweep file's ``heldout`` fields
+    (:func:`.suites.heldout_eval`, :func:`.suites.heldout_total`)."""
+    return heldout_total(suites.heldout_eval(policy, env_id, heldout.get("suite") or "default",
+                                             heldout.get("fields"), heldout.get("episodes")))
 
 
 class _SB3Reporter:
@@ -457,6 +443,48 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
 
 
 # ----------------------------------------------------------------------------------- driver
+#: the sweep file's settings, written into a new sweep's experiment folder (what ``--resume`` checks)
+SPEC_RECORD = "sweep-spec.json"
+SPEC_FORMAT = "radar-avoid-gym/sweep-spec/1"
+
+
+def spec_settings(spec: SweepSpec) -> dict:
+    """The settings that make a sweep what it is (``--resume`` refuses another): every key of the sweep
+    file but ``storage`` (where it lies) and ``max_concurrent`` / ``cpus_per_trial`` (how it is spread)."""
+    d = dataclasses.asdict(spec)
+    for k in ("storage", "max_concurrent", "cpus_per_trial"):
+        d.pop(k)
+    return json.loads(json.dumps(d, sort_keys=True, default=str))
+
+
+def check_resume(exp: Path, spec: SweepSpec) -> None:
+    """Refuse ``--resume`` of ``exp`` unless it holds a sweep of exactly ``spec``'s settings (:func:`spec_settings`).
+
+    A sweep folder without :data:`SPEC_RECORD` (an older version) is resumed as it is.
+
+    :raises ValueError: nothing to resume (no folder), an unreadable record, or another sweep's
+        settings (naming each key that differs, there and now).
+    """
+    if not exp.is_dir():
+        raise ValueError(f"--resume: no sweep to restore in {exp}")
+    p = exp / SPEC_RECORD
+    if not p.exists():
+        return
+    try:
+        rec = read_json(p, str(p), expect=dict)
+    except (RecordError, OSError) as e:
+        raise ValueError(f"--resume: {e}") from None
+    old, new = rec.get("spec"), spec_settings(spec)
+    if rec.get("format") != SPEC_FORMAT or not isinstance(old, dict):
+        raise ValueError(f"--resume: {p} is not a sweep record (format {SPEC_FORMAT!r})")
+    if old != new:
+        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+        detail = "; ".join(f"{k}: {json.dumps(old.get(k), default=str):.120} there, "
+                           f"{json.dumps(new.get(k), default=str):.120} now" for k in diff[:4])
+        raise ValueError(f"--resume: {exp} holds a sweep of other settings ({detail}); resume it with its own "
+                         "sweep file, or give this sweep another name or --storage")
+
+
 def experiment_dir(spec: SweepSpec, storage: Optional[str] = None) -> Path:
     return Path(storage or spec.storage).expanduser().resolve() / spec.name
 
@@ -484,6 +512,8 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
     exp = experiment_dir(spec, storage)
     if resume and exp.is_dir():
         require_own(exp, "sweep --resume", trust_pickle)  # (before Ray starts)
+    if resume:
+        check_resume(exp, spec)  # (before Ray starts) the same sweep, or a one-line refusal
     started = init_ray(ray_address, what="radar-avoid sweep")
     t0 = time.perf_counter()
     try:
@@ -498,6 +528,7 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
                 raise ValueError(f"{exp} holds a sweep already: --resume to continue it, or another name/--storage")
             exp.mkdir(parents=True, exist_ok=True)
             mark_own(exp)
+            atomic_write_json(exp / SPEC_RECORD, {"format": SPEC_FORMAT, "spec": spec_settings(spec)}, indent=1)
             tuner = tune.Tuner(
                 trainable, param_space=param_space(spec),
                 # max_concurrent on the generator itself: Tune ignores max_concurrent_trials with a given one
@@ -540,16 +571,6 @@ def table_rows(grid: Any, spec: SweepSpec) -> list[dict]:
     return rows
 
 
-def _fmt(v: Any, pct: bool = False) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "-"
-    if pct:
-        return f"{100 * v:.0f}%"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 def markdown(spec: SweepSpec, rows: list[dict], wall: float, where: Path) -> str:
     ho = spec.heldout
     lines = [f"# radar-avoid sweep {spec.name}", "",
@@ -564,9 +585,9 @@ def markdown(spec: SweepSpec, rows: list[dict], wall: float, where: Path) -> str
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r["trial"]), r["status"] + (f" ({r['error']})" if r["error"] else ""),
-                 *[_fmt(r.get(p)) for p in params], _fmt(r["timesteps"]), _fmt(r["eval_success"], True),
-                 f"{_fmt(r['heldout_success'], True)} [{_fmt(r['heldout_lo'], True)}, {_fmt(r['heldout_hi'], True)}]",
-                 _fmt(r["heldout_episodes"]), _fmt(r["train_wall_s"]), str(r["run"] or "-")]
+                 *[fmt_cell(r.get(p)) for p in params], fmt_cell(r["timesteps"]), fmt_cell(r["eval_success"], True),
+                 f"{fmt_cell(r['heldout_success'], True)} [{fmt_cell(r['heldout_lo'], True)}, {fmt_cell(r['heldout_hi'], True)}]",
+                 fmt_cell(r["heldout_episodes"]), fmt_cell(r["train_wall_s"]), str(r["run"] or "-")]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -592,7 +613,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray", default="local", metavar="ADDRESS",
                    help="local (default: start Ray here), auto (RAY_ADDRESS / this node's cluster) or HOST:PORT")
     p.add_argument("--storage", default=None, help="storage path (default: the file's, else out/sweeps)")
-    p.add_argument("--resume", action="store_true", help="restore an interrupted sweep (Tune's Tuner.restore)")
+    p.add_argument("--resume", action="store_true",
+                   help=RESUME_HELP.format(what="sweep", record="records (Tune's experiment state, each unfinished "
+                                           "trial from its newest complete checkpoint)",
+                                           settings="the sweep file's name, train, search, heldout, num_samples, "
+                                                    "search_seed, metric"))
     p.add_argument("--trust-pickle", action="store_true",
                    help="--resume a sweep folder not made by radar-avoid under this user account (Tune's state is "
                         "unpickled, which can run code; a warning is issued): only for folders you trust")

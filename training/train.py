@@ -52,13 +52,10 @@ never used in training; the benchmark uses seeds from ``BENCH_SEED_BASE`` on (se
 from __future__ import annotations
 
 import argparse
-import ast
-import copy
 import json
 import shlex
 import sys
 import time
-from importlib import resources
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
@@ -66,16 +63,30 @@ import numpy as np
 
 from radar_avoid_gym.argtypes import OneLineParser, count_text, float_in, int_in, one_line
 
-ALGOS = ("ppo", "sac", "td3", "recurrent-ppo")
-#: rl-zoo3's algorithm names (hyperparameter file stems).
-ZOO_NAMES = {"ppo": "ppo", "sac": "sac", "td3": "td3", "recurrent-ppo": "ppo_lstm"}
-EVAL_SEED_OFFSET = 1_000_000
+from radar_avoid_gym import ENV_IDS
+from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable, remove_stale_temps
+from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
+
+from . import checkpoints as ckp
+from .checkpoints import ResumeError, RunMismatchError
+from .envs import env_info, field_mix_state, make_vec, new_field_mix, wrap_normalize
+from .hyperparams_parser import MAX_FRAME_STACK, check_hyperparams, check_rllib_hyperparams, parse_hyperparams, to_jsonable
+from .modelio import load_state_into, write_sidecar
+from .normstats import load_stats, save_stats
+from .residual import MAX_SCALE, ResidualSpec
+from .rllib_backend import ALGOS as RLLIB_ALGOS
+from .rllib_backend import load_hyperparams as rllib_hyperparams
+from .rllib_backend import main_from_args
+from .seeds import EVAL_SEED_OFFSET, MAX_TRAIN_SEED
+from .settings import (ALGOS, MIN_EVALUATIONS, RESUME_HELP, ZOO_NAMES, algo_class, default_eval_freq,  # noqa: F401
+                       hyperparams_path, load_extras, load_hyperparams, parse_env_kwargs)  # (ZOO_NAMES, hyperparams_path: re-exported)
+
 #: bounds of the size arguments (checked before anything is built): a run's total env steps and the
 #: step counts between evaluations and checkpoints; episodes per evaluation; the training seed (the
 #: eval seeds ``EVAL_SEED_OFFSET + seed + i`` stay below 2**32, numpy's limit); SB3's verbosity
 MAX_TIMESTEPS = 10**10
 MAX_EVAL_EPISODES = 10_000
-MAX_SEED = 2**31 - 1
+MAX_SEED = MAX_TRAIN_SEED
 MAX_VERBOSE = 2
 MAX_ENV_RUNNERS = 1024
 #: the most env steps of one on-policy rollout (``n_steps * n_envs``) and the most bytes of
@@ -90,71 +101,20 @@ ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "fram
             "vec_env_wrapper", "noise_type", "noise_std", "normalize_kwargs")
 
 
-def algo_class(algo: str):
-    if algo == "ppo":
-        from stable_baselines3 import PPO as cls
-    elif algo == "sac":
-        from stable_baselines3 import SAC as cls
-    elif algo == "td3":
-        from stable_baselines3 import TD3 as cls
-    elif algo == "recurrent-ppo":
-        from sb3_contrib import RecurrentPPO as cls
-    else:
-        raise ValueError(f"unknown algo {algo!r}; allowed: {', '.join(ALGOS)}")
-    return cls
+#: the folder (in ``OUT/eval``) where SB3's EvalCallback writes its own copy of the evaluations
+WORK_DIR = ".evaluations-in-progress"
 
 
-def hyperparams_path(algo: str) -> Path:
-    return Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / f"{ZOO_NAMES[algo]}.yml"))
+def remove_work_dir(outp: Path) -> None:
+    """Remove ``OUT/eval/.evaluations-in-progress`` (SB3's copy of the evaluations, or an empty folder it made):
+    ``eval/evaluations.npz`` is the record, written atomically; the work folder never stays behind."""
+    import shutil
 
-
-def load_hyperparams(algo: str, env_id: str, path: Optional[str] = None) -> dict:
-    """The rl-zoo3 entry for ``env_id`` in ``<algo>.yml`` (or ``path``, ``--conf-file``).
-
-    :raises ValueError: one line naming the file: unreadable, not (safe) YAML, not a mapping of env
-        ids, no entry for ``env_id``, or an entry that is not a mapping.
-    """
-    from .hyperparams_parser import read_yaml
-
-    p = Path(path) if path else hyperparams_path(algo)
-    data = read_yaml(p, "--conf-file" if path else "hyperparameter file")
-    if not isinstance(data, dict):
-        raise ValueError(f"{p}: expected a mapping of env ids to hyperparameters, got {type(data).__name__}")
-    if env_id not in data:
-        raise ValueError(f"no hyperparameters for {env_id!r} in {p}; keys: {', '.join(map(str, data))[:300]}")
-    if not isinstance(data[env_id], dict):
-        raise ValueError(f"{p}: the entry of {env_id} must be a mapping of hyperparameters, got "
-                         f"{type(data[env_id]).__name__}")
-    return copy.deepcopy(data[env_id])
-
-
-def load_extras(env_id: str) -> dict:
-    from .hyperparams_parser import read_yaml
-
-    p = Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / "radar_avoid.yml"))
-    data = read_yaml(p, "training extras") or {}
-    return copy.deepcopy(data.get(env_id, {}))
-
-
-def parse_env_kwargs(items: Optional[Sequence[str]], option: str = "--env-kwargs") -> dict:
-    """rl-zoo3 style ``key:value`` pairs (values are Python literals, else strings) -> dict.
-
-    :raises ValueError: an item without ``:``, an empty key, or a value nested too deeply to read.
-    """
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if ":" not in item:
-            raise ValueError(f"{option} expects key:value, got {item!r:.80}")
-        k, v = item.split(":", 1)
-        if not k.strip():
-            raise ValueError(f"{option} expects key:value with a name before the colon, got {item!r:.80}")
-        try:
-            out[k] = ast.literal_eval(v)
-        except (ValueError, SyntaxError, TypeError):
-            out[k] = v
-        except (RecursionError, MemoryError):
-            raise ValueError(f"{option}: the value of {k!r:.40} is nested too deeply") from None
-    return out
+    shutil.rmtree(Path(outp) / "eval" / WORK_DIR, ignore_errors=True)
+    try:
+        (Path(outp) / "eval").rmdir()  # only when empty (no evaluation yet)
+    except OSError:
+        pass
 
 
 class _SafeEval:
@@ -169,14 +129,15 @@ class _SafeEval:
     def make(eval_env, outp: Path, history: dict, best: float, calls: int, **kw):
         from stable_baselines3.common.callbacks import EvalCallback
 
-        from radar_avoid_gym.atomic import atomic_save
-
-        from .modelio import write_sidecar
+        work = outp / "eval" / WORK_DIR  # SB3 writes its own (non-atomic) copy here: made and removed per evaluation
 
         class SafeEval(EvalCallback):
             def __init__(self) -> None:
-                super().__init__(eval_env, log_path=str(outp / "eval" / ".evaluations-in-progress"),
-                                 best_model_save_path=None, **kw)
+                super().__init__(eval_env, log_path=str(work), best_model_save_path=None, **kw)
+
+            def _init_callback(self) -> None:
+                super()._init_callback()  # (makes the work folder; it stays only while an evaluation writes)
+                remove_work_dir(outp)
                 self.evaluations_timesteps = list(history.get("timesteps", []))
                 self.evaluations_results = [list(r) for r in history.get("results", [])]
                 self.evaluations_length = [list(r) for r in history.get("ep_lengths", [])]
@@ -202,13 +163,17 @@ class _SafeEval:
                 atomic_save(outp / "eval" / "evaluations.npz",
                             lambda buf: np.savez(buf, timesteps=h["timesteps"], results=h["results"],
                                                  ep_lengths=h["ep_lengths"], **extra))
-                tmp = outp / "eval" / ".evaluations-in-progress.npz"
-                if tmp.exists():
-                    tmp.unlink()
 
             def _on_step(self) -> bool:
                 n, best = len(self.evaluations_timesteps), self.best_mean_reward
-                cont = super()._on_step()
+                due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0  # (SB3's own condition)
+                if due:
+                    work.mkdir(parents=True, exist_ok=True)
+                try:
+                    cont = super()._on_step()
+                finally:
+                    if due:
+                        remove_work_dir(outp)
                 if len(self.evaluations_timesteps) != n:
                     self.write_npz()
                 if self.best_mean_reward > best:
@@ -261,8 +226,6 @@ def _count(name: str, v: Any, lo: int, hi: int) -> int:
 
 
 def _max_num_envs() -> int:
-    from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
-
     return MAX_NUM_ENVS
 
 
@@ -327,16 +290,15 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
         ``raw_hyperparams``, ``hyperparams`` (parsed and range-checked), ``env_kwargs``, ``n_envs``,
         ``timesteps``, ``normalize``, ``shield``, ``frame_stack``, ``curriculum_config``,
         ``curriculum`` (a :class:`.curriculum.Curriculum` or None), ``eval_freq``, ``eval_episodes``,
-        ``checkpoint_freq``, ``identity`` (``run.json``'s), ``env_info``.
+        ``checkpoint_freq``, ``identity`` (``run.json``'s), ``env_info``, ``warnings`` (lines to show the
+        user before training, e.g. an ``eval_freq`` beyond the run's total).
     :raises ValueError: naming the parameter and the allowed range (also for a bad hyperparameter
         file or value, or env kwargs the env refuses).
     """
-    from radar_avoid_gym import ENV_IDS
 
+
+    # (.curriculum imports stable-baselines3 and torch, seconds of import time that `--help` does not need)
     from .curriculum import Curriculum
-    from .envs import env_info, new_field_mix
-    from .hyperparams_parser import MAX_FRAME_STACK, check_hyperparams, parse_hyperparams, to_jsonable
-    from .residual import ResidualSpec
 
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r:.80}; allowed: {', '.join(ALGOS)}")
@@ -393,7 +355,14 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     cur = Curriculum.from_config(cur_cfg) if curriculum else None
     if curriculum and cur is None:
         raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
-    eval_freq = _count("eval_freq", int(eval_freq or extras.get("eval_freq", 20000)), 1, MAX_TIMESTEPS)
+    warnings = []
+    if eval_freq is not None and eval_freq > total:
+        warnings.append(f"--eval-freq {eval_freq:,} exceeds --timesteps {total:,}: this run never evaluates (no "
+                        "best_model.zip, no evaluation history, no curriculum step); give --eval-freq <= "
+                        f"{total:,}, or leave it out (default: {default_eval_freq(total, extras.get('eval_freq')):,} "
+                        "for this run)")
+    eval_freq = _count("eval_freq", int(eval_freq or default_eval_freq(total, extras.get("eval_freq"))), 1,
+                       MAX_TIMESTEPS)
     eval_episodes = _count("eval_episodes", int(eval_episodes or extras.get("eval_episodes", 10)), 1, MAX_EVAL_EPISODES)
     checkpoint_freq = int(checkpoint_freq or _default_checkpoint_freq(total, extras.get("checkpoint_freq")))
     identity = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed, "n_envs": n_envs,
@@ -405,7 +374,8 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     return {"residual": spec, "raw_hyperparams": raw_hp, "hyperparams": hp, "env_kwargs": env_kwargs,
             "n_envs": n_envs, "timesteps": total, "normalize": normalize, "shield": bool(shield),
             "frame_stack": frame_stack, "curriculum_config": cur_cfg, "curriculum": cur, "eval_freq": eval_freq,
-            "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info}
+            "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info,
+            "warnings": warnings}
 
 
 def _best_reward(record: dict) -> float:
@@ -475,14 +445,11 @@ def train(
     import threading
     from datetime import datetime, timezone
 
+    # (stable-baselines3, torch and .curriculum, which imports them, take seconds to import: only when training)
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-    from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable, remove_stale_temps
-
-    from . import checkpoints as ckp
     from .curriculum import CurriculumCallback
-    from .envs import field_mix_state, make_vec, new_field_mix, wrap_normalize
-    from .normstats import load_stats, save_stats
+
 
     plan = prepare(algo, env_id, out=out, timesteps=timesteps, seed=seed, env_kwargs=env_kwargs, n_envs=n_envs,
                    shield=shield, frame_stack=frame_stack, residual=residual, residual_scale=residual_scale,
@@ -505,6 +472,9 @@ def train(
     except Exception:  # noqa: BLE001
         pass
     ckp.check_identity(outp, identity, resume, force, log=log)
+    remove_work_dir(outp)  # a killed session's SB3 work folder (never read)
+    for w in plan["warnings"]:
+        log(f"warning: {w}")
 
     mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
     venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
@@ -535,12 +505,13 @@ def train(
         def load(ck):
             # a fresh model of this run's own (validated) hyperparameters, the checkpoint's state dicts loaded
             # into it with weights_only and its counters from the record: nothing of the zip is unpickled
-            from .modelio import load_state_into
-
             st = load_stats(ck.stats) if ck.stats is not None else None
             fresh = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
                         device="cpu", **model_kwargs)
-            return load_state_into(fresh, ck.model, ck.record.get("model"), ck.model.name, ck.steps), st
+            loaded = load_state_into(fresh, ck.model, ck.record.get("model"), ck.model.name, ck.steps)
+            if ck.replay_buffer is not None:  # SAC, TD3: the transitions of the checkpoint (data, no pickle)
+                ckp.load_replay_buffer(ck.replay_buffer, loaded)
+            return loaded, st
 
         shape = ckp.RunShape(cur.stages if cur is not None else None,
                              (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None)
@@ -556,6 +527,11 @@ def train(
             cur.restore(record["curriculum"])
         if mix is not None:
             mix.restore(record["field_mix"])
+        if ckpt.replay_buffer is not None:
+            rb = model.replay_buffer
+            log(f"replay buffer restored: {(rb.buffer_size if rb.full else rb.pos) * rb.n_envs:,} transitions")
+        elif getattr(model, "replay_buffer", None) is not None:
+            log("the checkpoint holds no replay buffer (written by an older version): resuming with an empty one")
         log(f"resuming at {done:,} of {total:,} steps" if done < total else
             f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
     else:
@@ -660,8 +636,6 @@ def train(
             signal.signal(sig, h)
     interrupted = signal.Signals(stop["signal"]).name if stop["signal"] is not None else None
     checkpoint()  # the final one (also after a signal), so that --resume always continues from here
-    from .modelio import write_sidecar
-
     atomic_save(outp / "model.zip", model.save)
     write_sidecar(outp / "model.zip", model)  # model.json: the record the model loads from without unpickling
     if vn is not None:
@@ -714,16 +688,22 @@ def train(
 
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from radar_avoid_gym import ENV_IDS
+def _extras_text(key: str) -> str:
+    """The value of ``key`` in ``radar_avoid.yml`` for the help texts: one number when every env id has the same."""
+    vals = {env_id: load_extras(env_id).get(key) for env_id in ENV_IDS}
+    if len(set(vals.values())) == 1:
+        v = next(iter(vals.values()))
+        return f"{v:,}" if isinstance(v, int) else str(v)
+    return ", ".join(f"{v:,} for {k}" if isinstance(v, int) else f"{v} for {k}" for k, v in vals.items())
 
-    from .hyperparams_parser import MAX_FRAME_STACK
-    from .residual import MAX_SCALE
+
+def build_parser() -> argparse.ArgumentParser:
 
     p = OneLineParser(
         prog="radar-avoid train", description="train an SB3 agent on a RadarAvoid env",
-        epilog="Checkpoints (every 10%% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
-               "--resume continues from the newest complete one up to --timesteps, the run's total.")
+        epilog="Checkpoints (every 10% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
+               "--resume continues from the newest complete one up to --timesteps, the run's total. Evaluations "
+               f"(held-out seeds) run at least {MIN_EVALUATIONS} times per run by default.")
     p.add_argument("--algo", required=True, choices=ALGOS, help="algorithm")
     p.add_argument("--env", required=True, choices=ENV_IDS, metavar="ENV_ID", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
@@ -747,12 +727,19 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--no-curriculum", dest="curriculum", action="store_false", help="no curriculum")
     rf = p.add_mutually_exclusive_group()
     rf.add_argument("--resume", action="store_true",
-                    help="continue the run in --out from its newest complete checkpoint up to --timesteps (total)")
+                    help=RESUME_HELP.format(what="run", record="checkpoint in --out, up to --timesteps (the total)",
+                                            settings="algo, env, env kwargs, seed, n_envs, shield, frame stack, "
+                                                     "curriculum, hyperparameters"))
     rf.add_argument("--force", action="store_true",
                     help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
-    p.add_argument("--eval-freq", type=int_in(1, MAX_TIMESTEPS), default=None, help="env steps between evaluations")
+    yml_freq, yml_episodes = _extras_text("eval_freq"), _extras_text("eval_episodes")
+    p.add_argument("--eval-freq", type=int_in(1, MAX_TIMESTEPS), default=None,
+                   help=f"env steps between evaluations (default: radar_avoid.yml's eval_freq, {yml_freq}, or a fifth of "
+                        f"--timesteps, whichever is smaller, so that a run evaluates at least {MIN_EVALUATIONS} times; a "
+                        "value above --timesteps is warned about: that run never evaluates)")
     p.add_argument("--eval-episodes", type=int_in(1, MAX_EVAL_EPISODES), default=None,
-                   help=f"episodes per evaluation, at most {MAX_EVAL_EPISODES:,}")
+                   help=f"episodes per evaluation, at most {MAX_EVAL_EPISODES:,} (default: radar_avoid.yml's "
+                        f"eval_episodes, {yml_episodes})")
     p.add_argument("--checkpoint-freq", type=int_in(1, MAX_TIMESTEPS), default=None,
                    help="env steps between checkpoints (default: 10%% of --timesteps)")
     p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
@@ -796,10 +783,6 @@ def _check_cli(a: argparse.Namespace) -> None:
 
 def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> None:
     """The checks of ``--backend rllib`` that need no Ray: hyperparameter ranges, env kwargs."""
-    from .envs import env_info
-    from .hyperparams_parser import check_rllib_hyperparams
-    from .rllib_backend import ALGOS as RLLIB_ALGOS
-    from .rllib_backend import load_hyperparams as rllib_hyperparams
 
     if a.algo not in RLLIB_ALGOS:
         raise ValueError(f"--algo {a.algo} is not supported with --backend rllib; allowed: {', '.join(RLLIB_ALGOS)}")
@@ -842,14 +825,10 @@ def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dic
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    from .checkpoints import ResumeError, RunMismatchError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a, _ = validate_args(argv)
     if a.backend == "rllib":
-        from .rllib_backend import main_from_args
-
         return main_from_args(a, argv)
     try:
         meta = train(

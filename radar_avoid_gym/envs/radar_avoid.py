@@ -92,6 +92,15 @@ class RadarAvoidEnv(gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / cfg.vehicle.dt))))
+        from ..render.human import display_problem, warn_no_window
+
+        #: why a "human" window cannot open in this process (None: it can)
+        self._no_window = display_problem()
+        if self._no_window is not None and render_mode != "human":
+            # declare only the modes that render here (gymnasium's check_env builds each declared one)
+            self.metadata["render_modes"] = ["rgb_array"]
+        if render_mode == "human" and self._no_window is not None:
+            warn_no_window(self._no_window)
         self.field = None
         self._trail: list[np.ndarray] = []
         self._figure_window = None
@@ -162,6 +171,8 @@ class RadarAvoidEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
+        if self.render_mode == "human" and self._no_window is not None:
+            return None  # no window can open (warned at construction): draw nothing
         from ..render import render_rgb
 
         rgb = render_rgb(self.render_frame())

@@ -7,6 +7,7 @@ and a :class:`FieldSource` that makes a (world, start, goal) for a generator.
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
 from typing import Any, Mapping, Optional
@@ -243,7 +244,8 @@ class FieldSource:
         return moving
 
     def _check_apart(self, start: np.ndarray, goal: np.ndarray) -> None:
-        d = float(np.linalg.norm(goal - start))
+        v = goal - start
+        d = math.sqrt(float(v @ v))
         if not d > self.goal_radius:
             raise ValueError(
                 f"start {start.tolist()} and goal {goal.tolist()} are {d:g} m apart, within goal_radius "

@@ -23,15 +23,17 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 from numbers import Integral, Real
 from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
 from radar_avoid_gym.geometry.primitives import Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
-from radar_avoid_gym.geometry.compiled import pair_sdf
+from radar_avoid_gym.geometry.compiled import crowded, pair_sdf
 from radar_avoid_gym.geometry.packed import MAX_EXTENT, empty_poly
 from radar_avoid_gym.geometry.packed import finish_rows as finish_row_boxes
 from radar_avoid_gym.geometry.world import World, pack_shapes
@@ -234,11 +236,47 @@ class Option:
     check: Callable[[str, str, Any], Any]
 
 
+def option_spec(build: Callable[..., dict]) -> Callable[..., Mapping[str, Option]]:
+    """Decorator of a generator's option-spec builder: one read-only spec per argument tuple.
+
+    A spec built once and kept lets :func:`parse_options` remember the checked values of the
+    options a field is drawn with at every reset (the checks run once per distinct set of values).
+    """
+
+    @functools.wraps(build)
+    def cached(*args: Any) -> Mapping[str, Option]:
+        spec = _SPECS.get((build, args))
+        if spec is None:
+            spec = _SPECS[(build, args)] = MappingProxyType(dict(build(*args)))
+        return spec
+
+    return cached
+
+
+_SPECS: dict[tuple, Mapping[str, Option]] = {}
+#: (generator, id(spec), given options with their types) -> (spec, checked values)
+_PARSED: dict[tuple, tuple[Mapping[str, Option], dict[str, Any]]] = {}
+_PARSED_MAX = 1024
+_IMMUTABLE = (bool, int, float, str, tuple, type(None), np.floating, np.integer)
+
+
 def parse_options(generator: str, given: Mapping[str, Any], spec: Mapping[str, Option]) -> dict[str, Any]:
     """Checked option values: ``spec`` defaults overridden by ``given``.
 
+    The checked values of a read-only spec (see :func:`option_spec`) are remembered per distinct
+    set of given values and types (values that are not hashable are checked at every call).
+
     :raises ValueError: on an unknown option name (listing the allowed ones) or a bad value.
     """
+    key = None
+    if isinstance(spec, MappingProxyType):
+        try:
+            key = (generator, id(spec), tuple((k, type(v), v) for k, v in given.items()))
+            hit = _PARSED.get(key)
+        except TypeError:  # an unhashable value: check it every time
+            key, hit = None, None
+        if hit is not None and hit[0] is spec:
+            return dict(hit[1])
     unknown = sorted(set(given) - set(spec))
     if unknown:
         allowed = ", ".join(sorted(spec)) or "(none)"
@@ -248,6 +286,9 @@ def parse_options(generator: str, given: Mapping[str, Any], spec: Mapping[str, O
     for name, opt in spec.items():
         value = given.get(name, opt.default)
         out[name] = opt.check(generator, name, value)
+    if key is not None and len(_PARSED) < _PARSED_MAX and all(isinstance(v, _IMMUTABLE) for v in out.values()):
+        _PARSED[key] = (spec, out)  # the spec is kept alive with it, so its id is never reused
+        return dict(out)
     return out
 
 
@@ -328,8 +369,8 @@ def jitter_option(default: float) -> Option:
 
 def check_dim(generator: str, dim: Any, dims: Sequence[int]) -> int:
     """``dim`` as an int, if the generator supports it."""
-    allowed = ", ".join(str(d) for d in sorted(dims))
     if isinstance(dim, bool) or not isinstance(dim, (Integral, np.integer)) or int(dim) not in dims:
+        allowed = ", ".join(str(d) for d in sorted(dims))
         raise ValueError(f"field '{generator}' supports dim in {{{allowed}}}, got dim={dim!r}")
     return int(dim)
 
@@ -404,8 +445,8 @@ def resolve_endpoints(
 
 def region_around(start: np.ndarray, goal: np.ndarray, padding: float) -> tuple[np.ndarray, np.ndarray]:
     """x-y corners ``(lo, hi)`` of the box around start and goal, padded by ``padding`` metres."""
-    pts = np.stack([start[:2], goal[:2]])
-    return pts.min(axis=0) - padding, pts.max(axis=0) + padding
+    a, b = start[:2], goal[:2]
+    return np.minimum(a, b) - padding, np.maximum(a, b) + padding
 
 
 def field_bounds(
@@ -439,23 +480,22 @@ def sample_away(
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     k = lo.shape[0]
-    keep = np.broadcast_to(np.asarray(keep_out, dtype=float), (n,))
-    pts = rng.uniform(lo, hi, size=(n, k))
+    keep = np.asarray(keep_out, dtype=float)
+    keep = np.full(n, float(keep)) if keep.ndim == 0 else np.ascontiguousarray(np.broadcast_to(keep, (n,)))
+    span = hi - lo
+    # lo + (hi - lo) * U is what Generator.uniform(lo, hi) computes, draw for draw: the same
+    # numbers, without its argument broadcasting
+    pts = lo + span * rng.random((n, k))
     ok = np.ones(n, dtype=bool)
-    avoid = np.asarray(avoid, dtype=float).reshape(-1, k)
+    avoid = np.ascontiguousarray(avoid, dtype=float).reshape(-1, k)
     if n == 0 or len(avoid) == 0:
         return pts, ok
-
-    def too_close(p: np.ndarray, r: np.ndarray) -> np.ndarray:
-        d2 = np.sum((p[:, None, :] - avoid[None, :, :]) ** 2, axis=2)
-        return np.any(d2 < (r * r)[:, None], axis=1)
-
-    bad = np.flatnonzero(too_close(pts, keep))
+    bad = crowded(pts, avoid, keep, np.arange(n))
     for _ in range(rounds):
         if len(bad) == 0:
             break
-        pts[bad] = rng.uniform(lo, hi, size=(len(bad), k))
-        bad = bad[too_close(pts[bad], keep[bad])]
+        pts[bad] = lo + span * rng.random((len(bad), k))
+        bad = crowded(pts, avoid, keep, bad)
     ok[bad] = False
     return pts, ok
 
@@ -542,14 +582,22 @@ def place_clear(
     cand = np.repeat(nominal[None, :], tries, axis=0)
     cand[:, 0] += rho * np.cos(phi)
     cand[:, 1] += rho * np.sin(phi)
-    clear = np.flatnonzero(world.clearance(cand, max_distance=margin) >= margin)
-    if len(clear) == 0:
-        where = ", ".join(f"{v:g}" for v in nominal[:dim])
-        raise PlacementError(
-            f"{generator}: could not place {what} clear of obstacles by {margin:g} m within "
-            f"{radius:g} m of ({where}) after {tries} tries; lower density"
-        )
-    return cand[clear[0]]
+    # the first clear candidate, looked for in growing chunks (the draws above are the same
+    # whatever the chunking, so the answer is that of one pass over all of them)
+    lo = 0
+    for hi in (8, 64, tries):
+        hi = min(hi, tries)
+        if hi <= lo:
+            continue
+        clear = np.flatnonzero(world.clearance(cand[lo:hi], max_distance=margin) >= margin)
+        if len(clear):
+            return cand[lo + clear[0]]
+        lo = hi
+    where = ", ".join(f"{v:g}" for v in nominal[:dim])
+    raise PlacementError(
+        f"{generator}: could not place {what} clear of obstacles by {margin:g} m within "
+        f"{radius:g} m of ({where}) after {tries} tries; lower density"
+    )
 
 
 def jitter_endpoints(
@@ -623,26 +671,30 @@ def finish_rows(
     :raises PlacementError: if an endpoint is still not clear.
     """
     hull, start_given, goal_given = _ENDPOINTS.get()
-    ends = np.ascontiguousarray(np.stack([start, goal]), dtype=float)
+    ends = np.empty((2, dim))
+    ends[0], ends[1] = start, goal
     poly = empty_poly() if poly is None else poly
     finish_row_boxes(obs, poly)
-    d = np.empty((len(obs), 2))
-    pair_sdf(obs, poly, dim, ends, d)  # distance of each obstacle to each endpoint
-    for k, (name, given) in enumerate((("start", start_given), ("goal", goal_given))):
-        c = float(d[:, k].min()) if len(obs) else np.inf
-        if given and not c > hull:
-            raise ValueError(
-                f"{generator}: the given {name} {ends[k].tolist()} lies inside or touching an obstacle "
-                f"(clearance {c:.3g} m <= vehicle_radius {hull:g} m)"
-            )
     need = margin + hull
-    keep = (d[:, 0] >= need) & (d[:, 1] >= need)
-    kept = obs if keep.all() else obs[keep]
+    clear = [math.inf, math.inf]  # clearance of start and goal over the rows
+    kept = obs
+    if len(obs):
+        d = np.empty((len(obs), 2))
+        pair_sdf(obs, poly, dim, ends, d)  # distance of each obstacle to each endpoint
+        clear = d.min(axis=0).tolist()
+        for k, (name, given) in enumerate((("start", start_given), ("goal", goal_given))):
+            if given and not clear[k] > hull:
+                raise ValueError(
+                    f"{generator}: the given {name} {ends[k].tolist()} lies inside or touching an obstacle "
+                    f"(clearance {clear[k]:.3g} m <= vehicle_radius {hull:g} m)"
+                )
+        if not min(clear) >= need:  # drop the obstacles that crowd an endpoint
+            keep = (d[:, 0] >= need) & (d[:, 1] >= need)
+            kept = obs[keep]
+            clear = d[keep].min(axis=0).tolist() if len(kept) else [math.inf, math.inf]
     world = rows_world(dim, kept, poly, bounds, boxes=True)
     for k, name in enumerate(("start", "goal")):
-        c = float(d[keep, k].min()) if keep.any() else np.inf
-        if dim == 3:
-            c = min(c, float(ends[k, 2]))
+        c = clear[k] if dim == 2 else min(clear[k], float(ends[k, 2]))
         if not c >= need:
             raise PlacementError(
                 f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {need:g} m)"

@@ -26,6 +26,7 @@ from ..geometry.kinds import CIRCLE, CYLINDER
 from ..geometry.primitives import Circle, Sphere
 from ..moving import Linear, MovingObstacle, MovingSet
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     DEFAULT_PADDING,
     Field,
@@ -55,6 +56,7 @@ def speed_option(default: tuple[float, float]) -> Option:
     return Option(default, _speed)
 
 
+@option_spec
 def band_spec(dim: int, count: int, speed: tuple[float, float], radius: float, half_width: float) -> dict:
     """The options of a field of moving obstacles across a route band, with these defaults."""
     spec = {
@@ -69,6 +71,7 @@ def band_spec(dim: int, count: int, speed: tuple[float, float], radius: float, h
     return spec
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     return band_spec(dim, 12, (1.0, 3.0), 0.75, 20.0)
 

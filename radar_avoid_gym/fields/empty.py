@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     altitude_option,
@@ -33,6 +34,7 @@ DEFAULT_START_XY = (0.0, 35.0)
 DEFAULT_GOAL_XY = (100.0, 100.0)
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     spec = {"padding": padding_option(), "jitter": jitter_option(0.0)}
     if dim == 3:

@@ -23,6 +23,7 @@ from radar_avoid_gym.geometry.compiled import OBS_COLS
 from radar_avoid_gym.geometry.kinds import CIRCLE, CYLINDER
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     Option,
@@ -48,6 +49,7 @@ DEFAULT_START_XY = (0.0, 35.0)
 DEFAULT_GOAL_XY = (100.0, 100.0)
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     spec = {
         "density": Option(0.01, real(0.0, 0.2, "trees/m^2")),
@@ -77,14 +79,15 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     j_s = opt["jitter"] if s_free else 0.0
     j_g = opt["jitter"] if g_free else 0.0
     lo, hi = region_around(s, g, opt["padding"])
-    area = float(np.prod(hi - lo))
+    area = float(hi[0] - lo[0]) * float(hi[1] - lo[1])
     n = check_count(NAME, "trees", opt["density"] * area)
     r = opt["tree_radius"]
     # redraw trees that crowd an endpoint; the jitter radius is added per endpoint
     avoid = np.stack([s[:2], g[:2]])
     keep = r + CLEARANCE_MARGIN + max(j_s, j_g)
     xy, ok = sample_away(rng, n, lo, hi, avoid, keep)
-    xy = xy[ok]
+    if not ok.all():
+        xy = xy[ok]
     # packed rows straight away (radar_avoid_gym.geometry.packed); primitives only when asked for
     rows = np.zeros((len(xy), OBS_COLS))
     rows[:, 1:3] = xy

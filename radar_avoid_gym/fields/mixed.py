@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from radar_avoid_gym.geometry.compiled import OBS_COLS
+from radar_avoid_gym.geometry.compiled import OBS_COLS, crowded
 from radar_avoid_gym.geometry.kinds import BOX, CAPSULE, CYLINDER, SPHERE
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     Option,
@@ -65,6 +66,7 @@ SPAN_LENGTH, WIRE_Z = (20.0, 60.0), (5.0, 30.0)
 POLE_RADIUS, WIRE_RADIUS = 0.15, 0.05
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     return {
         "density": Option(1.0, real(0.0, 5.0, "")),
@@ -82,8 +84,8 @@ def _spans(
     length = rng.uniform(*SPAN_LENGTH, n)
     height = rng.uniform(*WIRE_Z, n)
 
-    def far(q: np.ndarray) -> np.ndarray:
-        return np.all(np.sum((q[:, None, :] - avoid[None]) ** 2, axis=2) >= keep * keep, axis=1)
+    keep_all = np.full(n, float(keep))
+    avoid = np.ascontiguousarray(avoid, dtype=float)
 
     def other_end(idx: np.ndarray) -> np.ndarray:
         a = rng.uniform(0.0, 2.0 * np.pi, len(idx))
@@ -95,7 +97,7 @@ def _spans(
         if len(todo) == 0:
             break
         q[todo] = other_end(todo)
-        todo = todo[~far(q[todo])]
+        todo = crowded(q, avoid, keep_all, todo)
     ok[todo] = False
     return p[ok], q[ok], height[ok]
 

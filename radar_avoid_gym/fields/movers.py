@@ -20,6 +20,7 @@ the start and the goal, with a uniform heading, and reflect at the region's boun
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
@@ -52,12 +53,12 @@ def _turn(generator: str, name: str, value: Any) -> float:
 
 
 #: The moving-obstacle options of every generator.
-MOVING_OPTIONS: dict[str, Option] = {
+MOVING_OPTIONS: Mapping[str, Option] = MappingProxyType({
     "moving": Option(0, _count),
     "moving_speed": Option((0.5, 2.0), _speed),
     "moving_radius": Option(0.5, _radius),
     "moving_turn_rate": Option(1.0, _turn),
-}
+})
 
 
 def split_moving_options(options: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -17,13 +17,14 @@ import numpy as np
 
 from ..geometry.primitives import Circle, Sphere
 from ..moving import MovingObstacle, MovingSet, Patrol
-from .base import Field, check_dim
+from .base import Field, check_dim, option_spec
 from .crossing import band_field, band_spec, route_frame
 
 NAME = "patrol"
 DIMS = frozenset({2, 3})
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     return band_spec(dim, 6, (1.0, 2.5), 1.0, 12.0)
 

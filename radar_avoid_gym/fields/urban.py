@@ -33,6 +33,7 @@ from radar_avoid_gym.geometry.kinds import BOX, POLYGON
 from radar_avoid_gym.geometry.primitives import MAX_POLYGON_VERTICES
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     Option,
@@ -56,6 +57,7 @@ NOMINAL_GOAL_OFFSET = (80.0, 60.0)
 HEIGHT_RANGE = (10.0, 40.0)
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     spec = {
         "block_size": Option(20.0, real(2.0, 500.0)),

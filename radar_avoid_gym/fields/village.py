@@ -22,6 +22,7 @@ from radar_avoid_gym.geometry.compiled import OBS_COLS
 from radar_avoid_gym.geometry.kinds import BOX
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     Option,
@@ -50,6 +51,7 @@ SIDE_RANGE = (6.0, 12.0)
 HEIGHT_RANGE = (3.0, 8.0)
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     return {
         "density": Option(0.004, real(0.0, 0.02, "houses/m^2")),

@@ -24,6 +24,7 @@ import numpy as np
 from radar_avoid_gym.geometry.primitives import Box, Segment
 
 from .base import (
+    option_spec,
     CLEARANCE_MARGIN,
     Field,
     Option,
@@ -50,6 +51,7 @@ MIN_PIECE = 1.0
 MIN_PIECE_THICKNESSES = 2.0
 
 
+@option_spec
 def _spec(dim: int) -> dict:
     spec = {
         "wall_length": Option(80.0, real(1.0, 2000.0)),

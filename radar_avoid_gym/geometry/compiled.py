@@ -734,6 +734,41 @@ def grid_item_count(obs, base, n, nx, ny, ox, oy, cs):
 
 
 @njit(cache=True)
+def rows_extent(obs):
+    """(x_lo, y_lo, x_hi, y_hi): the union of the rows' x-y bounding boxes (columns 9:13); NaN
+    in a box column propagates (numpy's min / max semantics)."""
+    xlo, ylo, xhi, yhi = obs[0, 9], obs[0, 10], obs[0, 11], obs[0, 12]
+    for i in range(1, obs.shape[0]):
+        a, b, c, d = obs[i, 9], obs[i, 10], obs[i, 11], obs[i, 12]
+        xlo = a if (a < xlo or a != a) and xlo == xlo else xlo
+        ylo = b if (b < ylo or b != b) and ylo == ylo else ylo
+        xhi = c if (c > xhi or c != c) and xhi == xhi else xhi
+        yhi = d if (d > yhi or d != d) and yhi == yhi else yhi
+    return xlo, ylo, xhi, yhi
+
+
+@njit(cache=True)
+def crowded(points, avoid, keep, idx):
+    """The entries ``i`` of ``idx`` whose point ``points[i]`` lies closer than ``keep[i]`` (m,
+    strictly) to some row of ``avoid`` (Euclidean, over the points' k coordinates)."""
+    out = np.empty(len(idx), np.int64)
+    m = 0
+    for t in range(len(idx)):
+        i = idx[t]
+        r2 = keep[i] * keep[i]
+        for a in range(avoid.shape[0]):
+            d2 = 0.0
+            for c in range(points.shape[1]):
+                e = points[i, c] - avoid[a, c]
+                d2 += e * e
+            if d2 < r2:
+                out[m] = i
+                m += 1
+                break
+    return out[:m]
+
+
+@njit(cache=True)
 def pair_sdf(obs, poly, dim, points, out):
     """``out[i, k]``: signed distance from ``points[k]`` to obstacle ``i`` (every pair)."""
     for i in range(obs.shape[0]):
@@ -744,9 +779,22 @@ def pair_sdf(obs, poly, dim, points, out):
 
 @njit(cache=True)
 def fill_boxes(obs, poly):
-    """Write the x-y bounding box columns (9:13) of every packed row from its kind and parameters."""
+    """Write the x-y bounding box columns (9:13) of every packed row from its kind and parameters.
+
+    Returns -1, or the first row it could not fill: an unknown kind, or a polygon row whose
+    index and vertex count do not name 3 to 8 vertices of ``poly`` (that row and the ones after
+    it are left as they were; nothing outside ``poly`` is read)."""
     for i in range(obs.shape[0]):
-        k = int(obs[i, 0])
+        kf = obs[i, 0]
+        k = int(kf) if kf == kf and abs(kf) < 1e9 else -1
+        if k != kf or not (k == CIRCLE or k == SEGMENT or k == POLYGON or k == SPHERE or k == CAPSULE
+                           or k == CYLINDER or k == BOX):
+            return i
+        if k == POLYGON:
+            pf, cf = obs[i, 1], obs[i, 2]
+            if not (pf >= 0.0 and pf < poly.shape[0] and pf == np.floor(pf) and cf >= 3.0
+                    and cf <= poly.shape[1] and cf == np.floor(cf)):
+                return i
         if k == CIRCLE or k == SPHERE or k == CYLINDER:
             r = obs[i, 3] if k != SPHERE else obs[i, 4]
             xlo, ylo, xhi, yhi = obs[i, 1] - r, obs[i, 2] - r, obs[i, 1] + r, obs[i, 2] + r
@@ -770,3 +818,4 @@ def fill_boxes(obs, poly):
                 xlo, xhi = min(xlo, pv[e, 0]), max(xhi, pv[e, 0])
                 ylo, yhi = min(ylo, pv[e, 1]), max(yhi, pv[e, 1])
         obs[i, 9], obs[i, 10], obs[i, 11], obs[i, 12] = xlo, ylo, xhi, yhi
+    return -1

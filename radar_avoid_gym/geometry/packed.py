@@ -98,13 +98,16 @@ def finish_rows(obs: np.ndarray, poly: np.ndarray, what: str = "rows") -> None:
     do not point at 3 to 8 vertices of ``poly`` raise ValueError (before the compiled fill reads
     them); the parameters themselves are checked by :func:`check_rows`."""
     if len(obs):
-        kinds = obs[:, 0]
-        ok = np.isin(kinds, KINDS)
-        if not ok.all():
-            i = int(np.flatnonzero(~ok)[0])
-            raise ValueError(f"{what}[{i}]: unknown obstacle kind {float(kinds[i])!r}; known: {KINDS}")
-        _check_polygon_refs(obs, poly, what)
-        C.fill_boxes(obs, poly)
+        if poly.ndim != 3 or poly.shape[1:] != (8, 5):
+            raise ValueError(f"poly must be a (P, 8, 5) polygon table, got shape {poly.shape}")
+        if C.fill_boxes(obs, poly) >= 0:  # name the culprit (the compiled fill stopped before it)
+            kinds = obs[:, 0]
+            ok = np.isin(kinds, KINDS)
+            if not ok.all():
+                i = int(np.flatnonzero(~ok)[0])
+                raise ValueError(f"{what}[{i}]: unknown obstacle kind {float(kinds[i])!r}; known: {KINDS}")
+            _check_polygon_refs(obs, poly, what)
+            raise AssertionError("fill_boxes refused a row that the checks accept")  # pragma: no cover
 
 
 def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
@@ -294,8 +297,10 @@ def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, wha
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:
     """(ox, oy, cell, nx, ny) of a bounded grid over the x-y box [lo, hi]."""
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    ext = hi - lo
-    if not (np.all(np.abs(lo) <= MAX_EXTENT) and np.all(np.abs(hi) <= MAX_EXTENT) and np.all(ext >= 0.0)):
+    x0, y0, x1, y1 = float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+    ex, ey = x1 - x0, y1 - y0
+    # written so that NaN fails every comparison
+    if not (max(abs(x0), abs(y0), abs(x1), abs(y1)) <= MAX_EXTENT and ex >= 0.0 and ey >= 0.0):
         raise ValueError(
             f"the field spans x-y [{lo.tolist()}, {hi.tolist()}] m, beyond the supported {extent_interval()} "
             "(MAX_EXTENT)"
@@ -303,10 +308,10 @@ def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[flo
     if not (isinstance(cell_size, (int, float, np.integer, np.floating)) and not isinstance(cell_size, (bool, np.bool_))
             and math.isfinite(cell_size) and cell_size > 0):
         raise ValueError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
-    cell = max(float(cell_size), float(ext.max()) / MAX_GRID_SIDE)
-    nx = max(1, min(MAX_GRID_SIDE, int(math.ceil(ext[0] / cell))))
-    ny = max(1, min(MAX_GRID_SIDE, int(math.ceil(ext[1] / cell))))
-    return float(lo[0]), float(lo[1]), cell, nx, ny
+    cell = max(float(cell_size), max(ex, ey) / MAX_GRID_SIDE)
+    nx = max(1, min(MAX_GRID_SIDE, int(math.ceil(ex / cell))))
+    ny = max(1, min(MAX_GRID_SIDE, int(math.ceil(ey / cell))))
+    return x0, y0, cell, nx, ny
 
 
 def build_grid(obs: np.ndarray, lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -415,7 +420,9 @@ class SlotTable:
                 rows[m, 1] += pb
             self.cells[cb:cb + len(cells)] = cells
             self.items[ib:ib + len(items)] = items
-            region["slot"] = np.array([ob, len(obs), cb, ib, *pw.slots[0, 4:9]])
+            slot = pw.slots[0].copy()
+            slot[0:4] = (ob, len(obs), cb, ib)
+            region["slot"] = slot
             self._shared[key] = region
         region["refs"] += 1
         self._region[i] = region

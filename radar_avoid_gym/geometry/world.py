@@ -276,27 +276,33 @@ class World:
         self._shape_counts = (len(obs),)
 
     def _region_bounds(self, obs: np.ndarray, region) -> tuple[np.ndarray, np.ndarray]:
-        lo_list, hi_list = [], []
-        if len(obs):
-            lo_list.append(obs[:, 9:11].min(axis=0))
-            hi_list.append(obs[:, 11:13].max(axis=0))
-        if region is not None:
-            try:
-                if _holds_bool(region) or isinstance(region, (str, bytes)) or len(region) != 2:
-                    raise ValueError
-                rlo = np.asarray(region[0], dtype=float)[:2]
-                rhi = np.asarray(region[1], dtype=float)[:2]
-            except (TypeError, ValueError, IndexError):
-                raise ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}") from None
-            if rlo.shape != (2,) or rhi.shape != (2,) or np.any(rhi < rlo) or not np.all(np.isfinite([rlo, rhi])):
-                raise ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}")
-            if not (np.all(np.abs(rlo) <= _packed.MAX_EXTENT) and np.all(np.abs(rhi) <= _packed.MAX_EXTENT)):
-                raise ValueError(f"region corners must lie in {extent_interval()} (MAX_EXTENT), got {region!r}")
-            lo_list.append(rlo)
-            hi_list.append(rhi)
-        if not lo_list:
-            return np.zeros(2), np.full(2, self.cell_size)
-        return np.min(lo_list, axis=0), np.max(hi_list, axis=0)
+        """x-y corners of the grid: the obstacles' boxes joined with ``region`` (checked)."""
+        box = C.rows_extent(obs) if len(obs) else None
+        if region is None:
+            if box is None:
+                return np.zeros(2), np.full(2, self.cell_size)
+            return np.array(box[:2]), np.array(box[2:])
+        def bad() -> ValueError:
+            return ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}")
+
+        try:
+            arrays = type(region) is tuple and all(type(r) is np.ndarray and r.dtype.kind == "f" for r in region)
+            if not arrays and (_holds_bool(region) or isinstance(region, (str, bytes))) or len(region) != 2:
+                raise ValueError
+            rlo = np.asarray(region[0], dtype=float)[:2]
+            rhi = np.asarray(region[1], dtype=float)[:2]
+        except (TypeError, ValueError, IndexError):
+            raise bad() from None
+        if rlo.shape != (2,) or rhi.shape != (2,):
+            raise bad()
+        x0, y0, x1, y1 = float(rlo[0]), float(rlo[1]), float(rhi[0]), float(rhi[1])
+        if not (x0 <= x1 and y0 <= y1 and math.isfinite(x0 + y0 + x1 + y1)):
+            raise bad()
+        if not max(abs(x0), abs(y0), abs(x1), abs(y1)) <= _packed.MAX_EXTENT:
+            raise ValueError(f"region corners must lie in {extent_interval()} (MAX_EXTENT), got {region!r}")
+        if box is None:
+            return np.array([x0, y0]), np.array([x1, y1])
+        return np.array([min(x0, box[0]), min(y0, box[1])]), np.array([max(x1, box[2]), max(y1, box[3])])
 
     # ------------------------------------------------------------------ views
     @property

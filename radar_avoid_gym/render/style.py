@@ -61,7 +61,7 @@ MOVING_ARROW_S = 1.0
 #: Reference image size (pixels) at which font and marker sizes are 1x.
 REFERENCE_PX = 640.0
 
-#: One colour per policy across every panel and figure (``radar-avoid figures`` and the demo).
+#: One colour per reactive law across every panel and figure (``radar-avoid figures``, the bench plot).
 POLICY_COLORS = {
     "nominal": "#7f7f7f",
     "basic": "#000000",
@@ -69,11 +69,33 @@ POLICY_COLORS = {
     "random_cycle": "#17becf",
     "turn": "#d62728",
     "turn_follow": "#ff7f0e",
+    "wall_follow": "#7b4f00",
     "safe": "#2ca02c",
     "perpendicular": "#9467bd",
     "climb": "#8c564b",
     "combined": "#bcbd22",
 }
+#: One marker per reactive law (matplotlib marker codes), so that curves drawn over each other stay apart.
+POLICY_MARKERS = {
+    "nominal": "X",
+    "basic": "s",
+    "random": "o",
+    "random_cycle": "v",
+    "turn": "^",
+    "turn_follow": ">",
+    "wall_follow": "<",
+    "safe": "D",
+    "perpendicular": "P",
+    "climb": "*",
+    "combined": "8",
+}
+#: Colours of the other policies (learned agents, training runs, unknown names): none is a law's colour.
+OTHER_POLICY_COLORS = (
+    "#e377c2", "#aa3377", "#006d5b", "#b8860b", "#4b3f9e", "#c0392b",
+    "#0077bb", "#6b8e23", "#ee3377", "#5d4037", "#009988", "#a05195",
+)
+#: Every marker the policy styles use, in the order collisions are resolved in.
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "8", "h", "p", "d", "H")
 #: Line style of the project's non-paper variants (the paper's laws are solid).
 VARIANT_LINESTYLE = "--"
 

@@ -224,7 +224,7 @@ def radar_hulls(frame: RenderFrame, plane: Any) -> tuple[np.ndarray, np.ndarray 
     return full, projected_hull(plane(pts_hit))
 
 
-def style_map_axes(ax: Any, ui: float, xlabel: str = "x [m]", ylabel: str = "y [m]") -> None:
+def style_map_axes(ax: Any, ui: float, xlabel: str = "x (m)", ylabel: str = "y (m)") -> None:
     """Background, grid, labels and tick sizes of a map-like axes (done once per cached figure)."""
     ax.set_facecolor(style.BACKGROUND)
     ax.grid(True, color=style.GRID, lw=0.6 * ui, zorder=0)

@@ -446,6 +446,11 @@ def _to_rgb(color: str) -> tuple[float, float, float]:
 # ----------------------------------------------------------------------------- layout and rendering
 
 
+#: Magnification of the perspective panel's 3D box in its axes: the box, its tick labels and axis
+#: labels stay inside the panel (and the picture) at any view direction.
+PERSPECTIVE_ZOOM = 0.92
+
+
 def _layout(width: int, height: int, perspective: bool) -> dict[str, tuple[float, float, float, float]]:
     """Pixel rectangles (left, bottom, width, height) of the panels, bottom-left origin.
 
@@ -484,7 +489,7 @@ def _build_3d(width: int, height: int, perspective: bool) -> Callable[[Any], dic
     ui = ui_scale(width, height)
 
     def build(fig: Any) -> dict[str, Any]:
-        from matplotlib.ticker import NullFormatter
+        from matplotlib.ticker import MaxNLocator
 
         fig.set_facecolor(style.FIGURE)
         rects = _layout(width, height, perspective)
@@ -492,15 +497,17 @@ def _build_3d(width: int, height: int, perspective: bool) -> Callable[[Any], dic
         axes["top"] = fig.add_axes(pixel_rect(fig, *rects["top"]))
         style_map_axes(axes["top"], ui)
         axes["side"] = fig.add_axes(pixel_rect(fig, *rects["side"]))
-        style_map_axes(axes["side"], ui, xlabel="along-track s [m] (start \u2192 goal)", ylabel="z [m]")
+        style_map_axes(axes["side"], ui, xlabel="along-track s (m), start \u2192 goal", ylabel="z (m)")
         if perspective:
             ax3 = fig.add_axes(pixel_rect(fig, *rects["persp"]), projection="3d")
             ax3.set_facecolor(style.FIGURE)
-            ax3.tick_params(labelsize=6 * ui, pad=0)
-            for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+            ax3.tick_params(labelsize=5.5 * ui, pad=-1.5 * ui, colors=style.MUTED_TEXT)
+            for axis, name in ((ax3.xaxis, "x (m)"), (ax3.yaxis, "y (m)"), (ax3.zaxis, "z (m)")):
                 axis.set_pane_color((0.96, 0.96, 0.94, 1.0))
-                axis.set_major_formatter(NullFormatter())
+                axis.set_major_locator(MaxNLocator(3))
                 axis._axinfo["grid"]["linewidth"] = 0.4 * ui
+                axis.set_label_text(name, fontsize=6.5 * ui, color=style.MUTED_TEXT)
+                axis.labelpad = -3.0 * ui
             axes["persp"] = ax3
         axes["title"] = fig.text(0.5, 1.0 - 5 * ui / height, "", ha="center", va="top", fontsize=10 * ui,
                                  color=style.TEXT, weight="bold")
@@ -544,6 +551,6 @@ def render_views3d(frame: RenderFrame, width: int = 640, height: int = 640, *, p
             artists.clear_axes(ax3)
             heading = math.degrees(math.atan2(proj.u[1], proj.u[0]))
             ax3.view_init(elev=26, azim=heading - 125)
-            draw_perspective(ax3, frame, window, ui=ui, zoom=1.3)
+            draw_perspective(ax3, frame, window, ui=ui, zoom=PERSPECTIVE_ZOOM)
         entry.axes["title"].set_text(frame.title)
         return figure_rgb(entry, width, height)
