@@ -49,6 +49,7 @@ __all__ = [
     "random_unit_vectors",
     "brake_command",
     "bin_directions",
+    "bin_centre_angles",
     "cycle_speed",
     "cycle_angle",
 ]
@@ -189,6 +190,13 @@ def brake_command(velocity: np.ndarray, a_max: float, tau_v: float, dt: float) -
     return velocity - (tau_v * dv / dt)[:, None] * unit
 
 
+def bin_centre_angles(bins: int, half_angle: float) -> np.ndarray:
+    """Lateral angles (rad, counter-clockwise = left positive) of the centres of the radar's
+    ``bins`` bins across the FOV ``[-half_angle, half_angle]``: ``-a + (i + 1/2) 2 a / bins``."""
+    width = 2.0 * half_angle / bins
+    return -half_angle + (np.arange(bins) + 0.5) * width
+
+
 def bin_directions(axis: np.ndarray, bins: int, half_angle: float) -> np.ndarray:
     """Centre directions of the radar bins (B, bins, d) for unit radar axes (B, d).
 
@@ -202,8 +210,7 @@ def bin_directions(axis: np.ndarray, bins: int, half_angle: float) -> np.ndarray
     b, d = axis.shape
     if bins == 1:
         return axis[:, None, :].copy()
-    width = 2.0 * half_angle / bins
-    psi = -half_angle + (np.arange(bins) + 0.5) * width  # (bins,), counter-clockwise positive
+    psi = bin_centre_angles(bins, half_angle)
     c, s = np.cos(psi), np.sin(psi)
     if d == 2:
         x, y = axis[:, 0:1], axis[:, 1:2]

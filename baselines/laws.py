@@ -52,6 +52,9 @@ default fields, 10 or 16 seeds, and can be rerun with it):
   :func:`.avoidance.brake_command`) once the obstacle is within the critical
   range ``r_cr + r_avoid``, so the vehicle stops about ``r_avoid`` short of it.
 
+Every law here is compiled (:mod:`.kernels`: one command per law, looping over rows, for a
+batch and for a single observation alike); the classes validate and hold the parameters.
+
 Known limits of the laws as the paper states them (not bugs): with one radar bin
 the obstacle is reported along the velocity, so near an obstacle the reported
 direction swings with the velocity and eq. 6 (which only removes the command's
@@ -68,14 +71,9 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .avoidance import (
-    brake_command,
-    cone_direction_max_z,
-    cycle_speed,
-    perpendicular_direction,
-    random_unit_vectors,
-    rotate_2d,
-)
+from . import kernels
+from .avoidance import cone_direction_max_z, cycle_speed, perpendicular_direction, rotate_2d
+from .kernels import BRAKE, CRUISE, MANOEUVRE  # noqa: F401 (the phases, state column 0)
 from .policy import Perception, ReactivePolicy
 
 #: Default magnitude of the random kick and of the climb rate, as a fraction of v_max.
@@ -85,9 +83,9 @@ TURN_V_MAG_FRACTION = 0.95
 #: The paper's speed below which the random augmentation acts (Section V), m/s.
 V_MIN = 0.1
 
-CRUISE, BRAKE, MANOEUVRE = 0.0, 1.0, 2.0
 #: When a turn augmentation acts: with eq. 6 ("modification"), with eq. 6 scaled by k_avoid,
-#: only inside the critical range, or only below v_min ("slow").
+#: only inside the critical range, or only below v_min ("slow"). The order is that of the
+#: kernel's ``apply`` codes.
 APPLY_MODES = ("modification", "k_avoid", "critical", "slow")
 
 
@@ -128,6 +126,9 @@ class _Augmented(ReactivePolicy):
     def _params(self) -> dict[str, Any]:
         return {"v_mag": self.v_mag, "v_min": self.v_min}
 
+    def _kernel_params(self) -> dict[str, float]:
+        return {"v_mag": self.v_mag, "v_min": self.v_min}
+
 
 # ---------------------------------------------------------------------------- both dimensions
 class NominalLaw(ReactivePolicy):
@@ -139,9 +140,7 @@ class NominalLaw(ReactivePolicy):
     """
 
     name = "nominal"
-
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        return p.v_nom, state
+    law_kernel = kernels.NOMINAL
 
 
 class BasicLaw(ReactivePolicy):
@@ -155,9 +154,7 @@ class BasicLaw(ReactivePolicy):
     """
 
     name = "basic"
-
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        return p.v_mod, state
+    law_kernel = kernels.BASIC
 
 
 class RandomLaw(_Augmented):
@@ -176,6 +173,7 @@ class RandomLaw(_Augmented):
     """
 
     name = "random"
+    law_kernel = kernels.RANDOM
 
     def __init__(self, *args: Any, require_detection: bool = True, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -185,12 +183,8 @@ class RandomLaw(_Augmented):
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "require_detection": self.require_detection}
 
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        kick = p.speed < self.v_min
-        if self.require_detection:
-            kick &= p.detected
-        n = random_unit_vectors(draws, self.dim)
-        return p.v_mod + np.where(kick, self.v_mag, 0.0)[:, None] * n, state
+    def _kernel_params(self) -> dict[str, float]:
+        return {**super()._kernel_params(), "require_detection": self.require_detection}
 
 
 class _TurnBase(_Augmented):
@@ -207,22 +201,13 @@ class _TurnBase(_Augmented):
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "apply": self.apply}
 
-    def _gain(self, p: Perception) -> np.ndarray:
-        """Per-row factor of ``v_mag`` (0 where the augmentation does not apply)."""
-        if self.apply == "modification":
-            return p.active.astype(float)
-        if self.apply == "k_avoid":
-            return np.where(p.active, p.k, 0.0)
-        if self.apply == "critical":
-            return p.critical.astype(float)
-        return (p.detected & (p.speed < self.v_min)).astype(float)
+    def _kernel_params(self) -> dict[str, float]:
+        return {**super()._kernel_params(), "apply": APPLY_MODES.index(self.apply)}
 
     def direction(self, p: Perception) -> np.ndarray:
-        """Unit direction of the augmentation (B, d)."""
+        """Unit direction (B, d) of the augmentation for the perception ``p`` (numpy, for
+        inspection: the compiled command computes the same)."""
         raise NotImplementedError
-
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        return p.v_mod + (self.v_mag * self._gain(p))[:, None] * self.direction(p), state
 
 
 # ---------------------------------------------------------------------------- 2D
@@ -247,6 +232,7 @@ class Turn2DLaw(_TurnBase):
 
     name = "turn"
     dims = (2,)
+    law_kernel = kernels.TURN_2D
 
     def __init__(self, *args: Any, gamma_deg: float = 90.0, direction: str = "right", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -256,6 +242,9 @@ class Turn2DLaw(_TurnBase):
 
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "gamma_deg": self.gamma_deg, "direction": self.turn_direction}
+
+    def _kernel_params(self) -> dict[str, float]:
+        return {**super()._kernel_params(), "cos_gamma": np.cos(self._g), "sin_gamma": np.sin(self._g)}
 
     def direction(self, p: Perception) -> np.ndarray:
         return rotate_2d(p.e0, self._g)
@@ -293,6 +282,7 @@ class Safe2DLaw(ReactivePolicy):
     name = "safe"
     dims = (2,)
     state_size = 4
+    law_kernel = kernels.SAFE_2D
 
     def __init__(
         self,
@@ -318,34 +308,9 @@ class Safe2DLaw(ReactivePolicy):
             "v_min": self.v_min,
         }
 
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        veh = self.config.vehicle
-        st = state.copy()
-        phase = st[:, 0]
-        # cruise -> brake
-        phase[(phase == CRUISE) & p.critical] = BRAKE
-        # brake -> sidestep (at rest)
-        go = (phase == BRAKE) & (p.speed < self.v_min)
-        if go.any():
-            st[go, 1:3] = rotate_2d(p.e0[go], self._g)
-            st[go, 3] = 0.0
-            phase[go] = MANOEUVRE
-        side = phase == MANOEUVRE
-        d = st[:, 1:3]
-        # progress on the sidestep; an obstacle ahead on it (axis along d) -> brake again
-        st[side & ~go, 3] += p.speed[side & ~go] * veh.dt
-        ahead = p.detected & (p.r0 <= p.r_cr + self.r_avoid) & (np.einsum("ij,ij->i", p.e0, d) > 0.5)
-        blocked = side & ~go & ahead
-        phase[blocked] = BRAKE
-        done = (phase == MANOEUVRE) & (st[:, 3] >= self.evade_distance)
-        phase[done] = CRUISE
-        st[:, 0] = phase
-        v_cmd = p.v_mod.copy()
-        brake = phase == BRAKE
-        v_cmd[brake] = brake_command(p.velocity[brake], veh.a_max, veh.tau_v, veh.dt)
-        side = phase == MANOEUVRE
-        v_cmd[side] = veh.v_max * d[side]
-        return v_cmd, st
+    def _kernel_params(self) -> dict[str, float]:
+        return {"cos_gamma": np.cos(self._g), "sin_gamma": np.sin(self._g), "evade_distance": self.evade_distance,
+                "v_min": self.v_min}
 
 
 # ---------------------------------------------------------------------------- 3D
@@ -374,6 +339,7 @@ class ConeTurn3DLaw(_TurnBase):
     name = "turn"
     dims = (3,)
     default_apply = "modification"
+    law_kernel = kernels.CONE_3D
 
     def __init__(self, *args: Any, gamma_deg: float = 90.0, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -381,6 +347,10 @@ class ConeTurn3DLaw(_TurnBase):
 
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "gamma_deg": self.gamma_deg}
+
+    def _kernel_params(self) -> dict[str, float]:
+        g = math.radians(self.gamma_deg)
+        return {**super()._kernel_params(), "cos_gamma": np.cos(g), "sin_gamma": np.sin(g)}
 
     def direction(self, p: Perception) -> np.ndarray:
         return cone_direction_max_z(p.e0, math.radians(self.gamma_deg), p.goal_vector)
@@ -407,6 +377,7 @@ class Perpendicular3DLaw(_TurnBase):
     name = "perpendicular"
     dims = (3,)
     default_apply = "modification"
+    law_kernel = kernels.PERPENDICULAR_3D
 
     def __init__(self, *args: Any, gamma_deg: float = 40.0, direction: str = "ccw", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -418,6 +389,11 @@ class Perpendicular3DLaw(_TurnBase):
 
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "gamma_deg": self.gamma_deg, "direction": self.turn_direction}
+
+    def _kernel_params(self) -> dict[str, float]:
+        g = math.radians(self.gamma_deg)
+        return {**super()._kernel_params(), "cos_gamma": np.cos(g), "sin_gamma": np.sin(g),
+                "ccw": self.turn_direction == "ccw"}
 
     def direction(self, p: Perception) -> np.ndarray:
         return perpendicular_direction(p.e0, math.radians(self.gamma_deg), self.turn_direction == "ccw", p.goal_vector)
@@ -451,6 +427,7 @@ class Climb3DLaw(ReactivePolicy):
     name = "climb"
     dims = (3,)
     state_size = 2
+    law_kernel = kernels.CLIMB_3D
 
     def __init__(
         self,
@@ -470,33 +447,8 @@ class Climb3DLaw(ReactivePolicy):
     def _params(self) -> dict[str, Any]:
         return {"v_climb": self.v_climb, "climb_step": self.climb_step, "v_min": self.v_min}
 
-    def _cruise(self, p: Perception) -> np.ndarray:
-        return p.v_mod
-
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        from radar_avoid_gym.observation import ALTITUDE_SCALE
-
-        veh = self.config.vehicle
-        st = state.copy()
-        phase = st[:, 0]
-        alt = p.altitude
-        phase[(phase == CRUISE) & p.critical] = BRAKE
-        up = (phase == BRAKE) & (p.speed < self.v_min)
-        st[up, 1] = alt[up]
-        phase[up] = MANOEUVRE
-        climbing = phase == MANOEUVRE
-        target = np.minimum(st[:, 1] + self.climb_step, ALTITUDE_SCALE - 1e-3)
-        overhead = p.detected & (p.e0[:, 2] > 0.5) & (p.r0 <= p.r_cr + self.r_avoid)
-        done = climbing & ~up & ((alt >= target) | overhead)
-        phase[done] = CRUISE
-        st[:, 0] = phase
-        v_cmd = self._cruise(p).copy()
-        brake = phase == BRAKE
-        v_cmd[brake] = brake_command(p.velocity[brake], veh.a_max, veh.tau_v, veh.dt)
-        climbing = phase == MANOEUVRE
-        v_cmd[climbing] = 0.0
-        v_cmd[climbing, 2] = self.v_climb
-        return v_cmd, st
+    def _kernel_params(self) -> dict[str, float]:
+        return {"v_climb": self.v_climb, "climb_step": self.climb_step, "v_min": self.v_min}
 
 
 class Combined3DLaw(Climb3DLaw):
@@ -523,6 +475,7 @@ class Combined3DLaw(Climb3DLaw):
     """
 
     name = "combined"
+    law_kernel = kernels.COMBINED_3D
 
     def __init__(
         self,
@@ -555,15 +508,18 @@ class Combined3DLaw(Climb3DLaw):
             "apply": self.apply,
         }
 
-    def _cruise(self, p: Perception) -> np.ndarray:
+    def _kernel_params(self) -> dict[str, float]:
+        g = math.radians(self.gamma_deg)
+        return {**super()._kernel_params(), "cone": self.augmentation == "cone", "cos_gamma": np.cos(g),
+                "sin_gamma": np.sin(g), "ccw": self.turn_direction == "ccw", "v_mag": self.v_mag,
+                "apply": APPLY_MODES.index(self.apply)}
+
+    def direction(self, p: Perception) -> np.ndarray:
+        """Unit direction (B, 3) of the turn for the perception ``p`` (numpy, for inspection)."""
         g = math.radians(self.gamma_deg)
         if self.augmentation == "perpendicular":
-            d = perpendicular_direction(p.e0, g, self.turn_direction == "ccw", p.goal_vector)
-        else:
-            d = cone_direction_max_z(p.e0, g, p.goal_vector)
-        far = p.active & ~p.critical
-        gain = np.where(far, p.k if self.apply == "k_avoid" else 1.0, 0.0)
-        return p.v_mod + (self.v_mag * gain)[:, None] * d
+            return perpendicular_direction(p.e0, g, self.turn_direction == "ccw", p.goal_vector)
+        return cone_direction_max_z(p.e0, g, p.goal_vector)
 
 
 # ---------------------------------------------------------------------------- variants (not the paper's)
@@ -583,11 +539,7 @@ class TurnFollow2DLaw(Turn2DLaw):
 
     name = "turn_follow"
     paper = False
-
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        d = self.direction(p)
-        opposing = np.maximum(0.0, -np.einsum("ij,ij->i", p.v_mod, d))
-        return p.v_mod + ((self.v_mag + opposing) * self._gain(p))[:, None] * d, state
+    law_kernel = kernels.TURN_FOLLOW_2D
 
 
 class RandomCycleLaw(RandomLaw):
@@ -617,6 +569,7 @@ class RandomCycleLaw(RandomLaw):
 
     name = "random_cycle"
     paper = False
+    law_kernel = kernels.RANDOM_CYCLE
 
     def __init__(self, *args: Any, cycle_margin: float = 1.25, hold: Optional[float] = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -631,20 +584,5 @@ class RandomCycleLaw(RandomLaw):
     def _params(self) -> dict[str, Any]:
         return {**super()._params(), "cycle_margin": self.cycle_margin, "hold": self.hold, "v_trigger": self.v_trigger}
 
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray):
-        st = state.copy()
-        left, kick_dir = st[:, 0], st[:, 1:]
-        fire = (p.speed < self.v_trigger) & (left <= 0.0)
-        if self.require_detection:
-            fire &= p.detected
-        n = random_unit_vectors(draws, self.dim)
-        toward = np.einsum("ij,ij->i", n, p.e0)
-        n = n - np.where(toward > 0.0, 2.0 * toward, 0.0)[:, None] * p.e0  # mirror away from e0
-        kick_dir[fire] = n[fire]
-        left[fire] = self.hold
-        on = left > 0.0
-        v_cmd = p.v_mod + np.where(on, self.v_mag, 0.0)[:, None] * kick_dir
-        left[on] -= self.config.vehicle.dt
-        st[:, 0] = left
-        st[:, 1:] = kick_dir
-        return v_cmd, st
+    def _kernel_params(self) -> dict[str, float]:
+        return {**super()._kernel_params(), "v_trigger": self.v_trigger, "hold": self.hold}

@@ -8,10 +8,20 @@ state or world.
 
 ``predict(observation, state=None, episode_start=None, deterministic=False)``
 follows Stable-Baselines3: one observation (size,) gives one action (d,), a
-batch (N, size) gives (N, d), in one vectorised call, so SB3's
+batch (N, size) gives (N, d), in one call, so SB3's
 ``evaluate_policy`` runs a law unchanged. The action is ``v_cmd / v_max``
 (the env's action), norm-saturated below 1, so a law never commands a speed
-above v_max.
+above v_max; a non-finite command entry (a garbage observation) becomes 0.
+
+Compiled laws. The package's laws name a compiled command (``law_kernel``, a code
+of :mod:`.kernels`): ``predict`` prepares the state and the random draws and makes
+one compiled call that decodes the observations, computes eqs. 5-8 and the law's
+command row by row, and saturates the actions -- the same code for a batch and for
+a single observation (about 10 us for one decision). A law written in numpy
+subclasses :class:`ReactivePolicy` and overrides :meth:`ReactivePolicy._command`
+(``p``, a :class:`Perception` from the compiled :meth:`ReactivePolicy.perceive`);
+a subclass of a compiled law that overrides ``_command`` takes that path too and
+can call ``super()._command(p, state, draws)``, which runs the compiled command on ``p``.
 
 Randomness (only the ``random`` law uses it) comes from one seeded
 :class:`numpy.random.Generator`: every call draws the same number of uniforms
@@ -38,15 +48,15 @@ from typing import Any, ClassVar, Optional
 
 import numpy as np
 
-from radar_avoid_gym.dynamics import saturate_norm
 from radar_avoid_gym.envs.setup import EnvConfig
 from radar_avoid_gym.observation import ObservationLayout
 
-from .avoidance import basic_modification, bin_directions, critical_range, k_avoid, nominal_command
+from . import kernels
+from .avoidance import bin_centre_angles
+from .kernels import ACTION_NORM_LIMIT  # noqa: F401 (re-exported: the actions' norm bound)
 
-#: Actions are saturated to this norm (a hair below 1 so float32 rounding never exceeds it).
-ACTION_NORM_LIMIT = 1.0 - 1e-6
 #: How a law reads a radar of several bins (see :class:`Perception`; not the paper's).
+#: The order is that of the kernel's ``bin_reading`` codes.
 BIN_READINGS = ("bearing", "min_range")
 
 
@@ -110,6 +120,9 @@ class ReactivePolicy:
     dims: ClassVar[tuple[int, ...]] = (2, 3)
     #: Columns of the recurrent state (0: stateless).
     state_size: ClassVar[int] = 0
+    #: The law's compiled command (a law code of :mod:`.kernels`); None: a numpy law that
+    #: implements :meth:`_command`.
+    law_kernel: ClassVar[Optional[int]] = None
 
     def __init__(
         self,
@@ -144,7 +157,6 @@ class ReactivePolicy:
         if bin_reading not in BIN_READINGS:
             raise ValueError(f"bin_reading must be one of {BIN_READINGS}, got {bin_reading!r:.80}")
         self.bin_reading = bin_reading
-        self._bin_dirs_cache: Optional[np.ndarray] = None
         self.random_draws = 0  # uniforms per row per call; set by laws that draw
         self._seed = seed
         self._rng = np.random.default_rng(seed)
@@ -158,6 +170,36 @@ class ReactivePolicy:
 
     def _params(self) -> dict[str, Any]:
         return {}
+
+    def _kernel_params(self) -> dict[str, float]:
+        """The law's entries of the kernel's parameter vector (:class:`.kernels.Params` names)."""
+        return {}
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        # a changed parameter rebuilds the compiled call's arguments at the next decision
+        object.__setattr__(self, name, value)
+        if not name.startswith("_"):
+            object.__setattr__(self, "_kernel_cache", None)
+
+    def _kernel_args(self) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+        """``(compiled, prm, cols, bin_cs)``: whether ``predict`` runs the compiled law, and the
+        kernels' parameter vector, observation columns and bin table (built once, see
+        :mod:`.kernels`)."""
+        args = self.__dict__.get("_kernel_cache")
+        if args is None:
+            cfg = self.config
+            veh, radar = cfg.vehicle, cfg.radar
+            prm = kernels.param_vector(
+                v_max=veh.v_max, a_max=veh.a_max, tau_v=veh.tau_v, tau_x=veh.tau_x, dt=veh.dt,
+                radar_range=radar.range, r_avoid=self.r_avoid, conservative_r_cr=self.conservative_r_cr,
+                bin_reading=BIN_READINGS.index(self.bin_reading), **self._kernel_params(),
+            )
+            psi = bin_centre_angles(radar.bins, radar.half_angle)
+            bin_cs = np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], axis=1))
+            compiled = self.law_kernel is not None and type(self)._command is ReactivePolicy._command
+            args = (compiled, prm, kernels.column_vector(self.layout), bin_cs)
+            object.__setattr__(self, "_kernel_cache", args)
+        return args
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
@@ -177,47 +219,17 @@ class ReactivePolicy:
 
     # ------------------------------------------------------------------ perception
     def perceive(self, observations: np.ndarray) -> Perception:
-        """Decode a batch of observations (B, size) and compute eqs. 5-8 for every row."""
-        cfg = self.config
-        veh, radar = cfg.vehicle, cfg.radar
-        o = self.layout.decode(np.asarray(observations, dtype=np.float64).reshape(-1, self.layout.size))
-        ranges, axis, vel = o["ranges"], o["radar_axis"], o["velocity"]
-        b = len(ranges)
-        speed = np.sqrt(np.einsum("ij,ij->i", vel, vel))
-        # an obstacle is "detected" in a bin whose range is below the radar range
-        seen = ranges < radar.range * (1.0 - 1e-6)
-        detected = seen.any(axis=1)
-        nearest = np.argmin(np.where(seen, ranges, np.inf), axis=1)
-        r0 = np.where(detected, ranges[np.arange(b), nearest], radar.range)
-        if radar.bins == 1 or self.bin_reading == "min_range":
-            e0 = axis.copy()
-        else:
-            e0 = bin_directions(axis, radar.bins, radar.half_angle)[np.arange(b), nearest]
-        n = np.sqrt(np.einsum("ij,ij->i", e0, e0))
-        e0 = e0 / np.where(n > 0, n, 1.0)[:, None]
-        v_nom = nominal_command(o["goal_vector"], veh.tau_x, veh.v_max)
-        r_cr = critical_range(v_nom if self.conservative_r_cr else vel, e0, veh.a_max)
-        k = np.where(detected, k_avoid(r0, r_cr, self.r_avoid), 0.0)
-        v_mod, active = basic_modification(v_nom, e0, k, detected)
-        p = Perception(
-            ranges=ranges,
-            axis=axis,
-            velocity=vel,
-            speed=speed,
-            goal_vector=o["goal_vector"],
-            goal_distance=o["goal_distance"],
-            altitude=o.get("altitude"),
-            detected=detected,
-            r0=r0,
-            e0=e0,
-            v_nom=v_nom,
-            r_cr=r_cr,
-            k=k,
-            v_mod=v_mod,
-            active=active,
-            critical=active & (r0 <= r_cr + self.r_avoid),
-        )
-        return p
+        """Decode a batch of observations (B, size) and compute eqs. 5-8 for every row (compiled)."""
+        _, prm, cols, bin_cs = self._kernel_args()
+        pc = kernels.perceive(self._rows(observations), cols, prm, bin_cs)
+        fields = pc._asdict()
+        if self.dim == 2:
+            fields["altitude"] = None
+        return Perception(**fields)
+
+    def _rows(self, observations: Any) -> np.ndarray:
+        """Observations as a C-contiguous float64 array (B, size)."""
+        return np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.layout.size)
 
     # ------------------------------------------------------------------ SB3 interface
     def initial_state(self, n: int) -> np.ndarray:
@@ -251,23 +263,40 @@ class ReactivePolicy:
         :returns: ``(actions, state)``: actions (d,) or (N, d) float32 = v_cmd / v_max with norm < 1;
             the recurrent state (N, state_size) for stateful laws (N = 1 for one observation), else None.
         """
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        obs2 = obs.reshape(-1, self.layout.size)
-        n = len(obs2)
+        single = np.ndim(observation) == 1
+        rows = self._rows(observation)
+        n = len(rows)
         st = self._prepare_state(state, episode_start, n)
         draws = self._rng.random((n, self.random_draws)) if self.random_draws else np.zeros((n, 0))
-        p = self.perceive(obs2)
-        v_cmd, new_state = self._command(p, st, draws)
-        v_cmd = np.where(np.isfinite(v_cmd), v_cmd, 0.0)
-        actions = saturate_norm(v_cmd / self.config.vehicle.v_max, ACTION_NORM_LIMIT).astype(np.float32)
-        out_state = new_state if self.state_size else None
-        return (actions[0] if single else actions), out_state
+        compiled, prm, cols, bin_cs = self._kernel_args()
+        if compiled:
+            actions, st = kernels.decide(self.law_kernel, rows, st, draws, cols, prm, bin_cs)
+        else:
+            v_cmd, st = self._command(self.perceive(rows), st, draws)
+            v_cmd = np.ascontiguousarray(v_cmd, dtype=np.float64).reshape(n, self.dim)
+            actions = kernels.actions(v_cmd, prm[kernels.P.v_max])
+        return (actions[0] if single else actions), (st if self.state_size else None)
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The action for an observation (stateless use; stateful laws start from the initial state)."""
         return self.predict(observation)[0]
 
     def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity commands (B, d) in m/s and the new state (B, state_size)."""
-        raise NotImplementedError
+        """Velocity commands (B, d) in m/s (world frame) and the new state (B, state_size).
+
+        A numpy law overrides this. For a compiled law (``law_kernel`` set) this runs the
+        compiled command on ``p``; ``state`` is not modified (the new state is a copy).
+        """
+        if self.law_kernel is None:
+            raise NotImplementedError(f"{type(self).__name__} implements neither _command nor law_kernel")
+        _, prm, _, _ = self._kernel_args()
+        b = len(p.r0)
+        pc = kernels.Percept(*(
+            np.zeros(b) if name == "altitude" and p.altitude is None
+            else np.ascontiguousarray(getattr(p, name), dtype=bool if name in ("detected", "active", "critical") else np.float64)
+            for name in kernels.Percept._fields
+        ))
+        st = np.array(state, dtype=np.float64).reshape(b, self.state_size)
+        dr = np.ascontiguousarray(draws, dtype=np.float64)
+        dr = dr if dr.ndim == 2 else dr.reshape(b, -1)
+        return kernels.commands(self.law_kernel, pc, st, dr, prm), st

@@ -16,9 +16,10 @@ from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
 
 
 #: The demo's default runs: (env id, scenario, law). Both fly to the goal on seed 0: the 2D
-#: forest of points with the random law (fig. 5, 20 of 20 seeds reach the goal) and the sparse
-#: 3D field with the perpendicular law (fig. 8).
-DEMO_RUNS = (("RadarAvoid2D-v0", "paper-fig5", "random"), ("RadarAvoid3D-v0", "paper-fig8", "perpendicular"))
+#: forest of points with the safe law (fig. 5's field, 20 of 20 seeds reach the goal; on seed 0 it
+#: steps 5.9 m off the straight line around the trees, where the random law passes within 2 cm of
+#: it) and the sparse 3D field with the perpendicular law (fig. 8).
+DEMO_RUNS = (("RadarAvoid2D-v0", "paper-fig5", "safe"), ("RadarAvoid3D-v0", "paper-fig8", "perpendicular"))
 #: The demo's moving-field run: (env id, env kwargs, law). The ``crossing`` field's 12 movers
 #: cross the 80 m route; the random law reaches the goal on seed 0 (7 of seeds 0-9; turn 8 of 10).
 DEMO_MOVING_RUN = ("RadarAvoid2D-v0", {"field": "crossing"}, "random")
@@ -27,7 +28,7 @@ MAX_SEED = 2**32 - 1
 MAX_FIGURE_SEEDS = 10_000
 MAX_WORKERS = 256
 #: the subcommands whose own module parses their arguments
-DELEGATED = ("perf", "train", "bench", "sweep", "ablation", "multi", "sensors")
+DELEGATED = ("perf", "train", "bench", "sweep", "ablation", "multi", "sensors", "guarantees")
 
 
 def demo_episode(env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True,
@@ -69,19 +70,10 @@ def _demo_caption(env_id: str, scenario: Optional[str], law: str, row, field: Op
 
 
 def _save_captioned(rgb, caption: str, path: Path) -> None:
-    """Save ``rgb`` under a caption band (matplotlib Agg, no pyplot)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """Save ``rgb`` under a caption band whose lines are wrapped to the picture's width."""
+    from radar_avoid_gym.render.captioned import save_captioned
 
-    h, w = rgb.shape[:2]
-    band = 50.0 + 16.0 * max(0, caption.count("\n") - 1)  # pixels: two lines in 50, 16 more per further line
-    fig = Figure(figsize=(w / 100.0, (h + band) / 100.0), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.0, 0.0, 1.0, h / (h + band)))
-    ax.imshow(rgb)
-    ax.axis("off")
-    fig.text(0.5, 1.0 - 6.0 / (h + band), caption, ha="center", va="top", fontsize=9)
-    fig.savefig(path, dpi=100)
+    save_captioned(rgb, caption, path)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -235,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("multi", "radar_avoid_gym.multi.evaluate", "fly one reactive law in every vehicle of a multi-vehicle field"),
         ("sensors", "radar_avoid_gym.sensorstudy.cli",
          "the sensor study: the reactive laws against radar field of view, bins and range (docs/sensors.md)"),
+        ("guarantees", "radar_avoid_gym.guarantees.cli",
+         "search for collisions inside and outside the reactive laws' guarantee conditions (docs/guarantees.md)"),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)

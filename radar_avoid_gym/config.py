@@ -28,22 +28,24 @@ def check_range(
     integer: bool = False,
 ) -> float:
     """Return ``value`` as float (or int) if it lies in the interval, else raise ``ValueError``."""
-    lb = "(" if lo_open else "["
-    rb = ")" if hi_open else "]"
-    interval = f"{lb}{lo:g}, {hi:g}{rb}" + (f" {unit}" if unit else "")
+    def interval() -> str:
+        lb = "(" if lo_open else "["
+        rb = ")" if hi_open else "]"
+        return f"{lb}{lo:g}, {hi:g}{rb}" + (f" {unit}" if unit else "")
+
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number in {interval}, got {value!r}")
+        raise ValueError(f"{name} must be a number in {interval()}, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, in {interval}, got {value!r}")
+        raise ValueError(f"{name} must be finite, in {interval()}, got {value!r}")
     if integer:
         if int(v) != v:
-            raise ValueError(f"{name} must be an integer in {interval}, got {value!r}")
+            raise ValueError(f"{name} must be an integer in {interval()}, got {value!r}")
         v = int(v)
     below = v <= lo if lo_open else v < lo
     above = v >= hi if hi_open else v > hi
     if below or above:
-        raise ValueError(f"{name} must be in {interval}, got {value!r}")
+        raise ValueError(f"{name} must be in {interval()}, got {value!r}")
     return v
 
 

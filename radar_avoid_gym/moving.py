@@ -28,7 +28,7 @@ walkers (see :mod:`radar_avoid_gym.fields`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
@@ -197,6 +197,8 @@ class MovingSet:
 
     obstacles: tuple[MovingObstacle, ...]
     bounds: Any
+    #: the compiled form, built once when the set is made (read-only arrays)
+    _packed: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         try:
@@ -222,20 +224,28 @@ class MovingSet:
         b.setflags(write=False)
         object.__setattr__(self, "obstacles", obs)
         object.__setattr__(self, "bounds", b)
-        self.pack()  # every shape and waypoint within the geometry's extent, checked now
-        for i, o in enumerate(obs):
+        packed = self._pack()  # every shape and waypoint within the geometry's extent, checked now
+        for a in (packed.local, packed.ref, packed.vel, packed.prm, packed.waypoints, packed.bounds):
+            a.setflags(write=False)
+        object.__setattr__(self, "_packed", packed)
+        refs = packed.ref[:, : b.shape[1]]
+        outside = ~(np.all(refs >= b[0], axis=1) & np.all(refs <= b[1], axis=1))
+        for i in np.flatnonzero(outside).tolist():
+            o = obs[i]
             if isinstance(o.motion, Patrol):
                 continue
-            r = reference_point(o.shape)
-            if not (np.all(r >= b[0]) and np.all(r <= b[1])):
-                raise ValueError(f"MovingSet.obstacles[{i}]: its reference point {r.tolist()} lies outside the bounds "
-                                 f"{b.tolist()} its {type(o.motion).__name__} motion keeps to")
+            raise ValueError(f"MovingSet.obstacles[{i}]: its reference point {refs[i].tolist()} lies outside the "
+                             f"bounds {b.tolist()} its {type(o.motion).__name__} motion keeps to")
 
     def __setstate__(self, state: dict) -> None:
         """Restore a pickled or copied set; its bounds become read-only again."""
         for k, v in state.items():
             object.__setattr__(self, k, v)
         self.bounds.setflags(write=False)
+        packed = state.get("_packed")
+        if packed is not None:
+            for a in (packed.local, packed.ref, packed.vel, packed.prm, packed.waypoints, packed.bounds):
+                a.setflags(write=False)
 
     @property
     def dim(self) -> int:
@@ -257,7 +267,15 @@ class MovingSet:
         return tuple(o.shape for o in self.obstacles)
 
     def pack(self) -> "PackedMoving":
-        """The compiled form (rows about the reference point, state, parameters, waypoints)."""
+        """The compiled form (rows about the reference point, state, parameters, waypoints);
+        its arrays are read-only (the same object at every call)."""
+        packed = self._packed
+        if packed is None:  # a set unpickled from an older version
+            packed = self._pack()
+            object.__setattr__(self, "_packed", packed)
+        return packed
+
+    def _pack(self) -> "PackedMoving":
         n, dim = len(self.obstacles), self.dim
         local = np.zeros((n, 13))
         ref = np.zeros((n, 3))

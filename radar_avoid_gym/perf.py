@@ -54,13 +54,14 @@ VECTOR_SIZES = (1, 64, 1024, 4096)
 FIELD_SIZES = (100, 1_000, 3_000, 10_000)
 DENSITY = 0.01  # trees per m^2, the forest default
 
-TARGET_SINGLE = {"RadarAvoid2D-v0": 0.5, "RadarAvoid3D-v0": 0.3}
-TARGET_VECTOR = {"RadarAvoid2D-v0": 0.05, "RadarAvoid3D-v0": 0.02}  # N = 1024, steady state
+TARGET_SINGLE = {"RadarAvoid2D-v0": 0.75, "RadarAvoid3D-v0": 0.5}
+TARGET_VECTOR = {"RadarAvoid2D-v0": 0.15, "RadarAvoid3D-v0": 0.04}  # N = 1024, steady state
 TARGET_FIELD = 2.0
-TARGET_DECISION_US = 1.0
+TARGET_DECISION_US = 1.0  # batched, per row
+TARGET_SINGLE_DECISION_US = 20.0  # one predict on one observation
 TARGET_PPO = 0.8
 TARGET_COLD_S, TARGET_WARM_S = 30.0, 1.5
-TARGET_RESET_MS = {"forest 2D": 0.5, "mixed 3D": 1.5}
+TARGET_RESET_MS = {"forest 2D": 0.3, "urban 2D": 1.0, "mixed 3D": 1.0, "village 3D": 2.0}
 TARGET_MOVING = 1.5  # step with 32 walkers / static step
 TARGET_VEHICLES = {16: 1.5, 64: 2.0}  # cost per vehicle-step / that of one vehicle in the field
 STEADY_STEPS = 300
@@ -340,9 +341,9 @@ def section_laws(budget: Budget, out: dict) -> None:
         return [name for name, info in LAWS.items() if dim in getattr(info, "classes", {dim: None})]
     n = 1024
     print(f"\n4. Reactive laws: decision time per env (us), batched (N = {n} in one predict) and single;"
-          f" target <= {TARGET_DECISION_US} us batched")
+          f" targets <= {TARGET_DECISION_US} us batched, <= {TARGET_SINGLE_DECISION_US:g} us single")
     print(f"   {'env':<18}{'law':<15}{'batched':>10}{'single':>10}")
-    worst = 0.0
+    worst, worst_single = 0.0, 0.0
     for env_id in ENV_IDS:
         vec = _OurVec(env_id, n)
         for _ in range(30):
@@ -353,10 +354,14 @@ def section_laws(budget: Budget, out: dict) -> None:
             batched = min(_decision_us(policy, obs, budget.seconds / 2) for _ in range(budget.rounds))
             single = min(_decision_us(policy, obs[0], budget.seconds / 2) for _ in range(budget.rounds))
             worst = max(worst, batched)
+            worst_single = max(worst_single, single)
             print(f"   {env_id:<18}{name:<15}{batched:10.3f}{single:10.1f}")
         del vec
     out["laws"] = worst
+    out["laws:single"] = worst_single
     print(f"   target: <= {TARGET_DECISION_US} us per env batched: slowest law {worst:.3f} us, {_verdict(worst <= TARGET_DECISION_US)}")
+    print(f"   target: <= {TARGET_SINGLE_DECISION_US:g} us on one observation: slowest law {worst_single:.1f} us, "
+          f"{_verdict(worst_single <= TARGET_SINGLE_DECISION_US)}")
 
 
 # ---------------------------------------------------------------------- 5. memory
@@ -417,27 +422,28 @@ def section_resets(budget: Budget, out: dict) -> None:
     from radar_avoid_gym.envs.setup import FieldSource, build_config
 
     print("\n2b. Reset cost per field (draw the field, install it in a slot, place and sense): ms")
-    cases = [("forest", 2), ("wall", 2), ("urban", 2), ("empty", 2), ("forest", 3), ("mixed", 3), ("village", 3),
-             ("urban", 3), ("wall", 3)]
-    for name, dim in cases:
-        src = FieldSource(dim, name, None, None, {})
+    cases = [("forest", 2, {}), ("wall", 2, {}), ("urban", 2, {}), ("empty", 2, {}), ("forest", 3, {}), ("mixed", 3, {}),
+             ("village", 3, {}), ("urban", 3, {}), ("wall", 3, {}), ("forest", 2, {"moving": 32}), ("crossing", 2, {})]
+    for name, dim, options in cases:
+        src = FieldSource(dim, name, None, None, options)
         cfg = build_config(dim)
         core = RadarAvoidCore(dim, 1, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
         rng = np.random.default_rng(0)
         zero = np.zeros(1, np.int64)
 
         def once() -> None:
-            world, start, goal, _, _ = src.make(rng)
+            world, start, goal, _, moving = src.make(rng)
             core.set_field(0, world, start, goal)
+            core.set_moving(0, moving, rng)
             core.reset_vehicles(zero)
 
         once()
         ms = 1e3 / max(_rate(once, 1, budget.seconds / 2, min_calls=5) for _ in range(budget.rounds))
-        key = f"{name} {dim}D"
+        key = f"{name} {dim}D" + (f" + {options['moving']} walkers" if options else "")
         out[f"reset:{key}"] = ms
         target = TARGET_RESET_MS.get(key)
-        verdict = f"   target < {target} ms: {_verdict(ms < target)}" if target else ""
-        print(f"   {key:<12}{ms:8.3f} ms{verdict}")
+        verdict = f"   target <= {target} ms: {_verdict(ms <= target)}" if target else ""
+        print(f"   {key:<24}{ms:8.3f} ms{verdict}")
 
 
 # ---------------------------------------------------------------------- 6. PPO training throughput
@@ -473,25 +479,27 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
 # ---------------------------------------------------------------------- main
 # ---------------------------------------------------------------------- 7. moving obstacles
 def _core_step_rate(env_id: str, kwargs: dict, seconds: float) -> float:
-    """Steps/s of a single env's core (the compiled step, Python info building excluded)."""
+    """Steps/s of a single env's core (the compiled step; Python info building and resets not timed)."""
     env = gym.make(env_id, **kwargs).unwrapped
     env.reset(seed=0)
     core = env.core
     pilot = _Pilot(env.layout, 1)
-    acts = np.ascontiguousarray(pilot(core.obs), np.float64)
-
-    def run100() -> None:
-        for _ in range(100):
+    done = core._o["terminated"]
+    steps, spent = 0, 0.0
+    while spent < seconds or steps < 200:  # the steps of flying vehicles only: resets are not timed
+        acts = np.ascontiguousarray(pilot(core.obs), np.float64)
+        t0 = time.perf_counter()
+        for _ in range(10):
             core.advance(acts)
-        if core.state[0, core._o["terminated"]] > 0.5:
+        spent += time.perf_counter() - t0
+        steps += 10
+        if core.state[0, done] > 0.5:
             env.reset()
-
-    run100()
-    return _rate(run100, 100, seconds)
+    return steps / spent
 
 
 def section_moving(budget: Budget, out: dict) -> None:
-    print("\n7. Moving obstacles: 2D forest step (core), 32 random walkers vs none")
+    print("\n7. Moving obstacles: 2D forest step (core; resets in 2b), 32 random walkers vs none")
     env_id = "RadarAvoid2D-v0"
     moving, static = _best_pair(lambda: _core_step_rate(env_id, {"moving": 32}, budget.seconds),
                                 lambda: _core_step_rate(env_id, {}, budget.seconds), budget.rounds)

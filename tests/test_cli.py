@@ -12,7 +12,7 @@ from radar_avoid_gym.cli import build_parser, main
 def test_demo_flies_the_reactive_laws_and_writes_pictures(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "demo_metrics.json").read_text())
-    assert [r["policy"] for r in rows] == ["random", "perpendicular", "random"]
+    assert [r["policy"] for r in rows] == ["safe", "perpendicular", "random"]
     assert [r["scenario"] for r in rows] == ["paper-fig5", "paper-fig8", None]
     assert [r["field"] for r in rows] == [None, None, "crossing"]  # the third: moving obstacles
     assert [r["env"] for r in rows] == ["RadarAvoid2D-v0", "RadarAvoid3D-v0", "RadarAvoid2D-v0"]

@@ -1041,29 +1041,13 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
     p = outp / "success_vs_density.svg"
     atomic_write_text(p, "\n".join(svg))
     written.append(p)
-    try:
-        import matplotlib
+    try:  # one style per policy, legend outside the panels, success in % with its Wilson interval
+        from radar_avoid_gym.figures.plots import success_vs_density_figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+        fig = success_vs_density_figure(panels, episodes=[int(s["episodes"]) for s in summary if "episodes" in s])
+    except ImportError:  # no matplotlib: the SVG only
         return written
-    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4.5), squeeze=False)
-    for ax, (fam, curves) in zip(axes[0], panels):
-        for name, pts in sorted(curves.items()):
-            x = [q[0] for q in pts]
-            # (never negative: the interval holds the rate; max() also guards a rate read from elsewhere)
-            ax.errorbar(x, [q[1] for q in pts], yerr=[[max(0.0, q[1] - q[2]) for q in pts],
-                                                      [max(0.0, q[3] - q[1]) for q in pts]],
-                        label=name, marker="o", capsize=2, linestyle="--" if name.startswith("law:") else "-")
-        ax.set_title(f"success vs density: {fam}")
-        ax.set_xlabel("density")
-        ax.set_ylabel("success")
-        ax.set_ylim(-0.02, 1.02)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
     atomic_save(outp / "success_vs_density.png", lambda buf: fig.savefig(buf, format="png", dpi=100))
-    plt.close(fig)
     written.append(outp / "success_vs_density.png")
     return written
 

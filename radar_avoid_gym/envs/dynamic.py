@@ -47,6 +47,7 @@ class DynamicTable:
         #: each group's regions: (mover base, capacity), (waypoint base, capacity)
         self._region: list[tuple[int, int]] = [(0, 0)] * n
         self._wp_region: list[tuple[int, int]] = [(0, 0)] * n
+        self._live_movers = 0  # the sum of the mover capacities in _region (kept as a running count)
         self._arrays: Optional[MV.DynamicArrays] = None
         self._tuple: Optional[tuple] = None
         self.compactions = 0
@@ -96,6 +97,7 @@ class DynamicTable:
         base, cap = self._region[g]
         changed = False
         if n > cap:
+            self._live_movers += n - cap
             base, cap = self._grow("movers", n), n
             self._region[g] = (base, cap)
             changed = True
@@ -139,7 +141,7 @@ class DynamicTable:
         return self._tuple
 
     def _live(self) -> int:
-        return sum(c for _, c in self._region)
+        return self._live_movers
 
     def _garbage(self) -> int:
         return len(self.local) - self._live()

@@ -224,7 +224,7 @@ _DOC_ARGS = """
     | `goal_radius` | 1 | m; a start within it of the goal is refused |
     | `max_flight_time` | 100 | s of flight before truncation (inf: none) |
     | `reward_progress`, `reward_goal`, `reward_collision`, `reward_time`, `reward_proximity` | 1, 100, -100, -0.01, -0.1 | reward weights |
-    | `render_mode` | None | `"rgb_array"` or `"human"` |
+    | `render_mode` | None | `"rgb_array"` or `"human"` (where no window can open: one warning, nothing drawn) |
 
     An unknown or out-of-range argument raises `ValueError` naming it.
 """

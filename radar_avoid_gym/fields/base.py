@@ -36,7 +36,7 @@ from radar_avoid_gym.geometry.primitives import Box, Capsule, Circle, Cylinder, 
 from radar_avoid_gym.geometry.compiled import crowded, pair_sdf
 from radar_avoid_gym.geometry.packed import MAX_EXTENT, empty_poly
 from radar_avoid_gym.geometry.packed import finish_rows as finish_row_boxes
-from radar_avoid_gym.geometry.world import World, pack_shapes
+from radar_avoid_gym.geometry.world import DEFAULT_CELL_SIZE, World, pack_shapes
 
 __all__ = [
     "CLEARANCE_MARGIN",
@@ -635,6 +635,20 @@ def rows_world(
     return World.from_rows(dim, obs, poly, ground=dim == 3, region=region, boxes=True if boxes else None)
 
 
+def spatial_order(obs: np.ndarray, bounds: Optional[np.ndarray]) -> np.ndarray:
+    """The packed rows reordered by the grid cell (x column, then y) of their bounding box's
+    lower corner, so that obstacles near each other lie near each other in memory: a query
+    about one neighbourhood then reads a few cache lines instead of one per obstacle. The
+    order of a generated field's obstacles carries no meaning (every query takes a minimum)."""
+    if len(obs) < 2:
+        return obs
+    ox = float(bounds[0][0]) if bounds is not None else float(obs[:, 9].min())
+    oy = float(bounds[0][1]) if bounds is not None else float(obs[:, 10].min())
+    cx = np.floor((obs[:, 9] - ox) * (1.0 / DEFAULT_CELL_SIZE))
+    cy = np.floor((obs[:, 10] - oy) * (1.0 / DEFAULT_CELL_SIZE))
+    return obs[np.argsort(cx * 1e7 + cy, kind="stable")]
+
+
 def finish_field(
     generator: str,
     dim: int,
@@ -692,7 +706,7 @@ def finish_rows(
             keep = (d[:, 0] >= need) & (d[:, 1] >= need)
             kept = obs[keep]
             clear = d[keep].min(axis=0).tolist() if len(kept) else [math.inf, math.inf]
-    world = rows_world(dim, kept, poly, bounds, boxes=True)
+    world = rows_world(dim, spatial_order(kept, bounds), poly, bounds, boxes=True)
     for k, name in enumerate(("start", "goal")):
         c = clear[k] if dim == 2 else min(clear[k], float(ends[k, 2]))
         if not c >= need:

@@ -12,6 +12,7 @@ named in the legend.
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -60,6 +61,8 @@ DENSITY_3D_LABEL = "mixed-field density (× reference counts/m²)"
 Point = tuple[float, float, float | None, float | None]
 #: Dots per inch of the written PNGs.
 DPI = 110
+#: Width of the maps of figs. 5-7 (inches).
+MAP_WIDTH_IN = 7.4
 
 
 def _figure(width: float, height: float, ncols: int = 1, projection: str | None = None) -> tuple[Any, list[Any]]:
@@ -83,6 +86,11 @@ def _outcome(r: EpisodeResult | None) -> str:
         return ""
     what = "goal reached" if r.success else ("collision" if r.collision else "time-out")
     return f"seed {r.seed}, {what}, min clearance {r.min_clearance:.2f} m"
+
+
+def _wrap(text: str, width: int) -> str:
+    """``text`` wrapped at spaces to lines of at most ``width`` characters (titles that fit their axes)."""
+    return textwrap.fill(text, width, break_long_words=False)
 
 
 def _dt_ticks(ax: Any, dts: Sequence[float]) -> None:
@@ -141,23 +149,35 @@ def trajectory_2d_figure(runs: Sequence[tuple[str, Trajectory]], title: str) -> 
     """Figs. 5-7: the 2D paths of ``runs`` ((law, trajectory), the first with its obstacles) on one map."""
     from radar_avoid_gym.render import plot_trajectory
     from radar_avoid_gym.render import style as rstyle
-    from radar_avoid_gym.render.geometry import pad_window, points_window
+    from radar_avoid_gym.render.geometry import fit_aspect, pad_window, points_window
 
-    fig, (ax,) = _figure(10.5, 6.6)
     pts = np.vstack([t.positions[:, :2] for _, t in runs] + [runs[0][1].start[None, :2], runs[0][1].goal[None, :2]])
     window = pad_window(points_window(pts), 8.0)
+    # the map is MAP_WIDTH_IN wide at equal aspect; the figure's height follows it (legend on the right)
+    ratio = (window[3] - window[2]) / max(window[1] - window[0], 1e-9)
+    fig, (ax,) = _figure(MAP_WIDTH_IN + 4.6, float(np.clip(MAP_WIDTH_IN * ratio + 1.3, 3.5, 11.0)))
     styles = policy_styles([law for law, _ in runs])
+    # equal aspect by growing the limits to the axes' box (the layout keeps its margins); obstacles are
+    # drawn over a wider window than the one shown, so the grown margins are not empty
+    drawn = pad_window(window, 0.5 * max(window[1] - window[0], window[3] - window[2]))
     for k, (law, t) in enumerate(runs):
         frame = t.frame(radar_range=15.0)
-        plot_trajectory(ax, frame, window=window, obstacles=(k == 0), endpoints=(k == 0), color=styles[law].color,
-                        label=f"{law}: {_outcome(t.result)}", set_limits=(k == 0))
+        plot_trajectory(ax, frame, window=drawn, obstacles=(k == 0), endpoints=(k == 0), color=styles[law].color,
+                        label=f"{law}: {_outcome(t.result)}", set_limits=False)
+    ax.set_xlim(window[0], window[1])
+    ax.set_ylim(window[2], window[3])
     ax.plot([], [], "o", color=rstyle.OBSTACLE_FACE, ms=3, ls="none", label="obstacle (point trees: dots; wall: line)")
     ax.plot([], [], "s", mfc="none", mec=rstyle.START, ls="none", label="start")
     ax.plot([], [], "*", color=rstyle.GOAL, ms=10, ls="none", label="goal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(_wrap(title, 100), fontsize=10)
     legend_right(fig, [ax])
+    fig.canvas.draw()  # the layout's final axes box: grow the window to its shape (equal aspect)
+    shown = fit_aspect(window, ax.bbox.width, ax.bbox.height)
+    ax.set_xlim(shown[0], shown[1])
+    ax.set_ylim(shown[2], shown[3])
+    ax.set_aspect("equal", adjustable="box")
     return fig
 
 
@@ -194,7 +214,8 @@ def trajectory_3d_figure(t: Trajectory, title: str, law: str = "perpendicular") 
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(title, fontsize=10)
+    ax.set_box_aspect(ax.get_box_aspect(), zoom=0.86)  # the box, its ticks and labels inside the axes
+    ax.set_title(_wrap(title, 80), fontsize=10)
     legend_right(fig, [ax])
     return fig
 
@@ -211,7 +232,7 @@ def history_figure(times: np.ndarray, values: np.ndarray, quantity: str, unit: s
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"{quantity} ({unit})")
     ax.grid(alpha=0.3)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(_wrap(title, 90), fontsize=10)
     legend_right(fig, [ax])
     return fig
 
@@ -287,9 +308,8 @@ def rates_figure(rates: Sequence[Mapping[str, Any]]) -> Any:
     ax.set_ylim(0.0, None)
     ax.grid(alpha=0.3)
     ax.set_title("period-2 cycle of the sampled loop", fontsize=10)
-    fig.suptitle("forest of 0.25 m trees, 0.01 trees/m²", fontsize=10)
     ep = _episodes_note(rates)
-    legend_right(fig, axes, [f"{WILSON_NOTE} (success{', ' + ep if ep else ''})",
+    legend_right(fig, axes, title="forest of 0.25 m trees, 0.01 trees/m²", notes=[f"{WILSON_NOTE} (success{', ' + ep if ep else ''})",
                              "clearance bars: 95 % bootstrap interval of the median; axis from 0 m",
                              *with_header(notes)])
     return fig
@@ -322,8 +342,8 @@ def wall_map_figure(wall: Sequence[Mapping[str, Any]]) -> Any:
         variant = st.linestyle != "-"
         ax.set_title(f"{law}{' (not the paper' + chr(39) + 's)' if variant else ''}", fontsize=10, color=st.color)
         ax.grid(alpha=0.3)
-    fig.suptitle("wall 50 m ahead, goal 50 m behind it; bearing toward the turn side", fontsize=10)
-    legend_right(fig, axes, ["one episode per cell"])
+    legend_right(fig, axes, ["one episode per cell"],
+                 title="wall 50 m ahead, goal 50 m behind it;\nbearing toward the turn side")
     return fig
 
 

@@ -34,7 +34,6 @@ __all__ = [
     "PolicyStyle",
     "coinciding",
     "coinciding_note",
-    "with_header",
     "legend_right",
     "new_figure",
     "note_handle",
@@ -43,6 +42,7 @@ __all__ = [
     "policy_styles",
     "spread_positions",
     "value_ticks",
+    "with_header",
 ]
 
 #: Legend entry explaining the error bars of a rate.
@@ -137,7 +137,7 @@ def policy_style(name: str) -> PolicyStyle:
 
 def _network(name: str) -> str:
     """The name of the network behind a learned policy (``memshield:ppo-mix-2d`` -> ``ppo-mix-2d``)."""
-    kind, sep, rest = name.partition(":")
+    _, sep, rest = name.partition(":")
     return (rest if sep else name).partition("@")[0]
 
 

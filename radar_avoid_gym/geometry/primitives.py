@@ -58,8 +58,16 @@ def _holds_bool(value) -> bool:
     return False
 
 
+#: number types that :func:`_point` checks without numpy (bools are not among them)
+_PLAIN_REALS = (float, int, np.float64)
+
+
 def _point(value: Sequence[float], dim: int, name: str, coordinates: bool = True) -> tuple[float, ...]:
     """``dim`` finite reals; as ``coordinates`` (m) each must lie in [-MAX_EXTENT, MAX_EXTENT]."""
+    if type(value) in (tuple, list) and len(value) == dim and all(type(v) in _PLAIN_REALS for v in value):
+        out = tuple(float(v) for v in value)  # the common case, checked without numpy
+        if all(math.isfinite(v) and (not coordinates or abs(v) <= _packed.MAX_EXTENT) for v in out):
+            return out
     raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in "iuf":

@@ -14,20 +14,20 @@ Conditions (:data:`CONDITIONS`; :data:`LAW_CONDITIONS` names the one of each law
 
 ``clear-route`` (``nominal``)
     the route's clearance exceeds the vehicle radius (the law flies the route).
-``braking`` (``basic``, eqs. 6-8 alone), any static field:
-    ideal radar (no noise), one bin, point vehicle, dt < tau, start clear of obstacles,
-    ``R > v^2 / (2 a) + r_av`` (the critical range is in sight) and
-    ``r_av > a tau^2 / 2 + 2 v dt`` (the loop lag's overshoot and two samples fit in r_avoid);
-    the least gap left ahead is then at least ``r_av - a tau^2 / 2 - 2 v dt``.
 ``kick-free`` (``random``, ``random_cycle``): the law never kicks, so it is ``basic`` on the route:
     ideal radar, one bin, dt < tau, the corridor of extension R clears the obstacles and the
     ground by ``sin(alpha) (v^2 / (2 a) + r_av + ln(w / (w - v_kick)))`` (``w`` =
     min(v_max, goal_radius / tau_x), ``v_kick`` the law's trigger speed, below ``w``), and the
     start cone (half-angle alpha, cut at R plus the distance flown until the speed reaches
     v_kick) is clear.
-``never-critical`` (``safe``, ``climb``): the obstacle is never within the critical range, so the
-    law stays in its cruise phase, ``basic`` on the route: ideal radar, one bin, the corridor of
-    extension ``Rc = v^2 / (2 a) + r_av`` clears everything by more than ``Rc sin(alpha)``.
+``never-critical`` (``basic``, ``safe``, ``climb``): the obstacle is never within the critical range,
+    so the law stays in its cruise phase, eqs. 6-8 on the route with k_avoid bounded below 1:
+    ideal radar, one bin, the route clear, the corridor of extension ``Rc = v^2 / (2 a) + r_av``
+    clears everything by more than ``Rc sin(alpha)``.
+
+:func:`braking_lemma` states the clauses under which eqs. 6-8 stop short of an obstacle on the
+route (the gap :func:`guaranteed_gap`); it is not a guarantee of collision-free flight: the rest
+that follows is unstable in the sampled loop (the creep).
 ``silent`` (``turn``, ``turn_follow``, ``perpendicular``, ``combined``): the radar never sees
     anything, so the law is ``nominal``: no noise, the corridor of extension R clears everything
     by at least ``R sin(alpha)``, and the route is clear.
@@ -61,6 +61,7 @@ __all__ = [
     "check",
     "critical_reach",
     "braking_distance",
+    "braking_lemma",
     "guaranteed_gap",
     "kick_speed",
     "kick_corridor",
@@ -331,19 +332,14 @@ CONDITIONS: dict[str, Condition] = {
         lambda cfg, law: Corridor(cfg.vehicle.radius, 0.0, strict=True),
         lambda cfg, batch, law: [_route_clear(cfg, batch)],
     ),
-    "braking": Condition(
-        "braking", ("basic",), "any static field; R > v^2/(2a) + r_avoid, r_avoid > a tau^2/2 + 2 v dt, one bin, point vehicle",
-        lambda cfg, law: [_no_noise(cfg), _one_bin(cfg), _point(cfg), _loop(cfg), _sight(cfg), _margin(cfg)],
-        lambda cfg, law: None,
-        lambda cfg, batch, law: [_start_clear(cfg, batch)],
-    ),
     "kick-free": Condition(
         "kick-free", ("random", "random_cycle"),
         "never kicks: corridor of extension R clear by sin(alpha)(Rc + ln(w/(w - v_kick))), start cone clear",
         _kick_config, _kick_corridor_of, _kick_fields,
     ),
     "never-critical": Condition(
-        "never-critical", ("safe", "climb"), "never critical: corridor of extension Rc clear by more than Rc sin(alpha)",
+        "never-critical", ("basic", "safe", "climb"),
+        "never critical: corridor of extension Rc clear by more than Rc sin(alpha)",
         lambda cfg, law: [_no_noise(cfg), _one_bin(cfg)],
         _critical_corridor,
         lambda cfg, batch, law: [_route_clear(cfg, batch), _corridor(batch, _critical_corridor(cfg, law), "critical corridor")],
@@ -356,6 +352,15 @@ CONDITIONS: dict[str, Condition] = {
         lambda cfg, batch, law: [_route_clear(cfg, batch), _corridor(batch, _silent_corridor(cfg, law), "silent corridor")],
     ),
 }
+
+def braking_lemma(config: EnvConfig) -> Verdict:
+    """The clauses of the braking lemma of eqs. 6-8 (``docs/guarantees.md``): ideal radar, one bin, a
+    point vehicle, dt < tau_v, ``R > v^2/(2a) + r_avoid`` and ``r_avoid > a tau^2/2 + 2 v dt``. Under them
+    eqs. 6-8 bring the vehicle to rest at least :func:`guaranteed_gap` short of the first obstacle on
+    the route; it is not a condition for collision-free flight (the sampled loop's rest is unstable)."""
+    return Verdict("braking lemma", (_no_noise(config), _one_bin(config), _point(config), _loop(config),
+                                     _sight(config), _margin(config)))
+
 
 #: The condition of each law (the same in 2D and 3D).
 LAW_CONDITIONS: dict[str, str] = {law: name for name, c in CONDITIONS.items() for law in c.laws}

@@ -28,7 +28,7 @@ from typing import Optional
 import numpy as np
 
 from .envelope import CORRIDOR_SLACK, Corridor
-from .fields import BallField
+from .fields import BallBatch, BallField
 
 __all__ = ["FieldFamily", "ENDPOINT_CLEARANCE"]
 
@@ -82,95 +82,109 @@ class FieldFamily:
 
         :param half_angle: the radar's half FOV (rad), for the corridor's start cone.
         """
-        th = np.asarray(theta, dtype=float).reshape(-1)
-        if th.shape != (self.n_params,) or not np.all(np.isfinite(th)):
+        th = np.asarray(theta, dtype=float)
+        if th.shape != (self.n_params,):
             raise ValueError(f"theta must be {self.n_params} finite reals, got shape {th.shape}")
+        b = self.decode_batch(th[None], corridor, half_angle)
+        return BallField(self.dim, b.centers[0], b.radii[0], b.start[0], b.goal[0])
+
+    def decode_batch(self, thetas: np.ndarray, corridor: Optional[Corridor] = None, half_angle: float = 0.0) -> BallBatch:
+        """The fields of the rows of ``thetas`` (N, n_params) as a :class:`~.fields.BallBatch` (see :meth:`decode`)."""
+        th = np.asarray(thetas, dtype=float)
+        if th.ndim != 2 or th.shape[1] != self.n_params or not np.all(np.isfinite(th)):
+            raise ValueError(f"thetas must be finite reals of shape (N, {self.n_params}), got shape {th.shape}")
+        n, k = len(th), self.n_obstacles
         x = unit_interval(th)
-        r = x[self.route_params:].reshape(self.n_obstacles, self.ball_params)
+        r = x[:, self.route_params:].reshape(n, k, self.ball_params)
         if self.dim == 2:
-            length = LENGTH[0] + (LENGTH[1] - LENGTH[0]) * x[0]
-            heading = 2.0 * math.pi * x[1] - math.pi
-            u = np.array([math.cos(heading), math.sin(heading)])
-            normals = np.array([[-u[1], u[0]]])
-            start = np.zeros(2)
+            length = LENGTH[0] + (LENGTH[1] - LENGTH[0]) * x[:, 0]
+            heading = 2.0 * np.pi * x[:, 1] - np.pi
+            u = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+            normals = np.stack([-u[:, 1], u[:, 0]], axis=1)[:, None, :]
+            start = np.zeros((n, 2))
         else:
-            z0 = ALTITUDE[0] + (ALTITUDE[1] - ALTITUDE[0]) * x[0]
-            length = LENGTH[0] + (LENGTH[1] - LENGTH[0]) * x[1]
-            heading = 2.0 * math.pi * x[2] - math.pi
-            climb = math.radians(CLIMB_DEG) * (2.0 * x[3] - 1.0)
-            u = np.array([math.cos(climb) * math.cos(heading), math.cos(climb) * math.sin(heading), math.sin(climb)])
-            h = np.array([-math.sin(heading), math.cos(heading), 0.0])
-            normals = np.stack([h, np.cross(u, h)])
-            start = np.array([0.0, 0.0, z0])
-        goal = start + length * u
-        along = ALONG[0] + (ALONG[1] - ALONG[0]) * r[:, 0]
-        lateral = LATERAL * (2.0 * r[:, 1:1 + len(normals)] - 1.0)
-        radii = RADIUS[0] + (RADIUS[1] - RADIUS[0]) * r[:, -1]
-        centers = start + (along * length)[:, None] * u + lateral @ normals
-        centers = _push_off_points(centers, radii, np.stack([start, goal]), ENDPOINT_CLEARANCE, u)
+            z0 = ALTITUDE[0] + (ALTITUDE[1] - ALTITUDE[0]) * x[:, 0]
+            length = LENGTH[0] + (LENGTH[1] - LENGTH[0]) * x[:, 1]
+            heading = 2.0 * np.pi * x[:, 2] - np.pi
+            climb = np.radians(CLIMB_DEG) * (2.0 * x[:, 3] - 1.0)
+            u = np.stack([np.cos(climb) * np.cos(heading), np.cos(climb) * np.sin(heading), np.sin(climb)], axis=1)
+            h = np.stack([-np.sin(heading), np.cos(heading), np.zeros(n)], axis=1)
+            normals = np.stack([h, np.cross(u, h)], axis=1)
+            start = np.zeros((n, 3))
+            start[:, 2] = z0
+        goal = start + length[:, None] * u
+        along = ALONG[0] + (ALONG[1] - ALONG[0]) * r[:, :, 0]
+        lateral = LATERAL * (2.0 * r[:, :, 1:1 + normals.shape[1]] - 1.0)
+        radii = RADIUS[0] + (RADIUS[1] - RADIUS[0]) * r[:, :, -1]
+        offsets = np.einsum("nkj,njd->nkd", lateral, normals)
+        centers = start[:, None] + (along * length[:, None])[..., None] * u[:, None] + offsets
+        for p in (start, goal):
+            centers = _push_off(centers, radii, p, ENDPOINT_CLEARANCE, offsets, u)
         if corridor is not None:
-            centers, start, goal = _inside(centers, radii, start, goal, u, lateral @ normals, corridor, half_angle, self.dim)
-        return BallField(self.dim, centers, radii, start, goal)
+            centers, start, goal = _inside(centers, radii, start, goal, u, offsets, corridor, half_angle, self.dim)
+        return BallBatch(centers, radii, start, goal)
 
 
-def _push_off_points(centers: np.ndarray, radii: np.ndarray, points: np.ndarray, clearance: float,
-                     fallback: np.ndarray) -> np.ndarray:
-    """Each ball moved radially away from each point until its surface is ``clearance`` m from it."""
-    c = centers.copy()
-    for p in points:
-        d = c - p
-        n = np.linalg.norm(d, axis=1)
-        need = radii + clearance
-        close = n < need
-        if close.any():
-            w = np.where((n > 1e-9)[:, None], d / np.where(n > 1e-9, n, 1.0)[:, None], _perpendicular(fallback))
-            c[close] = p + w[close] * need[close, None]
-    return c
+def _unit(d: np.ndarray, fallback: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Rows of ``d`` (N, K, dim) made unit; where ``d`` vanishes, ``fallback`` made unit, or a vector
+    perpendicular to the route ``u`` (N, dim) where that vanishes too."""
+    n = np.linalg.norm(d, axis=2, keepdims=True)
+    nf = np.linalg.norm(fallback, axis=2, keepdims=True)
+    perp = _perpendicular(u)[:, None, :] * np.ones_like(d)
+    fb = np.where(nf > 1e-9, fallback / np.where(nf > 1e-9, nf, 1.0), perp)
+    return np.where(n > 1e-9, d / np.where(n > 1e-9, n, 1.0), fb)
+
+
+def _push_off(centers: np.ndarray, radii: np.ndarray, p: np.ndarray, clearance: float, offsets: np.ndarray,
+              u: np.ndarray) -> np.ndarray:
+    """Each ball (N, K) moved radially away from the point ``p`` (N, dim) until its surface is ``clearance`` m from it."""
+    d = centers - p[:, None]
+    need = radii + clearance
+    close = np.linalg.norm(d, axis=2) < need
+    moved = p[:, None] + _unit(d, offsets, u) * need[..., None]
+    return np.where(close[..., None], moved, centers)
 
 
 def _perpendicular(u: np.ndarray) -> np.ndarray:
-    """A unit vector perpendicular to ``u``."""
+    """(N, dim) unit vectors perpendicular to the unit rows of ``u``."""
     e = np.zeros_like(u)
-    e[int(np.argmin(np.abs(u)))] = 1.0
-    p = e - (e @ u) * u
-    return p / np.linalg.norm(p)
+    e[np.arange(len(u)), np.argmin(np.abs(u), axis=1)] = 1.0
+    p = e - np.einsum("nd,nd->n", e, u)[:, None] * u
+    return p / np.linalg.norm(p, axis=1)[:, None]
 
 
 def _inside(centers, radii, start, goal, u, offsets, corridor: Corridor, half_angle: float, dim: int):
     """Centres (and, in 3D, lifted endpoints) pushed inside ``corridor`` (see the module docstring)."""
-    c = centers.copy()
+    c = centers
+    slack = 2.0 * CORRIDOR_SLACK
     if corridor.start_reach is not None and math.isfinite(corridor.start_reach):
-        from .fields import cone_distance
-
-        q = c - start
-        rho = np.linalg.norm(q, axis=1)
-        inside_cone = np.maximum(cone_distance(q, u, half_angle), rho - corridor.start_reach) - radii <= CORRIDOR_SLACK
-        if inside_cone.any():
-            w = q / np.where(rho > 1e-9, rho, 1.0)[:, None]
-            c[inside_cone] = start + w[inside_cone] * (corridor.start_reach + radii[inside_cone] + 2 * CORRIDOR_SLACK)[:, None]
+        q = c - start[:, None]
+        rho = np.linalg.norm(q, axis=2)
+        s = np.einsum("nkd,nd->nk", q, u)
+        lat = np.sqrt(np.maximum(rho * rho - s * s, 0.0))
+        phi = np.arctan2(lat, s)
+        dc = np.where(phi <= half_angle, 0.0, np.where(phi >= half_angle + math.pi / 2, rho,
+                                                        rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))))
+        hit = np.maximum(dc, rho - corridor.start_reach) - radii <= slack
+        moved = start[:, None] + _unit(q, offsets, u) * (corridor.start_reach + radii + slack)[..., None]
+        c = np.where(hit[..., None], moved, c)
     if math.isfinite(corridor.half_width):
         end = goal + corridor.extension * u
         ab = end - start
-        t = np.clip((c - start) @ ab / float(ab @ ab), 0.0, 1.0)
-        foot = start + t[:, None] * ab
+        t = np.clip(np.einsum("nkd,nd->nk", c - start[:, None], ab) / np.einsum("nd,nd->n", ab, ab)[:, None], 0.0, 1.0)
+        foot = start[:, None] + t[..., None] * ab[:, None]
         d = c - foot
-        n = np.linalg.norm(d, axis=1)
-        need = corridor.half_width + radii + 2 * CORRIDOR_SLACK
-        close = n < need
-        if close.any():
-            off = offsets / np.maximum(np.linalg.norm(offsets, axis=1), 1e-12)[:, None]
-            off = np.where((np.linalg.norm(offsets, axis=1) > 1e-9)[:, None], off, _perpendicular(u))
-            w = np.where((n > 1e-9)[:, None], d / np.where(n > 1e-9, n, 1.0)[:, None], off)
-            c[close] = foot[close] + w[close] * need[close, None]
+        need = corridor.half_width + radii + slack
+        close = np.linalg.norm(d, axis=2) < need
+        c = np.where(close[..., None], foot + _unit(d, offsets, u) * need[..., None], c)
         if dim == 3:
-            low = min(start[2], end[2])
-            lift = corridor.half_width + 2 * CORRIDOR_SLACK - low
+            lift = corridor.half_width + slack - np.minimum(start[:, 2], end[:, 2])
             if corridor.start_reach is not None and math.isfinite(corridor.start_reach):
-                elevation = math.asin(max(-1.0, min(1.0, float(u[2]))))
-                if elevation - half_angle < 0:
-                    lift = max(lift, -corridor.start_reach * math.sin(max(elevation - half_angle, -math.pi / 2))
-                               + 2 * CORRIDOR_SLACK - start[2])
-            if lift > 0:
-                shift = np.array([0.0, 0.0, lift])
-                c, start, goal = c + shift, start + shift, goal + shift
+                low = np.arcsin(np.clip(u[:, 2], -1.0, 1.0)) - half_angle
+                drop = np.where(low < 0, corridor.start_reach * np.sin(np.maximum(low, -math.pi / 2)), 0.0)
+                lift = np.maximum(lift, slack - drop - start[:, 2])
+            lift = np.maximum(lift, 0.0)
+            shift = np.zeros_like(start)
+            shift[:, 2] = lift
+            c, start, goal = c + shift[:, None], start + shift, goal + shift
     return c, start, goal

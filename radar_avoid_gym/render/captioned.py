@@ -16,7 +16,7 @@ import numpy as np
 
 from radar_avoid_gym.render._backend import require_matplotlib
 
-__all__ = ["wrap_to_width", "captioned_figure", "save_captioned", "CAPTION_MARGIN_PX"]
+__all__ = ["CAPTION_MARGIN_PX", "captioned_figure", "save_captioned", "wrap_to_width"]
 
 #: Free pixels left and right of the caption lines.
 CAPTION_MARGIN_PX = 12.0

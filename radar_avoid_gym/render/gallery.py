@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence
 
 from radar_avoid_gym.render._backend import require_matplotlib
 
-__all__ = ["GalleryItem", "LAW_BY_DIM", "gallery_items", "render_field", "write_gallery", "main"]
+__all__ = ["LAW_BY_DIM", "GalleryItem", "gallery_items", "main", "render_field", "write_gallery"]
 
 #: The law flown in the pictures, per dimension (the bench's best law on most of its fields).
 LAW_BY_DIM = {2: "safe", 3: "turn"}
@@ -52,7 +52,7 @@ class GalleryItem:
         return f"gallery_{self.field}.png"
 
 
-def gallery_items(fields: Optional[Sequence[str]] = None) -> list[GalleryItem]:
+def gallery_items(fields: Sequence[str] | None = None) -> list[GalleryItem]:
     """The pictures to draw, one per field name (default: every generator, in registry order).
 
     :param fields: field names out of :data:`~radar_avoid_gym.fields.GENERATORS`.
@@ -134,7 +134,7 @@ def render_field(item: GalleryItem, path: str | Path, *, seed: int = 0, size_in:
             "file": str(path)}
 
 
-def write_gallery(out: str | Path, fields: Optional[Sequence[str]] = None, *, seed: int = 0, size_in: float = 6.0,
+def write_gallery(out: str | Path, fields: Sequence[str] | None = None, *, seed: int = 0, size_in: float = 6.0,
                   dpi: int = 100) -> list[dict]:
     """Write ``gallery_<field>.png`` for every field (see :func:`gallery_items`) into the folder ``out``.
 
@@ -146,7 +146,7 @@ def write_gallery(out: str | Path, fields: Optional[Sequence[str]] = None, *, se
             for item in gallery_items(fields)]
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``python -m radar_avoid_gym.render.gallery [--out DIR] [--fields NAME ...] [--seed S] [--dpi D]``."""
     p = argparse.ArgumentParser(prog="python -m radar_avoid_gym.render.gallery", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="docs/pictures", help="folder of the pictures (default docs/pictures)")

@@ -40,6 +40,7 @@ __all__ = [
     "along_track_basis",
     "points_window",
     "pad_window",
+    "clip_segment",
     "fit_aspect",
     "windows_overlap",
     "cone_points",
@@ -204,6 +205,29 @@ def pad_window(window: Window, pad: float) -> Window:
     """``window`` grown by ``pad`` metres on every side."""
     x0, x1, y0, y1 = window
     return (x0 - pad, x1 + pad, y0 - pad, y1 + pad)
+
+
+def clip_segment(a: Sequence[float], b: Sequence[float], window: Window) -> tuple[np.ndarray, np.ndarray] | None:
+    """The part of segment ``a``-``b`` (2D or 3D points, m) whose x-y lies in ``window``, or None.
+
+    Liang-Barsky clipping on x and y; a 3D segment keeps its z along the clipped part.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for p, q in ((-d[0], a[0] - window[0]), (d[0], window[1] - a[0]), (-d[1], a[1] - window[2]), (d[1], window[3] - a[1])):
+        if p == 0.0:
+            if q < 0.0:
+                return None
+            continue
+        t = q / p
+        if p < 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return None
+    return a + t0 * d, a + t1 * d
 
 
 def windows_overlap(a: Window, b: Window) -> bool:

@@ -14,7 +14,7 @@ import importlib.util
 import os
 import sys
 
-__all__ = ["display_problem", "human_render_warning", "warn_no_window", "NON_INTERACTIVE_BACKENDS"]
+__all__ = ["NON_INTERACTIVE_BACKENDS", "display_problem", "human_render_warning", "warn_no_window"]
 
 #: matplotlib backends that draw to files or memory only (lower case).
 NON_INTERACTIVE_BACKENDS = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template",

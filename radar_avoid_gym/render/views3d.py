@@ -38,6 +38,7 @@ from radar_avoid_gym.render.frame import RenderFrame
 from radar_avoid_gym.render.geometry import (
     Window,
     along_track_basis,
+    clip_segment,
     box_footprint,
     cone_points,
     distance_to_polyline,
@@ -335,7 +336,9 @@ def draw_perspective(
             base = style.OBSTACLE_FACE if z0 - frame.vehicle_radius <= z <= z1 + frame.vehicle_radius \
                 else style.OBSTACLE_FACE_OFF
             if isinstance(s, Capsule):
-                wires.append((s.a, s.b))
+                part = clip_segment(s.a, s.b, window)  # the window's part only: the box holds every line
+                if part is not None:
+                    wires.append(part)
                 continue
             f, brightness = _solid(s)
             faces.extend(f)

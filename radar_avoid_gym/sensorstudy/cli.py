@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="the small study (seconds to a minute; for CI)")
     p.add_argument("--out", default=None, help="output folder (default out/sensors; --quick: out/sensors-quick)")
     p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=None,
-                   help="episodes per cell (default 40; --quick: 4)")
+                   help="episodes per cell (default 32; --quick: 4)")
     p.add_argument("--seed", type=int_in(0, MAX_SEED - MAX_EPISODES), default=None,
                    help="first episode seed (default 3000000)")
     p.add_argument("--no-agents", action="store_true", help="do not fly the shipped learned agents")
@@ -72,6 +72,7 @@ def write_outputs(res: StudyResult, out: Path, docs: Optional[Path] = None) -> d
     :raises ValueError: ``docs`` lacks the section markers (nothing is written to it then).
     """
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     pictures_dir = out if docs is None else Path(docs).parent / "pictures"
     text = Path(docs).read_text() if docs is not None else None
     if text is not None:
@@ -101,7 +102,7 @@ def _plan(args: argparse.Namespace) -> StudyPlan:
     if args.seed is not None:
         over["seed"] = args.seed
     if args.no_agents:
-        over["agents"] = False
+        over["agents"] = ()
     return make_plan("quick" if args.quick else "full", **over)
 
 

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Optional, Sequence
 
-from radar_avoid_gym.baselines import LAWS, laws_for
+from radar_avoid_gym.baselines import laws_for
 from radar_avoid_gym.baselines.policy import BIN_READINGS
 from radar_avoid_gym.config import MAX_RADAR_BINS
 
@@ -185,7 +185,8 @@ class StudyPlan:
     :param forest_densities: 2D forest densities, trees/m^2, in [0, 0.2].
     :param mixed_densities: 3D mixed-field density scales, in [0, 5].
     :param laws_2d, laws_3d: the reactive laws per dimension (names of :data:`LAWS`).
-    :param agents: fly the shipped agents at the sensor they were trained with.
+    :param agents: names of the shipped agents flown, each at the sensor it was trained with
+        (default the two current all-round agents; the others are listed, not flown).
     :param episodes: episodes per cell, in [1, 10,000] (the same seeds in every cell).
     :param seed: first episode seed, in [0, 2**32 - 1 - episodes].
     :param max_steps: step limit per episode (None: the env's 100 s of flight), in [1, 100,000].
@@ -197,13 +198,13 @@ class StudyPlan:
     ranges: tuple[float, ...] = (5.0, 10.0, 15.0, 20.0, 30.0)
     joint: tuple[Sensor, ...] = (Sensor(15.0, 90.0, 4), Sensor(15.0, 90.0, 8), Sensor(15.0, 120.0, 4),
                                  Sensor(15.0, 120.0, 8), Sensor(30.0, 120.0, 8))
-    min_range: tuple[Sensor, ...] = (Sensor(15.0, 40.0, 8), Sensor(15.0, 120.0, 8))
+    min_range: tuple[Sensor, ...] = (Sensor(15.0, 120.0, 8),)
     forest_densities: tuple[float, ...] = (0.01, 0.02, 0.04, 0.06, 0.08)
     mixed_densities: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0)
     laws_2d: tuple[str, ...] = field(default_factory=lambda: laws_for(2, include_reference=False))
     laws_3d: tuple[str, ...] = field(default_factory=lambda: laws_for(3, include_reference=False))
-    agents: bool = True
-    episodes: int = 40
+    agents: tuple[str, ...] = ("ppo-mix-2d", "ppo-mix-3d")
+    episodes: int = 32
     seed: int = SEED_BASE
     max_steps: Optional[int] = None
     base: Sensor = PAPER_SENSOR
@@ -231,8 +232,10 @@ class StudyPlan:
             if bad:
                 raise ValueError(f"{name} must name {dim}D laws ({', '.join(allowed)}), got {bad!r:.80}")
             s(self, name, laws)
-        if not isinstance(self.agents, bool):
-            raise ValueError(f"agents must be True or False, got {self.agents!r:.80}")
+        agents = tuple(_seq("agents", self.agents, empty=True))
+        if not all(isinstance(a, str) and a for a in agents):
+            raise ValueError(f"agents must be names of shipped agents, got {agents!r:.80}")
+        s(self, "agents", agents)
         _int("episodes", self.episodes, 1, MAX_EPISODES)
         _int("seed", self.seed, 0, MAX_SEED - self.episodes)
         if self.max_steps is not None:
@@ -301,7 +304,7 @@ def _seq(name: str, value: Any, empty: bool = False) -> Iterable[Any]:
 
 
 def full_plan(**overrides: Any) -> StudyPlan:
-    """The full-size study (about 700 cells of 40 episodes; see ``docs/sensors.md`` for its wall time)."""
+    """The full-size study (630 law cells and 9 agent cells of 32 episodes; about 30 min on one core)."""
     return StudyPlan(**overrides)
 
 
@@ -310,7 +313,7 @@ def quick_plan(**overrides: Any) -> StudyPlan:
     kw: dict[str, Any] = dict(
         fovs=(40.0, 120.0), bins=(1, 4), ranges=(15.0, 30.0), joint=(Sensor(15.0, 120.0, 4),),
         min_range=(Sensor(15.0, 120.0, 4),), forest_densities=(0.02, 0.08), mixed_densities=(1.0,),
-        laws_2d=("turn",), laws_3d=("perpendicular",), agents=False, episodes=4,
+        laws_2d=("turn",), laws_3d=("perpendicular",), agents=(), episodes=4,
     )
     kw.update(overrides)
     return StudyPlan(**kw)
@@ -324,7 +327,3 @@ def make_plan(size: str = "full", **overrides: Any) -> StudyPlan:
         return quick_plan(**overrides)
     raise ValueError(f"size must be one of ('full', 'quick'), got {size!r:.80}")
 
-
-def paper_law(name: str) -> bool:
-    """Whether ``name`` is one of the paper's laws (the variants are this project's)."""
-    return name in LAWS and LAWS[name].paper

@@ -255,16 +255,22 @@ def run_study(plan: StudyPlan, cache: Optional[Path] = None, *, log: Optional[Ca
     """
     if cache is not None:
         cache = check_writable(Path(cache), "sensor study cache")
-    agents = shipped_agents() if plan.agents else []
-    if plan.agents:
+    agents = shipped_agents()
+    known = [a.name for a in agents]
+    unknown = [a for a in plan.agents if a not in known]
+    if unknown:
+        raise ValueError(f"agents must name shipped agents ({', '.join(known) or 'none'}), got {unknown!r:.80}")
+    flown = [a for a in agents if a.name in plan.agents and a.sensor is not None]
+    if flown:
         try:
-            import torch  # noqa: F401  (the agents need the train extra)
+            import torch  # (the agents need the train extra)
 
             torch.set_num_threads(1)
         except ImportError:
+            flown = []
             agents = [AgentEntry(a.name, a.dim, None, "not flown: the train extra (torch) is not installed")
-                      for a in agents]
-    cells = plan.law_cells() + agent_cells(plan, agents)
+                      if a.name in plan.agents else a for a in agents]
+    cells = plan.law_cells() + agent_cells(plan, flown)
     results: list[CellResult] = []
     computed = reused = 0
     t_start = time.perf_counter()

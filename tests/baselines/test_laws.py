@@ -327,13 +327,13 @@ def test_climb_law_climbs_its_step_then_continues():
 def test_variants_are_marked_not_the_papers_and_the_paper_laws_keep_their_names():
     from radar_avoid_gym.baselines import PAPER_LAWS, VARIANTS
 
-    assert VARIANTS == ("turn_follow", "random_cycle")
+    assert VARIANTS == ("turn_follow", "random_cycle", "wall_follow")
     assert {"random", "turn", "safe", "perpendicular", "climb", "combined"} <= set(PAPER_LAWS)
     for name in VARIANTS:
         assert not LAWS[name].paper and "NOT the paper's" in LAWS[name].summary
         for cls in LAWS[name].classes.values():
             assert "NOT one of the paper's laws" in inspect.getdoc(cls)
-    assert set(laws_for(2, include_variants=True)) == set(laws_for(2)) | {"turn_follow", "random_cycle"}
+    assert set(laws_for(2, include_variants=True)) == set(laws_for(2)) | {"turn_follow", "random_cycle", "wall_follow"}
     # the paper's laws are unchanged under their names
     assert LAWS["turn"].classes[2].__name__ == "Turn2DLaw" and LAWS["random"].classes[2].__name__ == "RandomLaw"
 

@@ -91,5 +91,8 @@ def test_targets_per_field():
     assert tk["met"] and tk["best_learned"] == "memshield:a" and tk["gap_points"] == pytest.approx(40)
     aim = bench.aim_check([dict(r, field=bench.DENSE_FOREST) for r in krows])
     assert aim["met"] and aim["best_learned"] == "memshield:a"
-    md = bench.markdown(rows, None, "tiny", 0.0, 1, [Case("f", "RadarAvoid2D-v0", seeds=10)])
+    md = bench.markdown(rows, None, "default", 0.0, 1, [Case("f", "RadarAvoid2D-v0", seeds=10)], bench.Scope())
     assert "**Targets per field**" in md and "| g | law:turn |" in md and "| NO |" in md
+    # the tiny suite (not the default one) is never judged against the targets
+    md = bench.markdown(rows, None, "tiny", 0.0, 1, [Case("f", "RadarAvoid2D-v0", seeds=10)])
+    assert "**Targets per field**" not in md and "No target verdicts" in md

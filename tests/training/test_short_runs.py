@@ -103,9 +103,13 @@ def test_a_replay_buffer_of_another_shape_is_refused(tmp_path):
     small.learn(20)
     path = ckp.save_replay_buffer(tmp_path / "rb.npz", small)
     assert ckp.load_replay_buffer(path, SAC("MlpPolicy", venv, buffer_size=100, device="cpu", seed=1)) == 20
-    with pytest.raises(ValueError, match="observations"):
+    with pytest.raises(ValueError, match="write position 10 outside the buffer of 3 rows"):
         ckp.load_replay_buffer(path, SAC("MlpPolicy", venv, buffer_size=6, device="cpu", seed=1))
+    v3, _ = make_vec("RadarAvoid3D-v0", 2, 0, {"field": "empty", "start": [0.0, 0.0, 8.0], "goal": [6.0, 0.0, 8.0]})
+    with pytest.raises(ValueError, match="'observations' is float32"):  # another observation shape
+        ckp.load_replay_buffer(path, SAC("MlpPolicy", v3, buffer_size=100, device="cpu", seed=1))
     venv.close()
+    v3.close()
 
 
 def _help(*args: str) -> str:
