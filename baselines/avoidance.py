@@ -1,7 +1,10 @@
 """The building blocks of the paper's reactive laws, batched over a leading axis.
 
 Every function takes arrays of shape (B, d) (d = 2 or 3) or (B,) and returns
-arrays of the same leading size. Frames and units: world frame (x east,
+arrays of the same leading size. The package's laws run compiled (:mod:`.kernels`,
+the same arithmetic row by row); these numpy functions document the equations, serve
+laws written in numpy on :meth:`.policy.ReactivePolicy._command`, and are the
+reference the compiled laws are tested against. Frames and units: world frame (x east,
 y north, z up), metres, seconds, m/s, m/s^2; angles in radians unless a name
 ends in ``_deg``.
 

@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from radar_avoid_gym.observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE
+from radar_avoid_gym.observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE, ObservationLayout
 
 from .avoidance import VERTICAL_EPS
 
@@ -131,7 +131,7 @@ def param_vector(**values: float) -> np.ndarray:
     return prm
 
 
-def column_vector(layout) -> np.ndarray:
+def column_vector(layout: ObservationLayout) -> np.ndarray:
     """``cols`` for an :class:`~radar_avoid_gym.observation.ObservationLayout`."""
     s = layout.slices
     alt = s["altitude"].start if "altitude" in s else -1
@@ -217,10 +217,10 @@ def _cross(a, b, out):
 
 
 @njit(cache=True)
-def perpendicular_direction(e0, cos_g, sin_g, ccw, reference, out):
+def perpendicular_direction(e0, cos_g, sin_g, ccw, reference, out, u):
     """Eqs. 14-15: ``out`` = ``(u x e0) / |u x e0|``, ``u`` from eq. 13 (gamma = 90 deg where the
-    product vanishes), negated unless ``ccw`` (:func:`.avoidance.perpendicular_direction`)."""
-    u = np.empty(3)
+    product vanishes), negated unless ``ccw`` (:func:`.avoidance.perpendicular_direction`);
+    ``u`` is scratch (3,)."""
     cone_direction(e0, cos_g, sin_g, reference, u)
     _cross(u, e0, out)
     n = math.sqrt(_dot(out, out, 3))
@@ -434,12 +434,12 @@ def _safe_2d(st, e0, v_mod, velocity, speed, detected, r0, r_cr, critical, prm, 
 
 
 @njit(cache=True)
-def _direction_3d(e0, goal_vector, prm, cone, out):
+def _direction_3d(e0, goal_vector, prm, cone, out, scratch):
     """The 3D turn direction: eq. 13 (``cone``) or eqs. 14-15, with the law's gamma."""
     if cone:
         cone_direction(e0, prm[P.cos_gamma], prm[P.sin_gamma], goal_vector, out)
     else:
-        perpendicular_direction(e0, prm[P.cos_gamma], prm[P.sin_gamma], prm[P.ccw] != 0.0, goal_vector, out)
+        perpendicular_direction(e0, prm[P.cos_gamma], prm[P.sin_gamma], prm[P.ccw] != 0.0, goal_vector, out, scratch)
 
 
 @njit(cache=True)
@@ -495,7 +495,7 @@ def commands(law, pc, state, draws, prm):
     ``draws`` (B, k) read."""
     n, d = pc.v_mod.shape
     v = np.empty((n, d))
-    tmp = np.empty(3)
+    tmp, scratch = np.empty(3), np.empty(3)
     r_avoid = prm[P.r_avoid]
     for i in range(n):
         out, e0, v_mod, speed, detected = v[i], pc.e0[i], pc.v_mod[i], pc.speed[i], pc.detected[i]
@@ -517,7 +517,7 @@ def commands(law, pc, state, draws, prm):
             _safe_2d(state[i], e0, v_mod, pc.velocity[i], speed, detected, pc.r0[i], pc.r_cr[i], pc.critical[i], prm, out)
         elif law == CONE_3D or law == PERPENDICULAR_3D:
             gain = _turn_gain(pc.active[i], pc.k[i], pc.critical[i], detected, speed, prm)
-            _direction_3d(e0, pc.goal_vector[i], prm, law == CONE_3D, tmp)
+            _direction_3d(e0, pc.goal_vector[i], prm, law == CONE_3D, tmp, scratch)
             _augment(v_mod, prm[P.v_mag] * gain, tmp, 3, out)
         elif law == CLIMB_3D or law == COMBINED_3D:
             close = detected and pc.r0[i] <= pc.r_cr[i] + r_avoid
@@ -526,7 +526,7 @@ def commands(law, pc, state, draws, prm):
                 _brake(pc.velocity[i], speed, prm, 3, out)
             elif phase == CRUISE and law == COMBINED_3D:
                 # the turn beyond the critical range
-                _direction_3d(e0, pc.goal_vector[i], prm, prm[P.cone] != 0.0, tmp)
+                _direction_3d(e0, pc.goal_vector[i], prm, prm[P.cone] != 0.0, tmp, scratch)
                 far = pc.active[i] and not pc.critical[i]
                 gain = (pc.k[i] if prm[P.apply] == APPLY_K_AVOID else 1.0) if far else 0.0
                 _augment(v_mod, prm[P.v_mag] * gain, tmp, 3, out)

@@ -55,8 +55,11 @@ from . import kernels
 from .avoidance import bin_centre_angles
 from .kernels import ACTION_NORM_LIMIT  # noqa: F401 (re-exported: the actions' norm bound)
 
+#: An empty state or draw table, for the compiled laws without one.
+_NO_COLUMNS = np.zeros((0, 0))
 #: How a law reads a radar of several bins (see :class:`Perception`; not the paper's).
-#: The order is that of the kernel's ``bin_reading`` codes.
+#: The order is that of the kernel's ``bin_reading`` codes; each reading is a branch of
+#: :func:`.kernels.perceive`.
 BIN_READINGS = ("bearing", "min_range")
 
 
@@ -146,6 +149,7 @@ class ReactivePolicy:
         act_shape = tuple(getattr(action_space, "shape", ()) or ())
         if obs_shape != (self.layout.size,):
             raise ValueError(f"observation space shape {obs_shape} does not match the layout size {self.layout.size}")
+        self._obs_size = self.layout.size
         if act_shape != (self.dim,):
             raise ValueError(f"action space shape {act_shape} is not ({self.dim},)")
         self.observation_space = observation_space
@@ -229,7 +233,7 @@ class ReactivePolicy:
 
     def _rows(self, observations: Any) -> np.ndarray:
         """Observations as a C-contiguous float64 array (B, size)."""
-        return np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.layout.size)
+        return np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self._obs_size)
 
     # ------------------------------------------------------------------ SB3 interface
     def initial_state(self, n: int) -> np.ndarray:
@@ -247,8 +251,9 @@ class ReactivePolicy:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.size == 1 and n > 1:
                 starts = np.repeat(starts, n)
-            if starts.any():
-                st[starts] = self.initial_state(int(starts.sum()))
+            reset = np.count_nonzero(starts)
+            if reset:
+                st[starts] = self.initial_state(reset)
         return st
 
     def predict(
@@ -263,12 +268,17 @@ class ReactivePolicy:
         :returns: ``(actions, state)``: actions (d,) or (N, d) float32 = v_cmd / v_max with norm < 1;
             the recurrent state (N, state_size) for stateful laws (N = 1 for one observation), else None.
         """
-        single = np.ndim(observation) == 1
-        rows = self._rows(observation)
+        rows = np.ascontiguousarray(observation, dtype=np.float64)
+        single = rows.ndim == 1
+        rows = rows.reshape(-1, self._obs_size)
         n = len(rows)
-        st = self._prepare_state(state, episode_start, n)
-        draws = self._rng.random((n, self.random_draws)) if self.random_draws else np.zeros((n, 0))
         compiled, prm, cols, bin_cs = self._kernel_args()
+        # the compiled laws never read the state or draws they do not have: no (n, 0) arrays for them
+        st = self._prepare_state(state, episode_start, n) if self.state_size or not compiled else _NO_COLUMNS
+        if self.random_draws:
+            draws = self._rng.random((n, self.random_draws))
+        else:
+            draws = _NO_COLUMNS if compiled else np.zeros((n, 0))
         if compiled:
             actions, st = kernels.decide(self.law_kernel, rows, st, draws, cols, prm, bin_cs)
         else:

@@ -131,6 +131,27 @@ def info_builder(layout: StateLayout, batch: bool) -> Callable[[np.ndarray, Any,
     return build
 
 
+def _compiled_entry(args: tuple) -> Optional[tuple]:
+    """(the table and moving arrays of ``args``, the compiled :func:`core_kernel` for their types),
+    or None when the kernel is not compiled (``NUMBA_DISABLE_JIT``).
+
+    The step's other arguments keep their types for the core's life: the state, parameter,
+    column, mask, observation and work arrays are the core's own; the actions are always
+    C-contiguous float64 (B, dim) and the mode an int. The table and moving arrays are
+    replaced when they grow, which :meth:`RadarAvoidCore._run` notices by identity.
+    """
+    overloads = getattr(core_kernel, "overloads", None)
+    if overloads is None:
+        return None
+    from numba import typeof
+
+    try:
+        compiled = overloads[tuple(typeof(a) for a in args)]
+    except (KeyError, ValueError, TypeError):
+        return None
+    return args[0], args[1], args[2], args[3], args[4], args[6], compiled.entry_point
+
+
 @dataclass
 class StepOutput:
     """Per-vehicle results of one core step (arrays of length B, new at every step)."""
@@ -164,7 +185,10 @@ class RadarAvoidCore:
         reward: RewardConfig,
     ) -> None:
         self.dim, self.num_envs = dim, num_envs
+        self._action_rows = (num_envs, dim)
         self.vehicle, self.radar_config, self.task, self.reward_config = vehicle, radar, task, reward
+        self._noisy = radar.noise.enabled  # (the configs are frozen)
+        self._radius, self._r_avoid = vehicle.radius, task.r_avoid
         self.radar = Radar(radar)
         self.layout = ObservationLayout(dim, radar.bins, radar.range, vehicle.v_max)
         b = num_envs
@@ -203,7 +227,7 @@ class RadarAvoidCore:
 
     #: attributes that are views of :attr:`state` or built from its layout (rebuilt, never copied, by pickle and deepcopy)
     _VIEWS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges",
-              "center_clearance", "goal_distance", "_cols", "_row_info", "_batch_info")
+              "center_clearance", "goal_distance", "_cols", "_row_info", "_batch_info", "_kernel_entry")
 
     def _bind_views(self) -> None:
         """Make the named column attributes views of :attr:`state` (the kernel writes only ``state``)."""
@@ -214,6 +238,7 @@ class RadarAvoidCore:
         self.goal_distance = st[:, sl["goal_distance"].start]
         self._cols = {n: st[:, sl[n].start] for n in
                       ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
+        self._kernel_entry: Optional[tuple] = None  # see _compiled_entry (found again after a copy)
         self._row_info = info_builder(self.state_layout, False)  # (generated code: rebuilt, not pickled)
         self._batch_info = info_builder(self.state_layout, True)
 
@@ -295,9 +320,19 @@ class RadarAvoidCore:
 
     def _run(self, actions: np.ndarray, mask: np.ndarray, mode: int) -> None:
         t, dyn = self.table, self.dynamic
-        core_kernel(t.obs, t.poly, t.slots, t.cells, t.items, t.ground,
-                    dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays(), self.state,
-                    self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+        dyn_t = dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays()
+        entry = self._kernel_entry
+        if (entry is not None and entry[0] is t.obs and entry[1] is t.poly and entry[2] is t.slots
+                and entry[3] is t.cells and entry[4] is t.items and entry[5] is dyn_t):
+            # the compiled function for these very arrays, without the dispatcher's type checks
+            entry[6](t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
+                     self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+            return
+        args = (t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
+                self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+        core_kernel(*args)
+        self._kernel_entry = _compiled_entry(args)
+
 
     def _noise(self, idx: np.ndarray) -> None:
         """Radar noise on rows ``idx`` (each from its own generator), observation rewritten."""
@@ -318,20 +353,23 @@ class RadarAvoidCore:
     # ------------------------------------------------------------------ step
     def advance(self, actions: np.ndarray, reset: Optional[np.ndarray] = None) -> None:
         """:meth:`step` without building its output (read the state buffer, or :meth:`row_info`)."""
-        if actions.dtype != np.float64 or not actions.flags.c_contiguous:
+        if type(actions) is not np.ndarray or actions.dtype != np.float64 or not actions.flags.c_contiguous:
             actions = np.ascontiguousarray(actions, dtype=np.float64)
         mask = self._no_reset if reset is None else np.ascontiguousarray(reset, dtype=np.bool_)
-        self._run(actions.reshape(self.num_envs, self.dim), mask, MODE_STEP)
-        if self.radar_config.noise.enabled:
+        if actions.shape != self._action_rows:
+            actions = actions.reshape(self._action_rows)  # (raises on a wrong size)
+        self._run(actions, mask, MODE_STEP)
+        if self._noisy:
             self._noise(np.arange(self.num_envs))
 
     def row_info(self, i: int, events: bool = True) -> tuple[float, bool, dict]:
         """(reward, terminated, info) of vehicle ``i`` after a step (``events`` False: after a
         reset, when the step's events and rewards are zero). The info keys are :data:`INFO_KEYS`."""
         row = self.state[i].copy()  # the arrays in the info are views of this fresh copy
-        info = self._row_info(row, row.tolist(), bool(events), self.vehicle.radius, self.task.r_avoid)
+        cols = row.tolist()
+        info = self._row_info(row, cols, bool(events), self._radius, self._r_avoid)
         o = self._o
-        return float(row[o["reward"]]), events and float(row[o["terminated"]]) > 0.5, info
+        return cols[o["reward"]], events and cols[o["terminated"]] > 0.5, info
 
     def batch_info(self, events: Optional[np.ndarray] = None) -> dict[str, Any]:
         """The info of every vehicle after a step, keys :data:`INFO_KEYS`: new arrays with a leading

@@ -204,8 +204,7 @@ def picture(rec: dict, path: Path) -> Outcome:
     field = BallField.from_dict(rec["field"])
     what = "collision" if out.collision[0] else "no collision"
     t = int(out.steps[0]) * cfg.vehicle.dt
-    title = (f"{rec['law']} ({rec['dim']}D), outside '{rec['condition']}': {what} after {t:.1f} s "
-             f"(radar {cfg.radar.range:g} m, dt {cfg.vehicle.dt:g} s, episode seed {rec['episode_seed']})")
+    title = f"{rec['law']} {rec['dim']}D, outside {rec['condition']}: {what} after {t:.1f} s (dt {cfg.vehicle.dt:g} s)"
     frame = RenderFrame(dim=field.dim, shapes=field.world().shapes, ground=field.dim == 3,
                         position=trace["positions"][-1], velocity=trace["velocities"][-1], radar_axis=trace["axes"][-1],
                         radar_ranges=trace["ranges"][-1], radar_range=cfg.radar.range, radar_fov_deg=cfg.radar.fov_deg,

@@ -1,14 +1,17 @@
-"""``wall_follow`` (not the paper's): registry, parameters, memory, batching, and its claims at CI size."""
+"""``wall_follow`` (not the paper's): registry, parameters, memory, batching, and the forest at CI size.
+
+Its study (fig. 7, the wall family) is tested in ``tests/test_wall_follow_study.py``.
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import radar_avoid_gym  # noqa: F401
 from radar_avoid_gym.baselines import LAWS, laws_for, make_policy
 from radar_avoid_gym.baselines import wall_follow as wf
+
+import radar_avoid_gym  # noqa: F401
 from radar_avoid_gym.evaluation import evaluate
 
 ENV = "RadarAvoid2D-v0"
@@ -80,40 +83,21 @@ def test_batched_decisions_equal_per_row_decisions_on_real_episodes():
     assert follows > 50  # the comparison covered the FOLLOW mode
 
 
-def test_fig7_reaches_the_goal_following_the_wall_at_the_clearance_without_creeping():
-    rows, trajs = wf._fig7_runs("wall_follow", list(range(5)), record=True)
-    assert all(r.success and not r.collision for r in rows)
-    assert max(r.time_s for r in rows) < 60.0  # the paper's turn reaches it in 6 of 20 runs within 100 s
-    t = trajs[0]
-    along = (t.clearance < 1.5) & (t.positions[:, 1] < 50.0)  # beside the wall, on the start side
-    assert along.sum() * 0.01 > 3.0  # it did follow the wall for seconds
-    assert np.median(t.clearance[along]) == pytest.approx(1.0, abs=0.1)  # at the set clearance
-    speed = np.linalg.norm(t.velocities[along], axis=1)
-    assert np.median(speed) > 0.8 * 2.4  # at the following speed: no creep
-    assert t.clearance.min() > 0.5
+def test_the_law_module_imports_only_the_baselines():
+    import ast
+    from pathlib import Path
 
-
-def test_held_out_walls_reduced_count():
-    cases = wf.wall_family(wf.HELD_OUT_DRAW, 3)
-    assert cases != wf.wall_family(wf.TUNE_DRAW, 3)
-    for i, case in enumerate(cases):
-        kw = {"field": case.world, "start": case.start, "goal": case.goal, "dt": 0.01, "max_flight_time": 100.0}
-        (row,) = evaluate("wall_follow", ENV, kw, seeds=[i])
-        assert row.success and not row.collision, (i, case.params)
-
-
-def test_family_is_seeded_and_inside_its_ranges():
-    a, b = wf.wall_family(5, 4), wf.wall_family(5, 4)
-    assert [c.params for c in a] == [c.params for c in b]
-    for c in a:
-        for key in ("approach_m", "beyond_m", "angle_deg", "length_m", "right_share", "thickness_m"):
-            lo, hi = wf.FAMILY_RANGES[key]
-            assert lo <= c.params[key] <= hi
-        assert len(c.params["openings_m"]) <= wf.FAMILY_RANGES["openings"][1]
-    with pytest.raises(ValueError, match="draw"):
-        wf.wall_family(-1)
-    with pytest.raises(ValueError, match="n must"):
-        wf.wall_family(0, 0)
+    tree = ast.parse(Path(wf.__file__).read_text(encoding="utf-8"))
+    siblings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            assert node.level <= 1 and not (node.module or "").startswith("radar_avoid_gym"), node.module
+            if node.level == 1:
+                siblings.add(node.module)
+        elif isinstance(node, ast.Import):
+            assert not any(a.name.startswith("radar_avoid_gym") for a in node.names)
+    assert "policy" in siblings  # only modules of the baselines: nothing of the study, the evaluation or the figures
+    assert not hasattr(wf, "wall_family") and not hasattr(wf, "run_study")
 
 
 def test_forest_of_figs_5_6_no_collision():

@@ -64,7 +64,7 @@ def test_the_cache_resumes_without_recomputing(tmp_path, capsys):
     runner.run(out, SIZES["quick"], 0, ["basic"], job=lambda s: ran.append(s) or run_cell(s), log=lambda s: None)
     assert len(ran) == 1
     table = (out / "table.md").read_text()
-    assert "| `basic` | 2D | braking" in table
+    assert "| `basic` | 2D | never-critical" in table
 
 
 def test_docs_section_is_written_between_the_markers(tmp_path):
