@@ -42,6 +42,7 @@ import re
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
@@ -258,13 +259,13 @@ def section_vector(budget: Budget, quick: bool, out: dict) -> None:
             vec = _OurVec(env_id, n)
             seconds = budget.seconds if n < 4096 else max(budget.seconds, 0.5)
             # fresh: the first steps after the reset (one short round, before autoresets set in)
-            ours, ref = _best_pair(lambda: vec.rate(min(seconds, 0.2)), lambda: _cartpole_vec_rate(n, budget.seconds), 1)
+            ours, ref = _best_pair(partial(vec.rate, min(seconds, 0.2)), lambda: _cartpole_vec_rate(n, budget.seconds), 1)
             print(f"   {env_id:<18}{n:>6}{'fresh':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ours / ref:8.3f}{vec.reset_s:8.1f}s")
             out[f"vector-fresh:{env_id}:{n}"] = ours / ref
             while vec.steps < STEADY_STEPS:
                 vec.step()
             vec.ends, vec.steps = 0, 0
-            ours, ref = _best_pair(lambda: vec.rate(seconds), lambda: _cartpole_vec_rate(n, budget.seconds), budget.rounds)
+            ours, ref = _best_pair(partial(vec.rate, seconds), lambda: _cartpole_vec_rate(n, budget.seconds), budget.rounds)
             ratio = ours / ref
             out[f"vector:{env_id}:{n}"] = ratio
             print(f"   {env_id:<18}{n:>6}{'steady':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ratio:8.3f}{'':>9}"

@@ -179,7 +179,7 @@ def fig7_figure(runs: Sequence[tuple[str, Any]]) -> Any:
 
     seed = runs[0][1].result.seed
     title = (f"paper-fig7, seed {seed} (wall shifted as in the claims), dt 0.01 s, 100 s: "
-             + "; ".join(f"{law} {outcome(t)}" for law, t in runs))
+             + "; ".join(f"{law}: {outcome(t)}" for law, t in runs))
     return trajectory_2d_figure(runs, title)
 
 

@@ -38,7 +38,7 @@ def test_fig7_picture_uses_the_policy_style_a_legend_outside_the_axes_and_units(
     fig = study.fig7_figure([("wall_follow", trajs[0])])
     (ax,) = fig.axes
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "y (m)")
-    assert "wall_follow goal at" in ax.get_title()
+    assert "wall_follow: goal at" in ax.get_title()
     want = policy_style("wall_follow").color
     assert any(line.get_label().startswith("wall_follow") and line.get_color() == want for line in ax.get_lines())
     fig.canvas.draw()

@@ -131,14 +131,16 @@ def info_builder(layout: StateLayout, batch: bool) -> Callable[[np.ndarray, Any,
     return build
 
 
-def _compiled_entry(args: tuple) -> Optional[tuple]:
-    """(the table and moving arrays of ``args``, the compiled :func:`core_kernel` for their types),
-    or None when the kernel is not compiled (``NUMBA_DISABLE_JIT``).
+def _compiled_entry(args: tuple) -> Optional[Callable[..., None]]:
+    """The compiled :func:`core_kernel` for the types of ``args``, or None when the kernel is
+    not compiled (``NUMBA_DISABLE_JIT``).
 
-    The step's other arguments keep their types for the core's life: the state, parameter,
-    column, mask, observation and work arrays are the core's own; the actions are always
-    C-contiguous float64 (B, dim) and the mode an int. The table and moving arrays are
-    replaced when they grow, which :meth:`RadarAvoidCore._run` notices by identity.
+    The types of the step's arguments are fixed for a core's life, whatever the values: the
+    slot and moving tables hold C-contiguous float64 and int64 arrays (and keep those types
+    when they grow or compact), the moving arrays are a tuple or None (one entry each), the
+    state, parameter, column, mask, observation and work arrays are the core's own, the
+    actions are always C-contiguous float64 (B, dim) and the mode an int. So the function
+    found once serves every later call; ``tests/envs`` check that the types stay the same.
     """
     overloads = getattr(core_kernel, "overloads", None)
     if overloads is None:
@@ -146,10 +148,9 @@ def _compiled_entry(args: tuple) -> Optional[tuple]:
     from numba import typeof
 
     try:
-        compiled = overloads[tuple(typeof(a) for a in args)]
+        return overloads[tuple(typeof(a) for a in args)].entry_point
     except (KeyError, ValueError, TypeError):
         return None
-    return args[0], args[1], args[2], args[3], args[4], args[6], compiled.entry_point
 
 
 @dataclass
@@ -238,7 +239,7 @@ class RadarAvoidCore:
         self.goal_distance = st[:, sl["goal_distance"].start]
         self._cols = {n: st[:, sl[n].start] for n in
                       ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
-        self._kernel_entry: Optional[tuple] = None  # see _compiled_entry (found again after a copy)
+        self._kernel_entry: dict[bool, Callable[..., None]] = {}  # see _compiled_entry (found again after a copy)
         self._row_info = info_builder(self.state_layout, False)  # (generated code: rebuilt, not pickled)
         self._batch_info = info_builder(self.state_layout, True)
 
@@ -321,18 +322,23 @@ class RadarAvoidCore:
     def _run(self, actions: np.ndarray, mask: np.ndarray, mode: int) -> None:
         t, dyn = self.table, self.dynamic
         dyn_t = dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays()
-        entry = self._kernel_entry
-        if (entry is not None and entry[0] is t.obs and entry[1] is t.poly and entry[2] is t.slots
-                and entry[3] is t.cells and entry[4] is t.items and entry[5] is dyn_t):
-            # the compiled function for these very arrays, without the dispatcher's type checks
-            entry[6](t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
-                     self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+        entry = self._kernel_entry.get(dyn_t is None)
+        if entry is not None:  # the compiled function itself, without the dispatcher's type checks
+            entry(t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
+                  self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
             return
-        args = (t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
-                self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+        args = self._kernel_args(actions, mask, mode)
         core_kernel(*args)
-        self._kernel_entry = _compiled_entry(args)
+        found = _compiled_entry(args)
+        if found is not None:
+            self._kernel_entry[dyn_t is None] = found
 
+    def _kernel_args(self, actions: np.ndarray, mask: np.ndarray, mode: int) -> tuple:
+        """The arguments of :func:`core_kernel` for one call (in its order)."""
+        t, dyn = self.table, self.dynamic
+        dyn_t = dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays()
+        return (t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
+                self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
 
     def _noise(self, idx: np.ndarray) -> None:
         """Radar noise on rows ``idx`` (each from its own generator), observation rewritten."""

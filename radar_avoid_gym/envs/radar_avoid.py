@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .core import REWARD_TERMS, RadarAvoidCore
+from .core import RadarAvoidCore
 from .setup import check_action, prepare_env
 
 _ONE = np.zeros(1, dtype=np.int64)

@@ -83,7 +83,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import REWARD_TERMS, RadarAvoidCore, StepOutput
+from .core import RadarAvoidCore, StepOutput
 from .setup import FieldSource, check_action, prepare_env
 
 __all__ = ["RadarAvoidVectorEnv", "RadarAvoid2DVectorEnv", "RadarAvoid3DVectorEnv", "SubEnv"]

@@ -47,7 +47,6 @@ from . import packed as _packed
 from .packed import PackedWorld, build_grid, check_rows, empty_poly, extent_interval, finish_rows
 from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
 from .primitives import _holds_bool
-from . import scan3d
 from .scan3d import scan_batch_3d
 
 #: Grid cell edge, metres. About a third of the default radar range: a scan visits a few cells.

@@ -12,7 +12,6 @@ from radar_avoid_gym import ENV_IDS, MAX_EPISODE_STEPS
 from radar_avoid_gym.geometry.packed import SlotTable
 from radar_avoid_gym.envs.vector import RadarAvoid2DVectorEnv, RadarAvoid3DVectorEnv, RadarAvoidVectorEnv
 from radar_avoid_gym.fields import generate_field
-from radar_avoid_gym.geometry.world import World
 
 # Dense fields and short episodes, so that a few dozen steps see collisions, successes and truncations.
 FAST = {
