@@ -81,7 +81,12 @@ nav:
       - Moving obstacles: moving.md
       - Several vehicles (PettingZoo): multi.md
       - Gallery of the fields: gallery.md
-  - Reactive laws: laws.md
+  - Reactive laws:
+      - The paper's laws: laws.md
+      - A wall-following variant: wall-follow.md
+  - Beyond the paper:
+      - Guarantees and their falsification: guarantees.md
+      - The sensor dense fields need: sensors.md
   - Training: training.md
   - The bench:
       - The bench: benchmark.md

@@ -17,7 +17,7 @@ Compiled laws. The package's laws name a compiled command (``law_kernel``, a cod
 of :mod:`.kernels`): ``predict`` prepares the state and the random draws and makes
 one compiled call that decodes the observations, computes eqs. 5-8 and the law's
 command row by row, and saturates the actions -- the same code for a batch and for
-a single observation (about 10 us for one decision). A law written in numpy
+a single observation (a few microseconds for one decision). A law written in numpy
 subclasses :class:`ReactivePolicy` and overrides :meth:`ReactivePolicy._command`
 (``p``, a :class:`Perception` from the compiled :meth:`ReactivePolicy.perceive`);
 a subclass of a compiled law that overrides ``_command`` takes that path too and

@@ -34,7 +34,9 @@ vector env at N = 4096 and the 3,000-tree field.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
+import io
 import os
 import platform
 import pstats
@@ -43,6 +45,7 @@ import sys
 import time
 from dataclasses import dataclass
 from functools import partial
+from pathlib import Path
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
@@ -50,6 +53,7 @@ import numpy as np
 
 import radar_avoid_gym
 from radar_avoid_gym import ENV_IDS
+from radar_avoid_gym.atomic import atomic_write_text
 
 VECTOR_SIZES = (1, 64, 1024, 4096)
 FIELD_SIZES = (100, 1_000, 3_000, 10_000)
@@ -556,11 +560,42 @@ def main(argv: Optional[list[str]] = None) -> int:
     all_sections = ("jit", "single", "vector", "resets", "fields", "laws", "memory", "ppo", "moving", "vehicles")
     parser.add_argument("--sections", default=",".join(all_sections),
                         help="comma-separated subset of: " + ", ".join(all_sections))
+    parser.add_argument("--markdown", metavar="FILE", default=None,
+                        help="also write the printout to FILE as a Markdown page (e.g. docs/perf.md)")
     args = parser.parse_args(argv)
     wanted = {s.strip() for s in args.sections.split(",") if s.strip()}
     unknown = wanted - set(all_sections)
     if unknown:
         parser.error(f"unknown sections: {', '.join(sorted(unknown))}")
+    if args.markdown is None:
+        return _run_sections(args, wanted)
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(_Tee(sys.stdout, buffer)):
+        code = _run_sections(args, wanted)
+    page = ("# Speed, as measured\n\nWritten by `radar-avoid perf"
+            + (" --quick" if args.quick else "") + (f" --sections {args.sections}" if args.sections != ",".join(all_sections) else "")
+            + f" --markdown {args.markdown}`; every ratio is measured against the Gymnasium reference in the same run, "
+            "on the machine named in the first line.\n\n```text\n" + buffer.getvalue().rstrip() + "\n```\n")
+    atomic_write_text(Path(args.markdown), page)
+    return code
+
+
+class _Tee(io.TextIOBase):
+    """A text stream writing to two others."""
+
+    def __init__(self, a: Any, b: Any) -> None:
+        self.a, self.b = a, b
+
+    def write(self, text: str) -> int:
+        self.a.write(text)
+        self.b.write(text)
+        return len(text)
+
+    def flush(self) -> None:
+        self.a.flush()
+
+
+def _run_sections(args: argparse.Namespace, wanted: set[str]) -> int:
     budget = Budget.of(args.quick)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"radar-avoid-gym {radar_avoid_gym.__version__} perf{' --quick' if args.quick else ''}: "
