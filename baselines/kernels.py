@@ -38,9 +38,11 @@ from .avoidance import VERTICAL_EPS
 ACTION_NORM_LIMIT = 1.0 - 1e-6
 
 # law codes (``law`` argument of :func:`decide` and :func:`commands`)
-NOMINAL, BASIC, RANDOM, TURN_2D, SAFE_2D, CONE_3D, PERPENDICULAR_3D, CLIMB_3D, COMBINED_3D, TURN_FOLLOW_2D, RANDOM_CYCLE = range(11)
+NOMINAL, BASIC, RANDOM, TURN_2D, SAFE_2D, CONE_3D, PERPENDICULAR_3D, CLIMB_3D, COMBINED_3D, TURN_FOLLOW_2D, RANDOM_CYCLE, WALL_FOLLOW_2D = range(12)
 # phases of the stateful laws (state column 0)
 CRUISE, BRAKE, MANOEUVRE = 0.0, 1.0, 2.0
+# modes of ``wall_follow`` (state column 0)
+GOAL, FOLLOW = 0.0, 1.0
 # ``Params.apply`` codes, in the order of :data:`.laws.APPLY_MODES`
 APPLY_MODIFICATION, APPLY_K_AVOID, APPLY_CRITICAL, APPLY_SLOW = 0.0, 1.0, 2.0, 3.0
 # ``Params.bin_reading`` codes, in the order of :data:`.policy.BIN_READINGS`
@@ -75,6 +77,22 @@ class Params(NamedTuple):
     cone: float  # ``combined``'s augmentation: 1 eq. 13, 0 eqs. 14-15
     v_trigger: float  # speed below which ``random_cycle`` kicks (m/s)
     hold: float  # kick duration of ``random_cycle`` (s)
+    # ``wall_follow`` (:func:`wall_follow_2d`)
+    side: float  # 1: the wall on the left (``direction="right"``), -1: on the right
+    clearance: float  # distance kept from a followed wall (m)
+    r_follow: float  # range of a straight wall at the clearance flown parallel to it (m)
+    v_follow: float  # following speed (m/s)
+    v_orbit: float  # speed of the orbit of a remembered return (m/s)
+    steer_gain: float  # steering gain (rad per relative range error)
+    max_steer: float  # largest steering toward the wall side (rad)
+    leave_sin: float  # sine of the margin by which the goal must lie on the free side to leave
+    orbit_gain: float  # radial gain of the orbit (rad per relative distance error)
+    lookahead: float  # horizon of the range prediction (s)
+    rate_tau: float  # time constant of the range-rate filter (s)
+    min_follow: float  # least time in FOLLOW before leaving (s)
+    speed_floor: float  # least speed close to the wall, a fraction of v_follow
+    edge_cos: float  # cosine of the turn to the cone's edge on the wall side, ``-side half_angle``
+    edge_sin: float  # its sine
 
 
 class Cols(NamedTuple):

@@ -247,13 +247,11 @@ class ReactivePolicy:
             st = self.initial_state(n)
         else:
             st = np.array(state, dtype=np.float64).reshape(n, self.state_size)
-        if episode_start is not None:
+        if episode_start is not None and np.count_nonzero(episode_start):
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.size == 1 and n > 1:
                 starts = np.repeat(starts, n)
-            reset = np.count_nonzero(starts)
-            if reset:
-                st[starts] = self.initial_state(reset)
+            st[starts] = self.initial_state(int(np.count_nonzero(starts)))
         return st
 
     def predict(

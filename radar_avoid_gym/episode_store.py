@@ -139,10 +139,10 @@ def save_episodes(path: Union[str, Path], key: str, rows: list, trajectories: li
     """Write ``(key, rows, trajectories)`` (the figures' job output) to ``path`` (an ``.npz``), atomically."""
     from .atomic import atomic_write_bytes
 
-    arrays: dict[str, np.ndarray] = {}
+    arrays: dict[str, Any] = {}
     trajs = []
     for i, t in enumerate(trajectories):
-        entry = {"dim": int(t.dim), "shapes": [shape_to_data(s) for s in t.shapes],
+        entry: dict[str, Any] = {"dim": int(t.dim), "shapes": [shape_to_data(s) for s in t.shapes],
                  "result": _row_data(t.result) if t.result is not None else None,
                  "arrays": [n for n in _ARRAYS if getattr(t, n) is not None]}
         if t.moving_shapes:
@@ -186,7 +186,7 @@ def load_episodes(path: Union[str, Path]) -> tuple[str, list, list]:
                 names = expect_list(e.get("arrays"), w, "arrays", len(_ARRAYS))
                 if not set(names) <= set(_ARRAYS) or not _REQUIRED <= set(names):
                     raise RecordError(f"{w}: 'arrays' must name {', '.join(sorted(_REQUIRED))} and only {_ARRAYS}")
-                arrs = {}
+                arrs: dict[str, Any] = {}
                 for n in names:
                     if f"t{i}_{n}" not in files:
                         raise RecordError(f"{w}: array {n!r} is missing")
@@ -200,7 +200,7 @@ def load_episodes(path: Union[str, Path]) -> tuple[str, list, list]:
                 dim = expect_int(e.get("dim"), w, "dim", 2, 3)
                 moving = _moving_from(e, arrs, dim, w)
                 trajs.append(Trajectory(shapes=shapes, dim=dim, result=result, moving_shapes=moving,
-                                        **{n: arrs.get(n) for n in _ARRAYS}))
+                                        **{n: arrs.get(n) for n in _ARRAYS}))  # type: ignore[arg-type]
     except (OSError, zipfile.BadZipFile, EOFError) as e:
         raise RecordError(f"{what} is not a readable episode file ({type(e).__name__}: {e})") from None
     except ValueError as e:  # np.load: "Object arrays cannot be loaded when allow_pickle=False", a bad header, ...

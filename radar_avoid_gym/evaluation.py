@@ -290,8 +290,8 @@ class _One:
     num_envs = 1
 
     def __init__(self, env: gym.Env) -> None:
-        self.env = env
-        self.metadata = {}
+        self.env: Any = env
+        self.metadata: dict[str, Any] = {}
 
     def reset(self, seed: Sequence[Optional[int]]):
         obs, info = self.env.reset(seed=seed[0])
@@ -446,7 +446,7 @@ def play(
         obs, r, term, trunc, infos = batch.step(actions)
         live = ~done
         ended = (np.asarray(term) | np.asarray(trunc)) & live
-        for i in np.flatnonzero(live):
+        for i in np.flatnonzero(live).tolist():
             info_i = infos["final_info"] if same_step and ended[i] and "final_info" in infos else infos
             p = np.asarray(_vec_get(info_i, "position", i), dtype=float)
             path[i] += float(np.linalg.norm(p - pos[i]))
@@ -464,8 +464,9 @@ def play(
                 acc = core.acceleration[i].copy() if core is not None and not (same_step and ended[i]) else (v[-1] - v[-2]) / dt
                 rec[i]["acceleration"].append(acc)
                 rec[i]["action"].append(actions[i].astype(float))
-                if movers[i] is not None:
-                    movers[i].record(dt if same_step and ended[i] else 0.0)
+                mover = movers[i]
+                if mover is not None:
+                    mover.record(dt if same_step and ended[i] else 0.0)
         steps[live] += 1
         reward[live] += np.asarray(r, dtype=float)[live]
         timeout |= ended & np.asarray(trunc) & ~np.asarray(term)
@@ -475,7 +476,7 @@ def play(
         row = EpisodeResult(
             policy=_policy_name(policy),
             env_id=env_id or (getattr(getattr(env, "spec", None), "id", "") or ""),
-            seed=None if seeds[i] is None else int(seeds[i]),
+            seed=None if (seed_i := seeds[i]) is None else int(seed_i),
             episode=first_episode + i,
             success=bool(success[i]),
             collision=bool(collision[i]),
@@ -704,7 +705,7 @@ def read_rows(path: Union[str, Path]) -> list[dict[str, Any]]:
         raise ValueError(f"{path}: the last line has no newline: the file is truncated")
     import io
 
-    out = []
+    out: list[dict[str, Any]] = []
     reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
     if header is None:

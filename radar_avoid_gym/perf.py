@@ -46,7 +46,7 @@ import time
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, cast
 
 import gymnasium as gym
 import numpy as np
@@ -130,7 +130,7 @@ class _Pilot:
 
 # ---------------------------------------------------------------------- 1. single env
 def _single_rate(env_id: str, seconds: float) -> float:
-    env = gym.make(env_id)
+    env: Any = gym.make(env_id)
     obs, _ = env.reset(seed=0)
     if env_id.startswith("CartPole"):
         acts = [env.action_space.sample() for _ in range(64)]
@@ -190,7 +190,7 @@ def _cartpole_vec_rate(n: int, seconds: float) -> float:
 class _OurVec:
     def __init__(self, env_id: str, n: int, **kwargs: Any) -> None:
         t0 = time.perf_counter()
-        self.env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+        self.env = cast(Any, gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs))
         self.obs, _ = self.env.reset(seed=0)
         self.reset_s = time.perf_counter() - t0
         self.n = n
@@ -317,7 +317,7 @@ def section_fields(budget: Budget, quick: bool, out: dict) -> None:
         base = cost if base is None else base
         out[f"field:{count}"] = cost / base
         print(f"   {trees:>8}{cost:13.1f}{cost / base:8.2f}{1e3 * vec.reset_s / n:10.1f}ms")
-    last = out.get(f"field:{sizes[-1]}")
+    last = out[f"field:{sizes[-1]}"]
     print(f"   target: cost at 10,000 <= {TARGET_FIELD} x cost at 100: {last:.2f}, {_verdict(last <= TARGET_FIELD)}")
 
 
@@ -485,7 +485,7 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
 # ---------------------------------------------------------------------- 7. moving obstacles
 def _core_step_rate(env_id: str, kwargs: dict, seconds: float) -> float:
     """Steps/s of a single env's core (the compiled step; Python info building and resets not timed)."""
-    env = gym.make(env_id, **kwargs).unwrapped
+    env: Any = gym.make(env_id, **kwargs).unwrapped
     env.reset(seed=0)
     core = env.core
     pilot = _Pilot(env.layout, 1)
@@ -524,7 +524,9 @@ def _vehicle_step_rate(n: int, shared: bool, seconds: float) -> float:
     core = batch.core
     if not shared:  # the same field and route for every vehicle, each alone in its own group
         for i in range(1, n):
-            core.set_field(i, core.worlds[0], core.start[0], core.goal[0])
+            world = core.worlds[0]
+            assert world is not None
+            core.set_field(i, world, core.start[0], core.goal[0])
         core.reset_vehicles(np.arange(n))
     pilot = _Pilot(core.layout, n)
 

@@ -80,7 +80,7 @@ class RadarAvoidSB3VecEnv(VecEnv):
         **env_kwargs: Any,
     ) -> None:
         if isinstance(env, str):
-            env = gym.make_vec(
+            env = gym.make_vec(  # type: ignore[assignment]  # the isinstance check below
                 env, num_envs=num_envs, vectorization_mode="vector_entry_point",
                 autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs,
             )

@@ -21,7 +21,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -76,7 +76,7 @@ def _wall_case(rng: np.random.Generator) -> WallCase:
     a, b = rng.uniform(*R["approach_m"]), rng.uniform(*R["beyond_m"])
     alpha = math.radians(rng.uniform(*R["angle_deg"]))
     length, share = rng.uniform(*R["length_m"]), rng.uniform(*R["right_share"])
-    n_open = int(rng.integers(R["openings"][0], R["openings"][1] + 1))
+    n_open = int(rng.integers(int(R["openings"][0]), int(R["openings"][1]) + 1))
     thick = rng.uniform(*R["thickness_m"])
     u = np.array([math.cos(heading), math.sin(heading)])
     along = math.cos(alpha) * np.array([-u[1], u[0]]) + math.sin(alpha) * u  # along the wall, to the left
@@ -129,10 +129,11 @@ def _fig7_runs(law: str, seeds: Sequence[int], record: bool = False) -> tuple[li
 
     sc = get_scenario("paper-fig7")
     params = dict(sc.law_params) if law in ("turn", "turn_follow") else {}
-    rows, trajs = [], []
+    rows: list[Any] = []
+    trajs: list[Any] = []
     for seed, (y, x0, x1) in zip(seeds, _fig7_walls(seeds)):
-        r, t = evaluate(law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)}, seeds=[seed],
-                        law_params=params, record=True)
+        r, t = cast("tuple[list, list]", evaluate(law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)},
+                                                  seeds=[seed], law_params=params, record=True))
         rows += r
         trajs += t if record else []
     return rows, trajs
@@ -142,7 +143,7 @@ def _family_runs(law: str, draw: int, n: int) -> list:
     from radar_avoid_gym.evaluation import evaluate
     from radar_avoid_gym.scenarios import PAPER_DT, PAPER_FLIGHT_TIME
 
-    rows = []
+    rows: list[Any] = []
     for i, case in enumerate(wall_family(draw, n)):
         kw = {"field": case.world, "start": case.start, "goal": case.goal, "dt": PAPER_DT,
               "max_flight_time": PAPER_FLIGHT_TIME}
@@ -153,7 +154,7 @@ def _family_runs(law: str, draw: int, n: int) -> list:
 def _forest_runs(law: str, scenario: str, seeds: Sequence[int]) -> list:
     from radar_avoid_gym.evaluation import evaluate
 
-    return evaluate(law, ENV_2D, {"scenario": scenario}, seeds=list(seeds), num_envs=len(seeds))
+    return cast(list, evaluate(law, ENV_2D, {"scenario": scenario}, seeds=list(seeds), num_envs=len(seeds)))
 
 
 def _cell(rows: Sequence[Any]) -> str:

@@ -157,12 +157,14 @@ class Backend:
     def close(self) -> None:
         """Release envs, workers (also after a failure)."""
 
+    def curriculum_meta(self) -> Optional[dict]:
+        """``train_meta.json``'s ``curriculum`` (stages, threshold, history); None without one."""
+        return None
+
     @classmethod
     def load(cls, outp: Path, best: bool = False, trust_pickle: bool = False) -> Any:
         """The trained policy of a finished run folder (SB3's ``predict``)."""
-        from .agents import load_run
-
-        return load_run(str(outp), best=best, trust_pickle=trust_pickle)
+        raise NotImplementedError
 
     def predict(self, observation: Any, deterministic: bool = True) -> Any:
         """Actions of the model being trained for raw env observations (N, obs)."""
@@ -202,7 +204,7 @@ def run_meta(spec: RunSpec, plan: dict, backend: Backend, *, steps: int, resumed
         "checkpoint_freq": int(plan["checkpoint_freq"]),
         "eval_freq": int(plan["eval_freq"]),
         "eval_episodes": int(plan["eval_episodes"]),
-        "curriculum": st.get("curriculum_meta"),
+        "curriculum": backend.curriculum_meta(),
         "field_mix": st.get("field_mix"),
         "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
                         for k, v in plan.get("raw_hyperparams", {}).items()},

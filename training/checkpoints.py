@@ -52,7 +52,7 @@ _ZIP = re.compile(r"rl_model_(\d+)_steps\.zip$")
 #: files and folders of a run that ``--force`` removes before starting over
 RUN_ARTIFACTS = ("checkpoints", "eval", "model.zip", "model.json", "best_model.zip", "best_model.json",
                  "vecnormalize.json", "vecnormalize.pkl", "train_meta.json", "curriculum.json", "run.json",
-                 "sessions.json")
+                 "sessions.json", "rllib_checkpoint", "best_checkpoint")
 
 
 class ResumeError(ValueError):
@@ -230,6 +230,28 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
     return rec
 
 
+def validate_shared_record(rec: Any, steps: int, shape: Optional[RunShape] = None,
+                           what: str = "checkpoint record") -> dict:
+    """``rec`` if its part shared by every backend is valid for ``steps`` (:func:`.backend.checkpoint_record`):
+    ``steps``, the evaluation history, ``best_mean_reward``, the curriculum and the field mix, checked as in
+    :func:`validate_record` (the RLlib backend's record; its files are RLlib's own).
+
+    :raises RecordError: naming the record, the field and what is allowed.
+    """
+    expect_dict(rec, what)
+    for k in ("steps", "evaluations", "best_mean_reward", "curriculum", "field_mix"):
+        if k not in rec:
+            raise RecordError(f"{what} has no {k!r} (it is not a complete checkpoint record)")
+    expect_int(rec["steps"], what, "steps", steps, steps)
+    _check_evaluations(rec["evaluations"], steps, what)
+    best = rec["best_mean_reward"]
+    if best is not None:
+        expect_float(best, what, "best_mean_reward")
+    _check_curriculum(rec["curriculum"], steps, what, shape)
+    _check_field_mix(rec["field_mix"], what, shape)
+    return rec
+
+
 def _check_evaluations(ev: Any, steps: int, what: str) -> None:
     w = f"{what}: evaluations"
     expect_dict(ev, w)
@@ -394,14 +416,14 @@ def _norm(x: Any) -> Any:
     return json.loads(json.dumps(x, sort_keys=True, default=str))
 
 
-def owns_folder(out: Path) -> bool:
+def owns_folder(out: Path, steps_of: Optional[Callable[[Path], list[int]]] = None) -> bool:
     """Whether ``out`` holds a run that wrote something to keep: a checkpoint, or a finished model.
 
     A start that failed before its first checkpoint leaves only ``run.json`` / ``sessions.json`` (and
     perhaps evaluations): nothing to resume, so the folder is free for the next start.
     """
     out = Path(out)
-    return bool(candidates(out)) or (out / "train_meta.json").exists() or (out / "model.zip").exists()
+    return bool((steps_of or candidates)(out)) or (out / "train_meta.json").exists() or (out / "model.zip").exists()
 
 
 def _remove_run(out: Path) -> None:
@@ -414,13 +436,16 @@ def _remove_run(out: Path) -> None:
 
 
 def check_identity(out: Path, identity: dict, resume: bool, force: bool,
-                   log: Optional[Callable[[str], Any]] = None) -> None:
+                   log: Optional[Callable[[str], Any]] = None,
+                   steps_of: Optional[Callable[[Path], list[int]]] = None) -> None:
     """Refuse an ``out`` that holds another run, or this run without ``resume`` (unless ``force``).
 
     With ``force`` the previous run's files (:data:`RUN_ARTIFACTS`) are removed first. A folder whose
     run never wrote a checkpoint (:func:`owns_folder`: a start that failed) is not owned by it: a new
     start takes it over (saying so through ``log``) and ``resume`` there is a :class:`ResumeError`
     (nothing to resume).
+
+    ``steps_of``: the backend's checkpoint listing (default :func:`candidates`, SB3's zips).
 
     :raises ValueError: ``resume`` and ``force`` together (they contradict each other).
     :raises ResumeError: ``resume`` with no checkpoint in ``out``.
@@ -431,8 +456,9 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool,
     if resume and force:
         raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
                          "removes it and starts over); give one of them")
-    owned = owns_folder(out)
-    if resume and not candidates(out):
+    listing = steps_of or candidates
+    owned = owns_folder(out, listing)
+    if resume and not listing(out):
         raise ResumeError(f"nothing to resume: {out / 'checkpoints'} holds no checkpoint (start without --resume)")
     leftovers = [n for n in RUN_ARTIFACTS if (out / n).exists()]
     if not owned:
@@ -458,7 +484,7 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool,
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         detail = ", ".join(f"{k}: {old.get(k)!r:.200} there, {new.get(k)!r:.200} now" for k in diff[:4])
         raise RunMismatchError(f"{out} holds a different run ({detail}); use another --out, or --force to replace it")
-    if not resume and candidates(out):
+    if not resume and listing(out):
         raise RunMismatchError(f"{out} already holds this run; --resume to continue it, or --force to start over")
 
 

@@ -133,6 +133,9 @@ def make_vec(
     native: bool = True,
     residual: Any = None,
     field_mix: Any = None,
+    memory_shield: bool = False,
+    vehicles: int = 1,
+    multi_kwargs: Optional[dict] = None,
 ):
     """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` seeded ``seed, seed+1, ...`` (see module doc).
 
@@ -140,8 +143,13 @@ def make_vec(
     only matters for the DummyVecEnv fallback (its wrapper); the native env always takes new
     field options. ``residual``: a :class:`~.residual.ResidualSpec` (the policy's action is added to
     that law's). ``field_mix``: the :class:`~.curriculum.FieldMix` to draw from when ``env_kwargs``
-    names one (default: a new one, :func:`new_field_mix`). VecNormalize is not applied here (see
-    :func:`wrap_normalize`).
+    names one (default: a new one, :func:`new_field_mix`). ``memory_shield``: the
+    :class:`~.shield.MemoryShield` (eqs. 6-8 and remembered returns) instead of eqs. 6-8 alone.
+    ``vehicles`` >= 2: ``n_envs`` fields of that many vehicles each, one
+    :class:`~radar_avoid_gym.multi.sb3.MultiVehicleVecEnv` (``backend`` ``"native"``; every vehicle a
+    slot, so the shields, the frame stack and the statistics act per vehicle), field ``f`` seeded
+    ``seed + f``; ``multi_kwargs``: its ``layout``, ``spacing``, ``max_episode_steps``.
+    VecNormalize is not applied here (see :func:`wrap_normalize`).
 
     :raises ValueError: ``n_envs`` outside ``[1, MAX_NUM_ENVS]`` or ``frame_stack`` outside ``[0, 64]``
         (before any env is built), or env kwargs the env refuses.
@@ -155,13 +163,26 @@ def make_vec(
     for name, v, lo, hi in (("n_envs", n_envs, 1, MAX_NUM_ENVS), ("frame_stack", frame_stack, 0, MAX_FRAME_STACK)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
             raise ValueError(f"make_vec: {name} must be an integer in [{lo}, {hi}], got {v!r:.80}")
+    if isinstance(vehicles, bool) or not isinstance(vehicles, (int, np.integer)) or not 1 <= vehicles <= MAX_NUM_ENVS:
+        raise ValueError(f"make_vec: vehicles must be an integer in [1, {MAX_NUM_ENVS}], got {vehicles!r:.80}")
     env_kwargs = dict(env_kwargs or {})
     info = env_info(env_id, env_kwargs)
     mix_name = env_kwargs.pop("field_mix", None)
-    if mix_name is not None:  # a distribution of fields (``FIELD_MIXES``): gymnasium envs, one wrapper each
+    if vehicles > 1:
+        if mix_name is not None or residual is not None:
+            raise ValueError("make_vec: vehicles >= 2 takes no field mix and no residual law")
+        from radar_avoid_gym.multi.sb3 import MultiVehicleVecEnv
+
+        multi = {k: v for k, v in (multi_kwargs or {}).items() if k != "num_vehicles"}
+        venv = MultiVehicleVecEnv(int(info["dim"]), n_envs, int(vehicles), **{**env_kwargs, **multi})
+        venv.seed(seed)
+        backend = "native"
+    elif mix_name is not None:  # a distribution of fields (``FIELD_MIXES``): gymnasium envs, one wrapper each
         native = False
         mix = field_mix if field_mix is not None else new_field_mix({"field_mix": mix_name})
-    if native:
+    if vehicles > 1:
+        pass
+    elif native:
         from radar_avoid_gym.sb3 import make_sb3_vec_env
 
         venv = make_sb3_vec_env(env_id, n_envs, seed, monitor=False, **env_kwargs)
@@ -185,10 +206,10 @@ def make_vec(
         venv.seed(seed)
         backend = "dummy"
     venv = VecMonitor(venv, info_keywords=("is_success",))
-    if shield:
+    if shield or memory_shield:
         from .shield import make_vec_shield
 
-        venv = make_vec_shield(venv, info["dim"], info["bins"], info["params"])
+        venv = make_vec_shield(venv, info["dim"], info["bins"], info["params"], memory=bool(memory_shield))
     if residual is not None:
         from .residual import make_vec_residual
 

@@ -68,8 +68,10 @@ from .hyperparams_parser import check_rllib_hyperparams, read_yaml
 from .meta import read_meta
 from .modelio import (MAX_ENTRY_BYTES, MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record, box_record,
                       load_state_dict_checked, torch_load_weights)
+from .backend import Backend, execute, write_evaluations
 from .seeds import EVAL_SEED_OFFSET
 from .settings import default_eval_freq, load_extras, parse_env_kwargs
+from .spec import RunSpec
 
 ALGOS = ("ppo",)
 #: keys of an entry of ``rllib_ppo.yml`` that are not ``PPOConfig.training()`` keywords
@@ -85,8 +87,30 @@ def rllib_env_name(env_id: str) -> str:
     return f"radar_avoid_gym/{env_id}"
 
 
+#: the key of an env config that holds the training wrappers (:func:`make_env`), never an env kwarg
+WRAPPERS_KEY = "radar_avoid_wrappers"
+#: the field mixes of this process's runs, by run token (one per run: its envs share the stage, as in SB3)
+_FIELD_MIXES: dict[str, Any] = {}
+
+
+def field_mix_for(token: str, name: str) -> Any:
+    """The :class:`~.fieldmix.FieldMix` ``name`` of the run ``token`` in this process (made on first use)."""
+    from .envs import new_field_mix
+
+    if token not in _FIELD_MIXES:
+        _FIELD_MIXES[token] = new_field_mix({"field_mix": name})
+    return _FIELD_MIXES[token]
+
+
 def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
     """RLlib's env creator: a vector env of ``num_envs`` (native core) when the key is given, else one env.
+
+    The training wrappers (``env_config[WRAPPERS_KEY]``: ``shield``, ``memory_shield``, ``frame_stack``,
+    ``field_mix`` and its run ``token``) are the SB3 path's, as Gymnasium wrappers: on the vector env
+    the shields of :mod:`.shield` through :func:`.vecwrap.observed_action_vector_wrapper` and
+    :func:`.vecwrap.frame_stack_vector_wrapper`; on a single env :class:`~.shield.ShieldWrapper`,
+    :class:`~.envs.FieldMixWrapper` and :func:`.vecwrap.frame_stack_wrapper`. Order as in
+    :func:`.envs.make_vec`: field mix, shield, frame stack.
 
     :param env_config: the env kwargs (an RLlib ``EnvContext`` or a dict), plus ``num_envs``
         when RLlib builds a vector env through the vector entry point.
@@ -96,10 +120,42 @@ def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
     import radar_avoid_gym  # noqa: F401  (registers the ids in this worker)
 
     kwargs = dict(env_config or {})
+    wrappers = dict(kwargs.pop(WRAPPERS_KEY, None) or {})
     n = kwargs.pop("num_envs", None)
+    shield, memory = bool(wrappers.get("shield")), bool(wrappers.get("memory_shield"))
+    stack = int(wrappers.get("frame_stack") or 0)
     if n is None:
-        return gym.make(env_id, **kwargs)
-    return gym.make_vec(env_id, num_envs=int(n), vectorization_mode="vector_entry_point", **kwargs)
+        from .envs import FieldMixWrapper
+        from .shield import ShieldWrapper
+        from .vecwrap import frame_stack_wrapper
+
+        e = gym.make(env_id, **kwargs)
+        if wrappers.get("field_mix"):
+            e = FieldMixWrapper(e, field_mix_for(str(wrappers.get("token")), str(wrappers["field_mix"])))
+        if shield or memory:
+            e = ShieldWrapper(e, memory=memory)
+        return frame_stack_wrapper(e, stack) if stack > 1 else e
+    if wrappers.get("field_mix"):
+        raise ValueError("a field mix trains on single envs (gym_env_vectorize_mode 'sync'), not the vector entry point")
+    v = gym.make_vec(env_id, num_envs=int(n), vectorization_mode="vector_entry_point", **kwargs)
+    if shield or memory:
+        from .envs import env_info
+        from .shield import MemoryShield, layout_for, shield_actions
+        from .vecwrap import observed_action_vector_wrapper
+
+        info = env_info(env_id, kwargs)
+        layout = layout_for(info["dim"], info["bins"], info["params"])
+        mem = MemoryShield(info["dim"], info["bins"], info["params"]) if memory else None
+
+        def transform(obs, actions, starts):
+            return mem(obs, actions, starts) if mem is not None else shield_actions(obs, actions, layout, info["params"])
+
+        v = observed_action_vector_wrapper(v, transform)
+    if stack > 1:
+        from .vecwrap import frame_stack_vector_wrapper
+
+        v = frame_stack_vector_wrapper(v, stack)
+    return v
 
 
 def register_envs() -> list[str]:
@@ -146,12 +202,19 @@ def training_keys() -> set[str]:
 
 
 def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int = 16, seed: int = 0,
-                 hyperparams: Optional[dict] = None, num_env_runners: int = 0, vector: bool = True) -> Any:
+                 hyperparams: Optional[dict] = None, num_env_runners: int = 0, vector: bool = True,
+                 wrappers: Optional[dict] = None, vehicles: int = 1, independent: bool = False,
+                 multi_kwargs: Optional[dict] = None) -> Any:
     """The ``PPOConfig`` of a run (new API stack, torch, one local learner).
 
     :param n_envs: envs per env runner (one native vector env of this size with ``vector``).
     :param num_env_runners: remote env runners (0: sample in the driver's local env runner).
     :param hyperparams: ``PPOConfig.training()`` keywords plus ``fcnet_hiddens``/``fcnet_activation``.
+    :param wrappers: the training wrappers (:func:`make_env`): ``shield``, ``memory_shield``, ``frame_stack``,
+        ``field_mix`` (with a run ``token``).
+    :param vehicles: 2 or more: the multi-vehicle env (:class:`~radar_avoid_gym.multi.rllib.RadarAvoidMultiAgentEnv`,
+        ``multi_kwargs``: its ``layout``, ``spacing``, ``max_episode_steps``), one policy shared by every
+        vehicle (``independent``: one per vehicle); ``n_envs`` fields per env runner.
     :raises ValueError: an unknown hyperparameter, a value out of its range (the ranges of the SB3
         keys of the same meaning, :func:`.hyperparams_parser.check_rllib_hyperparams`), or a count out of range.
     """
@@ -170,13 +233,29 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
     if unknown:
         raise ValueError(f"unknown RLlib PPO hyperparameter(s) {', '.join(unknown)}; allowed: "
                          f"{', '.join(sorted(allowed | set(MODEL_KEYS) | set(META_KEYS)))}")
-    register_envs()
-    cfg = (PPOConfig()
-           .framework("torch")
-           .environment(rllib_env_name(env_id), env_config=dict(env_kwargs or {}))
-           .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs),
-                        gym_env_vectorize_mode="vector_entry_point" if vector else "sync")
-           .learners(num_learners=0)
+    env_config = dict(env_kwargs or {})
+    wrappers = {k: v for k, v in (wrappers or {}).items() if v}
+    if wrappers.get("field_mix"):
+        vector = False  # FieldMixWrapper: single envs, as SB3's DummyVecEnv path
+    if wrappers:
+        env_config[WRAPPERS_KEY] = wrappers
+    cfg = PPOConfig().framework("torch")
+    if int(vehicles) > 1:
+        from radar_avoid_gym.multi.rllib import RLLIB_ENV_NAME, multi_policies, register
+
+        register()
+        dim = 2 if "2D" in env_id else 3
+        env_config.update(dict(multi_kwargs or {}), dim=dim, num_vehicles=int(vehicles))
+        policies, mapping = multi_policies(int(vehicles), independent=bool(independent))
+        cfg = (cfg.environment(RLLIB_ENV_NAME, env_config=env_config)
+               .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs))
+               .multi_agent(policies=policies, policy_mapping_fn=mapping))
+    else:
+        register_envs()
+        cfg = (cfg.environment(rllib_env_name(env_id), env_config=env_config)
+               .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs),
+                            gym_env_vectorize_mode="vector_entry_point" if vector else "sync"))
+    cfg = (cfg.learners(num_learners=0)
            .training(**hp)
            .rl_module(model_config={k: (list(v) if k == "fcnet_hiddens" else v) for k, v in model.items()})
            .debugging(seed=int(seed), log_level="ERROR"))
@@ -206,17 +285,43 @@ class RLlibPolicy:
         self.low = np.asarray(space.low, dtype=np.float32)
         self.high = np.asarray(space.high, dtype=np.float32)
         self.normalize_actions = bool(self.meta.get("normalize_actions", True))
+        self.frame_stack = int(self.meta.get("frame_stack") or 0)
+        self.shield = bool(self.meta.get("shield"))
+        self.memory_shield = bool(self.meta.get("memory_shield"))
+        self._stacker = None
+        self._memory = None
+        if self.frame_stack > 1:
+            from .vecwrap import FrameStacker
+
+            self._stacker = FrameStacker(self.frame_stack)
+        if self.shield or self.memory_shield:  # the shield the run trained with is part of the policy
+            from .shield import MemoryShield, ShieldParams, layout_for
+
+            dim = int(self.meta.get("dim") or space.shape[0])
+            bins = int(self.meta.get("bins") or 1)
+            self.params = ShieldParams(**self.meta["shield_params"]) if self.meta.get("shield_params") else ShieldParams()
+            self.layout = layout_for(dim, bins, self.params)
+            if self.memory_shield:
+                self._memory = MemoryShield(dim, bins, self.params)
 
     def reset(self, seed: Optional[int] = None) -> None:
-        """Stateless (an MLP); nothing to forget."""
+        """Forget the frame stack and the memory shield's memory (an MLP has no other state)."""
+        if self._stacker is not None:
+            self._stacker.reset()
+        if self._memory is not None:
+            self._memory.reset()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         import torch
         from ray.rllib.core.columns import Columns
 
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        x = torch.from_numpy(np.ascontiguousarray(np.atleast_2d(obs)))
+        raw = np.asarray(observation, dtype=np.float32)
+        single = raw.ndim == 1
+        obs = np.atleast_2d(raw)
+        starts = None if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(len(obs))
+        if self._stacker is not None:
+            obs = self._stacker(obs, starts)
+        x = torch.from_numpy(np.ascontiguousarray(obs))
         with torch.no_grad():
             out = self.module.forward_inference({Columns.OBS: x})
             dist = self.module.get_inference_action_dist_cls().from_logits(out[Columns.ACTION_DIST_INPUTS])
@@ -226,6 +331,12 @@ class RLlibPolicy:
         if self.normalize_actions:
             act = self.low + (act + 1.0) * (self.high - self.low) / 2.0
         act = np.clip(act, self.low, self.high).astype(np.float32)
+        if self._memory is not None:
+            act = self._memory(np.atleast_2d(raw), act, starts)
+        elif self.shield:
+            from .shield import shield_actions
+
+            act = shield_actions(np.atleast_2d(raw), act, self.layout, self.params)
         return (act[0] if single else act), None
 
 
@@ -425,14 +536,19 @@ def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool =
     ck = d / (BEST_CHECKPOINT if best else FINAL_CHECKPOINT)
     if best and not ck.exists():
         ck = d / FINAL_CHECKPOINT
+    if (meta.get("shield") or meta.get("memory_shield")) and meta.get("shield_params") is None:
+        from .envs import env_info, gym_kwargs
+
+        info = env_info(meta["env_id"], gym_kwargs(meta.get("env_kwargs")))  # the env's constants for the shield
+        meta = dict(meta, bins=info["bins"], shield_params=info["params"].as_dict())
     return load_checkpoint(ck, meta, trust_pickle=trust_pickle)
 
 
 # ----------------------------------------------------------------------------------- train
 def check_rllib_identity(outp: Path, identity: dict, resume: bool) -> None:
-    """Write the run's identity (``run.json``) at a new start; with ``resume``, refuse a folder whose
-    ``run.json`` holds another run (other algo, env, env kwargs, seed, n_envs, env vectorisation,
-    hyperparameters). A folder of an older version (no ``run.json``) is resumed as it is.
+    """(Earlier versions' identity check; :func:`.backend.execute` now applies the one rule of
+    :func:`.checkpoints.check_identity` to every backend.) Write ``identity`` at a new start; with
+    ``resume``, refuse a folder whose ``run.json`` holds another run.
 
     :raises RunMismatchError: ``resume`` into another run's folder (naming what differs), or an unusable ``run.json``.
     """
@@ -453,26 +569,54 @@ def check_rllib_identity(outp: Path, identity: dict, resume: bool) -> None:
         raise RunMismatchError(f"{outp} holds a different run ({detail}); use another --out, or --force to replace it")
 
 
-def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
-    """(folder, env steps) of the newest ``checkpoints/step_<N>``, or None."""
-    best = None
-    for p in (out / "checkpoints").glob("step_*"):
+#: the checkpoint record inside ``checkpoints/step_<N>/`` (the shared part of :func:`.backend.checkpoint_record`),
+#: written last: a folder without it is incomplete
+RECORD_NAME = "radar_avoid_record.json"
+RECORD_FORMAT = "radar-avoid-gym/rllib-checkpoint/1"
+
+
+def checkpoint_steps(out: Path) -> list[int]:
+    """Step counts of the complete ``checkpoints/step_<N>`` folders (with :data:`MODULE_RECORD`), newest first."""
+    steps = []
+    for p in (Path(out) / "checkpoints").glob("step_*"):
         m = re.fullmatch(r"step_(\d+)", p.name)
-        if m and p.is_dir() and (best is None or int(m.group(1)) > best[1]):
-            best = (p, int(m.group(1)))
-    return best
+        if m and p.is_dir() and (p / MODULE_RECORD).exists():
+            steps.append(int(m.group(1)))
+    return sorted(steps, reverse=True)
+
+
+def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
+    """(folder, env steps) of the newest complete ``checkpoints/step_<N>``, or None."""
+    steps = checkpoint_steps(Path(out))
+    return (Path(out) / "checkpoints" / f"step_{steps[0]}", steps[0]) if steps else None
 
 
 _SAVE_S = [0.0]  # seconds spent saving checkpoints in this process (for train_meta.json)
 
 
-def _save(algo: Any, path: Path) -> Path:
+def _module_ids(algo: Any) -> list[str]:
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    try:
+        ids = sorted(algo.get_module_ids()) if hasattr(algo, "get_module_ids") else []
+    except Exception:  # noqa: BLE001
+        ids = []
+    return ids or [DEFAULT_MODULE_ID]
+
+
+def _save(algo: Any, path: Path, module_id: Optional[str] = None) -> Path:
+    """An Algorithm checkpoint in ``path`` with the safe copy of its policy module (``module_id``; the
+    default one) and, for several policies, of each in ``radar_avoid_modules/<id>/``."""
     t0 = time.perf_counter()
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     algo.save_to_path(str(path.resolve()))
-    save_module_safely(algo.get_module(), path)  # what load_checkpoint reads (RLlib's own files are pickles)
+    ids = _module_ids(algo)
+    if len(ids) > 1:
+        for mid in ids:
+            save_module_safely(algo.get_module(mid), path / "radar_avoid_modules" / mid)
+    save_module_safely(algo.get_module(module_id) if module_id else algo.get_module(), path)  # what load_checkpoint reads
     _SAVE_S[0] += time.perf_counter() - t0
     return path
 
@@ -488,22 +632,379 @@ def evaluate_policy(policy: Any, env_id: str, env_kwargs: dict, seed: int, episo
     """The harness on ``episodes`` seeds ``EVAL_SEED_OFFSET + seed + i``: success, collision, returns, lengths."""
     from radar_avoid_gym.evaluation import evaluate, rows_to_dicts
 
+    from .envs import gym_kwargs
+
     seeds = [EVAL_SEED_OFFSET + seed + i for i in range(episodes)]
-    rows = rows_to_dicts(evaluate(policy, env_id, env_kwargs, seeds=seeds, num_envs=min(episodes, 16)))
+    rows = rows_to_dicts(evaluate(policy, env_id, gym_kwargs(env_kwargs), seeds=seeds, num_envs=min(episodes, 16)))
     return {"success_rate": float(np.mean([bool(r["success"]) for r in rows])),
             "collision_rate": float(np.mean([bool(r["collision"]) for r in rows])),
             "returns": [float(r["sum_reward"]) for r in rows], "lengths": [int(r["steps"]) for r in rows],
             "successes": [bool(r["success"]) for r in rows]}
 
 
+def evaluate_multi(policies: dict, env_kwargs: dict, multi: dict, dim: int, seed: int, episodes: int) -> dict:
+    """``episodes`` multi-vehicle episodes on seeds ``EVAL_SEED_OFFSET + seed + i``, every vehicle flown by its
+    policy (``policies``: agent -> predict-style policy); one entry per vehicle and episode."""
+    from radar_avoid_gym.multi.parallel import RadarAvoidParallelEnv
+
+    env = RadarAvoidParallelEnv(dim=dim, **{**env_kwargs, **multi})
+    returns, lengths, successes, collisions = [], [], [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED_OFFSET + seed + i)
+        for p in policies.values():
+            p.reset()
+        ret = dict.fromkeys(env.possible_agents, 0.0)
+        steps = dict.fromkeys(env.possible_agents, 0)
+        first = dict.fromkeys(env.possible_agents, True)
+        end: dict = {}
+        while env.agents:
+            acts = {}
+            for a in env.agents:
+                act, _ = policies[a].predict(obs[a][None], episode_start=np.array([first[a]]), deterministic=True)
+                acts[a] = np.asarray(act).reshape(-1)
+                first[a] = False
+            obs, rew, te, tr, infos = env.step(acts)
+            for a, r in rew.items():
+                ret[a] += float(r)
+                steps[a] += 1
+                if te.get(a) or tr.get(a):
+                    end[a] = infos.get(a, {})
+        for a in env.possible_agents:
+            info = end.get(a, {})
+            returns.append(ret[a])
+            lengths.append(steps[a])
+            successes.append(bool(info.get("is_success", False)))
+            collisions.append(bool(info.get("collision", False)))
+    env.close()
+    return {"success_rate": float(np.mean(successes)), "collision_rate": float(np.mean(collisions)),
+            "returns": returns, "lengths": lengths, "successes": successes}
+
+
 def _write_evals(outp: Path, evals: list[dict]) -> None:
-    """``eval/history.json`` (all records) and ``eval/evaluations.npz`` (SB3 EvalCallback's arrays)."""
+    """``eval/history.json`` (every evaluation's record: rates, returns, lengths)."""
+    from radar_avoid_gym.atomic import atomic_write_json
+
     d = outp / "eval"
     d.mkdir(parents=True, exist_ok=True)
-    (d / "history.json").write_text(json.dumps(evals))
-    np.savez(d / "evaluations.npz", timesteps=np.array([e["timesteps"] for e in evals]),
-             results=np.array([e["returns"] for e in evals]), ep_lengths=np.array([e["lengths"] for e in evals]),
-             successes=np.array([e["successes"] for e in evals]))
+    atomic_write_json(d / "history.json", evals)
+
+
+class RLlibBackend(Backend):
+    """RLlib's PPO (new API stack) as a :class:`~.backend.Backend`.
+
+    :param num_env_runners: remote env runners (Ray actors, one CPU each); 0 samples in this process.
+    :param vector: the native vector env per env runner (else RLlib's sync vector over single envs;
+        a field mix always trains on single envs).
+    :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
+    :param on_eval: called with each evaluation's record (``timesteps``, ``success_rate``, ...).
+    :param trust_pickle: with ``resume``, restore a folder that is not marked as this user's
+        (:mod:`radar_avoid_gym.provenance`): RLlib's ``restore_from_path`` unpickles its state.
+    """
+
+    name = "rllib"
+
+    def __init__(self, *, num_env_runners: int = 0, vector: bool = True, ray_address: Optional[str] = "local",
+                 on_eval: Optional[Callable[[dict], None]] = None, verbose: int = 1, trust_pickle: bool = False) -> None:
+        if isinstance(num_env_runners, bool) or not isinstance(num_env_runners, int) or not 0 <= num_env_runners <= 1024:
+            raise ValueError(f"num_env_runners must be an integer in [0, 1024], got {num_env_runners!r:.80}")
+        self.num_env_runners, self.vector, self.ray_address = num_env_runners, bool(vector), ray_address
+        self.on_eval, self.verbose, self.trust_pickle = on_eval, verbose, bool(trust_pickle)
+        self.algorithm = None
+        self.started = False
+        self._steps = 0
+        self.evals: list[dict] = []
+        self._best = -np.inf
+        self.timing = {"ray_init_s": 0.0, "build_s": 0.0, "train_iterations_s": 0.0, "eval_s": 0.0}
+        self.sampled = 0
+
+    # ------------------------------------------------------------------ resolve
+    def plan(self, spec: RunSpec) -> dict:
+        from radar_avoid_gym.training.spec import default_checkpoint_freq, split_multi_kwargs
+
+        from .envs import env_info
+
+        hp = load_hyperparams(spec.env_id, spec.hyperparams_file)
+        hp.update(spec.hyperparams or {})
+        check_rllib_hyperparams(dict(hp))
+        extras = load_extras(spec.env_id)
+        env_kwargs = spec.gym_env_kwargs()
+        if env_kwargs is None:
+            env_kwargs = dict(extras.get("env_kwargs") or {})
+        if spec.vehicles > 1 and "field_mix" in env_kwargs:
+            raise ValueError("vehicles >= 2 (the multi-vehicle env) trains without a field mix")
+        multi: Optional[dict] = None
+        if spec.vehicles > 1:
+            env_kwargs, multi = split_multi_kwargs(env_kwargs)
+        from .envs import gym_kwargs
+
+        info = env_info(spec.env_id, gym_kwargs(env_kwargs))  # the env checks its kwargs
+        if env_kwargs.get("field_mix") is not None:
+            from .envs import new_field_mix
+
+            new_field_mix(env_kwargs)
+        n_envs = int(spec.n_envs or hp.get("n_envs", 1))
+        total = int(spec.timesteps if spec.timesteps is not None else float(hp.get("n_timesteps", 1e5)))
+        eval_freq = int(spec.eval_freq or default_eval_freq(total, extras.get("eval_freq")))
+        eval_episodes = int(spec.eval_episodes or extras.get("eval_episodes", 10))
+        checkpoint_freq = int(spec.checkpoint_freq or default_checkpoint_freq(total, extras.get("checkpoint_freq")))
+        warnings = []
+        if spec.eval_freq is not None and spec.eval_freq > total:
+            warnings.append(f"--eval-freq {spec.eval_freq:,} exceeds --timesteps {total:,}: this run evaluates only "
+                            "at its end")
+        vector = self.vector and env_kwargs.get("field_mix") is None
+        identity = {"backend": "rllib", "algo": spec.algo, "env_id": spec.env_id, "env_kwargs": env_kwargs,
+                    "seed": spec.seed, "n_envs": n_envs, "vector": bool(vector), "hyperparams": hp}
+        for k, v in (("shield", spec.shield), ("memory_shield", spec.memory_shield),
+                     ("frame_stack", spec.frame_stack if spec.frame_stack > 1 else 0)):
+            if v:  # only then, so that earlier runs keep their identity
+                identity[k] = v
+        if multi is not None:
+            identity["multi"] = dict(multi, num_vehicles=spec.vehicles, independent=spec.independent)
+        return {"spec": spec, "hyperparams": hp, "raw_hyperparams": hp, "env_kwargs": env_kwargs, "n_envs": n_envs,
+                "timesteps": total, "eval_freq": eval_freq, "eval_episodes": eval_episodes,
+                "checkpoint_freq": checkpoint_freq, "identity": identity, "warnings": warnings, "env_info": info,
+                "vector": vector, "multi": identity.get("multi"), "meta_backend": "rllib",
+                "shield": spec.shield, "frame_stack": spec.frame_stack if spec.frame_stack > 1 else 0,
+                "normalize": False, "eval_envs": eval_episodes}
+
+    def checkpoint_steps(self, outp: Path) -> list[int]:
+        return checkpoint_steps(outp)
+
+    def open(self, outp: Path, resume: bool) -> None:
+        from radar_avoid_gym.provenance import mark_own, require_own
+
+        if not resume:
+            mark_own(outp)  # a resume unpickles RLlib's state only in a folder this user's radar-avoid made
+        else:
+            require_own(outp, "--resume", self.trust_pickle)  # (before any build) restore_from_path unpickles
+
+    # ------------------------------------------------------------------ build, resume
+    def build(self, plan: dict, outp: Path) -> None:
+        from .raysupport import init_ray, require_ray
+
+        self.ray = require_ray("--backend rllib", rllib=True)
+        try:
+            import torch
+
+            torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+        except Exception:  # noqa: BLE001
+            pass
+        spec: RunSpec = plan["spec"]
+        self.plan_, self.spec, self.outp = plan, spec, outp
+        self.token = f"{Path(outp).resolve()}#{spec.seed}"
+        _FIELD_MIXES.pop(self.token, None)  # a fresh mix for this run (a resume restores its state below)
+        mix_name = plan["env_kwargs"].get("field_mix")
+        self.mix = field_mix_for(self.token, str(mix_name)) if mix_name is not None else None
+        wrappers = {"shield": spec.shield, "memory_shield": spec.memory_shield,
+                    "frame_stack": plan["frame_stack"], "field_mix": mix_name, "token": self.token}
+        if not any(wrappers[k] for k in ("shield", "memory_shield", "frame_stack", "field_mix")):
+            wrappers = {}
+        env_kwargs = {k: v for k, v in plan["env_kwargs"].items() if k != "field_mix"}
+        multi = {k: v for k, v in (plan["multi"] or {}).items() if k not in ("num_vehicles", "independent")}
+        self.cfg = build_config(spec.env_id, env_kwargs=env_kwargs, n_envs=plan["n_envs"], seed=spec.seed,
+                                hyperparams=plan["hyperparams"], num_env_runners=self.num_env_runners,
+                                vector=plan["vector"], wrappers=wrappers, vehicles=spec.vehicles,
+                                independent=spec.independent, multi_kwargs=multi)
+        t0 = time.perf_counter()
+        self.started = init_ray(self.ray_address, what="--backend rllib")
+        self.timing["ray_init_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        self.algorithm = self.cfg.build_algo()
+        self.timing["build_s"] = time.perf_counter() - t0
+        _SAVE_S[0] = 0.0
+
+    def resume(self, outp: Path, log: Callable[[str], Any]) -> tuple[int, dict]:
+        from radar_avoid_gym.jsonio import read_json
+
+        from .checkpoints import ResumeError, RunShape, validate_shared_record
+
+        mix_name = self.plan_["env_kwargs"].get("field_mix")
+        shape = RunShape(None, (str(mix_name), len(self.mix.stages)) if self.mix is not None else None)
+        skipped = []
+        for n in checkpoint_steps(outp):
+            folder = outp / "checkpoints" / f"step_{n}"
+            record: dict = {}
+            try:
+                if (folder / RECORD_NAME).exists():
+                    record = read_json(folder / RECORD_NAME, RECORD_NAME, expect=dict)
+                    validate_shared_record(record, n, shape, f"{folder.name}/{RECORD_NAME}")
+                elif (outp / "eval" / "history.json").exists():  # written by an earlier version: its history file
+                    hist = [e for e in read_json(outp / "eval" / "history.json", "history.json", expect=list)
+                            if e["timesteps"] <= n]
+                    record = {"evaluations": {"timesteps": [e["timesteps"] for e in hist],
+                                              "results": [e["returns"] for e in hist],
+                                              "ep_lengths": [e["lengths"] for e in hist],
+                                              "successes": [e["successes"] for e in hist]},
+                              "best_mean_reward": None, "curriculum": None, "field_mix": None}
+                self.algorithm.restore_from_path(str(folder.resolve()))
+            except Exception as e:  # noqa: BLE001 - a broken checkpoint of any kind: try the previous one
+                skipped.append(f"{n} steps: {type(e).__name__}: {e}")
+                log(f"skipping checkpoint at {skipped[-1]}")
+                continue
+            if self.mix is not None and record.get("field_mix"):
+                self.mix.restore(record["field_mix"])
+            self._steps = n
+            return n, record
+        raise ResumeError(f"no checkpoint in {outp / 'checkpoints'} loads completely: " + "; ".join(skipped))
+
+    def start(self, done: int, record: dict) -> None:
+        from .backend import best_reward, history_upto
+
+        h = history_upto(record.get("evaluations") or {}, upto=done)
+        self.history_ = h
+        self._best = best_reward(record)
+        if done and h["timesteps"]:
+            write_evaluations(self.outp, h)
+
+    # ------------------------------------------------------------------ learn
+    @property
+    def steps(self) -> int:
+        return int(self._steps)
+
+    def history(self) -> dict:
+        return getattr(self, "history_", None) or {"timesteps": [], "results": [], "ep_lengths": [], "successes": []}
+
+    def best(self) -> float:
+        return float(self._best)
+
+    def state(self) -> dict:
+        from .envs import field_mix_state
+
+        return {"curriculum": None, "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix"))}
+
+    def _policies(self) -> dict:
+        """agent -> the predict-style policy of the module that flies it (several vehicles)."""
+        from radar_avoid_gym.multi.rllib import SHARED_POLICY
+
+        meta = self._policy_meta()
+        agents = [f"uav_{k}" for k in range(self.spec.vehicles)]
+        if self.spec.independent:
+            return {a: RLlibPolicy(self.algorithm.get_module(a), meta) for a in agents}
+        p = RLlibPolicy(self.algorithm.get_module(SHARED_POLICY), meta)
+        return {a: p for a in agents}
+
+    def _policy_meta(self) -> dict:
+        info = self.plan_["env_info"]
+        return {"env_id": self.spec.env_id, "frame_stack": self.plan_["frame_stack"], "shield": self.spec.shield,
+                "memory_shield": self.spec.memory_shield, "dim": info["dim"], "bins": info["bins"],
+                "shield_params": info["params"].as_dict()}
+
+    def _module_id(self) -> Optional[str]:
+        if self.spec.vehicles < 2:
+            return None
+        from radar_avoid_gym.multi.rllib import SHARED_POLICY
+
+        return "uav_0" if self.spec.independent else SHARED_POLICY
+
+    def _evaluate(self) -> dict:
+        plan, spec = self.plan_, self.spec
+        if spec.vehicles > 1:
+            multi = {k: v for k, v in plan["multi"].items() if k != "independent"}
+            return evaluate_multi(self._policies(), plan["env_kwargs"], multi, plan["env_info"]["dim"], spec.seed,
+                                  plan["eval_episodes"])
+        policy = RLlibPolicy(self.algorithm.get_module(), self._policy_meta())
+        return evaluate_policy(policy, spec.env_id, plan["env_kwargs"], spec.seed, plan["eval_episodes"])
+
+    def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
+              heartbeat: Callable[[], None]) -> None:
+        plan, outp = self.plan_, self.outp
+        eval_freq, freq = plan["eval_freq"], plan["checkpoint_freq"]
+        next_eval = (done // eval_freq + 1) * eval_freq
+        next_ckpt = (done // freq + 1) * freq
+        evals = [e for e in (json.loads((outp / "eval" / "history.json").read_text())
+                             if done and (outp / "eval" / "history.json").exists() else []) if e["timesteps"] <= done]
+        while self._steps < total and stop["signal"] is None:
+            t0 = time.perf_counter()
+            result = self.algorithm.train()
+            self.timing["train_iterations_s"] += time.perf_counter() - t0
+            n = _sampled(result)  # this iteration's env steps (a restored algorithm's counters may restart)
+            if n <= 0:
+                raise RuntimeError("an RLlib training iteration sampled no env steps")
+            self.sampled += n
+            self._steps += n
+            if self.verbose:
+                print(f"  iteration {result.get('training_iteration')}: {self._steps} / {total} env steps", flush=True)
+            if self._steps >= next_eval or self._steps >= total:
+                t_ev = time.perf_counter()
+                ev = self._evaluate()
+                self.timing["eval_s"] += time.perf_counter() - t_ev
+                h = self.history_
+                h["timesteps"].append(self._steps)
+                h["results"].append(ev["returns"])
+                h["ep_lengths"].append(ev["lengths"])
+                h["successes"].append(ev["successes"])
+                write_evaluations(outp, h)
+                evals.append({"timesteps": self._steps, **ev})
+                _write_evals(outp, evals)
+                mean = float(np.mean(ev["returns"]))
+                if self.verbose:
+                    print(f"  eval at {self._steps}: success {ev['success_rate']:.2f}, collision "
+                          f"{ev['collision_rate']:.2f}", flush=True)
+                if mean > self._best:
+                    self._best = mean
+                    _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id())
+                if self.on_eval is not None:
+                    self.on_eval({"timesteps": self._steps, "success_rate": ev["success_rate"],
+                                  "collision_rate": ev["collision_rate"], "mean_reward": mean})
+                next_eval = (self._steps // eval_freq + 1) * eval_freq
+            if self._steps >= next_ckpt and self._steps < total:  # (the final checkpoint: execute's)
+                checkpoint()
+                next_ckpt = (self._steps // freq + 1) * freq
+            heartbeat()
+
+    # ------------------------------------------------------------------ write, read
+    def save_checkpoint(self, outp: Path, steps: int, record: dict) -> None:
+        from radar_avoid_gym.atomic import atomic_write_json
+
+        folder = _save(self.algorithm, outp / "checkpoints" / f"step_{steps}", self._module_id())
+        files = {n: {"name": n, "sha256": _sha256_file(folder / n), "size": (folder / n).stat().st_size}
+                 for n in (MODULE_STATE, MODULE_RECORD)}
+        atomic_write_json(folder / RECORD_NAME, {"format": RECORD_FORMAT, "steps": int(steps), "files": files,
+                                                 **record}, indent=1)
+
+    def save(self, outp: Path) -> None:
+        _save(self.algorithm, outp / FINAL_CHECKPOINT, self._module_id())
+        if not (outp / BEST_CHECKPOINT).exists():
+            _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id())
+
+    def meta(self) -> dict:
+        s = self.timing["train_iterations_s"]
+        return {"num_env_runners": int(self.num_env_runners),
+                "env_vectorization": "vector_entry_point" if self.plan_["vector"] else "sync",
+                "ray_version": self.ray.__version__, "checkpoint": FINAL_CHECKPOINT, "normalize_actions": True,
+                "independent": self.spec.independent, **self.timing, "checkpoint_s": _SAVE_S[0],
+                "train_steps_per_s": self.sampled / s if s > 0 else None}
+
+    def close(self) -> None:
+        try:
+            if self.algorithm is not None:
+                self.algorithm.stop()
+        finally:
+            self.algorithm = None
+            _FIELD_MIXES.pop(getattr(self, "token", None), None)
+            if self.started and self.ray.is_initialized():
+                self.ray.shutdown()
+
+    @classmethod
+    def load(cls, outp: Path, best: bool = False, trust_pickle: bool = False) -> Any:
+        return load_rllib_run(outp, best, trust_pickle=trust_pickle)
+
+    def predict(self, observation: Any, deterministic: bool = True) -> Any:
+        if self.spec.vehicles > 1:
+            p = next(iter(self._policies().values()))
+        else:
+            p = RLlibPolicy(self.algorithm.get_module(), self._policy_meta())
+        return p.predict(observation, deterministic=deterministic)[0]
+
+
+def _sha256_file(p: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(p, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def train_rllib(
@@ -529,8 +1030,18 @@ def train_rllib(
     verbose: int = 1,
     command: Optional[str] = None,
     trust_pickle: bool = False,
+    shield: bool = False,
+    memory_shield: bool = False,
+    frame_stack: int = 0,
+    vehicles: int = 1,
+    independent: bool = False,
+    handle_signals: bool = True,
+    log: Any = print,
 ) -> dict:
     """Train RLlib's PPO and save; returns the metadata written to ``out/train_meta.json``.
+
+    A thin wrapper: the arguments become a :class:`~.spec.RunSpec` (``backend="rllib"``), trained by
+    :class:`RLlibBackend` through :func:`.backend.execute`, the one path of every backend.
 
     :param algo: ``"ppo"`` (:data:`ALGOS`).
     :param timesteps: total env steps (default: the YAML's ``n_timesteps``); training stops at the
@@ -539,162 +1050,29 @@ def train_rllib(
         ``EVAL_SEED_OFFSET + seed + i`` as in :func:`.train.train`.
     :param num_env_runners: remote env runners (Ray actors, one CPU each); 0 samples in this process.
     :param vector: the native vector env per env runner (else RLlib's sync vector over single envs).
-    :param resume: continue from the last ``checkpoints/step_<N>`` up to ``timesteps``.
+    :param resume: continue from the newest complete ``checkpoints/step_<N>`` up to ``timesteps``.
     :param force: start over in an ``out`` that holds a run (its files are removed); without it
         (or ``resume``) such a folder is refused.
+    :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, as SB3's).
+    :param shield, memory_shield, frame_stack: the training wrappers of the SB3 path (:func:`make_env`).
+    :param vehicles: 2 or more: the multi-vehicle env, one policy shared by every vehicle
+        (``independent``: one per vehicle).
     :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
     :param on_eval: called with each evaluation's record (``timesteps``, ``success_rate``, ...).
     :param trust_pickle: with ``resume``, restore a folder that is not marked as this user's
         (:mod:`radar_avoid_gym.provenance`): RLlib's ``restore_from_path`` unpickles its state.
     :raises UntrustedFolderError: ``resume`` in a folder not marked as this user's, without ``trust_pickle``.
     """
-    from radar_avoid_gym.provenance import mark_own, require_own
-
-    from .raysupport import init_ray, require_ray
-
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r} for the rllib backend; allowed: {', '.join(ALGOS)}")
-    ray = require_ray("--backend rllib", rllib=True)
-    t_start = time.perf_counter()
-    try:
-        import torch
-
-        torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
-    except Exception:  # noqa: BLE001
-        pass
-    outp = Path(out)
-    outp.mkdir(parents=True, exist_ok=True)
-    artifacts = [outp / n for n in (FINAL_CHECKPOINT, BEST_CHECKPOINT, "checkpoints", "eval", "train_meta.json")]
-    if any(p.exists() for p in artifacts) and not resume:
-        if not force:
-            raise ValueError(f"{outp} already holds a run: --resume to continue it, or --force to start over")
-        for p in artifacts:
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
-    if not resume:
-        mark_own(outp)  # a resume unpickles RLlib's state only in a folder this user's radar-avoid made
-    elif last_checkpoint(outp) is not None:
-        require_own(outp, "--resume", trust_pickle)  # (before any build) restore_from_path unpickles
-    hp = load_hyperparams(env_id, hyperparams_file)
-    hp.update(hyperparams or {})
-    extras = load_extras(env_id)
-    if env_kwargs is None:
-        env_kwargs = dict(extras.get("env_kwargs") or {})
-    n_envs = int(n_envs or hp.get("n_envs", 1))
-    total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
-    if total < 1:
-        raise ValueError(f"timesteps must be >= 1, got {total}")
-    eval_freq = int(eval_freq or default_eval_freq(total, extras.get("eval_freq")))
-    eval_episodes = int(eval_episodes or extras.get("eval_episodes", 10))
-    checkpoint_freq = int(checkpoint_freq or extras.get("checkpoint_freq", 50000))
-    for name, v in (("eval_freq", eval_freq), ("eval_episodes", eval_episodes), ("checkpoint_freq", checkpoint_freq)):
-        if v < 1:
-            raise ValueError(f"{name} must be >= 1, got {v}")
-    identity = {"backend": "rllib", "algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed,
-                "n_envs": n_envs, "vector": bool(vector), "hyperparams": hp}
-    check_rllib_identity(outp, identity, resume)
-    cfg = build_config(env_id, env_kwargs=env_kwargs, n_envs=n_envs, seed=seed, hyperparams=hp,
-                       num_env_runners=num_env_runners, vector=vector)
-    t_init = time.perf_counter()
-    started = init_ray(ray_address, what="--backend rllib")
-    init_s = time.perf_counter() - t_init
-    meta_path = outp / "train_meta.json"
-    try:
-        t_build = time.perf_counter()
-        algorithm = cfg.build_algo()
-        build_s = time.perf_counter() - t_build
-        ckpt = last_checkpoint(outp) if resume else None
-        done = 0
-        if ckpt is not None:
-            algorithm.restore_from_path(str(ckpt[0].resolve()))
-            done = ckpt[1]
-        evals: list[dict] = []
-        if ckpt is not None and (outp / "eval" / "history.json").exists():
-            evals = [e for e in json.loads((outp / "eval" / "history.json").read_text()) if e["timesteps"] <= done]
-        best = max((e["success_rate"] for e in evals), default=-1.0)
-        next_eval = (done // eval_freq + 1) * eval_freq
-        next_ckpt = (done // checkpoint_freq + 1) * checkpoint_freq
-        sample_s, sampled, eval_s = 0.0, 0, 0.0
-        _SAVE_S[0] = 0.0
-        while done < total:
-            t0 = time.perf_counter()
-            result = algorithm.train()
-            sample_s += time.perf_counter() - t0
-            n = _sampled(result)  # this iteration's env steps (a restored algorithm's counters may restart)
-            if n <= 0:
-                raise RuntimeError("an RLlib training iteration sampled no env steps")
-            sampled += n
-            done += n
-            if verbose:
-                print(f"  iteration {result.get('training_iteration')}: {done} / {total} env steps", flush=True)
-            if done >= next_eval or done >= total:
-                t_ev = time.perf_counter()
-                policy = RLlibPolicy(algorithm.get_module(), {"env_id": env_id})
-                ev = evaluate_policy(policy, env_id, env_kwargs, seed, eval_episodes)
-                eval_s += time.perf_counter() - t_ev
-                rec = {"timesteps": done, **ev}
-                evals.append(rec)
-                _write_evals(outp, evals)
-                if verbose:
-                    print(f"  eval at {done}: success {ev['success_rate']:.2f}, collision {ev['collision_rate']:.2f}",
-                          flush=True)
-                if ev["success_rate"] > best:
-                    best = ev["success_rate"]
-                    _save(algorithm, outp / BEST_CHECKPOINT)
-                if on_eval is not None:
-                    on_eval({"timesteps": done, "success_rate": ev["success_rate"],
-                             "collision_rate": ev["collision_rate"], "mean_reward": float(np.mean(ev["returns"]))})
-                next_eval = (done // eval_freq + 1) * eval_freq
-            if done >= next_ckpt or done >= total:
-                _save(algorithm, outp / "checkpoints" / f"step_{done}")
-                next_ckpt = (done // checkpoint_freq + 1) * checkpoint_freq
-        _save(algorithm, outp / FINAL_CHECKPOINT)
-        if not (outp / BEST_CHECKPOINT).exists():
-            _save(algorithm, outp / BEST_CHECKPOINT)
-        algorithm.stop()
-    finally:
-        if started and ray.is_initialized():
-            ray.shutdown()
-    wall = time.perf_counter() - t_start
-    prev_wall = 0.0
-    if ckpt is not None and meta_path.exists():
-        prev_wall = float(json.loads(meta_path.read_text()).get("train_wall_s_total", 0.0))
-    meta = {
-        "algo": algo,
-        "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
-        "eval_seeds": f"{EVAL_SEED_OFFSET + seed}..{EVAL_SEED_OFFSET + seed + eval_episodes - 1}",
-        "timesteps": int(done),
-        "resumed_from": ckpt[1] if ckpt is not None else None,
-        "n_envs": n_envs,
-        "num_env_runners": int(num_env_runners),
-        "backend": "rllib",
-        "env_vectorization": "vector_entry_point" if vector else "sync",
-        "ray_version": ray.__version__,
-        "checkpoint": FINAL_CHECKPOINT,
-        "shield": False,
-        "frame_stack": 0,
-        "normalize": False,
-        "normalize_actions": True,
-        "curriculum": None,
-        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in hp.items()},
-        "ray_init_s": init_s,
-        "build_s": build_s,
-        "train_iterations_s": sample_s,
-        "eval_s": eval_s,
-        "checkpoint_s": _SAVE_S[0],
-        "train_steps_per_s": sampled / sample_s if sample_s > 0 else None,
-        "train_wall_s": wall,
-        "train_wall_s_total": prev_wall + wall,
-        "command": command,
-        "eval": {"timesteps": [e["timesteps"] for e in evals], "success_rate": [e["success_rate"] for e in evals],
-                 "mean_reward": [float(np.mean(e["returns"])) for e in evals]} if evals else None,
-    }
-    meta_path.write_text(json.dumps(meta, indent=2))
-    return meta
+    spec = RunSpec(algo=algo, env_id=env_id, backend="rllib", env_kwargs=env_kwargs, shield=shield,
+                   memory_shield=memory_shield, frame_stack=frame_stack, timesteps=timesteps, seed=seed, n_envs=n_envs,
+                   checkpoint_freq=checkpoint_freq, eval_freq=eval_freq, eval_episodes=eval_episodes, vehicles=vehicles,
+                   independent=independent, hyperparams=hyperparams, hyperparams_file=hyperparams_file)
+    backend = RLlibBackend(num_env_runners=num_env_runners, vector=vector, ray_address=ray_address, on_eval=on_eval,
+                           verbose=verbose, trust_pickle=trust_pickle)
+    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
+                   log=log if verbose else (lambda *a, **k: None))
 
 
 def main_from_args(a: argparse.Namespace, argv: list) -> int:

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 from radar_avoid_gym import ENV_IDS
+from radar_avoid_gym.argtypes import count_text
+from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
 
 from .fieldmix import FIELD_MIXES
 from .hyperparams_parser import MAX_FRAME_STACK
@@ -36,7 +38,7 @@ MAX_EVAL_EPISODES = 10_000
 #: the most vehicles of one multi-vehicle field (:data:`radar_avoid_gym.multi.fields.MAX_VEHICLES`)
 MAX_VEHICLES = 256
 #: the most envs (single-vehicle) or fields (several vehicles) stepped together
-MAX_N_ENVS = 4096
+MAX_N_ENVS = MAX_NUM_ENVS
 
 #: feature -> the backends that train with it (:meth:`RunSpec.check_backend`; docs/training.md's table)
 SUPPORT: dict[str, tuple[str, ...]] = {
@@ -54,18 +56,13 @@ SUPPORT: dict[str, tuple[str, ...]] = {
 
 
 def _count(name: str, v: Any, lo: int, hi: int, optional: bool = False) -> Optional[int]:
+    """``v`` as an int if it is an integer in ``[lo, hi]`` (or None when ``optional``); else a ``ValueError``."""
+    import numpy as np
+
     if v is None and optional:
         return None
-    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-        try:
-            import numpy as np
-
-            if isinstance(v, np.integer) and lo <= int(v) <= hi:
-                return int(v)
-        except ImportError:  # pragma: no cover
-            pass
-        what = "None or an integer" if optional else "an integer"
-        raise ValueError(f"{name} must be {what} in [{lo}, {hi:,}], got {v!r:.80}")
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+        raise ValueError(f"{name} must be an integer in [{lo}, {count_text(hi)}], got {v!r:.80}")
     return int(v)
 
 
@@ -146,12 +143,12 @@ class RunSpec:
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen: normalised values)
         if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r:.80}")
+            raise ValueError(f"unknown backend {self.backend!r:.80}; allowed: {', '.join(BACKENDS)}")
         algos = ALGOS if self.backend == "sb3" else RLLIB_ALGOS
         if self.algo not in algos:
-            raise ValueError(f"algo must be one of {', '.join(algos)} for backend {self.backend}, got {self.algo!r:.80}")
+            raise ValueError(f"unknown algo {self.algo!r:.80} for backend {self.backend}; allowed: {', '.join(algos)}")
         if self.env_id not in ENV_IDS:
-            raise ValueError(f"env_id must be one of {', '.join(ENV_IDS)}, got {self.env_id!r:.80}")
+            raise ValueError(f"unknown env id {self.env_id!r:.80}; allowed: {', '.join(ENV_IDS)}")
         kw = _mapping("env_kwargs", self.env_kwargs)
         if self.field_mix is not None:
             if not isinstance(self.field_mix, str) or self.field_mix not in FIELD_MIXES:

@@ -57,7 +57,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
@@ -76,16 +76,17 @@ from .normstats import load_stats, save_stats
 from .residual import MAX_SCALE, ResidualSpec
 from .rllib_backend import ALGOS as RLLIB_ALGOS
 from .rllib_backend import load_hyperparams as rllib_hyperparams
-from .rllib_backend import main_from_args
+from .rllib_backend import main_from_args  # noqa: F401  (re-exported: the earlier entry of --backend rllib)
+from .backend import Backend, best_reward, empty_history, execute, write_evaluations
+from .rllib_backend import RLlibBackend
 from .seeds import EVAL_SEED_OFFSET, MAX_TRAIN_SEED
+from .spec import MAX_EVAL_EPISODES, MAX_TIMESTEPS, MAX_VEHICLES, RunSpec, default_checkpoint_freq, split_multi_kwargs
 from .settings import (ALGOS, MIN_EVALUATIONS, RESUME_HELP, ZOO_NAMES, algo_class, default_eval_freq,  # noqa: F401
                        hyperparams_path, load_extras, load_hyperparams, parse_env_kwargs)  # (ZOO_NAMES, hyperparams_path: re-exported)
 
 #: bounds of the size arguments (checked before anything is built): a run's total env steps and the
 #: step counts between evaluations and checkpoints; episodes per evaluation; the training seed (the
 #: eval seeds ``EVAL_SEED_OFFSET + seed + i`` stay below 2**32, numpy's limit); SB3's verbosity
-MAX_TIMESTEPS = 10**10
-MAX_EVAL_EPISODES = 10_000
 MAX_SEED = MAX_TRAIN_SEED
 MAX_VERBOSE = 2
 MAX_ENV_RUNNERS = 1024
@@ -155,14 +156,7 @@ class _SafeEval:
                         "successes": [[bool(x) for x in r] for r in self.evaluations_successes[:n]]}
 
             def write_npz(self) -> None:
-                if not self.evaluations_timesteps:
-                    return
-                h = self.history()
-                extra = {"successes": h["successes"]} if h["successes"] else {}
-                (outp / "eval").mkdir(parents=True, exist_ok=True)
-                atomic_save(outp / "eval" / "evaluations.npz",
-                            lambda buf: np.savez(buf, timesteps=h["timesteps"], results=h["results"],
-                                                 ep_lengths=h["ep_lengths"], **extra))
+                write_evaluations(outp, self.history())  # (the one writer of every backend: .backend)
 
             def _on_step(self) -> bool:
                 n, best = len(self.evaluations_timesteps), self.best_mean_reward
@@ -212,10 +206,7 @@ def _say_rounding(model: Any, algo: str, done: int, total: int, log: Any) -> Non
             f"timesteps {reach:,}, target_timesteps {total:,})")
 
 
-def _default_checkpoint_freq(total: int, configured: Optional[int]) -> int:
-    """At least every 10% of the run (``configured`` if smaller)."""
-    tenth = max(1, total // 10)
-    return min(int(configured), tenth) if configured else tenth
+_default_checkpoint_freq = default_checkpoint_freq  # (one rule for every backend: .spec)
 
 
 def _count(name: str, v: Any, lo: int, hi: int) -> int:
@@ -279,7 +270,8 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
             curriculum: Optional[bool] = None, resume: bool = False, force: bool = False,
             eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None,
             checkpoint_freq: Optional[int] = None, hyperparams: Optional[dict] = None,
-            hyperparams_file: Optional[str] = None, native: bool = True, verbose: int = 0) -> dict:
+            hyperparams_file: Optional[str] = None, native: bool = True, verbose: int = 0,
+            memory_shield: bool = False, normalize: Optional[bool] = None, vehicles: int = 1) -> dict:
     """Every check of :func:`train`'s arguments, without training: the run's settings, or a ``ValueError``.
 
     Reads the hyperparameter files and builds one env (``gymnasium.make``, to check the env kwargs);
@@ -329,22 +321,44 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     if not all(isinstance(k, str) for k in raw_hp):
         raise ValueError(f"hyperparameter names must be strings, got {sorted(map(repr, raw_hp))[:5]}")
     hp = check_hyperparams(parse_hyperparams(raw_hp), algo)
+    _count("vehicles", vehicles, 1, MAX_VEHICLES)
+    for name, v in (("memory_shield", memory_shield), ("normalize", normalize)):
+        if v is not None and not isinstance(v, bool) or (name == "memory_shield" and v is None):
+            raise ValueError(f"{name} must be True or False{' or None' if name == 'normalize' else ''}, got {v!r:.80}")
     extras = load_extras(env_id)
     if env_kwargs is None:
         env_kwargs = dict(extras.get("env_kwargs") or {})
+    multi: Optional[dict] = None
+    if vehicles > 1:  # the multi-vehicle env: its own kwargs apart, the single env's checked as usual
+        if "field_mix" in env_kwargs or spec is not None or curriculum:
+            raise ValueError("vehicles >= 2 (the multi-vehicle env) trains without a field mix, a curriculum or a "
+                             "residual law")
+        env_kwargs, multi = split_multi_kwargs(env_kwargs)
+        multi["num_vehicles"] = vehicles
+        curriculum = False
     info = env_info(env_id, env_kwargs)  # the env checks its kwargs (one env, no vector env)
     new_field_mix(env_kwargs)  # an unknown field mix is an error here
     if spec is not None:
         spec.check_dim(info["dim"])
     n_envs = int(n_envs or hp.get("n_envs", 1))
+    if multi is not None:
+        from radar_avoid_gym.multi.sb3 import MultiVehicleVecEnv
+
+        dim = int(info["dim"])
+        probe = MultiVehicleVecEnv(dim, 1, vehicles, **{**env_kwargs, **{k: v for k, v in multi.items()
+                                                                         if k != "num_vehicles"}})  # it checks its kwargs
+        probe.close()
+        if n_envs * vehicles > MAX_NUM_ENVS:
+            raise ValueError(f"n_envs x vehicles = {n_envs} x {vehicles} slots; at most {MAX_NUM_ENVS} (fewer n_envs)")
+    slots = n_envs * vehicles
     total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
-    normalize = hp.get("normalize", False)
+    normalize = hp.get("normalize", False) if normalize is None else normalize
     if hp.get("env_wrapper"):  # the shield (the only wrapper check_hyperparams lets through)
         shield = True
     frame_stack = int(frame_stack or hp.get("frame_stack", 0) or 0)
     model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     _check_model_arguments(algo, hp, model_kwargs)
-    _check_buffers(algo, hp, n_envs, int(info["obs_size"]), frame_stack, total)
+    _check_buffers(algo, hp, slots, int(info["obs_size"]), frame_stack, total)
     cur_cfg = extras.get("curriculum")
     staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
     if curriculum is None:  # on by default, unless the field or an option the stages set was given
@@ -371,17 +385,240 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
                 "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
     if spec is not None:  # only then, so that earlier runs keep their identity
         identity["residual"] = spec.as_dict()
+    if memory_shield:
+        identity["memory_shield"] = True
+    if multi is not None:
+        identity["multi"] = multi
     return {"residual": spec, "raw_hyperparams": raw_hp, "hyperparams": hp, "env_kwargs": env_kwargs,
             "n_envs": n_envs, "timesteps": total, "normalize": normalize, "shield": bool(shield),
             "frame_stack": frame_stack, "curriculum_config": cur_cfg, "curriculum": cur, "eval_freq": eval_freq,
             "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info,
-            "warnings": warnings}
+            "warnings": warnings, "multi": multi, "memory_shield": bool(memory_shield)}
 
 
-def _best_reward(record: dict) -> float:
-    """A checkpoint record's best mean reward; -inf when there is none yet (written as null, or absent)."""
-    best = record.get("best_mean_reward")
-    return -np.inf if best is None else float(best)
+_best_reward = best_reward  # (the name earlier versions used)
+
+
+class SB3Backend(Backend):
+    """Stable-Baselines3 / sb3-contrib as a :class:`~.backend.Backend`: the native batched vector env (or
+    DummyVecEnv, or the multi-vehicle :class:`~radar_avoid_gym.multi.sb3.MultiVehicleVecEnv`), the
+    wrappers of :func:`.envs.make_vec`, ``EvalCallback`` on held-out seeds, checkpoints of :mod:`.checkpoints`.
+
+    :param native: the native vector env (False: ``DummyVecEnv`` over ``gymnasium.make``).
+    :param extra_callbacks: more SB3 callbacks (e.g. the sweep's reporter, :mod:`.sweep`).
+    """
+
+    name = "sb3"
+
+    def __init__(self, *, native: bool = True, verbose: int = 0, progress_bar: bool = True, tensorboard: bool = True,
+                 extra_callbacks: Optional[list] = None, log: Any = print) -> None:
+        self.native, self.verbose, self.progress_bar = bool(native), verbose, progress_bar
+        self.tensorboard, self.extra_callbacks, self.log = tensorboard, list(extra_callbacks or []), log
+        self.model = self.venv = self.eval_env = self.vn = None
+        self.eval_cb = self.cur_cb = None
+
+    # ------------------------------------------------------------------ resolve
+    def plan(self, spec: RunSpec) -> dict:
+        plan = prepare(spec.algo, spec.env_id, timesteps=spec.timesteps, seed=spec.seed,
+                       env_kwargs=spec.gym_env_kwargs(), n_envs=spec.n_envs, shield=spec.shield,
+                       frame_stack=spec.frame_stack, residual=spec.residual, residual_scale=spec.residual_scale,
+                       curriculum=spec.curriculum, eval_freq=spec.eval_freq, eval_episodes=spec.eval_episodes,
+                       checkpoint_freq=spec.checkpoint_freq, hyperparams=spec.hyperparams,
+                       hyperparams_file=spec.hyperparams_file, native=self.native, verbose=self.verbose,
+                       memory_shield=spec.memory_shield, normalize=spec.normalize, vehicles=spec.vehicles)
+        plan["spec"] = spec
+        plan["meta_backend"] = plan["identity"]["backend"]
+        plan["eval_envs"] = min(plan["n_envs"], plan["eval_episodes"])
+        return plan
+
+    def checkpoint_steps(self, outp: Path) -> list[int]:
+        return ckp.candidates(outp)
+
+    # ------------------------------------------------------------------ build
+    def build(self, plan: dict, outp: Path) -> None:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        try:
+            import torch
+
+            torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+        except Exception:  # noqa: BLE001
+            pass
+        remove_work_dir(outp)  # a killed session's SB3 work folder (never read)
+        spec: RunSpec = plan["spec"]
+        self.plan_, self.outp, self.spec = plan, outp, spec
+        env_kwargs, cur = plan["env_kwargs"], plan["curriculum"]
+        self.mix = mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
+        common = dict(shield=plan["shield"], memory_shield=spec.memory_shield, frame_stack=plan["frame_stack"],
+                      curriculum=cur is not None, native=self.native, residual=plan["residual"], field_mix=mix,
+                      vehicles=spec.vehicles, multi_kwargs=plan["multi"])
+        n_envs = plan["n_envs"]
+        self.venv, self.backend_kind = make_vec(spec.env_id, n_envs, spec.seed, env_kwargs, **common)
+        self.eval_env, _ = make_vec(spec.env_id, plan["eval_envs"], EVAL_SEED_OFFSET + spec.seed, env_kwargs, **common)
+        self.venv = wrap_normalize(self.venv, plan["normalize"], training=True)
+        if plan["normalize"]:
+            self.eval_env = wrap_normalize(self.eval_env, plan["normalize"], training=False)
+        self.vn = self.venv if isinstance(self.venv, VecNormalize) else None
+        hp = plan["hyperparams"]
+        self.cls = algo_class(spec.algo)
+        self.tb = str(outp / "tb") if self.tensorboard else None
+        self.model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+        if hp.get("noise_type") and spec.algo in ("td3", "sac"):
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            d = self.venv.action_space.shape[0]
+            self.model_kwargs["action_noise"] = NormalActionNoise(np.zeros(d), float(hp.get("noise_std", 0.1)) * np.ones(d))
+
+    def _new_model(self) -> Any:
+        return self.cls(self.plan_["hyperparams"].get("policy", "MlpPolicy"), self.venv, seed=self.spec.seed,
+                        verbose=self.verbose, tensorboard_log=self.tb, device="cpu", **self.model_kwargs)
+
+    def resume(self, outp: Path, log: Callable[[str], Any]) -> tuple[int, dict]:
+        cur, mix, spec = self.plan_["curriculum"], self.mix, self.spec
+
+        def load(ck):
+            # a fresh model of this run's own (validated) hyperparameters, the checkpoint's state dicts loaded
+            # into it with weights_only and its counters from the record: nothing of the zip is unpickled
+            st = load_stats(ck.stats) if ck.stats is not None else None
+            loaded = load_state_into(self._new_model(), ck.model, ck.record.get("model"), ck.model.name, ck.steps)
+            if ck.replay_buffer is not None:  # SAC, TD3: the transitions of the checkpoint (data, no pickle)
+                ckp.load_replay_buffer(ck.replay_buffer, loaded)
+            return loaded, st
+
+        env_kwargs = self.plan_["env_kwargs"]
+        shape = ckp.RunShape(cur.stages if cur is not None else None,
+                             (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None)
+        ckpt, (model, stats), skipped = ckp.find_resumable(outp, self.vn is not None, load, shape)
+        for why in skipped:
+            log(f"skipping checkpoint at {why}")
+        if stats is not None:
+            stats.apply_to(self.vn)
+        record = ckpt.record
+        self.model = model
+        done = int(model.num_timesteps)
+        model.set_random_seed((spec.seed + done) % 2**32)  # a resumed run is reproducible from its checkpoint
+        if cur is not None:  # the record was validated for this run's curriculum and field mix (shape)
+            cur.restore(record["curriculum"])
+        if mix is not None:
+            mix.restore(record["field_mix"])
+        if ckpt.replay_buffer is not None:
+            rb = model.replay_buffer
+            log(f"replay buffer restored: {(rb.buffer_size if rb.full else rb.pos) * rb.n_envs:,} transitions")
+        elif getattr(model, "replay_buffer", None) is not None:
+            log("the checkpoint holds no replay buffer (written by an older version): resuming with an empty one")
+        return done, record
+
+    def start(self, done: int, record: dict) -> None:
+        from .curriculum import CurriculumCallback
+
+        if self.model is None:
+            self.model = self._new_model()
+        plan, cur = self.plan_, self.plan_["curriculum"]
+        _say_rounding(self.model, self.spec.algo, done, plan["timesteps"], self.log)
+        self.cur_cb = CurriculumCallback(cur, self.venv, self.eval_env, verbose=self.verbose) if cur is not None else None
+        if self.cur_cb is not None:
+            self.cur_cb.history = list((record.get("curriculum") or {}).get("history") or [])
+        n_slots = int(self.venv.num_envs)
+        self.eval_cb = _SafeEval.make(self.eval_env, self.outp, record.get("evaluations") or {}, best_reward(record),
+                                      done // n_slots, n_eval_episodes=plan["eval_episodes"],
+                                      eval_freq=max(1, plan["eval_freq"] // n_slots), deterministic=True,
+                                      callback_after_eval=self.cur_cb, verbose=self.verbose)
+        if done:
+            self.eval_cb.write_npz()  # the history up to the checkpoint (a killed session's later evaluations are redone)
+
+    # ------------------------------------------------------------------ learn
+    @property
+    def steps(self) -> int:
+        return int(self.model.num_timesteps) if self.model is not None else 0
+
+    def history(self) -> dict:
+        return self.eval_cb.history() if self.eval_cb is not None else empty_history()
+
+    def best(self) -> float:
+        return float(self.eval_cb.best_mean_reward) if self.eval_cb is not None else -np.inf
+
+    def _curriculum_state(self) -> Optional[dict]:
+        cur = self.plan_["curriculum"]
+        return {"stage": cur.stage, "options": cur.options, "history": self.cur_cb.history} if cur is not None else None
+
+    def state(self) -> dict:
+        return {"curriculum": self._curriculum_state(),
+                "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix"))}
+
+    def curriculum_meta(self) -> Optional[dict]:
+        cur = self.plan_["curriculum"]
+        return {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
+                "history": self.cur_cb.history} if cur is not None else None
+
+    def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
+              heartbeat: Callable[[], None]) -> None:
+        from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+        freq, outp, backend = int(self.plan_["checkpoint_freq"]), self.outp, self
+
+        class Keeper(BaseCallback):
+            """Checkpoints at the first rollout start after every ``checkpoint_freq`` steps (the model has
+            then learned from every step it counts); stops learning after a signal; heartbeats."""
+
+            def __init__(self) -> None:
+                super().__init__()
+                self.next = (done // freq + 1) * freq
+                self.last_beat = time.perf_counter()
+                self.rollout_start = done
+
+            def _on_rollout_start(self) -> None:
+                self.rollout_start = int(self.model.num_timesteps)
+                if self.rollout_start >= self.next:
+                    checkpoint()
+                    self.next = (self.rollout_start // freq + 1) * freq
+
+            def _on_step(self) -> bool:
+                if stop["signal"] is not None:
+                    # the steps of the unfinished rollout were not learned from: do not count them
+                    self.model.num_timesteps = self.rollout_start
+                    return False
+                return True
+
+            def _on_rollout_end(self) -> None:
+                if time.perf_counter() - self.last_beat > 5.0:
+                    self.last_beat = time.perf_counter()
+                    heartbeat()
+                    if backend.plan_["curriculum"] is not None:
+                        atomic_write_json(outp / "curriculum.json", backend._curriculum_state())
+
+        self.model.learn(total - done, callback=CallbackList([self.eval_cb, Keeper(), *self.extra_callbacks]),
+                         progress_bar=self.progress_bar, reset_num_timesteps=done == 0, tb_log_name=f"{self.spec.algo}")
+
+    # ------------------------------------------------------------------ write, read
+    def save_checkpoint(self, outp: Path, steps: int, record: dict) -> None:
+        # (after a signal the unfinished rollout's steps are not counted: nor are its evaluations,
+        # which the resumed run does again)
+        ckp.save_checkpoint(outp, self.model, self.vn, record)
+
+    def save(self, outp: Path) -> None:
+        atomic_save(outp / "model.zip", self.model.save)
+        write_sidecar(outp / "model.zip", self.model)  # model.json: the record the model loads from without unpickling
+        if self.vn is not None:
+            save_stats(self.vn, outp / "vecnormalize.json")
+        if self.plan_["curriculum"] is not None:
+            atomic_write_json(outp / "curriculum.json", self._curriculum_state())
+
+    def close(self) -> None:
+        for v in (self.venv, self.eval_env):
+            if v is not None:
+                v.close()
+
+    @classmethod
+    def load(cls, outp: Path, best: bool = False, trust_pickle: bool = False) -> Any:
+        from .agents import load_run
+
+        return load_run(str(outp), best=best, trust_pickle=trust_pickle)
+
+    def predict(self, observation: Any, deterministic: bool = True) -> Any:
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.vn is not None:
+            obs = self.vn.normalize_obs(obs)
+        return self.model.predict(obs, deterministic=deterministic)[0]
 
 
 def train(
@@ -413,8 +650,14 @@ def train(
     handle_signals: bool = True,
     log: Any = print,
     extra_callbacks: Optional[list] = None,
+    memory_shield: bool = False,
+    normalize: Optional[bool] = None,
+    vehicles: int = 1,
 ) -> dict:
-    """Train and save; returns the metadata written to ``out/train_meta.json``.
+    """Train with Stable-Baselines3 and save; returns the metadata written to ``out/train_meta.json``.
+
+    A thin wrapper: the arguments become a :class:`~.spec.RunSpec` (``backend="sb3"``), trained by
+    :class:`SB3Backend` through :func:`.backend.execute`, the one path of every backend.
 
     :param algo: one of :data:`ALGOS`.
     :param env_id: a registered id (``RadarAvoid2D-v0`` / ``RadarAvoid3D-v0``).
@@ -425,14 +668,19 @@ def train(
         with ``resume`` the run continues from its newest complete checkpoint up to this total.
     :param seed: training seed (envs ``seed + i``; eval envs ``EVAL_SEED_OFFSET + seed + i``).
     :param env_kwargs: kwargs of the training and evaluation envs (default: ``radar_avoid.yml``'s).
-    :param n_envs: parallel envs (default: the YAML's).
+    :param n_envs: parallel envs (default: the YAML's); with ``vehicles`` >= 2 the number of fields.
     :param shield: pass every command through the paper's eqs. 6-8 (:mod:`.shield`).
+    :param memory_shield: pass every command through the :class:`~.shield.MemoryShield` (eqs. 6-8 and
+        the remembered returns), in training and in the trained policy.
     :param frame_stack: stack this many observations (memory); 0/1 = off.
     :param residual: a law name: the policy's action corrects that law's command (:mod:`.residual`),
         with authority ``residual_scale`` (action units, in (0, 2]).
     :param curriculum: step field difficulty by eval success (default: on when the extras define one
         and ``env_kwargs`` set neither the field, a field mix, nor an option the stages set, such as
         ``density``; asked for with such an option, a ``ValueError``).
+    :param normalize: observation normalisation (default: the YAML's ``normalize``).
+    :param vehicles: 1, or 2 and more: the multi-vehicle env, every vehicle of every field one VecEnv slot
+        of one shared policy (:class:`~radar_avoid_gym.multi.sb3.MultiVehicleVecEnv`).
     :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, or the
         YAML's ``checkpoint_freq`` if smaller). SIGINT/SIGTERM also write a checkpoint, then stop.
     :param hyperparams: overrides of the YAML entry (model kwargs or rl-zoo3 keys), parsed by the
@@ -441,251 +689,39 @@ def train(
         ``meta["interrupted"]`` set to the signal's name.
     :param extra_callbacks: more SB3 callbacks (e.g. the sweep's reporter, :mod:`.sweep`).
     """
-    import signal
-    import threading
-    from datetime import datetime, timezone
+    _count("verbose", verbose, 0, MAX_VERBOSE)
+    if curriculum is not None and not isinstance(curriculum, bool):
+        raise ValueError(f"curriculum must be True, False or None, got {curriculum!r:.80}")
+    for name, v in (("env_kwargs", env_kwargs), ("hyperparams", hyperparams)):
+        if v is not None and (not isinstance(v, dict) or not all(isinstance(k, str) for k in v)):
+            raise ValueError(f"{name} must be a dict with string keys, got {v!r:.80}")
+    spec = RunSpec(algo=algo, env_id=env_id, backend="sb3", env_kwargs=env_kwargs, curriculum=curriculum,
+                   shield=shield, memory_shield=memory_shield, frame_stack=frame_stack, residual=residual,
+                   residual_scale=residual_scale, normalize=normalize, timesteps=timesteps, seed=seed, n_envs=n_envs,
+                   checkpoint_freq=checkpoint_freq, eval_freq=eval_freq, eval_episodes=eval_episodes,
+                   vehicles=vehicles, hyperparams=hyperparams, hyperparams_file=hyperparams_file)
+    backend = SB3Backend(native=native, verbose=verbose, progress_bar=progress_bar, tensorboard=tensorboard,
+                         extra_callbacks=extra_callbacks, log=log)
+    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
+                   log=log)
 
-    # (stable-baselines3, torch and .curriculum, which imports them, take seconds to import: only when training)
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-    from .curriculum import CurriculumCallback
+def run(spec: RunSpec, *, out: str, resume: bool = False, force: bool = False, command: Optional[str] = None,
+        handle_signals: bool = True, log: Any = print, **options: Any) -> dict:
+    """Train ``spec`` with the backend it names (:class:`SB3Backend` or :class:`.rllib_backend.RLlibBackend`).
 
-
-    plan = prepare(algo, env_id, out=out, timesteps=timesteps, seed=seed, env_kwargs=env_kwargs, n_envs=n_envs,
-                   shield=shield, frame_stack=frame_stack, residual=residual, residual_scale=residual_scale,
-                   curriculum=curriculum, resume=resume, force=force, eval_freq=eval_freq, eval_episodes=eval_episodes,
-                   checkpoint_freq=checkpoint_freq, hyperparams=hyperparams, hyperparams_file=hyperparams_file,
-                   native=native, verbose=verbose)
-    spec, raw_hp, hp, env_kwargs = plan["residual"], plan["raw_hyperparams"], plan["hyperparams"], plan["env_kwargs"]
-    n_envs, total, normalize, shield = plan["n_envs"], plan["timesteps"], plan["normalize"], plan["shield"]
-    frame_stack, cur, identity = plan["frame_stack"], plan["curriculum"], plan["identity"]
-    eval_freq, eval_episodes, checkpoint_freq = plan["eval_freq"], plan["eval_episodes"], plan["checkpoint_freq"]
-    t_start = time.perf_counter()
-    outp = check_writable(out, "train --out")
-    for sub in (outp, outp / "checkpoints", outp / "eval"):
-        if sub.is_dir():
-            remove_stale_temps(sub)  # left by a killed write; never read
-    try:
-        import torch
-
-        torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
-    except Exception:  # noqa: BLE001
-        pass
-    ckp.check_identity(outp, identity, resume, force, log=log)
-    remove_work_dir(outp)  # a killed session's SB3 work folder (never read)
-    for w in plan["warnings"]:
-        log(f"warning: {w}")
-
-    mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
-    venv, backend = make_vec(env_id, n_envs, seed, env_kwargs, shield=shield, frame_stack=frame_stack,
-                             curriculum=cur is not None, native=native, residual=spec, field_mix=mix)
-    eval_env, _ = make_vec(env_id, min(n_envs, eval_episodes), EVAL_SEED_OFFSET + seed, env_kwargs, shield=shield,
-                           frame_stack=frame_stack, curriculum=cur is not None, native=native, residual=spec,
-                           field_mix=mix)
-    venv = wrap_normalize(venv, normalize, training=True)
-    if normalize:
-        eval_env = wrap_normalize(eval_env, normalize, training=False)
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    vn = venv if isinstance(venv, VecNormalize) else None
-
-    cls = algo_class(algo)
-    tb = str(outp / "tb") if tensorboard else None
-    model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
-    if algo == "td3" or (algo == "sac" and hp.get("noise_type")):
-        if hp.get("noise_type"):
-            from stable_baselines3.common.noise import NormalActionNoise
-
-            d = venv.action_space.shape[0]
-            model_kwargs["action_noise"] = NormalActionNoise(np.zeros(d), float(hp.get("noise_std", 0.1)) * np.ones(d))
-
-    record: dict = {}
-    ckpt = None
-    if resume:
-        def load(ck):
-            # a fresh model of this run's own (validated) hyperparameters, the checkpoint's state dicts loaded
-            # into it with weights_only and its counters from the record: nothing of the zip is unpickled
-            st = load_stats(ck.stats) if ck.stats is not None else None
-            fresh = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
-                        device="cpu", **model_kwargs)
-            loaded = load_state_into(fresh, ck.model, ck.record.get("model"), ck.model.name, ck.steps)
-            if ck.replay_buffer is not None:  # SAC, TD3: the transitions of the checkpoint (data, no pickle)
-                ckp.load_replay_buffer(ck.replay_buffer, loaded)
-            return loaded, st
-
-        shape = ckp.RunShape(cur.stages if cur is not None else None,
-                             (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None)
-        ckpt, (model, stats), skipped = ckp.find_resumable(outp, vn is not None, load, shape)
-        for why in skipped:
-            log(f"skipping checkpoint at {why}")
-        if stats is not None:
-            stats.apply_to(vn)
-        record = ckpt.record
-        done = int(model.num_timesteps)
-        model.set_random_seed((seed + done) % 2**32)  # a resumed run is reproducible from its checkpoint
-        if cur is not None:  # the record was validated for this run's curriculum and field mix (shape)
-            cur.restore(record["curriculum"])
-        if mix is not None:
-            mix.restore(record["field_mix"])
-        if ckpt.replay_buffer is not None:
-            rb = model.replay_buffer
-            log(f"replay buffer restored: {(rb.buffer_size if rb.full else rb.pos) * rb.n_envs:,} transitions")
-        elif getattr(model, "replay_buffer", None) is not None:
-            log("the checkpoint holds no replay buffer (written by an older version): resuming with an empty one")
-        log(f"resuming at {done:,} of {total:,} steps" if done < total else
-            f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
+    ``options``: the backend's own settings (SB3: ``native``, ``verbose``, ``progress_bar``,
+    ``tensorboard``, ``extra_callbacks``; RLlib: ``num_env_runners``, ``vector``, ``ray_address``,
+    ``on_eval``, ``verbose``, ``trust_pickle``).
+    """
+    if not isinstance(spec, RunSpec):
+        raise ValueError(f"spec must be a RunSpec, got {type(spec).__name__}")
+    if spec.backend == "rllib":
+        backend: Backend = RLlibBackend(**options)
     else:
-        ckp.write_identity(outp, identity)
-        model = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu",
-                    **model_kwargs)
-        done = 0
-
-    _say_rounding(model, algo, done, total, log)
-    sessions = ckp.read_sessions(outp, log) if ckpt is not None else []
-    session = {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from_steps": done,
-               "steps": done, "wall_s": 0.0, "end": "running"}
-    sessions.append(session)
-
-    def heartbeat(end: Optional[str] = None) -> None:
-        session["wall_s"] = time.perf_counter() - t_start
-        session["steps"] = int(model.num_timesteps)
-        if end:
-            session["end"] = end
-        ckp.write_sessions(outp, sessions)
-
-    heartbeat()
-    cur_cb = CurriculumCallback(cur, venv, eval_env, verbose=verbose) if cur is not None else None
-    if cur_cb is not None:
-        cur_cb.history = list((record.get("curriculum") or {}).get("history") or [])
-    calls = done // n_envs
-    eval_cb = _SafeEval.make(eval_env, outp, record.get("evaluations") or {}, _best_reward(record),
-                             calls, n_eval_episodes=eval_episodes, eval_freq=max(1, eval_freq // n_envs),
-                             deterministic=True, callback_after_eval=cur_cb, verbose=verbose)
-    if ckpt is not None:
-        eval_cb.write_npz()  # the history up to the checkpoint (a killed session's later evaluations are redone)
-
-    def curriculum_state() -> Optional[dict]:
-        return {"stage": cur.stage, "options": cur.options, "history": cur_cb.history} if cur is not None else None
-
-    def checkpoint() -> None:
-        # (after a signal the unfinished rollout's steps are not counted: nor are its evaluations,
-        # which the resumed run does again)
-        ckp.save_checkpoint(outp, model, vn, {"evaluations": eval_cb.history(upto=int(model.num_timesteps)),
-                                              "best_mean_reward": float(eval_cb.best_mean_reward),
-                                              "curriculum": curriculum_state(),
-                                              "field_mix": field_mix_state(mix, env_kwargs.get("field_mix"))})
-        heartbeat()
-
-    stop: dict = {"signal": None}
-
-    class Keeper(BaseCallback):
-        """Checkpoints at the first rollout start after every ``checkpoint_freq`` steps (the model has
-        then learned from every step it counts); stops learning after a signal; heartbeats."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.next = (done // checkpoint_freq + 1) * checkpoint_freq
-            self.last_beat = time.perf_counter()
-            self.rollout_start = done
-
-        def _on_rollout_start(self) -> None:
-            self.rollout_start = int(self.model.num_timesteps)
-            if self.rollout_start >= self.next:
-                checkpoint()
-                self.next = (self.rollout_start // checkpoint_freq + 1) * checkpoint_freq
-
-        def _on_step(self) -> bool:
-            if stop["signal"] is not None:
-                # the steps of the unfinished rollout were not learned from: do not count them
-                self.model.num_timesteps = self.rollout_start
-                return False
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if time.perf_counter() - self.last_beat > 5.0:
-                self.last_beat = time.perf_counter()
-                heartbeat()
-                if cur is not None:
-                    atomic_write_json(outp / "curriculum.json", curriculum_state())
-
-    previous = {}
-    if handle_signals and threading.current_thread() is threading.main_thread():
-        def on_signal(signum, frame):
-            if stop["signal"] is not None:  # a second signal: stop at once
-                signal.signal(signum, previous.get(signum, signal.SIG_DFL))
-                raise KeyboardInterrupt
-            stop["signal"] = signum
-            log(f"{signal.Signals(signum).name}: saving a checkpoint, then stopping (send it again to stop at once)")
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, on_signal)
-    try:
-        remaining = max(0, total - done)
-        if remaining > 0:
-            model.learn(remaining, callback=CallbackList([eval_cb, Keeper(), *(extra_callbacks or [])]),
-                        progress_bar=progress_bar,
-                        reset_num_timesteps=ckpt is None, tb_log_name=f"{algo}")
-    except BaseException as e:  # a full disk, a second signal, ...: the session's record says so
-        try:
-            heartbeat(end=f"failed: {type(e).__name__}: {e}")
-        except Exception:  # noqa: BLE001 - the disk may still be full
-            pass
-        raise
-    finally:
-        for sig, h in previous.items():
-            signal.signal(sig, h)
-    interrupted = signal.Signals(stop["signal"]).name if stop["signal"] is not None else None
-    checkpoint()  # the final one (also after a signal), so that --resume always continues from here
-    atomic_save(outp / "model.zip", model.save)
-    write_sidecar(outp / "model.zip", model)  # model.json: the record the model loads from without unpickling
-    if vn is not None:
-        save_stats(vn, outp / "vecnormalize.json")
-    if cur is not None:
-        atomic_write_json(outp / "curriculum.json", curriculum_state())
-    heartbeat(end=interrupted or "finished")
-    h = eval_cb.history()
-    evals = None
-    if h["timesteps"]:
-        evals = {"timesteps": h["timesteps"], "mean_reward": [float(np.mean(r)) for r in h["results"]]}
-        if h["successes"]:
-            evals["success_rate"] = [float(np.mean(r)) for r in h["successes"]]
-    meta = {
-        "algo": algo,
-        "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
-        "eval_seeds": f"{EVAL_SEED_OFFSET + seed}..{EVAL_SEED_OFFSET + seed + min(n_envs, eval_episodes) - 1} (streams)",
-        "timesteps": int(model.num_timesteps),
-        "target_timesteps": total,
-        "resumed_from": ckpt.steps if ckpt is not None else None,
-        "interrupted": interrupted,
-        "n_envs": n_envs,
-        "backend": backend,
-        "shield": bool(shield),
-        "frame_stack": frame_stack,
-        "residual": spec.as_dict() if spec is not None else None,
-        "normalize": bool(normalize),
-        "checkpoint_freq": checkpoint_freq,
-        "curriculum": {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
-                       "history": cur_cb.history} if cur is not None else None,
-        "field_mix": field_mix_state(mix, env_kwargs.get("field_mix")),
-        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v)) for k, v in raw_hp.items()},
-        "train_wall_s": session["wall_s"],
-        "train_wall_s_total": float(sum(float(s.get("wall_s", 0.0)) for s in sessions)),
-        "sessions": sessions,
-        "command": command,
-        "eval": evals,
-    }
-    atomic_write_json(outp / "train_meta.json", meta, indent=2)
-    venv.close()
-    eval_env.close()
-    if interrupted:
-        log(f"stopped by {interrupted} at {meta['timesteps']:,} of {total:,} steps; checkpoint saved, --resume continues")
-    return meta
-
-
-
-
+        backend = SB3Backend(log=log, **options)
+    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
+                   log=log)
 
 
 def _extras_text(key: str) -> str:
@@ -715,6 +751,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int_in(1, _max_num_envs()), default=None,
                    help=f"parallel envs, at most {_max_num_envs()} (default: the YAML's)")
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
+    p.add_argument("--memory-shield", action="store_true",
+                   help="the memory shield in the loop: eqs. 6-8 and a margin from the returns seen before")
+    p.add_argument("--vehicles", type=int_in(1, MAX_VEHICLES), default=1,
+                   help=f"vehicles per field, at most {MAX_VEHICLES}: 2 or more train one policy shared by every "
+                        "vehicle on the multi-vehicle env (--n-envs fields; default 1: the single-vehicle env)")
+    p.add_argument("--independent", action="store_true",
+                   help="rllib with --vehicles >= 2: one policy per vehicle instead of a shared one")
     p.add_argument("--frame-stack", type=int_in(0, MAX_FRAME_STACK), default=0,
                    help=f"stack N observations, at most {MAX_FRAME_STACK} (memory; default 0 = off)")
     p.add_argument("--residual", default=None, metavar="LAW",
@@ -782,14 +825,28 @@ def _check_cli(a: argparse.Namespace) -> None:
 
 
 def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> None:
-    """The checks of ``--backend rllib`` that need no Ray: hyperparameter ranges, env kwargs."""
+    """The checks of ``--backend rllib`` that need no Ray: the options it does not train with, the
+    hyperparameter ranges, env kwargs (:meth:`.rllib_backend.RLlibBackend.plan`)."""
 
     if a.algo not in RLLIB_ALGOS:
         raise ValueError(f"--algo {a.algo} is not supported with --backend rllib; allowed: {', '.join(RLLIB_ALGOS)}")
-    hp = rllib_hyperparams(a.env, a.conf_file)
-    hp.update(hyper or {})
-    check_rllib_hyperparams(hp)
-    env_info(a.env, env_kwargs if env_kwargs is not None else dict(load_extras(a.env).get("env_kwargs") or {}))
+    unsupported = [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
+                                         ("--residual", a.residual is not None)) if on]
+    if unsupported:
+        raise ValueError(f"{', '.join(unsupported)} not supported with --backend rllib")
+    RLlibBackend().plan(spec_from_args(a, env_kwargs, hyper))
+
+
+def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> RunSpec:
+    """The :class:`~.spec.RunSpec` of parsed ``radar-avoid train`` arguments (``ValueError`` on a bad combination)."""
+    if a.independent and a.backend != "rllib":
+        raise ValueError("--independent (one policy per vehicle) is for --backend rllib only; the sb3 backend "
+                         "trains one policy shared by every vehicle")
+    return RunSpec(algo=a.algo, env_id=a.env, backend=a.backend, env_kwargs=env_kwargs, curriculum=a.curriculum,
+                   shield=a.shield, memory_shield=a.memory_shield, frame_stack=a.frame_stack, residual=a.residual,
+                   residual_scale=a.residual_scale, timesteps=a.timesteps, seed=a.seed, n_envs=a.n_envs,
+                   checkpoint_freq=a.checkpoint_freq, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes,
+                   vehicles=a.vehicles, independent=a.independent, hyperparams=hyper, hyperparams_file=a.conf_file)
 
 
 def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dict]]:
@@ -811,13 +868,16 @@ def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dic
             _check_rllib(a, env_kwargs, hyper)
             if a.num_env_runners is None:
                 a.num_env_runners = 0
+            a.parsed_env_kwargs, a.parsed_hyperparams = env_kwargs, hyper
             return a, None
+        spec_from_args(a, env_kwargs, hyper)
         plan = prepare(
             a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs, n_envs=a.n_envs,
             shield=a.shield, frame_stack=a.frame_stack, residual=a.residual, residual_scale=a.residual_scale,
             curriculum=a.curriculum, resume=a.resume, force=a.force, eval_freq=a.eval_freq,
             eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq, hyperparams=hyper,
-            hyperparams_file=a.conf_file, native=not a.dummy, verbose=a.verbose)
+            hyperparams_file=a.conf_file, native=not a.dummy, verbose=a.verbose, memory_shield=a.memory_shield,
+            vehicles=a.vehicles)
     except (ValueError, TypeError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     a.parsed_env_kwargs, a.parsed_hyperparams = env_kwargs, hyper
@@ -825,24 +885,28 @@ def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dic
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``radar-avoid train``: the arguments become a :class:`~.spec.RunSpec`, trained by :func:`run` (either backend)."""
+    from .raysupport import RayMissing
+
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a, _ = validate_args(argv)
-    if a.backend == "rllib":
-        return main_from_args(a, argv)
+    command = "radar-avoid train " + " ".join(shlex.quote(x) for x in argv)
     try:
-        meta = train(
-            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=a.parsed_env_kwargs,
-            n_envs=a.n_envs, shield=a.shield, frame_stack=a.frame_stack, residual=a.residual,
-            residual_scale=a.residual_scale, curriculum=a.curriculum, resume=a.resume,
-            force=a.force, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
-            hyperparams=a.parsed_hyperparams, hyperparams_file=a.conf_file,
-            progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard, native=not a.dummy, verbose=a.verbose,
-            command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),
-        )
-    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError) as e:
+        spec = spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
+        if a.backend == "rllib":
+            options = dict(num_env_runners=a.num_env_runners, vector=not a.rllib_sync, ray_address=a.ray or "local",
+                           verbose=a.verbose, trust_pickle=a.trust_pickle)
+        else:
+            options = dict(native=not a.dummy, verbose=a.verbose, progress_bar=not a.no_progress,
+                           tensorboard=not a.no_tensorboard)
+        meta = run(spec, out=a.out, resume=a.resume, force=a.force, command=command, **options)
+    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError, RayMissing, ConnectionError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
-    print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "target_timesteps", "train_wall_s", "backend")}))
+    keys = ("algo", "env_id", "timesteps", "target_timesteps", "train_wall_s", "backend", "vehicles")
+    if a.backend == "rllib":
+        keys += ("build_s", "train_steps_per_s")
+    print(json.dumps({k: meta.get(k) for k in keys}))
     if meta.get("interrupted"):
         import signal
 

@@ -176,6 +176,16 @@ class RadarAvoidCore:
     :param reward: reward weights.
     """
 
+    # views of :attr:`state` (bound by :meth:`_bind_views`)
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    axis: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    ranges: np.ndarray
+    true_ranges: np.ndarray
+
     def __init__(
         self,
         dim: int,
@@ -418,11 +428,13 @@ class RadarAvoidCore:
         from ..render import RenderFrame
 
         world = self.worlds[i]
+        assert world is not None, "render_frame before the vehicle's first field"
         dyn = self.dynamic
         g = int(dyn.group_of[i])
         rows, moving_velocity = dyn.moving_poses(g)
         moving = unpack_shapes(self.dim, rows, dyn.poly) if len(rows) else ()
-        vehicles, trails = None, ()
+        vehicles = None
+        trails: tuple[np.ndarray, ...] = ()
         if dyn.shared[g]:
             members = dyn.group_of == g
             others = [int(j) for j in np.flatnonzero(members if all_vehicles else members & self.live) if j != i]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from types import FrameType
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -27,7 +28,7 @@ def make_time_limit() -> Optional[int]:
     :raises ValueError: a limit that is not an integer >= 1 (``True``, ``0``, ``3000.0``, ...).
     """
     make_code = gym.envs.registration.make.__code__
-    frame = sys._getframe(1)
+    frame: Optional[FrameType] = sys._getframe(1)
     try:
         while frame is not None and frame.f_code is not make_code:
             frame = frame.f_back
@@ -103,7 +104,7 @@ class RadarAvoidEnv(gym.Env):
             warn_no_window(self._no_window)
         self.field = None
         self._trail: list[np.ndarray] = []
-        self._figure_window = None
+        self._figure_window: Optional[tuple[Any, Any]] = None
 
     def __getstate__(self) -> dict:
         """The state for ``pickle`` / ``copy.deepcopy``, without the ``"human"`` render window."""

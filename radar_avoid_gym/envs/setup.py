@@ -260,7 +260,9 @@ class FieldSource:
         """(world, start, goal, field or None, moving set or None) for a new episode, drawing only
         from ``rng``."""
         if self.fixed_world is not None:
+            assert self.start is not None and self.goal is not None  # (checked by __init__)
             return self.fixed_world, self.start, self.goal, None, self.fixed_moving
+        assert self.name is not None
         f = generate_field(self.name, self.dim, rng, start=self.start, goal=self.goal,
                            vehicle_radius=self.vehicle_radius, **self.options)
         start, goal = np.array(f.start), np.array(f.goal)
@@ -282,7 +284,7 @@ def _as_world(field: Any, dim: int) -> World:
     try:
         import pymunk
     except ImportError:  # pragma: no cover - pymunk is a dependency
-        pymunk = None
+        pymunk = None  # type: ignore[assignment]
     if pymunk is not None and isinstance(field, pymunk.Space):
         if dim != 2:
             raise ValueError("a pymunk.Space can only serve as a 2D world")

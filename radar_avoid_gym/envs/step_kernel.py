@@ -91,7 +91,7 @@ class StateLayout(ColumnLayout):
     def columns(self) -> "Columns":
         """The first column of every field, and ``dim`` and ``bins``, as the kernel reads them."""
         sl = self.slices
-        return Columns(*(sl[n].start for n in Columns._fields[:-2]), self.dim, self.bins)
+        return Columns._make((*(sl[n].start for n in Columns._fields[:-2]), self.dim, self.bins))
 
 
 class Columns(NamedTuple):

@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 from types import MappingProxyType
 from numbers import Integral, Real
-from typing import Any, Callable, Mapping, Optional, Sequence
+from typing import Any, Callable, Collection, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -127,6 +127,14 @@ class Field:
     """
 
     __slots__ = ("_shapes", "start", "goal", "dim", "ground", "bounds", "_world", "moving")
+    _shapes: Optional[tuple]
+    start: np.ndarray
+    goal: np.ndarray
+    dim: int
+    ground: bool
+    bounds: Optional[np.ndarray]
+    _world: Optional[World]
+    moving: Any
 
     def __init__(
         self,
@@ -236,7 +244,7 @@ class Option:
     check: Callable[[str, str, Any], Any]
 
 
-def option_spec(build: Callable[..., dict]) -> Callable[..., Mapping[str, Option]]:
+def option_spec(build: Callable[..., Mapping[str, Any]]) -> Callable[..., Mapping[str, Option]]:
     """Decorator of a generator's option-spec builder: one read-only spec per argument tuple.
 
     A spec built once and kept lets :func:`parse_options` remember the checked values of the
@@ -367,7 +375,7 @@ def jitter_option(default: float) -> Option:
     return Option(default, real(0.0, 50.0))
 
 
-def check_dim(generator: str, dim: Any, dims: Sequence[int]) -> int:
+def check_dim(generator: str, dim: Any, dims: Collection[int]) -> int:
     """``dim`` as an int, if the generator supports it."""
     if isinstance(dim, bool) or not isinstance(dim, (Integral, np.integer)) or int(dim) not in dims:
         allowed = ", ".join(str(d) for d in sorted(dims))
@@ -531,8 +539,8 @@ def shape_bounds(shape: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
         return (x - r, y - r, shape.z_min), (x + r, y + r, shape.z_max)
     if isinstance(shape, Box):
         (x, y, z), (hx, hy, hz) = shape.center, shape.half_extents
-        c, s = abs(math.cos(shape.yaw)), abs(math.sin(shape.yaw))
-        ex, ey = c * hx + s * hy, s * hx + c * hy
+        cos_yaw, sin_yaw = abs(math.cos(shape.yaw)), abs(math.sin(shape.yaw))
+        ex, ey = cos_yaw * hx + sin_yaw * hy, sin_yaw * hx + cos_yaw * hy
         return (x - ex, y - ey, z - hz), (x + ex, y + ey, z + hz)
     raise TypeError(f"not an obstacle primitive: {type(shape).__name__}")
 
@@ -603,7 +611,7 @@ def place_clear(
 def jitter_endpoints(
     generator: str,
     dim: int,
-    shapes: Sequence,
+    shapes: Sequence | World,
     rng: np.random.Generator,
     start: np.ndarray,
     goal: np.ndarray,

@@ -17,7 +17,7 @@ Any generator's ``moving=K`` walkers may be added as well (see :mod:`.movers`).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -72,7 +72,7 @@ def band_spec(dim: int, count: int, speed: tuple[float, float], radius: float, h
 
 
 @option_spec
-def _spec(dim: int) -> dict:
+def _spec(dim: int) -> Mapping[str, Any]:
     return band_spec(dim, 12, (1.0, 3.0), 0.75, 20.0)
 
 
@@ -119,7 +119,7 @@ def trees(dim: int, rng: np.random.Generator, density: float, bounds: np.ndarray
     return rows
 
 
-def band_field(name: str, dim: int, rng: np.random.Generator, start: Any, goal: Any, options: dict, spec: dict):
+def band_field(name: str, dim: int, rng: np.random.Generator, start: Any, goal: Any, options: dict, spec: Mapping[str, Any]):
     """The static part of a field of moving obstacles across a route band: ``(options, start,
     goal, field, band box, keep-out distance of the moving obstacles from the endpoints)``."""
     opt = parse_options(name, options, spec)
@@ -155,7 +155,7 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
         sign = 1.0 if rng.random() < 0.5 else -1.0
         v = sign * float(rng.uniform(*opt["speed"])) * n
         if dim == 2:
-            shape = Circle(tuple(p), r)
+            shape: Circle | Sphere = Circle(tuple(p), r)
             vel = tuple(v)
         else:
             z = float(s[2] + (g[2] - s[2]) * along / max(length, 1e-9)) + float(rng.uniform(-1.0, 1.0))

@@ -11,7 +11,7 @@ Metres, seconds.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -25,7 +25,7 @@ DIMS = frozenset({2, 3})
 
 
 @option_spec
-def _spec(dim: int) -> dict:
+def _spec(dim: int) -> Mapping[str, Any]:
     return band_spec(dim, 6, (1.0, 2.5), 1.0, 12.0)
 
 
@@ -52,7 +52,7 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
             ends.reverse()
         speed = float(rng.uniform(*opt["speed"]))
         if dim == 2:
-            shape = Circle(tuple(p), r)
+            shape: Circle | Sphere = Circle(tuple(p), r)
             wps = tuple(tuple(e) for e in ends)
         else:
             shape = Sphere((float(p[0]), float(p[1]), z), r)

@@ -122,7 +122,7 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     centre = s[:2] + along * dist / 2.0 + across * shift
     first_end = centre - across * length / 2.0
     r = thick / 2.0
-    shapes = []
+    shapes: list[Segment | Box] = []
     yaw = math.atan2(across[1], across[0])
     for a, b in _pieces(rng, length, n_gaps, gap, min_piece).tolist():
         if dim == 2:

@@ -208,35 +208,35 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
         for j, (pname, role) in enumerate(params):
             v = vals[:, j]
             if role == "c":
-                bad = ~(np.abs(v) <= MAX_EXTENT)
+                wrong = ~(np.abs(v) <= MAX_EXTENT)
                 rule = f"must be finite and in {interval} (MAX_EXTENT)"
             elif role in "sp":
-                bad = ~(((v >= 0.0) if role == "s" else (v > 0.0)) & (v <= MAX_EXTENT))
+                wrong = ~(((v >= 0.0) if role == "s" else (v > 0.0)) & (v <= MAX_EXTENT))
                 rule = f"must be finite and in {'[' if role == 's' else '('}0, {MAX_EXTENT:g}] m (MAX_EXTENT)"
             else:
-                bad = ~np.isfinite(v)
+                wrong = ~np.isfinite(v)
                 rule = "must be finite"
-            if bad.any():
-                k = int(np.flatnonzero(bad)[0])
+            if wrong.any():
+                k = int(np.flatnonzero(wrong)[0])
                 raise ValueError(f"{what}[{int(rows[k])}] ({kind_name}): {pname} = {float(v[k])!r} {rule}")
         if code == K.CYLINDER:
-            bad = ~(vals[:, 3] < vals[:, 4])
-            if bad.any():
-                k = int(np.flatnonzero(bad)[0])
+            wrong = ~(vals[:, 3] < vals[:, 4])
+            if wrong.any():
+                k = int(np.flatnonzero(wrong)[0])
                 raise ValueError(f"{what}[{int(rows[k])}] (Cylinder): z_min {float(vals[k, 3])!r} must be < "
                                  f"z_max {float(vals[k, 4])!r}")
         if code == K.BOX:
-            bad = ~(np.abs(vals[:, 6] ** 2 + vals[:, 7] ** 2 - 1.0) <= 1e-9)
-            if bad.any():
-                k = int(np.flatnonzero(bad)[0])
+            wrong = ~(np.abs(vals[:, 6] ** 2 + vals[:, 7] ** 2 - 1.0) <= 1e-9)
+            if wrong.any():
+                k = int(np.flatnonzero(wrong)[0])
                 raise ValueError(f"{what}[{int(rows[k])}] (Box): (cos(yaw), sin(yaw)) = ({float(vals[k, 6])!r}, "
                                  f"{float(vals[k, 7])!r}) must be a unit pair")
     # each obstacle wholly inside the cube: its coordinates plus its size
     zlo, zhi = _z_extent(obs) if dim == 3 else (np.zeros(len(obs)), np.zeros(len(obs)))
     reach = np.stack([-obs[:, 9], -obs[:, 10], obs[:, 11], obs[:, 12], -zlo, zhi], axis=1)
-    bad = ~np.all(reach <= MAX_EXTENT, axis=1)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
+    wrong = ~np.all(reach <= MAX_EXTENT, axis=1)
+    if wrong.any():
+        i = int(np.flatnonzero(wrong)[0])
         j = int(np.argmax(np.where(np.isnan(reach[i]), np.inf, reach[i])))
         axis, sign = "xyxyzz"[j], (-1.0 if j in (0, 1, 4) else 1.0)
         kind_name = _PARAMS[int(kinds[i])][0]
@@ -267,8 +267,8 @@ def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, wha
     verts = tables[:, :, :2]
     bad_vertex = ~np.all(np.abs(verts) <= MAX_EXTENT, axis=2)
     if bad_vertex.any():
-        k, j = (int(v[0]) for v in np.nonzero(bad_vertex))
-        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{j}] = {verts[k, j].tolist()} must be "
+        k, m = (int(v[0]) for v in np.nonzero(bad_vertex))
+        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{m}] = {verts[k, m].tolist()} must be "
                          f"finite and in {interval} (MAX_EXTENT)")
     if not np.all(np.isfinite(tables)):
         bad = ~np.all(np.isfinite(tables), axis=(1, 2))

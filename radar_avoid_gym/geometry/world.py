@@ -35,9 +35,10 @@ kernels directly and validates nothing per step; its inputs are checked where th
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 import math
 
@@ -45,12 +46,12 @@ from . import compiled as C
 from . import kinds as K
 from . import packed as _packed
 from .packed import PackedWorld, build_grid, check_rows, empty_poly, extent_interval, finish_rows
-from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Sphere
+from .primitives import MAX_POLYGON_VERTICES, Box, Capsule, Circle, Cylinder, Polygon, Segment, Shape2D, Shape3D, Sphere
 from .primitives import _holds_bool
 from .scan3d import scan_batch_3d
 
 #: Grid cell edge, metres. About a third of the default radar range: a scan visits a few cells.
-DEFAULT_CELL_SIZE = 5.0
+DEFAULT_CELL_SIZE = 10.0
 
 #: Distances within this many metres of ``radius`` count as contact in the swept test (it makes a
 #: zero-thickness wall solid despite the finite precision of the line search).
@@ -95,7 +96,7 @@ def pack_shapes(dim: int, shapes: Sequence) -> tuple[np.ndarray, np.ndarray]:
     _check_dim(dim)
     allowed = (Circle, Segment, Polygon) if dim == 2 else (Sphere, Capsule, Cylinder, Box)
     obs = np.zeros((len(shapes), C.OBS_COLS))
-    polys = []
+    polys: list[tuple] = []
     for i, s in enumerate(shapes):
         if not isinstance(s, allowed):
             names = ", ".join(t.__name__ for t in allowed)
@@ -148,7 +149,7 @@ def pack_polygons(polys: list) -> np.ndarray:
 
 def unpack_shapes(dim: int, obs: np.ndarray, poly: np.ndarray) -> tuple:
     """The primitives of packed rows (the inverse of :func:`pack_shapes`, for rendering)."""
-    out = []
+    out: list[Shape2D | Shape3D] = []
     for row in obs:
         k, p = int(row[0]), row[1:9]
         if k == K.CIRCLE:
@@ -212,7 +213,7 @@ class World:
         dim: int,
         shapes: Sequence = (),
         ground: Optional[bool] = None,
-        region: Optional[tuple[Sequence[float], Sequence[float]]] = None,
+        region: Optional[tuple[ArrayLike, ArrayLike]] = None,
         cell_size: float = DEFAULT_CELL_SIZE,
     ) -> None:
         _check_dim(dim)
@@ -230,7 +231,7 @@ class World:
         obs: np.ndarray,
         poly: Optional[np.ndarray] = None,
         ground: Optional[bool] = None,
-        region: Optional[tuple[Sequence[float], Sequence[float]]] = None,
+        region: Optional[tuple[ArrayLike, ArrayLike]] = None,
         cell_size: float = DEFAULT_CELL_SIZE,
         boxes: Optional[bool] = None,
     ) -> "World":
@@ -506,22 +507,22 @@ class World:
 
         if not isinstance(space, pymunk.Space):
             raise ValueError(f"from_pymunk takes a pymunk.Space, got {type(space).__name__}")
-        shapes = []
+        shapes: list[Any] = []
         for s in space.shapes:
-            if s.body.body_type != pymunk.Body.STATIC:
+            if s.body is None or s.body.body_type != pymunk.Body.STATIC:
                 raise ValueError("from_pymunk accepts only shapes on static bodies")
             if s.sensor:
                 continue
             tf = s.body.local_to_world
             if isinstance(s, pymunk.Circle):
-                shapes.append(Circle(tuple(tf(s.offset)), s.radius))
+                shapes.append(Circle((*tf(s.offset),), s.radius))
             elif isinstance(s, pymunk.Segment):
-                shapes.append(Segment(tuple(tf(s.a)), tuple(tf(s.b)), s.radius))
+                shapes.append(Segment((*tf(s.a),), (*tf(s.b),), s.radius))
             elif isinstance(s, pymunk.Poly):
                 if s.radius > 0:
                     raise ValueError("from_pymunk does not accept rounded polygons (Poly.radius > 0)")
                 # get_vertices() is in body coordinates: move them to the world like the others
-                shapes.append(Polygon(tuple(tuple(tf(v)) for v in s.get_vertices())))
+                shapes.append(Polygon(tuple((*tf(v),) for v in s.get_vertices())))
             else:
                 raise ValueError(f"unsupported pymunk shape {type(s).__name__}")
         return World(2, shapes, cell_size=cell_size)

@@ -74,7 +74,7 @@ class RadarAvoidParallelEnv(ParallelEnv):
     ``render_mode`` (``"rgb_array"``) and every configuration argument of the single env.
     """
 
-    metadata = {"name": "radar_avoid_multi_v0", "render_modes": ["rgb_array"], "render_fps": 20,
+    metadata: dict[str, Any] = {"name": "radar_avoid_multi_v0", "render_modes": ["rgb_array"], "render_fps": 20,
                 "is_parallelizable": True}
 
     def __init__(self, dim: int = 2, num_vehicles: int = 4, field: Any = None, scenario: Optional[str] = None,

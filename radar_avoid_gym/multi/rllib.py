@@ -86,3 +86,15 @@ def ppo_config(env_config: Optional[dict] = None, *, seed: int = 0, train_batch_
 
 def _shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
     return SHARED_POLICY
+
+
+def _own(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
+    return str(agent_id)
+
+
+def multi_policies(num_vehicles: int, independent: bool = False) -> tuple[set, Any]:
+    """``(policies, policy_mapping_fn)`` for ``multi_agent()``: one policy shared by every vehicle
+    (:data:`SHARED_POLICY`), or with ``independent`` one per vehicle, named as its agent (``uav_k``)."""
+    if independent:
+        return {f"uav_{k}" for k in range(int(num_vehicles))}, _own
+    return {SHARED_POLICY}, _shared

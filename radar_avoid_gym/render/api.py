@@ -95,7 +95,7 @@ def plot_trajectory(
     require_matplotlib()
     from radar_avoid_gym.render import style
 
-    kw = dict(obstacles=obstacles, trail=trail, endpoints=endpoints, vehicle=vehicle, radar=radar,
+    kw: dict[str, Any] = dict(obstacles=obstacles, trail=trail, endpoints=endpoints, vehicle=vehicle, radar=radar,
               trail_color=color or style.TRAIL, trail_label=label,
               moving=obstacles if moving is None else bool(moving))
     if getattr(ax, "name", "") == "3d":

@@ -74,7 +74,8 @@ def add_outlines(
     from matplotlib.patches import Polygon as PolygonPatch
 
     faces = [face] * len(outlines) if isinstance(face, str) else list(face)
-    patches, patch_faces, lines, line_colors, points, point_faces = [], [], [], [], [], []
+    patches: list[Any] = []
+    patch_faces, lines, line_colors, points, point_faces = [], [], [], [], []
     for outline, fc in zip(outlines, faces):
         kind = outline[0]
         if kind == "circle" and outline[2] < POINT_OBSTACLE_M:
@@ -121,7 +122,7 @@ def draw_vehicle(ax: Any, p: np.ndarray, radius: float, ui: float = 1.0) -> None
     from matplotlib.patches import Circle as CirclePatch
 
     if radius > 0.0:
-        place(ax, CirclePatch(p, radius, facecolor=style.VEHICLE, edgecolor=style.VEHICLE_EDGE,
+        place(ax, CirclePatch(p, radius, facecolor=style.VEHICLE, edgecolor=style.VEHICLE_EDGE,  # type: ignore[arg-type]
                                  lw=0.8 * ui, alpha=0.55, zorder=7))
     ax.plot([p[0]], [p[1]], marker="o", ms=7.5 * ui, mfc=style.VEHICLE, mec=style.VEHICLE_EDGE,
             mew=1.2 * ui, zorder=8, ls="none")
@@ -193,9 +194,9 @@ def draw_endpoints(ax: Any, start: np.ndarray, goal: np.ndarray, goal_radius: fl
     from matplotlib.patches import Circle as CirclePatch
 
     if goal_radius > 0.0:
-        place(ax, CirclePatch(goal, goal_radius, facecolor=style.GOAL, edgecolor=style.GOAL,
+        place(ax, CirclePatch(goal, goal_radius, facecolor=style.GOAL, edgecolor=style.GOAL,  # type: ignore[arg-type]
                                  alpha=0.25, lw=1.2 * ui, zorder=3))
-        place(ax, CirclePatch(goal, goal_radius, fill=False, edgecolor=style.GOAL, lw=1.2 * ui, zorder=3))
+        place(ax, CirclePatch(goal, goal_radius, fill=False, edgecolor=style.GOAL, lw=1.2 * ui, zorder=3))  # type: ignore[arg-type]
     ax.plot([goal[0]], [goal[1]], marker="*", ms=13 * ui, mfc=style.GOAL, mec="#14532d", mew=0.8 * ui,
             zorder=6, ls="none")
     ax.plot([start[0]], [start[1]], marker="s", ms=7 * ui, mfc="none", mec=style.START, mew=1.6 * ui,
@@ -228,14 +229,14 @@ def draw_sector_bins(
     for i in range(n):
         t1 = heading - fov_deg / 2 + i * width
         t2 = t1 + width
-        full.append(Wedge(p, radar_range, t1, t2))
+        full.append(Wedge(p, radar_range, t1, t2))  # type: ignore[arg-type]
         if seen[i]:
-            filled.append(Wedge(p, max(ranges[i], 1e-6), t1, t2))
+            filled.append(Wedge(p, max(ranges[i], 1e-6), t1, t2))  # type: ignore[arg-type]
             colors.append(style.RADAR_HIT)
-            place(ax, Arc(p, 2 * ranges[i], 2 * ranges[i], theta1=t1, theta2=t2, color=style.RADAR_HIT,
+            place(ax, Arc(p, 2 * ranges[i], 2 * ranges[i], theta1=t1, theta2=t2, color=style.RADAR_HIT,  # type: ignore[arg-type]
                              lw=3.0 * ui, zorder=5.5))
         else:
-            filled.append(Wedge(p, radar_range, t1, t2))
+            filled.append(Wedge(p, radar_range, t1, t2))  # type: ignore[arg-type]
             colors.append(style.RADAR_CLEAR)
     ax.add_collection(PatchCollection(full, facecolors="none", edgecolors=style.RADAR_OUTLINE,
                                       linewidths=0.7 * ui, linestyles="--", zorder=5), autolim=False)

@@ -118,6 +118,7 @@ def render_field(item: GalleryItem, path: str | Path, *, seed: int = 0, size_in:
         cfg = env_config(env)
     finally:
         env.close()
+    assert traj is not None  # (record=True)
     frame = traj.frame(radar_range=cfg.radar.range, radar_fov_deg=cfg.radar.fov_deg,
                        goal_radius=cfg.task.goal_radius, vehicle_radius=cfg.vehicle.radius)
     fig = Figure(figsize=(size_in, size_in), dpi=dpi)

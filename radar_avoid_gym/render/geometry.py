@@ -16,6 +16,7 @@ import math
 from typing import Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from radar_avoid_gym.geometry.primitives import (
     Box,
@@ -60,15 +61,15 @@ def capsule_outline(a: Sequence[float], b: Sequence[float], radius: float, cap_p
     :param radius: half thickness, m (>= 0; 0 gives a degenerate sliver).
     :param cap_points: vertices per semicircular end cap.
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    d = b - a
+    pa = np.asarray(a, dtype=float)
+    pb = np.asarray(b, dtype=float)
+    d = pb - pa
     length = float(np.hypot(d[0], d[1]))
     heading = math.atan2(d[1], d[0]) if length > 1e-12 else 0.0
     # End cap at b sweeps from the right side (-90 deg) to the left (+90 deg), then cap at a.
     t = np.linspace(-0.5 * math.pi, 0.5 * math.pi, cap_points) + heading
-    cap_b = b + radius * np.stack([np.cos(t), np.sin(t)], axis=1)
-    cap_a = a + radius * np.stack([np.cos(t + math.pi), np.sin(t + math.pi)], axis=1)
+    cap_b = pb + radius * np.stack([np.cos(t), np.sin(t)], axis=1)
+    cap_a = pa + radius * np.stack([np.cos(t + math.pi), np.sin(t + math.pi)], axis=1)
     return np.concatenate([cap_b, cap_a], axis=0)
 
 
@@ -207,7 +208,7 @@ def pad_window(window: Window, pad: float) -> Window:
     return (x0 - pad, x1 + pad, y0 - pad, y1 + pad)
 
 
-def clip_segment(a: Sequence[float], b: Sequence[float], window: Window) -> tuple[np.ndarray, np.ndarray] | None:
+def clip_segment(a: ArrayLike, b: ArrayLike, window: Window) -> tuple[np.ndarray, np.ndarray] | None:
     """The part of segment ``a``-``b`` (2D or 3D points, m) whose x-y lies in ``window``, or None.
 
     Liang-Barsky clipping on x and y; a 3D segment keeps its z along the clipped part.

@@ -13,6 +13,8 @@ import functools
 import importlib.util
 import os
 import sys
+from types import FrameType
+from typing import Optional
 
 __all__ = ["NON_INTERACTIVE_BACKENDS", "display_problem", "human_render_warning", "warn_no_window"]
 
@@ -77,9 +79,10 @@ def _caller_stacklevel() -> int:
     """The ``stacklevel`` of the first frame outside gymnasium and this package (the user's call)."""
     import gymnasium
 
-    skip = tuple(os.path.dirname(os.path.abspath(m.__file__)) + os.sep
+    skip = tuple(os.path.dirname(os.path.abspath(str(m.__file__))) + os.sep
                  for m in (gymnasium, sys.modules["radar_avoid_gym"]) if getattr(m, "__file__", None))
-    frame, level = sys._getframe(1), 1
+    frame: Optional[FrameType] = sys._getframe(1)
+    level = 1
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(skip):
         frame, level = frame.f_back, level + 1
     return level
