@@ -507,6 +507,93 @@ def _random_cycle(st, e0, v_mod, speed, detected, dr, prm, d, out, tmp):
 
 
 @njit(cache=True)
+def _clip(x, lo, hi):
+    """``x`` clipped to ``[lo, hi]``, NaN kept (``np.clip``)."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(cache=True)
+def _unit_2d(x, y):
+    """``(ux, uy, n)``: the 2-vector ``(x, y)`` divided by its norm ``n`` (left as it is below 1e-12)."""
+    n = math.sqrt(x * x + y * y)
+    den = n if n > 1e-12 else 1.0
+    return x / den, y / den, n
+
+
+@njit(cache=True)
+def wall_follow_2d(st, axis, velocity, goal_vector, v_mod, r, seen, active, r_cr, prm, out):
+    """``wall_follow`` (2D, not the paper's; :class:`~.wall_follow.WallFollow2DLaw` gives the law):
+    GOAL flies eq. 6's ``v_mod``; FOLLOW steers the predicted range to ``r_follow`` at a speed
+    falling near the wall, or orbits the remembered return when nothing is in sight.
+
+    ``r``, ``seen``, ``active``, ``r_cr``: the row's ``r0`` (m), ``detected``, eq. 6's activity and
+    eq. 8 (m). State row ``st`` = ``[mode, t_follow (s), return x, y (m, relative to the vehicle),
+    v_prev x, y (m/s), has_return, r_prev (m), r_rate (m/s), prev_seen]``, updated in place;
+    ``out`` (2,) the command (m/s). Rotations are eq. 12's (positive = clockwise)."""
+    dt, sg = prm[P.dt], prm[P.side]
+    r_f, clearance, max_steer = prm[P.r_follow], prm[P.clearance], prm[P.max_steer]
+    mode = st[0]
+    has = st[6] > 0.5
+    # the remembered return, carried by dead reckoning (the env's trapezoidal step)
+    qx = st[2] - (st[4] + velocity[0]) * (dt / 2.0)
+    qy = st[3] - (st[5] + velocity[1]) * (dt / 2.0)
+    st[4], st[5] = velocity[0], velocity[1]
+    hx, hy, _ = _unit_2d(axis[0], axis[1])
+    m_range = 2.0 * r_f
+    near = seen and r <= m_range
+    if near:  # the return at the cone's edge on the wall side
+        ec, es = prm[P.edge_cos], prm[P.edge_sin]
+        qx, qy = r * (ec * hx + es * hy), r * (-es * hx + ec * hy)
+    has = (has or near) and qx * qx + qy * qy <= m_range * m_range
+    # range rate, low-passed; a jump (another obstacle, or none) restarts it
+    r_prev, rate, prev_seen = st[7], st[8], st[9] > 0.5
+    smooth = seen and prev_seen and abs(r - r_prev) < 2.0 * prm[P.v_max] * dt + 0.02
+    a = dt / prm[P.rate_tau]
+    a = 1.0 if a > 1.0 else a
+    rate = rate + a * ((r - r_prev) / dt - rate) if smooth else 0.0
+    st[7], st[8], st[9] = r, rate, 1.0 if seen else 0.0
+    # mode switches
+    gx, gy, _ = _unit_2d(goal_vector[0], goal_vector[1])
+    goal_left = hx * gy - hy * gx  # sin of the goal's angle ccw from the axis
+    if mode == GOAL and active and r <= r_f + r_cr:
+        st[1] = 0.0
+        mode = FOLLOW
+    if mode == FOLLOW:
+        st[1] = st[1] + dt
+        free = sg * goal_left < -prm[P.leave_sin]
+        clear = not seen or r > r_f + r_cr + clearance
+        if st[1] > prm[P.min_follow] and free and clear:
+            mode = GOAL
+    st[0] = mode
+    st[2], st[3] = qx, qy
+    st[6] = 1.0 if has else 0.0
+    if mode != FOLLOW:
+        out[0], out[1] = v_mod[0], v_mod[1]
+        return
+    if not seen and has:
+        # nothing in sight: orbit the remembered return at the clearance
+        ux, uy, qn = _unit_2d(qx, qy)
+        c, s = math.cos(sg * math.pi / 2.0), math.sin(sg * math.pi / 2.0)
+        tx, ty = c * ux + s * uy, -s * ux + c * uy
+        phi = _clip(prm[P.orbit_gain] * (qn - clearance) / clearance, -max_steer, max_steer)
+        c, s = math.cos(-sg * phi), math.sin(-sg * phi)
+        speed = prm[P.v_orbit]
+        out[0], out[1] = speed * (c * tx + s * ty), speed * (-s * tx + c * ty)
+        return
+    # steer the predicted range to r_follow (delta > 0: toward the wall side)
+    r_pred = r + prm[P.lookahead] * (0.0 if rate > 0.0 else rate)
+    delta = _clip(prm[P.steer_gain] * (r_pred - r_f) / r_f, -math.pi / 2.0, max_steer)
+    c_lo = 0.5 * clearance
+    speed = prm[P.v_follow] * _clip((r - c_lo) / (r_f - c_lo), prm[P.speed_floor], 1.0)
+    c, s = math.cos(-sg * delta), math.sin(-sg * delta)
+    out[0], out[1] = speed * (c * hx + s * hy), speed * (-s * hx + c * hy)
+
+
+@njit(cache=True)
 def commands(law, pc, state, draws, prm):
     """Velocity commands (B, d) in m/s of the law ``law`` (a code of this module) for the
     perception ``pc`` (a :class:`Percept`); ``state`` (B, state_size) is updated in place,
@@ -553,6 +640,9 @@ def commands(law, pc, state, draws, prm):
                     out[j] = v_mod[j]
         elif law == RANDOM_CYCLE:
             _random_cycle(state[i], e0, v_mod, speed, detected, draws[i], prm, d, out, tmp)
+        elif law == WALL_FOLLOW_2D:
+            wall_follow_2d(state[i], pc.axis[i], pc.velocity[i], pc.goal_vector[i], v_mod, pc.r0[i], detected,
+                           pc.active[i], pc.r_cr[i], prm, out)
         else:
             raise ValueError("unknown law code")
     return v

@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from .avoidance import rotate_2d
-from .policy import Perception, ReactivePolicy
+from . import kernels
+from .kernels import FOLLOW, GOAL  # the modes of the law (column 0 of its state): 0.0, 1.0
+from .policy import ReactivePolicy
 
 __all__ = [
     "FOLLOW",
@@ -35,8 +36,6 @@ __all__ = [
     "WallFollow2DLaw",
 ]
 
-#: Modes of the law (column 0 of its state).
-GOAL, FOLLOW = 0.0, 1.0
 #: Columns of the state: mode, time in FOLLOW (s), remembered return (x, y) relative to the vehicle
 #: (m), previous velocity (x, y) (m/s), memory valid (0/1), previous range (m), filtered range
 #: rate (m/s), previous range was a detection (0/1).
@@ -57,11 +56,6 @@ def _real(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
     if not ok:
         raise ValueError(f"{name} must be a real number in {interval}{' ' + unit if unit else ''}, got {value!r:.80}")
     return v
-
-
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = np.sqrt(np.einsum("ij,ij->i", v, v))
-    return v / np.where(n > 1e-12, n, 1.0)[:, None], n
 
 
 class WallFollow2DLaw(ReactivePolicy):
@@ -99,7 +93,8 @@ class WallFollow2DLaw(ReactivePolicy):
 
     It reads the radar as one cone: the smallest range over all bins and the radar axis (the
     bins' bearings are not used). Only the observation and the env's constants (``dt``,
-    ``v_max``, ``a_max``, the FOV and range) are used. Deterministic (no draws).
+    ``v_max``, ``a_max``, the FOV and range) are used. Deterministic (no draws). The command is
+    compiled (:func:`.kernels.wall_follow_2d`), one row at a time, for a batch or one observation.
 
     Errata followed: those of eqs. 6-8 in GOAL mode (eq. 6 with ``e0``; eq. 8 with ``v . e0``
     clipped at 0); FOLLOW uses none of the paper's equations.
@@ -121,6 +116,7 @@ class WallFollow2DLaw(ReactivePolicy):
     dims = (2,)
     paper = False
     state_size = len(STATE_COLUMNS)
+    law_kernel = kernels.WALL_FOLLOW_2D
 
     def __init__(
         self,
@@ -170,60 +166,13 @@ class WallFollow2DLaw(ReactivePolicy):
             "min_follow": self.min_follow, "speed_floor": self.speed_floor,
         }
 
-    def _command(self, p: Perception, state: np.ndarray, draws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        veh = self.config.vehicle
-        sg = self._sigma
-        st = state.copy()
-        mode = st[:, 0]
-        q = st[:, 2:4]
-        has = st[:, 6] > 0.5
-        # the remembered return, carried by dead reckoning (the env's trapezoidal step)
-        q -= (st[:, 4:6] + p.velocity) * (veh.dt / 2.0)
-        st[:, 4:6] = p.velocity
-        h, _ = _unit(p.axis)
-        r = p.r0
-        seen = p.detected
-        m_range = 2.0 * self.r_follow
-        near = seen & (r <= m_range)
-        edge = rotate_2d(h, -sg * self.half_angle)  # the cone's edge on the wall side
-        q[near] = r[near, None] * edge[near]
-        has = (has | near) & (np.einsum("ij,ij->i", q, q) <= m_range * m_range)
-        # range rate, low-passed; a jump (another obstacle, or none) restarts it
-        r_prev, rate, prev_seen = st[:, 7], st[:, 8], st[:, 9] > 0.5
-        smooth = seen & prev_seen & (np.abs(r - r_prev) < 2.0 * veh.v_max * veh.dt + 0.02)
-        a = min(1.0, veh.dt / self.rate_tau)
-        rate = np.where(smooth, rate + a * ((r - r_prev) / veh.dt - rate), 0.0)
-        st[:, 7], st[:, 8], st[:, 9] = r, rate, seen
-        # mode switches
-        g, _ = _unit(p.goal_vector)
-        goal_left = h[:, 0] * g[:, 1] - h[:, 1] * g[:, 0]  # sin of the goal's angle ccw from the axis
-        enter = (mode == GOAL) & p.active & (r <= self.r_follow + p.r_cr)
-        st[enter, 1] = 0.0
-        mode[enter] = FOLLOW
-        st[mode == FOLLOW, 1] += veh.dt
-        free = sg * goal_left < -math.sin(math.radians(self.leave_margin_deg))
-        clear = ~seen | (r > self.r_follow + p.r_cr + self.clearance)
-        leave = (mode == FOLLOW) & (st[:, 1] > self.min_follow) & free & clear
-        mode[leave] = GOAL
-        st[:, 0] = mode
-        st[:, 2:4] = q
-        st[:, 6] = has
-        # FOLLOW: steer the predicted range to r_follow (delta > 0: toward the wall side)
-        r_pred = r + self.lookahead * np.minimum(rate, 0.0)
-        delta = np.clip(self.gain * (r_pred - self.r_follow) / self.r_follow, -math.pi / 2.0,
-                        math.radians(self.max_steer_deg))
-        c_lo = 0.5 * self.clearance
-        speed = self.v_follow * np.clip((r - c_lo) / (self.r_follow - c_lo), self.speed_floor, 1.0)
-        d = rotate_2d(h, -sg * delta)
-        # nothing in sight: orbit the remembered return at the clearance
-        qh, qn = _unit(q)
-        tangent = rotate_2d(qh, sg * math.pi / 2.0)
-        phi = np.clip(self.orbit_gain * (qn - self.clearance) / self.clearance, -math.radians(self.max_steer_deg),
-                      math.radians(self.max_steer_deg))
-        orbit = ~seen & has
-        d[orbit] = rotate_2d(tangent, -sg * phi)[orbit]
-        speed[orbit] = self.v_orbit
-        v_cmd = p.v_mod.copy()
-        f = mode == FOLLOW
-        v_cmd[f] = speed[f, None] * d[f]
-        return v_cmd, st
+    def _kernel_params(self) -> dict[str, float]:
+        # the edge's turn as :func:`.avoidance.rotate_2d` computes it (numpy's cos and sin)
+        edge = -self._sigma * self.half_angle
+        return {
+            "side": self._sigma, "clearance": self.clearance, "r_follow": self.r_follow, "v_follow": self.v_follow,
+            "v_orbit": self.v_orbit, "steer_gain": self.gain, "max_steer": math.radians(self.max_steer_deg),
+            "leave_sin": math.sin(math.radians(self.leave_margin_deg)), "orbit_gain": self.orbit_gain,
+            "lookahead": self.lookahead, "rate_tau": self.rate_tau, "min_follow": self.min_follow,
+            "speed_floor": self.speed_floor, "edge_cos": float(np.cos(edge)), "edge_sin": float(np.sin(edge)),
+        }

@@ -80,13 +80,13 @@ def _name(what: str, key: Any) -> str:
     return f"{what}: {key!r}" if key is not None else what
 
 
-def expect_dict(value: Any, what: str, key: Any = None) -> dict:
+def expect_dict(value: Any, what: str, key: Any = None) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise RecordError(f"{_name(what, key)} must be a JSON object, got {type(value).__name__}")
     return value
 
 
-def expect_list(value: Any, what: str, key: Any = None, max_len: Optional[int] = None) -> list:
+def expect_list(value: Any, what: str, key: Any = None, max_len: Optional[int] = None) -> list[Any]:
     if not isinstance(value, list):
         raise RecordError(f"{_name(what, key)} must be a JSON list, got {type(value).__name__}")
     if max_len is not None and len(value) > max_len:
@@ -94,8 +94,8 @@ def expect_list(value: Any, what: str, key: Any = None, max_len: Optional[int] =
     return value
 
 
-def expect_keys(record: dict, what: str, allowed: Iterable[str], required: Iterable[str] = (),
-                note: str = "") -> dict:
+def expect_keys(record: dict[str, Any], what: str, allowed: Iterable[str], required: Iterable[str] = (),
+                note: str = "") -> dict[str, Any]:
     """``record`` if it has every key of ``required`` and none outside ``allowed`` (``required`` counts as
     allowed); else :class:`RecordError` naming the missing keys (then ``note``), or the unknown ones."""
     required = list(required)

@@ -54,7 +54,7 @@ from .normstats import find_stats, save_stats
 from .residual import ResidualCombiner, ResidualSpec
 from .rllib_backend import load_rllib_run
 from .seeds import HELDOUT_SEED_BASE  # noqa: F401  (re-exported: the seeds of the stored held-out evaluation)
-from .shield import ShieldParams, layout_for, shield_actions
+from .shield import MemoryShield, ShieldParams, layout_for, shield_actions
 from .suites import heldout_eval
 
 #: where ``python -m radar_avoid_gym.training.agents`` writes a shipped agent unless ``--dest`` says otherwise
@@ -111,6 +111,8 @@ class AgentPolicy:
         self.params = ShieldParams(**meta["shield_params"]) if meta.get("shield_params") else ShieldParams()
         self.layout = layout_for(self.dim, self.bins, self.params)
         self.shield = bool(meta.get("shield"))
+        #: a run trained with the memory shield in the loop flies with it (its memory: one row per observation row)
+        self.memory = MemoryShield(self.dim, self.bins, self.params) if meta.get("memory_shield") else None
         self.residual = ResidualSpec.from_meta(meta.get("residual"))
         self._combiner = self._make_combiner() if self.residual is not None else None
         self._stack: Optional[np.ndarray] = None
@@ -127,6 +129,8 @@ class AgentPolicy:
         self._stack = None
         if self._combiner is not None:
             self._combiner.reset()
+        if self.memory is not None:
+            self.memory.reset()
 
     def _stacked(self, obs: np.ndarray, episode_start: Optional[np.ndarray]) -> np.ndarray:
         if self.frame_stack <= 1:
@@ -155,7 +159,9 @@ class AgentPolicy:
         act = np.clip(np.asarray(act, dtype=np.float32).reshape(len(x), -1), -1.0, 1.0)
         if self._combiner is not None:
             act = self._combiner(raw, act, episode_start)
-        if self.shield:
+        if self.memory is not None:
+            act = self.memory(raw, act, episode_start)
+        elif self.shield:
             act = shield_actions(raw, act, self.layout, self.params)
         return (act[0] if single else act), state
 

@@ -57,7 +57,7 @@ import shutil
 import time
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
@@ -158,6 +158,73 @@ def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
     return v
 
 
+#: the name the multi-vehicle env with the training wrappers is registered under (:func:`make_multi_env`)
+MULTI_ENV_NAME = "radar_avoid_gym/multi"
+
+
+def make_multi_env(env_config: Optional[dict] = None) -> Any:
+    """RLlib's creator of the multi-vehicle env (:class:`~radar_avoid_gym.multi.rllib.RadarAvoidMultiAgentEnv`),
+    its vehicles' commands through the shield (``env_config[WRAPPERS_KEY]``: ``shield``, ``memory_shield``),
+    one row per vehicle: the per-observation shields of :mod:`.shield`, every vehicle on its own observation."""
+    from radar_avoid_gym.multi.rllib import RadarAvoidMultiAgentEnv
+
+    from .shield import MemoryShield, ShieldParams, layout_for, shield_actions
+
+    kwargs = dict(env_config or {})
+    wrappers = dict(kwargs.pop(WRAPPERS_KEY, None) or {})
+    if int(wrappers.get("frame_stack") or 0) > 1 or wrappers.get("field_mix"):
+        raise ValueError("the multi-vehicle env trains without a frame stack or a field mix on the rllib backend")
+    shield, memory = bool(wrappers.get("shield")), bool(wrappers.get("memory_shield"))
+    env = RadarAvoidMultiAgentEnv(kwargs)
+    if not (shield or memory):
+        return env
+
+    class ShieldedMultiAgentEnv(type(env)):
+        """Every vehicle's command through the shield, computed from that vehicle's last observation."""
+
+        def __init__(self, inner):  # (wraps the built env: no second env is made)
+            self.__dict__.update(inner.__dict__)
+            core = self.par_env.batch.core
+            cfg = self.par_env.config
+            self.params = ShieldParams(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid,
+                                       cfg.vehicle.dt, fov_deg=cfg.radar.fov_deg)
+            dim, bins = int(self.par_env.dim), int(cfg.radar.bins)
+            self.layout = layout_for(dim, bins, self.params)
+            self.memory = MemoryShield(dim, bins, self.params) if memory else None
+            self._rows = {a: k for k, a in enumerate(self.possible_agents)}
+            self._last = np.zeros((len(self.possible_agents), core.layout.size), np.float32)
+            self._start = np.ones(len(self.possible_agents), bool)
+
+        def reset(self, *, seed=None, options=None):
+            obs, infos = super().reset(seed=seed, options=options)
+            for a, o in obs.items():
+                self._last[self._rows[a]] = o
+            self._start[:] = True
+            if self.memory is not None:
+                self.memory.reset()
+            return obs, infos
+
+        def step(self, action_dict):
+            agents = [a for a in action_dict]
+            if agents:
+                rows = np.array([self._rows[a] for a in agents])
+                acts = np.stack([np.asarray(action_dict[a], np.float32).reshape(-1) for a in agents])
+                if self.memory is not None:  # one memory row per vehicle, in a fixed order
+                    full = np.zeros((len(self._rows), acts.shape[1]), np.float32)
+                    full[rows] = acts
+                    safe = self.memory(self._last, full, self._start)[rows]
+                else:
+                    safe = shield_actions(self._last[rows], acts, self.layout, self.params)
+                action_dict = {a: safe[i] for i, a in enumerate(agents)}
+                self._start[:] = False
+            obs, rewards, terms, truncs, infos = super().step(action_dict)
+            for a, o in obs.items():
+                self._last[self._rows[a]] = o
+            return obs, rewards, terms, truncs, infos
+
+    return ShieldedMultiAgentEnv(env)
+
+
 def register_envs() -> list[str]:
     """Register every RadarAvoid id with RLlib (:func:`rllib_env_name`); returns the names."""
     from ray.tune.registry import register_env
@@ -168,7 +235,8 @@ def register_envs() -> list[str]:
     for env_id in radar_avoid_gym.ENV_IDS:
         register_env(rllib_env_name(env_id), functools.partial(make_env, env_id))
         names.append(rllib_env_name(env_id))
-    return names
+    register_env(MULTI_ENV_NAME, make_multi_env)
+    return names + [MULTI_ENV_NAME]
 
 
 # ----------------------------------------------------------------------------------- config
@@ -241,13 +309,13 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
         env_config[WRAPPERS_KEY] = wrappers
     cfg = PPOConfig().framework("torch")
     if int(vehicles) > 1:
-        from radar_avoid_gym.multi.rllib import RLLIB_ENV_NAME, multi_policies, register
+        from radar_avoid_gym.multi.rllib import multi_policies
 
-        register()
+        register_envs()
         dim = 2 if "2D" in env_id else 3
         env_config.update(dict(multi_kwargs or {}), dim=dim, num_vehicles=int(vehicles))
         policies, mapping = multi_policies(int(vehicles), independent=bool(independent))
-        cfg = (cfg.environment(RLLIB_ENV_NAME, env_config=env_config)
+        cfg = (cfg.environment(MULTI_ENV_NAME, env_config=env_config)
                .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs))
                .multi_agent(policies=policies, policy_mapping_fn=mapping))
     else:
@@ -594,31 +662,23 @@ def last_checkpoint(out: Path) -> Optional[tuple[Path, int]]:
 _SAVE_S = [0.0]  # seconds spent saving checkpoints in this process (for train_meta.json)
 
 
-def _module_ids(algo: Any) -> list[str]:
-    from ray.rllib.core import DEFAULT_MODULE_ID
-
-    try:
-        ids = sorted(algo.get_module_ids()) if hasattr(algo, "get_module_ids") else []
-    except Exception:  # noqa: BLE001
-        ids = []
-    return ids or [DEFAULT_MODULE_ID]
-
-
-def _save(algo: Any, path: Path, module_id: Optional[str] = None) -> Path:
-    """An Algorithm checkpoint in ``path`` with the safe copy of its policy module (``module_id``; the
-    default one) and, for several policies, of each in ``radar_avoid_modules/<id>/``."""
+def _save(algo: Any, path: Path, module_id: Optional[str] = None, module_ids: Sequence[str] = ()) -> Path:
+    """An Algorithm checkpoint in ``path`` with the safe copy of its policy module (``module_id``; None: the
+    default one) and, for one policy per vehicle, of each of ``module_ids`` in ``radar_avoid_modules/<id>/``."""
     t0 = time.perf_counter()
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     algo.save_to_path(str(path.resolve()))
-    ids = _module_ids(algo)
-    if len(ids) > 1:
-        for mid in ids:
-            save_module_safely(algo.get_module(mid), path / "radar_avoid_modules" / mid)
+    for mid in module_ids:
+        save_module_safely(algo.get_module(mid), path / MODULES_DIR / mid)
     save_module_safely(algo.get_module(module_id) if module_id else algo.get_module(), path)  # what load_checkpoint reads
     _SAVE_S[0] += time.perf_counter() - t0
     return path
+
+
+#: the folder of a checkpoint with the safe copy of every vehicle's module (``--independent``)
+MODULES_DIR = "radar_avoid_modules"
 
 
 def _sampled(result: dict) -> int:
@@ -734,6 +794,9 @@ class RLlibBackend(Backend):
             raise ValueError("vehicles >= 2 (the multi-vehicle env) trains without a field mix")
         multi: Optional[dict] = None
         if spec.vehicles > 1:
+            if spec.frame_stack > 1:
+                raise ValueError("frame_stack with vehicles >= 2 is not supported on the rllib backend (the sb3 "
+                                 "backend stacks per vehicle); drop --frame-stack, or train with --backend sb3")
             env_kwargs, multi = split_multi_kwargs(env_kwargs)
         from .envs import gym_kwargs
 
@@ -896,6 +959,10 @@ class RLlibBackend(Backend):
 
         return "uav_0" if self.spec.independent else SHARED_POLICY
 
+    def _module_ids(self) -> list[str]:
+        """Every vehicle's module with one policy per vehicle (saved apart in :data:`MODULES_DIR`); else none."""
+        return [f"uav_{k}" for k in range(self.spec.vehicles)] if self.spec.independent else []
+
     def _evaluate(self) -> dict:
         plan, spec = self.plan_, self.spec
         if spec.vehicles > 1:
@@ -942,7 +1009,7 @@ class RLlibBackend(Backend):
                           f"{ev['collision_rate']:.2f}", flush=True)
                 if mean > self._best:
                     self._best = mean
-                    _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id())
+                    _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id(), self._module_ids())
                 if self.on_eval is not None:
                     self.on_eval({"timesteps": self._steps, "success_rate": ev["success_rate"],
                                   "collision_rate": ev["collision_rate"], "mean_reward": mean})
@@ -956,16 +1023,16 @@ class RLlibBackend(Backend):
     def save_checkpoint(self, outp: Path, steps: int, record: dict) -> None:
         from radar_avoid_gym.atomic import atomic_write_json
 
-        folder = _save(self.algorithm, outp / "checkpoints" / f"step_{steps}", self._module_id())
+        folder = _save(self.algorithm, outp / "checkpoints" / f"step_{steps}", self._module_id(), self._module_ids())
         files = {n: {"name": n, "sha256": _sha256_file(folder / n), "size": (folder / n).stat().st_size}
                  for n in (MODULE_STATE, MODULE_RECORD)}
         atomic_write_json(folder / RECORD_NAME, {"format": RECORD_FORMAT, "steps": int(steps), "files": files,
                                                  **record}, indent=1)
 
     def save(self, outp: Path) -> None:
-        _save(self.algorithm, outp / FINAL_CHECKPOINT, self._module_id())
+        _save(self.algorithm, outp / FINAL_CHECKPOINT, self._module_id(), self._module_ids())
         if not (outp / BEST_CHECKPOINT).exists():
-            _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id())
+            _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id(), self._module_ids())
 
     def meta(self) -> dict:
         s = self.timing["train_iterations_s"]
@@ -1082,8 +1149,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
 
     from .raysupport import RayMissing
 
-    unsupported = [flag for flag, on in (("--shield", a.shield), ("--frame-stack", a.frame_stack > 1),
-                                         ("--curriculum", a.curriculum), ("--dummy", a.dummy),
+    unsupported = [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
                                          ("--residual", a.residual is not None)) if on]
     if unsupported:
         print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
@@ -1096,7 +1162,9 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
             force=getattr(a, "force", False), trust_pickle=getattr(a, "trust_pickle", False),
             eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
             hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
-            ray_address=a.ray or "local", verbose=a.verbose,
+            ray_address=a.ray or "local", verbose=a.verbose, shield=a.shield,
+            memory_shield=getattr(a, "memory_shield", False), frame_stack=a.frame_stack,
+            vehicles=getattr(a, "vehicles", 1), independent=getattr(a, "independent", False),
             command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv))
     except RayMissing as e:
         print(f"radar-avoid train: error: {e}", file=sys.stderr)

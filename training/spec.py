@@ -152,13 +152,13 @@ class RunSpec:
         kw = _mapping("env_kwargs", self.env_kwargs)
         if self.field_mix is not None:
             if not isinstance(self.field_mix, str) or self.field_mix not in FIELD_MIXES:
-                raise ValueError(f"field_mix must be None or one of {', '.join(FIELD_MIXES)}, got {self.field_mix!r:.80}")
+                raise ValueError(f"unknown field mix {self.field_mix!r:.80} (field_mix); known: {', '.join(FIELD_MIXES)}")
             if kw is not None and kw.get("field_mix", self.field_mix) != self.field_mix:
                 raise ValueError(f"field_mix {self.field_mix!r} contradicts env_kwargs field_mix {kw['field_mix']!r:.80}")
         elif kw is not None and kw.get("field_mix") is not None:
             if not isinstance(kw["field_mix"], str) or kw["field_mix"] not in FIELD_MIXES:
-                raise ValueError(f"env_kwargs field_mix must be one of {', '.join(FIELD_MIXES)}, got "
-                                 f"{kw['field_mix']!r:.80}")
+                raise ValueError(f"unknown field mix {kw['field_mix']!r:.80} (env_kwargs field_mix); known: "
+                                 f"{', '.join(FIELD_MIXES)}")
             set_("field_mix", kw["field_mix"])
         if self.field_mix is not None and kw is not None:
             kw.pop("field_mix", None)

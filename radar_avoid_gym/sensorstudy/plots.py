@@ -1,7 +1,7 @@
 """Plots of the sensor study (PNG, drawn on an Agg canvas; the ``render`` extra's matplotlib).
 
 * ``sensors_<field>.png``: success and collision rate (percent) against density, one column per
-  law, one line per highlighted sensor (:func:`.report.highlight_sensors`);
+  law, one line per highlighted sensor (:func:`.report.highlight_sensors`; the paper's dashed, on top);
 * ``sensors_sweeps_<field>.png``: success rate against each swept parameter (cone width in deg,
   bins, range in m), one row per law, one line per density.
 
@@ -23,7 +23,9 @@ from .runner import StudyResult
 __all__ = ["plot_density", "plot_sweeps", "write_plots"]
 
 #: one colour per highlighted sensor, in the order of :func:`.report.highlight_sensors`
-SENSOR_COLORS = ("#333333", "#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e")
+SENSOR_COLORS = ("#000000", "#ff7f0e", "#d62728", "#17becf", "#1f77b4", "#bcbd22", "#2ca02c", "#9467bd")
+#: one marker per highlighted sensor (lines that coincide stay visible)
+SENSOR_MARKERS = ("o", "v", "^", "s", "D", "<", ">", "P")
 
 
 def _figure(width: float, height: float, rows: int, cols: int) -> tuple[Any, list[list[Any]]]:
@@ -84,15 +86,18 @@ def plot_density(res: StudyResult, f: StudyField, densities: Sequence[float], pa
                     continue
                 vals = [_bars(r, column) for _, r in pts]
                 ax.errorbar([d for d, _ in pts], [v[0] for v in vals], yerr=[[v[1] for v in vals], [v[2] for v in vals]],
-                            marker="o", ms=4, lw=1.4, capsize=2, color=SENSOR_COLORS[k % len(SENSOR_COLORS)], label=label)
+                            marker=SENSOR_MARKERS[k % len(SENSOR_MARKERS)], ms=4, lw=1.4, capsize=2,
+                            color=SENSOR_COLORS[k % len(SENSOR_COLORS)], label=label,
+                            ls="--" if k == 0 else "-", zorder=3 if k == 0 else 2)
             _percent_axis(ax, f"{column} rate" if j == 0 else "")
-            ax.set_xlabel(f"density ({f.density_unit})" if i == 1 else "")
+            short = f.density_unit.split(" (")[0]  # "trees/m^2", "density scale" (its meaning in the title)
+            ax.set_xlabel((short if short.startswith("density") else f"density ({short})") if i == 1 else "")
             if i == 0:
                 ax.set_title(law, fontsize=10)
-    fig.suptitle(f"{f.name}: success and collisions against density per sensor "
+    fig.suptitle(f"{f.name}: success and collisions against density ({f.density_unit}) per sensor "
                  f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)", fontsize=10)
-    fig.tight_layout()
-    _legend_below(fig, [a for row in axes for a in row], ncol=min(3, len(sensors)))
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))  # room for the title
+    _legend_below(fig, [a for row in axes for a in row], ncol=min(4, len(sensors)))
     return _save(fig, path)
 
 
@@ -128,7 +133,7 @@ def plot_sweeps(res: StudyResult, f: StudyField, densities: Sequence[float], pat
                 ax.set_title(f"{name} (others as the paper's)", fontsize=10)
     fig.suptitle(f"{f.name}: success against one sensor parameter at a time; density in {f.density_unit} "
                  f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))  # room for the title
     _legend_below(fig, [a for row in axes for a in row], ncol=min(6, len(densities) + 1))
     return _save(fig, path)
 

@@ -203,13 +203,14 @@ def _reading_sensors(plan: StudyPlan) -> list[tuple[Sensor, Sensor, Sensor]]:
 
 
 def highlight_sensors(plan: StudyPlan) -> list[tuple[str, Sensor]]:
-    """The sensors drawn in the density plots: the base, the largest value of each sweep, and the
-    joint sensors that change every swept parameter."""
+    """The sensors drawn in the density plots: the base, the smallest and largest value of each
+    sweep, and the joint sensors that change every swept parameter."""
     out = [("paper sensor (" + plan.base.label + ")", plan.base)]
     for p, name, attr, unit in PARAMETERS:
-        top = max(plan.sweep(p), key=lambda s: getattr(s, attr))
-        if top != plan.base:
-            out.append((f"{name}: {_value(top, attr)} {unit}", top))
+        sweep = plan.sweep(p)
+        for s in dict.fromkeys((min(sweep, key=lambda s: getattr(s, attr)), max(sweep, key=lambda s: getattr(s, attr)))):
+            if s != plan.base:
+                out.append((f"{name}: {_value(s, attr)} {unit}", s))
     for s in plan.joint:
         if len(s.changes(plan.base)) == 3:
             out.append((f"all three: {s.label}", s))
@@ -229,7 +230,7 @@ def _agents_section(res: StudyResult) -> list[str]:
         if a.sensor is None:
             notes.append(f"- `{a.name}`: {a.note}")
             continue
-        others = [s.label for s in plan.sensors() if s != a.sensor]
+        others = [s.label for s in plan.sensors() if s != a.sensor and s.reading == "bearing"]
         if a.name not in plan.agents:
             notes.append(f"- `{a.name}` ({a.dim}D, trained at {a.sensor.label}): not flown in this study "
                          "(its default-sensor rows on the bench's seeds are in `docs/bench.md`).")
@@ -288,8 +289,8 @@ def markdown(res: StudyResult, pictures: Optional[dict[str, str]] = None) -> str
     if plan.min_range:
         lines += ["", "### Do the laws use the extra bins? Min-range reading against the bearing reading", "",
                   "The min-range reading of k bins is what a one-bin radar of the same cone reports; the columns "
-                  "one bin and k bins, min range agree (exactly in 2D; in 3D up to the cone solver's rounding), "
-                  "so the bearing column against them is what the bins add.", ""]
+                  "one bin and k bins, min range agree (exactly in 2D; in 3D the cone solver's rounding lets a few "
+                  "episodes part), so the bearing column against them is what the bins add.", ""]
         for f, densities in plan.fields():
             sensors, heads = [], []
             for one, mn, br in _reading_sensors(plan):

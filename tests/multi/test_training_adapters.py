@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radar_avoid_gym.multi.sb3 import MultiVehicleVecEnv
+pytest.importorskip("stable_baselines3")  # the SB3 adapter is an SB3 VecEnv (the train extra)
+
+from radar_avoid_gym.multi.sb3 import MultiVehicleVecEnv  # noqa: E402
 
 
 def _run(venv, steps, rng):

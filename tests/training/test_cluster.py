@@ -355,7 +355,7 @@ def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
                     after=lambda: ray.kill(hold)) as k:
         try:
             rc = main(_rllib_argv(out, total, cluster.address))
-        except Exception as e:  # noqa: BLE001  (the run may stop with its lost env runner)
+        except (Exception, SystemExit) as e:  # noqa: BLE001  (the run may stop with its lost env runner)
             rc = f"{type(e).__name__}: {e}"
     assert k.at is not None, "the training ended before the worker node could be killed"
     assert _alive_nodes() == 1
