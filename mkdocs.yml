@@ -93,7 +93,9 @@ nav:
       - Bench results (generated): bench.md
       - Ablation results (generated): ablation.md
   - Beyond one machine (Ray): ray.md
-  - Speed: speed.md
+  - Speed:
+      - The compiled core: speed.md
+      - Speed as measured (generated): perf.md
   - The paper, reproduced: paper.md
   - Design and layout: design.md
   - API reference:

@@ -123,6 +123,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
         kwargs["workers"] = args.workers
     if args.cache is not None:
         kwargs["cache_dir"] = args.cache
+    if args.docs is not None:
+        kwargs["docs"] = args.docs
     report = figures.main(args.out, **kwargs)
     print(report.claims_markdown())
     for name, path in sorted(report.files.items()):
@@ -216,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=None,
                    help="worker processes (default: CPU count, at most 8)")
     f.add_argument("--cache", type=_folder, default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
+    f.add_argument("--docs", type=_folder, default=None, metavar="FILE",
+                   help="after the run, replace the text between the figures:begin / figures:end marker lines of this "
+                        "Markdown page by the run's tables")
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),

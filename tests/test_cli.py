@@ -9,6 +9,7 @@ import pytest
 from radar_avoid_gym.cli import build_parser, main
 
 
+@pytest.mark.slow
 def test_demo_flies_the_reactive_laws_and_writes_pictures(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "demo_metrics.json").read_text())

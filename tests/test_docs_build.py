@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
 pytest.importorskip("mkdocs", reason='the docs extra is not installed (pip install -e ".[docs]")')
 pytest.importorskip("material", reason="the MkDocs Material theme is not installed (the docs extra)")
 pytest.importorskip("mkdocstrings_handlers.python", reason="mkdocstrings-python is not installed (the docs extra)")

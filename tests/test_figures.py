@@ -8,10 +8,12 @@ import math
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # one module fixture runs the whole CI-size reproduction
 pytest.importorskip("matplotlib")
 from radar_avoid_gym import figures  # noqa: E402
 from radar_avoid_gym.evaluation import EpisodeResult  # noqa: E402
 from radar_avoid_gym.figures import CRITERIA, bootstrap_median, main, rest_angle_deg, rest_extent, wilson  # noqa: E402
+from radar_avoid_gym.figures.runner import DOCS_BEGIN, DOCS_END, replace_docs_section, write_docs  # noqa: E402
 
 #: Claims that hold in the faithful settings (the presets), checked at CI size (3 seeds each).
 HOLDS = ("fig5_straight", "fig5_miss", "fig5_reaches", "fig6_longer", "fig6_reaches", "fig8_avoided")
@@ -19,10 +21,83 @@ HOLDS = ("fig5_straight", "fig5_miss", "fig5_reaches", "fig6_longer", "fig6_reac
 ALL_CLAIMS = HOLDS + ("fig7_wall", "fig7_random_oscillates", "fig8_dense", "conclusion_ms")
 
 
+#: a documentation page with the markers, as docs/paper.md's section 7 has them
+DOCS_PAGE = f"# Page\n\nIntro.\n\n{DOCS_BEGIN}\n\nhand-copied tables\n\n{DOCS_END}\n\nReading. Kept.\n"
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("figures")
-    return main(out, quick=True, workers=2)
+    docs = out / "page.md"
+    docs.write_text(DOCS_PAGE)
+    return main(out, quick=True, workers=2, docs=docs)
+
+
+def test_docs_section_is_written_from_the_run(report):
+    text = report.files["docs"].read_text()
+    head, rest = text.split(DOCS_BEGIN + "\n")
+    section, tail = rest.split(DOCS_END)
+    assert head == "# Page\n\nIntro.\n\n" and tail == "\nReading. Kept.\n"
+    assert "hand-copied" not in section
+    assert section.strip().splitlines()[0].startswith("Tables of the last `radar-avoid figures --docs` run: "
+                                                      "quick run (3 seeds)")
+    assert section.strip() == report.docs_markdown.strip()
+    # the same Markdown as the files of the out folder
+    claims_md = report.files["claims_md"].read_text()
+    assert claims_md.split("\n\n", 2)[2].strip() in section  # the table under claims.md's title and intro
+    assert claims_md.split("\n\n", 2)[1] in section  # its intro line
+    for name in ("wall_map_md", "control_rate_md", "density_md"):
+        assert report.files[name].read_text().strip() in section, name
+    assert section.index("### Claims") < section.index("### Wall map") < section.index("### Control rate")
+
+
+def test_docs_without_markers_is_refused_before_the_run(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("# Page\n\nno markers\n")
+    with pytest.raises(ValueError) as e:
+        main(tmp_path / "out", quick=True, workers=1, docs=page)
+    assert str(page) in str(e.value) and DOCS_BEGIN in str(e.value) and DOCS_END in str(e.value)
+    assert page.read_text() == "# Page\n\nno markers\n"
+    assert not (tmp_path / "out").exists()  # refused before anything ran or was written
+    with pytest.raises(ValueError, match="page.md"):
+        write_docs(page, "tables")
+
+
+@pytest.mark.parametrize("text", [
+    f"{DOCS_END}\n{DOCS_BEGIN}\n",  # the end first
+    f"{DOCS_BEGIN}\n{DOCS_BEGIN}\n{DOCS_END}\n",  # two begins
+    f"{DOCS_BEGIN}\nno end\n",
+])
+def test_docs_markers_must_be_one_pair_in_order(text):
+    with pytest.raises(ValueError, match="figures:begin"):
+        replace_docs_section(text, "tables", "page.md")
+
+
+def test_docs_section_replacement_keeps_the_page_and_repeats(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text(DOCS_PAGE)
+    write_docs(page, "first\n")
+    once = page.read_text()
+    assert once == f"# Page\n\nIntro.\n\n{DOCS_BEGIN}\n\nfirst\n\n{DOCS_END}\n\nReading. Kept.\n"
+    write_docs(page, "second")
+    write_docs(page, "first")
+    assert page.read_text() == once  # a rerun gives the same page
+    assert [p.name for p in tmp_path.iterdir()] == ["page.md"]  # no temporary file left
+
+
+def test_cli_passes_docs(monkeypatch, tmp_path):
+    from radar_avoid_gym import cli
+
+    seen = {}
+
+    def fake_main(out, **kwargs):
+        seen.update(kwargs, out=out)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(figures, "main", fake_main)
+    with pytest.raises(SystemExit):
+        cli.main(["figures", "--quick", "--out", str(tmp_path), "--docs", "docs/paper.md"])
+    assert seen["docs"] == "docs/paper.md" and seen["quick"]
 
 
 def test_files_are_written(report):

@@ -89,6 +89,7 @@ def test_the_readme_has_its_examples():
     assert all(b.not_run is None for b in readme), "every Python block of the README runs"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("block", BLOCKS, ids=[b.id for b in BLOCKS])
 def test_python_block_runs(block: Block, tmp_path, monkeypatch):
     if block.not_run is not None:

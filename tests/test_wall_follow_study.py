@@ -17,6 +17,7 @@ def fig7_runs():
     return study._fig7_runs("wall_follow", list(range(5)), record=True)
 
 
+@pytest.mark.slow
 def test_fig7_reaches_the_goal_following_the_wall_at_the_clearance_without_creeping(fig7_runs):
     rows, trajs = fig7_runs
     assert all(r.success and not r.collision for r in rows)
@@ -49,6 +50,7 @@ def test_fig7_picture_uses_the_policy_style_a_legend_outside_the_axes_and_units(
     assert box.x1 <= fig.bbox.x1 + 1.0  # inside the figure
 
 
+@pytest.mark.slow
 def test_held_out_walls_reduced_count():
     cases = study.wall_family(study.HELD_OUT_DRAW, 3)
     assert cases != study.wall_family(study.TUNE_DRAW, 3)

@@ -296,7 +296,7 @@ def test_kernel_codes_follow_the_python_names():
     with pytest.raises(ValueError, match="unknown kernel parameter"):
         K.param_vector(v_maxx=1.0)
     codes = {cls.law_kernel for info in LAWS.values() for cls in info.classes.values() if cls.law_kernel is not None}
-    assert len(codes) == 11  # one compiled command per law class
+    assert len(codes) == 12  # one compiled command per law class
     law = _law("turn", 2)
     p = law.perceive(_observations(law, 4, np.random.default_rng(0)))
     with pytest.raises(ValueError, match="unknown law code"):

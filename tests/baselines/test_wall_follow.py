@@ -158,6 +158,7 @@ def test_memory_resets_at_episode_start():
     assert reset_state[0, 0] == wf.GOAL
 
 
+@pytest.mark.slow
 def test_batched_decisions_equal_per_row_decisions_on_real_episodes():
     seeds = (0, 1, 2)
     envs = [_env(scenario="paper-fig6") for _ in seeds]
@@ -194,6 +195,7 @@ def test_the_law_module_imports_only_the_baselines():
     assert not hasattr(wf, "wall_family") and not hasattr(wf, "run_study")
 
 
+@pytest.mark.slow
 def test_forest_of_figs_5_6_no_collision():
     rows = evaluate("wall_follow", ENV, {"scenario": "paper-fig6"}, seeds=[0, 1, 2], num_envs=3)
     assert all(r.success and not r.collision for r in rows)

@@ -219,6 +219,7 @@ def test_world_and_options_conflict():
         gym.make("RadarAvoid2D-v0", field=w, start=[10, 0], goal=[20, 0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", IDS)
 def test_rgb_render_and_record_video(env_id, tmp_path):
     from gymnasium.wrappers import RecordVideo

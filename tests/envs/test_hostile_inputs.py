@@ -235,6 +235,7 @@ sys.stdout.buffer.write(pickle.dumps([env.step(a) for a in actions]))
 """
 
 
+@pytest.mark.slow
 def test_a_pickle_steps_the_same_in_a_fresh_process():
     # no compiled dispatcher or other process-local object travels in the pickle: a fresh
     # interpreter (its own numba dispatchers) continues the episodes exactly
@@ -322,6 +323,7 @@ def test_obstacle_counts_are_bounded_before_anything_is_allocated(field, options
     assert peak < 8.0 and f"at most {MAX_OBSTACLES}" in msg, (peak, msg)
 
 
+@pytest.mark.slow
 def test_a_field_near_the_obstacle_cap_is_cheap():
     # packed rows, no Python object per block: ~0.9 million urban blocks in about a second
     f = generate_field("urban", 3, np.random.default_rng(0), block_size=2.0, street_width=4.0, fill=1.0,
@@ -361,6 +363,7 @@ def _huge_actions(dim: int) -> list[tuple[list, list, bool]]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", IDS)
 def test_actions_near_dbl_max_saturate_single_env(env_id):
     dim = _dim(env_id)

@@ -42,6 +42,7 @@ def _actions(env_id, n, seed=0, toward=None):
 
 
 # ---------------------------------------------------------------------- API checks
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id,kw", MOVING, ids=IDS)
 def test_gymnasium_and_sb3_check_env(env_id, kw):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -100,6 +101,7 @@ VECTOR = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id,kw", VECTOR, ids=[f"{i[10:12]}-{k['field']}" for i, k in VECTOR])
 def test_vector_sub_env_equals_single_env(env_id, kw):
     """Sub-env i of gym.make_vec (seed s) == gym.make (seed s + i) on the same moving field, step

@@ -126,6 +126,7 @@ def test_sub_env_matches_single_env_step_by_step(env_id):
     assert all(v > 0 for v in ends.values()), ends  # every kind of episode end was exercised
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_same_data_and_infos_as_gymnasium_sync_vector_env(env_id, mode):

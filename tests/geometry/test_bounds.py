@@ -11,6 +11,7 @@ from radar_avoid_gym.geometry import Capsule, Circle, Polygon, Segment, Sphere, 
 from radar_avoid_gym.geometry.packed import MAX_EXTENT, MAX_GRID_SIDE
 
 
+@pytest.mark.slow
 def test_far_apart_obstacles_keep_the_grid_small_and_exact():
     w = World(2, [Circle((-1e5, -1e5), 1.0), Circle((1e5, 1e5), 1.0)])
     s = w.packed.slots[0]
@@ -20,6 +21,7 @@ def test_far_apart_obstacles_keep_the_grid_small_and_exact():
     assert r[0, 0] == pytest.approx(4.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_a_huge_obstacle_is_solid_and_seen():
     """Obstacles as large as the extent cap allows keep the grid small and the queries exact."""
     r = MAX_EXTENT / 2

@@ -139,6 +139,7 @@ def test_clearance_3d_matches_dense_surface_sampling(shape):
     assert np.all(np.sign(got[np.abs(ref) > h]) == np.sign(ref[np.abs(ref) > h]))
 
 
+@pytest.mark.slow
 def test_clearance_3d_field_with_ground_is_min_over_shapes_and_altitude():
     rng = np.random.default_rng(5)
     shapes = random_field_3d(rng, n=10, size=12.0)

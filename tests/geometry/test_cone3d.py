@@ -486,6 +486,7 @@ def check_state(kind, q, p, e, alpha, bins):
 KIND_NAMES = {C.SPHERE: "sphere", C.CAPSULE: "capsule", C.CYLINDER: "cylinder", C.BOX: "box"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", [C.SPHERE, C.CAPSULE, C.CYLINDER, C.BOX], ids=KIND_NAMES.get)
 def test_random_states_against_dense_boundary_reference(kind):
     rng = np.random.default_rng(100 + kind)
@@ -511,6 +512,7 @@ def test_random_states_against_dense_boundary_reference(kind):
     assert worst <= TOL
 
 
+@pytest.mark.slow
 def test_wires_and_points_exact():
     """Zero-radius capsules, cylinders and flat boxes (exact crossing reference) and points."""
     rng = np.random.default_rng(7)
@@ -653,6 +655,7 @@ def test_out_untouched_outside_cone_and_beyond_known_ranges():
     assert g[0] == R
 
 
+@pytest.mark.slow
 def test_callable_from_njit():
     @njit
     def two(q1, q2, p, e, a, out):
@@ -674,6 +677,7 @@ def test_callable_from_njit():
     assert np.array_equal(out, ref) and np.all(out < R)
 
 
+@pytest.mark.slow
 def test_bin_projection_is_the_nearest_point_of_the_bin():
     """The projection onto a bin (the closed form behind everything) lies in the bin and no
     sampled point of the bin is nearer."""

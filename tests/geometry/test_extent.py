@@ -27,6 +27,7 @@ def _world(case: G.Case) -> World:
     return World(case.dim, [case.shape], ground=False if case.dim == 3 else None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", G.cases(MAX_EXTENT), ids=lambda c: c.name)
 def test_at_the_cap_every_query_agrees_with_the_100_digit_reference(case):
     rng = np.random.default_rng(abs(hash(case.name)) % 2**32)

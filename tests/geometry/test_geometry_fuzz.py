@@ -85,6 +85,7 @@ def shape_3d():
     )
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_world_construction(dim, data):
@@ -119,6 +120,7 @@ def test_world_construction(dim, data):
     assert r.shape == (2, 3) and np.all((r >= 0.0) & (r <= 15.0))
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_packed_rows(dim, data):
@@ -161,6 +163,7 @@ def unit_axes(dim: int, n: int):
     return good_points(dim, n).map(norm)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(dim=st.sampled_from([2, 3]), which=st.sampled_from(["clearance", "swept", "scan", "candidates"]), data=st.data())
 def test_queries(dim, which, data):
@@ -206,6 +209,7 @@ def test_queries(dim, which, data):
         assert q.shape == ids.shape and np.all((ids >= 0) & (ids < world.n_obstacles))
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data())
 def test_radar_module(data):

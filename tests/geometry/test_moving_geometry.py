@@ -181,6 +181,7 @@ def _pad3(x):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dim,kind", [(2, "round"), (2, "long"), (3, "round"), (3, "long")])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_swept_dynamic_row_matches_brute_force_against_moving_obstacles(dim, kind, seed):
@@ -217,6 +218,7 @@ def _body_cases(rng, n, dim):
     return (c0, c0 + u), (p0, p1), r
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dim", [2, 3])
 def test_vehicle_bodies_symmetric_and_match_brute_force(dim):
     """Two vehicles of one shared group: i against j's body equals j against i's bit for bit,
@@ -250,6 +252,7 @@ def test_vehicle_bodies_symmetric_and_match_brute_force(dim):
     _check_against_brute_force(rows, B0, B1 - B0, A0, A1, r, f_ab)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_moving_sphere_contact_symmetric_and_first_root(seed):
     rng = np.random.default_rng(seed)

@@ -121,6 +121,7 @@ def scan_reference_2d(shapes, made, samples, p, e, half_angle, bins, n_fan=12):
     return exact, fan_pm
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bins", [1, 2, 3, 5])
 @pytest.mark.parametrize("fov_deg", [10, 40, 90, 170])
 def test_scan_2d_exact_vs_reference(fov_deg, bins):
@@ -151,6 +152,7 @@ def test_scan_2d_exact_vs_reference(fov_deg, bins):
     assert seen > m * bins // 4  # the fields are dense enough for the test to mean something
 
 
+@pytest.mark.slow
 def test_scan_2d_degenerate_alignments():
     """Axis-aligned walls, rays along walls and through corners: still the exact reference."""
     shapes = [
@@ -337,6 +339,7 @@ H3 = 0.05  # surface sampling resolution (every surface point within H3 of a sam
 H3_FIELD = 0.1  # coarser for the mixed fields: the lower reference accounts for it
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fov_deg", [10, 40, 90, 170])
 def test_scan_3d_spheres_one_bin_exact(fov_deg):
     rng = np.random.default_rng(fov_deg)
@@ -366,6 +369,7 @@ def test_scan_3d_spheres_one_bin_exact(fov_deg):
     assert seen >= 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bins", [1, 2, 3, 5])
 @pytest.mark.parametrize("fov_deg", [10, 40, 90, 170])
 def test_scan_3d_bounded_approximation(fov_deg, bins):
@@ -435,6 +439,7 @@ def test_radar_frame_3d_is_right_handed_and_left_pointing():
         assert abs(h[k, 2]) < 1e-12  # h is horizontal
 
 
+@pytest.mark.slow
 def test_scan_3d_ground_only():
     world = World(3, [], ground=True)
     rng = np.random.default_rng(3)

@@ -32,6 +32,7 @@ def random_paths_2d(rng, world, n, radius, lo=-5.0, hi=35.0, max_len=12.0):
     return np.array(starts), np.array(ends)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("radius", [0.0, 0.05, 0.4])
 @pytest.mark.parametrize("seed", range(2))
 def test_swept_2d_matches_pymunk_segment_query(seed, radius):

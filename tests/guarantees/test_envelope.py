@@ -93,6 +93,7 @@ def test_inside_map_builds_fields_the_predicate_accepts(dim):
         assert single == [True] * 4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dim", [2, 3])
 def test_each_condition_holds_on_a_fixed_sample_inside(dim):
     """A fixed sample of fields inside each law's envelope, flown on the core: no collision."""

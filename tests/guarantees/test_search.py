@@ -25,6 +25,7 @@ def test_row_streams_do_not_depend_on_the_batch():
     assert ((both >= 0) & (both < 1)).all() and len(np.unique(both)) == 6
 
 
+@pytest.mark.slow
 def test_a_cell_is_deterministic_under_its_seed():
     spec = _spec("random", 2, "outside")
     a, b = run_cell(spec), run_cell(spec)

@@ -23,6 +23,7 @@ def _quiet():
         yield
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("n", [1, 2, 8])
 def test_pettingzoo_parallel_api_and_seed_tests(dim, n):
@@ -167,6 +168,7 @@ def test_a_single_env_policy_flies_each_vehicle_unchanged():
     assert act.shape == (3, 2)
 
 
+@pytest.mark.slow
 def test_render_draws_the_other_vehicles():
     e = parallel_env(num_vehicles=3, render_mode="rgb_array")
     e.reset(seed=0)

@@ -66,6 +66,7 @@ def test_sb3_vec_env_waits_while_the_start_is_taken():
     assert core.live[0]
 
 
+@pytest.mark.slow
 def test_ppo_smoke_run_on_the_sb3_adapter():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
@@ -85,6 +86,8 @@ def test_sb3_adapter_bad_arguments(kwargs, needle):
         MultiVehicleVecEnv(**kwargs)
 
 
+@pytest.mark.ray
+@pytest.mark.slow
 def test_rllib_multi_agent_env_ends_episodes_and_trains():
     ray = pytest.importorskip("ray")
     from radar_avoid_gym.multi.rllib import RadarAvoidMultiAgentEnv, ppo_config

@@ -44,6 +44,7 @@ def cached_figure_of(key: tuple):
     return entry
 
 
+@pytest.mark.slow
 def test_the_2d_demo_visibly_avoids(runs):
     row, traj, _, _ = runs[2]
     assert row.success and not row.collision

@@ -96,6 +96,7 @@ def figures(episodes):
     }
 
 
+@pytest.mark.slow
 def test_every_figure_has_its_legend_outside_the_data_units_and_texts_inside(figures):
     for name, fig in figures.items():
         assert layout_problems(fig) == [], name

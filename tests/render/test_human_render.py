@@ -83,6 +83,7 @@ def test_with_a_display_human_is_declared_and_nothing_warns(monkeypatch, headles
     env.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", radar_avoid_gym.ENV_IDS)
 def test_checkers_pass_without_a_display(env_id, headless):
     """gymnasium's check_env builds every declared mode: none of them warns where no window can open."""

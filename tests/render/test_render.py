@@ -179,6 +179,7 @@ def test_unpointed_radar_renders(dim: int) -> None:
 # ----------------------------------------------------------------------------- resources and speed
 
 
+@pytest.mark.slow
 def test_many_renders_do_not_leak_figures() -> None:
     import matplotlib.pyplot as plt
     from matplotlib.figure import Figure
@@ -223,6 +224,7 @@ def test_repeated_renders_reuse_one_figure_per_layout() -> None:
     clear_cache()
 
 
+@pytest.mark.slow
 def test_package_imports_without_matplotlib_and_explains_how_to_install() -> None:
     code = (
         "import sys\n"

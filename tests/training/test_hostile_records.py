@@ -199,6 +199,7 @@ def test_without_a_record_only_the_trust_flag_loads_and_it_warns(run, marker, tm
 
 
 # ----------------------------------------------------------------------------------- RLlib
+@pytest.mark.ray
 def test_rllib_checkpoint_unpickles_nothing(tmp_path, marker):
     pytest.importorskip("ray")
     pytest.importorskip("tree")
@@ -237,6 +238,7 @@ def test_rllib_checkpoint_unpickles_nothing(tmp_path, marker):
     np.testing.assert_array_equal(pol.predict(x)[0], rb.RLlibPolicy(module).predict(x)[0])
 
 
+@pytest.mark.ray
 def test_bad_rllib_module_records_are_value_errors(tmp_path):
     pytest.importorskip("ray")
     pytest.importorskip("tree")

@@ -118,7 +118,7 @@ def test_checkpoint_cadence_default_is_one_rule_for_both_backends():
 
 def test_cli_options_become_a_runspec(tmp_path):
     cli = ["--algo", "ppo", "--env", ENV, "--out", str(tmp_path / "r"), "--timesteps", "256", "--no-curriculum",
-           "--env-kwargs", "field:'empty'"]
+           "--env-kwargs", "field:'empty'", "--hyperparams", "n_steps:32", "batch_size:32"]
     a, _ = train.validate_args([*cli, "--vehicles", "3", "--shield", "--n-envs", "2"])
     s = train.spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
     assert s.vehicles == 3 and s.shield and s.n_envs == 2 and s.backend == "sb3"
@@ -282,8 +282,11 @@ def test_resume_after_an_interrupted_run_on_the_unified_path(tmp_path, backend):
         from stable_baselines3.common.callbacks import BaseCallback
 
         class Interrupt(BaseCallback):
+            fired = False
+
             def _on_step(self) -> bool:
-                if self.num_timesteps == 192:
+                if self.num_timesteps >= 160 and not self.fired:  # once (a second signal stops at once)
+                    self.fired = True
                     os.kill(os.getpid(), signal.SIGINT)
                 return True
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+pytestmark = pytest.mark.ray
 pytest.importorskip("ray")
 
 from radar_avoid_gym import provenance  # noqa: E402
