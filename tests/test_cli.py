@@ -51,6 +51,8 @@ def test_version(capsys):
     (["bench", "--run", "nolabel", "--out", "x"], "expected LABEL=DIR"),
 ])
 def test_bad_input_is_a_one_line_error(argv, needle, capsys, tmp_path, monkeypatch):
+    if argv[0] == "train":
+        pytest.importorskip("yaml")  # the train extra
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as e:
         main(argv)
@@ -91,6 +93,7 @@ def _parsers():
 
 
 def test_help_text_for_every_option_without_rest_markup():
+    pytest.importorskip("yaml")  # the train extra
     for name, parser in _parsers().items():
         text = parser.format_help()
         assert "``" not in text and ":mod:" not in text and ":func:" not in text, name

@@ -37,7 +37,7 @@ def test_docs_section_is_written_from_the_run(report):
     text = report.files["docs"].read_text()
     head, rest = text.split(DOCS_BEGIN + "\n")
     section, tail = rest.split(DOCS_END)
-    assert head == "# Page\n\nIntro.\n\n" and tail == "\nReading. Kept.\n"
+    assert head == "# Page\n\nIntro.\n\n" and tail == "\n\nReading. Kept.\n"
     assert "hand-copied" not in section
     assert section.strip().splitlines()[0].startswith("Tables of the last `radar-avoid figures --docs` run: "
                                                       "quick run (3 seeds)")

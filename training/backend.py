@@ -101,6 +101,9 @@ class Backend:
         ``eval_freq``, ``eval_episodes``, ``checkpoint_freq``, ``warnings``; ``ValueError`` on bad input."""
         raise NotImplementedError
 
+    def preflight(self) -> None:
+        """What must hold before anything is written (e.g. the library is installed); raises otherwise."""
+
     def checkpoint_steps(self, outp: Path) -> list[int]:
         """The step counts of the checkpoints in ``outp``, newest first."""
         raise NotImplementedError
@@ -243,6 +246,7 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
                          "removes it and starts over); give one of them")
     t_start = time.perf_counter()
     plan = backend.plan(spec)  # every check; nothing is built or written yet
+    backend.preflight()
     outp = check_writable(out, "train --out")
     for sub in (outp, outp / "checkpoints", outp / "eval"):
         if sub.is_dir():

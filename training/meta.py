@@ -56,7 +56,7 @@ def validate_meta(meta: Any, what: str) -> dict:
     :data:`radar_avoid_gym.ENV_IDS`, so that no other module is ever imported by ``gymnasium.make``),
     ``algo`` (required; :data:`.settings.ALGOS`, ``ppo`` for RLlib), ``backend`` (:data:`BACKENDS`),
     ``dim`` (2 or 3, the env id's), ``frame_stack`` (0..:data:`MAX_FRAME_STACK`), ``bins``
-    (1..:data:`MAX_BINS`), ``shield``/``normalize``/``normalize_actions`` (booleans),
+    (1..:data:`MAX_BINS`), ``shield``/``memory_shield``/``normalize``/``normalize_actions`` (booleans),
     ``shield_params`` (ShieldParams' fields only, each typed and in its range), ``residual``
     (:meth:`.residual.ResidualSpec.from_meta`, its law existing in ``dim``), ``env_kwargs`` (an object;
     the env checks its values when a loader builds it), ``seed`` (0..2**32-1), ``name``,
@@ -83,7 +83,7 @@ def validate_meta(meta: Any, what: str) -> dict:
                         if m.get("frame_stack") is not None else 0)
     if m.get("bins") is not None:
         expect_int(m["bins"], what, "bins", 1, MAX_BINS)
-    for k in ("shield", "normalize", "normalize_actions"):
+    for k in ("shield", "memory_shield", "normalize", "normalize_actions"):
         if m.get(k) is not None:
             expect_bool(m[k], what, k)
     if m.get("seed") is not None:

@@ -17,16 +17,33 @@ RLModule alone is the policy.
 
 Hyperparameters: ``hyperparams/rllib_ppo.yml`` (keyed by env id; mirrors SB3's ``ppo.yml``),
 overridden by ``--hyperparams key:value``; an unknown key is an error. Training env kwargs default
-to ``radar_avoid.yml``'s, as for SB3. Not supported with this backend (an error): the shield in
-training, frame stacking, the curriculum, a residual law, SAC/TD3/recurrent PPO.
+to ``radar_avoid.yml``'s, as for SB3.
+
+A run is a :class:`~.spec.RunSpec` trained by :class:`RLlibBackend` through
+:func:`.backend.execute`, the path the SB3 backend takes too (one resume rule, checkpoint cadence,
+checkpoint record, evaluation record and metadata writer). The training wrappers are the SB3
+path's (:func:`make_env`): the shield and the memory shield, the frame stack and the field mix
+(which trains on single envs, ``sync``; one mix per run and process, restored by ``--resume``).
+Several vehicles (``vehicles`` >= 2): :class:`~radar_avoid_gym.multi.rllib.RadarAvoidMultiAgentEnv`
+with one policy shared by every vehicle (``independent``: one per vehicle), the shields per vehicle
+(:func:`make_multi_env`). Not supported with this backend (an error, :data:`.spec.SUPPORT`):
+observation normalisation, the curriculum, a residual law, SAC/TD3/recurrent PPO, and a frame
+stack with several vehicles.
 
 Output folder ``--out``::
 
     rllib_checkpoint/          the final Algorithm checkpoint (Algorithm.save_to_path)
-    best_checkpoint/           the checkpoint with the best evaluation success
-    checkpoints/step_<N>/      every ``checkpoint_freq`` env steps (``--resume`` continues from the last)
+    best_checkpoint/           the checkpoint of the best mean evaluation reward (as SB3's best_model.zip)
+    checkpoints/step_<N>/      every ``checkpoint_freq`` env steps (default 10% of the run, as SB3's), with
+                               radar_avoid_record.json (the shared record, written last); ``--resume``
+                               continues from the newest complete one
     eval/evaluations.npz       timesteps, results (returns), ep_lengths, successes -- as SB3's EvalCallback
+    eval/history.json          every evaluation's rates, returns and lengths
+    run.json, sessions.json    the run's identity and every session's wall time (as SB3's)
     train_meta.json            ``"backend": "rllib"`` (how :func:`.agents.load_run` knows to load it here)
+
+With ``independent`` every vehicle's module is also in ``<checkpoint>/radar_avoid_modules/uav_<k>/``
+(the checkpoint's own module record is ``uav_0``'s).
 
 Evaluation during training: every ``eval_freq`` env steps, the evaluation harness
 (:func:`radar_avoid_gym.evaluation.evaluate`) plays ``eval_episodes`` episodes on seeds
@@ -832,6 +849,11 @@ class RLlibBackend(Backend):
 
     def checkpoint_steps(self, outp: Path) -> list[int]:
         return checkpoint_steps(outp)
+
+    def preflight(self) -> None:
+        from .raysupport import require_ray
+
+        self.ray = require_ray("--backend rllib", rllib=True)  # (RayMissing before anything is written)
 
     def open(self, outp: Path, resume: bool) -> None:
         from radar_avoid_gym.provenance import mark_own, require_own

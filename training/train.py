@@ -8,6 +8,13 @@ Example::
     radar-avoid train --algo ppo --frame-stack 4 ...                                # memory: frame stack
     radar-avoid train ... --resume                                                  # from the last checkpoint
 
+One path for both backends: the arguments become a :class:`~.spec.RunSpec` (frozen, validated), and
+:func:`run` trains it through :func:`.backend.execute` -- resolve, build, resume, learn, write --
+with :class:`SB3Backend` here or :class:`.rllib_backend.RLlibBackend` (``--backend rllib``).
+``--vehicles N`` (N >= 2) trains one policy shared by every vehicle of the multi-vehicle env
+(:class:`~radar_avoid_gym.multi.sb3.MultiVehicleVecEnv`: ``--n-envs`` fields of N vehicles, every
+vehicle a VecEnv slot).
+
 Environments: the native batched vector env through :mod:`radar_avoid_gym.sb3` (one core for
 all ``n_envs``; ``backend: "native"`` in the metadata), for training, for the EvalCallback env
 (held-out seeds, ``is_success`` logged) and for the curriculum (the vector env's

@@ -20,6 +20,7 @@ IDS = radar_avoid_gym.ENV_IDS
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_gymnasium_check_env(env_id):
+    pytest.importorskip("matplotlib")  # the rgb_array mode draws with it (the render extra)
     for mode in (None, "rgb_array"):
         env = gym.make(env_id, render_mode=mode)
         with warnings.catch_warnings():
@@ -30,6 +31,7 @@ def test_gymnasium_check_env(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_sb3_check_env_without_warnings(env_id):
+    pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     env = gym.make(env_id).unwrapped

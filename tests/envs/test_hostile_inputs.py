@@ -335,6 +335,7 @@ def test_a_field_near_the_obstacle_cap_is_cheap():
 
 
 def test_num_envs_is_capped_in_make_vec_and_the_sb3_adapter():
+    pytest.importorskip("stable_baselines3")
     from radar_avoid_gym.sb3 import RadarAvoidSB3VecEnv, make_sb3_vec_env
 
     for n in (MAX_NUM_ENVS + 1, 10**9, 0, True, 2.0):

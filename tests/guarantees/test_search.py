@@ -45,6 +45,7 @@ def test_seeds_and_sizes_are_validated():
 
 
 def test_the_cache_resumes_without_recomputing(tmp_path, capsys):
+    pytest.importorskip("cma")  # the search extra
     out = tmp_path / "res"
     assert cli.main(["--quick", "--laws", "basic", "--out", str(out)]) == 0
     first = capsys.readouterr().out

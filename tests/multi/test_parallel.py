@@ -179,6 +179,7 @@ def test_render_draws_the_other_vehicles():
 
 
 def test_radar_avoid_multi_command(capsys, tmp_path):
+    pytest.importorskip("matplotlib")  # --picture (the render extra)
     from radar_avoid_gym.cli import main
 
     assert main(["multi", "--law", "nominal", "--vehicles", "2", "--layout", "swap", "--field", "empty", "--seeds", "1",

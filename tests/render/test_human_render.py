@@ -23,6 +23,7 @@ def headless(monkeypatch):
 
 
 def test_display_problem_names_the_cause(monkeypatch, headless):
+    pytest.importorskip("matplotlib")
     assert "no display" in human.display_problem()
     monkeypatch.setenv("DISPLAY", ":0")
     assert human.display_problem() is None
@@ -40,6 +41,7 @@ def test_selected_backend_reads_matplotlib_without_resolving_it(monkeypatch):
 
 @pytest.mark.parametrize("env_id", radar_avoid_gym.ENV_IDS[:2])
 def test_human_without_a_display_warns_once_and_draws_nothing(env_id, headless, monkeypatch):
+    pytest.importorskip("matplotlib")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         env = gym.make(env_id, render_mode="human")
@@ -65,6 +67,7 @@ def test_human_without_a_display_warns_once_and_draws_nothing(env_id, headless, 
 
 
 def test_other_modes_declare_only_what_renders(headless):
+    pytest.importorskip("matplotlib")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         env = gym.make("RadarAvoid2D-v0", render_mode="rgb_array")
@@ -75,6 +78,7 @@ def test_other_modes_declare_only_what_renders(headless):
 
 
 def test_with_a_display_human_is_declared_and_nothing_warns(monkeypatch, headless):
+    pytest.importorskip("matplotlib")
     monkeypatch.setenv("DISPLAY", ":0")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
