@@ -108,8 +108,11 @@ class Backend:
         """The step counts of the checkpoints in ``outp``, newest first."""
         raise NotImplementedError
 
+    def guard(self, outp: Path, resume: bool) -> None:
+        """Before ``outp``'s records are read (e.g. refuse to resume from a folder this user did not make)."""
+
     def open(self, outp: Path, resume: bool) -> None:
-        """Before anything is built in ``outp`` (e.g. the folder's provenance)."""
+        """After the identity check, before anything is built in ``outp`` (e.g. mark the folder as this user's)."""
 
     # ------------------------------------------------------------------ build, resume
     def build(self, plan: dict, outp: Path) -> None:
@@ -251,6 +254,7 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
     for sub in (outp, outp / "checkpoints", outp / "eval"):
         if sub.is_dir():
             remove_stale_temps(sub)  # left by a killed write; never read
+    backend.guard(outp, resume)
     ckp.check_identity(outp, plan["identity"], resume, force, log=log, steps_of=backend.checkpoint_steps)
     for w in plan["warnings"]:
         log(f"warning: {w}")

@@ -855,13 +855,17 @@ class RLlibBackend(Backend):
 
         self.ray = require_ray("--backend rllib", rllib=True)  # (RayMissing before anything is written)
 
+    def guard(self, outp: Path, resume: bool) -> None:
+        from radar_avoid_gym.provenance import require_own
+
+        if resume and any(p.is_dir() for p in (outp / "checkpoints").glob("step_*")):
+            require_own(outp, "--resume", self.trust_pickle)  # (before any record is read) restore_from_path unpickles
+
     def open(self, outp: Path, resume: bool) -> None:
-        from radar_avoid_gym.provenance import mark_own, require_own
+        from radar_avoid_gym.provenance import mark_own
 
         if not resume:
             mark_own(outp)  # a resume unpickles RLlib's state only in a folder this user's radar-avoid made
-        else:
-            require_own(outp, "--resume", self.trust_pickle)  # (before any build) restore_from_path unpickles
 
     # ------------------------------------------------------------------ build, resume
     def build(self, plan: dict, outp: Path) -> None:

@@ -71,18 +71,17 @@ import numpy as np
 from radar_avoid_gym.argtypes import OneLineParser, count_text, float_in, int_in, one_line
 
 from radar_avoid_gym import ENV_IDS
-from radar_avoid_gym.atomic import atomic_save, atomic_write_json, check_writable, remove_stale_temps
+from radar_avoid_gym.atomic import atomic_save, atomic_write_json
 from radar_avoid_gym.envs.vector import MAX_NUM_ENVS
 
 from . import checkpoints as ckp
 from .checkpoints import ResumeError, RunMismatchError
 from .envs import env_info, field_mix_state, make_vec, new_field_mix, wrap_normalize
-from .hyperparams_parser import MAX_FRAME_STACK, check_hyperparams, check_rllib_hyperparams, parse_hyperparams, to_jsonable
+from .hyperparams_parser import MAX_FRAME_STACK, check_hyperparams, parse_hyperparams, to_jsonable
 from .modelio import load_state_into, write_sidecar
 from .normstats import load_stats, save_stats
 from .residual import MAX_SCALE, ResidualSpec
 from .rllib_backend import ALGOS as RLLIB_ALGOS
-from .rllib_backend import load_hyperparams as rllib_hyperparams
 from .rllib_backend import main_from_args  # noqa: F401  (re-exported: the earlier entry of --backend rllib)
 from .backend import Backend, best_reward, empty_history, execute, write_evaluations
 from .rllib_backend import RLlibBackend
@@ -837,11 +836,14 @@ def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optio
 
     if a.algo not in RLLIB_ALGOS:
         raise ValueError(f"--algo {a.algo} is not supported with --backend rllib; allowed: {', '.join(RLLIB_ALGOS)}")
-    unsupported = [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
-                                         ("--residual", a.residual is not None)) if on]
-    if unsupported:
-        raise ValueError(f"{', '.join(unsupported)} not supported with --backend rllib")
-    RLlibBackend().plan(spec_from_args(a, env_kwargs, hyper))
+    if not _rllib_unsupported(a):  # (those: main's one-line error, exit code 2)
+        RLlibBackend().plan(spec_from_args(a, env_kwargs, hyper))
+
+
+def _rllib_unsupported(a: argparse.Namespace) -> list[str]:
+    """The options of ``radar-avoid train`` the rllib backend does not train with (:data:`.spec.SUPPORT`)."""
+    return [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
+                                  ("--residual", a.residual is not None)) if on]
 
 
 def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> RunSpec:
@@ -899,6 +901,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     a, _ = validate_args(argv)
     command = "radar-avoid train " + " ".join(shlex.quote(x) for x in argv)
+    if a.backend == "rllib" and _rllib_unsupported(a):
+        print(f"{parser.prog}: error: {', '.join(_rllib_unsupported(a))} not supported with --backend rllib",
+              file=sys.stderr)
+        return 2
     try:
         spec = spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
         if a.backend == "rllib":
@@ -909,6 +915,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                            tensorboard=not a.no_tensorboard)
         meta = run(spec, out=a.out, resume=a.resume, force=a.force, command=command, **options)
     except (ResumeError, RunMismatchError, ValueError, TypeError, OSError, RayMissing, ConnectionError) as e:
+        if a.backend == "rllib":  # (the rllib backend's errors return 2, as its earlier entry did)
+            print(f"{parser.prog}: error: {one_line(e)}", file=sys.stderr)
+            return 2
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     keys = ("algo", "env_id", "timesteps", "target_timesteps", "train_wall_s", "backend", "vehicles")
     if a.backend == "rllib":

@@ -41,6 +41,7 @@ def first(tmp_path_factory):
     return out, run(out)
 
 
+@pytest.mark.slow
 def test_the_table_has_one_row_per_variant_and_evaluation(first):
     out, res = first
     rows = res["rows"]

@@ -127,6 +127,7 @@ def valid(tmp_path_factory):
             "scratch": Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))}
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), n=st.integers(1, 3), depth=DEEP)
 def test_mutated_cells_are_record_errors_or_usable(valid, data, n, depth):

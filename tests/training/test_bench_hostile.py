@@ -33,6 +33,7 @@ def _strict(text: str) -> object:
 
 
 # ----------------------------------------------------------------------------------- 3: folder links
+@pytest.mark.slow
 def test_planted_folder_links_are_refused_and_nothing_is_written_outside(tmp_path):
     out, cells_t, results_t = tmp_path / "out", tmp_path / "elsewhere-cells", tmp_path / "elsewhere-results"
     for d in (out, cells_t, results_t):
@@ -117,6 +118,7 @@ def _kill_all(pids: list[int]) -> None:
 needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 
 
+@pytest.mark.slow
 @needs_proc
 @pytest.mark.skipif(bench.max_workers() < 2, reason="needs 2 CPUs for 2 workers")
 def test_sigkill_of_the_bench_ends_its_workers(tmp_path):
@@ -216,6 +218,7 @@ def test_wilson_agrees_with_the_textbook_formula_inside():
             assert lo == pytest.approx(c - h, abs=1e-12) and hi == pytest.approx(c + h, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_tiny_bench_with_4_seeds_writes_its_plot(tmp_path):
     """``bench --tiny --seeds 4`` with the laws (the crash: 4/4 successes gave a negative error bar)."""
     pytest.importorskip("matplotlib")

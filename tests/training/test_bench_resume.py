@@ -40,6 +40,7 @@ def uninterrupted(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
     out = tmp_path / "b"
     rng = random.Random(3)
@@ -89,6 +90,7 @@ def test_sigkill_at_random_moments_then_rerun(tmp_path, uninterrupted):
     assert not list(out.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_rerun_reuses_finished_cells_and_fresh_does_not(tmp_path, monkeypatch):
     kw = dict(kind="tiny", seeds=1, workers=1, include_agents=False, only=["nominal", "turn"], verbose=False)
     first = bench.bench(str(tmp_path), **kw)
@@ -103,6 +105,7 @@ def test_rerun_reuses_finished_cells_and_fresh_does_not(tmp_path, monkeypatch):
     assert len(ran) == 16
 
 
+@pytest.mark.slow
 def test_any_executor_gives_the_same_results(tmp_path):
     kw = dict(kind="tiny", seeds=1, workers=1, include_agents=False, only=["turn", "safe"], verbose=False)
     serial = bench.bench(str(tmp_path / "serial"), **kw)
@@ -120,6 +123,7 @@ def test_any_executor_gives_the_same_results(tmp_path):
         [{k: v for k, v in r.items() if k not in TIMING} for r in b["rows"]]
 
 
+@pytest.mark.slow
 def test_disk_full_keeps_previous_results_then_rerun_finishes(tmp_path, monkeypatch):
     kw = dict(kind="tiny", seeds=1, workers=1, include_agents=False, only=["nominal", "turn"], verbose=False)
     bench.bench(str(tmp_path), **kw)
@@ -171,6 +175,7 @@ def test_empty_selection_is_refused_and_keeps_results(tmp_path, capsys):
     assert (tmp_path / "bench.csv").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_progress_says_cell_i_of_n(tmp_path, capsys):
     bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, include_agents=False, only=["turn"], verbose=True)
     err = capsys.readouterr().err

@@ -54,6 +54,7 @@ def test_mark_best_rows_and_marks():
     assert "| f | **law:safe** \u2605 | dt=0.05 |" in md and "| f | law:turn@best | dt=0.01 |" in md
 
 
+@pytest.mark.slow
 def test_tiny_bench_reads_the_new_cells(tmp_path):
     res = bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, only=["law:turn", "memshield:ppo-mix-2d"],
                       fields=["forest"], verbose=False)

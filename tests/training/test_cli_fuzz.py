@@ -171,6 +171,7 @@ def train_values(files, level: int) -> dict:
             "env": st.sampled_from(["RadarAvoid2D-v0", "RadarAvoid3D-v0"]), "backend": st.sampled_from(["sb3", "rllib"])}
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data())
 def test_train_parser_and_its_checks(data, files, empty_cwd, capsys):
@@ -215,6 +216,7 @@ def mutate(data, value):
     return value
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data())
 def test_sweep_parser_and_its_sweep_file(data, files, empty_cwd, tmp_path, capsys):
@@ -240,6 +242,7 @@ def test_sweep_fuzz_control_the_valid_file_passes(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------------- ablation
+@pytest.mark.slow
 @settings(SETTINGS, max_examples=40)
 @given(data=st.data())
 def test_ablation_parser_and_its_plan(data, empty_cwd, capsys):
@@ -254,6 +257,7 @@ def test_ablation_parser_and_its_plan(data, empty_cwd, capsys):
 
 
 # ----------------------------------------------------------------------------------- radar-avoid
+@pytest.mark.slow
 @settings(SETTINGS, max_examples=60)
 @given(data=st.data())
 def test_the_dispatcher_and_every_subcommand_parser(data, files, empty_cwd, capsys):

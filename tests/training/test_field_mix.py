@@ -70,6 +70,7 @@ def test_wrapper_draws_fields_of_the_stage_deterministically():
     assert mix.episodes == n0 + 1
 
 
+@pytest.mark.slow
 def test_tiny_training_on_the_field_distribution(tmp_path):
     kw = {"field_mix": "suite2d", "max_episode_steps": 40}
     venv, backend = make_vec("RadarAvoid2D-v0", 2, 0, kw, frame_stack=3)
@@ -84,6 +85,7 @@ def test_tiny_training_on_the_field_distribution(tmp_path):
     assert saved["timesteps"] >= 128 and (tmp_path / "r" / "model.zip").exists()
 
 
+@pytest.mark.slow
 def test_a_retrain_from_the_same_settings_is_identical(tmp_path):
     """Same command, same code, same machine: the same evaluation history and the same weights."""
     import torch

@@ -108,6 +108,7 @@ def test_load_run_unpickles_nothing(run, marker):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_bench_run_unpickles_nothing(run, marker, tmp_path):
     inject(run / "model.zip", marker)
     for kind in ("run", "shielded-run", "memshield-run"):
@@ -199,6 +200,7 @@ def test_without_a_record_only_the_trust_flag_loads_and_it_warns(run, marker, tm
 
 
 # ----------------------------------------------------------------------------------- RLlib
+@pytest.mark.slow
 @pytest.mark.ray
 def test_rllib_checkpoint_unpickles_nothing(tmp_path, marker):
     pytest.importorskip("ray")
@@ -428,6 +430,7 @@ def fuzz_run(base_run, tmp_path_factory) -> tuple[Path, dict]:
     return d, meta
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(data=st.data())

@@ -224,6 +224,7 @@ def _params(zip_path: Path, algo: str) -> dict:
     return {k: v.numpy().copy() for k, v in sd.items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_safe_resume_trains_exactly_as_a_resume_through_sb3s_load(tmp_path, monkeypatch, algo):
     kw = dict(FAST, hyperparams=RUN_HP[algo], seed=0)
@@ -245,6 +246,7 @@ def test_safe_resume_trains_exactly_as_a_resume_through_sb3s_load(tmp_path, monk
     assert json.loads((a / "model.json").read_text())["counters"] == json.loads((b / "model.json").read_text())["counters"]
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_record_of_another_model_and_reads_old_records_counters(tmp_path):
     kw = dict(FAST, hyperparams=RUN_HP["ppo"], seed=0)
     out = tmp_path / "run"
@@ -371,6 +373,7 @@ def ppo_saved(saved):
     return saved["ppo"]
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(data=st.data())

@@ -42,6 +42,7 @@ def _mutate(doc, path, value, drop):
     return doc
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(path=st.sampled_from(PATHS), value=junk, drop=st.booleans())
 def test_a_mutated_statistics_file_reads_or_raises_a_value_error(tmp_path_factory, path, value, drop):

@@ -47,6 +47,7 @@ def _without_timing(rows: list[dict]) -> list[dict]:
 
 
 # ----------------------------------------------------------------------------------- bench
+@pytest.mark.slow
 def test_bench_ray_equals_local_episode_by_episode(tmp_path, ray_address):
     local = bench.bench(str(tmp_path / "local"), "tiny", workers=1, verbose=False)
     rc = bench.main(["--tiny", "--ray", ray_address, "--out", str(tmp_path / "ray"), "-q"])
@@ -97,6 +98,7 @@ def test_ray_executor_validates():
 
 
 # ----------------------------------------------------------------------------------- rllib
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id,kwargs,field", [("RadarAvoid2D-v0", TINY_2D, "forest-tiny"),
                                                  ("RadarAvoid3D-v0", TINY_3D, "empty-3D-tiny")])
 def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id, kwargs, field):
@@ -131,6 +133,7 @@ def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id
     assert cell["episodes"] == len(rows) and cell["success"] == np.mean([r["success"] for r in rows])
 
 
+@pytest.mark.slow
 def test_rllib_resume_and_native_vector_env(tmp_path, ray_address):
     out = tmp_path / "run"
     common = dict(out=str(out), seed=0, env_kwargs=TINY_2D, n_envs=2, eval_freq=10_000, eval_episodes=1,
@@ -184,6 +187,7 @@ heldout: {{suite: tiny, fields: [forest-tiny], episodes: 2}}
 """
 
 
+@pytest.mark.slow
 def test_sweep_two_trials_table_and_restore_after_a_kill(tmp_path, ray_address):
     spec = tmp_path / "sweep.yml"
     spec.write_text(SWEEP.format(name="two", storage=tmp_path / "sweeps"))

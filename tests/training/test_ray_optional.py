@@ -24,6 +24,7 @@ def _run_without_ray(code: str, timeout: int = 240) -> subprocess.CompletedProce
                           timeout=timeout)
 
 
+@pytest.mark.slow
 def test_package_and_modules_import_without_ray():
     r = _run_without_ray("""
         import radar_avoid_gym
@@ -35,6 +36,7 @@ def test_package_and_modules_import_without_ray():
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [
     ["bench", "--tiny", "--ray", "local", "--out", "{tmp}/b"],
     ["sweep", "{tmp}/s.yml", "--ray", "local"],
@@ -49,6 +51,7 @@ def test_ray_options_without_ray_are_one_line_errors(tmp_path, argv):
     assert len(lines) == 1 and INSTALL_HINT in lines[0], r.stderr
 
 
+@pytest.mark.slow
 def test_non_ray_bench_runs_without_ray(tmp_path):
     r = _run_without_ray(f"""
         from radar_avoid_gym.cli import main

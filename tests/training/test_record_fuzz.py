@@ -110,6 +110,7 @@ def _shape() -> ckp.RunShape:
     return ckp.RunShape(Curriculum.from_config(train.load_extras(ENV)["curriculum"]).stages)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data())
 def test_a_mutated_checkpoint_record_is_used_only_when_valid_else_skipped_with_its_reason(data, run, copy):
@@ -140,6 +141,7 @@ def test_a_mutated_checkpoint_record_is_used_only_when_valid_else_skipped_with_i
     p.write_text(json.dumps(original))
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(data=st.data())
 def test_a_mutated_run_json_is_this_run_or_a_one_line_refusal(data, run, copy):

@@ -103,6 +103,7 @@ def uninterrupted(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kill_seed", [0, 1])
 def test_sigkill_at_random_moments_then_resume(tmp_path, uninterrupted, kill_seed):
     rng = random.Random(kill_seed)
@@ -151,6 +152,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path, uninterrupted, kill_see
     assert not list(out.rglob(".*.tmp"))  # temporary files of killed writes are removed by the next session
 
 
+@pytest.mark.slow
 def test_sigterm_writes_a_final_checkpoint_and_exits(tmp_path):
     out = tmp_path / "run"
     rc = kill_at_random(out, random.Random(5), sig=signal.SIGTERM)
@@ -192,6 +194,7 @@ def test_resume_without_checkpoint_is_an_error(tmp_path):
         train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, resume=True, **FAST)
 
 
+@pytest.mark.slow
 def test_default_checkpoints_every_tenth_of_the_run(tmp_path):
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=640, seed=0,
                     **dict(FAST, checkpoint_freq=None))

@@ -126,10 +126,12 @@ def test_cli_options_become_a_runspec(tmp_path):
                           (["--vehicles", "2", "--independent"], "--independent (one policy per vehicle) is for "
                                                                   "--backend rllib only"),
                           (["--independent"], "--independent (one policy per vehicle) is for --backend rllib only"),
-                          (["--backend", "rllib", "--residual", "turn"], "--residual not supported with --backend rllib")):
+                          (["--backend", "rllib", "--vehicles", "2", "--frame-stack", "4"],
+                           "frame_stack with vehicles >= 2 is not supported on the rllib backend")):
         with pytest.raises(SystemExit) as e:
             train.validate_args([*cli, *extra])
         assert e.value.code == 2
+    assert train.main([*cli, "--backend", "rllib", "--residual", "turn"]) == 2  # the rllib backend's exit code
     assert not (tmp_path / "r").exists()
 
 
@@ -165,6 +167,45 @@ def test_shields_apply_to_every_vehicle_slot_of_the_multi_vehicle_vecenv():
         venv.close()
 
 
+def test_shields_apply_to_every_vehicle_of_the_rllib_multi_agent_env():
+    pytest.importorskip("ray")
+    from radar_avoid_gym.training.envs import env_info
+    from radar_avoid_gym.training.rllib_backend import WRAPPERS_KEY, make_multi_env
+    from radar_avoid_gym.training.shield import MemoryShield, layout_for, shield_actions
+
+    kw = {"field": "forest", "density": 0.08}
+    info = env_info(ENV, kw)
+    layout = layout_for(info["dim"], info["bins"], info["params"])
+    for memory in (False, True):
+        env = make_multi_env({**kw, "dim": 2, "num_vehicles": 3, WRAPPERS_KEY: {"shield": True, "memory_shield": memory}})
+        seen = []
+        step = env.par_env.step
+        env.par_env.step = lambda acts: (seen.append({a: np.array(v) for a, v in acts.items()}), step(acts))[1]
+        ref = MemoryShield(info["dim"], info["bins"], info["params"]) if memory else None
+        obs, _ = env.reset(seed=3)
+        agents = list(env.possible_agents)
+        last = np.stack([obs[a] for a in agents])
+        starts = np.ones(3, bool)
+        changed = 0
+        for _ in range(20):
+            if not env.agents:
+                break
+            e = last[:, layout.slices["radar_axis"]]
+            act = (e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-9)).astype(np.float32)
+            flying = [a for a in agents if a in env.agents]
+            want = ref(last, act, starts) if memory else shield_actions(last, act, layout, info["params"])
+            obs, _, _, _, _ = env.step({a: act[agents.index(a)] for a in flying})
+            starts[:] = False
+            for a in flying:  # every vehicle's command through the shield, from its own observation
+                k = agents.index(a)
+                np.testing.assert_allclose(seen[-1][a], want[k], atol=1e-6)
+                changed += int(np.linalg.norm(seen[-1][a] - act[k]) > 1e-4)
+            for a, o in obs.items():
+                last[agents.index(a)] = o
+        assert changed > 0
+        env.close()
+
+
 # ----------------------------------------------------------------------------------- the same spec on both backends
 @pytest.fixture(scope="module")
 def local_ray():
@@ -190,6 +231,7 @@ SHARED_META = ("algo", "env_id", "env_kwargs", "seed", "eval_seeds", "timesteps"
                "train_wall_s", "train_wall_s_total", "sessions", "command", "eval", "spec")
 
 
+@pytest.mark.slow
 def test_the_same_runspec_trains_on_each_backend_and_loads(tmp_path, backend):
     s = _spec(backend, shield=True, frame_stack=3)
     out = tmp_path / backend
@@ -232,6 +274,7 @@ def test_rllib_trains_with_a_field_mix_and_the_memory_shield(tmp_path, local_ray
 
 
 # ----------------------------------------------------------------------------------- several vehicles
+@pytest.mark.slow
 def test_shared_policy_on_the_multi_vehicle_env_with_each_backend(tmp_path, backend):
     hp = ({"n_steps": 64, "batch_size": 128, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[16, 16])"}
           if backend == "sb3" else dict(RLLIB_TINY, train_batch_size_per_learner=512, minibatch_size=128))
@@ -257,6 +300,7 @@ def test_shared_policy_on_the_multi_vehicle_env_with_each_backend(tmp_path, back
     assert len(outcomes) == 4 and all(o.steps >= 1 for o in outcomes)
 
 
+@pytest.mark.slow
 def test_rllib_independent_policies_save_every_vehicles_module(tmp_path, local_ray):
     s = _spec("rllib", vehicles=2, independent=True, n_envs=1, timesteps=256, eval_freq=256, eval_episodes=1,
               env_kwargs=dict(TINY, layout="lanes"))
