@@ -83,13 +83,19 @@ class Budget:
 
 
 # ---------------------------------------------------------------------- timing helpers
+#: The clock of every rate: the CPU time of this thread, so that the figures hold on a machine
+#: that other work keeps busy (wall time there counts the waits for a core). Everything timed
+#: runs in this thread: the kernels are numba without ``parallel``, torch has one thread.
+_clock = time.thread_time
+
+
 def _rate(step: Callable[[], Any], per_call: int, seconds: float, min_calls: int = 2) -> float:
     """Units per second of ``step`` (doing ``per_call`` units) over about ``seconds``."""
-    calls, t0 = 0, time.perf_counter()
+    calls, t0 = 0, _clock()
     while True:
         step()
         calls += 1
-        elapsed = time.perf_counter() - t0
+        elapsed = _clock() - t0
         if calls >= min_calls and elapsed >= seconds:
             return calls * per_call / elapsed
 
@@ -121,11 +127,12 @@ class _Pilot:
         self.goal = layout.slices["goal_direction"]
         rng = np.random.default_rng(seed)
         self.noise = rng.normal(0.0, 0.6, (16, n, layout.dim)).astype(np.float32)
+        self.single = list(self.noise[:, 0])  # (the policy's own cost kept small: a list lookup)
         self.k = 0
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        self.k = (self.k + 1) % len(self.noise)
-        return obs[..., self.goal] + self.noise[self.k, : len(obs)] if obs.ndim == 2 else obs[self.goal] + self.noise[self.k, 0]
+        self.k = k = (self.k + 1) & 15
+        return obs[..., self.goal] + self.noise[k, : len(obs)] if obs.ndim == 2 else obs[self.goal] + self.single[k]
 
 
 # ---------------------------------------------------------------------- 1. single env
@@ -406,19 +413,30 @@ def section_jit(out: dict) -> None:
           " import, make, reset and first step of both envs, single and vector")
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        times = []
+        times, walls = [], []
         for _ in range(2):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _children_cpu()
             r = subprocess.run([sys.executable, "-c", _FIRST_STEP], env=env, capture_output=True, text=True)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
             if r.returncode != 0:
                 print(f"   failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
                 return
-            times.append(wall)
+            times.append(cpu if cpu == cpu else wall)  # CPU seconds where the platform tells them
+            walls.append(wall)
     cold, warm = times
     out["jit"] = (cold, warm)
-    print(f"   cold {cold:6.1f} s (target < {TARGET_COLD_S:g} s: {_verdict(cold < TARGET_COLD_S)});"
-          f" warm {warm:5.2f} s (target < {TARGET_WARM_S:g} s: {_verdict(warm < TARGET_WARM_S)})")
+    print(f"   cold {cold:6.1f} s CPU, {walls[0]:.1f} s wall (target < {TARGET_COLD_S:g} s: {_verdict(cold < TARGET_COLD_S)});"
+          f" warm {warm:5.2f} s CPU, {walls[1]:.2f} s wall (target < {TARGET_WARM_S:g} s: {_verdict(warm < TARGET_WARM_S)})")
+
+
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far (NaN where unknown)."""
+    try:
+        import resource
+    except ImportError:  # not on this platform
+        return float("nan")
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 # ---------------------------------------------------------------------- reset cost
@@ -470,10 +488,10 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
         venv = make_vec_env(env_id, n_envs=16, seed=0)
         model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, seed=0, device="cpu", verbose=0)
         model.learn(256 * 16 // 16)  # warm-up
-        t0 = time.perf_counter()
+        t0 = _clock()
         model.learn(steps, reset_num_timesteps=False)
         venv.close()
-        return steps / (time.perf_counter() - t0)
+        return steps / (_clock() - t0)
 
     ours, ref = _best_pair(lambda: rate("RadarAvoid2D-v0"), lambda: rate("CartPole-v1"), 1 if quick else 2)
     out["ppo"] = ours / ref
@@ -493,10 +511,10 @@ def _core_step_rate(env_id: str, kwargs: dict, seconds: float) -> float:
     steps, spent = 0, 0.0
     while spent < seconds or steps < 200:  # the steps of flying vehicles only: resets are not timed
         acts = np.ascontiguousarray(pilot(core.obs), np.float64)
-        t0 = time.perf_counter()
+        t0 = _clock()
         for _ in range(10):
             core.advance(acts)
-        spent += time.perf_counter() - t0
+        spent += _clock() - t0
         steps += 10
         if core.state[0, done] > 0.5:
             env.reset()
@@ -603,7 +621,7 @@ def _run_sections(args: argparse.Namespace, wanted: set[str]) -> int:
     print(f"radar-avoid-gym {radar_avoid_gym.__version__} perf{' --quick' if args.quick else ''}: "
           f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
           f"{os.cpu_count()} CPUs, load average {load:.1f}")
-    print(f"best of {budget.rounds} interleaved rounds of {budget.seconds:g} s each")
+    print(f"best of {budget.rounds} interleaved rounds of {budget.seconds:g} s each, in CPU time of the measuring thread")
     t0 = time.perf_counter()
     out: dict = {}
     if "jit" in wanted:

@@ -152,7 +152,7 @@ class RadarAvoidEnv(gym.Env):
         core = self.core
         core.advance(check_action(action, self._action_shape))
         reward, terminated, info = core.row_info(0)
-        self._trail.append(info["position"].copy())  # render_frame draws the episode's trail
+        self._trail.append(info["position"])  # render_frame draws the trail (the info's own fresh array)
         self._elapsed += 1
         truncated = (not terminated) and self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps
         self._done = terminated or truncated

@@ -180,6 +180,25 @@ class Field:
                 moving = None
         set_(self, "moving", moving)
 
+    @classmethod
+    def _generated(cls, dim: int, start: np.ndarray, goal: np.ndarray, bounds: Optional[np.ndarray],
+                   world: World) -> "Field":
+        """A Field of a generator's checked output (finite float endpoints of ``dim`` coordinates,
+        ``(2, dim)`` bounds or None, a World built from its rows), without the checks again."""
+        f = object.__new__(cls)
+        set_ = object.__setattr__
+        for name, value in (("start", start), ("goal", goal), ("bounds", bounds)):
+            if value is not None:
+                value = np.array(value, dtype=float)
+                value.setflags(write=False)
+            set_(f, name, value)
+        set_(f, "_shapes", None)
+        set_(f, "dim", dim)
+        set_(f, "ground", dim == 3)
+        set_(f, "_world", world)
+        set_(f, "moving", None)
+        return f
+
     def with_moving(self, moving: Any) -> "Field":
         """This field with the moving obstacles ``moving`` (a MovingSet, or None) instead of its own."""
         return Field(self._shapes, self.start, self.goal, self.dim, self.ground, self.bounds, self._world, moving)
@@ -721,4 +740,4 @@ def finish_rows(
             raise PlacementError(
                 f"{generator}: could not place {name} clear of obstacles (clearance {c:.3g} m < {need:g} m)"
             )
-    return Field(shapes=None, start=start, goal=goal, dim=dim, ground=dim == 3, bounds=bounds, _world=world)
+    return Field._generated(dim, start, goal, bounds, world)
