@@ -224,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),
-        ("train", "radar_avoid_gym.training.train", "train an SB3 agent"),
+        ("train", "radar_avoid_gym.training.train", "train an agent (SB3 or RLlib; one or several vehicles)"),
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
         ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
         ("ablation", "radar_avoid_gym.training.ablation",

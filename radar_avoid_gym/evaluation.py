@@ -50,7 +50,7 @@ import json
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Iterable, Literal, Mapping, Optional, Sequence, Union, overload
 
 import gymnasium as gym
 import numpy as np
@@ -565,6 +565,36 @@ def _jsonable(v: Any) -> Any:
 
 
 # ---------------------------------------------------------------------------- public entry
+@overload
+def evaluate(
+    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
+    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
+    max_episode_steps: Optional[int] = ..., label: str = ..., record: Literal[False] = ...,
+    env_factory: Optional[Callable[..., Any]] = ...,
+) -> list[EpisodeResult]: ...
+
+
+@overload
+def evaluate(
+    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
+    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
+    max_episode_steps: Optional[int] = ..., label: str = ..., record: Literal[True],
+    env_factory: Optional[Callable[..., Any]] = ...,
+) -> tuple[list[EpisodeResult], list[Trajectory]]: ...
+
+
+@overload
+def evaluate(
+    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
+    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
+    max_episode_steps: Optional[int] = ..., label: str = ..., record: bool = ...,
+    env_factory: Optional[Callable[..., Any]] = ...,
+) -> Union[list[EpisodeResult], tuple[list[EpisodeResult], list[Trajectory]]]: ...
+
+
 def evaluate(
     policy: Union[str, PolicyLike],
     env_id: str,

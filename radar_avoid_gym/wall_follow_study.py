@@ -21,7 +21,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -132,8 +132,8 @@ def _fig7_runs(law: str, seeds: Sequence[int], record: bool = False) -> tuple[li
     rows: list[Any] = []
     trajs: list[Any] = []
     for seed, (y, x0, x1) in zip(seeds, _fig7_walls(seeds)):
-        r, t = cast("tuple[list, list]", evaluate(law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)},
-                                                  seeds=[seed], law_params=params, record=True))
+        r, t = evaluate(law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)}, seeds=[seed],
+                        law_params=params, record=True)
         rows += r
         trajs += t if record else []
     return rows, trajs
@@ -154,7 +154,7 @@ def _family_runs(law: str, draw: int, n: int) -> list:
 def _forest_runs(law: str, scenario: str, seeds: Sequence[int]) -> list:
     from radar_avoid_gym.evaluation import evaluate
 
-    return cast(list, evaluate(law, ENV_2D, {"scenario": scenario}, seeds=list(seeds), num_envs=len(seeds)))
+    return evaluate(law, ENV_2D, {"scenario": scenario}, seeds=list(seeds), num_envs=len(seeds))
 
 
 def _cell(rows: Sequence[Any]) -> str:

@@ -188,7 +188,6 @@ def test_plans_vary_one_parameter_at_a_time_around_the_paper_sensor():
     assert len(q.law_cells()) < len(full.law_cells()) / 10
 
 
-@pytest.mark.slow
 def test_report_and_plots(tmp_path):
     pytest.importorskip("matplotlib")
     from radar_avoid_gym.sensorstudy.cli import write_outputs

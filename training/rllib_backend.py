@@ -12,8 +12,8 @@ RLlib asks for a vector env (``gym_env_vectorize_mode="vector_entry_point"``, th
 one batched core per env runner for all its ``n_envs``; its NEXT_STEP autoreset is what RLlib's
 ``SingleAgentEnvRunner`` expects) and a single ``gymnasium.make`` env otherwise
 (``--rllib-sync``: RLlib's ``SyncVectorEnv`` over single envs, a reference). Observations reach the
-policy raw (they are already bounded to [-1, 1]; no filter connector), so the checkpoint's
-RLModule alone is the policy.
+policy raw (they are already bounded to [-1, 1]) unless the run normalises (``normalize``: RLlib's
+``MeanStdFilter`` connector, its statistics saved beside the module).
 
 Hyperparameters: ``hyperparams/rllib_ppo.yml`` (keyed by env id; mirrors SB3's ``ppo.yml``),
 overridden by ``--hyperparams key:value``; an unknown key is an error. Training env kwargs default
@@ -26,9 +26,11 @@ path's (:func:`make_env`): the shield and the memory shield, the frame stack and
 (which trains on single envs, ``sync``; one mix per run and process, restored by ``--resume``).
 Several vehicles (``vehicles`` >= 2): :class:`~radar_avoid_gym.multi.rllib.RadarAvoidMultiAgentEnv`
 with one policy shared by every vehicle (``independent``: one per vehicle), the shields per vehicle
-(:func:`make_multi_env`). Not supported with this backend (an error, :data:`.spec.SUPPORT`):
-observation normalisation, the curriculum, a residual law, SAC/TD3/recurrent PPO, and a frame
-stack with several vehicles.
+(:func:`make_multi_env`). Observation normalisation is RLlib's ``MeanStdFilter`` connector; its
+statistics are saved beside every module as data (:data:`OBS_FILTER`) and applied by
+:class:`RLlibPolicy`. Not supported with this backend (an error, :data:`.spec.SUPPORT`): the
+curriculum, a residual law, SAC/TD3/recurrent PPO, and a frame stack or normalisation with
+several vehicles.
 
 Output folder ``--out``::
 
@@ -69,6 +71,7 @@ import copy
 import functools
 import inspect
 import json
+import math
 import re
 import shutil
 import time
@@ -289,7 +292,7 @@ def training_keys() -> set[str]:
 def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int = 16, seed: int = 0,
                  hyperparams: Optional[dict] = None, num_env_runners: int = 0, vector: bool = True,
                  wrappers: Optional[dict] = None, vehicles: int = 1, independent: bool = False,
-                 multi_kwargs: Optional[dict] = None) -> Any:
+                 multi_kwargs: Optional[dict] = None, normalize: bool = False) -> Any:
     """The ``PPOConfig`` of a run (new API stack, torch, one local learner).
 
     :param n_envs: envs per env runner (one native vector env of this size with ``vector``).
@@ -300,6 +303,8 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
     :param vehicles: 2 or more: the multi-vehicle env (:class:`~radar_avoid_gym.multi.rllib.RadarAvoidMultiAgentEnv`,
         ``multi_kwargs``: its ``layout``, ``spacing``, ``max_episode_steps``), one policy shared by every
         vehicle (``independent``: one per vehicle); ``n_envs`` fields per env runner.
+    :param normalize: observation normalisation by RLlib's own ``MeanStdFilter`` env-to-module connector
+        (one vehicle; its statistics are saved beside the module as :data:`OBS_FILTER`).
     :raises ValueError: an unknown hyperparameter, a value out of its range (the ranges of the SB3
         keys of the same meaning, :func:`.hyperparams_parser.check_rllib_hyperparams`), or a count out of range.
     """
@@ -340,6 +345,10 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
         cfg = (cfg.environment(rllib_env_name(env_id), env_config=env_config)
                .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs),
                             gym_env_vectorize_mode="vector_entry_point" if vector else "sync"))
+    if normalize:
+        if int(vehicles) > 1:
+            raise ValueError("normalize with vehicles >= 2 is not supported on the rllib backend")
+        cfg = cfg.env_runners(env_to_module_connector=_mean_std_filter)
     cfg = (cfg.learners(num_learners=0)
            .training(**hp)
            .rl_module(model_config={k: (list(v) if k == "fcnet_hiddens" else v) for k, v in model.items()})
@@ -362,8 +371,9 @@ class RLlibPolicy:
 
     recurrent = False
 
-    def __init__(self, module: Any, meta: Optional[dict] = None) -> None:
+    def __init__(self, module: Any, meta: Optional[dict] = None, obs_stats: Optional[dict] = None) -> None:
         self.module = module
+        self.obs_stats = obs_stats  #: the MeanStdFilter statistics of a normalising run (:func:`normalize_obs`)
         self.meta = dict(meta or {})
         self.name = self.meta.get("name", "rllib")
         space = module.action_space
@@ -406,6 +416,8 @@ class RLlibPolicy:
         starts = None if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(len(obs))
         if self._stacker is not None:
             obs = self._stacker(obs, starts)
+        if self.obs_stats is not None:
+            obs = normalize_obs(obs, self.obs_stats)
         x = torch.from_numpy(np.ascontiguousarray(obs))
         with torch.no_grad():
             out = self.module.forward_inference({Columns.OBS: x})
@@ -546,6 +558,70 @@ def save_module_safely(module: Any, folder: Path) -> Path:
     return atomic_write_json(folder / MODULE_RECORD, rec, indent=1)
 
 
+#: the observation statistics of RLlib's ``MeanStdFilter`` beside a saved module (data: mean, std, clip)
+OBS_FILTER = "radar_avoid_obs_filter.json"
+
+
+def _mean_std_filter(env: Any = None, spaces: Any = None, device: Any = None) -> Any:
+    """The env-to-module connector of a normalising run: RLlib's ``MeanStdFilter`` (running mean and std,
+    clipped at 10 standard deviations)."""
+    from ray.rllib.connectors.env_to_module import MeanStdFilter
+
+    return MeanStdFilter(multi_agent=False)
+
+
+def obs_filter_stats(algo: Any) -> Optional[dict]:
+    """``{"mean", "std", "clip"}`` of the algorithm's local ``MeanStdFilter`` connector (None without one)."""
+    from ray.rllib.connectors.env_to_module import MeanStdFilter
+
+    pipe = getattr(algo.env_runner, "_env_to_module", None)
+    for c in getattr(pipe, "connectors", None) or []:
+        if isinstance(c, MeanStdFilter) and c._filters:
+            f = next(iter(c._filters.values()))
+            rs = f.running_stats
+            return {"mean": np.asarray(rs.mean, float).ravel().tolist(), "std": np.asarray(rs.std, float).ravel().tolist(),
+                    "clip": float(f.clip) if f.clip else None, "demean": bool(f.demean), "destd": bool(f.destd)}
+    return None
+
+
+def read_obs_filter(folder: Path, size: int) -> Optional[dict]:
+    """The observation statistics beside a module (:data:`OBS_FILTER`), checked as data; None when absent.
+
+    :raises RecordError: not a record of ``size`` finite means and positive-or-zero stds, a bad clip.
+    """
+    from radar_avoid_gym.jsonio import expect_bool, expect_dict, expect_keys, expect_list, read_json
+
+    p = Path(folder) / OBS_FILTER
+    if not p.exists():
+        return None
+    rec = expect_dict(read_json(p, str(p), expect=dict), str(p))
+    expect_keys(rec, str(p), (), required=("mean", "std", "clip", "demean", "destd"))
+    out = {}
+    for k in ("mean", "std"):
+        v = np.asarray(expect_list(rec[k], str(p), k, size), dtype=float)
+        if v.shape != (size,) or not np.all(np.isfinite(v)) or (k == "std" and np.any(v < 0)):
+            raise RecordError(f"{p}: {k!r} must be {size} finite numbers{' >= 0' if k == 'std' else ''}")
+        out[k] = v.astype(np.float32)
+    clip = rec["clip"]
+    if clip is not None and (isinstance(clip, bool) or not isinstance(clip, (int, float)) or not 0 < clip < 1e6):
+        raise RecordError(f"{p}: 'clip' must be null or a number in (0, 1e6), got {clip!r:.80}")
+    out["clip"] = None if clip is None else float(clip)
+    out["demean"], out["destd"] = expect_bool(rec["demean"], str(p), "demean"), expect_bool(rec["destd"], str(p), "destd")
+    return out
+
+
+def normalize_obs(obs: np.ndarray, stats: dict) -> np.ndarray:
+    """``obs`` through the statistics of :func:`read_obs_filter`, as RLlib's ``MeanStdFilter`` computes it."""
+    x = np.asarray(obs, dtype=np.float32)
+    if stats["demean"]:
+        x = x - stats["mean"]
+    if stats["destd"]:
+        x = x / (stats["std"] + 1e-8)
+    if stats["clip"]:
+        x = np.clip(x, -stats["clip"], stats["clip"])
+    return x.astype(np.float32)
+
+
 def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
     """The policy module of a checkpoint folder, rebuilt from :data:`MODULE_RECORD`, weights read with ``weights_only``.
 
@@ -591,7 +667,11 @@ def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_p
     require_ray("loading an RLlib checkpoint", rllib=True)
     ck = Path(checkpoint)
     if (ck / MODULE_RECORD).exists():
-        return RLlibPolicy(load_module_safely(ck), meta)
+        module = load_module_safely(ck)
+        stats = read_obs_filter(ck, int(np.prod(module.observation_space.shape)))
+        if stats is None and (meta or {}).get("normalize"):
+            raise FileNotFoundError(f"{ck} was trained with observation normalisation but {OBS_FILTER} is missing")
+        return RLlibPolicy(module, meta, stats)
     p = module_path(ck)
     if not p.is_dir():
         raise FileNotFoundError(f"{checkpoint} is not an RLlib Algorithm checkpoint (no {p})")
@@ -689,6 +769,11 @@ def _save(algo: Any, path: Path, module_id: Optional[str] = None, module_ids: Se
     algo.save_to_path(str(path.resolve()))
     for mid in module_ids:
         save_module_safely(algo.get_module(mid), path / MODULES_DIR / mid)
+    stats = obs_filter_stats(algo)
+    if stats is not None:
+        from radar_avoid_gym.atomic import atomic_write_json
+
+        atomic_write_json(path / OBS_FILTER, stats, indent=1)
     save_module_safely(algo.get_module(module_id) if module_id else algo.get_module(), path)  # what load_checkpoint reads
     _SAVE_S[0] += time.perf_counter() - t0
     return path
@@ -702,7 +787,9 @@ def _sampled(result: dict) -> int:
     """The env steps one ``Algorithm.train()`` result sampled."""
     from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
 
-    return int(result.get(ENV_RUNNER_RESULTS, {}).get(NUM_ENV_STEPS_SAMPLED, 0) or 0)
+    n = result.get(ENV_RUNNER_RESULTS, {}).get(NUM_ENV_STEPS_SAMPLED, 0) or 0
+    n = float(n)
+    return int(n) if math.isfinite(n) else 0  # NaN when every env runner is gone: nothing sampled
 
 
 def evaluate_policy(policy: Any, env_id: str, env_kwargs: dict, seed: int, episodes: int) -> dict:
@@ -834,8 +921,11 @@ class RLlibBackend(Backend):
         vector = self.vector and env_kwargs.get("field_mix") is None
         identity = {"backend": "rllib", "algo": spec.algo, "env_id": spec.env_id, "env_kwargs": env_kwargs,
                     "seed": spec.seed, "n_envs": n_envs, "vector": bool(vector), "hyperparams": hp}
+        if spec.normalize and spec.vehicles > 1:
+            raise ValueError("normalize with vehicles >= 2 is not supported on the rllib backend (one filter per "
+                             "vehicle); drop it, or train with --backend sb3")
         for k, v in (("shield", spec.shield), ("memory_shield", spec.memory_shield),
-                     ("frame_stack", spec.frame_stack if spec.frame_stack > 1 else 0)):
+                     ("frame_stack", spec.frame_stack if spec.frame_stack > 1 else 0), ("normalize", spec.normalize)):
             if v:  # only then, so that earlier runs keep their identity
                 identity[k] = v
         if multi is not None:
@@ -845,7 +935,7 @@ class RLlibBackend(Backend):
                 "checkpoint_freq": checkpoint_freq, "identity": identity, "warnings": warnings, "env_info": info,
                 "vector": vector, "multi": identity.get("multi"), "meta_backend": "rllib",
                 "shield": spec.shield, "frame_stack": spec.frame_stack if spec.frame_stack > 1 else 0,
-                "normalize": False, "eval_envs": eval_episodes}
+                "normalize": bool(spec.normalize), "eval_envs": eval_episodes}
 
     def checkpoint_steps(self, outp: Path) -> list[int]:
         return checkpoint_steps(outp)
@@ -893,7 +983,7 @@ class RLlibBackend(Backend):
         self.cfg = build_config(spec.env_id, env_kwargs=env_kwargs, n_envs=plan["n_envs"], seed=spec.seed,
                                 hyperparams=plan["hyperparams"], num_env_runners=self.num_env_runners,
                                 vector=plan["vector"], wrappers=wrappers, vehicles=spec.vehicles,
-                                independent=spec.independent, multi_kwargs=multi)
+                                independent=spec.independent, multi_kwargs=multi, normalize=bool(spec.normalize))
         t0 = time.perf_counter()
         self.started = init_ray(self.ray_address, what="--backend rllib")
         self.timing["ray_init_s"] = time.perf_counter() - t0
@@ -995,8 +1085,15 @@ class RLlibBackend(Backend):
             multi = {k: v for k, v in plan["multi"].items() if k != "independent"}
             return evaluate_multi(self._policies(), plan["env_kwargs"], multi, plan["env_info"]["dim"], spec.seed,
                                   plan["eval_episodes"])
-        policy = RLlibPolicy(self.algorithm.get_module(), self._policy_meta())
+        policy = RLlibPolicy(self.algorithm.get_module(), self._policy_meta(), self._obs_stats())
         return evaluate_policy(policy, spec.env_id, plan["env_kwargs"], spec.seed, plan["eval_episodes"])
+
+    def _obs_stats(self) -> Optional[dict]:
+        st = obs_filter_stats(self.algorithm) if self.plan_["normalize"] else None
+        if st is None:
+            return None
+        return {"mean": np.asarray(st["mean"], np.float32), "std": np.asarray(st["std"], np.float32),
+                "clip": st["clip"], "demean": st["demean"], "destd": st["destd"]}
 
     def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
               heartbeat: Callable[[], None]) -> None:
@@ -1086,7 +1183,7 @@ class RLlibBackend(Backend):
         if self.spec.vehicles > 1:
             p = next(iter(self._policies().values()))
         else:
-            p = RLlibPolicy(self.algorithm.get_module(), self._policy_meta())
+            p = RLlibPolicy(self.algorithm.get_module(), self._policy_meta(), self._obs_stats())
         return p.predict(observation, deterministic=deterministic)[0]
 
 

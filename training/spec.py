@@ -49,7 +49,7 @@ SUPPORT: dict[str, tuple[str, ...]] = {
     "field_mix": ("sb3", "rllib"),
     "curriculum": ("sb3",),
     "residual": ("sb3",),
-    "normalize": ("sb3",),
+    "normalize": ("sb3", "rllib"),
     "vehicles": ("sb3", "rllib"),
     "independent": ("rllib",),
 }

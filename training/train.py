@@ -358,6 +358,7 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
             raise ValueError(f"n_envs x vehicles = {n_envs} x {vehicles} slots; at most {MAX_NUM_ENVS} (fewer n_envs)")
     slots = n_envs * vehicles
     total = int(timesteps if timesteps is not None else float(hp.get("n_timesteps", 1e5)))
+    asked_normalize = normalize
     normalize = hp.get("normalize", False) if normalize is None else normalize
     if hp.get("env_wrapper"):  # the shield (the only wrapper check_hyperparams lets through)
         shield = True
@@ -393,6 +394,8 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
         identity["residual"] = spec.as_dict()
     if memory_shield:
         identity["memory_shield"] = True
+    if asked_normalize is not None:  # (an override of the file's normalize: part of the run)
+        identity["normalize"] = bool(asked_normalize)
     if multi is not None:
         identity["multi"] = multi
     return {"residual": spec, "raw_hyperparams": raw_hp, "hyperparams": hp, "env_kwargs": env_kwargs,
@@ -742,7 +745,7 @@ def _extras_text(key: str) -> str:
 def build_parser() -> argparse.ArgumentParser:
 
     p = OneLineParser(
-        prog="radar-avoid train", description="train an SB3 agent on a RadarAvoid env",
+        prog="radar-avoid train", description="train an agent on a RadarAvoid env (SB3 or RLlib; one or several vehicles)",
         epilog="Checkpoints (every 10% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
                "--resume continues from the newest complete one up to --timesteps, the run's total. Evaluations "
                f"(held-out seeds) run at least {MIN_EVALUATIONS} times per run by default.")
@@ -759,6 +762,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
     p.add_argument("--memory-shield", action="store_true",
                    help="the memory shield in the loop: eqs. 6-8 and a margin from the returns seen before")
+    ng = p.add_mutually_exclusive_group()
+    ng.add_argument("--normalize", dest="normalize", action="store_true", default=None,
+                    help="normalise observations (sb3: VecNormalize; rllib: its MeanStdFilter connector; default: the "
+                         "hyperparameter file's normalize)")
+    ng.add_argument("--no-normalize", dest="normalize", action="store_false", help="no observation normalisation")
     p.add_argument("--vehicles", type=int_in(1, MAX_VEHICLES), default=1,
                    help=f"vehicles per field, at most {MAX_VEHICLES}: 2 or more train one policy shared by every "
                         "vehicle on the multi-vehicle env (--n-envs fields; default 1: the single-vehicle env)")
@@ -853,7 +861,8 @@ def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Opt
                          "trains one policy shared by every vehicle")
     return RunSpec(algo=a.algo, env_id=a.env, backend=a.backend, env_kwargs=env_kwargs, curriculum=a.curriculum,
                    shield=a.shield, memory_shield=a.memory_shield, frame_stack=a.frame_stack, residual=a.residual,
-                   residual_scale=a.residual_scale, timesteps=a.timesteps, seed=a.seed, n_envs=a.n_envs,
+                   residual_scale=a.residual_scale, normalize=a.normalize, timesteps=a.timesteps, seed=a.seed,
+                   n_envs=a.n_envs,
                    checkpoint_freq=a.checkpoint_freq, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes,
                    vehicles=a.vehicles, independent=a.independent, hyperparams=hyper, hyperparams_file=a.conf_file)
 
@@ -886,7 +895,7 @@ def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dic
             curriculum=a.curriculum, resume=a.resume, force=a.force, eval_freq=a.eval_freq,
             eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq, hyperparams=hyper,
             hyperparams_file=a.conf_file, native=not a.dummy, verbose=a.verbose, memory_shield=a.memory_shield,
-            vehicles=a.vehicles)
+            vehicles=a.vehicles, normalize=a.normalize)
     except (ValueError, TypeError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     a.parsed_env_kwargs, a.parsed_hyperparams = env_kwargs, hyper

@@ -36,7 +36,6 @@ def _actions(rng, n, b, dim):
     return a
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("dim, field, options, kwargs", CASES)
 def test_fused_core_equals_the_numpy_core(dim, field, options, kwargs):
     # with the exact cone module, the numpy core's 3D radar (the approximation it replaced) is

@@ -73,7 +73,6 @@ def _options(backend: str) -> dict:
     ({"vehicles": 2, "residual": "turn"}, r"trains without residual"),
     ({"backend": "rllib", "residual": "turn"}, r"backend rllib does not support residual"),
     ({"backend": "rllib", "curriculum": True}, r"backend rllib does not support curriculum"),
-    ({"backend": "rllib", "normalize": True}, r"backend rllib does not support normalize"),
     ({"vehicles": 2, "independent": True}, r"backend sb3 does not support independent"),
 ])
 def test_runspec_refuses_unknown_or_out_of_range_values(kw, needle):
@@ -102,6 +101,7 @@ def test_runspec_is_frozen_normalised_and_plain_data():
 def test_support_table_names_what_each_backend_trains():
     assert set(spec_mod.SUPPORT["shield"]) == {"sb3", "rllib"}
     assert spec_mod.SUPPORT["curriculum"] == ("sb3",) and spec_mod.SUPPORT["independent"] == ("rllib",)
+    assert set(spec_mod.SUPPORT["normalize"]) == {"sb3", "rllib"}
     s = RunSpec("ppo", ENV, backend="rllib", shield=True, memory_shield=True, frame_stack=4, field_mix="suite2d")
     assert set(s.features()) == {"shield", "memory_shield", "frame_stack", "field_mix"}
 
@@ -121,7 +121,10 @@ def test_cli_options_become_a_runspec(tmp_path):
            "--env-kwargs", "field:'empty'", "--hyperparams", "n_steps:32", "batch_size:32"]
     a, _ = train.validate_args([*cli, "--vehicles", "3", "--shield", "--n-envs", "2"])
     s = train.spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
-    assert s.vehicles == 3 and s.shield and s.n_envs == 2 and s.backend == "sb3"
+    assert s.vehicles == 3 and s.shield and s.n_envs == 2 and s.backend == "sb3" and s.normalize is None
+    a, _ = train.validate_args([*cli, "--no-normalize", "--memory-shield", "--n-envs", "2"])
+    s = train.spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
+    assert s.normalize is False and s.memory_shield and s.vehicles == 1
     for extra, needle in ((["--vehicles", "0"], "argument --vehicles: expected an integer in [1, 256]"),
                           (["--vehicles", "2", "--independent"], "--independent (one policy per vehicle) is for "
                                                                   "--backend rllib only"),
@@ -167,6 +170,7 @@ def test_shields_apply_to_every_vehicle_slot_of_the_multi_vehicle_vecenv():
         venv.close()
 
 
+@pytest.mark.ray
 def test_shields_apply_to_every_vehicle_of_the_rllib_multi_agent_env():
     pytest.importorskip("ray")
     from radar_avoid_gym.training.envs import env_info
@@ -259,6 +263,48 @@ def test_the_same_runspec_trains_on_each_backend_and_loads(tmp_path, backend):
         train.run(s, out=str(out), **_options(backend), **QUIET)
     with pytest.raises(RunMismatchError, match="holds a different run .*seed"):
         train.run(s.replace(seed=2), out=str(out), resume=True, **_options(backend), **QUIET)
+
+
+def test_the_backend_interface_saves_what_it_loads(tmp_path):
+    """build, learn, save through ``execute``; ``load`` gives the policy whose actions ``predict`` gave."""
+    from radar_avoid_gym.training.backend import execute
+
+    backend = train.SB3Backend(**SB3_OPTIONS)
+    meta = execute(backend, _spec("sb3", timesteps=128, eval_freq=64), out=str(tmp_path / "run"), **QUIET)
+    assert meta["timesteps"] == backend.steps == 128 and backend.history()["timesteps"] == [64, 128]
+    obs = np.random.default_rng(0).uniform(-1, 1, (5, 8)).astype(np.float32)
+    loaded = train.SB3Backend.load(tmp_path / "run")
+    np.testing.assert_allclose(loaded.predict(obs)[0], np.clip(backend.predict(obs), -1, 1), atol=1e-6)
+    with pytest.raises(ValueError, match="spec.backend is 'rllib', but this backend trains 'sb3'"):
+        execute(backend, _spec("rllib"), out=str(tmp_path / "other"), **QUIET)
+    with pytest.raises(ValueError, match="spec must be a RunSpec"):
+        execute(backend, {"algo": "ppo"}, out=str(tmp_path / "other"), **QUIET)  # type: ignore[arg-type]
+    assert not (tmp_path / "other").exists()
+
+
+def test_rllib_normalises_observations_with_its_own_connector(tmp_path, local_ray):
+    """RLlib's MeanStdFilter in training; its statistics saved as data beside the module; the loaded policy
+    normalises as the filter did (it replays the last evaluation exactly)."""
+    from radar_avoid_gym.training import rllib_backend
+
+    out = tmp_path / "norm"
+    meta = train.run(_spec("rllib", normalize=True, frame_stack=2), out=str(out), verbose=0, **QUIET)
+    assert meta["normalize"] is True and json.loads((out / "run.json").read_text())["identity"]["normalize"] is True
+    stats = json.loads((out / rllib_backend.FINAL_CHECKPOINT / rllib_backend.OBS_FILTER).read_text())
+    assert len(stats["mean"]) == len(stats["std"]) == 16 and stats["clip"] == 10.0  # the stacked observation
+    assert any(abs(m) > 1e-6 for m in stats["mean"])  # statistics of what was sampled, not the initial zeros
+    policy = load_run(str(out))
+    assert policy.obs_stats is not None
+    last = json.loads((out / "eval" / "history.json").read_text())[-1]
+    again = rllib_backend.evaluate_policy(policy, ENV, TINY, seed=1, episodes=2)
+    assert again["returns"] == pytest.approx(last["returns"], rel=1e-5, abs=1e-6)
+    (out / rllib_backend.FINAL_CHECKPOINT / rllib_backend.OBS_FILTER).write_text('{"mean": [0], "std": [1]}')
+    from radar_avoid_gym.jsonio import RecordError
+
+    with pytest.raises(RecordError):  # statistics are read as checked data
+        load_run(str(out))
+    with pytest.raises(ValueError, match="normalize with vehicles >= 2 is not supported on the rllib backend"):
+        train.RLlibBackend(verbose=0).plan(_spec("rllib", normalize=True, vehicles=2, env_kwargs=TINY))
 
 
 def test_rllib_trains_with_a_field_mix_and_the_memory_shield(tmp_path, local_ray):

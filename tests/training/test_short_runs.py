@@ -29,6 +29,7 @@ def test_default_eval_freq_scales_to_the_budget():
     assert "--eval-freq 50,000 exceeds --timesteps 20,000" in w and "never evaluates" in w
 
 
+@pytest.mark.slow
 def test_a_short_run_with_defaults_evaluates_and_leaves_no_work_folder(tmp_path):
     said = []
     meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "r"), timesteps=512, n_envs=2, eval_episodes=2,
@@ -40,6 +41,7 @@ def test_a_short_run_with_defaults_evaluates_and_leaves_no_work_folder(tmp_path)
     assert not any("warning" in s for s in said)
 
 
+@pytest.mark.slow
 def test_an_eval_freq_beyond_the_budget_is_warned_and_leaves_no_empty_folder(tmp_path):
     said = []
     meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "r"), timesteps=128, n_envs=2, eval_freq=10_000,
@@ -68,6 +70,7 @@ class _Capture:
         return Capture()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_a_resumed_off_policy_run_restores_its_replay_buffer(tmp_path, algo):
     out = tmp_path / algo
@@ -93,6 +96,7 @@ def test_a_resumed_off_policy_run_restores_its_replay_buffer(tmp_path, algo):
         np.testing.assert_array_equal(seen[k][-1], want[-1])  # the last transitions, too
 
 
+@pytest.mark.slow
 def test_a_replay_buffer_of_another_shape_is_refused(tmp_path):
     from stable_baselines3 import SAC
 
@@ -118,6 +122,7 @@ def _help(*args: str) -> str:
     return " ".join(r.stdout.split())
 
 
+@pytest.mark.slow
 def test_help_texts_say_what_happens():
     t = _help("radar_avoid_gym.training.train")
     assert "%%" not in t and "every 10% of the run" in t

@@ -30,6 +30,7 @@ SMALL = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", train.ALGOS)
 def test_tiny_training_each_algo(tmp_path, algo):
     meta = train.train(algo, "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, env_kwargs=TINY_2D,
@@ -48,6 +49,7 @@ def test_tiny_training_each_algo(tmp_path, algo):
     assert act.shape == (2,) and np.all(np.abs(act) <= 1.0)
 
 
+@pytest.mark.slow
 def test_save_load_round_trip(tmp_path):
     run = tmp_path / "run"
     train.train("ppo", "RadarAvoid2D-v0", out=str(run), timesteps=64, seed=0, env_kwargs=TINY_2D,
@@ -73,6 +75,7 @@ def test_save_load_round_trip(tmp_path):
     np.testing.assert_allclose(got, np.clip(ref, -1, 1), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_resume_continues_step_count(tmp_path):
     kw = dict(env_kwargs=TINY_2D, hyperparams=SMALL["ppo"], **FAST)
     m1 = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, **kw)
@@ -83,6 +86,7 @@ def test_resume_continues_step_count(tmp_path):
     assert m2["train_wall_s_total"] > m2["train_wall_s"]
 
 
+@pytest.mark.slow
 def test_cli_main(tmp_path):
     rc = train.main(["--algo", "ppo", "--env", "RadarAvoid2D-v0", "--env-kwargs", "field:'empty'", "start:[0,0]",
                      "goal:[6,0]", "max_episode_steps:60", "--timesteps", "64", "--n-envs", "2", "--out", str(tmp_path), "--no-progress",
@@ -146,6 +150,7 @@ def test_native_vector_env_set_field_options():
         vec.unwrapped.set_field_options(no_such_option=1)
 
 
+@pytest.mark.slow
 def test_curriculum_resume_restores_stage(tmp_path):
     kw = dict(hyperparams=SMALL["ppo"], **FAST)
     kwargs = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
@@ -160,6 +165,7 @@ def test_curriculum_resume_restores_stage(tmp_path):
     assert m["curriculum"]["stage"] >= 2
 
 
+@pytest.mark.slow
 def test_frame_stack_training(tmp_path):
     meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=TINY_2D,
                        frame_stack=3, hyperparams=SMALL["ppo"], **FAST)
@@ -228,6 +234,7 @@ def test_hyperparams_are_rl_zoo3_format():
     assert train.hyperparams_path("recurrent-ppo").name == "ppo_lstm.yml"  # rl-zoo3's name for RecurrentPPO
 
 
+@pytest.mark.slow
 def test_rl_zoo3_trains_the_env(tmp_path):
     """rl-zoo3 (optional: ``pip install rl_zoo3==2.9.2``) trains the env with the project's YAML."""
     pytest.importorskip("rl_zoo3")
@@ -337,6 +344,7 @@ def test_bench_reads_every_shipped_agent():
             assert a.shape == (1,) + env.action_space.shape and np.all(np.isfinite(a)), (kind, n)
 
 
+@pytest.mark.slow
 def test_a_given_density_turns_the_default_curriculum_off(tmp_path):
     """--env-kwargs density:0.08 trains at 0.08 (the curriculum would set its own densities); asking for both is an error."""
     common = dict(timesteps=64, seed=0, n_envs=2, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},

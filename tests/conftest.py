@@ -1,0 +1,27 @@
+"""Shared test configuration.
+
+The markers (registered in pyproject.toml):
+
+* ``slow``: a test that takes more than a few seconds; ``python -m pytest -m "not slow"`` is the
+  quick run, ``python -m pytest`` runs everything.
+* ``ray``: a test that needs Ray (the ``ray`` extra); such tests skip where Ray is not installed,
+  and ``-m "not ray"`` leaves them out.
+
+Most tests carry their markers themselves. The hook below adds ``ray`` to the tests that reach Ray
+through a fixture: those that take the ``local_ray`` fixture, and the ``rllib`` variant of a test
+parametrized over the training ``backend``.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        uses_ray = "local_ray" in getattr(item, "fixturenames", ())
+        if callspec is not None and callspec.params.get("backend") == "rllib":
+            uses_ray = True
+        if uses_ray and item.get_closest_marker("ray") is None:
+            item.add_marker(pytest.mark.ray)
