@@ -7,9 +7,10 @@ The markers (registered in pyproject.toml):
 * ``ray``: a test that needs Ray (the ``ray`` extra); such tests skip where Ray is not installed,
   and ``-m "not ray"`` leaves them out.
 
-Most tests carry their markers themselves. The hook below adds ``ray`` to the tests that reach Ray
-through a fixture: those that take the ``local_ray`` fixture, and the ``rllib`` variant of a test
-parametrized over the training ``backend``.
+Most tests carry their markers themselves. The hook below marks the tests that reach Ray through a
+fixture (those that take the ``local_ray`` fixture, and the ``rllib`` variant of a test parametrized
+over the training ``backend``) ``ray`` and, since starting a local Ray takes several seconds,
+``slow``.
 """
 
 from __future__ import annotations
@@ -23,5 +24,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         uses_ray = "local_ray" in getattr(item, "fixturenames", ())
         if callspec is not None and callspec.params.get("backend") == "rllib":
             uses_ray = True
-        if uses_ray and item.get_closest_marker("ray") is None:
-            item.add_marker(pytest.mark.ray)
+        if uses_ray:
+            for mark in (pytest.mark.ray, pytest.mark.slow):
+                if item.get_closest_marker(mark.name) is None:
+                    item.add_marker(mark)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]  # every test here starts a local Ray
 ray = pytest.importorskip("ray")
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("tree")  # RLlib's requirements (the ray extra)
