@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 import pytest
-import yaml
+yaml = pytest.importorskip("yaml")
 
 pytest.importorskip("stable_baselines3")
 from hypothesis import HealthCheck, event, given, settings  # noqa: E402

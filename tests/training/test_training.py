@@ -8,7 +8,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-import yaml
+yaml = pytest.importorskip("yaml")
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
