@@ -82,6 +82,12 @@ def best_reward(record: dict) -> float:
     return -np.inf if best is None else float(best)
 
 
+class TrainingStopped(RuntimeError):
+    """Training cannot go on (for example every RLlib env runner was lost with its node); the
+    newest complete checkpoint stays for ``--resume``. The command line reports it in one line
+    and exits with status 2."""
+
+
 class Backend:
     """What :func:`execute` needs of a training library (one instance per run).
 

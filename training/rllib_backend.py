@@ -88,7 +88,7 @@ from .hyperparams_parser import check_rllib_hyperparams, read_yaml
 from .meta import read_meta
 from .modelio import (MAX_ENTRY_BYTES, MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record, box_record,
                       load_state_dict_checked, torch_load_weights)
-from .backend import Backend, execute, write_evaluations
+from .backend import Backend, TrainingStopped, execute, write_evaluations
 from .seeds import EVAL_SEED_OFFSET
 from .settings import default_eval_freq, load_extras, parse_env_kwargs
 from .spec import RunSpec
@@ -1109,7 +1109,8 @@ class RLlibBackend(Backend):
             self.timing["train_iterations_s"] += time.perf_counter() - t0
             n = _sampled(result)  # this iteration's env steps (a restored algorithm's counters may restart)
             if n <= 0:
-                raise RuntimeError("an RLlib training iteration sampled no env steps")
+                raise TrainingStopped("an RLlib training iteration sampled no env steps (its env runners are gone?); "
+                                      "the newest checkpoint stays for --resume")
             self.sampled += n
             self._steps += n
             if self.verbose:

@@ -83,7 +83,7 @@ from .normstats import load_stats, save_stats
 from .residual import MAX_SCALE, ResidualSpec
 from .rllib_backend import ALGOS as RLLIB_ALGOS
 from .rllib_backend import main_from_args  # noqa: F401  (re-exported: the earlier entry of --backend rllib)
-from .backend import Backend, best_reward, empty_history, execute, write_evaluations
+from .backend import Backend, TrainingStopped, best_reward, empty_history, execute, write_evaluations
 from .rllib_backend import RLlibBackend
 from .seeds import EVAL_SEED_OFFSET, MAX_TRAIN_SEED
 from .spec import MAX_EVAL_EPISODES, MAX_TIMESTEPS, MAX_VEHICLES, RunSpec, default_checkpoint_freq, split_multi_kwargs
@@ -923,7 +923,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             options = dict(native=not a.dummy, verbose=a.verbose, progress_bar=not a.no_progress,
                            tensorboard=not a.no_tensorboard)
         meta = run(spec, out=a.out, resume=a.resume, force=a.force, command=command, **options)
-    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError, RayMissing, ConnectionError) as e:
+    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError, RayMissing, ConnectionError,
+            TrainingStopped) as e:
         if a.backend == "rllib":  # (the rllib backend's errors return 2, as its earlier entry did)
             print(f"{parser.prog}: error: {one_line(e)}", file=sys.stderr)
             return 2
