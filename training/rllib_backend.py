@@ -83,7 +83,7 @@ import numpy as np
 
 from radar_avoid_gym.jsonio import RecordError
 
-from .checkpoints import RunMismatchError, read_identity, write_identity
+from .checkpoints import RunMismatchError, _sha256, read_identity, write_identity
 from .hyperparams_parser import check_rllib_hyperparams, read_yaml
 from .meta import read_meta
 from .modelio import (MAX_ENTRY_BYTES, MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record, box_record,
@@ -1148,7 +1148,7 @@ class RLlibBackend(Backend):
         from radar_avoid_gym.atomic import atomic_write_json
 
         folder = _save(self.algorithm, outp / "checkpoints" / f"step_{steps}", self._module_id(), self._module_ids())
-        files = {n: {"name": n, "sha256": _sha256_file(folder / n), "size": (folder / n).stat().st_size}
+        files = {n: {"name": n, "sha256": _sha256(folder / n), "size": (folder / n).stat().st_size}
                  for n in (MODULE_STATE, MODULE_RECORD)}
         atomic_write_json(folder / RECORD_NAME, {"format": RECORD_FORMAT, "steps": int(steps), "files": files,
                                                  **record}, indent=1)
@@ -1186,16 +1186,6 @@ class RLlibBackend(Backend):
         else:
             p = RLlibPolicy(self.algorithm.get_module(), self._policy_meta(), self._obs_stats())
         return p.predict(observation, deterministic=deterministic)[0]
-
-
-def _sha256_file(p: Path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(p, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def train_rllib(
