@@ -11,6 +11,10 @@ Most tests carry their markers themselves. The hook below marks the tests that r
 fixture (those that take the ``local_ray`` fixture, and the ``rllib`` variant of a test parametrized
 over the training ``backend``) ``ray`` and, since starting a local Ray takes several seconds,
 ``slow``.
+
+Parallel runs (pytest-xdist, ``python -m pytest -n auto``; ``--dist loadgroup`` is in the configured
+options): every ``ray`` test is put in the xdist group ``ray``, so that they all run in one worker, one
+Ray instance at a time, while the other workers run the rest.
 """
 
 from __future__ import annotations
@@ -28,3 +32,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             for mark in (pytest.mark.ray, pytest.mark.slow):
                 if item.get_closest_marker(mark.name) is None:
                     item.add_marker(mark)
+        if item.get_closest_marker("ray") is not None:
+            item.add_marker(pytest.mark.xdist_group("ray"))

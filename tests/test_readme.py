@@ -126,7 +126,7 @@ def test_quickstart_commands_are_the_two_documented_ones():
     bash = [b.code.strip() for b in code_blocks(README) if b.lang == "bash"]
     assert bash[:2] == [
         'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[train,render]" && radar-avoid bench',
-        'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" && python -m pytest',
+        'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" && python -m pytest -n auto',
     ]
 
 

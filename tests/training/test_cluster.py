@@ -21,6 +21,7 @@ import glob
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -39,7 +40,7 @@ pytest.importorskip("tree")  # RLlib's requirements (the ray extra)
 
 from ray.cluster_utils import Cluster  # noqa: E402
 
-from radar_avoid_gym.training import bench, sweep  # noqa: E402
+from radar_avoid_gym.training import bench, rllib_backend, sweep  # noqa: E402
 
 OBJECT_STORE = 80 * 2**20
 #: node death noticed after ~2 s of missed health checks (Ray's default is ~30 s)
@@ -235,6 +236,20 @@ def _trials_on(node, trial_ids) -> set[str]:
     return found
 
 
+def _hold_cpu(node_id: str):
+    """An actor that holds one CPU of the node ``node_id`` until it is killed."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    @ray.remote(num_cpus=1)
+    class Hold:
+        def node(self) -> str:
+            return ray.get_runtime_context().get_node_id()
+
+    h = Hold.options(scheduling_strategy=NodeAffinitySchedulingStrategy(node_id, soft=False)).remote()
+    assert ray.get(h.node.remote()) == node_id
+    return h
+
+
 def _policy_weights(run: Path) -> str:
     with zipfile.ZipFile(run / "model.zip") as z:
         return hashlib.sha256(z.read("policy.pth")).hexdigest()
@@ -255,10 +270,23 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
         done = [t for t in ids if finished_by_tune(t)]
         return ids, done, _trials_on(worker, ids)
 
-    def ready() -> bool:  # a trial finished, and the worker node runs only unfinished ones, one with a checkpoint
+    def steps_saved(tid: str) -> list[int]:  # the env steps of a trial's checkpoints
+        names = (Path(f).name for f in glob.glob(str(exp / "runs" / tid / "checkpoints" / "rl_model_*_steps.json")))
+        return [int(m.group(1)) for m in map(re.compile(r"rl_model_(\d+)_steps\.json").fullmatch, names) if m]
+
+    # The worker node's CPU is held until a trial has finished on the head, so that the trial the worker node
+    # then runs starts after it, and is killed early in its training (it cannot finish between look and kill).
+    hold = _hold_cpu(worker.node_id)
+    held = [True]
+    last_ok = SWEEP_TRAIN["timesteps"] - 2 * 64  # the newest checkpoint at most this: two of them still ahead
+
+    def ready() -> bool:
         ids, done, there = state()
-        return bool(done) and bool(there) and not there & set(done) and any(
-            glob.glob(str(exp / "runs" / t / "checkpoints" / "rl_model_*_steps.json")) for t in there)
+        if done and held[0]:
+            ray.kill(hold)
+            held[0] = False
+        return bool(done) and bool(there) and not there & set(done) and all(
+            0 < max(steps_saved(t), default=0) <= last_ok for t in there)
 
     snap: dict = {}
 
@@ -323,9 +351,20 @@ RLLIB_ENV = {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_epi
 RLLIB_HP = {"train_batch_size_per_learner": 128, "minibatch_size": 64, "num_epochs": 1, "fcnet_hiddens": [16, 16]}
 
 
+RLLIB_EVAL_FREQ = 256
+
+
+def _without_eval_at(ev: dict, step: int) -> dict:
+    """A run's evaluation history (``train_meta.json``'s ``eval``) without its evaluation at ``step``."""
+    keep = [i for i, t in enumerate(ev["timesteps"]) if t != step]
+    n = len(ev["timesteps"])
+    return {k: [v[i] for i in keep] if isinstance(v, list) and len(v) == n else v for k, v in ev.items()}
+
+
 def _rllib_argv(out: Path, timesteps: int, address: str, *extra: str) -> list[str]:
     return ["train", "--backend", "rllib", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--timesteps", str(timesteps),
-            "--out", str(out), "--n-envs", "2", "--num-env-runners", "1", "--eval-freq", "256", "--eval-episodes",
+            "--out", str(out), "--n-envs", "2", "--num-env-runners", "1", "--eval-freq", str(RLLIB_EVAL_FREQ),
+            "--eval-episodes",
             "2", "--checkpoint-freq", "128", "--ray", address, "-v", "0",
             "--env-kwargs", *[f"{k}:{v!r}" for k, v in RLLIB_ENV.items()],
             "--hyperparams", *[f"{k}:{v!r}" for k, v in RLLIB_HP.items()], *extra]
@@ -338,22 +377,18 @@ def _module(ck: Path) -> str:
 def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
     from radar_avoid_gym.cli import main
 
-    @ray.remote(num_cpus=1)
-    class Hold:  # holds the head's CPU, so that the env runner starts on the worker node
-        def node(self) -> str:
-            return ray.get_runtime_context().get_node_id()
-
-    hold = Hold.remote()
-    assert ray.get(hold.node.remote()) == cluster.head_node.node_id
+    hold = _hold_cpu(cluster.head_node.node_id)  # so that the env runner starts on the worker node
     total = 640
     out = tmp_path / "cluster"
     ckdir = out / "checkpoints"
 
-    def snapshot() -> dict:
-        time.sleep(0.5)  # let the checkpoint's save finish
-        return _files(f for f in ckdir.rglob("*") if f.is_file())
+    def complete() -> list[Path]:  # the checkpoint folders whose record (written last) is on disk
+        return [d for d in ckdir.glob("step_*") if (d / rllib_backend.RECORD_NAME).is_file()]
 
-    with NodeKiller(cluster, worker, ready=lambda: any(ckdir.glob("step_*")), snapshot=snapshot,
+    def snapshot() -> dict:  # every file of the complete checkpoints (a later one may be half written)
+        return _files(f for d in complete() for f in d.rglob("*") if f.is_file())
+
+    with NodeKiller(cluster, worker, ready=lambda: bool(complete()), snapshot=snapshot,
                     after=lambda: ray.kill(hold)) as k:
         # a command of its own, as on a real cluster: when it ends, so do its actors
         r = subprocess.run([sys.executable, "-m", "radar_avoid_gym.cli", *_rllib_argv(out, total, cluster.address)],
@@ -379,6 +414,8 @@ def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
     else:
         assert main(_rllib_argv(ref, total, cluster.address)) == 0
     ref_meta = json.loads((ref / "train_meta.json").read_text())
+    if resumed is not None and resumed % RLLIB_EVAL_FREQ:  # the reference's first leg ended with an evaluation
+        ref_meta["eval"] = _without_eval_at(ref_meta["eval"], resumed)  # that the killed run never reached
     assert ref_meta["timesteps"] == meta["timesteps"] and ref_meta["eval"]["timesteps"] == meta["eval"]["timesteps"]
     steps = sorted(p.name for p in ckdir.glob("step_*"))
     assert steps == sorted(p.name for p in (ref / "checkpoints").glob("step_*"))

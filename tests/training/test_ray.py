@@ -10,6 +10,7 @@ import csv
 import glob
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -200,7 +201,10 @@ def test_sweep_two_trials_table_and_restore_after_a_kill(tmp_path, ray_address):
         while True:
             runs = glob.glob(str(exp / "runs" / "*"))
             finished = [d for d in runs if os.path.exists(f"{d}/trial_result.json")]
-            midway = [d for d in runs if d not in finished and glob.glob(f"{d}/checkpoints/rl_model_*_steps.zip")]
+            # a complete training checkpoint: its record (rl_model_<N>_steps.json) is written last
+            midway = [d for d in runs if d not in finished and any(
+                re.fullmatch(r"rl_model_\d+_steps\.json", Path(f).name)
+                for f in glob.glob(f"{d}/checkpoints/rl_model_*_steps.json"))]
             if finished and midway:
                 break
             assert p.poll() is None, "the sweep ended before it could be killed midway: " + p.stderr.read().decode()[-800:]
