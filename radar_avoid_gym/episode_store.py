@@ -42,6 +42,8 @@ _MOVING_ARRAYS = {"moving_ref", "moving_velocity"}
 _MOVING_KINDS = {2: (Circle, Segment), 3: (Sphere, Capsule)}
 _REQUIRED = {"times", "positions", "velocities", "accelerations", "actions", "clearance", "start", "goal"}
 _RESULT_FIELDS = {f.name: f.type for f in dataclasses.fields(EpisodeResult)}
+#: EpisodeResult fields added after the first stores were written (a row without them takes their defaults)
+_ADDED_FIELDS = frozenset({"vehicle", "vehicle_collision"})
 #: the most trajectories and episodes one file holds (a figure's batch has at most a few hundred)
 MAX_EPISODES = 100_000
 
@@ -87,8 +89,9 @@ def _row_data(r: EpisodeResult) -> dict:
 
 def _row_from(data: Any, what: str) -> EpisodeResult:
     d = expect_dict(data, what)
-    if set(d) != set(_RESULT_FIELDS):
-        raise RecordError(f"{what} must have exactly the fields {', '.join(sorted(_RESULT_FIELDS))}")
+    if not set(_RESULT_FIELDS) - _ADDED_FIELDS <= set(d) <= set(_RESULT_FIELDS):
+        raise RecordError(f"{what} must have exactly the fields {', '.join(sorted(_RESULT_FIELDS))} (a store "
+                          f"written before {', '.join(sorted(_ADDED_FIELDS))} existed may lack those)")
     out = {}
     for k, v in d.items():
         t = str(_RESULT_FIELDS[k])

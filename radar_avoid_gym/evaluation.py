@@ -32,6 +32,9 @@ column                 meaning
 ``decision_ms``        mean wall time of ``predict`` per env step (ms); in a batched run,
                        the call time divided by the batch size
 ``final_goal_distance`` goal distance at the end (m)
+``vehicle``            the vehicle's index in its field (``uav_<k>``; 0 with one vehicle)
+``vehicle_collision``  the collision was a contact with another vehicle (several vehicles
+                       in one field, :mod:`radar_avoid_gym.multi`); ``collision`` counts it too
 =====================  ==========================================================
 
 Environment creation is one function, :func:`make_env`: a single env for
@@ -99,6 +102,8 @@ class EpisodeResult:
     final_goal_distance: float
     label: str = ""
     env_kwargs: str = ""
+    vehicle: int = 0
+    vehicle_collision: bool = False
 
 
 @dataclass
@@ -763,6 +768,7 @@ def summarize(rows: Iterable[Union[EpisodeResult, Mapping[str, Any]]]) -> dict[s
         "success_rate": float(succ.mean()),
         "collision_rate": float(col("collision").mean()),
         "timeout_rate": float(col("timeout").mean()),
+        "vehicle_collision_rate": float(np.mean([bool(r.get("vehicle_collision", False)) for r in d])),
     }
     for k in ("min_clearance", "path_length", "sum_cost", "decision_ms", "steps"):
         v = col(k)

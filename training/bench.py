@@ -17,10 +17,14 @@ Policies (names in the table):
 
 Every (policy, field) cell is one call of the evaluation harness
 :func:`radar_avoid_gym.evaluation.evaluate` with ``num_envs`` = the cell's episodes (one batched
-wave on the native vector env); the cells are spread over ``--workers`` processes.
+wave on the native vector env); on a field of several vehicles, of
+:func:`radar_avoid_gym.multi.evaluate.evaluate_vehicles` (the law in every vehicle, one row per vehicle
+and episode, contacts between vehicles in the column ``vehicle_collision``; such fields are flown by
+the laws only). The cells are spread over ``--workers`` processes.
 
 Fields: the default suite (2D forest from sparse to :data:`DENSE_DENSITY`, wall, urban; 3D village
-and mixed at three densities, 16 episodes per cell, 32 on the dense forest, the registered 2000-step
+and mixed at three densities; in 2D and 3D the moving and multi-vehicle fields of
+:func:`.suites.moving_cases`; 16 episodes per cell, 32 on the dense forest, the registered 2000-step
 limit); ``--full`` adds densities, fields and episodes (64 per cell); ``--tiny`` is for tests.
 Seeds start at :data:`BENCH_SEED_BASE`; training uses seeds ``< 1000`` and evaluation during
 training seeds from ``EVAL_SEED_OFFSET`` = 1,000,000 (see :mod:`.train`), so no agent trained
@@ -200,8 +204,9 @@ class CellJob:
         runs = dict(self.runs)
         kind, _, name = policy_setting(self.policy)[0].partition(":")
         kwargs, steps = cell_env(self.policy, self.case)
+        multi = {"vehicles": self.case.vehicles, "layout": self.case.layout} if self.case.vehicles > 1 else {}
         return {"policy": self.policy, "field": self.case.label, "env_id": self.case.env_id,
-                "kwargs": kwargs, "seeds": case_seeds(self.case), "max_steps": steps,
+                "kwargs": kwargs, **multi, "seeds": case_seeds(self.case), "max_steps": steps,
                 "policy_files": _policy_fingerprint(kind, name, runs), "version": _version()}
 
 
@@ -250,8 +255,14 @@ def run_cell(job: CellJob) -> dict:
     seeds = case_seeds(case)
     kwargs, steps = cell_env(job.policy, case)
     t0 = time.perf_counter()
-    rows = evaluate(policy, case.env_id, kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
-                    max_episode_steps=steps, label=case.label)
+    if case.vehicles > 1:
+        from radar_avoid_gym.multi.evaluate import evaluate_vehicles
+
+        rows = evaluate_vehicles(policy, seeds, {**case.multi_kwargs, **kwargs}, env_id=case.env_id, label=case.label,
+                                 max_episode_steps=steps)
+    else:
+        rows = evaluate(policy, case.env_id, kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
+                        max_episode_steps=steps, label=case.label)
     rows = rows_to_dicts(rows)
     for r in rows:
         r.update({"policy": job.policy, "field": case.label})
@@ -310,6 +321,8 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
     for c in cases:
         for p in names[c.dim]:
             if only and not any(o in p for o in only):
+                continue
+            if c.vehicles > 1 and not p.startswith("law:"):  # (a shared-policy agent: not yet shipped)
                 continue
             jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch, trust_pickle))
     if not jobs:
@@ -385,8 +398,10 @@ def read_cell(path: Path, job: CellJob) -> dict:
         raise RecordError(f"{what} holds another cell (its 'key' is not that of {job.policy} on {job.case.label})")
     wall = expect_float(data["wall_s"], what, "wall_s", lo=0.0)
     rows = expect_list(data["rows"], what, "rows")
-    if len(rows) != job.case.seeds:
-        raise RecordError(f"{what}: 'rows' must hold the cell's {job.case.seeds} episodes, got {len(rows)}")
+    nv = job.case.vehicles
+    if len(rows) != job.case.seeds * nv:
+        raise RecordError(f"{what}: 'rows' must hold the cell's {job.case.seeds} episodes"
+                          + (f" of {nv} vehicles each" if nv > 1 else "") + f", got {len(rows)}")
     columns = row_columns()
     rows = [_check_row(r, f"{what}: rows[{i}]", columns) for i, r in enumerate(rows)]
     want = {"policy": job.policy, "field": job.case.label, "env_id": job.case.env_id}
@@ -394,9 +409,9 @@ def read_cell(path: Path, job: CellJob) -> dict:
         for k, v in want.items():
             if r[k] != v:
                 raise RecordError(f"{what}: rows[{i}]: {k!r} must be {v!r}, got {r[k]!r:.80}")
-    if sorted(r["seed"] for r in rows) != case_seeds(job.case):
+    if sorted((r["seed"], r["vehicle"]) for r in rows) != [(sd, k) for sd in case_seeds(job.case) for k in range(nv)]:
         raise RecordError(f"{what}: the rows' seeds are not the cell's {case_seeds(job.case)[0]}.."
-                          f"{case_seeds(job.case)[-1]}")
+                          f"{case_seeds(job.case)[-1]}" + (f", each with vehicles 0..{nv - 1}" if nv > 1 else ""))
     return {"key": data["key"], "rows": rows, "wall_s": wall}
 
 
@@ -425,7 +440,8 @@ def _warn(msg: str) -> None:
 #: the columns of a result set's ``summary`` rows (bench.json) and their kinds
 SUMMARY_COLUMNS = {
     "field": "str", "env": "str", "density": "float?", "policy": "str", "episodes": "count",
-    "success": "rate", "success_lo": "rate", "success_hi": "rate", "collision": "rate", "timeout": "rate",
+    "success": "rate", "success_lo": "rate", "success_hi": "rate", "collision": "rate",
+    "vehicle_collision": "rate", "timeout": "rate",
     "min_clearance_m": "float?", "mean_min_clearance_m": "float?", "path_ratio": "float?",
     "time_to_goal_s": "float?", "cost": "float?", "decision_ms": "float?", "setting": "str", "best": "bool"}
 TARGET_COLUMNS = {
@@ -663,7 +679,7 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
         episodes.extend(rows)
     summary = mark_best(summary)
     summary.sort(key=lambda s: (order[s["field"]], s["policy"]))
-    episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0))
+    episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0, r.get("vehicle", 0)))
     aim = aim_check(summary) if scope.judged else None
     status = {"cells_done": len(cells), "cells_total": total}
     md = markdown(summary, aim, kind, wall, workers, cases, scope)
@@ -929,22 +945,28 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
              f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
              f"vector env. {wall:.0f} s wall on {workers} worker(s). {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
              "trees/m^2, where the reactive laws break down.", "",
-             "| field | policy | setting | n | success [95% Wilson] | collision | timeout | min clearance (m) | "
-             "path ratio | time to goal (s) | cost | decision (ms) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| field | policy | setting | n | success [95% Wilson] | collision | of which vehicle | timeout | "
+             "min clearance (m) | path ratio | time to goal (s) | cost | decision (ms) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         name = f"**{s['policy']}** \u2605" if s.get("best") else s["policy"]
         lines.append(
             f"| {s['field']} | {name} | {s.get('setting', '')} | {s['episodes']} | {fmt_cell(s['success'], True)} "
             f"[{fmt_cell(s['success_lo'], True)}, {fmt_cell(s['success_hi'], True)}] | {fmt_cell(s['collision'], True)} | "
-            f"{fmt_cell(s['timeout'], True)} | {fmt_cell(s['min_clearance_m'], nd=2)} | {fmt_cell(s['path_ratio'], nd=2)} | "
+            f"{fmt_cell(s['vehicle_collision'], True)} | {fmt_cell(s['timeout'], True)} | {fmt_cell(s['min_clearance_m'], nd=2)} | {fmt_cell(s['path_ratio'], nd=2)} | "
             f"{fmt_cell(s['time_to_goal_s'], nd=1)} | {fmt_cell(s['cost'], nd=0)} | {fmt_cell(s['decision_ms'], nd=3)} |")
     lines += ["", "\u2605 (bold): the best policy of the field (highest success, then fewest collisions; ties all "
               "marked). setting: the law's control period (``@dt=`` cells fly the same 100 s at that period); "
               "`law:X@best` repeats the better setting of law X on that field.",
               "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
               "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
-              "vehicle-step (one batched call for the cell's envs, divided by their number).", ""]
+              "vehicle-step (one batched call for the cell's envs, divided by their number).", "",
+              "Fields of several vehicles (" + ", ".join(f"{c.label}: {c.vehicles}, {c.layout}" for c in cases
+                                                         if c.vehicles > 1) + "): every vehicle flies the "
+              "law, each seeing the others only through its radar; n counts vehicle flights (episodes x vehicles), "
+              "and 'of which vehicle' is the share of flights that ended in a contact with another vehicle "
+              "(counted in 'collision' too). Multi-vehicle fields are flown by the laws only." if any(
+                  c.vehicles > 1 for c in cases) else "", ""]
     tg = targets(summary) if scope.judged else []
     if tg:
         lines += ["**Targets per field** (best law at any of its settings, best learned or shielded "

@@ -5,8 +5,12 @@ stored with a shipped agent (:mod:`.agents`); it imports none of them.
 
 Suites (:func:`suite`): ``default`` (the bench's targets are judged on it alone: 2D forests from
 0.01 trees/m^2 to :data:`DENSE_DENSITY`, a wall, urban; 3D village and mixed fields at three
-densities; 16 episodes per field, 32 on :data:`DENSE_FOREST`), ``full`` (more densities and
-fields, 64 episodes) and ``tiny`` (tests). Episode seeds: :mod:`.seeds`.
+densities; and in 2D and 3D the fields of :func:`moving_cases`: crossing flows at two speeds, a
+forest with random walkers, a four-vehicle swap and eight vehicles crossing a forest; 16 episodes
+per field, 32 on :data:`DENSE_FOREST`), ``full`` (more densities and fields, 64 episodes) and
+``tiny`` (tests). Episode seeds: :mod:`.seeds`. A field of several vehicles (``Case.vehicles > 1``)
+is flown by one policy in every vehicle, one row per vehicle and episode; the held-out evaluation
+(:func:`heldout_eval`) covers the single-vehicle fields.
 """
 
 from __future__ import annotations
@@ -37,10 +41,38 @@ class Case:
     density: float = math.nan
     seeds: int = 16
     max_steps: Optional[int] = None  #: time limit override (None: the registered 2000 steps)
+    vehicles: int = 1  #: vehicles in the field (> 1: :mod:`radar_avoid_gym.multi`, one row per vehicle)
+    layout: str = "lanes"  #: their endpoint layout (:data:`radar_avoid_gym.multi.LAYOUTS`)
 
     @property
     def dim(self) -> int:
         return 2 if "2D" in self.env_id else 3
+
+    @property
+    def multi_kwargs(self) -> dict:
+        """The :class:`~radar_avoid_gym.multi.parallel.RadarAvoidParallelEnv` arguments of a multi-vehicle field."""
+        return {"dim": self.dim, "num_vehicles": self.vehicles, "layout": self.layout, **self.kwargs}
+
+
+#: the speeds (m/s) of the two crossing flows of the default suite
+CROSSING_SPEEDS = (0.5, 2.0)
+#: random walkers in the forests with wanderers
+WANDERERS = 16
+
+
+def moving_cases(n: int) -> list[Case]:
+    """The default suite's fields with moving obstacles and with several vehicles, in 2D and 3D, ``n`` episodes
+    each: a crossing flow at each of :data:`CROSSING_SPEEDS`, a forest with :data:`WANDERERS` random walkers,
+    a four-vehicle swap in an open field and eight vehicles crossing a forest side by side."""
+    out = []
+    for env_id, tag, forest in (("RadarAvoid2D-v0", "", {"density": 0.02}),
+                                ("RadarAvoid3D-v0", "-3D", {"field": "forest", "density": 0.01})):
+        for v in CROSSING_SPEEDS:
+            out.append(Case(f"crossing-{v:g}{tag}", env_id, {"field": "crossing", "speed": [v, v]}, "", math.nan, n))
+        out.append(Case(f"forest-wanderers{tag}", env_id, {**forest, "moving": WANDERERS}, "", math.nan, n))
+        out.append(Case(f"swap-4{tag}", env_id, {"field": "empty"}, "", math.nan, n, vehicles=4, layout="swap"))
+        out.append(Case(f"forest-8-vehicles{tag}", env_id, forest, "", math.nan, n, vehicles=8, layout="lanes"))
+    return out
 
 
 DENSE_FOREST = "forest-dense"
@@ -74,6 +106,7 @@ def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
     ]
     for d in mixed:
         cases.append(Case(f"mixed-3D-{d:g}", E3, {"field": "mixed", "density": d}, "mixed-3D", d, n))
+    cases += moving_cases(n)
     if kind == "full":
         cases += [Case("wall-gaps", E2, {"field": "wall", "n_gaps": 2}, "", math.nan, n),
                   Case("forest-3D", E3, {"field": "forest", "density": 0.01}, "", math.nan, n),
@@ -94,7 +127,8 @@ def summarize_cell(rows: list[dict]) -> dict:
     k = sum(bool(r["success"]) for r in rows)
     lo, hi = wilson(k, n)
     return {"episodes": n, "success": s["success_rate"], "success_lo": lo, "success_hi": hi,
-            "collision": s["collision_rate"], "timeout": s["timeout_rate"],
+            "collision": s["collision_rate"], "vehicle_collision": s["vehicle_collision_rate"],
+            "timeout": s["timeout_rate"],
             "min_clearance_m": s["min_clearance_min"], "mean_min_clearance_m": s["min_clearance_mean"],
             "path_ratio": s["path_ratio_mean"], "time_to_goal_s": s["time_to_goal_mean"],
             "cost": s["sum_cost_mean"], "decision_ms": s["decision_ms_mean"]}
@@ -117,7 +151,7 @@ def heldout_eval(policy: Any, env_id: str, kind: str = "default", fields: Option
     """
     if kind not in SUITES:
         raise ValueError(f"heldout suite must be one of {', '.join(SUITES)}, got {kind!r:.80}")
-    cases = [c for c in suite(kind) if c.env_id == env_id and (not fields or c.label in fields)]
+    cases = [c for c in suite(kind) if c.env_id == env_id and c.vehicles == 1 and (not fields or c.label in fields)]
     if not cases:
         raise ValueError(f"heldout: no field of the {kind} suite for {env_id} (fields {list(fields or [])})")
     out = []

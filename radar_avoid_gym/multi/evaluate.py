@@ -11,12 +11,14 @@ radar. Stateful laws keep one state row per vehicle.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
 from ..argtypes import OneLineParser, int_in
+from ..evaluation import EpisodeResult
 from .fields import MAX_VEHICLES
 from .layouts import LAYOUTS
 from .parallel import RadarAvoidParallelEnv
@@ -93,6 +95,85 @@ def _touching_vehicle(core: Any, k: int, live_before: np.ndarray) -> bool:
         return False
     d = np.linalg.norm(core.position[others] - core.position[k], axis=1)
     return bool(d.min() <= 2.0 * core.vehicle.radius + 1e-6)
+
+
+def evaluate_vehicles(policy: Any, seeds: Sequence[int], env_kwargs: Mapping[str, Any], *, env_id: str = "",
+                      label: str = "", max_episode_steps: Optional[int] = None) -> list[EpisodeResult]:
+    """One policy in every vehicle of a multi-vehicle field: one harness row per vehicle and seed.
+
+    ``env_kwargs`` are :class:`RadarAvoidParallelEnv`'s (``dim``, ``num_vehicles``, ``layout``, the
+    field and configuration); ``policy`` is a law name (built for the env, its generator reseeded
+    per episode with :func:`radar_avoid_gym.evaluation.policy_seed`, as the harness does) or
+    anything with SB3's ``predict``, called on all the field's vehicles at once (finished ones
+    included, their actions dropped). Episode ``i`` resets the env with ``seeds[i]``; its rows are
+    those of :class:`~radar_avoid_gym.evaluation.EpisodeResult`, measured from each vehicle's
+    ``info`` as the single-vehicle harness measures them, with ``vehicle`` = k and
+    ``vehicle_collision`` = the collision was a contact with another vehicle (``collision`` counts
+    it too). ``decision_ms`` is the call time divided by the vehicles in flight.
+    """
+    from ..baselines import make_policy
+    from ..evaluation import _kwargs_text, _policy_name, _reseed, policy_seed
+
+    env = RadarAvoidParallelEnv(**dict(env_kwargs), max_episode_steps=max_episode_steps)
+    agents = list(env.possible_agents)
+    a0 = agents[0]
+    if isinstance(policy, str):
+        policy = make_policy(policy, observation_space=env.observation_space(a0), action_space=env.action_space(a0),
+                             config=env.config, seed=policy_seed(int(seeds[0])) if len(seeds) else 0)
+    name, dt, n = _policy_name(policy), float(env.config.vehicle.dt), len(agents)
+    core, kw_text = env.core, _kwargs_text(env_kwargs)
+    rows: list[EpisodeResult] = []
+    for episode, seed in enumerate(seeds):
+        _reseed(policy, policy_seed(int(seed)))
+        obs, infos = env.reset(seed=int(seed))
+        pos = np.array([infos[a]["position"] for a in agents], dtype=float)
+        straight = np.array([infos[a]["goal_distance"] for a in agents], dtype=float)
+        min_clear = np.array([infos[a]["clearance"] for a in agents], dtype=float)
+        final = straight.copy()
+        path, cost, reward, decide = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        steps = np.zeros(n, dtype=int)
+        success, collision, timeout, contact = (np.zeros(n, dtype=bool) for _ in range(4))
+        last = np.stack([obs[a] for a in agents])
+        starts, state = np.ones(n, dtype=bool), None
+        while env.agents:
+            flying = list(env.agents)
+            t0 = time.perf_counter()
+            actions, state = policy.predict(last, state=state, episode_start=starts, deterministic=True)
+            spent = (time.perf_counter() - t0) / len(flying)
+            starts[:] = False
+            actions = np.asarray(actions, dtype=np.float32).reshape(n, -1)
+            before = core.live.copy()
+            obs, rew, terms, truncs, infos = env.step({a: actions[env.agent_name_mapping[a]] for a in flying})
+            for a in flying:
+                k, info = env.agent_name_mapping[a], infos[a]
+                last[k] = obs[a]
+                p = np.asarray(info["position"], dtype=float)
+                path[k] += float(np.linalg.norm(p - pos[k]))
+                pos[k] = p
+                min_clear[k] = min(min_clear[k], float(info["clearance"]))
+                cost[k] += float(info["cost"])
+                reward[k] += float(rew[a])
+                decide[k] += spent
+                steps[k] += 1
+                final[k] = float(info["goal_distance"])
+                success[k] |= bool(info["is_success"])
+                if terms[a] and bool(info["collision"]):
+                    collision[k] = True
+                    contact[k] = _touching_vehicle(core, k, before)
+                timeout[k] |= bool(truncs[a]) and not terms[a]
+        for k in range(n):
+            rows.append(EpisodeResult(
+                policy=name, env_id=env_id, seed=int(seed), episode=episode, success=bool(success[k]),
+                collision=bool(collision[k]), timeout=bool(timeout[k] and not success[k] and not collision[k]),
+                steps=int(steps[k]), time_s=float(steps[k] * dt),
+                min_clearance=0.0 if collision[k] else float(min_clear[k]), path_length=float(path[k]),
+                straight_line=float(straight[k]),
+                path_ratio=float(path[k] / straight[k]) if straight[k] > 0 else float("nan"),
+                time_to_goal=float(steps[k] * dt) if success[k] else float("nan"), sum_cost=float(cost[k]),
+                sum_reward=float(reward[k]), decision_ms=float(1e3 * decide[k] / max(steps[k], 1)),
+                final_goal_distance=float(final[k]), label=label, env_kwargs=kw_text, vehicle=k,
+                vehicle_collision=bool(contact[k])))
+    return rows
 
 
 def evaluate_law(law: str, seeds: Sequence[int], **env_kwargs: Any) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from radar_avoid_gym.stats import fmt_cell, wilson  # noqa: E402
 def row(field, policy, k, n, collisions):
     lo, hi = wilson(k, n)
     return {"field": field, "env": "RadarAvoid2D-v0", "density": math.nan, "policy": policy, "episodes": n,
-            "success": k / n, "success_lo": lo, "success_hi": hi, "collision": collisions / n,
+            "success": k / n, "success_lo": lo, "success_hi": hi, "collision": collisions / n, "vehicle_collision": 0.0,
             "timeout": (n - k - collisions) / n, "min_clearance_m": 0.1, "mean_min_clearance_m": 0.5,
             "path_ratio": 1.1, "time_to_goal_s": 40.0, "cost": 3.0, "decision_ms": 0.1}
 

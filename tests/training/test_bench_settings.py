@@ -31,7 +31,8 @@ def test_policy_setting_and_cell_env():
 
 def _row(field, policy, success, collision):
     return {"field": field, "policy": policy, "success": success, "collision": collision, "episodes": 10,
-            "success_lo": 0.0, "success_hi": 1.0, "timeout": 1 - success - collision, "min_clearance_m": 0.1,
+            "vehicle_collision": 0.0, "success_lo": 0.0, "success_hi": 1.0,
+            "timeout": 1 - success - collision, "min_clearance_m": 0.1,
             "path_ratio": 1.1, "time_to_goal_s": 40.0, "cost": 3.0, "decision_ms": 0.1}
 
 
