@@ -19,8 +19,9 @@ Every (policy, field) cell is one call of the evaluation harness
 :func:`radar_avoid_gym.evaluation.evaluate` with ``num_envs`` = the cell's episodes (one batched
 wave on the native vector env); on a field of several vehicles, of
 :func:`radar_avoid_gym.multi.evaluate.evaluate_vehicles` (the law in every vehicle, one row per vehicle
-and episode, contacts between vehicles in the column ``vehicle_collision``; such fields are flown by
-the laws only). The cells are spread over ``--workers`` processes.
+and episode, contacts between vehicles in the column ``vehicle_collision``; a shipped agent flies there
+too, one batched call for the field's vehicles, each seeing its own single-vehicle observation). The
+cells are spread over ``--workers`` processes.
 
 Fields: the default suite (2D forest from sparse to :data:`DENSE_DENSITY`, wall, urban; 3D village
 and mixed at three densities; in 2D and 3D the moving and multi-vehicle fields of
@@ -321,8 +322,6 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
     for c in cases:
         for p in names[c.dim]:
             if only and not any(o in p for o in only):
-                continue
-            if c.vehicles > 1 and not p.startswith("law:"):  # (a shared-policy agent: not yet shipped)
                 continue
             jobs.append(CellJob(p, c, tuple(sorted(runs.items())), batch, trust_pickle))
     if not jobs:
@@ -963,9 +962,9 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
               "vehicle-step (one batched call for the cell's envs, divided by their number).", "",
               "Fields of several vehicles (" + ", ".join(f"{c.label}: {c.vehicles}, {c.layout}" for c in cases
                                                          if c.vehicles > 1) + "): every vehicle flies the "
-              "law, each seeing the others only through its radar; n counts vehicle flights (episodes x vehicles), "
-              "and 'of which vehicle' is the share of flights that ended in a contact with another vehicle "
-              "(counted in 'collision' too). Multi-vehicle fields are flown by the laws only." if any(
+              "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
+              "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
+              "ended in a contact with another vehicle (counted in 'collision' too)." if any(
                   c.vehicles > 1 for c in cases) else "", ""]
     tg = targets(summary) if scope.judged else []
     if tg:

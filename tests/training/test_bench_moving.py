@@ -11,6 +11,7 @@ from radar_avoid_gym.baselines import laws_for
 from radar_avoid_gym.evaluation import evaluate
 from radar_avoid_gym.multi.evaluate import evaluate_vehicles
 from radar_avoid_gym.training import bench
+from radar_avoid_gym.training.agents import agent_info, list_agents
 from radar_avoid_gym.training.suites import CROSSING_SPEEDS, heldout_eval, suite
 
 NEW = {"crossing-0.5", "crossing-2", "forest-wanderers", "swap-4", "forest-8-vehicles"}
@@ -31,18 +32,16 @@ def test_the_default_suite_holds_the_moving_and_multi_vehicle_fields_in_2d_and_3
     assert sorted(CROSSING_SPEEDS) == [0.5, 2.0]
 
 
-def test_every_law_flies_every_new_field_at_both_periods_and_agents_only_the_single_vehicle_ones():
+def test_every_law_and_every_shipped_agent_flies_every_new_field():
     cases, jobs = bench.plan("default")
     for c in cases:
         if c.label.split("-3D")[0] not in NEW:
             continue
         pols = {j.policy for j in jobs if j.case.label == c.label}
         laws = {f"law:{n}{s}" for n in laws_for(c.dim) for s in ("", *(f"@dt={dt:g}" for dt in bench.LAW_DT))}
-        assert laws <= pols, c.label
-        if c.vehicles > 1:
-            assert pols == laws, c.label  # the laws only
-        else:
-            assert any(p.startswith("agent:") for p in pols), c.label
+        assert laws <= pols, c.label  # at both control periods
+        agents = {f"agent:{a}" for a in list_agents() if int(agent_info(a)["dim"]) == c.dim}
+        assert agents and agents <= pols, c.label
 
 
 def test_heldout_evaluation_covers_the_single_vehicle_fields_only():
@@ -88,6 +87,12 @@ def test_a_bench_of_the_multi_vehicle_swap_reports_vehicle_collisions_apart_and_
     assert sorted((int(r["seed"]), int(r["vehicle"])) for r in eps) == [
         (s, k) for s in (2_000_000, 2_000_001) for k in range(4)]
     assert "of which vehicle" in (out / "bench.md").read_text()
+    # a shipped agent flies every vehicle of the field too (one batched call)
+    agent = next(a for a in list_agents() if int(agent_info(a)["dim"]) == 2)
+    cells_agent = bench.bench(str(tmp_path / "a"), kind="default", seeds=1, workers=1, include_laws=False,
+                              only=[f"agent:{agent}"], fields=["swap-4"], verbose=False)
+    row = next(s for s in cells_agent["summary"] if s["policy"] == f"agent:{agent}" and s["field"] == "swap-4")
+    assert row["episodes"] == 4
     # a rerun reads every finished cell back (one row per vehicle and seed) instead of flying it again
     cells = sorted((out / bench.CELLS_DIR).glob("*.json"))
     before = {p: p.stat().st_mtime_ns for p in cells}
