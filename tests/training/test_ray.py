@@ -234,3 +234,42 @@ def test_sweep_two_trials_table_and_restore_after_a_kill(tmp_path, ray_address):
     # a new sweep into the same folder is refused (resume it instead)
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--resume" in r.stderr
+
+
+SWEEP_VEHICLES = """
+name: vehicles
+storage: {storage}
+max_concurrent: 2
+train:
+  backend: sb3
+  algo: ppo
+  env_id: RadarAvoid2D-v0
+  timesteps: 256
+  n_envs: 2
+  eval_freq: 256
+  eval_episodes: 1
+  tensorboard: false
+  env_kwargs: {{field: empty, start: [0.0, 0.0], goal: [6.0, 0.0], max_episode_steps: 40}}
+  hyperparams: {{n_steps: 32, batch_size: 32, n_epochs: 1}}
+search:
+  vehicles: {{grid: [1, 2]}}
+heldout: {{suite: tiny, fields: [forest-tiny], episodes: 1}}
+"""
+
+
+@pytest.mark.slow
+def test_a_sweep_over_the_number_of_vehicles_trains_shared_policies(tmp_path, ray_address):
+    from radar_avoid_gym.training import sweep
+
+    spec = tmp_path / "sweep.yml"
+    spec.write_text(SWEEP_VEHICLES.format(storage=tmp_path / "sweeps"))
+    assert sweep.main([str(spec), "--ray", ray_address, "-q"]) == 0
+    exp = tmp_path / "sweeps" / "vehicles"
+    rows = list(csv.DictReader(open(exp / "sweep.csv")))
+    assert sorted(r["vehicles"] for r in rows) == ["1", "2"] and {r["status"] for r in rows} == {"DONE"}
+    for r in rows:
+        meta = json.loads((Path(r["run"]) / "train_meta.json").read_text())
+        assert meta.get("vehicles", 1) == int(r["vehicles"]) and meta["timesteps"] >= 256
+        if int(r["vehicles"]) > 1:
+            assert meta["multi"]["num_vehicles"] == 2  # one policy shared by both vehicles of every field
+        assert 0.0 <= float(r["heldout_success"]) <= 1.0
