@@ -482,22 +482,35 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     d, bins = c.dim, c.bins
     b_rows = st.shape[0]
     n_movers = dyn.local.shape[0] if dyn is not None else 0
-    scratch = np.empty(max(world.items.shape[0], 1), np.int64)
-    edges = np.empty((bins + 1, 2))
-    row = np.empty(bins)
+    # the work space: views of one int and one float allocation (each allocation costs ~0.05 us)
+    n_s = max(world.items.shape[0], 1)
+    n_d = max(dyn.items.shape[0], 1) if dyn is not None else 0
+    ispace = np.empty(n_s + n_d, np.int64)
+    fspace = np.empty(2 * (bins + 1) + 2 * bins + 9)
+    scratch = ispace[:n_s]
+    edges = MV.c_view(fspace[:2 * (bins + 1)], (bins + 1, 2))
+    o = 2 * (bins + 1)
+    row = fspace[o:o + bins]
     if dyn is None:  # (never used then: the moving stages are compiled out)
         dscratch, row2 = scratch, row
     else:
-        dscratch, row2 = np.empty(max(dyn.items.shape[0], 1), np.int64), np.empty(bins)
-    pbuf = np.empty(3)
-    ebuf = np.empty(3)
-    vc = np.empty(3)
+        dscratch, row2 = ispace[n_s:], fspace[o + bins:o + 2 * bins]
+    o += 2 * bins
+    pbuf = fspace[o:o + 3]
+    ebuf = fspace[o + 3:o + 6]
+    vc = fspace[o + 6:o + 9]
+    # bodies count only in a shared group: without one, no body is placed and no grid rebuilt for them
+    any_shared = False
+    if dyn is not None:
+        for g in range(dyn.shared.shape[0]):
+            any_shared = any_shared or dyn.shared[g] != 0
     if mode == MODE_PLACE:  # (a row not live is placed and sensed too, but has no body)
         for r in range(b_rows):
             if mask[r]:
                 place(st, r, c)
         if dyn is not None:
-            place_bodies(dyn, st, c, prm, w, live, n_movers, False)
+            if any_shared:
+                place_bodies(dyn, st, c, prm, w, live, n_movers, False)
             rebuild_grids(dyn, live, n_movers, False)
         for r in range(b_rows):
             if mask[r]:
@@ -520,7 +533,8 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
             if not mask[r]:
                 collide_static(world, st, r, c, prm, w, scratch)
     if dyn is not None:
-        place_bodies(dyn, st, c, prm, w, live, n_movers, True)
+        if any_shared:
+            place_bodies(dyn, st, c, prm, w, live, n_movers, True)
         rebuild_grids(dyn, live, n_movers, False)
         for r in range(b_rows):
             if live[r] and not mask[r]:
@@ -528,7 +542,7 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     for r in range(b_rows):
         if live[r]:
             commit(st, r, c, prm, w, mask[r])
-    if dyn is not None:
+    if dyn is not None and any_shared:
         place_bodies(dyn, st, c, prm, w, live, n_movers, False)
         rebuild_grids(dyn, live, n_movers, True)
     for r in range(b_rows):

@@ -50,6 +50,10 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.core import cgutils, types
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from .compiled import CONTACT_TOLERANCE, PackedArrays, box_candidates, swept_pair
 from .kinds import CIRCLE, SEGMENT, SPHERE
@@ -132,6 +136,36 @@ INT_FIELDS = ("cells", "items", "group_of", "members", "member_start", "key", "s
 SIZE_NAMES = ("R", "M", "W", "G", "C", "I", "B")
 
 
+@intrinsic
+def c_view(typingctx, a, shape):
+    """The 1D C-contiguous array ``a`` (at least ``prod(shape)`` items) seen as a C-contiguous
+    array of ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives, without its checks
+    (a compiled ``reshape`` costs about 30 ns, this view nothing beyond the array it builds)."""
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == 'C'
+            and isinstance(shape, types.BaseTuple) and all(isinstance(t, types.Integer) for t in shape.types)):
+        return None
+    nd = shape.count
+    ret = a.copy(ndim=nd, layout='C')
+
+    def codegen(context, builder, sig, args):
+        src = make_array(sig.args[0])(context, builder, args[0])
+        intp = context.get_value_type(types.intp)
+        dims = [context.cast(builder, v, t, types.intp)
+                for v, t in zip(cgutils.unpack_tuple(builder, args[1], nd), shape.types)]
+        step = src.itemsize
+        strides = [step] * nd
+        for k in range(nd - 1, 0, -1):
+            step = builder.mul(step, dims[k])
+            strides[k - 1] = step
+        out = make_array(ret)(context, builder)
+        populate_array(out, data=src.data, shape=cgutils.pack_array(builder, dims, intp),
+                       strides=cgutils.pack_array(builder, strides, intp), itemsize=src.itemsize,
+                       meminfo=src.meminfo, parent=src.parent)
+        return impl_ret_borrowed(context, builder, ret, out._getvalue())
+
+    return ret(a, shape), codegen
+
+
 @njit(cache=True, inline='always')
 def unpack(fb, ib, sizes):
     """:class:`DynamicArrays` as views of the float buffer ``fb``, the int buffer ``ib`` and the
@@ -139,25 +173,25 @@ def unpack(fb, ib, sizes):
     code instead of eighteen (a call costs about 0.1 us per array)."""
     R, M, W, G, C, I, B = sizes[0], sizes[1], sizes[2], sizes[3], sizes[4], sizes[5], sizes[6]
     o = 0
-    obs = fb[o:o + R * 13].reshape((R, 13))
+    obs = c_view(fb[o:o + R * 13], (R, 13))
     o += R * 13
-    src = fb[o:o + R * 3].reshape((R, 3))
+    src = c_view(fb[o:o + R * 3], (R, 3))
     o += R * 3
-    disp = fb[o:o + R * 3].reshape((R, 3))
+    disp = c_view(fb[o:o + R * 3], (R, 3))
     o += R * 3
-    local = fb[o:o + M * 13].reshape((M, 13))
+    local = c_view(fb[o:o + M * 13], (M, 13))
     o += M * 13
-    ref = fb[o:o + M * 3].reshape((M, 3))
+    ref = c_view(fb[o:o + M * 3], (M, 3))
     o += M * 3
-    vel = fb[o:o + M * 3].reshape((M, 3))
+    vel = c_view(fb[o:o + M * 3], (M, 3))
     o += M * 3
-    prm = fb[o:o + M * MV_COLS].reshape((M, MV_COLS))
+    prm = c_view(fb[o:o + M * MV_COLS], (M, MV_COLS))
     o += M * MV_COLS
-    waypoints = fb[o:o + W * 3].reshape((W, 3))
+    waypoints = c_view(fb[o:o + W * 3], (W, 3))
     o += W * 3
-    groups = fb[o:o + G * G_COLS].reshape((G, G_COLS))
+    groups = c_view(fb[o:o + G * G_COLS], (G, G_COLS))
     o += G * G_COLS
-    slots = fb[o:o + G * 9].reshape((G, 9))
+    slots = c_view(fb[o:o + G * 9], (G, 9))
     j = 0
     cells = ib[j:j + C]
     j += C
@@ -172,7 +206,8 @@ def unpack(fb, ib, sizes):
     key = ib[j:j + M].view(np.uint64)
     j += M
     shared = ib[j:j + G]
-    return DynamicArrays(obs, np.zeros((0, 8, 5)), slots, cells, items, src, disp, local, ref, vel, prm, key,
+    poly = c_view(fb[:0], (0, 8, 5))  # a view, not an allocation
+    return DynamicArrays(obs, poly, slots, cells, items, src, disp, local, ref, vel, prm, key,
                          waypoints, groups, group_of, members, member_start, shared)
 
 
@@ -387,11 +422,8 @@ def advance_group(d: DynamicArrays, g, dim, dt):
     """Move the obstacles of group ``g`` by one step of ``dt`` s and write their rows (pose now,
     box holding the pose before), ``src`` and ``disp``."""
     gr = d.groups
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for k in range(3):
-        lo[k] = gr[g, G_LO + k]
-        hi[k] = gr[g, G_HI + k]
+    lo = gr[g, G_LO:G_LO + 3]  # views of the bounds, not copies
+    hi = gr[g, G_HI:G_HI + 3]
     ref, vel, prm, obs, src, disp = d.ref, d.vel, d.prm, d.obs, d.src, d.disp
     b0 = int(gr[g, G_MV_BASE])
     for m in range(b0, b0 + int(gr[g, G_MV_COUNT])):
@@ -442,37 +474,33 @@ def _file(obs, g, ox, oy, cs, nx, ny):
     return i0x, i1x, i0y, i1y
 
 
-@njit(cache=True)
-def _group_rows(d: DynamicArrays, g, live, n_movers):
-    """The row ids of group ``g``: its moving obstacles, then (when it is shared) the bodies of
-    its live vehicles."""
-    b0, nm = int(d.groups[g, G_MV_BASE]), int(d.groups[g, G_MV_COUNT])
-    v0, v1 = d.member_start[g], d.member_start[g + 1]
-    rows = np.empty(nm + (v1 - v0), np.int64)
-    n = 0
-    for j in range(nm):
-        rows[n] = b0 + j
-        n += 1
-    if d.shared[g]:
-        for j in range(v0, v1):
-            i = d.members[j]
-            if live[i]:
-                rows[n] = n_movers + i
-                n += 1
-    return rows[:n]
+@njit(cache=True, inline='always')
+def _group_row(d: DynamicArrays, q, nm, b0, v0, live, n_movers):
+    """Row id of the ``q``-th candidate row of a group (its ``nm`` moving obstacles from ``b0``,
+    then the bodies of its vehicles from ``members[v0]``), or -1 for a vehicle not live."""
+    if q < nm:
+        return b0 + q
+    i = d.members[v0 + q - nm]
+    return n_movers + i if live[i] else -1
 
 
 @njit(cache=True)
 def rebuild_grid(d: DynamicArrays, g, live, n_movers):
-    """File the rows of group ``g`` (its moving obstacles, and the bodies of its live vehicles
-    when it is shared) in a fresh grid over their joint bounding box."""
-    obs, cells, s = d.obs, d.cells, d.slots
-    rows = _group_rows(d, g, live, n_movers)
-    n = len(rows)
+    """File the rows of group ``g`` (its moving obstacles, then, when it is shared, the bodies of
+    its live vehicles) in a fresh grid over their joint bounding box."""
+    obs, cells, s, items = d.obs, d.cells, d.slots, d.items
+    b0, nm = int(d.groups[g, G_MV_BASE]), int(d.groups[g, G_MV_COUNT])
+    v0 = d.member_start[g]
+    nq = nm + (d.member_start[g + 1] - v0 if d.shared[g] else 0)
+    n = 0
     xlo = ylo = np.inf
     xhi = yhi = -np.inf
     wide = 0.0
-    for r in rows:
+    for q in range(nq):
+        r = _group_row(d, q, nm, b0, v0, live, n_movers)
+        if r < 0:
+            continue
+        n += 1
         xlo, ylo = min(xlo, obs[r, 9]), min(ylo, obs[r, 10])
         xhi, yhi = max(xhi, obs[r, 11]), max(yhi, obs[r, 12])
         wide = max(wide, obs[r, 11] - obs[r, 9], obs[r, 12] - obs[r, 10])
@@ -482,15 +510,20 @@ def rebuild_grid(d: DynamicArrays, g, live, n_movers):
     if n == 0:
         xlo = ylo = 0.0
     ext = max(xhi - xlo, yhi - ylo, 1e-6)
-    side = min(GRID_SIDE, max(1, int(math.ceil(math.sqrt(n)))))
-    cs = max(ext / side, wide * 1.000001, 1e-6)
-    nx = min(GRID_SIDE, max(1, int(math.ceil((xhi - xlo) / cs))))
-    ny = min(GRID_SIDE, max(1, int(math.ceil((yhi - ylo) / cs))))
     total = 0
-    if n > GRID_MIN_ROWS:
+    nx = ny = 1
+    cs = ext
+    if n > GRID_MIN_ROWS:  # (a small group is one cell: no cell size to find)
+        side = min(GRID_SIDE, max(1, int(math.ceil(math.sqrt(n)))))
+        cs = max(ext / side, wide * 1.000001, 1e-6)
+        nx = min(GRID_SIDE, max(1, int(math.ceil((xhi - xlo) / cs))))
+        ny = min(GRID_SIDE, max(1, int(math.ceil((yhi - ylo) / cs))))
         for c in range(nx * ny + 1):
             cells[cb + c] = 0
-        for r in rows:
+        for q in range(nq):
+            r = _group_row(d, q, nm, b0, v0, live, n_movers)
+            if r < 0:
+                continue
             i0x, i1x, i0y, i1y = _file(obs, r, xlo, ylo, cs, nx, ny)
             for cx in range(i0x, i1x + 1):
                 for cy in range(i0y, i1y + 1):
@@ -501,22 +534,32 @@ def rebuild_grid(d: DynamicArrays, g, live, n_movers):
         s[g, 4], s[g, 5], s[g, 6], s[g, 7], s[g, 8] = 1.0, 1.0, xlo, ylo, ext
         cells[cb] = 0
         cells[cb + 1] = n
-        for k in range(n):
-            d.items[ib + k] = rows[k]
+        k = 0
+        for q in range(nq):
+            r = _group_row(d, q, nm, b0, v0, live, n_movers)
+            if r >= 0:
+                items[ib + k] = r
+                k += 1
         return
     s[g, 4], s[g, 5], s[g, 6], s[g, 7], s[g, 8] = nx, ny, xlo, ylo, cs
-    for c in range(nx * ny):
+    nc = nx * ny
+    # CSR without a fill array: the counts summed, then moved one cell on, so that
+    # cells[cb + c + 1] is the start of cell c and serves as its cursor; once every row is filed
+    # it holds the end of cell c, as the CSR wants
+    for c in range(1, nc):
         cells[cb + c + 1] += cells[cb + c]
-    fill = np.empty(nx * ny, np.int64)
-    for c in range(nx * ny):
-        fill[c] = cells[cb + c]
-    for r in rows:
+    for c in range(nc, 0, -1):
+        cells[cb + c] = cells[cb + c - 1]
+    for q in range(nq):
+        r = _group_row(d, q, nm, b0, v0, live, n_movers)
+        if r < 0:
+            continue
         i0x, i1x, i0y, i1y = _file(obs, r, xlo, ylo, cs, nx, ny)
         for cx in range(i0x, i1x + 1):
             for cy in range(i0y, i1y + 1):
                 c = cx * ny + cy
-                d.items[ib + fill[c]] = r
-                fill[c] += 1
+                items[ib + cells[cb + c + 1]] = r
+                cells[cb + c + 1] += 1
 
 
 # ---------------------------------------------------------------------- swept contact
