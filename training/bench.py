@@ -964,7 +964,9 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
                                                          if c.vehicles > 1) + "): every vehicle flies the "
               "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
               "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
-              "ended in a contact with another vehicle (counted in 'collision' too)." if any(
+              "ended in a contact with another vehicle (counted in 'collision' too). The flights of one episode "
+              "are not independent (a contact ends two of them), so their interval is narrower than it should "
+              "be." if any(
                   c.vehicles > 1 for c in cases) else "", ""]
     tg = targets(summary) if scope.judged else []
     if tg:
