@@ -960,8 +960,8 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
               "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
               "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
               "vehicle-step (one batched call for the cell's envs, divided by their number).", "",
-              "Fields of several vehicles (" + ", ".join(f"{c.label}: {c.vehicles}, {c.layout}" for c in cases
-                                                         if c.vehicles > 1) + "): every vehicle flies the "
+              "Fields of several vehicles (" + ", ".join(f"{c.label}: {c.vehicles} vehicles, layout {c.layout}"
+                                                         for c in cases if c.vehicles > 1) + "): every vehicle flies the "
               "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
               "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
               "ended in a contact with another vehicle (counted in 'collision' too). The flights of one episode "
