@@ -681,7 +681,7 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0, r.get("vehicle", 0)))
     aim = aim_check(summary) if scope.judged else None
     status = {"cells_done": len(cells), "cells_total": total}
-    md = markdown(summary, aim, kind, wall, workers, cases, scope)
+    md = markdown(summary, aim, kind, wall, workers, cases, scope, cell_s=sum(float(c["wall_s"]) for c in cells))
     if len(cells) < total:
         md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
                         "continue).\n", 1)
@@ -930,9 +930,11 @@ def field_notes(summary: list[dict], cases: Sequence[Case]) -> list[str]:
 
 
 def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, workers: int,
-             cases: Optional[list[Case]] = None, scope: Optional[Scope] = None) -> str:
+             cases: Optional[list[Case]] = None, scope: Optional[Scope] = None,
+             cell_s: Optional[float] = None) -> str:
     """``bench.md``: the table, then (only for the judged default suite, :attr:`Scope.judged`) the
-    targets per field and the dense-forest aim, then notes on fields that defeat a law."""
+    targets per field and the dense-forest aim, then notes on fields that defeat a law. ``cell_s``: the
+    cells' own run times, summed (a rerun that reuses finished cells takes less ``wall`` than they did)."""
     cases = cases or []
     scope = scope or Scope(kind)
     per_cell = sorted({c.seeds for c in cases})
@@ -942,7 +944,9 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
              f"{next((c.seeds for c in cases if c.label == DENSE_FOREST), '-')}); time limit "
              f"{'/'.join(map(str, limits))} steps (dt 0.05 s). Seeds from {BENCH_SEED_BASE} (never used in training "
              f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
-             f"vector env. {wall:.0f} s wall on {workers} worker(s). {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
+             f"vector env. {wall:.0f} s wall on {workers} worker(s)"
+             + (f" (the cells' own run times sum to {cell_s:.0f} s)" if cell_s is not None else "")
+             + f". {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
              "trees/m^2, where the reactive laws break down.", "",
              "| field | policy | setting | n | success [95% Wilson] | collision | of which vehicle | timeout | "
              "min clearance (m) | path ratio | time to goal (s) | cost | decision (ms) |",
