@@ -31,6 +31,13 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
          {"field": "wall", "n_gaps": 1}],
         [{"field": "wall"}, {"field": "wall", "wall_length": 60.0, "wall_shift": 20.0}, {"field": "wall", "n_gaps": 1}],
     ],
+    "moving2d": [  # moving obstacles (crossing flows, random walkers) among static ones
+        [{"field": "crossing", "speed": [0.5, 1.0]}, {"field": "forest", "density": 0.01, "moving": 8},
+         {"field": "forest", "density": 0.02}],
+        [{"field": "crossing", "speed": [0.5, 2.5]}, {"field": "crossing", "speed": [1.5, 2.5], "count": 16},
+         {"field": "forest", "density": 0.02, "moving": 16}, {"field": "forest", "density": 0.04, "moving": 8},
+         {"field": "forest", "density": 0.04}, {"field": "urban"}],
+    ],
     "suite3d": [
         [{"field": "mixed", "density": 0.5}, {"field": "mixed", "density": 1.0}, {"field": "village"}],
         [{"field": "mixed", "density": 1.0}, {"field": "mixed", "density": 2.0}, {"field": "village"},
