@@ -52,7 +52,7 @@ import numpy as np
 from numba import njit
 from numba.core import cgutils, types
 from numba.core.imputils import impl_ret_borrowed
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 from numba.np.arrayobj import make_array, populate_array
 
 from .compiled import CONTACT_TOLERANCE, PackedArrays, box_candidates, swept_pair
@@ -136,11 +136,25 @@ INT_FIELDS = ("cells", "items", "group_of", "members", "member_start", "key", "s
 SIZE_NAMES = ("R", "M", "W", "G", "C", "I", "B")
 
 
+def c_view(a, shape):
+    """The 1D C-contiguous array ``a`` (exactly ``prod(shape)`` items) seen as a C-contiguous
+    array of ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives. Compiled, it skips
+    reshape's checks (:func:`_c_view`: a compiled ``reshape`` costs about 30 ns, this view nothing
+    beyond the array it builds); in Python (``NUMBA_DISABLE_JIT=1``) it is ``a.reshape(shape)``."""
+    return a.reshape(shape)
+
+
+@overload(c_view, inline='always')
+def _c_view_compiled(a, shape):
+    def impl(a, shape):
+        return _c_view(a, shape)
+
+    return impl
+
+
 @intrinsic
-def c_view(typingctx, a, shape):
-    """The 1D C-contiguous array ``a`` (at least ``prod(shape)`` items) seen as a C-contiguous
-    array of ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives, without its checks
-    (a compiled ``reshape`` costs about 30 ns, this view nothing beyond the array it builds)."""
+def _c_view(typingctx, a, shape):
+    """:func:`c_view` in compiled code: a view of ``a``'s data with the C strides of ``shape``."""
     if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == 'C'
             and isinstance(shape, types.BaseTuple) and all(isinstance(t, types.Integer) for t in shape.types)):
         return None
