@@ -108,17 +108,32 @@ LAWS: Mapping[str, LawInfo] = MappingProxyType(
         "nominal": _info("nominal", "eq. 5 tracking, no avoidance", d2=NominalLaw, d3=NominalLaw),
         "basic": _info("basic", "eqs. 6-8 only (no augmentation)", d2=BasicLaw, d3=BasicLaw),
         "random": _info("random", "eqs. 6-8 + random augmentation below v_min (eq. 10)", d2=RandomLaw, d3=RandomLaw),
-        "turn": _info("turn", "eqs. 6-8 + systematic turn (2D: eqs. 11-12; 3D: eq. 13)", d2=Turn2DLaw, d3=ConeTurn3DLaw),
+        "turn": _info(
+            "turn", "eqs. 6-8 + systematic turn (2D: eqs. 11-12; 3D: eq. 13)", d2=Turn2DLaw, d3=ConeTurn3DLaw
+        ),
         "safe": _info("safe", "eqs. 6-8 + stop in critical range, sidestep at full authority", d2=Safe2DLaw),
         "perpendicular": _info("perpendicular", "eqs. 6-8 + eqs. 14-15 on eq. 13", d3=Perpendicular3DLaw),
         "climb": _info("climb", "eqs. 6-8 + decelerate to hover, climb, continue", d3=Climb3DLaw),
         "combined": _info("combined", "turn beyond r_cr + r_avoid, hover-climb inside", d3=Combined3DLaw),
-        "turn_follow": _info("turn_follow", "NOT the paper's: turn whose magnitude beats eq. 6's leftover",
-                             paper=False, d2=TurnFollow2DLaw),
-        "random_cycle": _info("random_cycle", "NOT the paper's: random kick below the sampled loop's cycle speed",
-                              paper=False, d2=RandomCycleLaw, d3=RandomCycleLaw),
-        "wall_follow": _info("wall_follow", "NOT the paper's: follow a seen wall at a set clearance, leave when the goal is clear",
-                             paper=False, d2=WallFollow2DLaw),
+        "turn_follow": _info(
+            "turn_follow",
+            "NOT the paper's: turn whose magnitude beats eq. 6's leftover",
+            paper=False,
+            d2=TurnFollow2DLaw,
+        ),
+        "random_cycle": _info(
+            "random_cycle",
+            "NOT the paper's: random kick below the sampled loop's cycle speed",
+            paper=False,
+            d2=RandomCycleLaw,
+            d3=RandomCycleLaw,
+        ),
+        "wall_follow": _info(
+            "wall_follow",
+            "NOT the paper's: follow a seen wall at a set clearance, leave when the goal is clear",
+            paper=False,
+            d2=WallFollow2DLaw,
+        ),
     }
 )
 
@@ -198,5 +213,7 @@ def make_policy(
         raise ValueError("make_policy needs an env, or observation_space, action_space and config")
     info = LAWS[name]
     if config.dim not in info.classes:
-        raise ValueError(f"law {name!r} exists in {info.dims}D, not {config.dim}D; {config.dim}D laws: {', '.join(laws_for(config.dim))}")
+        raise ValueError(
+            f"law {name!r} exists in {info.dims}D, not {config.dim}D; {config.dim}D laws: {', '.join(laws_for(config.dim))}"
+        )
     return info.classes[config.dim](observation_space, action_space, config, seed=seed, **params)

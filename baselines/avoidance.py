@@ -76,7 +76,9 @@ def k_avoid(r0_norm: np.ndarray, r_cr: np.ndarray, r_avoid: float) -> np.ndarray
     return np.minimum(1.0, np.exp(np.minimum(-np.asarray(r0_norm) + r_cr + r_avoid, 0.0)))
 
 
-def basic_modification(v_nom: np.ndarray, e0: np.ndarray, k: np.ndarray, detected: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def basic_modification(
+    v_nom: np.ndarray, e0: np.ndarray, k: np.ndarray, detected: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6 (corrected): subtract ``k`` times the component of ``v_nom`` along ``e0``.
 
     Applied only where ``detected`` and ``v_nom . e0 > 0``. Returns
@@ -156,7 +158,9 @@ def perpendicular_direction(
     n = np.sqrt(_dot(p, p))
     bad = n < VERTICAL_EPS  # gamma = 0 or pi: the cone degenerates to the axis
     if bad.any():
-        p[bad] = np.cross(cone_direction_max_z(e0[bad], np.pi / 2.0, None if reference is None else reference[bad]), e0[bad])
+        p[bad] = np.cross(
+            cone_direction_max_z(e0[bad], np.pi / 2.0, None if reference is None else reference[bad]), e0[bad]
+        )
         n = np.sqrt(_dot(p, p))
     p = p / n[:, None]
     return p if ccw else -p

@@ -38,7 +38,20 @@ from .avoidance import VERTICAL_EPS
 ACTION_NORM_LIMIT = 1.0 - 1e-6
 
 # law codes (``law`` argument of :func:`decide` and :func:`commands`)
-NOMINAL, BASIC, RANDOM, TURN_2D, SAFE_2D, CONE_3D, PERPENDICULAR_3D, CLIMB_3D, COMBINED_3D, TURN_FOLLOW_2D, RANDOM_CYCLE, WALL_FOLLOW_2D = range(12)
+(
+    NOMINAL,
+    BASIC,
+    RANDOM,
+    TURN_2D,
+    SAFE_2D,
+    CONE_3D,
+    PERPENDICULAR_3D,
+    CLIMB_3D,
+    COMBINED_3D,
+    TURN_FOLLOW_2D,
+    RANDOM_CYCLE,
+    WALL_FOLLOW_2D,
+) = range(12)
 # phases of the stateful laws (state column 0)
 CRUISE, BRAKE, MANOEUVRE = 0.0, 1.0, 2.0
 # modes of ``wall_follow`` (state column 0)
@@ -153,8 +166,19 @@ def column_vector(layout: ObservationLayout) -> np.ndarray:
     """``cols`` for an :class:`~radar_avoid_gym.observation.ObservationLayout`."""
     s = layout.slices
     alt = s["altitude"].start if "altitude" in s else -1
-    return np.array([s["ranges"].start, s["radar_axis"].start, s["velocity"].start, s["goal_direction"].start,
-                     s["goal_distance"].start, alt, layout.bins, layout.dim], dtype=np.int64)
+    return np.array(
+        [
+            s["ranges"].start,
+            s["radar_axis"].start,
+            s["velocity"].start,
+            s["goal_direction"].start,
+            s["goal_distance"].start,
+            alt,
+            layout.bins,
+            layout.dim,
+        ],
+        dtype=np.int64,
+    )
 
 
 # ---------------------------------------------------------------------- row helpers
@@ -392,8 +416,24 @@ def perceive(obs, cols, prm, bin_cs):
         for j in range(d):
             v_mod[i, j] = v_nom[i, j] - f * e0[i, j]
         critical[i] = active[i] and r0[i] <= r_cr[i] + r_avoid
-    return Percept(ranges, axis, velocity, speed, goal_vector, goal_distance, altitude, detected, r0, e0,
-                   v_nom, r_cr, k, v_mod, active, critical)
+    return Percept(
+        ranges,
+        axis,
+        velocity,
+        speed,
+        goal_vector,
+        goal_distance,
+        altitude,
+        detected,
+        r0,
+        e0,
+        v_nom,
+        r_cr,
+        k,
+        v_mod,
+        active,
+        critical,
+    )
 
 
 # ---------------------------------------------------------------------- the laws, one row each
@@ -619,7 +659,9 @@ def commands(law, pc, state, draws, prm):
             gain = _turn_gain(pc.active[i], pc.k[i], pc.critical[i], detected, speed, prm)
             _turn_2d(e0, v_mod, gain, prm, law == TURN_FOLLOW_2D, out, tmp)
         elif law == SAFE_2D:
-            _safe_2d(state[i], e0, v_mod, pc.velocity[i], speed, detected, pc.r0[i], pc.r_cr[i], pc.critical[i], prm, out)
+            _safe_2d(
+                state[i], e0, v_mod, pc.velocity[i], speed, detected, pc.r0[i], pc.r_cr[i], pc.critical[i], prm, out
+            )
         elif law == CONE_3D or law == PERPENDICULAR_3D:
             gain = _turn_gain(pc.active[i], pc.k[i], pc.critical[i], detected, speed, prm)
             _direction_3d(e0, pc.goal_vector[i], prm, law == CONE_3D, tmp, scratch)
@@ -641,8 +683,19 @@ def commands(law, pc, state, draws, prm):
         elif law == RANDOM_CYCLE:
             _random_cycle(state[i], e0, v_mod, speed, detected, draws[i], prm, d, out, tmp)
         elif law == WALL_FOLLOW_2D:
-            wall_follow_2d(state[i], pc.axis[i], pc.velocity[i], pc.goal_vector[i], v_mod, pc.r0[i], detected,
-                           pc.active[i], pc.r_cr[i], prm, out)
+            wall_follow_2d(
+                state[i],
+                pc.axis[i],
+                pc.velocity[i],
+                pc.goal_vector[i],
+                v_mod,
+                pc.r0[i],
+                detected,
+                pc.active[i],
+                pc.r_cr[i],
+                prm,
+                out,
+            )
         else:
             raise ValueError("unknown law code")
     return v

@@ -120,7 +120,9 @@ class _Augmented(ReactivePolicy):
         v_max = self.config.vehicle.v_max
         self.v_mag = _positive("v_mag", self.v_mag_fraction * v_max if v_mag is None else v_mag, v_max, "m/s")
         if self.v_mag >= v_max:
-            raise ValueError(f"v_mag must be below v_max = {v_max:g} m/s (the paper: v_mag < v_max), got {self.v_mag:g}")
+            raise ValueError(
+                f"v_mag must be below v_max = {v_max:g} m/s (the paper: v_mag < v_max), got {self.v_mag:g}"
+            )
         self.v_min = _positive("v_min", v_min, v_max, "m/s")
 
     def _params(self) -> dict[str, Any]:
@@ -309,8 +311,12 @@ class Safe2DLaw(ReactivePolicy):
         }
 
     def _kernel_params(self) -> dict[str, float]:
-        return {"cos_gamma": np.cos(self._g), "sin_gamma": np.sin(self._g), "evade_distance": self.evade_distance,
-                "v_min": self.v_min}
+        return {
+            "cos_gamma": np.cos(self._g),
+            "sin_gamma": np.sin(self._g),
+            "evade_distance": self.evade_distance,
+            "v_min": self.v_min,
+        }
 
 
 # ---------------------------------------------------------------------------- 3D
@@ -392,8 +398,12 @@ class Perpendicular3DLaw(_TurnBase):
 
     def _kernel_params(self) -> dict[str, float]:
         g = math.radians(self.gamma_deg)
-        return {**super()._kernel_params(), "cos_gamma": np.cos(g), "sin_gamma": np.sin(g),
-                "ccw": self.turn_direction == "ccw"}
+        return {
+            **super()._kernel_params(),
+            "cos_gamma": np.cos(g),
+            "sin_gamma": np.sin(g),
+            "ccw": self.turn_direction == "ccw",
+        }
 
     def direction(self, p: Perception) -> np.ndarray:
         return perpendicular_direction(p.e0, math.radians(self.gamma_deg), self.turn_direction == "ccw", p.goal_vector)
@@ -510,9 +520,15 @@ class Combined3DLaw(Climb3DLaw):
 
     def _kernel_params(self) -> dict[str, float]:
         g = math.radians(self.gamma_deg)
-        return {**super()._kernel_params(), "cone": self.augmentation == "cone", "cos_gamma": np.cos(g),
-                "sin_gamma": np.sin(g), "ccw": self.turn_direction == "ccw", "v_mag": self.v_mag,
-                "apply": APPLY_MODES.index(self.apply)}
+        return {
+            **super()._kernel_params(),
+            "cone": self.augmentation == "cone",
+            "cos_gamma": np.cos(g),
+            "sin_gamma": np.sin(g),
+            "ccw": self.turn_direction == "ccw",
+            "v_mag": self.v_mag,
+            "apply": APPLY_MODES.index(self.apply),
+        }
 
     def direction(self, p: Perception) -> np.ndarray:
         """Unit direction (B, 3) of the turn for the perception ``p`` (numpy, for inspection)."""

@@ -169,8 +169,12 @@ class ReactivePolicy:
     @property
     def params(self) -> dict[str, Any]:
         """The law's parameters (for reports): common ones plus those of the subclass."""
-        return {"r_avoid": self.r_avoid, "conservative_r_cr": self.conservative_r_cr, "bin_reading": self.bin_reading,
-                **self._params()}
+        return {
+            "r_avoid": self.r_avoid,
+            "conservative_r_cr": self.conservative_r_cr,
+            "bin_reading": self.bin_reading,
+            **self._params(),
+        }
 
     def _params(self) -> dict[str, Any]:
         return {}
@@ -194,9 +198,16 @@ class ReactivePolicy:
             cfg = self.config
             veh, radar = cfg.vehicle, cfg.radar
             prm = kernels.param_vector(
-                v_max=veh.v_max, a_max=veh.a_max, tau_v=veh.tau_v, tau_x=veh.tau_x, dt=veh.dt,
-                radar_range=radar.range, r_avoid=self.r_avoid, conservative_r_cr=self.conservative_r_cr,
-                bin_reading=BIN_READINGS.index(self.bin_reading), **self._kernel_params(),
+                v_max=veh.v_max,
+                a_max=veh.a_max,
+                tau_v=veh.tau_v,
+                tau_x=veh.tau_x,
+                dt=veh.dt,
+                radar_range=radar.range,
+                r_avoid=self.r_avoid,
+                conservative_r_cr=self.conservative_r_cr,
+                bin_reading=BIN_READINGS.index(self.bin_reading),
+                **self._kernel_params(),
             )
             psi = bin_centre_angles(radar.bins, radar.half_angle)
             bin_cs = np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], axis=1))
@@ -299,11 +310,16 @@ class ReactivePolicy:
             raise NotImplementedError(f"{type(self).__name__} implements neither _command nor law_kernel")
         _, prm, _, _ = self._kernel_args()
         b = len(p.r0)
-        pc = kernels.Percept(*(
-            np.zeros(b) if name == "altitude" and p.altitude is None
-            else np.ascontiguousarray(getattr(p, name), dtype=bool if name in ("detected", "active", "critical") else np.float64)
-            for name in kernels.Percept._fields
-        ))
+        pc = kernels.Percept(
+            *(
+                np.zeros(b)
+                if name == "altitude" and p.altitude is None
+                else np.ascontiguousarray(
+                    getattr(p, name), dtype=bool if name in ("detected", "active", "critical") else np.float64
+                )
+                for name in kernels.Percept._fields
+            )
+        )
         st = np.array(state, dtype=np.float64).reshape(b, self.state_size)
         dr = np.ascontiguousarray(draws, dtype=np.float64)
         dr = dr if dr.ndim == 2 else dr.reshape(b, -1)

@@ -39,12 +39,23 @@ __all__ = [
 #: Columns of the state: mode, time in FOLLOW (s), remembered return (x, y) relative to the vehicle
 #: (m), previous velocity (x, y) (m/s), memory valid (0/1), previous range (m), filtered range
 #: rate (m/s), previous range was a detection (0/1).
-STATE_COLUMNS = ("mode", "t_follow", "return_x", "return_y", "v_prev_x", "v_prev_y", "has_return",
-                 "r_prev", "r_rate", "prev_seen")
+STATE_COLUMNS = (
+    "mode",
+    "t_follow",
+    "return_x",
+    "return_y",
+    "v_prev_x",
+    "v_prev_y",
+    "has_return",
+    "r_prev",
+    "r_rate",
+    "prev_seen",
+)
 
 
-def _real(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
-          unit: str = "") -> float:
+def _real(
+    name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False, unit: str = ""
+) -> float:
     """``value`` as a float in the stated interval, else ``ValueError`` naming ``name`` and the interval."""
     interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
     ok = isinstance(value, Real) and not isinstance(value, bool)
@@ -143,8 +154,9 @@ class WallFollow2DLaw(ReactivePolicy):
             raise ValueError(f"direction must be one of ('right', 'left'), got {direction!r:.80}")
         self.turn_direction = direction
         self._sigma = 1.0 if direction == "right" else -1.0
-        self.v_follow = _real("v_follow", 0.8 * veh.v_max if v_follow is None else v_follow, 0.0, veh.v_max,
-                              lo_open=True, unit="m/s")
+        self.v_follow = _real(
+            "v_follow", 0.8 * veh.v_max if v_follow is None else v_follow, 0.0, veh.v_max, lo_open=True, unit="m/s"
+        )
         self.gain = _real("gain", gain, 0.0, 10.0, lo_open=True)
         self.max_steer_deg = _real("max_steer_deg", max_steer_deg, 0.0, 90.0, lo_open=True, unit="deg")
         self.leave_margin_deg = _real("leave_margin_deg", leave_margin_deg, 0.0, 45.0, hi_open=True, unit="deg")
@@ -160,19 +172,36 @@ class WallFollow2DLaw(ReactivePolicy):
 
     def _params(self) -> dict[str, Any]:
         return {
-            "clearance": self.clearance, "direction": self.turn_direction, "v_follow": self.v_follow,
-            "gain": self.gain, "max_steer_deg": self.max_steer_deg, "leave_margin_deg": self.leave_margin_deg,
-            "orbit_gain": self.orbit_gain, "lookahead": self.lookahead, "rate_tau": self.rate_tau,
-            "min_follow": self.min_follow, "speed_floor": self.speed_floor,
+            "clearance": self.clearance,
+            "direction": self.turn_direction,
+            "v_follow": self.v_follow,
+            "gain": self.gain,
+            "max_steer_deg": self.max_steer_deg,
+            "leave_margin_deg": self.leave_margin_deg,
+            "orbit_gain": self.orbit_gain,
+            "lookahead": self.lookahead,
+            "rate_tau": self.rate_tau,
+            "min_follow": self.min_follow,
+            "speed_floor": self.speed_floor,
         }
 
     def _kernel_params(self) -> dict[str, float]:
         # the edge's turn as :func:`.avoidance.rotate_2d` computes it (numpy's cos and sin)
         edge = -self._sigma * self.half_angle
         return {
-            "side": self._sigma, "clearance": self.clearance, "r_follow": self.r_follow, "v_follow": self.v_follow,
-            "v_orbit": self.v_orbit, "steer_gain": self.gain, "max_steer": math.radians(self.max_steer_deg),
-            "leave_sin": math.sin(math.radians(self.leave_margin_deg)), "orbit_gain": self.orbit_gain,
-            "lookahead": self.lookahead, "rate_tau": self.rate_tau, "min_follow": self.min_follow,
-            "speed_floor": self.speed_floor, "edge_cos": float(np.cos(edge)), "edge_sin": float(np.sin(edge)),
+            "side": self._sigma,
+            "clearance": self.clearance,
+            "r_follow": self.r_follow,
+            "v_follow": self.v_follow,
+            "v_orbit": self.v_orbit,
+            "steer_gain": self.gain,
+            "max_steer": math.radians(self.max_steer_deg),
+            "leave_sin": math.sin(math.radians(self.leave_margin_deg)),
+            "orbit_gain": self.orbit_gain,
+            "lookahead": self.lookahead,
+            "rate_tau": self.rate_tau,
+            "min_follow": self.min_follow,
+            "speed_floor": self.speed_floor,
+            "edge_cos": float(np.cos(edge)),
+            "edge_sin": float(np.sin(edge)),
         }

@@ -17,8 +17,11 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
 
 def float_in(lo: float, hi: float, lo_open: bool = False) -> Callable[[str], float]:
     """An argparse type: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``); never NaN or inf."""
-    return _bounded(float, f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]",
-                    lambda v: math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi)
+    return _bounded(
+        float,
+        f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]",
+        lambda v: math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi,
+    )
 
 
 def _bounded(convert: Callable[[str], Any], what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:

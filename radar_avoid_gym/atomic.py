@@ -37,9 +37,22 @@ from typing import Any, Callable, Iterable, Optional, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["atomic_write_bytes", "atomic_write_many", "atomic_write_set", "atomic_write_text", "atomic_write_json", "atomic_save", "check_writable",
-           "remove_stale_temps", "TMP_SUFFIX", "UnsafePathError", "real_dir", "check_no_linked_dirs", "finite_json",
-           "json_text"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_many",
+    "atomic_write_set",
+    "atomic_write_text",
+    "atomic_write_json",
+    "atomic_save",
+    "check_writable",
+    "remove_stale_temps",
+    "TMP_SUFFIX",
+    "UnsafePathError",
+    "real_dir",
+    "check_no_linked_dirs",
+    "finite_json",
+    "json_text",
+]
 
 TMP_SUFFIX = ".tmp"
 
@@ -53,9 +66,11 @@ def _linked(p: Path, what: str) -> UnsafePathError:
         target = os.readlink(p)
     except OSError:
         target = "?"
-    return UnsafePathError(f"{what}: {str(p)!r} is a symbolic link (to {target!r}); refusing to write through a "
-                           "linked folder -- remove the link (what it points to is not touched) or choose another "
-                           "folder")
+    return UnsafePathError(
+        f"{what}: {str(p)!r} is a symbolic link (to {target!r}); refusing to write through a "
+        "linked folder -- remove the link (what it points to is not touched) or choose another "
+        "folder"
+    )
 
 
 def _below(folder: Path, root: Path, what: str) -> tuple[str, ...]:

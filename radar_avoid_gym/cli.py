@@ -31,8 +31,9 @@ MAX_WORKERS = 256
 DELEGATED = ("perf", "train", "bench", "sweep", "ablation", "multi", "sensors", "guarantees")
 
 
-def demo_episode(env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True,
-                 env_kwargs: Optional[dict] = None):
+def demo_episode(
+    env_id: str, scenario: Optional[str], law: str, seed: int, record: bool = True, env_kwargs: Optional[dict] = None
+):
     """One demo episode through the evaluation harness: ``(EpisodeResult, Trajectory, env config)``.
 
     :param env_kwargs: further env arguments (e.g. ``{"field": "crossing"}``).
@@ -56,16 +57,22 @@ def _demo_caption(env_id: str, scenario: Optional[str], law: str, row, field: Op
     """(one-line title drawn by the renderer, caption lines drawn above the picture); ``field``:
     the moving run's field (its caption explains the moving obstacles)."""
     what = "goal reached" if row.success else ("collision" if row.collision else "time-out")
-    outcome = f"{what} after {row.time_s:.1f} s, path {row.path_length:.0f} m, min clearance {row.min_clearance:.2f} m\n"
+    outcome = (
+        f"{what} after {row.time_s:.1f} s, path {row.path_length:.0f} m, min clearance {row.min_clearance:.2f} m\n"
+    )
     if field is not None:
         title = f"{env_id} | field {field} (moving obstacles) | law {law} | seed {row.seed}"
-        caption = (outcome + "square: start, star: goal, blue line: path flown, sector: radar (15 m, 40 deg), "
-                   "black arrow: velocity (2 s)\namber: moving obstacles where they are at the end, "
-                   "brown arrows: where each goes in 1 s (they wrap at the band's edges)")
+        caption = (
+            outcome + "square: start, star: goal, blue line: path flown, sector: radar (15 m, 40 deg), "
+            "black arrow: velocity (2 s)\namber: moving obstacles where they are at the end, "
+            "brown arrows: where each goes in 1 s (they wrap at the band's edges)"
+        )
         return title, caption
     title = f"{env_id} | scenario {scenario or '(default field)'} | law {law} | seed {row.seed}"
-    caption = (outcome + "square: start, star: goal, blue line: path flown, grey: obstacles (dots: point trees), "
-               "sector / cone: radar (15 m, 40 deg) at the end, arrow: velocity")
+    caption = (
+        outcome + "square: start, star: goal, blue line: path flown, grey: obstacles (dots: point trees), "
+        "sector / cone: radar (15 m, 40 deg) at the end, arrow: velocity"
+    )
     return title, caption
 
 
@@ -91,16 +98,33 @@ def cmd_demo(args: argparse.Namespace) -> int:
         row, traj, cfg = demo_episode(env_id, scenario, law, args.seed, env_kwargs=env_kwargs)
         field = env_kwargs.get("field") if env_kwargs else None
         title, caption = _demo_caption(env_id, scenario, law, row, field=field)
-        frame = traj.frame(title=title, radar_range=cfg.radar.range,
-                           radar_fov_deg=cfg.radar.fov_deg, goal_radius=cfg.task.goal_radius,
-                           vehicle_radius=cfg.vehicle.radius)
-        stem = env_id.split('-')[0] + (f"_{field}" if field else "")
+        frame = traj.frame(
+            title=title,
+            radar_range=cfg.radar.range,
+            radar_fov_deg=cfg.radar.fov_deg,
+            goal_radius=cfg.task.goal_radius,
+            vehicle_radius=cfg.vehicle.radius,
+        )
+        stem = env_id.split("-")[0] + (f"_{field}" if field else "")
         picture = out / f"{stem}_{law}_seed{args.seed}.png"
         _save_captioned(render_rgb(frame, width=1000 if traj.dim == 3 else 900, height=700), caption, picture)
-        m = {"env": env_id, "scenario": scenario, "field": field, "policy": law, "seed": args.seed,
-             "success": row.success, "collision": row.collision, "timeout": row.timeout, "steps": row.steps,
-             "time_s": row.time_s, "path_length_m": row.path_length, "path_ratio": row.path_ratio,
-             "min_clearance_m": row.min_clearance, "cost": row.sum_cost, "picture": str(picture)}
+        m = {
+            "env": env_id,
+            "scenario": scenario,
+            "field": field,
+            "policy": law,
+            "seed": args.seed,
+            "success": row.success,
+            "collision": row.collision,
+            "timeout": row.timeout,
+            "steps": row.steps,
+            "time_s": row.time_s,
+            "path_length_m": row.path_length,
+            "path_ratio": row.path_ratio,
+            "min_clearance_m": row.min_clearance,
+            "cost": row.sum_cost,
+            "picture": str(picture),
+        }
         rows.append(m)
         where = f"scenario={scenario}" if scenario else f"field={field}" if field else "scenario=-"
         print(
@@ -163,8 +187,9 @@ def _scenario(dim: int):
 
         allowed = scenario_names(dim)
         if name and name not in allowed:
-            raise argparse.ArgumentTypeError(f"unknown {dim}D scenario {name!r:.80}; allowed: {', '.join(allowed)} "
-                                             "or '' (the env's default field)")
+            raise argparse.ArgumentTypeError(
+                f"unknown {dim}D scenario {name!r:.80}; allowed: {', '.join(allowed)} or '' (the env's default field)"
+            )
         return name
 
     check.__name__ = f"{dim}D scenario"
@@ -178,8 +203,6 @@ def _folder(text: str) -> str:
     return text
 
 
-
-
 def _version() -> str:
     from radar_avoid_gym import __version__
 
@@ -187,53 +210,102 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="radar-avoid", description="The radar-avoid command line: demo, figures, perf, "
-                                "train, bench, sweep, ablation (radar-avoid COMMAND --help for each).")
+    p = OneLineParser(
+        prog="radar-avoid",
+        description="The radar-avoid command line: demo, figures, perf, "
+        "train, bench, sweep, ablation (radar-avoid COMMAND --help for each).",
+    )
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}", help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    d = sub.add_parser("demo", help="fly a 2D, a 3D and a 2D moving-obstacle episode with the reactive laws, "
-                                    "print metrics, write pictures",
-                       description="Fly three seeded episodes with the paper's reactive laws -- a 2D forest, a 3D "
-                                   "field and a 2D field of moving obstacles -- print one line of metrics for each and "
-                                   "write a captioned picture of each flight and demo_metrics.json to --out.")
+    d = sub.add_parser(
+        "demo",
+        help="fly a 2D, a 3D and a 2D moving-obstacle episode with the reactive laws, print metrics, write pictures",
+        description="Fly three seeded episodes with the paper's reactive laws -- a 2D forest, a 3D "
+        "field and a 2D field of moving obstacles -- print one line of metrics for each and "
+        "write a captioned picture of each flight and demo_metrics.json to --out.",
+    )
     d.add_argument("--out", type=_folder, default="out/demo", help="folder for pictures and metrics (default out/demo)")
     d.add_argument("--seed", type=int_in(0, MAX_SEED), default=0, help="episode seed (default 0)")
-    d.add_argument("--law-2d", type=_law(2), default=DEMO_RUNS[0][2],
-                   help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})")
-    d.add_argument("--law-3d", type=_law(3), default=DEMO_RUNS[1][2],
-                   help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})")
-    d.add_argument("--scenario-2d", type=_scenario(2), default=DEMO_RUNS[0][1],
-                   help=f"preset of the 2D episode (default {DEMO_RUNS[0][1]}; '' for the env's default field)")
-    d.add_argument("--scenario-3d", type=_scenario(3), default=DEMO_RUNS[1][1],
-                   help=f"preset of the 3D episode (default {DEMO_RUNS[1][1]}; '' for the env's default field)")
-    d.add_argument("--law-moving", type=_law(2), default=DEMO_MOVING_RUN[2],
-                   help=f"reactive law for the 2D episode over the moving '{DEMO_MOVING_RUN[1]['field']}' field "
-                        f"(default {DEMO_MOVING_RUN[2]})")
+    d.add_argument(
+        "--law-2d",
+        type=_law(2),
+        default=DEMO_RUNS[0][2],
+        help=f"reactive law for the 2D episode (default {DEMO_RUNS[0][2]})",
+    )
+    d.add_argument(
+        "--law-3d",
+        type=_law(3),
+        default=DEMO_RUNS[1][2],
+        help=f"reactive law for the 3D episode (default {DEMO_RUNS[1][2]})",
+    )
+    d.add_argument(
+        "--scenario-2d",
+        type=_scenario(2),
+        default=DEMO_RUNS[0][1],
+        help=f"preset of the 2D episode (default {DEMO_RUNS[0][1]}; '' for the env's default field)",
+    )
+    d.add_argument(
+        "--scenario-3d",
+        type=_scenario(3),
+        default=DEMO_RUNS[1][1],
+        help=f"preset of the 3D episode (default {DEMO_RUNS[1][1]}; '' for the env's default field)",
+    )
+    d.add_argument(
+        "--law-moving",
+        type=_law(2),
+        default=DEMO_MOVING_RUN[2],
+        help=f"reactive law for the 2D episode over the moving '{DEMO_MOVING_RUN[1]['field']}' field "
+        f"(default {DEMO_MOVING_RUN[2]})",
+    )
     d.set_defaults(func=cmd_demo)
     f = sub.add_parser("figures", help="reproduce the paper's figures 5-11 and check its claims")
     f.add_argument("--out", type=_folder, default="out/figures", help="folder for the PNGs and claim tables")
-    f.add_argument("--seeds", type=int_in(1, MAX_FIGURE_SEEDS), default=None,
-                   help="number of seeds per claim (default 20; --quick: 3)")
+    f.add_argument(
+        "--seeds",
+        type=int_in(1, MAX_FIGURE_SEEDS),
+        default=None,
+        help="number of seeds per claim (default 20; --quick: 3)",
+    )
     f.add_argument("--quick", action="store_true", help="a small, fast run (fewer seeds and densities)")
-    f.add_argument("--workers", type=int_in(1, MAX_WORKERS), default=None,
-                   help="worker processes (default: CPU count, at most 8)")
-    f.add_argument("--cache", type=_folder, default=None, help="folder keeping each batch's episodes, so an interrupted run resumes")
-    f.add_argument("--docs", type=_folder, default=None, metavar="FILE",
-                   help="after the run, replace the text between the figures:begin / figures:end marker lines of this "
-                        "Markdown page by the run's tables")
+    f.add_argument(
+        "--workers", type=int_in(1, MAX_WORKERS), default=None, help="worker processes (default: CPU count, at most 8)"
+    )
+    f.add_argument(
+        "--cache",
+        type=_folder,
+        default=None,
+        help="folder keeping each batch's episodes, so an interrupted run resumes",
+    )
+    f.add_argument(
+        "--docs",
+        type=_folder,
+        default=None,
+        metavar="FILE",
+        help="after the run, replace the text between the figures:begin / figures:end marker lines of this "
+        "Markdown page by the run's tables",
+    )
     f.set_defaults(func=cmd_figures)
     for name, module, text in (
         ("perf", "radar_avoid_gym.perf", "print the performance benchmark"),
         ("train", "radar_avoid_gym.training.train", "train an agent (SB3 or RLlib; one or several vehicles)"),
         ("bench", "radar_avoid_gym.training.bench", "benchmark reactive laws against learned agents"),
         ("sweep", "radar_avoid_gym.training.sweep", "a grid/random search of training runs on Ray Tune (ray extra)"),
-        ("ablation", "radar_avoid_gym.training.ablation",
-         "train and evaluate algorithm / memory / shield variants at equal budgets (the README's ablation table)"),
+        (
+            "ablation",
+            "radar_avoid_gym.training.ablation",
+            "train and evaluate algorithm / memory / shield variants at equal budgets (the README's ablation table)",
+        ),
         ("multi", "radar_avoid_gym.multi.evaluate", "fly one reactive law in every vehicle of a multi-vehicle field"),
-        ("sensors", "radar_avoid_gym.sensorstudy.cli",
-         "the sensor study: the reactive laws against radar field of view, bins and range (docs/sensors.md)"),
-        ("guarantees", "radar_avoid_gym.guarantees.cli",
-         "search for collisions inside and outside the reactive laws' guarantee conditions (docs/guarantees.md)"),
+        (
+            "sensors",
+            "radar_avoid_gym.sensorstudy.cli",
+            "the sensor study: the reactive laws against radar field of view, bins and range (docs/sensors.md)",
+        ),
+        (
+            "guarantees",
+            "radar_avoid_gym.guarantees.cli",
+            "search for collisions inside and outside the reactive laws' guarantee conditions (docs/guarantees.md)",
+        ),
     ):
         s = sub.add_parser(name, help=text, add_help=False)
         s.set_defaults(module=module)

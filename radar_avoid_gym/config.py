@@ -28,6 +28,7 @@ def check_range(
     integer: bool = False,
 ) -> float:
     """Return ``value`` as float (or int) if it lies in the interval, else raise ``ValueError``."""
+
     def interval() -> str:
         lb = "(" if lo_open else "["
         rb = ")" if hi_open else "]"

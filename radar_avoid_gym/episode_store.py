@@ -34,8 +34,21 @@ __all__ = ["PRIMITIVES", "FORMAT", "save_episodes", "load_episodes", "shape_to_d
 FORMAT = "radar-avoid-gym/episodes/1"
 #: the obstacle primitives a file may name
 PRIMITIVES = {c.__name__: c for c in (Circle, Segment, Polygon, Sphere, Capsule, Cylinder, Box)}
-_ARRAYS = ("times", "positions", "velocities", "accelerations", "actions", "clearance", "start", "goal", "bounds",
-           "radar_axis", "radar_ranges", "moving_ref", "moving_velocity")
+_ARRAYS = (
+    "times",
+    "positions",
+    "velocities",
+    "accelerations",
+    "actions",
+    "clearance",
+    "start",
+    "goal",
+    "bounds",
+    "radar_axis",
+    "radar_ranges",
+    "moving_ref",
+    "moving_velocity",
+)
 #: the arrays of a trajectory with moving obstacles (all of them, or none)
 _MOVING_ARRAYS = {"moving_ref", "moving_velocity"}
 #: the primitives a moving obstacle may be, per dimension
@@ -90,8 +103,10 @@ def _row_data(r: EpisodeResult) -> dict:
 def _row_from(data: Any, what: str) -> EpisodeResult:
     d = expect_dict(data, what)
     if not set(_RESULT_FIELDS) - _ADDED_FIELDS <= set(d) <= set(_RESULT_FIELDS):
-        raise RecordError(f"{what} must have exactly the fields {', '.join(sorted(_RESULT_FIELDS))} (a store "
-                          f"written before {', '.join(sorted(_ADDED_FIELDS))} existed may lack those)")
+        raise RecordError(
+            f"{what} must have exactly the fields {', '.join(sorted(_RESULT_FIELDS))} (a store "
+            f"written before {', '.join(sorted(_ADDED_FIELDS))} existed may lack those)"
+        )
     out = {}
     for k, v in d.items():
         t = str(_RESULT_FIELDS[k])
@@ -123,16 +138,20 @@ def _moving_from(entry: dict, arrs: dict, dim: int, what: str) -> tuple:
         return ()
     if data is None or present != _MOVING_ARRAYS:
         raise RecordError(f"{what}: 'moving_shapes' and the arrays {', '.join(sorted(_MOVING_ARRAYS))} come together")
-    shapes = tuple(shape_from_data(s, f"{what}: moving_shapes[{j}]")
-                   for j, s in enumerate(expect_list(data, what, "moving_shapes", 1_000_000)))
+    shapes = tuple(
+        shape_from_data(s, f"{what}: moving_shapes[{j}]")
+        for j, s in enumerate(expect_list(data, what, "moving_shapes", 1_000_000))
+    )
     for j, s in enumerate(shapes):
         if not isinstance(s, _MOVING_KINDS[dim]):
             raise RecordError(f"{what}: moving_shapes[{j}] is a {type(s).__name__}, not a moving obstacle of {dim}D")
     steps = len(arrs["positions"])
     ref, vel = arrs["moving_ref"], arrs["moving_velocity"]
     if ref.shape != (steps, len(shapes), 3) or vel.shape != (steps, len(shapes), dim):
-        raise RecordError(f"{what}: moving_ref must be ({steps}, {len(shapes)}, 3) and moving_velocity "
-                          f"({steps}, {len(shapes)}, {dim}), got {ref.shape} and {vel.shape}")
+        raise RecordError(
+            f"{what}: moving_ref must be ({steps}, {len(shapes)}, 3) and moving_velocity "
+            f"({steps}, {len(shapes)}, {dim}), got {ref.shape} and {vel.shape}"
+        )
     if not (np.all(np.isfinite(ref)) and np.all(np.isfinite(vel))):
         raise RecordError(f"{what}: moving_ref and moving_velocity must be finite")
     return shapes
@@ -145,9 +164,12 @@ def save_episodes(path: Union[str, Path], key: str, rows: list, trajectories: li
     arrays: dict[str, Any] = {}
     trajs = []
     for i, t in enumerate(trajectories):
-        entry: dict[str, Any] = {"dim": int(t.dim), "shapes": [shape_to_data(s) for s in t.shapes],
-                 "result": _row_data(t.result) if t.result is not None else None,
-                 "arrays": [n for n in _ARRAYS if getattr(t, n) is not None]}
+        entry: dict[str, Any] = {
+            "dim": int(t.dim),
+            "shapes": [shape_to_data(s) for s in t.shapes],
+            "result": _row_data(t.result) if t.result is not None else None,
+            "arrays": [n for n in _ARRAYS if getattr(t, n) is not None],
+        }
         if t.moving_shapes:
             entry["moving_shapes"] = [shape_to_data(s) for s in t.moving_shapes]
         else:  # nothing moves: written exactly as before moving obstacles existed
@@ -180,8 +202,10 @@ def load_episodes(path: Union[str, Path]) -> tuple[str, list, list]:
             if doc.get("format") != FORMAT:
                 raise RecordError(f"{what} is not a {FORMAT} file")
             key = expect_str(doc.get("key"), what, "key")
-            rows = [_row_from(r, f"{what}: rows[{i}]")
-                    for i, r in enumerate(expect_list(doc.get("rows"), what, "rows", MAX_EPISODES))]
+            rows = [
+                _row_from(r, f"{what}: rows[{i}]")
+                for i, r in enumerate(expect_list(doc.get("rows"), what, "rows", MAX_EPISODES))
+            ]
             trajs = []
             for i, e in enumerate(expect_list(doc.get("trajectories"), what, "trajectories", MAX_EPISODES)):
                 w = f"{what}: trajectories[{i}]"
@@ -197,13 +221,22 @@ def load_episodes(path: Union[str, Path]) -> tuple[str, list, list]:
                     if a.dtype != np.float64:
                         raise RecordError(f"{w}: array {n!r} must be float64, got {a.dtype}")
                     arrs[n] = a
-                shapes = tuple(shape_from_data(s, f"{w}: shapes[{j}]")
-                               for j, s in enumerate(expect_list(e.get("shapes"), w, "shapes", 10_000_000)))
+                shapes = tuple(
+                    shape_from_data(s, f"{w}: shapes[{j}]")
+                    for j, s in enumerate(expect_list(e.get("shapes"), w, "shapes", 10_000_000))
+                )
                 result = None if e.get("result") is None else _row_from(e["result"], f"{w}: result")
                 dim = expect_int(e.get("dim"), w, "dim", 2, 3)
                 moving = _moving_from(e, arrs, dim, w)
-                trajs.append(Trajectory(shapes=shapes, dim=dim, result=result, moving_shapes=moving,
-                                        **{n: arrs.get(n) for n in _ARRAYS}))  # type: ignore[arg-type]
+                trajs.append(
+                    Trajectory(
+                        shapes=shapes,
+                        dim=dim,
+                        result=result,
+                        moving_shapes=moving,
+                        **{n: arrs.get(n) for n in _ARRAYS},  # type: ignore[arg-type]
+                    )
+                )
     except (OSError, zipfile.BadZipFile, EOFError) as e:
         raise RecordError(f"{what} is not a readable episode file ({type(e).__name__}: {e})") from None
     except ValueError as e:  # np.load: "Object arrays cannot be loaded when allow_pickle=False", a bad header, ...

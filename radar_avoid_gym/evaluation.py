@@ -152,8 +152,17 @@ class Trajectory:
         shift = np.asarray(self.moving_ref[t], float) - np.asarray(self.moving_ref[0], float)
         return tuple(translate_shape(s, d[: self.dim]) for s, d in zip(self.moving_shapes, shift))
 
-    def frame(self, step: int = -1, *, title: str = "", radar_range: float = 15.0, radar_fov_deg: float = 40.0,
-              goal_radius: float = 1.0, vehicle_radius: float = 0.0, ground: Optional[bool] = None) -> Any:
+    def frame(
+        self,
+        step: int = -1,
+        *,
+        title: str = "",
+        radar_range: float = 15.0,
+        radar_fov_deg: float = 40.0,
+        goal_radius: float = 1.0,
+        vehicle_radius: float = 0.0,
+        ground: Optional[bool] = None,
+    ) -> Any:
         """A :class:`~radar_avoid_gym.render.RenderFrame` of step ``step`` (default the last), trail up to it."""
         from radar_avoid_gym.render import RenderFrame
 
@@ -163,11 +172,23 @@ class Trajectory:
         moving = self.moving_at(t)
         moving_velocity = self.moving_velocity[t] if moving and self.moving_velocity is not None else None
         return RenderFrame(
-            dim=self.dim, shapes=self.shapes, ground=(self.dim == 3) if ground is None else ground,
-            position=self.positions[t], velocity=self.velocities[t], radar_axis=axis, radar_ranges=ranges,
-            radar_range=radar_range, radar_fov_deg=radar_fov_deg, goal=self.goal, start=self.start,
-            trail=self.positions[: t + 1], goal_radius=goal_radius, vehicle_radius=vehicle_radius, title=title,
-            moving=moving, moving_velocity=moving_velocity,
+            dim=self.dim,
+            shapes=self.shapes,
+            ground=(self.dim == 3) if ground is None else ground,
+            position=self.positions[t],
+            velocity=self.velocities[t],
+            radar_axis=axis,
+            radar_ranges=ranges,
+            radar_range=radar_range,
+            radar_fov_deg=radar_fov_deg,
+            goal=self.goal,
+            start=self.start,
+            trail=self.positions[: t + 1],
+            goal_radius=goal_radius,
+            vehicle_radius=vehicle_radius,
+            title=title,
+            moving=moving,
+            moving_velocity=moving_velocity,
         )
 
 
@@ -179,7 +200,9 @@ def translate_shape(shape: Any, d: np.ndarray) -> Any:
     moved = {}
     for name in ("center", "a", "b"):
         if hasattr(shape, name):
-            moved[name] = tuple(float(v) for v in np.asarray(getattr(shape, name), float) + d[: len(getattr(shape, name))])
+            moved[name] = tuple(
+                float(v) for v in np.asarray(getattr(shape, name), float) + d[: len(getattr(shape, name))]
+            )
     if not moved:
         raise TypeError(f"cannot translate a {type(shape).__name__}")
     return dataclasses.replace(shape, **moved)
@@ -195,7 +218,7 @@ class _MovingRecorder:
         self.dyn, self.g, self.dim = core.dynamic, int(core.dynamic.group_of[i]), dim
         rows, vel = self.dyn.moving_poses(self.g)
         self.shapes = unpack_shapes(dim, rows, self.dyn.poly)
-        self.first = rows[:, 1:1 + dim].copy()  # the first point of every shape: moves with its reference point
+        self.first = rows[:, 1 : 1 + dim].copy()  # the first point of every shape: moves with its reference point
         ref0 = np.zeros((len(rows), 3))
         if len(rows):
             ref0[:, :dim] = np.stack([reference_point(s) for s in self.shapes])
@@ -210,11 +233,11 @@ class _MovingRecorder:
         moved on at its velocity for that many seconds instead)."""
         if extrapolate > 0.0:
             ref, vel = self.refs[-1].copy(), self.vels[-1]
-            ref[:, :self.dim] += vel * extrapolate
+            ref[:, : self.dim] += vel * extrapolate
         else:
             rows, vel = self.dyn.moving_poses(self.g)
             ref = self.ref0.copy()
-            ref[:, :self.dim] += rows[:, 1:1 + self.dim] - self.first
+            ref[:, : self.dim] += rows[:, 1 : 1 + self.dim] - self.first
         self.refs.append(ref)
         self.vels.append(vel)
 
@@ -438,7 +461,11 @@ def play(
             rec.append(first)
             start, goal = batch.endpoints_of(i)
             meta.append((batch.shapes_of(i), start, goal, batch.bounds_of(i)))
-            m = _MovingRecorder(core, i, dim) if core is not None and getattr(core, "dynamic", None) is not None else None
+            m = (
+                _MovingRecorder(core, i, dim)
+                if core is not None and getattr(core, "dynamic", None) is not None
+                else None
+            )
             movers.append(m if m is not None and len(m) else None)
     state = None
     starts = np.ones(n_env, dtype=bool)
@@ -466,7 +493,11 @@ def play(
                     if k in rec[i]:
                         rec[i][k].append(np.asarray(_vec_get(info_i, k, i), dtype=float))
                 v = rec[i]["velocity"]
-                acc = core.acceleration[i].copy() if core is not None and not (same_step and ended[i]) else (v[-1] - v[-2]) / dt
+                acc = (
+                    core.acceleration[i].copy()
+                    if core is not None and not (same_step and ended[i])
+                    else (v[-1] - v[-2]) / dt
+                )
                 rec[i]["acceleration"].append(acc)
                 rec[i]["action"].append(actions[i].astype(float))
                 mover = movers[i]
@@ -506,25 +537,27 @@ def play(
             positions = np.asarray(rc["position"])
             shapes, start, goal, bounds = meta[i]
             mv = movers[i]
-            trajs.append(Trajectory(
-                times=np.arange(len(positions)) * dt,
-                positions=positions,
-                velocities=np.asarray(rc["velocity"]),
-                accelerations=np.asarray(rc["acceleration"]).reshape(-1, dim),
-                actions=np.asarray(rc["action"]).reshape(-1, dim),
-                clearance=np.asarray(rc["clearance"]),
-                shapes=shapes,
-                start=start,
-                goal=goal,
-                dim=dim,
-                result=row,
-                bounds=bounds,
-                radar_axis=np.asarray(rc["radar_axis"]) if "radar_axis" in rc else None,
-                radar_ranges=np.asarray(rc["radar"]) if "radar" in rc else None,
-                moving_shapes=mv.shapes if mv is not None else (),
-                moving_ref=np.asarray(mv.refs) if mv is not None else None,
-                moving_velocity=np.asarray(mv.vels).reshape(len(mv.vels), len(mv), dim) if mv is not None else None,
-            ))
+            trajs.append(
+                Trajectory(
+                    times=np.arange(len(positions)) * dt,
+                    positions=positions,
+                    velocities=np.asarray(rc["velocity"]),
+                    accelerations=np.asarray(rc["acceleration"]).reshape(-1, dim),
+                    actions=np.asarray(rc["action"]).reshape(-1, dim),
+                    clearance=np.asarray(rc["clearance"]),
+                    shapes=shapes,
+                    start=start,
+                    goal=goal,
+                    dim=dim,
+                    result=row,
+                    bounds=bounds,
+                    radar_axis=np.asarray(rc["radar_axis"]) if "radar_axis" in rc else None,
+                    radar_ranges=np.asarray(rc["radar"]) if "radar" in rc else None,
+                    moving_shapes=mv.shapes if mv is not None else (),
+                    moving_ref=np.asarray(mv.refs) if mv is not None else None,
+                    moving_velocity=np.asarray(mv.vels).reshape(len(mv.vels), len(mv), dim) if mv is not None else None,
+                )
+            )
     return rows, trajs
 
 
@@ -546,8 +579,18 @@ def rollout(
     :param reseed_policy: reseed a scripted law's generator with :func:`policy_seed` (``seed``).
     :param record: also return the :class:`Trajectory`.
     """
-    rows, trajs = play(policy, env, [seed], first_episode=episode, deterministic=deterministic, env_id=env_id,
-                       label=label, env_kwargs=env_kwargs, record=record, reseed_policy=reseed_policy)
+    rows, trajs = play(
+        policy,
+        env,
+        [seed],
+        first_episode=episode,
+        deterministic=deterministic,
+        env_id=env_id,
+        label=label,
+        env_kwargs=env_kwargs,
+        record=record,
+        reseed_policy=reseed_policy,
+    )
     return rows[0], (trajs[0] if record else None)
 
 
@@ -572,30 +615,54 @@ def _jsonable(v: Any) -> Any:
 # ---------------------------------------------------------------------------- public entry
 @overload
 def evaluate(
-    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
-    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
-    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
-    max_episode_steps: Optional[int] = ..., label: str = ..., record: Literal[False] = ...,
+    policy: Union[str, PolicyLike],
+    env_id: str,
+    env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ...,
+    seeds: Optional[Iterable[Optional[int]]] = ...,
+    *,
+    law_params: Optional[Mapping[str, Any]] = ...,
+    deterministic: bool = ...,
+    num_envs: int = ...,
+    max_episode_steps: Optional[int] = ...,
+    label: str = ...,
+    record: Literal[False] = ...,
     env_factory: Optional[Callable[..., Any]] = ...,
 ) -> list[EpisodeResult]: ...
 
 
 @overload
 def evaluate(
-    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
-    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
-    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
-    max_episode_steps: Optional[int] = ..., label: str = ..., record: Literal[True],
+    policy: Union[str, PolicyLike],
+    env_id: str,
+    env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ...,
+    seeds: Optional[Iterable[Optional[int]]] = ...,
+    *,
+    law_params: Optional[Mapping[str, Any]] = ...,
+    deterministic: bool = ...,
+    num_envs: int = ...,
+    max_episode_steps: Optional[int] = ...,
+    label: str = ...,
+    record: Literal[True],
     env_factory: Optional[Callable[..., Any]] = ...,
 ) -> tuple[list[EpisodeResult], list[Trajectory]]: ...
 
 
 @overload
 def evaluate(
-    policy: Union[str, PolicyLike], env_id: str, env_kwargs: Optional[Mapping[str, Any]] = ...,
-    n_episodes: Optional[int] = ..., seeds: Optional[Iterable[Optional[int]]] = ..., *,
-    law_params: Optional[Mapping[str, Any]] = ..., deterministic: bool = ..., num_envs: int = ...,
-    max_episode_steps: Optional[int] = ..., label: str = ..., record: bool = ...,
+    policy: Union[str, PolicyLike],
+    env_id: str,
+    env_kwargs: Optional[Mapping[str, Any]] = ...,
+    n_episodes: Optional[int] = ...,
+    seeds: Optional[Iterable[Optional[int]]] = ...,
+    *,
+    law_params: Optional[Mapping[str, Any]] = ...,
+    deterministic: bool = ...,
+    num_envs: int = ...,
+    max_episode_steps: Optional[int] = ...,
+    label: str = ...,
+    record: bool = ...,
     env_factory: Optional[Callable[..., Any]] = ...,
 ) -> Union[list[EpisodeResult], tuple[list[EpisodeResult], list[Trajectory]]]: ...
 
@@ -648,8 +715,17 @@ def evaluate(
         pol = _resolve_policy(policy, env, law_params)
         step = 1 if num_envs == 1 else num_envs
         for w in range(0, k, step):
-            r, t = play(pol, env, seed_list[w : w + step], first_episode=w, deterministic=deterministic, env_id=env_id,
-                        label=label, env_kwargs=env_kwargs, record=record)
+            r, t = play(
+                pol,
+                env,
+                seed_list[w : w + step],
+                first_episode=w,
+                deterministic=deterministic,
+                env_id=env_id,
+                label=label,
+                env_kwargs=env_kwargs,
+                record=record,
+            )
             rows += r
             trajs += t
     finally:
@@ -748,7 +824,9 @@ def read_rows(path: Union[str, Path]) -> list[dict[str, Any]]:
     for row in reader:
         where = f"{path}:{reader.line_num}"
         if len(row) != len(header):
-            raise ValueError(f"{where}: {len(row)} fields, the header has {len(header)}: the file is truncated or damaged")
+            raise ValueError(
+                f"{where}: {len(row)} fields, the header has {len(header)}: the file is truncated or damaged"
+            )
         out.append({k: _typed(k, v, where) for k, v in zip(header, row)})
     return out
 

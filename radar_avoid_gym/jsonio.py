@@ -18,8 +18,21 @@ import math
 from pathlib import Path
 from typing import Any, Iterable, Optional, Union
 
-__all__ = ["RecordError", "MAX_RECORD_BYTES", "MAX_RECORD_DEPTH", "read_json", "parse_json", "check_depth",
-           "expect_dict", "expect_list", "expect_int", "expect_float", "expect_bool", "expect_str", "expect_keys"]
+__all__ = [
+    "RecordError",
+    "MAX_RECORD_BYTES",
+    "MAX_RECORD_DEPTH",
+    "read_json",
+    "parse_json",
+    "check_depth",
+    "expect_dict",
+    "expect_list",
+    "expect_int",
+    "expect_float",
+    "expect_bool",
+    "expect_str",
+    "expect_keys",
+]
 
 #: largest JSON record read back (bytes); the project's own are far below (a bench result set is ~100 kB)
 MAX_RECORD_BYTES = 64 * 1024 * 1024
@@ -56,8 +69,9 @@ def parse_json(text: Union[str, bytes], what: str, max_depth: int = MAX_RECORD_D
     return value
 
 
-def read_json(path: Union[str, Path], what: Optional[str] = None, expect: Optional[type] = None,
-              max_depth: int = MAX_RECORD_DEPTH) -> Any:
+def read_json(
+    path: Union[str, Path], what: Optional[str] = None, expect: Optional[type] = None, max_depth: int = MAX_RECORD_DEPTH
+) -> Any:
     """The JSON value of ``path``, bounded in size and depth; ``expect`` (``dict`` or ``list``) checks its type.
 
     :raises RecordError: too large, too deep, not JSON, or not of type ``expect``.
@@ -94,8 +108,9 @@ def expect_list(value: Any, what: str, key: Any = None, max_len: Optional[int] =
     return value
 
 
-def expect_keys(record: dict[str, Any], what: str, allowed: Iterable[str], required: Iterable[str] = (),
-                note: str = "") -> dict[str, Any]:
+def expect_keys(
+    record: dict[str, Any], what: str, allowed: Iterable[str], required: Iterable[str] = (), note: str = ""
+) -> dict[str, Any]:
     """``record`` if it has every key of ``required`` and none outside ``allowed`` (``required`` counts as
     allowed); else :class:`RecordError` naming the missing keys (then ``note``), or the unknown ones."""
     required = list(required)
@@ -105,8 +120,9 @@ def expect_keys(record: dict[str, Any], what: str, allowed: Iterable[str], requi
     allowed = set(allowed) | set(required)
     unknown = sorted(str(k) for k in record if k not in allowed)
     if unknown:
-        raise RecordError(f"{what} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
-                          f"{', '.join(sorted(allowed))}")
+        raise RecordError(
+            f"{what} has unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(allowed))}"
+        )
     return record
 
 
@@ -119,8 +135,9 @@ def expect_int(value: Any, what: str, key: Any = None, lo: Optional[int] = None,
     return int(value)
 
 
-def expect_float(value: Any, what: str, key: Any = None, lo: Optional[float] = None, hi: Optional[float] = None,
-                 finite: bool = True) -> float:
+def expect_float(
+    value: Any, what: str, key: Any = None, lo: Optional[float] = None, hi: Optional[float] = None, finite: bool = True
+) -> float:
     """``value`` as a float if it is a JSON number (not a bool) in ``[lo, hi]`` (finite unless ``finite=False``)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise RecordError(f"{_name(what, key)} must be a number{_range(lo, hi)}, got {value!r:.80}")
@@ -129,8 +146,9 @@ def expect_float(value: Any, what: str, key: Any = None, lo: Optional[float] = N
     except OverflowError:  # an integer beyond the float range (10**400)
         x = math.inf if value > 0 else -math.inf
     if (finite and not math.isfinite(x)) or math.isnan(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
-        raise RecordError(f"{_name(what, key)} must be a {'finite ' if finite else ''}number{_range(lo, hi)}, "
-                          f"got {value!r:.80}")
+        raise RecordError(
+            f"{_name(what, key)} must be a {'finite ' if finite else ''}number{_range(lo, hi)}, got {value!r:.80}"
+        )
     return x
 
 
@@ -140,8 +158,9 @@ def expect_bool(value: Any, what: str, key: Any = None) -> bool:
     return value
 
 
-def expect_str(value: Any, what: str, key: Any = None, allowed: Optional[Iterable[str]] = None,
-               max_len: int = 10_000) -> str:
+def expect_str(
+    value: Any, what: str, key: Any = None, allowed: Optional[Iterable[str]] = None, max_len: int = 10_000
+) -> str:
     if not isinstance(value, str) or len(value) > max_len:
         raise RecordError(f"{_name(what, key)} must be a string of at most {max_len} characters, got {value!r:.80}")
     if allowed is not None:

@@ -40,8 +40,19 @@ from .geometry.packed import MAX_EXTENT, check_rows, finish_rows
 from .geometry.primitives import Capsule, Circle, Segment, Sphere
 from .geometry.world import World, pack_shapes
 
-__all__ = ["Linear", "Patrol", "RandomWalk", "MovingObstacle", "MovingSet", "MovingField", "reference_point",
-           "MAX_MOVING", "MAX_SPEED", "MAX_WAYPOINTS", "MAX_TURN_RATE"]
+__all__ = [
+    "Linear",
+    "Patrol",
+    "RandomWalk",
+    "MovingObstacle",
+    "MovingSet",
+    "MovingField",
+    "reference_point",
+    "MAX_MOVING",
+    "MAX_SPEED",
+    "MAX_WAYPOINTS",
+    "MAX_TURN_RATE",
+]
 
 #: Most moving obstacles in one field.
 MAX_MOVING = 1024
@@ -107,7 +118,9 @@ class Patrol:
             raise ValueError(f"Patrol.waypoints must be points of 2 or 3 coordinates (m), got {self.waypoints!r:.120}")
         wps = tuple(_vector(p, dim, f"Patrol.waypoints[{i}]", MAX_EXTENT, "m") for i, p in enumerate(pts))
         object.__setattr__(self, "waypoints", wps)
-        object.__setattr__(self, "speed", check_range("Patrol.speed", self.speed, 0.0, MAX_SPEED, lo_open=True, unit="m/s"))
+        object.__setattr__(
+            self, "speed", check_range("Patrol.speed", self.speed, 0.0, MAX_SPEED, lo_open=True, unit="m/s")
+        )
 
 
 @dataclass(frozen=True)
@@ -124,9 +137,13 @@ class RandomWalk:
     def __post_init__(self) -> None:
         lo, hi = _speed_range("RandomWalk.speed", self.speed)
         object.__setattr__(self, "speed", (lo, hi))
-        object.__setattr__(self, "turn_rate", check_range("RandomWalk.turn_rate", self.turn_rate, 0.0, MAX_TURN_RATE, unit="rad/s"))
+        object.__setattr__(
+            self, "turn_rate", check_range("RandomWalk.turn_rate", self.turn_rate, 0.0, MAX_TURN_RATE, unit="rad/s")
+        )
         object.__setattr__(self, "heading", check_range("RandomWalk.heading", self.heading, -1e6, 1e6, unit="rad"))
-        object.__setattr__(self, "pitch", check_range("RandomWalk.pitch", self.pitch, -MV.MAX_PITCH, MV.MAX_PITCH, unit="rad"))
+        object.__setattr__(
+            self, "pitch", check_range("RandomWalk.pitch", self.pitch, -MV.MAX_PITCH, MV.MAX_PITCH, unit="rad")
+        )
 
 
 def _speed_range(name: str, value: Any) -> tuple[float, float]:
@@ -134,7 +151,9 @@ def _speed_range(name: str, value: Any) -> tuple[float, float]:
     try:
         lo, hi = value
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (lo, hi) of speeds in [0, {MAX_SPEED:g}] m/s, got {value!r:.120}") from None
+        raise ValueError(
+            f"{name} must be a pair (lo, hi) of speeds in [0, {MAX_SPEED:g}] m/s, got {value!r:.120}"
+        ) from None
     lo = check_range(f"{name}[0]", lo, 0.0, MAX_SPEED, unit="m/s")
     hi = check_range(f"{name}[1]", hi, 0.0, MAX_SPEED, unit="m/s")
     if lo > hi:
@@ -152,8 +171,10 @@ def _shape_dim(shape: Any) -> int:
         return 2
     if isinstance(shape, (Sphere, Capsule)):
         return 3
-    raise ValueError(f"a moving obstacle's shape must be a Circle or Segment (2D) or a Sphere or Capsule (3D), "
-                     f"got {type(shape).__name__}")
+    raise ValueError(
+        f"a moving obstacle's shape must be a Circle or Segment (2D) or a Sphere or Capsule (3D), "
+        f"got {type(shape).__name__}"
+    )
 
 
 def reference_point(shape: MovingShape) -> np.ndarray:
@@ -174,12 +195,21 @@ class MovingObstacle:
     def __post_init__(self) -> None:
         dim = _shape_dim(self.shape)
         if not isinstance(self.motion, (Linear, Patrol, RandomWalk)):
-            raise ValueError(f"MovingObstacle.motion must be Linear, Patrol or RandomWalk, got {type(self.motion).__name__}")
-        mdim = (len(self.motion.velocity) if isinstance(self.motion, Linear)
-                else len(self.motion.waypoints[0]) if isinstance(self.motion, Patrol) else dim)
+            raise ValueError(
+                f"MovingObstacle.motion must be Linear, Patrol or RandomWalk, got {type(self.motion).__name__}"
+            )
+        mdim = (
+            len(self.motion.velocity)
+            if isinstance(self.motion, Linear)
+            else len(self.motion.waypoints[0])
+            if isinstance(self.motion, Patrol)
+            else dim
+        )
         if mdim != dim:
-            raise ValueError(f"MovingObstacle: a {dim}D shape ({type(self.shape).__name__}) takes a {dim}D motion, "
-                             f"got a {mdim}D {type(self.motion).__name__}")
+            raise ValueError(
+                f"MovingObstacle: a {dim}D shape ({type(self.shape).__name__}) takes a {dim}D motion, "
+                f"got a {mdim}D {type(self.motion).__name__}"
+            )
 
     @property
     def dim(self) -> int:
@@ -204,7 +234,9 @@ class MovingSet:
         try:
             obs = tuple(self.obstacles)
         except TypeError:
-            raise ValueError(f"MovingSet.obstacles must be a sequence of MovingObstacle, got {self.obstacles!r:.80}") from None
+            raise ValueError(
+                f"MovingSet.obstacles must be a sequence of MovingObstacle, got {self.obstacles!r:.80}"
+            ) from None
         if len(obs) > MAX_MOVING:
             raise ValueError(f"MovingSet holds at most {MAX_MOVING} obstacles, got {len(obs)}")
         for i, o in enumerate(obs):
@@ -213,13 +245,19 @@ class MovingSet:
         dims = {o.dim for o in obs}
         b = np.asarray(self.bounds, dtype=float) if _real_array(self.bounds) else None
         if b is None or b.ndim != 2 or b.shape[0] != 2 or b.shape[1] not in (2, 3):
-            raise ValueError(f"MovingSet.bounds must be a (2, dim) array [lo, hi] of finite m, got {self.bounds!r:.120}")
+            raise ValueError(
+                f"MovingSet.bounds must be a (2, dim) array [lo, hi] of finite m, got {self.bounds!r:.120}"
+            )
         if len(dims) > 1 or (dims and dims != {b.shape[1]}):
-            raise ValueError(f"MovingSet: every obstacle and the bounds must share one dimension, got obstacles "
-                             f"{sorted(dims)}D and {b.shape[1]}D bounds")
+            raise ValueError(
+                f"MovingSet: every obstacle and the bounds must share one dimension, got obstacles "
+                f"{sorted(dims)}D and {b.shape[1]}D bounds"
+            )
         if not (np.all(np.isfinite(b)) and np.all(np.abs(b) <= MAX_EXTENT) and np.all(b[0] < b[1])):
-            raise ValueError(f"MovingSet.bounds must be finite, within {MAX_EXTENT:g} m, with lo < hi on every axis; "
-                             f"got {b.tolist()}")
+            raise ValueError(
+                f"MovingSet.bounds must be finite, within {MAX_EXTENT:g} m, with lo < hi on every axis; "
+                f"got {b.tolist()}"
+            )
         b = b.copy()
         b.setflags(write=False)
         object.__setattr__(self, "obstacles", obs)
@@ -234,8 +272,10 @@ class MovingSet:
             o = obs[i]
             if isinstance(o.motion, Patrol):
                 continue
-            raise ValueError(f"MovingSet.obstacles[{i}]: its reference point {refs[i].tolist()} lies outside the "
-                             f"bounds {b.tolist()} its {type(o.motion).__name__} motion keeps to")
+            raise ValueError(
+                f"MovingSet.obstacles[{i}]: its reference point {refs[i].tolist()} lies outside the "
+                f"bounds {b.tolist()} its {type(o.motion).__name__} motion keeps to"
+            )
 
     def __setstate__(self, state: dict) -> None:
         """Restore a pickled or copied set; its bounds become read-only again."""

@@ -79,7 +79,6 @@ class ObservationLayout(ColumnLayout):
             f.append(("altitude", 1))
         return tuple(f)
 
-
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) float32 arrays of the observation Box."""
         low = np.full(self.size, -1.0, dtype=np.float32)

@@ -170,12 +170,18 @@ def section_single(budget: Budget, out: dict) -> None:
     print("\n1. Single env (gymnasium.make, wrappers included): steps/s")
     print(f"   {'env':<18}{'ours':>12}{'CartPole-v1':>14}{'ratio':>8}   target (x CartPole)")
     for env_id in ENV_IDS:
-        ours, ref = _best_pair(lambda: _single_rate(env_id, budget.seconds), lambda: _single_rate("CartPole-v1", budget.seconds), budget.rounds)
+        ours, ref = _best_pair(
+            lambda: _single_rate(env_id, budget.seconds),
+            lambda: _single_rate("CartPole-v1", budget.seconds),
+            budget.rounds,
+        )
         ratio = ours / ref
         out[f"single:{env_id}"] = ratio
         target = TARGET_SINGLE[env_id]
-        print(f"   {env_id:<18}{_fmt_rate(ours):>12}{_fmt_rate(ref):>14}{ratio:8.3f}   >= {target}: {_verdict(ratio >= target)}"
-              f" ({1e6 / ours:.0f} us per step, resets included)")
+        print(
+            f"   {env_id:<18}{_fmt_rate(ours):>12}{_fmt_rate(ref):>14}{ratio:8.3f}   >= {target}: {_verdict(ratio >= target)}"
+            f" ({1e6 / ours:.0f} us per step, resets included)"
+        )
 
 
 # ---------------------------------------------------------------------- 2. vector env
@@ -270,17 +276,25 @@ def section_vector(budget: Budget, quick: bool, out: dict) -> None:
             vec = _OurVec(env_id, n)
             seconds = budget.seconds if n < 4096 else max(budget.seconds, 0.5)
             # fresh: the first steps after the reset (one short round, before autoresets set in)
-            ours, ref = _best_pair(partial(vec.rate, min(seconds, 0.2)), lambda: _cartpole_vec_rate(n, budget.seconds), 1)
-            print(f"   {env_id:<18}{n:>6}{'fresh':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ours / ref:8.3f}{vec.reset_s:8.1f}s")
+            ours, ref = _best_pair(
+                partial(vec.rate, min(seconds, 0.2)), lambda: _cartpole_vec_rate(n, budget.seconds), 1
+            )
+            print(
+                f"   {env_id:<18}{n:>6}{'fresh':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ours / ref:8.3f}{vec.reset_s:8.1f}s"
+            )
             out[f"vector-fresh:{env_id}:{n}"] = ours / ref
             while vec.steps < STEADY_STEPS:
                 vec.step()
             vec.ends, vec.steps = 0, 0
-            ours, ref = _best_pair(partial(vec.rate, seconds), lambda: _cartpole_vec_rate(n, budget.seconds), budget.rounds)
+            ours, ref = _best_pair(
+                partial(vec.rate, seconds), lambda: _cartpole_vec_rate(n, budget.seconds), budget.rounds
+            )
             ratio = ours / ref
             out[f"vector:{env_id}:{n}"] = ratio
-            print(f"   {env_id:<18}{n:>6}{'steady':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ratio:8.3f}{'':>9}"
-                  f"{vec.ends / max(vec.steps, 1):10.2f}")
+            print(
+                f"   {env_id:<18}{n:>6}{'steady':>8}{_fmt_rate(ours):>12}{_fmt_rate(ref):>12}{ratio:8.3f}{'':>9}"
+                f"{vec.ends / max(vec.steps, 1):10.2f}"
+            )
             if memory:
                 rss1, hwm = _rss_kib()
                 out["memory"] = (rss0, rss1, hwm if peak_ok else None, n)
@@ -293,14 +307,18 @@ def section_vector(budget: Budget, quick: bool, out: dict) -> None:
         got = out.get(f"vector:{env_id}:1024")
         if got is not None:
             t = TARGET_VECTOR[env_id]
-            print(f"   target: {env_id} (default field) at N = 1024, steady state >= {t} x CartPoleVectorEnv:"
-                  f" {got:.3f}, {_verdict(got >= t)}")
+            print(
+                f"   target: {env_id} (default field) at N = 1024, steady state >= {t} x CartPoleVectorEnv:"
+                f" {got:.3f}, {_verdict(got >= t)}"
+            )
     if breakdown:
         print("   where a steady-state step of RadarAvoid2D-v0 at N = 1024 goes (cProfile, ms per step; nested):")
         for label, ms in breakdown:
             print(f"     {label:<62}{ms:8.2f} ms")
         installs, compactions, steps = out["stacks"]
-        print(f"     world table: {installs} slot installs, {compactions} compactions in about {steps} steps (never a restack)")
+        print(
+            f"     world table: {installs} slot installs, {compactions} compactions in about {steps} steps (never a restack)"
+        )
 
 
 # ---------------------------------------------------------------------- 3. field size
@@ -351,9 +369,12 @@ def section_laws(budget: Budget, out: dict) -> None:
 
     def laws_for(dim: int) -> list[str]:
         return [name for name, info in LAWS.items() if dim in getattr(info, "classes", {dim: None})]
+
     n = 1024
-    print(f"\n4. Reactive laws: decision time per env (us), batched (N = {n} in one predict) and single;"
-          f" targets <= {TARGET_DECISION_US} us batched, <= {TARGET_SINGLE_DECISION_US:g} us single")
+    print(
+        f"\n4. Reactive laws: decision time per env (us), batched (N = {n} in one predict) and single;"
+        f" targets <= {TARGET_DECISION_US} us batched, <= {TARGET_SINGLE_DECISION_US:g} us single"
+    )
     print(f"   {'env':<18}{'law':<15}{'batched':>10}{'single':>10}")
     worst, worst_single = 0.0, 0.0
     for env_id in ENV_IDS:
@@ -371,9 +392,13 @@ def section_laws(budget: Budget, out: dict) -> None:
         del vec
     out["laws"] = worst
     out["laws:single"] = worst_single
-    print(f"   target: <= {TARGET_DECISION_US} us per env batched: slowest law {worst:.3f} us, {_verdict(worst <= TARGET_DECISION_US)}")
-    print(f"   target: <= {TARGET_SINGLE_DECISION_US:g} us on one observation: slowest law {worst_single:.1f} us, "
-          f"{_verdict(worst_single <= TARGET_SINGLE_DECISION_US)}")
+    print(
+        f"   target: <= {TARGET_DECISION_US} us per env batched: slowest law {worst:.3f} us, {_verdict(worst <= TARGET_DECISION_US)}"
+    )
+    print(
+        f"   target: <= {TARGET_SINGLE_DECISION_US:g} us on one observation: slowest law {worst_single:.1f} us, "
+        f"{_verdict(worst_single <= TARGET_SINGLE_DECISION_US)}"
+    )
 
 
 # ---------------------------------------------------------------------- 5. memory
@@ -388,8 +413,10 @@ def section_memory(out: dict) -> None:
         print("   not available on this platform (/proc/self/status)")
         return
     if hwm is not None:
-        print(f"   peak {(hwm - rss0) / 1024:.0f} MiB above the process before it ({(hwm - rss0) / n:.0f} KiB per sub-env);"
-              f" {(rss1 - rss0) / 1024:.0f} MiB still held after stepping")
+        print(
+            f"   peak {(hwm - rss0) / 1024:.0f} MiB above the process before it ({(hwm - rss0) / n:.0f} KiB per sub-env);"
+            f" {(rss1 - rss0) / 1024:.0f} MiB still held after stepping"
+        )
     else:
         print(f"   {(rss1 - rss0) / 1024:.0f} MiB held after stepping (the peak could not be reset here)")
 
@@ -409,8 +436,10 @@ def section_jit(out: dict) -> None:
     import subprocess
     import tempfile
 
-    print("\n0. JIT: cold compile (empty numba cache) and warm start (same cache), each a fresh process:"
-          " import, make, reset and first step of both envs, single and vector")
+    print(
+        "\n0. JIT: cold compile (empty numba cache) and warm start (same cache), each a fresh process:"
+        " import, make, reset and first step of both envs, single and vector"
+    )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         times, walls = [], []
@@ -425,8 +454,10 @@ def section_jit(out: dict) -> None:
             walls.append(wall)
     cold, warm = times
     out["jit"] = (cold, warm)
-    print(f"   cold {cold:6.1f} s CPU, {walls[0]:.1f} s wall (target < {TARGET_COLD_S:g} s: {_verdict(cold < TARGET_COLD_S)});"
-          f" warm {warm:5.2f} s CPU, {walls[1]:.2f} s wall (target < {TARGET_WARM_S:g} s: {_verdict(warm < TARGET_WARM_S)})")
+    print(
+        f"   cold {cold:6.1f} s CPU, {walls[0]:.1f} s wall (target < {TARGET_COLD_S:g} s: {_verdict(cold < TARGET_COLD_S)});"
+        f" warm {warm:5.2f} s CPU, {walls[1]:.2f} s wall (target < {TARGET_WARM_S:g} s: {_verdict(warm < TARGET_WARM_S)})"
+    )
 
 
 def _children_cpu() -> float:
@@ -445,8 +476,19 @@ def section_resets(budget: Budget, out: dict) -> None:
     from radar_avoid_gym.envs.setup import FieldSource, build_config
 
     print("\n2b. Reset cost per field (draw the field, install it in a slot, place and sense): ms")
-    cases = [("forest", 2, {}), ("wall", 2, {}), ("urban", 2, {}), ("empty", 2, {}), ("forest", 3, {}), ("mixed", 3, {}),
-             ("village", 3, {}), ("urban", 3, {}), ("wall", 3, {}), ("forest", 2, {"moving": 32}), ("crossing", 2, {})]
+    cases = [
+        ("forest", 2, {}),
+        ("wall", 2, {}),
+        ("urban", 2, {}),
+        ("empty", 2, {}),
+        ("forest", 3, {}),
+        ("mixed", 3, {}),
+        ("village", 3, {}),
+        ("urban", 3, {}),
+        ("wall", 3, {}),
+        ("forest", 2, {"moving": 32}),
+        ("crossing", 2, {}),
+    ]
     for name, dim, options in cases:
         src = FieldSource(dim, name, None, None, options)
         cfg = build_config(dim)
@@ -481,8 +523,10 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
 
     torch.set_num_threads(1)
     steps = 4096 if quick else 16384
-    print(f"\n6. SB3 PPO training throughput (MlpPolicy, 16 envs, n_steps 128, batch 256, 4 epochs,"
-          f" {steps} steps, torch threads 1): env-steps/s")
+    print(
+        f"\n6. SB3 PPO training throughput (MlpPolicy, 16 envs, n_steps 128, batch 256, 4 epochs,"
+        f" {steps} steps, torch threads 1): env-steps/s"
+    )
 
     def rate(env_id: str) -> float:
         venv = make_vec_env(env_id, n_envs=16, seed=0)
@@ -495,8 +539,10 @@ def section_ppo(budget: Budget, quick: bool, out: dict) -> None:
 
     ours, ref = _best_pair(lambda: rate("RadarAvoid2D-v0"), lambda: rate("CartPole-v1"), 1 if quick else 2)
     out["ppo"] = ours / ref
-    print(f"   RadarAvoid2D-v0 {_fmt_rate(ours)}   CartPole-v1 {_fmt_rate(ref)}   ratio {ours / ref:.3f}"
-          f"   target >= {TARGET_PPO}: {_verdict(ours / ref >= TARGET_PPO)}")
+    print(
+        f"   RadarAvoid2D-v0 {_fmt_rate(ours)}   CartPole-v1 {_fmt_rate(ref)}   ratio {ours / ref:.3f}"
+        f"   target >= {TARGET_PPO}: {_verdict(ours / ref >= TARGET_PPO)}"
+    )
 
 
 # ---------------------------------------------------------------------- main
@@ -524,12 +570,17 @@ def _core_step_rate(env_id: str, kwargs: dict, seconds: float) -> float:
 def section_moving(budget: Budget, out: dict) -> None:
     print("\n7. Moving obstacles: 2D forest step (core; resets in 2b), 32 random walkers vs none")
     env_id = "RadarAvoid2D-v0"
-    moving, static = _best_pair(lambda: _core_step_rate(env_id, {"moving": 32}, budget.seconds),
-                                lambda: _core_step_rate(env_id, {}, budget.seconds), budget.rounds)
+    moving, static = _best_pair(
+        lambda: _core_step_rate(env_id, {"moving": 32}, budget.seconds),
+        lambda: _core_step_rate(env_id, {}, budget.seconds),
+        budget.rounds,
+    )
     ratio = static / moving
     out["moving:32"] = ratio
-    print(f"   static {1e6 / static:6.2f} us, with 32 walkers {1e6 / moving:6.2f} us: x{ratio:.2f} "
-          f"(target <= {TARGET_MOVING}: {_verdict(ratio <= TARGET_MOVING)})")
+    print(
+        f"   static {1e6 / static:6.2f} us, with 32 walkers {1e6 / moving:6.2f} us: x{ratio:.2f} "
+        f"(target <= {TARGET_MOVING}: {_verdict(ratio <= TARGET_MOVING)})"
+    )
 
 
 # ---------------------------------------------------------------------- 8. several vehicles
@@ -566,22 +617,32 @@ def section_vehicles(budget: Budget, out: dict) -> None:
     one = max(_vehicle_step_rate(1, True, budget.seconds) for _ in range(budget.rounds))
     print(f"   1 vehicle: {1e6 / one:6.3f} us")
     for n, target in TARGET_VEHICLES.items():
-        shared, alone = _best_pair(lambda: _vehicle_step_rate(n, True, budget.seconds),
-                                   lambda: _vehicle_step_rate(n, False, budget.seconds), budget.rounds)
+        shared, alone = _best_pair(
+            lambda: _vehicle_step_rate(n, True, budget.seconds),
+            lambda: _vehicle_step_rate(n, False, budget.seconds),
+            budget.rounds,
+        )
         ratio = one / shared
         out[f"vehicles:{n}"] = ratio
-        print(f"   {n:3d} in one field: {1e6 / shared:6.3f} us (x{ratio:.2f} of one vehicle, target <= {target}: "
-              f"{_verdict(ratio <= target)}); {n} each alone: {1e6 / alone:6.3f} us (bodies cost x{alone / shared:.2f})")
+        print(
+            f"   {n:3d} in one field: {1e6 / shared:6.3f} us (x{ratio:.2f} of one vehicle, target <= {target}: "
+            f"{_verdict(ratio <= target)}); {n} each alone: {1e6 / alone:6.3f} us (bodies cost x{alone / shared:.2f})"
+        )
 
 
 def main(argv: Optional[list[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="radar-avoid perf", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--quick", action="store_true", help="shorter measurements; skip the largest 3D vector env")
     all_sections = ("jit", "single", "vector", "resets", "fields", "laws", "memory", "ppo", "moving", "vehicles")
-    parser.add_argument("--sections", default=",".join(all_sections),
-                        help="comma-separated subset of: " + ", ".join(all_sections))
-    parser.add_argument("--markdown", metavar="FILE", default=None,
-                        help="also write the printout to FILE as a Markdown page (e.g. docs/perf.md)")
+    parser.add_argument(
+        "--sections", default=",".join(all_sections), help="comma-separated subset of: " + ", ".join(all_sections)
+    )
+    parser.add_argument(
+        "--markdown",
+        metavar="FILE",
+        default=None,
+        help="also write the printout to FILE as a Markdown page (e.g. docs/perf.md)",
+    )
     args = parser.parse_args(argv)
     wanted = {s.strip() for s in args.sections.split(",") if s.strip()}
     unknown = wanted - set(all_sections)
@@ -592,10 +653,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     buffer = io.StringIO()
     with contextlib.redirect_stdout(_Tee(sys.stdout, buffer)):
         code = _run_sections(args, wanted)
-    page = ("# Speed, as measured\n\nWritten by `radar-avoid perf"
-            + (" --quick" if args.quick else "") + (f" --sections {args.sections}" if args.sections != ",".join(all_sections) else "")
-            + f" --markdown {args.markdown}`; every ratio is measured against the Gymnasium reference in the same run, "
-            "on the machine named in the first line.\n\n```text\n" + buffer.getvalue().rstrip() + "\n```\n")
+    page = (
+        "# Speed, as measured\n\nWritten by `radar-avoid perf"
+        + (" --quick" if args.quick else "")
+        + (f" --sections {args.sections}" if args.sections != ",".join(all_sections) else "")
+        + f" --markdown {args.markdown}`; every ratio is measured against the Gymnasium reference in the same run, "
+        "on the machine named in the first line.\n\n```text\n" + buffer.getvalue().rstrip() + "\n```\n"
+    )
     atomic_write_text(Path(args.markdown), page)
     return code
 
@@ -618,10 +682,14 @@ class _Tee(io.TextIOBase):
 def _run_sections(args: argparse.Namespace, wanted: set[str]) -> int:
     budget = Budget.of(args.quick)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"radar-avoid-gym {radar_avoid_gym.__version__} perf{' --quick' if args.quick else ''}: "
-          f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
-          f"{os.cpu_count()} CPUs, load average {load:.1f}")
-    print(f"best of {budget.rounds} interleaved rounds of {budget.seconds:g} s each, in CPU time of the measuring thread")
+    print(
+        f"radar-avoid-gym {radar_avoid_gym.__version__} perf{' --quick' if args.quick else ''}: "
+        f"Python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
+        f"{os.cpu_count()} CPUs, load average {load:.1f}"
+    )
+    print(
+        f"best of {budget.rounds} interleaved rounds of {budget.seconds:g} s each, in CPU time of the measuring thread"
+    )
     t0 = time.perf_counter()
     out: dict = {}
     if "jit" in wanted:

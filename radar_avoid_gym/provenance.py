@@ -103,7 +103,11 @@ def require_own(folder: Union[str, Path], what: str, trust: bool = False, flag: 
         raise UntrustedFolderError(
             f"{what}: {folder} was not made by radar-avoid under this user account, or was moved or copied; "
             f"resuming it unpickles the state saved there, which can run code: pass {flag} only for a folder "
-            "you trust")
-    warnings.warn(f"{what}: {folder} is not marked as yours; unpickling its state because the caller trusts it",
-                  UserWarning, stacklevel=2)
+            "you trust"
+        )
+    warnings.warn(
+        f"{what}: {folder} is not marked as yours; unpickling its state because the caller trusts it",
+        UserWarning,
+        stacklevel=2,
+    )
     mark_own(folder)

@@ -29,8 +29,12 @@ def _real_rows(value, name: str, dim: int | None = None) -> np.ndarray:
         raw = np.asarray(value)
     except (TypeError, ValueError):
         raise ValueError(f"{want}, got {value!r:.80}") from None
-    if (raw.dtype.kind not in "iuf" or raw.ndim != 2 or (dim is not None and raw.shape[1] != dim)
-            or (not isinstance(value, np.ndarray) and _holds_bool(value))):
+    if (
+        raw.dtype.kind not in "iuf"
+        or raw.ndim != 2
+        or (dim is not None and raw.shape[1] != dim)
+        or (not isinstance(value, np.ndarray) and _holds_bool(value))
+    ):
         raise ValueError(f"{want}, got shape {raw.shape} and dtype {raw.dtype}")
     arr = raw.astype(np.float64, copy=False)
     if not np.all(np.isfinite(arr)):
@@ -81,8 +85,10 @@ class Radar:
             raise ValueError(f"ranges must lie in [0, {r_max:g}] m (the radar range)")
         rngs = list(rngs)
         if len(rngs) != len(ranges) or not all(isinstance(g, np.random.Generator) for g in rngs):
-            raise ValueError(f"rngs must be {len(ranges)} numpy.random.Generator (one per row of ranges), got "
-                             f"{len(rngs)} of types {sorted({type(g).__name__ for g in rngs})}")
+            raise ValueError(
+                f"rngs must be {len(ranges)} numpy.random.Generator (one per row of ranges), got "
+                f"{len(rngs)} of types {sorted({type(g).__name__ for g in rngs})}"
+            )
         if not noise.enabled:
             return ranges
         out = ranges.copy()

@@ -81,8 +81,11 @@ class RadarAvoidSB3VecEnv(VecEnv):
     ) -> None:
         if isinstance(env, str):
             env = gym.make_vec(  # type: ignore[assignment]  # the isinstance check below
-                env, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs,
+                env,
+                num_envs=num_envs,
+                vectorization_mode="vector_entry_point",
+                autoreset_mode=AutoresetMode.SAME_STEP,
+                **env_kwargs,
             )
         elif env_kwargs:
             raise ValueError(f"environment arguments {sorted(env_kwargs)} need an environment id, not an env")
@@ -148,7 +151,9 @@ class RadarAvoidSB3VecEnv(VecEnv):
 
         :raises ValueError: ``seed`` not None or an integer >= 0 (a bool is not read as 0/1).
         """
-        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
         return super().seed(None if seed is None else int(seed))
 
@@ -241,7 +246,11 @@ def make_sb3_vec_env(
     :raises ValueError: ``n_envs`` not an integer in [1, :data:`~radar_avoid_gym.envs.vector.MAX_NUM_ENVS`],
         ``seed`` not None or an integer >= 0 (checked before anything is built), or a bad env argument.
     """
-    if isinstance(n_envs, (bool, np.bool_)) or not isinstance(n_envs, (int, np.integer)) or not 1 <= n_envs <= MAX_NUM_ENVS:
+    if (
+        isinstance(n_envs, (bool, np.bool_))
+        or not isinstance(n_envs, (int, np.integer))
+        or not 1 <= n_envs <= MAX_NUM_ENVS
+    ):
         raise ValueError(f"n_envs must be an integer in [1, {MAX_NUM_ENVS}], got {n_envs!r}")
     if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0):
         raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")  # before the envs are built

@@ -84,8 +84,9 @@ class WallSpec:
 PAPER_WALL = WallSpec(y=50.0, x_min=35.0, x_max=75.0)
 
 
-def paper_wall(y: float = PAPER_WALL.y, x_min: float = PAPER_WALL.x_min, x_max: float = PAPER_WALL.x_max,
-               thickness: float = 0.0) -> Any:
+def paper_wall(
+    y: float = PAPER_WALL.y, x_min: float = PAPER_WALL.x_min, x_max: float = PAPER_WALL.x_max, thickness: float = 0.0
+) -> Any:
     """A straight wall along the x axis as a 2D :class:`~radar_avoid_gym.geometry.world.World`.
 
     :param y: the wall's line, m.
@@ -155,42 +156,85 @@ class Scenario:
 
 
 _COMMON = {"dt": PAPER_DT, "max_flight_time": PAPER_FLIGHT_TIME}
-_FOREST = MappingProxyType({
-    "field": "forest", "tree_radius": 0.0, "density": PAPER_FOREST_DENSITY,
-    "start": (0.0, 35.0), "goal": (100.0, 100.0), **_COMMON,
-})
+_FOREST = MappingProxyType(
+    {
+        "field": "forest",
+        "tree_radius": 0.0,
+        "density": PAPER_FOREST_DENSITY,
+        "start": (0.0, 35.0),
+        "goal": (100.0, 100.0),
+        **_COMMON,
+    }
+)
 _WALL = MappingProxyType({"start": (10.0, 0.0), "goal": (100.0, 100.0), **_COMMON})
-_SPARSE = MappingProxyType({
-    "field": "mixed", "density": PAPER_SPARSE_DENSITY,
-    "start": (0.0, 35.0, 20.0), "goal": (100.0, 100.0, 20.0), **_COMMON,
-})
+_SPARSE = MappingProxyType(
+    {
+        "field": "mixed",
+        "density": PAPER_SPARSE_DENSITY,
+        "start": (0.0, 35.0, 20.0),
+        "goal": (100.0, 100.0, 20.0),
+        **_COMMON,
+    }
+)
 _TURN_RIGHT = MappingProxyType({"gamma_deg": 90.0, "direction": "right"})
 _PERP = MappingProxyType({"gamma_deg": 40.0, "direction": "ccw"})
 
 
 def _fig8(name: str, figure: str, claim: str) -> Scenario:
-    return Scenario(name, 3, figure, claim, "perpendicular", _PERP, _SPARSE,
-                    description="sparse 3D mixed field (density 0.5), (0, 35, 20) -> (100, 100, 20), point mass at dt 0.01 s")
+    return Scenario(
+        name,
+        3,
+        figure,
+        claim,
+        "perpendicular",
+        _PERP,
+        _SPARSE,
+        description="sparse 3D mixed field (density 0.5), (0, 35, 20) -> (100, 100, 20), point mass at dt 0.01 s",
+    )
 
 
 #: Every preset by name (read-only).
-SCENARIOS: Mapping[str, Scenario] = MappingProxyType({
-    "paper-fig5": Scenario(
-        "paper-fig5", 2, "5", "random augmentation: path looks straight; minimum miss distance about 0.4 m < r_avoid",
-        "random", MappingProxyType({}), _FOREST,
-        description="forest of random points (tree_radius 0, 0.01 trees/m^2), (0, 35) -> (100, 100), dt 0.01 s"),
-    "paper-fig6": Scenario(
-        "paper-fig6", 2, "6", "systematic right turn (gamma 90 deg): path longer than in fig. 5",
-        "turn", _TURN_RIGHT, _FOREST, description="the field and endpoints of fig. 5"),
-    "paper-fig7": Scenario(
-        "paper-fig7", 2, "7", "systematic right turn avoids a long wall; the random law can oscillate near it",
-        "turn", _TURN_RIGHT, _WALL, wall=PAPER_WALL,
-        description="straight wall y = 50 m, x in [35, 75] m (40 m, thickness 0), (10, 0) -> (100, 100), dt 0.01 s"),
-    "paper-fig8": _fig8("paper-fig8", "8", "perpendicular augmentation (eq. 13, gamma 40 deg) avoids a sparse 3D field"),
-    "paper-fig9": _fig8("paper-fig9", "9", "position history of the fig. 8 run"),
-    "paper-fig10": _fig8("paper-fig10", "10", "velocity history of the fig. 8 run"),
-    "paper-fig11": _fig8("paper-fig11", "11", "acceleration history of the fig. 8 run"),
-})
+SCENARIOS: Mapping[str, Scenario] = MappingProxyType(
+    {
+        "paper-fig5": Scenario(
+            "paper-fig5",
+            2,
+            "5",
+            "random augmentation: path looks straight; minimum miss distance about 0.4 m < r_avoid",
+            "random",
+            MappingProxyType({}),
+            _FOREST,
+            description="forest of random points (tree_radius 0, 0.01 trees/m^2), (0, 35) -> (100, 100), dt 0.01 s",
+        ),
+        "paper-fig6": Scenario(
+            "paper-fig6",
+            2,
+            "6",
+            "systematic right turn (gamma 90 deg): path longer than in fig. 5",
+            "turn",
+            _TURN_RIGHT,
+            _FOREST,
+            description="the field and endpoints of fig. 5",
+        ),
+        "paper-fig7": Scenario(
+            "paper-fig7",
+            2,
+            "7",
+            "systematic right turn avoids a long wall; the random law can oscillate near it",
+            "turn",
+            _TURN_RIGHT,
+            _WALL,
+            wall=PAPER_WALL,
+            description="straight wall y = 50 m, x in [35, 75] m (40 m, thickness 0), (10, 0) -> (100, 100), dt 0.01 s",
+        ),
+        "paper-fig8": _fig8(
+            "paper-fig8", "8", "perpendicular augmentation (eq. 13, gamma 40 deg) avoids a sparse 3D field"
+        ),
+        "paper-fig9": _fig8("paper-fig9", "9", "position history of the fig. 8 run"),
+        "paper-fig10": _fig8("paper-fig10", "10", "velocity history of the fig. 8 run"),
+        "paper-fig11": _fig8("paper-fig11", "11", "acceleration history of the fig. 8 run"),
+    }
+)
 
 
 def scenario_names(dim: Optional[int] = None) -> tuple[str, ...]:
@@ -231,7 +275,9 @@ def preset_table_markdown() -> str:
     """The presets as a markdown table (name, dim, figure, law, settings, claim)."""
     lines = ["| scenario | dim | fig. | law (parameters) | settings | claim served |", "|---|---|---|---|---|---|"]
     for s in SCENARIOS.values():
-        law = s.law + (" (" + ", ".join(f"{k}={_fmt(v)}" for k, v in s.law_params.items()) + ")" if s.law_params else "")
+        law = s.law + (
+            " (" + ", ".join(f"{k}={_fmt(v)}" for k, v in s.law_params.items()) + ")" if s.law_params else ""
+        )
         settings = ", ".join(f"{k}={_fmt(v)}" for k, v in s.settings.items())
         if s.wall is not None:
             settings = f"field=wall y={s.wall.y:g} m, x in [{s.wall.x_min:g}, {s.wall.x_max:g}] m, " + settings

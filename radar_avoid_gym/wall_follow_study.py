@@ -92,11 +92,21 @@ def _wall_case(rng: np.random.Generator) -> WallCase:
         s0 = max(s0, c + w / 2.0)
     solid.append((s0, length))
     r = thick / 2.0
-    shapes = [Segment(tuple(right_end + along * (p + r)), tuple(right_end + along * (q - r)), r)
-              for p, q in solid if q - p > 2.0 * r + 1e-6]
-    params = {"approach_m": a, "beyond_m": b, "angle_deg": math.degrees(alpha), "length_m": length,
-              "right_share": share, "openings_m": [float(w) for w in widths], "thickness_m": thick,
-              "heading_deg": math.degrees(heading)}
+    shapes = [
+        Segment(tuple(right_end + along * (p + r)), tuple(right_end + along * (q - r)), r)
+        for p, q in solid
+        if q - p > 2.0 * r + 1e-6
+    ]
+    params = {
+        "approach_m": a,
+        "beyond_m": b,
+        "angle_deg": math.degrees(alpha),
+        "length_m": length,
+        "right_share": share,
+        "openings_m": [float(w) for w in widths],
+        "thickness_m": thick,
+        "heading_deg": math.degrees(heading),
+    }
     return WallCase((0.0, 0.0), (float(goal[0]), float(goal[1])), World(2, shapes), params)
 
 
@@ -132,8 +142,9 @@ def _fig7_runs(law: str, seeds: Sequence[int], record: bool = False) -> tuple[li
     rows: list[Any] = []
     trajs: list[Any] = []
     for seed, (y, x0, x1) in zip(seeds, _fig7_walls(seeds)):
-        r, t = evaluate(law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)}, seeds=[seed],
-                        law_params=params, record=True)
+        r, t = evaluate(
+            law, ENV_2D, {**sc.settings, "field": paper_wall(y, x0, x1)}, seeds=[seed], law_params=params, record=True
+        )
         rows += r
         trajs += t if record else []
     return rows, trajs
@@ -145,8 +156,13 @@ def _family_runs(law: str, draw: int, n: int) -> list:
 
     rows: list[Any] = []
     for i, case in enumerate(wall_family(draw, n)):
-        kw = {"field": case.world, "start": case.start, "goal": case.goal, "dt": PAPER_DT,
-              "max_flight_time": PAPER_FLIGHT_TIME}
+        kw = {
+            "field": case.world,
+            "start": case.start,
+            "goal": case.goal,
+            "dt": PAPER_DT,
+            "max_flight_time": PAPER_FLIGHT_TIME,
+        }
         rows += evaluate(law, ENV_2D, kw, seeds=[i])
     return rows
 
@@ -179,8 +195,9 @@ def fig7_figure(runs: Sequence[tuple[str, Any]]) -> Any:
         return f"{what} at {r.time_s:.0f} s"
 
     seed = runs[0][1].result.seed
-    title = (f"paper-fig7, seed {seed} (wall shifted as in the claims), dt 0.01 s, 100 s: "
-             + "; ".join(f"{law}: {outcome(t)}" for law, t in runs))
+    title = f"paper-fig7, seed {seed} (wall shifted as in the claims), dt 0.01 s, 100 s: " + "; ".join(
+        f"{law}: {outcome(t)}" for law, t in runs
+    )
     return trajectory_2d_figure(runs, title)
 
 
@@ -190,8 +207,9 @@ def _plot_fig7(path: Path, runs: Sequence[tuple[str, Any]]) -> None:
     save_figure(fig7_figure(runs), path)
 
 
-def run_study(out: Path, seeds: Sequence[int] = tuple(range(20)), family_n: int = 20,
-              laws: Sequence[str] = STUDY_LAWS) -> str:
+def run_study(
+    out: Path, seeds: Sequence[int] = tuple(range(20)), family_n: int = 20, laws: Sequence[str] = STUDY_LAWS
+) -> str:
     """Run every set for every law, write ``wall_follow.md`` and ``wall_follow_fig7.png`` under ``out``.
 
     Sets: fig. 7 (the preset's 40 m wall shifted per seed by the claims' +-5 m, 100 s), the wall
@@ -215,8 +233,7 @@ def run_study(out: Path, seeds: Sequence[int] = tuple(range(20)), family_n: int 
     lines = ["| set | " + " | ".join(f"`{law}`" for law in laws) + " |", "|---|" + "---|" * len(laws)]
     for key, cells in table.items():
         lines.append(f"| {key} | " + " | ".join(cells[law] for law in laws) + " |")
-    md = ("Cells: success / collisions / median time to goal (s) over the successful runs.\n\n"
-          + "\n".join(lines) + "\n")
+    md = "Cells: success / collisions / median time to goal (s) over the successful runs.\n\n" + "\n".join(lines) + "\n"
     (out / "wall_follow.md").write_text(md)
     _plot_fig7(out / "wall_follow_fig7.png", picture)
     return md
@@ -224,13 +241,20 @@ def run_study(out: Path, seeds: Sequence[int] = tuple(range(20)), family_n: int 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m radar_avoid_gym.wall_follow_study [--out DIR] [--quick] [--laws ...]``."""
-    ap = argparse.ArgumentParser(prog="python -m radar_avoid_gym.wall_follow_study",
-                                 description="wall_follow (not the paper's) against turn and turn_follow: fig. 7, "
-                                             "a seeded family of walls (tuning and held-out draws), the forest of figs. 5/6.")
+    ap = argparse.ArgumentParser(
+        prog="python -m radar_avoid_gym.wall_follow_study",
+        description="wall_follow (not the paper's) against turn and turn_follow: fig. 7, "
+        "a seeded family of walls (tuning and held-out draws), the forest of figs. 5/6.",
+    )
     ap.add_argument("--out", default="out/wall_follow", help="output folder (default out/wall_follow)")
     ap.add_argument("--quick", action="store_true", help="3 seeds and 3 walls per set (a smoke run)")
-    ap.add_argument("--laws", nargs="+", default=list(STUDY_LAWS), choices=list(STUDY_LAWS),
-                    help=f"laws to fly (default: {' '.join(STUDY_LAWS)})")
+    ap.add_argument(
+        "--laws",
+        nargs="+",
+        default=list(STUDY_LAWS),
+        choices=list(STUDY_LAWS),
+        help=f"laws to fly (default: {' '.join(STUDY_LAWS)})",
+    )
     args = ap.parse_args(argv)
     n = 3 if args.quick else 20
     print(run_study(Path(args.out), seeds=range(n), family_n=n, laws=tuple(args.laws)))

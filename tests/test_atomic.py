@@ -28,7 +28,9 @@ def _killed_while_writing(code: str, cwd: Path) -> int:
             os.write(fd, bytes(data))
         atomic._write_all = half_then_die
     """)
-    r = subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)], cwd=cwd, capture_output=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-c", prelude + textwrap.dedent(code)], cwd=cwd, capture_output=True, timeout=60
+    )
     return r.returncode
 
 
@@ -98,12 +100,26 @@ def _strict_load(text: str):
 def test_json_is_strict_non_finite_floats_become_null(tmp_path):
     import numpy as np
 
-    obj = {"nan": float("nan"), "inf": float("inf"), "ninf": -math.inf, "np": np.float64("nan"), "ok": 1.5,
-           "nested": [{"x": (float("nan"), 2)}], "odd": object()}
+    obj = {
+        "nan": float("nan"),
+        "inf": float("inf"),
+        "ninf": -math.inf,
+        "np": np.float64("nan"),
+        "ok": 1.5,
+        "nested": [{"x": (float("nan"), 2)}],
+        "odd": object(),
+    }
     p = atomic.atomic_write_json(tmp_path / "a.json", obj, default=lambda o: float("nan"), indent=1)
     data = _strict_load(p.read_text())  # no bare NaN / Infinity anywhere
-    assert data == {"nan": None, "inf": None, "ninf": None, "np": None, "ok": 1.5, "nested": [{"x": [None, 2]}],
-                    "odd": None}
+    assert data == {
+        "nan": None,
+        "inf": None,
+        "ninf": None,
+        "np": None,
+        "ok": 1.5,
+        "nested": [{"x": [None, 2]}],
+        "odd": None,
+    }
     assert atomic.json_text({"a": [math.nan]}) == '{"a": [null]}'
     assert obj["nan"] != obj["nan"]  # the caller's object is not changed
 
@@ -113,9 +129,11 @@ def test_writers_refuse_linked_folders_below_root(tmp_path):
     root.mkdir()
     elsewhere.mkdir()
     (root / "sub").symlink_to(elsewhere)
-    for write in (lambda: atomic.atomic_write_bytes(root / "sub" / "f", b"x", root=root),
-                  lambda: atomic.atomic_write_json(root / "sub" / "deeper" / "f.json", {}, root=root),
-                  lambda: atomic.real_dir(root / "sub" / "deeper", root)):
+    for write in (
+        lambda: atomic.atomic_write_bytes(root / "sub" / "f", b"x", root=root),
+        lambda: atomic.atomic_write_json(root / "sub" / "deeper" / "f.json", {}, root=root),
+        lambda: atomic.real_dir(root / "sub" / "deeper", root),
+    ):
         with pytest.raises(atomic.UnsafePathError, match="sub.* is a symbolic link"):
             write()
     assert list(elsewhere.iterdir()) == []

@@ -39,17 +39,23 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"radar-avoid {__version__}"
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["demo", "--law-2d", "nosuchlaw"], "unknown 2D law 'nosuchlaw'; allowed: "),
-    (["demo", "--law-3d", "safe"], "unknown 3D law 'safe'"),
-    (["demo", "--law-moving", "climb"], "unknown 2D law 'climb'"),
-    (["demo", "--seed", "-1"], "expected an integer in [0, "),
-    (["train", "--algo", "ppo", "--env", "NoSuchEnv-v0", "--out", "x"], "invalid choice: 'NoSuchEnv-v0'"),
-    (["train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "x", "--timesteps", "0"], "expected an integer in [1, "),
-    (["bench", "--tiny", "--fields", "nothing", "--out", "x"], "'nothing' matches no field"),
-    (["bench", "--tiny", "--only", "law:nosuchlaw", "--out", "x"], "matches no policy"),
-    (["bench", "--run", "nolabel", "--out", "x"], "expected LABEL=DIR"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["demo", "--law-2d", "nosuchlaw"], "unknown 2D law 'nosuchlaw'; allowed: "),
+        (["demo", "--law-3d", "safe"], "unknown 3D law 'safe'"),
+        (["demo", "--law-moving", "climb"], "unknown 2D law 'climb'"),
+        (["demo", "--seed", "-1"], "expected an integer in [0, "),
+        (["train", "--algo", "ppo", "--env", "NoSuchEnv-v0", "--out", "x"], "invalid choice: 'NoSuchEnv-v0'"),
+        (
+            ["train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "x", "--timesteps", "0"],
+            "expected an integer in [1, ",
+        ),
+        (["bench", "--tiny", "--fields", "nothing", "--out", "x"], "'nothing' matches no field"),
+        (["bench", "--tiny", "--only", "law:nosuchlaw", "--out", "x"], "matches no policy"),
+        (["bench", "--run", "nolabel", "--out", "x"], "expected LABEL=DIR"),
+    ],
+)
 def test_bad_input_is_a_one_line_error(argv, needle, capsys, tmp_path, monkeypatch):
     if argv[0] == "train":
         pytest.importorskip("yaml")  # the train extra
@@ -70,8 +76,15 @@ def _parsers():
 
     top = build_parser()
     subs = top._subparsers._group_actions[0].choices  # noqa: SLF001
-    out = {"radar-avoid": top, "demo": subs["demo"], "figures": subs["figures"], "train": train.build_parser(),
-           "bench": bench.build_parser(), "ablation": ablation.build_parser(), "sweep": sweep.build_parser()}
+    out = {
+        "radar-avoid": top,
+        "demo": subs["demo"],
+        "figures": subs["figures"],
+        "train": train.build_parser(),
+        "bench": bench.build_parser(),
+        "ablation": ablation.build_parser(),
+        "sweep": sweep.build_parser(),
+    }
     for name, mod in (("perf", perf), ("ship", agents), ("normstats", normstats)):
         import argparse
 

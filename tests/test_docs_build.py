@@ -25,16 +25,33 @@ ROOT = Path(__file__).resolve().parents[1]
 def site(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("site")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
-                          check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
+        check=False,
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, f"mkdocs build --strict failed:\n{proc.stdout}\n{proc.stderr}"
     return out
 
 
 def test_strict_build_writes_every_page(site: Path):
-    for page in ("index.html", "envs/index.html", "gallery/index.html", "training/index.html",
-                 "benchmark/index.html", "bench/index.html", "ablation/index.html", "paper/index.html",
-                 "ray/index.html", "changelog/index.html", "reference/envs/index.html"):
+    for page in (
+        "index.html",
+        "envs/index.html",
+        "gallery/index.html",
+        "training/index.html",
+        "benchmark/index.html",
+        "bench/index.html",
+        "ablation/index.html",
+        "paper/index.html",
+        "ray/index.html",
+        "changelog/index.html",
+        "reference/envs/index.html",
+    ):
         assert (site / page).is_file(), page
 
 
@@ -48,8 +65,9 @@ def test_api_reference_is_generated_from_the_docstrings(site: Path):
 
 
 def test_changelog_page_includes_the_changelog(site: Path):
-    first = next(line for line in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").splitlines()
-                 if line.startswith("## "))
+    first = next(
+        line for line in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").splitlines() if line.startswith("## ")
+    )
     assert first[3:].strip() in (site / "changelog" / "index.html").read_text(encoding="utf-8")
 
 

@@ -250,8 +250,16 @@ def test_tracking_step_saturates_the_velocity_command_first():
     assert math.isclose(float(norms(v_lim)[0]), 3.0 / TAU_V * 0.05)
 
 
-@pytest.mark.parametrize("row", [[1.797e308, 1.797e308], [-1.797e308, 1.797e308], [1e308, 1e308],
-                                 [1.797e308, 1e-300], [1.797e308, 0.0, -1.797e308]])
+@pytest.mark.parametrize(
+    "row",
+    [
+        [1.797e308, 1.797e308],
+        [-1.797e308, 1.797e308],
+        [1e308, 1e308],
+        [1.797e308, 1e-300],
+        [1.797e308, 0.0, -1.797e308],
+    ],
+)
 def test_saturate_norm_keeps_the_direction_of_rows_up_to_dbl_max(row):
     u = np.array([row])
     out = saturate_norm(u, 3.0)

@@ -29,8 +29,16 @@ class _Marker:
 
 
 def _episodes(record: bool = True):
-    out = evaluate("basic", "RadarAvoid2D-v0", {"field": "forest", "density": 0.02}, seeds=[0, 1], num_envs=2,
-                   max_episode_steps=40, record=record, label="k")
+    out = evaluate(
+        "basic",
+        "RadarAvoid2D-v0",
+        {"field": "forest", "density": 0.02},
+        seeds=[0, 1],
+        num_envs=2,
+        max_episode_steps=40,
+        record=record,
+        label="k",
+    )
     return out
 
 
@@ -53,16 +61,32 @@ def test_episodes_and_trajectories_round_trip_exactly(tmp_path):
             np.testing.assert_array_equal(getattr(t2, name), getattr(t, name))
 
 
-@pytest.mark.parametrize("shape", [Circle((1.0, 2.0), 0.5), Segment((0, 0), (3, 4), 0.1),
-                                   Polygon(((0, 0), (2, 0), (1, 2))), Sphere((1, 2, 3), 0.4),
-                                   Capsule((0, 0, 1), (5, 0, 1), 0.05), Cylinder((1, 1), 0.3, 0.0, 8.0),
-                                   Box((1, 2, 3), (1, 1, 2), 0.3)])
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Circle((1.0, 2.0), 0.5),
+        Segment((0, 0), (3, 4), 0.1),
+        Polygon(((0, 0), (2, 0), (1, 2))),
+        Sphere((1, 2, 3), 0.4),
+        Capsule((0, 0, 1), (5, 0, 1), 0.05),
+        Cylinder((1, 1), 0.3, 0.0, 8.0),
+        Box((1, 2, 3), (1, 1, 2), 0.3),
+    ],
+)
 def test_every_primitive_round_trips(shape):
     assert shape_from_data(json.loads(json.dumps(shape_to_data(shape))), "s") == shape
 
 
-@pytest.mark.parametrize("data", [{"kind": "os.system"}, {"kind": "Circle", "center": [0, 0], "radius": -1},
-                                  {"kind": "Circle", "center": [0, 0], "radius": 1, "evil": 1}, [1, 2], "Circle"])
+@pytest.mark.parametrize(
+    "data",
+    [
+        {"kind": "os.system"},
+        {"kind": "Circle", "center": [0, 0], "radius": -1},
+        {"kind": "Circle", "center": [0, 0], "radius": 1, "evil": 1},
+        [1, 2],
+        "Circle",
+    ],
+)
 def test_a_bad_primitive_is_a_record_error(data):
     with pytest.raises(RecordError):
         shape_from_data(data, "s")
@@ -81,10 +105,16 @@ def test_a_file_with_a_pickled_object_array_is_refused_and_runs_nothing(tmp_path
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("doc", ['{"format": "radar-avoid-gym/episodes/1", "key": "k", "rows": [{}], '
-                                 '"trajectories": []}', "[" * 5000 + "]" * 5000, "not json",
-                                 '{"format": "radar-avoid-gym/episodes/1", "key": "k", "rows": [], '
-                                 '"trajectories": [{"arrays": ["times"], "dim": 2, "shapes": []}]}'])
+@pytest.mark.parametrize(
+    "doc",
+    [
+        '{"format": "radar-avoid-gym/episodes/1", "key": "k", "rows": [{}], "trajectories": []}',
+        "[" * 5000 + "]" * 5000,
+        "not json",
+        '{"format": "radar-avoid-gym/episodes/1", "key": "k", "rows": [], '
+        '"trajectories": [{"arrays": ["times"], "dim": 2, "shapes": []}]}',
+    ],
+)
 def test_malformed_documents_are_record_errors(tmp_path, doc):
     p = tmp_path / "bad.npz"
     np.savez(p, doc=np.array(doc))
@@ -100,8 +130,14 @@ def test_garbage_is_a_record_error(tmp_path):
 
 
 def _job():
-    return figures.Job(key="fig-k", env_id="RadarAvoid2D-v0", env_kwargs={"field": "forest", "density": 0.02},
-                       law="basic", seeds=(0,), record=False)
+    return figures.Job(
+        key="fig-k",
+        env_id="RadarAvoid2D-v0",
+        env_kwargs={"field": "forest", "density": 0.02},
+        law="basic",
+        seeds=(0,),
+        record=False,
+    )
 
 
 def test_the_figures_cache_never_unpickles_a_planted_file(tmp_path, capsys):

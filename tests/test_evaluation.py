@@ -139,7 +139,9 @@ def test_batched_evaluation_on_the_package_vector_env(mode):
     if gym.spec(ENV2).vector_entry_point is None:
         pytest.skip("no vector entry point registered")
     single = evaluate("safe", ENV2, FOREST, seeds=[0, 1, 2], max_episode_steps=300)
-    batched = evaluate("safe", ENV2, {**FOREST, "autoreset_mode": mode}, seeds=[0, 1, 2], max_episode_steps=300, num_envs=2)
+    batched = evaluate(
+        "safe", ENV2, {**FOREST, "autoreset_mode": mode}, seeds=[0, 1, 2], max_episode_steps=300, num_envs=2
+    )
     assert [(r.success, r.steps, r.timeout) for r in single] == [(r.success, r.steps, r.timeout) for r in batched]
     for s, b in zip(single, batched):
         assert b.path_length == pytest.approx(s.path_length, rel=1e-9)

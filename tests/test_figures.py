@@ -39,8 +39,11 @@ def test_docs_section_is_written_from_the_run(report):
     section, tail = rest.split(DOCS_END)
     assert head == "# Page\n\nIntro.\n\n" and tail == "\n\nReading. Kept.\n"
     assert "hand-copied" not in section
-    assert section.strip().splitlines()[0].startswith("Tables of the last `radar-avoid figures --docs` run: "
-                                                      "quick run (3 seeds)")
+    assert (
+        section.strip()
+        .splitlines()[0]
+        .startswith("Tables of the last `radar-avoid figures --docs` run: quick run (3 seeds)")
+    )
     assert section.strip() == report.docs_markdown.strip()
     # the same Markdown as the files of the out folder
     claims_md = report.files["claims_md"].read_text()
@@ -63,11 +66,14 @@ def test_docs_without_markers_is_refused_before_the_run(tmp_path):
         write_docs(page, "tables")
 
 
-@pytest.mark.parametrize("text", [
-    f"{DOCS_END}\n{DOCS_BEGIN}\n",  # the end first
-    f"{DOCS_BEGIN}\n{DOCS_BEGIN}\n{DOCS_END}\n",  # two begins
-    f"{DOCS_BEGIN}\nno end\n",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        f"{DOCS_END}\n{DOCS_BEGIN}\n",  # the end first
+        f"{DOCS_BEGIN}\n{DOCS_BEGIN}\n{DOCS_END}\n",  # two begins
+        f"{DOCS_BEGIN}\nno end\n",
+    ],
+)
 def test_docs_markers_must_be_one_pair_in_order(text):
     with pytest.raises(ValueError, match="figures:begin"):
         replace_docs_section(text, "tables", "page.md")
@@ -102,8 +108,21 @@ def test_cli_passes_docs(monkeypatch, tmp_path):
 
 def test_files_are_written(report):
     names = [f"fig{i}" for i in range(5, 12)] + [
-        "density_png", "control_rate_png", "wall_map_png", "claims_md", "claims_csv", "claims_json", "episodes_csv",
-        "density_md", "control_rate_md", "wall_map_md", "density_csv", "control_rate_csv", "wall_map_csv", "decision_csv"]
+        "density_png",
+        "control_rate_png",
+        "wall_map_png",
+        "claims_md",
+        "claims_csv",
+        "claims_json",
+        "episodes_csv",
+        "density_md",
+        "control_rate_md",
+        "wall_map_md",
+        "density_csv",
+        "control_rate_csv",
+        "wall_map_csv",
+        "decision_csv",
+    ]
     for name in names:
         path = report.files[name]
         assert path.exists() and path.stat().st_size > 0, name
@@ -140,16 +159,44 @@ def test_the_figure_scenarios_run_the_presets(report):
 
 def test_fig5_straightness_uses_the_successful_seeds_only():
     def row(seed, success, ratio):
-        return EpisodeResult("random", "RadarAvoid2D-v0", seed, seed, success, not success, False, 10, 0.1, 0.3, 1.0,
-                             1.0, ratio, 0.1, 0.0, 0.0, 0.01, 0.0)
+        return EpisodeResult(
+            "random",
+            "RadarAvoid2D-v0",
+            seed,
+            seed,
+            success,
+            not success,
+            False,
+            10,
+            0.1,
+            0.3,
+            1.0,
+            1.0,
+            ratio,
+            0.1,
+            0.0,
+            0.0,
+            0.01,
+            0.0,
+        )
 
     ok = [row(0, True, 1.01), row(1, True, 1.02), row(2, True, 1.03)]
     failed = [row(3, False, 0.2), row(4, False, 0.3), row(5, False, 0.4), row(6, False, 0.5)]
     results = {k: (ok + failed, []) for k in ("paper-fig5", "paper-fig6", "paper-fig8")}
     from radar_avoid_gym.evaluation import Trajectory
 
-    t = Trajectory(np.arange(3) * 0.1, np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((2, 2)), np.zeros((2, 2)),
-                   np.full(3, 5.0), (), np.zeros(2), np.ones(2), 2)
+    t = Trajectory(
+        np.arange(3) * 0.1,
+        np.zeros((3, 2)),
+        np.zeros((3, 2)),
+        np.zeros((2, 2)),
+        np.zeros((2, 2)),
+        np.full(3, 5.0),
+        (),
+        np.zeros(2),
+        np.ones(2),
+        2,
+    )
     results["paper-fig7"] = (ok, [t] * 3)
     results["paper-fig7-random"] = (ok, [t] * 3)
     claims = {c.key: c for c in figures.evaluate_claims(results, [], {})}

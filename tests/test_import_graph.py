@@ -23,8 +23,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 #: package name -> its folder in the repository (pyproject's ``package-dir``)
-PACKAGE_DIRS = {"radar_avoid_gym": ROOT / "radar_avoid_gym", "radar_avoid_gym.baselines": ROOT / "baselines",
-                "radar_avoid_gym.training": ROOT / "training"}
+PACKAGE_DIRS = {
+    "radar_avoid_gym": ROOT / "radar_avoid_gym",
+    "radar_avoid_gym.baselines": ROOT / "baselines",
+    "radar_avoid_gym.training": ROOT / "training",
+}
 
 
 def project_modules() -> dict[str, tuple[Path, bool]]:
@@ -106,7 +109,7 @@ def find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:
         stack.append(m)
         for n in sorted(graph.get(m, {})):
             if color.get(n, BLACK) == GREY:
-                return stack[stack.index(n):] + [n]
+                return stack[stack.index(n) :] + [n]
             if color.get(n) == WHITE:
                 found = visit(n)
                 if found:
@@ -131,18 +134,33 @@ def _describe(cycle: list[str], graph: dict[str, dict[str, int]]) -> str:
 
 def test_every_package_folder_is_parsed():
     mods = project_modules()
-    for name in ("radar_avoid_gym", "radar_avoid_gym.training.bench", "radar_avoid_gym.training.agents",
-                 "radar_avoid_gym.baselines.laws", "radar_avoid_gym.envs.vector", "radar_avoid_gym.cli"):
+    for name in (
+        "radar_avoid_gym",
+        "radar_avoid_gym.training.bench",
+        "radar_avoid_gym.training.agents",
+        "radar_avoid_gym.baselines.laws",
+        "radar_avoid_gym.envs.vector",
+        "radar_avoid_gym.cli",
+    ):
         assert name in mods, name
     assert len(mods) > 50
 
 
 def test_edges_include_function_local_and_relative_imports(tmp_path):
-    mods = {"radar_avoid_gym": None, "radar_avoid_gym.training": None, "radar_avoid_gym.training.a": None,
-            "radar_avoid_gym.training.b": None, "radar_avoid_gym.training.c": None, "radar_avoid_gym.config": None}
+    mods = {
+        "radar_avoid_gym": None,
+        "radar_avoid_gym.training": None,
+        "radar_avoid_gym.training.a": None,
+        "radar_avoid_gym.training.b": None,
+        "radar_avoid_gym.training.c": None,
+        "radar_avoid_gym.config": None,
+    }
     f = tmp_path / "a.py"
-    f.write_text("import os\nfrom . import b\n\ndef f():\n    from .c import thing\n    from ..config import X\n"
-                 "    import radar_avoid_gym.training.b.missing\n", encoding="utf-8")
+    f.write_text(
+        "import os\nfrom . import b\n\ndef f():\n    from .c import thing\n    from ..config import X\n"
+        "    import radar_avoid_gym.training.b.missing\n",
+        encoding="utf-8",
+    )
     edges = import_edges("radar_avoid_gym.training.a", f, False, mods)
     assert edges == {"radar_avoid_gym.training.b": 2, "radar_avoid_gym.training.c": 5, "radar_avoid_gym.config": 6}
 

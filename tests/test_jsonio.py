@@ -74,10 +74,11 @@ def test_expect_keys_names_the_unknown_ones():
         jsonio.expect_keys({"a": 1, "zz": 2}, "rec", ["a"])
 
 
-json_values = st.recursive(st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),
-                           lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids,
-                                                                                      max_size=4),
-                           max_leaves=30)
+json_values = st.recursive(
+    st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),
+    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4),
+    max_leaves=30,
+)
 
 
 @settings(max_examples=100, deadline=None)
@@ -90,7 +91,7 @@ def test_any_text_reads_or_is_a_record_error(value, cut):
         assert "fuzz" in str(e)
 
 
-@pytest.mark.parametrize("value", [10**400, -10**400])
+@pytest.mark.parametrize("value", [10**400, -(10**400)])
 def test_expect_float_turns_integers_beyond_the_float_range_into_a_record_error(value):
     with pytest.raises(RecordError, match="finite number"):
         jsonio.expect_float(value, "rec", "x")

@@ -127,8 +127,11 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("name,make", [(n, m) for n, ms in BAD.items() for m in ms],
-                         ids=[f"{n}-{i}" for n, ms in BAD.items() for i in range(len(ms))])
+@pytest.mark.parametrize(
+    "name,make",
+    [(n, m) for n, ms in BAD.items() for m in ms],
+    ids=[f"{n}-{i}" for n, ms in BAD.items() for i in range(len(ms))],
+)
 def test_bad_input_raises_value_error_naming_it(name, make):
     with pytest.raises(ValueError) as err:
         make()
@@ -181,8 +184,7 @@ def test_moving_set_equality():
         hash(a)
 
 
-@pytest.mark.parametrize("clone", [lambda x: pickle.loads(pickle.dumps(x)), copy.deepcopy],
-                         ids=["pickle", "deepcopy"])
+@pytest.mark.parametrize("clone", [lambda x: pickle.loads(pickle.dumps(x)), copy.deepcopy], ids=["pickle", "deepcopy"])
 def test_round_trips_are_equal(clone):
     a = _a_set()
     b = clone(a)
@@ -199,8 +201,7 @@ def test_round_trips_are_equal(clone):
     assert f2 == field and f2.moving_set(2, None) == a
 
 
-@pytest.mark.parametrize("clone", [lambda x: pickle.loads(pickle.dumps(x)), copy.deepcopy],
-                         ids=["pickle", "deepcopy"])
+@pytest.mark.parametrize("clone", [lambda x: pickle.loads(pickle.dumps(x)), copy.deepcopy], ids=["pickle", "deepcopy"])
 def test_round_trip_keeps_bounds_read_only(clone):
     """A MovingSet's bounds are read-only (set in __post_init__); a copy keeps them so, as a
     Field's arrays do (Field.__setstate__)."""
@@ -264,8 +265,9 @@ def test_packed_motion_parameters():
     assert (p.prm[2, MV.MV_SPEED_LO], p.prm[2, MV.MV_SPEED_HI], p.prm[2, MV.MV_TURN]) == (0.5, 1.5, 0.7)
     walk3 = MovingSet((MovingObstacle(Sphere((0.0, 0.0, 5.0), 1.0), RandomWalk((1.0, 3.0), 1.0, 0.5, -0.2)),), B3)
     v = walk3.pack().vel[0]
-    np.testing.assert_allclose(v, 2.0 * np.array([math.cos(-0.2) * math.cos(0.5), math.cos(-0.2) * math.sin(0.5),
-                                                   math.sin(-0.2)]), rtol=1e-14)
+    np.testing.assert_allclose(
+        v, 2.0 * np.array([math.cos(-0.2) * math.cos(0.5), math.cos(-0.2) * math.sin(0.5), math.sin(-0.2)]), rtol=1e-14
+    )
     # a second patrol's waypoints follow the first's in the table
     two = MovingSet((a.obstacles[1], a.obstacles[1]), B2).pack()
     assert two.prm[:, MV.MV_WP_BASE].tolist() == [0.0, 2.0] and len(two.waypoints) == 4
@@ -283,8 +285,9 @@ def test_moving_field_default_bounds_hold_the_start_poses_and_waypoints():
     assert s3.bounds[0, 2] >= 0.0  # not below the ground
 
 
-@pytest.mark.parametrize("shape", [Circle((MAX_EXTENT - 1e3, 0.0), 1e5),
-                                   Segment((0.0, MAX_EXTENT - 10.0), (0.0, MAX_EXTENT - 20.0), 50.0)])
+@pytest.mark.parametrize(
+    "shape", [Circle((MAX_EXTENT - 1e3, 0.0), 1e5), Segment((0.0, MAX_EXTENT - 10.0), (0.0, MAX_EXTENT - 20.0), 50.0)]
+)
 def test_a_shape_beyond_the_extent_is_refused(shape):
     """MovingSet checks at construction that every shape lies within the geometry's extent (as a
     World does for static shapes: the shape's coordinates plus its size)."""

@@ -143,20 +143,23 @@ def test_noise_on_a_real_scan_3d():
 
 
 # ------------------------------------------------------------------ bad arguments
-@pytest.mark.parametrize("axis, velocity, min_speed, match", [
-    ([1.0, 0.0], [[1.0, 0.0]], 0.05, r"axis must be a finite real array of shape \(B, d\)"),
-    ([[1.0, 0.0]], [1.0, 0.0], 0.05, r"velocity must be a finite real array of shape \(B, 2\)"),
-    ([[1.0, 0.0]], [[math.nan, 0.0]], 0.05, r"velocity must be a finite real array .* NaN or inf"),
-    ([[1.0, 0.0]], [[math.inf, 0.0]], 0.05, r"velocity .* NaN or inf"),
-    ([[math.nan, 0.0]], [[1.0, 0.0]], 0.05, r"axis .* NaN or inf"),
-    ([[1.0, 0.0]], [[1.0, 0.0, 0.0]], 0.05, r"velocity must be a finite real array of shape \(B, 2\)"),
-    ([[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0]], 0.05, r"velocity must have the shape of axis"),
-    ([[1.0, 0.0]], [[True, False]], 0.05, r"velocity must be a finite real array"),
-    ([[1.0, 0.0]], [[True, 0.5]], 0.05, r"velocity must be a finite real array"),
-    ([[1.0, 0.0]], [[1.0, 0.0]], 0.0, r"min_speed must be a finite number > 0 m/s"),
-    ([[1.0, 0.0]], [[1.0, 0.0]], math.nan, r"min_speed must be a finite number > 0"),
-    ([[1.0, 0.0]], [[1.0, 0.0]], True, r"min_speed must be a finite number > 0"),
-])
+@pytest.mark.parametrize(
+    "axis, velocity, min_speed, match",
+    [
+        ([1.0, 0.0], [[1.0, 0.0]], 0.05, r"axis must be a finite real array of shape \(B, d\)"),
+        ([[1.0, 0.0]], [1.0, 0.0], 0.05, r"velocity must be a finite real array of shape \(B, 2\)"),
+        ([[1.0, 0.0]], [[math.nan, 0.0]], 0.05, r"velocity must be a finite real array .* NaN or inf"),
+        ([[1.0, 0.0]], [[math.inf, 0.0]], 0.05, r"velocity .* NaN or inf"),
+        ([[math.nan, 0.0]], [[1.0, 0.0]], 0.05, r"axis .* NaN or inf"),
+        ([[1.0, 0.0]], [[1.0, 0.0, 0.0]], 0.05, r"velocity must be a finite real array of shape \(B, 2\)"),
+        ([[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0]], 0.05, r"velocity must have the shape of axis"),
+        ([[1.0, 0.0]], [[True, False]], 0.05, r"velocity must be a finite real array"),
+        ([[1.0, 0.0]], [[True, 0.5]], 0.05, r"velocity must be a finite real array"),
+        ([[1.0, 0.0]], [[1.0, 0.0]], 0.0, r"min_speed must be a finite number > 0 m/s"),
+        ([[1.0, 0.0]], [[1.0, 0.0]], math.nan, r"min_speed must be a finite number > 0"),
+        ([[1.0, 0.0]], [[1.0, 0.0]], True, r"min_speed must be a finite number > 0"),
+    ],
+)
 def test_update_axis_refuses_bad_arguments_by_name(axis, velocity, min_speed, match):
     with pytest.raises(ValueError, match=match):
         update_axis(axis, velocity, min_speed)
@@ -167,10 +170,12 @@ def test_radar_refuses_bad_arguments_by_name():
         Radar({"range": 15.0})
     radar = Radar(RadarConfig(bins=2))
     rngs = [np.random.default_rng(0)]
-    for ranges, match in [(np.full(2, 7.0), r"ranges must be a finite real array of shape \(B, d\)"),
-                          (np.array([[math.nan, 7.0]]), r"ranges .* NaN or inf"),
-                          (np.array([[-1.0, 7.0]]), r"ranges must lie in \[0, 15\] m"),
-                          (np.array([[16.0, 7.0]]), r"ranges must lie in \[0, 15\] m")]:
+    for ranges, match in [
+        (np.full(2, 7.0), r"ranges must be a finite real array of shape \(B, d\)"),
+        (np.array([[math.nan, 7.0]]), r"ranges .* NaN or inf"),
+        (np.array([[-1.0, 7.0]]), r"ranges must lie in \[0, 15\] m"),
+        (np.array([[16.0, 7.0]]), r"ranges must lie in \[0, 15\] m"),
+    ]:
         with pytest.raises(ValueError, match=match):
             radar.add_noise(ranges, rngs)
     with pytest.raises(ValueError, match=r"rngs must be 1 numpy.random.Generator"):

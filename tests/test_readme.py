@@ -58,8 +58,15 @@ def code_blocks(path: Path) -> list[Block]:
             raise AssertionError(f"{path}:{start + 1}: unclosed code fence")
         prev = lines[start - 1].strip() if start > 0 else ""
         marker = _NOT_RUN.match(prev)
-        blocks.append(Block(path, start + 1, lang, "\n".join(lines[start + 1:j]) + "\n",
-                            marker.group("reason") if marker else None))
+        blocks.append(
+            Block(
+                path,
+                start + 1,
+                lang,
+                "\n".join(lines[start + 1 : j]) + "\n",
+                marker.group("reason") if marker else None,
+            )
+        )
         i = j + 1
     return blocks
 
@@ -111,11 +118,16 @@ def test_not_run_markers_carry_a_reason():
 
 def test_code_block_parser_reads_markers(tmp_path):
     page = tmp_path / "p.md"
-    page.write_text("text\n\n```python\nx = 1\n```\n\n<!-- not-run: needs a cluster -->\n```python\ny = 2\n```\n"
-                    "```bash\nls\n```\n", encoding="utf-8")
+    page.write_text(
+        "text\n\n```python\nx = 1\n```\n\n<!-- not-run: needs a cluster -->\n```python\ny = 2\n```\n```bash\nls\n```\n",
+        encoding="utf-8",
+    )
     blocks = code_blocks(page)
-    assert [(b.line, b.lang, b.not_run) for b in blocks] == [(3, "python", None), (8, "python", "needs a cluster"),
-                                                             (11, "bash", None)]
+    assert [(b.line, b.lang, b.not_run) for b in blocks] == [
+        (3, "python", None),
+        (8, "python", "needs a cluster"),
+        (11, "bash", None),
+    ]
     assert blocks[0].code == "x = 1\n"
     page.write_text("```python\nx = 1\n", encoding="utf-8")
     with pytest.raises(AssertionError, match="unclosed"):
@@ -135,7 +147,7 @@ def _table_rows(text: str, header: str) -> list[list[str]]:
     lines = text.splitlines()
     start = next(k for k, line in enumerate(lines) if line.startswith(header))
     rows = []
-    for line in lines[start + 2:]:
+    for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
         rows.append([c.strip() for c in line.strip().strip("|").split("|")])

@@ -21,10 +21,18 @@ def _rows(dim: int) -> np.ndarray:
     scales = 10.0 ** rng.uniform(-300, 308, size=(4000, 1))
     rand = rng.normal(size=(4000, dim)) * scales
     rand = np.clip(rand, -DBL_MAX, DBL_MAX)
-    extreme = [np.full(dim, DBL_MAX), np.full(dim, -DBL_MAX), np.zeros(dim), np.full(dim, 5e-324),
-               np.r_[DBL_MAX, np.zeros(dim - 1)], np.r_[DBL_MAX, -DBL_MAX, np.ones(dim - 2)],
-               np.r_[1e154, 1e154, np.zeros(dim - 2)], np.r_[2e154, 1.0, np.zeros(dim - 2)],
-               np.r_[0.6, 0.8, np.zeros(dim - 2)], np.r_[DBL_MAX, 1e-300, np.zeros(dim - 2)]]
+    extreme = [
+        np.full(dim, DBL_MAX),
+        np.full(dim, -DBL_MAX),
+        np.zeros(dim),
+        np.full(dim, 5e-324),
+        np.r_[DBL_MAX, np.zeros(dim - 1)],
+        np.r_[DBL_MAX, -DBL_MAX, np.ones(dim - 2)],
+        np.r_[1e154, 1e154, np.zeros(dim - 2)],
+        np.r_[2e154, 1.0, np.zeros(dim - 2)],
+        np.r_[0.6, 0.8, np.zeros(dim - 2)],
+        np.r_[DBL_MAX, 1e-300, np.zeros(dim - 2)],
+    ]
     return np.vstack([rand, np.array(extreme)])
 
 

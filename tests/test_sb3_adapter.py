@@ -66,8 +66,16 @@ def test_vec_monitor_vec_normalize_ppo_and_evaluate_policy():
     venv = make_sb3_vec_env("RadarAvoid2D-v0", n_envs=4, seed=0, **KW)
     assert isinstance(venv, VecMonitor)
     norm = VecNormalize(venv, norm_reward=True)
-    model = PPO("MlpPolicy", norm, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu",
-                policy_kwargs=dict(net_arch=[16]))
+    model = PPO(
+        "MlpPolicy",
+        norm,
+        n_steps=32,
+        batch_size=64,
+        n_epochs=1,
+        seed=0,
+        device="cpu",
+        policy_kwargs=dict(net_arch=[16]),
+    )
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256
     assert len(model.ep_info_buffer) > 0  # VecMonitor's episode statistics reached the logger

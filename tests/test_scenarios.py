@@ -27,15 +27,28 @@ ENV = {2: "RadarAvoid2D-v0", 3: "RadarAvoid3D-v0"}
 
 def test_presets_equal_the_documented_settings():
     fig5 = scenario_kwargs("paper-fig5", 2)
-    assert fig5 == {"field": "forest", "tree_radius": 0.0, "density": 0.01, "start": (0.0, 35.0),
-                    "goal": (100.0, 100.0), "dt": 0.01, "max_flight_time": 100.0}
+    assert fig5 == {
+        "field": "forest",
+        "tree_radius": 0.0,
+        "density": 0.01,
+        "start": (0.0, 35.0),
+        "goal": (100.0, 100.0),
+        "dt": 0.01,
+        "max_flight_time": 100.0,
+    }
     assert scenario_kwargs("paper-fig6", 2) == fig5
     fig7 = scenario_kwargs("paper-fig7", 2)
     assert fig7.pop("field").shapes == (Segment((35.0, 50.0), (75.0, 50.0), 0.0),)
     assert fig7 == {"start": (10.0, 0.0), "goal": (100.0, 100.0), "dt": 0.01, "max_flight_time": 100.0}
     fig8 = scenario_kwargs("paper-fig8", 3)
-    assert fig8 == {"field": "mixed", "density": 0.5, "start": (0.0, 35.0, 20.0), "goal": (100.0, 100.0, 20.0),
-                    "dt": 0.01, "max_flight_time": 100.0}
+    assert fig8 == {
+        "field": "mixed",
+        "density": 0.5,
+        "start": (0.0, 35.0, 20.0),
+        "goal": (100.0, 100.0, 20.0),
+        "dt": 0.01,
+        "max_flight_time": 100.0,
+    }
     for n in ("paper-fig9", "paper-fig10", "paper-fig11"):
         assert scenario_kwargs(n, 3) == fig8
     # each preset names its law (the paper's), figure and claim

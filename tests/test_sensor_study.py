@@ -18,9 +18,20 @@ from radar_avoid_gym.sensorstudy.runner import run_cell
 
 def tiny_plan(**over) -> StudyPlan:
     """Three cells of the random law (it draws from its generator): paper sensor, 2 bins by bearing, by min range."""
-    kw = dict(fovs=(40.0,), bins=(1, 2), ranges=(15.0,), joint=(), min_range=(Sensor(15.0, 40.0, 2),),
-              forest_densities=(0.04,), mixed_densities=(), laws_2d=("random",), laws_3d=(), agents=(),
-              episodes=3, max_steps=150)
+    kw = dict(
+        fovs=(40.0,),
+        bins=(1, 2),
+        ranges=(15.0,),
+        joint=(),
+        min_range=(Sensor(15.0, 40.0, 2),),
+        forest_densities=(0.04,),
+        mixed_densities=(),
+        laws_2d=("random",),
+        laws_3d=(),
+        agents=(),
+        episodes=3,
+        max_steps=150,
+    )
     kw.update(over)
     return StudyPlan(**kw)
 
@@ -107,12 +118,19 @@ def test_readings_equal_the_one_bin_law_when_bins_is_one(dim):
 def test_min_range_reading_is_the_one_bin_radar_and_bearing_differs():
     env1 = gym.make("RadarAvoid2D-v0", radar_fov_deg=90.0)
     env4 = gym.make("RadarAvoid2D-v0", radar_fov_deg=90.0, radar_bins=4)
-    one, mn, br = (make_policy("turn", env1), make_policy("turn", env4, bin_reading="min_range"),
-                   make_policy("turn", env4))
+    one, mn, br = (
+        make_policy("turn", env1),
+        make_policy("turn", env4, bin_reading="min_range"),
+        make_policy("turn", env4),
+    )
     lay1, lay4 = one.layout, mn.layout
     # an obstacle 3 m away in the leftmost bin, none elsewhere; flying along +x toward a goal 50 m on +x
-    state = dict(axis=np.array([[1.0, 0.0]]), velocity=np.array([[2.0, 0.0]]), position=np.zeros((1, 2)),
-                 goal=np.array([[50.0, 0.0]]))
+    state = dict(
+        axis=np.array([[1.0, 0.0]]),
+        velocity=np.array([[2.0, 0.0]]),
+        position=np.zeros((1, 2)),
+        goal=np.array([[50.0, 0.0]]),
+    )
     o4 = lay4.build(np.array([[15.0, 15.0, 15.0, 3.0]]), **state)[0]
     o1 = lay1.build(np.array([[3.0]]), **state)[0]
     np.testing.assert_array_equal(mn.predict(o4)[0], one.predict(o1)[0])
@@ -120,38 +138,56 @@ def test_min_range_reading_is_the_one_bin_radar_and_bearing_differs():
     # and in flight: k bins read as min range fly the one-bin radar's episodes (2D: exactly)
     kw = {"density": 0.04, "radar_fov_deg": 90.0}
     a = evaluate("turn", "RadarAvoid2D-v0", kw, seeds=[5, 6], num_envs=2, max_episode_steps=400)
-    b = evaluate("turn", "RadarAvoid2D-v0", {**kw, "radar_bins": 4}, seeds=[5, 6], num_envs=2,
-                 max_episode_steps=400, law_params={"bin_reading": "min_range"})
-    assert [(r.steps, r.path_length, r.min_clearance) for r in a] == [(r.steps, r.path_length, r.min_clearance) for r in b]
+    b = evaluate(
+        "turn",
+        "RadarAvoid2D-v0",
+        {**kw, "radar_bins": 4},
+        seeds=[5, 6],
+        num_envs=2,
+        max_episode_steps=400,
+        law_params={"bin_reading": "min_range"},
+    )
+    assert [(r.steps, r.path_length, r.min_clearance) for r in a] == [
+        (r.steps, r.path_length, r.min_clearance) for r in b
+    ]
 
 
 # ---------------------------------------------------------------------------- validation
-@pytest.mark.parametrize("over, name", [
-    ({"episodes": 0}, "episodes"),
-    ({"episodes": 2.5}, "episodes"),
-    ({"seed": -1}, "seed"),
-    ({"fovs": (200.0,)}, "fovs"),
-    ({"fovs": ()}, "fovs"),
-    ({"bins": (0,)}, "bins"),
-    ({"ranges": (float("nan"),)}, "ranges"),
-    ({"forest_densities": (0.5,)}, "forest_densities"),
-    ({"mixed_densities": (-1.0,)}, "mixed_densities"),
-    ({"laws_2d": ("climb",)}, "laws_2d"),
-    ({"laws_3d": ("safe",)}, "laws_3d"),
-    ({"max_steps": 0}, "max_steps"),
-    ({"min_range": (Sensor(15.0, 40.0, 1),)}, "min_range"),
-    ({"agents": (3,)}, "agents"),
-    ({"forest_densities": (), "mixed_densities": ()}, "forest_densities"),
-])
+@pytest.mark.parametrize(
+    "over, name",
+    [
+        ({"episodes": 0}, "episodes"),
+        ({"episodes": 2.5}, "episodes"),
+        ({"seed": -1}, "seed"),
+        ({"fovs": (200.0,)}, "fovs"),
+        ({"fovs": ()}, "fovs"),
+        ({"bins": (0,)}, "bins"),
+        ({"ranges": (float("nan"),)}, "ranges"),
+        ({"forest_densities": (0.5,)}, "forest_densities"),
+        ({"mixed_densities": (-1.0,)}, "mixed_densities"),
+        ({"laws_2d": ("climb",)}, "laws_2d"),
+        ({"laws_3d": ("safe",)}, "laws_3d"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"min_range": (Sensor(15.0, 40.0, 1),)}, "min_range"),
+        ({"agents": (3,)}, "agents"),
+        ({"forest_densities": (), "mixed_densities": ()}, "forest_densities"),
+    ],
+)
 def test_bad_study_parameter_raises_naming_it(over, name):
     with pytest.raises(ValueError, match=name):
         tiny_plan(**over)
 
 
-@pytest.mark.parametrize("kw, name", [
-    ({"range_m": 0.0}, "radar range"), ({"fov_deg": 180.0}, "radar fov"), ({"bins": 65}, "radar bins"),
-    ({"reading": "sideways", "bins": 2}, "reading"), ({"reading": "min_range"}, "reading"),
-])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"range_m": 0.0}, "radar range"),
+        ({"fov_deg": 180.0}, "radar fov"),
+        ({"bins": 65}, "radar bins"),
+        ({"reading": "sideways", "bins": 2}, "reading"),
+        ({"reading": "min_range"}, "reading"),
+    ],
+)
 def test_bad_sensor_raises_naming_it(kw, name):
     with pytest.raises(ValueError, match=name):
         Sensor(**kw)

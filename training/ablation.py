@@ -124,11 +124,13 @@ def _env_kwargs_args(kwargs: dict) -> list[str]:
 def _hyperparams_hash(algo: str) -> str:
     from importlib import resources
 
-    from .train import hyperparams_path
+    from .settings import hyperparams_path
 
     h = hashlib.sha256()
-    for p in (hyperparams_path(algo),
-              Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / "radar_avoid.yml"))):
+    for p in (
+        hyperparams_path(algo),
+        Path(str(resources.files("radar_avoid_gym.training") / "hyperparams" / "radar_avoid.yml")),
+    ):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     return h.hexdigest()
@@ -140,18 +142,41 @@ def make_run(variant: str, variant_args: str, case: Any, timesteps: int, seed: i
     :raises ValueError: arguments ``train`` does not accept, or that set what the ablation sets.
     """
     own = shlex.split(variant_args)
-    fixed = {"--env", "--env-kwargs", "--timesteps", "--seed", "--out", "--curriculum", "--no-curriculum",
-             "--resume", "--force", "--eval-freq"}
+    fixed = {
+        "--env",
+        "--env-kwargs",
+        "--timesteps",
+        "--seed",
+        "--out",
+        "--curriculum",
+        "--no-curriculum",
+        "--resume",
+        "--force",
+        "--eval-freq",
+    }
     clash = sorted({a.split("=", 1)[0] for a in own} & fixed)
     if clash:
-        raise ValueError(f"--variants: variant {variant!r} sets {', '.join(clash)}, which the ablation sets for every row")
+        raise ValueError(
+            f"--variants: variant {variant!r} sets {', '.join(clash)}, which the ablation sets for every row"
+        )
     argv = [*own, "--env", case.env_id]
     if case.kwargs:
         argv += ["--env-kwargs", *_env_kwargs_args(case.kwargs)]
     # the field alone (no curriculum), the same budget for every row, one evaluation during training (at
     # the end: the ablation evaluates model.zip on the bench seeds, the EvalCallback's choice is unused)
-    argv += ["--no-curriculum", "--timesteps", str(timesteps), "--seed", str(seed), "--eval-freq", str(timesteps),
-             "--no-progress", "--no-tensorboard", "-v", "0"]
+    argv += [
+        "--no-curriculum",
+        "--timesteps",
+        str(timesteps),
+        "--seed",
+        str(seed),
+        "--eval-freq",
+        str(timesteps),
+        "--no-progress",
+        "--no-tensorboard",
+        "-v",
+        "0",
+    ]
     try:
         a = _train_parser().parse_args([*argv, "--out", "-"])
     except ValueError as e:
@@ -177,8 +202,9 @@ def _check_variant(variant: str, variant_args: str, argv: list) -> None:
             validate_args(argv)
     except SystemExit:
         msg = err.getvalue().strip().splitlines()[-1:] or ["invalid arguments"]
-        raise ValueError(f"--variants: variant {variant!r} ({variant_args!r}): "
-                         f"{msg[0].split('error: ', 1)[-1]}") from None
+        raise ValueError(
+            f"--variants: variant {variant!r} ({variant_args!r}): {msg[0].split('error: ', 1)[-1]}"
+        ) from None
 
 
 def select_cases(fields: Optional[Sequence[str]], episodes: int, suite_kind: str = "default") -> list:
@@ -189,8 +215,9 @@ def select_cases(fields: Optional[Sequence[str]], episodes: int, suite_kind: str
     from .bench import suite
 
     cases = {c.label: c for c in suite(suite_kind)}
-    fields = _check_names("--fields", FIELDS if fields is None else fields, cases,
-                          f"field label of the {suite_kind} bench suite")
+    fields = _check_names(
+        "--fields", FIELDS if fields is None else fields, cases, f"field label of the {suite_kind} bench suite"
+    )
     return [dataclasses.replace(cases[f], seeds=episodes) for f in fields]
 
 
@@ -288,19 +315,37 @@ def train_run(run: Run, outp: Path, fresh: bool = False, log: Any = print) -> di
         if rc == 0:
             break
         if isinstance(rc, int) and rc > 128:  # stopped by a signal, checkpoint saved
-            raise Interrupted(f"training {run.variant} on {run.case.label} stopped by signal {rc - 128}; "
-                              "rerun the same command to continue from its checkpoint", rc)
+            raise Interrupted(
+                f"training {run.variant} on {run.case.label} stopped by signal {rc - 128}; "
+                "rerun the same command to continue from its checkpoint",
+                rc,
+            )
     if rc != 0:
         raise RuntimeError(f"training {run.variant} on {run.case.label} failed (exit {rc}); see the messages above")
     from radar_avoid_gym.jsonio import read_json
 
     meta = read_json(d / "train_meta.json", expect=dict)
-    rec = {"variant": run.variant, "field": run.case.label, "env_id": run.case.env_id, "env_kwargs": run.case.kwargs,
-           "command": "radar-avoid train " + shlex.join(argv), "args": list(run.args), "variant_args": run.variant_args,
-           "algo": meta["algo"], "frame_stack": meta["frame_stack"], "shield": meta["shield"], "seed": meta["seed"],
-           "budget": meta["target_timesteps"], "timesteps": meta["timesteps"], "n_envs": meta["n_envs"],
-           "train_wall_s": meta["train_wall_s_total"], "sessions": len(meta.get("sessions") or []),
-           "backend": meta["backend"], "run_dir": str(d), "torch_threads": _torch_threads()}
+    rec = {
+        "variant": run.variant,
+        "field": run.case.label,
+        "env_id": run.case.env_id,
+        "env_kwargs": run.case.kwargs,
+        "command": "radar-avoid train " + shlex.join(argv),
+        "args": list(run.args),
+        "variant_args": run.variant_args,
+        "algo": meta["algo"],
+        "frame_stack": meta["frame_stack"],
+        "shield": meta["shield"],
+        "seed": meta["seed"],
+        "budget": meta["target_timesteps"],
+        "timesteps": meta["timesteps"],
+        "n_envs": meta["n_envs"],
+        "train_wall_s": meta["train_wall_s_total"],
+        "sessions": len(meta.get("sessions") or []),
+        "backend": meta["backend"],
+        "run_dir": str(d),
+        "torch_threads": _torch_threads(),
+    }
     atomic_write_json(run.record_path(outp), rec, root=outp, indent=1)
     return rec
 
@@ -316,8 +361,9 @@ def _torch_threads() -> Optional[int]:
 
 # ----------------------------------------------------------------------------------- table
 def machine_note(threads: int) -> str:
-    return (f"{os.cpu_count()} CPU cores ({platform.machine()}), one training process at a time, "
-            f"torch {threads} thread(s)")
+    return (
+        f"{os.cpu_count()} CPU cores ({platform.machine()}), one training process at a time, torch {threads} thread(s)"
+    )
 
 
 def summarize(runs: list[Run], records: dict[str, dict], cells: dict[tuple, dict]) -> list[dict]:
@@ -331,60 +377,106 @@ def summarize(runs: list[Run], records: dict[str, dict], cells: dict[tuple, dict
             cell = cells.get((r.name, mode))
             if cell is None:
                 continue
-            rows.append({"field": r.case.label, "env_id": r.case.env_id, "variant": r.variant, "algo": r.parsed["algo"],
-                         "memory": memory_label(r.parsed), "shield": shield_label(r.parsed, mode), "mode": mode,
-                         "policy": cell["key"]["policy"], **summarize_cell(cell["rows"]),
-                         "train_wall_s": rec["train_wall_s"] if rec else math.nan,
-                         "n_envs": rec["n_envs"] if rec else None, "budget": rec["budget"] if rec else None})
+            rows.append(
+                {
+                    "field": r.case.label,
+                    "env_id": r.case.env_id,
+                    "variant": r.variant,
+                    "algo": r.parsed["algo"],
+                    "memory": memory_label(r.parsed),
+                    "shield": shield_label(r.parsed, mode),
+                    "mode": mode,
+                    "policy": cell["key"]["policy"],
+                    **summarize_cell(cell["rows"]),
+                    "train_wall_s": rec["train_wall_s"] if rec else math.nan,
+                    "n_envs": rec["n_envs"] if rec else None,
+                    "budget": rec["budget"] if rec else None,
+                }
+            )
     return rows
 
 
-def markdown(rows: list[dict], cases: list, timesteps: int, seed: int, episodes: int, note: str,
-             done: int, total: int) -> str:
+def markdown(
+    rows: list[dict], cases: list, timesteps: int, seed: int, episodes: int, note: str, done: int, total: int
+) -> str:
     from radar_avoid_gym.stats import fmt_cell as fmt
 
     from .seeds import BENCH_SEED_BASE
 
     fields = "; ".join(f"{c.label} = {c.env_id} {json.dumps(c.kwargs)}" for c in cases)
-    lines = [f"Budget {timesteps:,} env steps per run (training seed {seed}, each field alone, no curriculum; "
-             f"n_envs from the YAMLs); evaluation on the bench seeds {BENCH_SEED_BASE:,}..{BENCH_SEED_BASE + episodes - 1:,} "
-             f"({episodes} episodes per cell, 2000-step limit), success with its 95% Wilson interval; "
-             f"machine: {note}. Fields: {fields}.", ""]
+    lines = [
+        f"Budget {timesteps:,} env steps per run (training seed {seed}, each field alone, no curriculum; "
+        f"n_envs from the YAMLs); evaluation on the bench seeds {BENCH_SEED_BASE:,}..{BENCH_SEED_BASE + episodes - 1:,} "
+        f"({episodes} episodes per cell, 2000-step limit), success with its 95% Wilson interval; "
+        f"machine: {note}. Fields: {fields}.",
+        "",
+    ]
     if done < total:
         lines += [f"**Partial: {done} of {total} cells finished** (rerun the same command to continue).", ""]
-    lines += ["| field | variant | algo | memory | shield | n | success [95% CI] | collision | timeout | "
-              "train wall s | n_envs |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "| field | variant | algo | memory | shield | n | success [95% CI] | collision | timeout | "
+        "train wall s | n_envs |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for s in rows:
-        lines.append(f"| {s['field']} | {s['variant']} | {s['algo']} | {s['memory']} | {s['shield']} | {s['episodes']} | "
-                     f"{fmt(s['success'], True)} [{fmt(s['success_lo'], True)}, {fmt(s['success_hi'], True)}] | "
-                     f"{fmt(s['collision'], True)} | {fmt(s['timeout'], True)} | {fmt(s['train_wall_s'], nd=0)} | "
-                     f"{s['n_envs'] if s['n_envs'] is not None else '-'} |")
+        lines.append(
+            f"| {s['field']} | {s['variant']} | {s['algo']} | {s['memory']} | {s['shield']} | {s['episodes']} | "
+            f"{fmt(s['success'], True)} [{fmt(s['success_lo'], True)}, {fmt(s['success_hi'], True)}] | "
+            f"{fmt(s['collision'], True)} | {fmt(s['timeout'], True)} | {fmt(s['train_wall_s'], nd=0)} | "
+            f"{s['n_envs'] if s['n_envs'] is not None else '-'} |"
+        )
     lines.append("")
     return "\n".join(lines)
 
 
-def _write_results(outp: Path, runs: list[Run], records: dict, cells: dict, cases: list, timesteps: int, seed: int,
-                   episodes: int, note: str, wall: float) -> dict:
+def _write_results(
+    outp: Path,
+    runs: list[Run],
+    records: dict,
+    cells: dict,
+    cases: list,
+    timesteps: int,
+    seed: int,
+    episodes: int,
+    note: str,
+    wall: float,
+) -> dict:
     from radar_avoid_gym.atomic import atomic_write_set, json_text
 
     rows = summarize(runs, records, cells)
     total = len(runs) * len(EVAL_MODES)
     md = markdown(rows, cases, timesteps, seed, episodes, note, len(cells), total)
-    res = {"budget": timesteps, "seed": seed, "episodes": episodes, "machine": note, "wall_s": wall,
-           "fields": [{"label": c.label, "env_id": c.env_id, "kwargs": c.kwargs, "seeds": c.seeds} for c in cases],
-           "variants": {r.variant: r.variant_args for r in runs},
-           "runs": [records[r.name] for r in runs if r.name in records], "rows": rows,
-           "runs_done": sum(r.name in records for r in runs), "runs_total": len(runs),
-           "cells_done": len(cells), "cells_total": total}
-    atomic_write_set(outp, {"ablation.md": md.encode(),
-                            "ablation.json": json_text(res, indent=2, default=str).encode()})
+    res = {
+        "budget": timesteps,
+        "seed": seed,
+        "episodes": episodes,
+        "machine": note,
+        "wall_s": wall,
+        "fields": [{"label": c.label, "env_id": c.env_id, "kwargs": c.kwargs, "seeds": c.seeds} for c in cases],
+        "variants": {r.variant: r.variant_args for r in runs},
+        "runs": [records[r.name] for r in runs if r.name in records],
+        "rows": rows,
+        "runs_done": sum(r.name in records for r in runs),
+        "runs_total": len(runs),
+        "cells_done": len(cells),
+        "cells_total": total,
+    }
+    atomic_write_set(
+        outp, {"ablation.md": md.encode(), "ablation.json": json_text(res, indent=2, default=str).encode()}
+    )
     return res
 
 
 # ----------------------------------------------------------------------------------- run
-def plan(fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str]] = None,
-         timesteps: int = DEFAULT_TIMESTEPS, episodes: int = DEFAULT_EPISODES, seed: int = SEED,
-         suite_kind: str = "default", table: Optional[dict] = None) -> tuple[list, list[Run]]:
+def plan(
+    fields: Optional[Sequence[str]] = None,
+    variants: Optional[Sequence[str]] = None,
+    timesteps: int = DEFAULT_TIMESTEPS,
+    episodes: int = DEFAULT_EPISODES,
+    seed: int = SEED,
+    suite_kind: str = "default",
+    table: Optional[dict] = None,
+) -> tuple[list, list[Run]]:
     """The fields and the runs (field-major, in variant order) of an ablation.
 
     :raises ValueError: bad input, named by its parameter.
@@ -397,10 +489,19 @@ def plan(fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str
     return cases, [make_run(v, args, c, timesteps, seed) for c in cases for v, args in chosen.items()]
 
 
-def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, variants: Optional[Sequence[str]] = None,
-             timesteps: int = DEFAULT_TIMESTEPS, episodes: int = DEFAULT_EPISODES, fresh: bool = False,
-             seed: int = SEED, threads: int = 1, suite_kind: str = "default", verbose: bool = True,
-             table: Optional[dict] = None) -> dict:
+def ablation(
+    out: str = "ablation-out",
+    fields: Optional[Sequence[str]] = None,
+    variants: Optional[Sequence[str]] = None,
+    timesteps: int = DEFAULT_TIMESTEPS,
+    episodes: int = DEFAULT_EPISODES,
+    fresh: bool = False,
+    seed: int = SEED,
+    threads: int = 1,
+    suite_kind: str = "default",
+    verbose: bool = True,
+    table: Optional[dict] = None,
+) -> dict:
     """Train every variant on every field, evaluate each twice, write the table (see the module doc).
 
     Returns the content of ``ablation.json`` plus ``trained`` and ``evaluated``: the runs trained
@@ -441,12 +542,15 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
                 if cell is not None:
                     cells[(r.name, mode)] = cell
         if records:
-            say(f"resuming: {len(records)} of {len(runs)} runs and {len(cells)} of {len(runs) * len(EVAL_MODES)} "
-                f"cells already finished in {outp}")
+            say(
+                f"resuming: {len(records)} of {len(runs)} runs and {len(cells)} of {len(runs) * len(EVAL_MODES)} "
+                f"cells already finished in {outp}"
+            )
 
     def write() -> dict:
-        return _write_results(outp, runs, records, cells, cases, timesteps, seed, episodes, note,
-                              time.perf_counter() - t0)
+        return _write_results(
+            outp, runs, records, cells, cases, timesteps, seed, episodes, note, time.perf_counter() - t0
+        )
 
     res = write()
     trained, evaluated = [], []
@@ -454,8 +558,10 @@ def ablation(out: str = "ablation-out", fields: Optional[Sequence[str]] = None, 
         if r.name not in records:
             records[r.name] = train_run(r, outp, fresh=fresh, log=say)
             trained.append(r.name)
-            say(f"  trained {r.variant} on {r.case.label}: {records[r.name]['timesteps']:,} steps, "
-                f"{records[r.name]['train_wall_s']:.0f} s, n_envs {records[r.name]['n_envs']}")
+            say(
+                f"  trained {r.variant} on {r.case.label}: {records[r.name]['timesteps']:,} steps, "
+                f"{records[r.name]['train_wall_s']:.0f} s, n_envs {records[r.name]['n_envs']}"
+            )
             write()
         for mode in EVAL_MODES:
             if (r.name, mode) in cells:
@@ -482,22 +588,42 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="radar-avoid ablation",
         description="PPO against SAC and recurrent PPO, frame stack against none, memory shield against none, "
-                    "on the dense forest and the 3D village, at equal budgets",
+        "on the dense forest and the 3D village, at equal budgets",
         epilog="Each finished run and cell is saved at once under OUT; a rerun into the same folder continues "
-               f"(--fresh starts over). Variants: {'; '.join(f'{k} = {v}' for k, v in VARIANTS.items())}.")
+        f"(--fresh starts over). Variants: {'; '.join(f'{k} = {v}' for k, v in VARIANTS.items())}.",
+    )
     p.add_argument("--out", default="ablation-out", help="output folder (default ablation-out)")
-    p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
-                   help=f"fields: labels of the default bench suite (default: {' '.join(FIELDS)})")
-    p.add_argument("--variants", nargs="+", default=None, metavar="NAME",
-                   help=f"rows (default: all: {' '.join(VARIANTS)})")
-    p.add_argument("--timesteps", type=int_in(1, MAX_TIMESTEPS), default=DEFAULT_TIMESTEPS,
-                   help=f"training budget of every run, env steps (default {DEFAULT_TIMESTEPS:,})")
-    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=DEFAULT_EPISODES,
-                   help=f"evaluation episodes per cell, bench seeds (default {DEFAULT_EPISODES})")
-    p.add_argument("--threads", type=int_in(1, MAX_THREADS), default=1, help=f"torch threads (default 1, at most {MAX_THREADS})")
+    p.add_argument(
+        "--fields",
+        nargs="+",
+        default=None,
+        metavar="LABEL",
+        help=f"fields: labels of the default bench suite (default: {' '.join(FIELDS)})",
+    )
+    p.add_argument(
+        "--variants", nargs="+", default=None, metavar="NAME", help=f"rows (default: all: {' '.join(VARIANTS)})"
+    )
+    p.add_argument(
+        "--timesteps",
+        type=int_in(1, MAX_TIMESTEPS),
+        default=DEFAULT_TIMESTEPS,
+        help=f"training budget of every run, env steps (default {DEFAULT_TIMESTEPS:,})",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int_in(1, MAX_EPISODES),
+        default=DEFAULT_EPISODES,
+        help=f"evaluation episodes per cell, bench seeds (default {DEFAULT_EPISODES})",
+    )
+    p.add_argument(
+        "--threads", type=int_in(1, MAX_THREADS), default=1, help=f"torch threads (default 1, at most {MAX_THREADS})"
+    )
     r = p.add_mutually_exclusive_group()
-    r.add_argument("--resume", action="store_true",
-                   help="continue from the finished runs and cells in --out (what a rerun does anyway)")
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the finished runs and cells in --out (what a rerun does anyway)",
+    )
     r.add_argument("--fresh", action="store_true", help="train and evaluate every run again")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines, no table")
     return p
@@ -524,8 +650,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     a, _, _ = validate_args(list(sys.argv[1:] if argv is None else argv))
     try:
-        ablation(a.out, a.fields, a.variants, a.timesteps, a.episodes, fresh=a.fresh, threads=a.threads,
-                 verbose=not a.quiet)
+        ablation(
+            a.out, a.fields, a.variants, a.timesteps, a.episodes, fresh=a.fresh, threads=a.threads, verbose=not a.quiet
+        )
     except Interrupted as e:
         print(f"{parser.prog}: {e}", file=sys.stderr)
         return e.code

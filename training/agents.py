@@ -47,8 +47,11 @@ from radar_avoid_gym.atomic import atomic_write_bytes, atomic_write_json, check_
 from radar_avoid_gym.jsonio import RecordError
 
 from .envs import env_info, gym_kwargs
-from .meta import (BACKENDS, MAX_BINS, MAX_FRAME_STACK, MAX_SEED, MAX_STEPS, check_name,  # noqa: F401  (re-exported)
-                   read_meta, validate_meta)
+from .meta import (
+    check_name,  # noqa: F401  (re-exported)
+    read_meta,
+    validate_meta,
+)
 from .modelio import load_model, load_model_trusted, model_record, read_sidecar, sidecar_path
 from .normstats import find_stats, save_stats
 from .residual import ResidualCombiner, ResidualSpec
@@ -176,7 +179,9 @@ def _env_facts(meta: dict, what: str) -> dict:
         info = env_info(m["env_id"], m["env_kwargs"])
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, ArithmeticError) as e:
         msg = " ".join(str(e).split())
-        raise RecordError(f"{what}: 'env_kwargs' are refused by {m['env_id']} ({type(e).__name__}: {msg:.300})") from None
+        raise RecordError(
+            f"{what}: 'env_kwargs' are refused by {m['env_id']} ({type(e).__name__}: {msg:.300})"
+        ) from None
     if m.get("bins") is not None and m["bins"] != info["bins"]:
         raise RecordError(f"{what}: 'bins' is {m['bins']}, but its env (env_kwargs) has {info['bins']} radar bins")
     m["bins"] = info["bins"]
@@ -186,8 +191,15 @@ def _env_facts(meta: dict, what: str) -> dict:
     return m
 
 
-def _policy(zip_path: Path, stats: Any, meta: dict, record: Optional[dict], what: str,
-            trust_pickle: bool = False, record_what: Optional[str] = None) -> AgentPolicy:
+def _policy(
+    zip_path: Path,
+    stats: Any,
+    meta: dict,
+    record: Optional[dict],
+    what: str,
+    trust_pickle: bool = False,
+    record_what: Optional[str] = None,
+) -> AgentPolicy:
     """The :class:`AgentPolicy` of a model zip, its statistics and its metadata (validated), loaded without unpickling.
 
     ``record`` is the zip's model record (``record_what`` names it in errors); None loads with SB3's
@@ -199,19 +211,32 @@ def _policy(zip_path: Path, stats: Any, meta: dict, record: Optional[dict], what
     want = (obs_size * max(1, m["frame_stack"]),)
     got = tuple(model.observation_space.shape)
     if got != want:
-        raise RecordError(f"{zip_path}: the model observes shape {list(got)}, but {m['env_id']} with frame_stack "
-                          f"{m['frame_stack']} gives {list(want)} ({what})")
+        raise RecordError(
+            f"{zip_path}: the model observes shape {list(got)}, but {m['env_id']} with frame_stack "
+            f"{m['frame_stack']} gives {list(want)} ({what})"
+        )
     if tuple(model.action_space.shape) != (m["dim"],):
-        raise RecordError(f"{zip_path}: the model acts in shape {list(model.action_space.shape)}, the env in "
-                          f"[{m['dim']}] ({what})")
+        raise RecordError(
+            f"{zip_path}: the model acts in shape {list(model.action_space.shape)}, the env in [{m['dim']}] ({what})"
+        )
     if stats is not None and tuple(np.shape(stats.obs_mean)) != want:
-        raise RecordError(f"{what}: the statistics are of observation shape {list(np.shape(stats.obs_mean))}, "
-                          f"the model's {list(want)}")
+        raise RecordError(
+            f"{what}: the statistics are of observation shape {list(np.shape(stats.obs_mean))}, "
+            f"the model's {list(want)}"
+        )
     return AgentPolicy(model, m, stats)
 
 
-def _load(zip_path: Path, stats_json: Path, stats_pkl: Optional[Path], meta: dict, record: Optional[dict],
-          what: str, trust_pickle: bool = False, record_what: Optional[str] = None) -> AgentPolicy:
+def _load(
+    zip_path: Path,
+    stats_json: Path,
+    stats_pkl: Optional[Path],
+    meta: dict,
+    record: Optional[dict],
+    what: str,
+    trust_pickle: bool = False,
+    record_what: Optional[str] = None,
+) -> AgentPolicy:
     """Model ``zip_path`` with its model ``record``, the statistics ``stats_json`` (or the old ``stats_pkl``, when trusted)."""
     meta = validate_meta(meta, what)
     if not zip_path.exists():
@@ -231,8 +256,15 @@ def load_agent(name: str, trust_pickle: bool = False) -> AgentPolicy:
     """
     meta = agent_info(name)
     d = agents_dir()
-    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, meta.get("model"),
-                 str(d / f"{name}.json"), trust_pickle)
+    return _load(
+        d / f"{name}.zip",
+        d / f"{name}.vecnormalize.json",
+        d / f"{name}.pkl",
+        meta,
+        meta.get("model"),
+        str(d / f"{name}.json"),
+        trust_pickle,
+    )
 
 
 def load_agent_from(store: str | Path, name: str, trust_pickle: bool = False) -> AgentPolicy:
@@ -243,8 +275,15 @@ def load_agent_from(store: str | Path, name: str, trust_pickle: bool = False) ->
     if not p.exists():
         raise KeyError(f"no agent {name!r} in {d}")
     meta = read_meta(p)
-    return _load(d / f"{name}.zip", d / f"{name}.vecnormalize.json", d / f"{name}.pkl", meta, meta.get("model"),
-                 str(p), trust_pickle)
+    return _load(
+        d / f"{name}.zip",
+        d / f"{name}.vecnormalize.json",
+        d / f"{name}.pkl",
+        meta,
+        meta.get("model"),
+        str(p),
+        trust_pickle,
+    )
 
 
 def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> AgentPolicy:
@@ -262,12 +301,28 @@ def load_run(run_dir: str, best: bool = False, trust_pickle: bool = False) -> Ag
         return load_rllib_run(d, best, trust_pickle=trust_pickle, meta=meta)
     zp = d / ("best_model.zip" if best else "model.zip")
     record = read_sidecar(zp) if zp.exists() else None
-    return _load(zp, d / "vecnormalize.json", d / "vecnormalize.pkl", meta, record, str(d / "train_meta.json"),
-                 trust_pickle, str(sidecar_path(zp)))
+    return _load(
+        zp,
+        d / "vecnormalize.json",
+        d / "vecnormalize.pkl",
+        meta,
+        record,
+        str(d / "train_meta.json"),
+        trust_pickle,
+        str(sidecar_path(zp)),
+    )
 
 
-def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] = None, dest: Optional[str] = None,
-         evaluate_episodes: int = 0, trust_pickle: bool = False) -> Path:
+def ship(
+    run_dir: str,
+    name: str,
+    *,
+    best: bool = False,
+    extra: Optional[dict] = None,
+    dest: Optional[str] = None,
+    evaluate_episodes: int = 0,
+    trust_pickle: bool = False,
+) -> Path:
     """Copy a training run into the agent store as ``name`` (model, statistics as JSON, metadata with the model record).
 
     ``name`` must be a plain name (:func:`check_name`). The run is loaded first, the safe way
@@ -288,8 +343,10 @@ def ship(run_dir: str, name: str, *, best: bool = False, extra: Optional[dict] =
     record = read_sidecar(model)
     if record is None:
         if not trust_pickle:
-            raise RecordError(f"{model} has no model record ({sidecar_path(model).name}; an older run): loading it "
-                              "would unpickle its data, which can run code: pass --trust-pickle only for a run you trust")
+            raise RecordError(
+                f"{model} has no model record ({sidecar_path(model).name}; an older run): loading it "
+                "would unpickle its data, which can run code: pass --trust-pickle only for a run you trust"
+            )
         record = model_record(load_model_trusted(model, meta["algo"]))
     meta = _env_facts(meta, str(d / "train_meta.json"))
     meta.pop("_obs_size")
@@ -317,20 +374,31 @@ def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="python -m radar_avoid_gym.training.agents",
         description="ship a training run as an agent: its model, statistics and metadata (with a held-out "
-                    f"evaluation) as NAME.zip, NAME.vecnormalize.json and NAME.json in --dest (default: "
-                    f"./{DEFAULT_DEST}, a folder under the current directory; load it with "
-                    "agents.load_agent_from(FOLDER, NAME))")
+        f"evaluation) as NAME.zip, NAME.vecnormalize.json and NAME.json in --dest (default: "
+        f"./{DEFAULT_DEST}, a folder under the current directory; load it with "
+        "agents.load_agent_from(FOLDER, NAME))",
+    )
     p.add_argument("run_dir", help="a radar-avoid train output folder")
     p.add_argument("name", help="the agent's name (letters, digits, '.', '_', '-')")
     p.add_argument("--best", action="store_true", help="ship best_model.zip (EvalCallback's) instead of model.zip")
-    p.add_argument("--episodes", type=int_in(0, MAX_SHIP_EPISODES), default=16,
-                   help=f"held-out evaluation episodes per field, 0..{MAX_SHIP_EPISODES:,} (0: none; default 16)")
-    p.add_argument("--dest", default=DEFAULT_DEST,
-                   help=f"agent store folder (default: ./{DEFAULT_DEST} under the current directory; the package's "
-                        "own store, where list_agents() looks, only when named here)")
-    p.add_argument("--trust-pickle", action="store_true",
-                   help="accept an old vecnormalize.pkl and a model zip without a model record in the run (both are "
-                        "unpickled, which can run code, with a warning: only for files you trust)")
+    p.add_argument(
+        "--episodes",
+        type=int_in(0, MAX_SHIP_EPISODES),
+        default=16,
+        help=f"held-out evaluation episodes per field, 0..{MAX_SHIP_EPISODES:,} (0: none; default 16)",
+    )
+    p.add_argument(
+        "--dest",
+        default=DEFAULT_DEST,
+        help=f"agent store folder (default: ./{DEFAULT_DEST} under the current directory; the package's "
+        "own store, where list_agents() looks, only when named here)",
+    )
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="accept an old vecnormalize.pkl and a model zip without a model record in the run (both are "
+        "unpickled, which can run code, with a warning: only for files you trust)",
+    )
     return p
 
 
@@ -340,8 +408,9 @@ def main(argv: Optional[list] = None) -> int:
     if not a.dest.strip():
         p.exit(2, f"{p.prog}: error: --dest must name a folder, got ''\n")
     try:
-        print(ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes,
-                   trust_pickle=a.trust_pickle))
+        print(
+            ship(a.run_dir, a.name, best=a.best, dest=a.dest, evaluate_episodes=a.episodes, trust_pickle=a.trust_pickle)
+        )
     except (ValueError, OSError) as e:
         p.exit(2, f"{p.prog}: error: {one_line(e)}\n")
     return 0

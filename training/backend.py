@@ -47,10 +47,12 @@ def history_upto(history: dict, upto: Optional[int] = None) -> dict:
     ts = list(history.get("timesteps", []))
     n = len(ts) if upto is None else sum(int(t) <= upto for t in ts)
     succ = history.get("successes") or []
-    return {"timesteps": [int(t) for t in ts[:n]],
-            "results": [[float(x) for x in r] for r in history.get("results", [])[:n]],
-            "ep_lengths": [[int(x) for x in r] for r in history.get("ep_lengths", [])[:n]],
-            "successes": [[bool(x) for x in r] for r in succ[:n]]}
+    return {
+        "timesteps": [int(t) for t in ts[:n]],
+        "results": [[float(x) for x in r] for r in history.get("results", [])[:n]],
+        "ep_lengths": [[int(x) for x in r] for r in history.get("ep_lengths", [])[:n]],
+        "successes": [[bool(x) for x in r] for r in succ[:n]],
+    }
 
 
 def write_evaluations(outp: Path, history: dict) -> None:
@@ -60,9 +62,10 @@ def write_evaluations(outp: Path, history: dict) -> None:
         return
     extra = {"successes": h["successes"]} if h["successes"] else {}
     (outp / "eval").mkdir(parents=True, exist_ok=True)
-    atomic_save(outp / "eval" / "evaluations.npz",
-                lambda buf: np.savez(buf, timesteps=h["timesteps"], results=h["results"], ep_lengths=h["ep_lengths"],
-                                     **extra))
+    atomic_save(
+        outp / "eval" / "evaluations.npz",
+        lambda buf: np.savez(buf, timesteps=h["timesteps"], results=h["results"], ep_lengths=h["ep_lengths"], **extra),
+    )
 
 
 def eval_summary(history: dict) -> Optional[dict]:
@@ -138,8 +141,9 @@ class Backend:
         """The env steps learned from so far."""
         raise NotImplementedError
 
-    def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
-              heartbeat: Callable[[], None]) -> None:
+    def learn(
+        self, done: int, total: int, checkpoint: Callable[[], None], stop: dict, heartbeat: Callable[[], None]
+    ) -> None:
         raise NotImplementedError
 
     def history(self) -> dict:
@@ -186,12 +190,25 @@ class Backend:
 def checkpoint_record(backend: Backend, steps: int) -> dict:
     """The part of a checkpoint record every backend writes (:data:`.checkpoints.RECORD_KEYS` but the files)."""
     best = backend.best()
-    return {"evaluations": history_upto(backend.history(), upto=steps),
-            "best_mean_reward": None if not np.isfinite(best) else float(best), **backend.state()}
+    return {
+        "evaluations": history_upto(backend.history(), upto=steps),
+        "best_mean_reward": None if not np.isfinite(best) else float(best),
+        **backend.state(),
+    }
 
 
-def run_meta(spec: RunSpec, plan: dict, backend: Backend, *, steps: int, resumed_from: Optional[int],
-             interrupted: Optional[str], sessions: list, session: dict, command: Optional[str]) -> dict:
+def run_meta(
+    spec: RunSpec,
+    plan: dict,
+    backend: Backend,
+    *,
+    steps: int,
+    resumed_from: Optional[int],
+    interrupted: Optional[str],
+    sessions: list,
+    session: dict,
+    command: Optional[str],
+) -> dict:
     """``train_meta.json``: the same keys for every backend, then the backend's own (:meth:`Backend.meta`)."""
     seed, n_eval = spec.seed, int(plan.get("eval_envs", plan["eval_episodes"]))
     st = backend.state()
@@ -218,8 +235,10 @@ def run_meta(spec: RunSpec, plan: dict, backend: Backend, *, steps: int, resumed
         "eval_episodes": int(plan["eval_episodes"]),
         "curriculum": backend.curriculum_meta(),
         "field_mix": st.get("field_mix"),
-        "hyperparams": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
-                        for k, v in plan.get("raw_hyperparams", {}).items()},
+        "hyperparams": {
+            k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+            for k, v in plan.get("raw_hyperparams", {}).items()
+        },
         "train_wall_s": session["wall_s"],
         "train_wall_s_total": float(sum(float(s.get("wall_s", 0.0)) for s in sessions)),
         "sessions": sessions,
@@ -233,8 +252,17 @@ def run_meta(spec: RunSpec, plan: dict, backend: Backend, *, steps: int, resumed
     return meta
 
 
-def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, force: bool = False,
-            command: Optional[str] = None, handle_signals: bool = True, log: Callable[[str], Any] = print) -> dict:
+def execute(
+    backend: Backend,
+    spec: RunSpec,
+    *,
+    out: str,
+    resume: bool = False,
+    force: bool = False,
+    command: Optional[str] = None,
+    handle_signals: bool = True,
+    log: Callable[[str], Any] = print,
+) -> dict:
     """Train ``spec`` with ``backend`` into ``out``; returns the metadata written to ``out/train_meta.json``.
 
     :param resume: continue the run in ``out`` from its newest complete checkpoint up to ``spec.timesteps``.
@@ -251,8 +279,10 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
     if not isinstance(out, (str, Path)) or not str(out).strip():
         raise ValueError(f"out must name a folder, got {out!r:.80}")
     if resume and force:
-        raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
-                         "removes it and starts over); give one of them")
+        raise ValueError(
+            "resume and force contradict each other (--resume continues the run in --out, --force "
+            "removes it and starts over); give one of them"
+        )
     t_start = time.perf_counter()
     plan = backend.plan(spec)  # every check; nothing is built or written yet
     backend.preflight()
@@ -271,15 +301,23 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
         if resume:
             done, record = backend.resume(outp, log)
             resumed_from: Optional[int] = done
-            log(f"resuming at {done:,} of {total:,} steps" if done < total else
-                f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)")
+            log(
+                f"resuming at {done:,} of {total:,} steps"
+                if done < total
+                else f"nothing to do: already at {done:,} of {total:,} steps (a larger --timesteps continues the run)"
+            )
         else:
             ckp.write_identity(outp, plan["identity"])
             done, record, resumed_from = 0, {}, None
         backend.start(done, record)
         sessions = ckp.read_sessions(outp, log) if resume else []
-        session = {"started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "from_steps": done,
-                   "steps": done, "wall_s": 0.0, "end": "running"}
+        session = {
+            "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "from_steps": done,
+            "steps": done,
+            "wall_s": 0.0,
+            "end": "running",
+        }
         sessions.append(session)
 
         def heartbeat(end: Optional[str] = None) -> None:
@@ -299,12 +337,15 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
         stop: dict = {"signal": None}
         previous: dict = {}
         if handle_signals and threading.current_thread() is threading.main_thread():
+
             def on_signal(signum, frame):
                 if stop["signal"] is not None:  # a second signal: stop at once
                     signal.signal(signum, previous.get(signum, signal.SIG_DFL))
                     raise KeyboardInterrupt
                 stop["signal"] = signum
-                log(f"{signal.Signals(signum).name}: saving a checkpoint, then stopping (send it again to stop at once)")
+                log(
+                    f"{signal.Signals(signum).name}: saving a checkpoint, then stopping (send it again to stop at once)"
+                )
 
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, on_signal)
@@ -324,11 +365,22 @@ def execute(backend: Backend, spec: RunSpec, *, out: str, resume: bool = False, 
         checkpoint()  # the final one (also after a signal), so that --resume always continues from here
         backend.save(outp)
         heartbeat(end=interrupted or "finished")
-        meta = run_meta(spec, plan, backend, steps=backend.steps, resumed_from=resumed_from, interrupted=interrupted,
-                        sessions=sessions, session=session, command=command)
+        meta = run_meta(
+            spec,
+            plan,
+            backend,
+            steps=backend.steps,
+            resumed_from=resumed_from,
+            interrupted=interrupted,
+            sessions=sessions,
+            session=session,
+            command=command,
+        )
         atomic_write_json(outp / "train_meta.json", meta, indent=2)
     finally:
         backend.close()
     if interrupted:
-        log(f"stopped by {interrupted} at {meta['timesteps']:,} of {total:,} steps; checkpoint saved, --resume continues")
+        log(
+            f"stopped by {interrupted} at {meta['timesteps']:,} of {total:,} steps; checkpoint saved, --resume continues"
+        )
     return meta

@@ -71,12 +71,30 @@ from pathlib import Path
 from typing import Any, Optional, Sequence
 
 from radar_avoid_gym.argtypes import OneLineParser, int_in, one_line
-from radar_avoid_gym.atomic import (SET_STORE, atomic_save, atomic_write_json, atomic_write_set, atomic_write_text,
-                                    check_writable, json_text, real_dir, remove_stale_temps)
+from radar_avoid_gym.atomic import (
+    SET_STORE,
+    atomic_save,
+    atomic_write_json,
+    atomic_write_set,
+    atomic_write_text,
+    check_writable,
+    json_text,
+    real_dir,
+    remove_stale_temps,
+)
 from radar_avoid_gym.baselines import laws_for
 from radar_avoid_gym.evaluation import EpisodeResult, evaluate, rows_to_dicts
-from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                    expect_list, expect_str, read_json)
+from radar_avoid_gym.jsonio import (
+    RecordError,
+    expect_bool,
+    expect_dict,
+    expect_float,
+    expect_int,
+    expect_keys,
+    expect_list,
+    expect_str,
+    read_json,
+)
 from radar_avoid_gym.stats import fmt_cell, wilson  # noqa: F401  (wilson: the bench's interval, re-exported)
 from radar_avoid_gym.workers import exit_with_parent, max_workers
 
@@ -98,8 +116,9 @@ def check_workers(workers: Any) -> int:
     """``workers`` if it is an integer in ``1..max_workers()``; else ValueError naming ``--workers`` and the range."""
     hi = max_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= hi:
-        raise ValueError(f"--workers must be an integer in 1..{hi} (the CPUs this process may use), "
-                         f"got {workers!r:.80}")
+        raise ValueError(
+            f"--workers must be an integer in 1..{hi} (the CPUs this process may use), got {workers!r:.80}"
+        )
     return workers
 
 
@@ -108,8 +127,9 @@ def _workers_arg(text: str) -> int:
     try:
         return check_workers(int(text))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer in 1..{max_workers()} (the CPUs this process may "
-                                         f"use), got {text!r:.80}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in 1..{max_workers()} (the CPUs this process may use), got {text!r:.80}"
+        ) from None
 
 
 # ----------------------------------------------------------------------------------- policies
@@ -184,8 +204,9 @@ def build_policy(name: str, case: Case, runs: dict[str, str], trust_pickle: bool
         raise ValueError(f"unknown policy {name!r}")
     if kind.startswith(("shielded", "memshield")):
         info = env_info(case.env_id, case.kwargs)
-        return ShieldedPolicy(base, info["dim"], info["bins"], info["params"], name=name,
-                              memory=kind.startswith("memshield"))
+        return ShieldedPolicy(
+            base, info["dim"], info["bins"], info["params"], name=name, memory=kind.startswith("memshield")
+        )
     return base
 
 
@@ -206,9 +227,17 @@ class CellJob:
         kind, _, name = policy_setting(self.policy)[0].partition(":")
         kwargs, steps = cell_env(self.policy, self.case)
         multi = {"vehicles": self.case.vehicles, "layout": self.case.layout} if self.case.vehicles > 1 else {}
-        return {"policy": self.policy, "field": self.case.label, "env_id": self.case.env_id,
-                "kwargs": kwargs, **multi, "seeds": case_seeds(self.case), "max_steps": steps,
-                "policy_files": _policy_fingerprint(kind, name, runs), "version": _version()}
+        return {
+            "policy": self.policy,
+            "field": self.case.label,
+            "env_id": self.case.env_id,
+            "kwargs": kwargs,
+            **multi,
+            "seeds": case_seeds(self.case),
+            "max_steps": steps,
+            "policy_files": _policy_fingerprint(kind, name, runs),
+            "version": _version(),
+        }
 
 
 def _version() -> str:
@@ -226,10 +255,20 @@ def _policy_fingerprint(kind: str, name: str, runs: dict) -> Optional[str]:
     elif kind in ("run", "shielded-run", "memshield-run"):
         d = Path(runs[name])
         rl = d / "rllib_checkpoint"  # an RLlib run's weights and their record (training/rllib_backend.py)
-        files = [p for p in (d / "model.zip", d / "model.json", d / "vecnormalize.json", d / "vecnormalize.pkl",
-                             d / "train_meta.json", rl / "radar_avoid_module.pt", rl / "radar_avoid_module.json",
-                             rl / "learner_group/learner/rl_module/default_policy/module_state.pkl")
-                 if p.is_file()]
+        files = [
+            p
+            for p in (
+                d / "model.zip",
+                d / "model.json",
+                d / "vecnormalize.json",
+                d / "vecnormalize.pkl",
+                d / "train_meta.json",
+                rl / "radar_avoid_module.pt",
+                rl / "radar_avoid_module.json",
+                rl / "learner_group/learner/rl_module/default_policy/module_state.pkl",
+            )
+            if p.is_file()
+        ]
     else:
         return None
     h = hashlib.sha256()
@@ -259,11 +298,24 @@ def run_cell(job: CellJob) -> dict:
     if case.vehicles > 1:
         from radar_avoid_gym.multi.evaluate import evaluate_vehicles
 
-        rows = evaluate_vehicles(policy, seeds, {**case.multi_kwargs, **kwargs}, env_id=case.env_id, label=case.label,
-                                 max_episode_steps=steps)
+        rows = evaluate_vehicles(
+            policy,
+            seeds,
+            {**case.multi_kwargs, **kwargs},
+            env_id=case.env_id,
+            label=case.label,
+            max_episode_steps=steps,
+        )
     else:
-        rows = evaluate(policy, case.env_id, kwargs, seeds=seeds, num_envs=min(len(seeds), job.batch),
-                        max_episode_steps=steps, label=case.label)
+        rows = evaluate(
+            policy,
+            case.env_id,
+            kwargs,
+            seeds=seeds,
+            num_envs=min(len(seeds), job.batch),
+            max_episode_steps=steps,
+            label=case.label,
+        )
     rows = rows_to_dicts(rows)
     for r in rows:
         r.update({"policy": job.policy, "field": case.label})
@@ -282,16 +334,23 @@ class SerialExecutor(Executor):
         return f
 
 
-
 # ----------------------------------------------------------------------------------- run
 #: result files of a bench folder (rewritten atomically as cells finish); finished cells live in ``cells/``
 RESULT_FILES = ("bench.md", "bench.csv", "episodes.csv", "bench.json")
 CELLS_DIR = "cells"
 
 
-def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict] = None, include_laws: bool = True,
-         include_agents: bool = True, only: Optional[Sequence[str]] = None, fields: Optional[Sequence[str]] = None,
-         batch: int = 64, trust_pickle: bool = False) -> tuple[list[Case], list[CellJob]]:
+def plan(
+    kind: str = "default",
+    seeds: Optional[int] = None,
+    runs: Optional[dict] = None,
+    include_laws: bool = True,
+    include_agents: bool = True,
+    only: Optional[Sequence[str]] = None,
+    fields: Optional[Sequence[str]] = None,
+    batch: int = 64,
+    trust_pickle: bool = False,
+) -> tuple[list[Case], list[CellJob]]:
     """The fields and the cells of a bench, in submission order (longest first).
 
     :raises ValueError: a ``fields`` or ``only`` term that matches nothing, or an empty selection; ``seeds``
@@ -307,8 +366,10 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
             raise ValueError("--fields: give at least one field label (or leave the option out)")
         for f in fields:
             if not any(f in c.label for c in all_cases):
-                raise ValueError(f"--fields: {f!r} matches no field of the {kind} suite; fields: "
-                                 f"{', '.join(c.label for c in all_cases)}")
+                raise ValueError(
+                    f"--fields: {f!r} matches no field of the {kind} suite; fields: "
+                    f"{', '.join(c.label for c in all_cases)}"
+                )
         cases = [c for c in all_cases if any(f in c.label for f in fields)]
     names = {c.dim: policy_names(c.dim, runs, include_laws, include_agents) for c in cases}
     if only is not None:
@@ -317,7 +378,9 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
         known = sorted({p for ps in names.values() for p in ps})
         for o in only:
             if not any(o in p for p in known):
-                raise ValueError(f"--only: {o!r} matches no policy of the selected fields; policies: {', '.join(known)}")
+                raise ValueError(
+                    f"--only: {o!r} matches no policy of the selected fields; policies: {', '.join(known)}"
+                )
     jobs = []
     for c in cases:
         for p in names[c.dim]:
@@ -327,7 +390,7 @@ def plan(kind: str = "default", seeds: Optional[int] = None, runs: Optional[dict
     if not jobs:
         raise ValueError("nothing to bench: the selection (--fields/--only/--no-laws/--no-agents) leaves no cell")
     # longest first for a better balance over the workers
-    jobs.sort(key=lambda j: -(j.case.seeds ** 0.5) * (1.5 if j.case.dim == 3 else 1.0))
+    jobs.sort(key=lambda j: -(j.case.seeds**0.5) * (1.5 if j.case.dim == 3 else 1.0))
     return cases, jobs
 
 
@@ -399,8 +462,11 @@ def read_cell(path: Path, job: CellJob) -> dict:
     rows = expect_list(data["rows"], what, "rows")
     nv = job.case.vehicles
     if len(rows) != job.case.seeds * nv:
-        raise RecordError(f"{what}: 'rows' must hold the cell's {job.case.seeds} episodes"
-                          + (f" of {nv} vehicles each" if nv > 1 else "") + f", got {len(rows)}")
+        raise RecordError(
+            f"{what}: 'rows' must hold the cell's {job.case.seeds} episodes"
+            + (f" of {nv} vehicles each" if nv > 1 else "")
+            + f", got {len(rows)}"
+        )
     columns = row_columns()
     rows = [_check_row(r, f"{what}: rows[{i}]", columns) for i, r in enumerate(rows)]
     want = {"policy": job.policy, "field": job.case.label, "env_id": job.case.env_id}
@@ -409,8 +475,10 @@ def read_cell(path: Path, job: CellJob) -> dict:
             if r[k] != v:
                 raise RecordError(f"{what}: rows[{i}]: {k!r} must be {v!r}, got {r[k]!r:.80}")
     if sorted((r["seed"], r["vehicle"]) for r in rows) != [(sd, k) for sd in case_seeds(job.case) for k in range(nv)]:
-        raise RecordError(f"{what}: the rows' seeds are not the cell's {case_seeds(job.case)[0]}.."
-                          f"{case_seeds(job.case)[-1]}" + (f", each with vehicles 0..{nv - 1}" if nv > 1 else ""))
+        raise RecordError(
+            f"{what}: the rows' seeds are not the cell's {case_seeds(job.case)[0]}.."
+            f"{case_seeds(job.case)[-1]}" + (f", each with vehicles 0..{nv - 1}" if nv > 1 else "")
+        )
     return {"key": data["key"], "rows": rows, "wall_s": wall}
 
 
@@ -438,19 +506,52 @@ def _warn(msg: str) -> None:
 
 #: the columns of a result set's ``summary`` rows (bench.json) and their kinds
 SUMMARY_COLUMNS = {
-    "field": "str", "env": "str", "density": "float?", "policy": "str", "episodes": "count",
-    "success": "rate", "success_lo": "rate", "success_hi": "rate", "collision": "rate",
-    "vehicle_collision": "rate", "timeout": "rate",
-    "min_clearance_m": "float?", "mean_min_clearance_m": "float?", "path_ratio": "float?",
-    "time_to_goal_s": "float?", "cost": "float?", "decision_ms": "float?", "setting": "str", "best": "bool"}
+    "field": "str",
+    "env": "str",
+    "density": "float?",
+    "policy": "str",
+    "episodes": "count",
+    "success": "rate",
+    "success_lo": "rate",
+    "success_hi": "rate",
+    "collision": "rate",
+    "vehicle_collision": "rate",
+    "timeout": "rate",
+    "min_clearance_m": "float?",
+    "mean_min_clearance_m": "float?",
+    "path_ratio": "float?",
+    "time_to_goal_s": "float?",
+    "cost": "float?",
+    "decision_ms": "float?",
+    "setting": "str",
+    "best": "bool",
+}
 TARGET_COLUMNS = {
-    "field": "str", "best_law": "str", "law_success": "rate", "law_lo": "rate", "law_hi": "rate",
-    "law_collision": "rate", "best_learned": "str", "learned_success": "rate", "learned_lo": "rate",
-    "learned_hi": "rate", "learned_collision": "rate", "needed_points": "points", "gap_points": "points",
-    "met": "bool"}
+    "field": "str",
+    "best_law": "str",
+    "law_success": "rate",
+    "law_lo": "rate",
+    "law_hi": "rate",
+    "law_collision": "rate",
+    "best_learned": "str",
+    "learned_success": "rate",
+    "learned_lo": "rate",
+    "learned_hi": "rate",
+    "learned_collision": "rate",
+    "needed_points": "points",
+    "gap_points": "points",
+    "met": "bool",
+}
 AIM_COLUMNS = {
-    "best_law": "str", "best_law_success": "rate", "best_law_collision": "rate", "best_learned": "str",
-    "best_learned_success": "rate", "best_learned_collision": "rate", "gap_points": "points", "met": "bool"}
+    "best_law": "str",
+    "best_law_success": "rate",
+    "best_law_collision": "rate",
+    "best_learned": "str",
+    "best_learned_success": "rate",
+    "best_learned_collision": "rate",
+    "gap_points": "points",
+    "met": "bool",
+}
 RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "cells_total")
 #: keys a result set may hold (older ones lack them): ``scope``, what the run covered (:meth:`Scope.as_dict`)
 OPTIONAL_RESULT_KEYS = ("scope",)
@@ -465,14 +566,19 @@ def _check_columns(rec: Any, what: str, columns: dict[str, str]) -> dict:
     """
     expect_dict(rec, what)
     expect_keys(rec, what, (), required=columns)
-    checks = {"str": lambda v, k: expect_str(v, what, k), "bool": lambda v, k: expect_bool(v, what, k),
-              "count": lambda v, k: expect_int(v, what, k, 0, _MAX_COUNT),
-              "seed": lambda v, k: expect_int(v, what, k, 0, 2**63 - 1),
-              "rate": lambda v, k: expect_float(v, what, k, 0.0, 1.0),
-              "points": lambda v, k: expect_float(v, what, k, -100.0, 100.0),
-              "distance": lambda v, k: expect_float(v, what, k, 0.0), "float": lambda v, k: expect_float(v, what, k),
-              "float?": lambda v, k: (math.nan if v is None or (isinstance(v, float) and math.isnan(v))
-                                      else expect_float(v, what, k))}
+    checks = {
+        "str": lambda v, k: expect_str(v, what, k),
+        "bool": lambda v, k: expect_bool(v, what, k),
+        "count": lambda v, k: expect_int(v, what, k, 0, _MAX_COUNT),
+        "seed": lambda v, k: expect_int(v, what, k, 0, 2**63 - 1),
+        "rate": lambda v, k: expect_float(v, what, k, 0.0, 1.0),
+        "points": lambda v, k: expect_float(v, what, k, -100.0, 100.0),
+        "distance": lambda v, k: expect_float(v, what, k, 0.0),
+        "float": lambda v, k: expect_float(v, what, k),
+        "float?": lambda v, k: (
+            math.nan if v is None or (isinstance(v, float) and math.isnan(v)) else expect_float(v, what, k)
+        ),
+    }
     return {k: checks[t](rec[k], k) for k, t in columns.items()}
 
 
@@ -494,20 +600,31 @@ def read_results(path: Any) -> dict:
     what = f"bench result set {p}"
     data = read_json(p, what, expect=dict)
     expect_keys(data, what, OPTIONAL_RESULT_KEYS, required=RESULT_KEYS)
-    summary = [_check_columns(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
-               for i, r in enumerate(expect_list(data["summary"], what, "summary"))]
+    summary = [
+        _check_columns(r, f"{what}: summary[{i}]", SUMMARY_COLUMNS)
+        for i, r in enumerate(expect_list(data["summary"], what, "summary"))
+    ]
     for i, s in enumerate(summary):
         if not s["success_lo"] <= s["success"] <= s["success_hi"]:
-            raise RecordError(f"{what}: summary[{i}]: the interval [success_lo, success_hi] = "
-                              f"[{s['success_lo']}, {s['success_hi']}] must hold success = {s['success']}")
-    targets_ = [_check_columns(r, f"{what}: targets[{i}]", TARGET_COLUMNS)
-                for i, r in enumerate(expect_list(data["targets"], what, "targets"))]
+            raise RecordError(
+                f"{what}: summary[{i}]: the interval [success_lo, success_hi] = "
+                f"[{s['success_lo']}, {s['success_hi']}] must hold success = {s['success']}"
+            )
+    targets_ = [
+        _check_columns(r, f"{what}: targets[{i}]", TARGET_COLUMNS)
+        for i, r in enumerate(expect_list(data["targets"], what, "targets"))
+    ]
     aim = None if data["aim"] is None else _check_columns(data["aim"], f"{what}: aim", AIM_COLUMNS)
     total = expect_int(data["cells_total"], what, "cells_total", 0, _MAX_COUNT)
-    return {"summary": summary, "aim": aim, "targets": targets_,
-            "wall_s": expect_float(data["wall_s"], what, "wall_s", lo=0.0),
-            "suite": expect_str(data["suite"], what, "suite", allowed=("tiny", "default", "full")),
-            "cells_done": expect_int(data["cells_done"], what, "cells_done", 0, total), "cells_total": total}
+    return {
+        "summary": summary,
+        "aim": aim,
+        "targets": targets_,
+        "wall_s": expect_float(data["wall_s"], what, "wall_s", lo=0.0),
+        "suite": expect_str(data["suite"], what, "suite", allowed=("tiny", "default", "full")),
+        "cells_done": expect_int(data["cells_done"], what, "cells_done", 0, total),
+        "cells_total": total,
+    }
 
 
 def _progress(total: int, initial: int, verbose: bool):
@@ -518,8 +635,13 @@ def _progress(total: int, initial: int, verbose: bool):
         from tqdm.auto import tqdm
     except ImportError:  # pragma: no cover - tqdm comes with the train extra
         return None
-    return tqdm(total=total, initial=initial, unit="cell", dynamic_ncols=True,
-                bar_format="cell {n} of {total} |{bar}| elapsed {elapsed}, ETA {remaining}")
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="cell",
+        dynamic_ncols=True,
+        bar_format="cell {n} of {total} |{bar}| elapsed {elapsed}, ETA {remaining}",
+    )
 
 
 #: the record of a bench folder's settings, written before any cell runs (what ``--resume`` checks)
@@ -529,8 +651,10 @@ RUN_FORMAT = "radar-avoid-gym/bench-run/1"
 
 def run_settings(scope: "Scope", runs: dict) -> dict:
     """The settings that make a bench run what it is (``--resume`` refuses another): its scope and its ``--run`` folders."""
-    return {**{k: v for k, v in scope.as_dict().items() if k not in ("default_suite", "judged")},
-            "runs": {str(k): str(Path(v).resolve()) for k, v in sorted(dict(runs).items())}}
+    return {
+        **{k: v for k, v in scope.as_dict().items() if k not in ("default_suite", "judged")},
+        "runs": {str(k): str(Path(v).resolve()) for k, v in sorted(dict(runs).items())},
+    }
 
 
 def check_resume(outp: Path, settings: dict) -> None:
@@ -541,8 +665,10 @@ def check_resume(outp: Path, settings: dict) -> None:
     """
     p = outp / RUN_RECORD
     if not p.exists():
-        raise ValueError(f"--resume: nothing to resume: {outp} holds no bench ({RUN_RECORD} is missing); run without "
-                         "--resume to start one")
+        raise ValueError(
+            f"--resume: nothing to resume: {outp} holds no bench ({RUN_RECORD} is missing); run without "
+            "--resume to start one"
+        )
     try:
         rec = read_json(p, str(p), expect=dict)
     except (RecordError, OSError) as e:
@@ -554,15 +680,29 @@ def check_resume(outp: Path, settings: dict) -> None:
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         detail = "; ".join(f"{k}: {old.get(k)!r:.120} there, {new.get(k)!r:.120} now" for k in diff[:4])
-        raise ValueError(f"--resume: {outp} holds a bench of other settings ({detail}); resume it with its own "
-                         "settings, or run without --resume")
+        raise ValueError(
+            f"--resume: {outp} holds a bench of other settings ({detail}); resume it with its own "
+            "settings, or run without --resume"
+        )
 
 
-def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers: int = 2, runs: Optional[dict] = None,
-          include_laws: bool = True, include_agents: bool = True, only: Optional[Sequence[str]] = None,
-          batch: int = 64, verbose: bool = True, fields: Optional[Sequence[str]] = None,
-          executor: Optional[Executor] = None, fresh: bool = False, trust_pickle: bool = False,
-          resume: bool = False) -> dict:
+def bench(
+    out: str,
+    kind: str = "default",
+    seeds: Optional[int] = None,
+    workers: int = 2,
+    runs: Optional[dict] = None,
+    include_laws: bool = True,
+    include_agents: bool = True,
+    only: Optional[Sequence[str]] = None,
+    batch: int = 64,
+    verbose: bool = True,
+    fields: Optional[Sequence[str]] = None,
+    executor: Optional[Executor] = None,
+    fresh: bool = False,
+    trust_pickle: bool = False,
+    resume: bool = False,
+) -> dict:
     """Run the suite; write the files; return ``{"summary": rows, "aim": ..., "wall_s": ..., "cells": ...}``.
 
     Crash-safe and resumable: the output folder is checked for writability first; each finished
@@ -587,12 +727,20 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
     if executor is None:
         check_workers(workers)
     if resume and fresh:
-        raise ValueError("--resume and --fresh contradict each other (--resume continues the bench in --out, "
-                         "--fresh runs every cell again); give one of them")
+        raise ValueError(
+            "--resume and --fresh contradict each other (--resume continues the bench in --out, "
+            "--fresh runs every cell again); give one of them"
+        )
     outp = Path(out)
     cases, jobs = plan(kind, seeds, runs, include_laws, include_agents, only, fields, batch, trust_pickle)
-    scope = Scope(kind, tuple(fields) if fields is not None else None, seeds, tuple(only) if only is not None else None,
-                  bool(include_laws), bool(include_agents))
+    scope = Scope(
+        kind,
+        tuple(fields) if fields is not None else None,
+        seeds,
+        tuple(only) if only is not None else None,
+        bool(include_laws),
+        bool(include_agents),
+    )
     settings = run_settings(scope, runs or {})
     if resume:
         check_resume(outp, settings)
@@ -615,29 +763,42 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         if verbose:
             print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
         # the result files of every finished cell at once (a kill may have left them a cell behind)
-        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers,
-                       scope=scope)
+        _write_results(
+            outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers, scope=scope
+        )
     bar = _progress(len(jobs), len(done), verbose)
-    say = (bar.write if bar is not None else print)
+    say = bar.write if bar is not None else print
+
     def finished(i: int, cell: dict) -> None:
         cell = dict(cell, key=jobs[i].key)  # the local key (an executor elsewhere may see other paths)
         atomic_write_json(cell_path(outp, jobs[i]), cell, root=outp, default=str)
         done[i] = cell
-        _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=time.perf_counter() - t0,
-                       workers=workers, scope=scope)
+        _write_results(
+            outp,
+            kind,
+            cases,
+            [done[k] for k in sorted(done)],
+            len(jobs),
+            wall=time.perf_counter() - t0,
+            workers=workers,
+            scope=scope,
+        )
         if bar is not None:
             bar.update(1)
         if verbose:
             rows = cell["rows"]
-            say(f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
-                f"  ({cell['wall_s']:.1f}s)")
+            say(
+                f"  {jobs[i].policy:28s} {jobs[i].case.label:16s} {sum(bool(x['success']) for x in rows)}/{len(rows)}"
+                f"  ({cell['wall_s']:.1f}s)"
+            )
 
     own = executor is None
     if own and (workers <= 1 or len(todo) <= 1):
         executor = SerialExecutor()
     elif own:
-        executor = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=exit_with_parent,
-                                       initargs=(os.getpid(),))
+        executor = ProcessPoolExecutor(
+            max_workers=min(workers, len(todo)), initializer=exit_with_parent, initargs=(os.getpid(),)
+        )
     try:
         if isinstance(executor, SerialExecutor):  # one cell after the other, each saved before the next starts
             for i in todo:
@@ -652,15 +813,33 @@ def bench(out: str, kind: str = "default", seeds: Optional[int] = None, workers:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
     wall = time.perf_counter() - t0
-    res = _write_results(outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=wall, workers=workers,
-                         final=True, scope=scope)
+    res = _write_results(
+        outp,
+        kind,
+        cases,
+        [done[k] for k in sorted(done)],
+        len(jobs),
+        wall=wall,
+        workers=workers,
+        final=True,
+        scope=scope,
+    )
     if verbose:
         print((outp / "bench.md").read_text())
     return res
 
 
-def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], total: int, wall: float, workers: int,
-                   final: bool = False, scope: Optional[Scope] = None) -> dict:
+def _write_results(
+    outp: Path,
+    kind: str,
+    cases: list[Case],
+    cells: list[dict],
+    total: int,
+    wall: float,
+    workers: int,
+    final: bool = False,
+    scope: Optional[Scope] = None,
+) -> dict:
     """Summaries of the finished cells -> the result files, each written to a temporary name and renamed.
 
     ``scope`` (default: the whole suite ``kind``): the targets and the aim are judged (and written) only
@@ -683,13 +862,27 @@ def _write_results(outp: Path, kind: str, cases: list[Case], cells: list[dict], 
     status = {"cells_done": len(cells), "cells_total": total}
     md = markdown(summary, aim, kind, wall, workers, cases, scope, cell_s=sum(float(c["wall_s"]) for c in cells))
     if len(cells) < total:
-        md = md.replace("\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to "
-                        "continue).\n", 1)
-    texts = {"bench.csv": _csv_text(summary), "episodes.csv": _csv_text(episodes), "bench.md": md,
-             "bench.json": json_text({"summary": summary, "aim": aim,
-                                      "targets": targets(summary) if scope.judged else [], "wall_s": wall,
-                                      "suite": kind, "scope": scope.as_dict(), **status},
-                                     indent=2, default=str)}  # strict JSON: NaN (no density, no success) as null
+        md = md.replace(
+            "\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to continue).\n", 1
+        )
+    texts = {
+        "bench.csv": _csv_text(summary),
+        "episodes.csv": _csv_text(episodes),
+        "bench.md": md,
+        "bench.json": json_text(
+            {
+                "summary": summary,
+                "aim": aim,
+                "targets": targets(summary) if scope.judged else [],
+                "wall_s": wall,
+                "suite": kind,
+                "scope": scope.as_dict(),
+                **status,
+            },
+            indent=2,
+            default=str,
+        ),
+    }  # strict JSON: NaN (no density, no success) as null
     atomic_write_set(outp, {name: texts[name].encode() for name in RESULT_FILES}, root=outp)
     if final:
         plot(summary, cases, outp)
@@ -711,7 +904,9 @@ def mark_best(summary: list[dict]) -> list[dict]:
     rows = [dict(s) for s in summary if not s["policy"].endswith("@best")]
     for s in rows:
         over = policy_setting(s["policy"])[1]
-        s["setting"] = f"dt={over['dt']:g}" if "dt" in over else (f"dt={DEFAULT_DT:g}" if s["policy"].startswith("law:") else "")
+        s["setting"] = (
+            f"dt={over['dt']:g}" if "dt" in over else (f"dt={DEFAULT_DT:g}" if s["policy"].startswith("law:") else "")
+        )
     extra = []
     for fld in dict.fromkeys(s["field"] for s in rows):
         laws: dict[str, list[dict]] = {}
@@ -731,11 +926,13 @@ def mark_best(summary: list[dict]) -> list[dict]:
 
 
 #: the text of the rule that picks the learned policy answering a target (bench.md, docstrings)
-TARGET_RULE = ("the answer is the most successful learned or shielded policy (then fewest collisions) among "
-               "those with some success that collide no more than the best law; when none of those collides "
-               "that little, the most successful learned policy (the target is then not met: too many "
-               "collisions); a policy with 0% success is never the answer ('-' when no learned policy "
-               "succeeded at all)")
+TARGET_RULE = (
+    "the answer is the most successful learned or shielded policy (then fewest collisions) among "
+    "those with some success that collide no more than the best law; when none of those collides "
+    "that little, the most successful learned policy (the target is then not met: too many "
+    "collisions); a policy with 0% success is never the answer ('-' when no learned policy "
+    "succeeded at all)"
+)
 
 
 def _best_learned(learned: list[dict], law_collision: float) -> Optional[dict]:
@@ -755,8 +952,13 @@ def _best_learned(learned: list[dict], law_collision: float) -> Optional[dict]:
 
 def _no_answer(learned: list[dict]) -> dict:
     """The stand-in row of "no learned policy succeeded": 0 % success, the widest interval and the fewest collisions."""
-    return {"policy": "-", "success": 0.0, "success_lo": 0.0, "success_hi": max(s["success_hi"] for s in learned),
-            "collision": min(s["collision"] for s in learned)}
+    return {
+        "policy": "-",
+        "success": 0.0,
+        "success_lo": 0.0,
+        "success_hi": max(s["success_hi"] for s in learned),
+        "collision": min(s["collision"] for s in learned),
+    }
 
 
 def targets(summary: list[dict]) -> list[dict]:
@@ -780,11 +982,24 @@ def targets(summary: list[dict]) -> list[dict]:
         ba = ba if found else _no_answer(learned)
         need = 0.10 if bl["success"] < 0.9 else 0.0
         met = found and ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
-        out.append({"field": fld, "best_law": bl["policy"], "law_success": bl["success"], "law_lo": bl["success_lo"],
-                    "law_hi": bl["success_hi"], "law_collision": bl["collision"], "best_learned": ba["policy"],
-                    "learned_success": ba["success"], "learned_lo": ba["success_lo"], "learned_hi": ba["success_hi"],
-                    "learned_collision": ba["collision"], "needed_points": 100 * need,
-                    "gap_points": 100 * (ba["success"] - bl["success"]), "met": bool(met)})
+        out.append(
+            {
+                "field": fld,
+                "best_law": bl["policy"],
+                "law_success": bl["success"],
+                "law_lo": bl["success_lo"],
+                "law_hi": bl["success_hi"],
+                "law_collision": bl["collision"],
+                "best_learned": ba["policy"],
+                "learned_success": ba["success"],
+                "learned_lo": ba["success_lo"],
+                "learned_hi": ba["success_hi"],
+                "learned_collision": ba["collision"],
+                "needed_points": 100 * need,
+                "gap_points": 100 * (ba["success"] - bl["success"]),
+                "met": bool(met),
+            }
+        )
     return out
 
 
@@ -800,10 +1015,16 @@ def aim_check(summary: list[dict]) -> Optional[dict]:
     found = ba is not None
     ba = ba if found else _no_answer(learned)
     gap = 100 * (ba["success"] - bl["success"])
-    return {"best_law": bl["policy"], "best_law_success": bl["success"], "best_law_collision": bl["collision"],
-            "best_learned": ba["policy"], "best_learned_success": ba["success"],
-            "best_learned_collision": ba["collision"], "gap_points": gap,
-            "met": bool(found and gap >= 10 - 1e-9 and ba["collision"] <= bl["collision"] + 1e-12)}
+    return {
+        "best_law": bl["policy"],
+        "best_law_success": bl["success"],
+        "best_law_collision": bl["collision"],
+        "best_learned": ba["policy"],
+        "best_learned_success": ba["success"],
+        "best_learned_collision": ba["collision"],
+        "gap_points": gap,
+        "met": bool(found and gap >= 10 - 1e-9 and ba["collision"] <= bl["collision"] + 1e-12),
+    }
 
 
 # ----------------------------------------------------------------------------------- scope
@@ -849,9 +1070,16 @@ class Scope:
         return ", ".join(what)
 
     def as_dict(self) -> dict:
-        return {"kind": self.kind, "fields": list(self.fields) if self.fields is not None else None,
-                "seeds": self.seeds, "only": list(self.only) if self.only is not None else None,
-                "laws": self.laws, "agents": self.agents, "default_suite": self.default_suite, "judged": self.judged}
+        return {
+            "kind": self.kind,
+            "fields": list(self.fields) if self.fields is not None else None,
+            "seeds": self.seeds,
+            "only": list(self.only) if self.only is not None else None,
+            "laws": self.laws,
+            "agents": self.agents,
+            "default_suite": self.default_suite,
+            "judged": self.judged,
+        }
 
 
 # ----------------------------------------------------------------------------------- field notes
@@ -897,11 +1125,13 @@ def _geometry_notes(env_id: str, kwargs_json: str) -> tuple[str, ...]:
             continue
         reach = h / math.sin(down)
         if reach < rng_m:
-            notes.append(f"the ground is inside the radar cone {where}: at {h:g} m altitude the cone's lower edge "
-                         f"({math.degrees(half):g} deg below the heading"
-                         + (f", {math.degrees(pitch):+.1f} deg climb" if abs(pitch) > 1e-9 else "")
-                         + f") meets the ground {h:g} / sin({math.degrees(down):g} deg) = {reach:.1f} m ahead, "
-                         f"within the {rng_m:g} m range, so the radar returns the ground")
+            notes.append(
+                f"the ground is inside the radar cone {where}: at {h:g} m altitude the cone's lower edge "
+                f"({math.degrees(half):g} deg below the heading"
+                + (f", {math.degrees(pitch):+.1f} deg climb" if abs(pitch) > 1e-9 else "")
+                + f") meets the ground {h:g} / sin({math.degrees(down):g} deg) = {reach:.1f} m ahead, "
+                f"within the {rng_m:g} m range, so the radar returns the ground"
+            )
         if where == "at the start" and abs(goal[2] - start[2]) < 1e-9:
             break  # level flight: the goal's altitude is the start's
     return tuple(notes)
@@ -924,14 +1154,24 @@ def field_notes(summary: list[dict], cases: Sequence[Case]) -> list[str]:
         case = by_label.get(fld)
         reasons = geometry_notes(case) if case is not None else []
         if reasons:
-            lines.append(f"- {fld}: {', '.join(laws)} {'fails' if len(laws) == 1 else 'fail'} (0% success); "
-                         + "; ".join(reasons) + ".")
+            lines.append(
+                f"- {fld}: {', '.join(laws)} {'fails' if len(laws) == 1 else 'fail'} (0% success); "
+                + "; ".join(reasons)
+                + "."
+            )
     return lines
 
 
-def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, workers: int,
-             cases: Optional[list[Case]] = None, scope: Optional[Scope] = None,
-             cell_s: Optional[float] = None) -> str:
+def markdown(
+    summary: list[dict],
+    aim: Optional[dict],
+    kind: str,
+    wall: float,
+    workers: int,
+    cases: Optional[list[Case]] = None,
+    scope: Optional[Scope] = None,
+    cell_s: Optional[float] = None,
+) -> str:
     """``bench.md``: the table, then (only for the judged default suite, :attr:`Scope.judged`) the
     targets per field and the dense-forest aim, then notes on fields that defeat a law. ``cell_s``: the
     cells' own run times, summed (a rerun that reuses finished cells takes less ``wall`` than they did)."""
@@ -939,65 +1179,93 @@ def markdown(summary: list[dict], aim: Optional[dict], kind: str, wall: float, w
     scope = scope or Scope(kind)
     per_cell = sorted({c.seeds for c in cases})
     limits = sorted({c.max_steps or 2000 for c in cases})
-    lines = [f"# radar-avoid bench ({scope.title(len(cases))})", "",
-             f"Episodes per cell: {', '.join(map(str, per_cell))} ({DENSE_FOREST}: "
-             f"{next((c.seeds for c in cases if c.label == DENSE_FOREST), '-')}); time limit "
-             f"{'/'.join(map(str, limits))} steps (dt 0.05 s). Seeds from {BENCH_SEED_BASE} (never used in training "
-             f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
-             f"vector env. {wall:.0f} s wall on {workers} worker(s)"
-             + (f" (the cells' own run times sum to {cell_s:.0f} s)" if cell_s is not None else "")
-             + f". {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
-             "trees/m^2, where the reactive laws break down.", "",
-             "| field | policy | setting | n | success [95% Wilson] | collision | of which vehicle | timeout | "
-             "min clearance (m) | path ratio | time to goal (s) | cost | decision (ms) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# radar-avoid bench ({scope.title(len(cases))})",
+        "",
+        f"Episodes per cell: {', '.join(map(str, per_cell))} ({DENSE_FOREST}: "
+        f"{next((c.seeds for c in cases if c.label == DENSE_FOREST), '-')}); time limit "
+        f"{'/'.join(map(str, limits))} steps (dt 0.05 s). Seeds from {BENCH_SEED_BASE} (never used in training "
+        f"or in evaluation during training). Harness: radar_avoid_gym.evaluation.evaluate, batched on the native "
+        f"vector env. {wall:.0f} s wall on {workers} worker(s)"
+        + (f" (the cells' own run times sum to {cell_s:.0f} s)" if cell_s is not None else "")
+        + f". {DENSE_FOREST} = forest density {DENSE_DENSITY:g} "
+        "trees/m^2, where the reactive laws break down.",
+        "",
+        "| field | policy | setting | n | success [95% Wilson] | collision | of which vehicle | timeout | "
+        "min clearance (m) | path ratio | time to goal (s) | cost | decision (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for s in summary:
         name = f"**{s['policy']}** \u2605" if s.get("best") else s["policy"]
         lines.append(
             f"| {s['field']} | {name} | {s.get('setting', '')} | {s['episodes']} | {fmt_cell(s['success'], True)} "
             f"[{fmt_cell(s['success_lo'], True)}, {fmt_cell(s['success_hi'], True)}] | {fmt_cell(s['collision'], True)} | "
             f"{fmt_cell(s['vehicle_collision'], True)} | {fmt_cell(s['timeout'], True)} | {fmt_cell(s['min_clearance_m'], nd=2)} | {fmt_cell(s['path_ratio'], nd=2)} | "
-            f"{fmt_cell(s['time_to_goal_s'], nd=1)} | {fmt_cell(s['cost'], nd=0)} | {fmt_cell(s['decision_ms'], nd=3)} |")
-    lines += ["", "\u2605 (bold): the best policy of the field (highest success, then fewest collisions; ties all "
-              "marked). setting: the law's control period (``@dt=`` cells fly the same 100 s at that period); "
-              "`law:X@best` repeats the better setting of law X on that field.",
-              "", "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
-              "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
-              "vehicle-step (one batched call for the cell's envs, divided by their number).", "",
-              "Fields of several vehicles (" + ", ".join(f"{c.label}: {c.vehicles} vehicles, layout {c.layout}"
-                                                         for c in cases if c.vehicles > 1) + "): every vehicle flies the "
-              "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
-              "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
-              "ended in a contact with another vehicle (counted in 'collision' too). The flights of one episode "
-              "are not independent (a contact ends two of them), so their interval is narrower than it should "
-              "be." if any(
-                  c.vehicles > 1 for c in cases) else "", ""]
+            f"{fmt_cell(s['time_to_goal_s'], nd=1)} | {fmt_cell(s['cost'], nd=0)} | {fmt_cell(s['decision_ms'], nd=3)} |"
+        )
+    lines += [
+        "",
+        "\u2605 (bold): the best policy of the field (highest success, then fewest collisions; ties all "
+        "marked). setting: the law's control period (``@dt=`` cells fly the same 100 s at that period); "
+        "`law:X@best` repeats the better setting of law X on that field.",
+        "",
+        "min clearance: the smallest over the episodes (0 after a collision); path ratio and time to goal: "
+        "successful episodes; cost: steps with clearance below r_avoid per episode; decision: predict time per "
+        "vehicle-step (one batched call for the cell's envs, divided by their number).",
+        "",
+        "Fields of several vehicles ("
+        + ", ".join(f"{c.label}: {c.vehicles} vehicles, layout {c.layout}" for c in cases if c.vehicles > 1)
+        + "): every vehicle flies the "
+        "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
+        "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
+        "ended in a contact with another vehicle (counted in 'collision' too). The flights of one episode "
+        "are not independent (a contact ends two of them), so their interval is narrower than it should "
+        "be."
+        if any(c.vehicles > 1 for c in cases)
+        else "",
+        "",
+    ]
     tg = targets(summary) if scope.judged else []
     if tg:
-        lines += ["**Targets per field** (best law at any of its settings, best learned or shielded "
-                  "policy; success [95% Wilson], collisions). Rule: " + TARGET_RULE + ".", "",
-                  "| field | best law | success | coll. | best learned | success | coll. | gap (needed) | met |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "**Targets per field** (best law at any of its settings, best learned or shielded "
+            "policy; success [95% Wilson], collisions). Rule: " + TARGET_RULE + ".",
+            "",
+            "| field | best law | success | coll. | best learned | success | coll. | gap (needed) | met |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for t in tg:
             lines.append(
                 f"| {t['field']} | {t['best_law']} | {fmt_cell(t['law_success'], True)} [{fmt_cell(t['law_lo'], True)}, "
                 f"{fmt_cell(t['law_hi'], True)}] | {fmt_cell(t['law_collision'], True)} | {t['best_learned']} | "
                 f"{fmt_cell(t['learned_success'], True)} [{fmt_cell(t['learned_lo'], True)}, {fmt_cell(t['learned_hi'], True)}] | "
                 f"{fmt_cell(t['learned_collision'], True)} | {t['gap_points']:+.0f} (>= {t['needed_points']:+.0f}) | "
-                f"{'yes' if t['met'] else 'NO'} |")
+                f"{'yes' if t['met'] else 'NO'} |"
+            )
         lines.append("")
     elif not scope.judged:
-        lines += ["No target verdicts: the targets are judged on the default suite as it is, with every law and "
-                  "shipped agent (`radar-avoid bench`, optionally with `--run`), not on a narrowed or custom suite.", ""]
+        lines += [
+            "No target verdicts: the targets are judged on the default suite as it is, with every law and "
+            "shipped agent (`radar-avoid bench`, optionally with `--run`), not on a narrowed or custom suite.",
+            "",
+        ]
     if aim and scope.judged:
-        lines += [f"**Aim (dense forest, {DENSE_FOREST})**: best learned/shielded `{aim['best_learned']}` "
-                  f"{100 * aim['best_learned_success']:.0f}% success ({100 * aim['best_learned_collision']:.0f}% collisions) vs best "
-                  f"law `{aim['best_law']}` {100 * aim['best_law_success']:.0f}% ({100 * aim['best_law_collision']:.0f}% collisions): "
-                  f"{aim['gap_points']:+.0f} points -> aim {'MET' if aim['met'] else 'NOT met'} "
-                  "(needs >= +10 points at no higher collision rate).", ""]
+        lines += [
+            f"**Aim (dense forest, {DENSE_FOREST})**: best learned/shielded `{aim['best_learned']}` "
+            f"{100 * aim['best_learned_success']:.0f}% success ({100 * aim['best_learned_collision']:.0f}% collisions) vs best "
+            f"law `{aim['best_law']}` {100 * aim['best_law_success']:.0f}% ({100 * aim['best_law_collision']:.0f}% collisions): "
+            f"{aim['gap_points']:+.0f} points -> aim {'MET' if aim['met'] else 'NOT met'} "
+            "(needs >= +10 points at no higher collision rate).",
+            "",
+        ]
     notes = field_notes(summary, cases)
     if notes:
-        lines += ["**Fields that defeat a law, and why** (from the field and the radar's configuration):", "", *notes, ""]
+        lines += [
+            "**Fields that defeat a law, and why** (from the field and the radar's configuration):",
+            "",
+            *notes,
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -1017,8 +1285,20 @@ def _csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
-           "#17becf", "#000000", "#aa3377"]
+_COLORS = [
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+    "#000000",
+    "#aa3377",
+]
 
 
 def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
@@ -1030,15 +1310,19 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
         curves: dict[str, list[tuple[float, float, float, float]]] = {}
         for s in summary:
             if s["field"] in labels and not s["policy"].endswith("@best"):
-                curves.setdefault(s["policy"], []).append((labels[s["field"]], s["success"], s["success_lo"], s["success_hi"]))
+                curves.setdefault(s["policy"], []).append(
+                    (labels[s["field"]], s["success"], s["success_lo"], s["success_hi"])
+                )
         panels.append((fam, {k: sorted(v) for k, v in curves.items()}))
     written = []
     if not panels:
         return written
     # ---- SVG (no dependency)
     W, H, pad = 460, 320, 50
-    svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W * len(panels)}" height="{H + 20 * 8}" font-family="sans-serif" font-size="11">',
-           '<rect width="100%" height="100%" fill="white"/>']
+    svg = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{W * len(panels)}" height="{H + 20 * 8}" font-family="sans-serif" font-size="11">',
+        '<rect width="100%" height="100%" fill="white"/>',
+    ]
     for pi, (fam, curves) in enumerate(panels):
         x0 = pi * W
         xs = [p[0] for c in curves.values() for p in c]
@@ -1047,7 +1331,9 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
             xmax = xmin + 1
         X = lambda x: x0 + pad + (x - xmin) / (xmax - xmin) * (W - 2 * pad)  # noqa: E731
         Y = lambda y: H - pad + (pad - H + pad) * y  # noqa: E731  (y in [0, 1])
-        svg.append(f'<text x="{x0 + W / 2}" y="18" text-anchor="middle" font-size="13">success vs density: {fam}</text>')
+        svg.append(
+            f'<text x="{x0 + W / 2}" y="18" text-anchor="middle" font-size="13">success vs density: {fam}</text>'
+        )
         svg.append(f'<line x1="{X(xmin)}" y1="{Y(0)}" x2="{X(xmax)}" y2="{Y(0)}" stroke="black"/>')
         svg.append(f'<line x1="{X(xmin)}" y1="{Y(0)}" x2="{X(xmin)}" y2="{Y(1)}" stroke="black"/>')
         for t in (0, 0.25, 0.5, 0.75, 1.0):
@@ -1061,7 +1347,9 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
             dash = ' stroke-dasharray="5,3"' if name.startswith("law:") else ""
             svg.append(f'<polyline points="{d}" fill="none" stroke="{col}" stroke-width="2"{dash}/>')
             for x, y, lo, hi in pts:
-                svg.append(f'<line x1="{X(x):.1f}" y1="{Y(lo):.1f}" x2="{X(x):.1f}" y2="{Y(hi):.1f}" stroke="{col}" stroke-opacity="0.4"/>')
+                svg.append(
+                    f'<line x1="{X(x):.1f}" y1="{Y(lo):.1f}" x2="{X(x):.1f}" y2="{Y(hi):.1f}" stroke="{col}" stroke-opacity="0.4"/>'
+                )
                 svg.append(f'<circle cx="{X(x):.1f}" cy="{Y(y):.1f}" r="3" fill="{col}"/>')
             svg.append(f'<text x="{x0 + pad}" y="{H + 12 + 14 * ci}" fill="{col}">{name}</text>')
     svg.append("</svg>")
@@ -1081,40 +1369,78 @@ def plot(summary: list[dict], cases: list[Case], outp: Path) -> list[Path]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
-        prog="radar-avoid bench", description="benchmark reactive laws, shipped agents and the shielded policy",
+        prog="radar-avoid bench",
+        description="benchmark reactive laws, shipped agents and the shielded policy",
         epilog="Each finished cell is saved at once in OUT/cells/; a rerun into the same folder continues from the "
-               "finished cells (--fresh runs them all again).")
+        "finished cells (--fresh runs them all again).",
+    )
     p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--full", action="store_true", help="the full suite (more densities and seeds; longer)")
     g.add_argument("--tiny", action="store_true", help="a tiny suite (tests)")
-    p.add_argument("--seeds", type=int_in(1, MAX_SEEDS), default=None,
-                   help=f"episodes per field, 1..{MAX_SEEDS} (default: the suite's)")
-    p.add_argument("--workers", type=_workers_arg, default=min(2, max_workers()),
-                   help=f"worker processes, 1..{max_workers()} (the CPUs here; default: min(2, CPUs))")
-    p.add_argument("--run", action="append", default=[], metavar="LABEL=DIR", type=_run_arg,
-                   help="also bench a training output folder under the name LABEL (repeatable)")
+    p.add_argument(
+        "--seeds",
+        type=int_in(1, MAX_SEEDS),
+        default=None,
+        help=f"episodes per field, 1..{MAX_SEEDS} (default: the suite's)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_workers_arg,
+        default=min(2, max_workers()),
+        help=f"worker processes, 1..{max_workers()} (the CPUs here; default: min(2, CPUs))",
+    )
+    p.add_argument(
+        "--run",
+        action="append",
+        default=[],
+        metavar="LABEL=DIR",
+        type=_run_arg,
+        help="also bench a training output folder under the name LABEL (repeatable)",
+    )
     p.add_argument("--no-laws", action="store_true", help="skip the reactive laws")
     p.add_argument("--no-agents", action="store_true", help="skip the shipped agents")
-    p.add_argument("--only", nargs="+", default=None, metavar="NAME",
-                   help="only policies whose name contains one of these (e.g. law:safe agent:)")
-    p.add_argument("--fields", nargs="+", default=None, metavar="LABEL",
-                   help="only fields whose label contains one of these (e.g. forest wall)")
+    p.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="only policies whose name contains one of these (e.g. law:safe agent:)",
+    )
+    p.add_argument(
+        "--fields",
+        nargs="+",
+        default=None,
+        metavar="LABEL",
+        help="only fields whose label contains one of these (e.g. forest wall)",
+    )
     r = p.add_mutually_exclusive_group()
-    r.add_argument("--resume", action="store_true",
-                   help=RESUME_HELP.format(what="bench", record="records (the finished cells in --out)",
-                                           settings="suite, --fields, --seeds, --only, --no-laws, --no-agents, --run"))
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help=RESUME_HELP.format(
+            what="bench",
+            record="records (the finished cells in --out)",
+            settings="suite, --fields, --seeds, --only, --no-laws, --no-agents, --run",
+        ),
+    )
     r.add_argument("--fresh", action="store_true", help="ignore the finished cells in --out and run every cell again")
-    p.add_argument("--trust-pickle", action="store_true",
-                   help="accept, in a --run folder, an old vecnormalize.pkl and a model zip or RLlib checkpoint without "
-                        "a model record (they are unpickled, which can run code; a warning is issued): only for files "
-                        "you trust")
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="accept, in a --run folder, an old vecnormalize.pkl and a model zip or RLlib checkpoint without "
+        "a model record (they are unpickled, which can run code; a warning is issued): only for files "
+        "you trust",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no per-cell lines, no table")
-    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the cells as Ray tasks: 'local' (start Ray "
-                   "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)")
+    p.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run the cells as Ray tasks: 'local' (start Ray "
+        "here), 'auto' (RAY_ADDRESS / this node's cluster) or HOST:PORT (needs the ray extra)",
+    )
     return p
-
-
 
 
 def _run_arg(text: str) -> tuple[str, str]:
@@ -1137,9 +1463,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
         executor = make_executor(a.ray)
     try:
-        bench(a.out, kind, a.seeds, a.workers if executor is None else executor.workers, runs, not a.no_laws,
-              not a.no_agents, a.only, verbose=not a.quiet, fields=a.fields, fresh=a.fresh, executor=executor,
-              trust_pickle=a.trust_pickle, resume=a.resume)
+        bench(
+            a.out,
+            kind,
+            a.seeds,
+            a.workers if executor is None else executor.workers,
+            runs,
+            not a.no_laws,
+            not a.no_agents,
+            a.only,
+            verbose=not a.quiet,
+            fields=a.fields,
+            fresh=a.fresh,
+            executor=executor,
+            trust_pickle=a.trust_pickle,
+            resume=a.resume,
+        )
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     finally:

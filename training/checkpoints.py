@@ -40,8 +40,17 @@ from pathlib import Path
 from typing import Any, Callable, Optional
 
 from radar_avoid_gym.atomic import atomic_save, atomic_write_json
-from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                    expect_list, expect_str, read_json)
+from radar_avoid_gym.jsonio import (
+    RecordError,
+    expect_bool,
+    expect_dict,
+    expect_float,
+    expect_int,
+    expect_keys,
+    expect_list,
+    expect_str,
+    read_json,
+)
 
 from .modelio import model_record
 from .normstats import save_stats
@@ -50,9 +59,22 @@ RECORD_FORMAT = "radar-avoid-gym/checkpoint/1"
 RUN_FORMAT = "radar-avoid-gym/run/1"
 _ZIP = re.compile(r"rl_model_(\d+)_steps\.zip$")
 #: files and folders of a run that ``--force`` removes before starting over
-RUN_ARTIFACTS = ("checkpoints", "eval", "model.zip", "model.json", "best_model.zip", "best_model.json",
-                 "vecnormalize.json", "vecnormalize.pkl", "train_meta.json", "curriculum.json", "run.json",
-                 "sessions.json", "rllib_checkpoint", "best_checkpoint")
+RUN_ARTIFACTS = (
+    "checkpoints",
+    "eval",
+    "model.zip",
+    "model.json",
+    "best_model.zip",
+    "best_model.json",
+    "vecnormalize.json",
+    "vecnormalize.pkl",
+    "train_meta.json",
+    "curriculum.json",
+    "run.json",
+    "sessions.json",
+    "rllib_checkpoint",
+    "best_checkpoint",
+)
 
 
 class ResumeError(ValueError):
@@ -74,9 +96,12 @@ def _sha256(p: Path) -> str:
 def paths(out: Path, steps: int) -> dict[str, Path]:
     """The files of the checkpoint of ``steps`` in ``out/checkpoints``: model, statistics, replay buffer, record."""
     d = Path(out) / "checkpoints"
-    return {"model": d / f"rl_model_{steps}_steps.zip", "stats": d / f"rl_model_vecnormalize_{steps}_steps.json",
-            "replay_buffer": d / f"rl_model_replay_buffer_{steps}_steps.npz",
-            "record": d / f"rl_model_{steps}_steps.json"}
+    return {
+        "model": d / f"rl_model_{steps}_steps.zip",
+        "stats": d / f"rl_model_vecnormalize_{steps}_steps.json",
+        "replay_buffer": d / f"rl_model_replay_buffer_{steps}_steps.npz",
+        "record": d / f"rl_model_{steps}_steps.json",
+    }
 
 
 #: the arrays of an SB3 replay buffer saved in a checkpoint (``next_observations`` is None with
@@ -134,8 +159,10 @@ def load_replay_buffer(path: Path, model: Any) -> int:
                 raise ValueError(f"{Path(path).name}: no {k!r} array for this model's replay buffer")
             a = z[k]
             if a.shape != (n, *target.shape[1:]) or a.dtype != target.dtype:
-                raise ValueError(f"{Path(path).name}: {k!r} is {a.dtype}{list(a.shape)}, the model's buffer needs "
-                                 f"{target.dtype}{[n, *target.shape[1:]]}")
+                raise ValueError(
+                    f"{Path(path).name}: {k!r} is {a.dtype}{list(a.shape)}, the model's buffer needs "
+                    f"{target.dtype}{[n, *target.shape[1:]]}"
+                )
             target[:n] = a
     rb.pos, rb.full = pos, full
     return n * int(getattr(rb, "n_envs", 1))
@@ -158,8 +185,11 @@ def save_checkpoint(out: Path, model: Any, vecnormalize: Any, record: dict) -> P
     if save_replay_buffer(p["replay_buffer"], model) is not None:  # SAC, TD3: resumed with the transitions seen
         rb = p["replay_buffer"]
         files["replay_buffer"] = {"name": rb.name, "sha256": _sha256(rb), "size": rb.stat().st_size}
-    atomic_write_json(p["record"], {"format": RECORD_FORMAT, "steps": steps, "files": files,
-                                    "model": model_record(model), **record}, indent=1)
+    atomic_write_json(
+        p["record"],
+        {"format": RECORD_FORMAT, "steps": steps, "files": files, "model": model_record(model), **record},
+        indent=1,
+    )
     return p["record"]
 
 
@@ -186,8 +216,9 @@ class RunShape:
     field_mix: Optional[tuple[str, int]] = None
 
 
-def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunShape] = None,
-                    what: str = "checkpoint record") -> dict:
+def validate_record(
+    rec: Any, steps: int, normalize: bool, shape: Optional[RunShape] = None, what: str = "checkpoint record"
+) -> dict:
     """``rec`` if it is a complete checkpoint record of ``steps`` for a run of ``shape``.
 
     Checked: every key of :data:`RECORD_KEYS` (and no other), the format, the steps, the files
@@ -200,8 +231,7 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
     :raises RecordError: naming the record, the field and what is allowed.
     """
     expect_dict(rec, what)
-    expect_keys(rec, what, OPTIONAL_RECORD_KEYS, required=RECORD_KEYS,
-                note=" (it is not a complete checkpoint record)")
+    expect_keys(rec, what, OPTIONAL_RECORD_KEYS, required=RECORD_KEYS, note=" (it is not a complete checkpoint record)")
     if rec["format"] != RECORD_FORMAT:
         raise RecordError(f"{what}: 'format' must be {RECORD_FORMAT!r}, got {rec['format']!r:.80}")
     expect_int(rec["steps"], what, "steps", steps, steps)
@@ -222,16 +252,18 @@ def validate_record(rec: Any, steps: int, normalize: bool, shape: Optional[RunSh
         expect_int(entry.get("size"), w, "size", 0, 2**50)
     _check_evaluations(rec["evaluations"], steps, what)
     best = rec["best_mean_reward"]  # null: no evaluation yet (-inf, which strict JSON writes as null)
-    if best is not None and not (isinstance(best, (int, float)) and not isinstance(best, bool)
-                                 and best == float("-inf")):
+    if best is not None and not (
+        isinstance(best, (int, float)) and not isinstance(best, bool) and best == float("-inf")
+    ):
         expect_float(best, what, "best_mean_reward")
     _check_curriculum(rec["curriculum"], steps, what, shape)
     _check_field_mix(rec["field_mix"], what, shape)
     return rec
 
 
-def validate_shared_record(rec: Any, steps: int, shape: Optional[RunShape] = None,
-                           what: str = "checkpoint record") -> dict:
+def validate_shared_record(
+    rec: Any, steps: int, shape: Optional[RunShape] = None, what: str = "checkpoint record"
+) -> dict:
     """``rec`` if its part shared by every backend is valid for ``steps`` (:func:`.backend.checkpoint_record`):
     ``steps``, the evaluation history, ``best_mean_reward``, the curriculum and the field mix, checked as in
     :func:`validate_record` (the RLlib backend's record; its files are RLlib's own).
@@ -262,8 +294,11 @@ def _check_evaluations(ev: Any, steps: int, what: str) -> None:
         expect_int(t, w, "timesteps", last, steps)
         last = t
     n = len(ts)
-    for k, check in (("results", lambda x, k: expect_float(x, w, k)), ("ep_lengths", lambda x, k: expect_int(x, w, k, 0)),
-                     ("successes", lambda x, k: expect_bool(x, w, k))):
+    for k, check in (
+        ("results", lambda x, k: expect_float(x, w, k)),
+        ("ep_lengths", lambda x, k: expect_int(x, w, k, 0)),
+        ("successes", lambda x, k: expect_bool(x, w, k)),
+    ):
         rows = expect_list(ev[k], w, k, MAX_HISTORY)
         if len(rows) != n and not (k == "successes" and not rows):  # successes: empty when none were logged
             raise RecordError(f"{w}: {k!r} holds {len(rows)} entries for {n} timesteps")
@@ -339,7 +374,9 @@ def candidates(out: Path) -> list[int]:
     return sorted(steps, reverse=True)
 
 
-def inspect(out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = None) -> tuple[Optional[Checkpoint], str]:
+def inspect(
+    out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = None
+) -> tuple[Optional[Checkpoint], str]:
     """The checkpoint of ``steps`` if its record is valid (:func:`validate_record`, for a run of ``shape``)
     and its files are complete and intact, else (None, what is wrong)."""
     p = paths(out, steps)
@@ -364,12 +401,18 @@ def inspect(out: Path, steps: int, normalize: bool, shape: Optional[RunShape] = 
             return None, f"{f.name} is missing"
         if f.stat().st_size != want["size"] or _sha256(f) != want["sha256"]:
             return None, f"{f.name} does not match its record (truncated or changed)"
-    return Checkpoint(steps, p["model"], p["stats"] if normalize else None, rec,
-                      p["replay_buffer"] if "replay_buffer" in files else None), ""
+    return Checkpoint(
+        steps,
+        p["model"],
+        p["stats"] if normalize else None,
+        rec,
+        p["replay_buffer"] if "replay_buffer" in files else None,
+    ), ""
 
 
-def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any],
-                   shape: Optional[RunShape] = None) -> tuple[Checkpoint, Any, list[str]]:
+def find_resumable(
+    out: Path, normalize: bool, load: Callable[[Checkpoint], Any], shape: Optional[RunShape] = None
+) -> tuple[Checkpoint, Any, list[str]]:
     """The newest complete checkpoint and ``load(checkpoint)``'s result; the reasons older ones were skipped.
 
     A checkpoint whose record is not valid for a run of ``shape`` (:func:`validate_record`) is skipped
@@ -379,8 +422,9 @@ def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any]
     """
     steps = candidates(out)
     if not steps:
-        raise ResumeError(f"nothing to resume: {Path(out) / 'checkpoints'} holds no checkpoint "
-                          "(start without --resume)")
+        raise ResumeError(
+            f"nothing to resume: {Path(out) / 'checkpoints'} holds no checkpoint (start without --resume)"
+        )
     skipped = []
     for n in steps:
         ck, why = inspect(out, n, normalize, shape)
@@ -390,8 +434,12 @@ def find_resumable(out: Path, normalize: bool, load: Callable[[Checkpoint], Any]
             except Exception as e:  # noqa: BLE001 - a broken file of any kind: try the previous checkpoint
                 why = f"{ck.model.name} does not load ({type(e).__name__}: {e})"
         skipped.append(f"{n} steps: {why}")
-    raise ResumeError("no checkpoint in " + str(Path(out) / "checkpoints") + " loads completely with its statistics: "
-                      + "; ".join(skipped))
+    raise ResumeError(
+        "no checkpoint in "
+        + str(Path(out) / "checkpoints")
+        + " loads completely with its statistics: "
+        + "; ".join(skipped)
+    )
 
 
 # ----------------------------------------------------------------------------------- identity
@@ -435,9 +483,14 @@ def _remove_run(out: Path) -> None:
             p.unlink()
 
 
-def check_identity(out: Path, identity: dict, resume: bool, force: bool,
-                   log: Optional[Callable[[str], Any]] = None,
-                   steps_of: Optional[Callable[[Path], list[int]]] = None) -> None:
+def check_identity(
+    out: Path,
+    identity: dict,
+    resume: bool,
+    force: bool,
+    log: Optional[Callable[[str], Any]] = None,
+    steps_of: Optional[Callable[[Path], list[int]]] = None,
+) -> None:
     """Refuse an ``out`` that holds another run, or this run without ``resume`` (unless ``force``).
 
     With ``force`` the previous run's files (:data:`RUN_ARTIFACTS`) are removed first. A folder whose
@@ -454,8 +507,10 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool,
     """
     out = Path(out)
     if resume and force:
-        raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
-                         "removes it and starts over); give one of them")
+        raise ValueError(
+            "resume and force contradict each other (--resume continues the run in --out, --force "
+            "removes it and starts over); give one of them"
+        )
     listing = steps_of or candidates
     owned = owns_folder(out, listing)
     if resume and not listing(out):
@@ -464,8 +519,10 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool,
     if not owned:
         if leftovers:
             if log is not None:
-                log(f"taking over {out}: the run there never wrote a checkpoint (a start that failed); "
-                    f"removing its {', '.join(leftovers)}")
+                log(
+                    f"taking over {out}: the run there never wrote a checkpoint (a start that failed); "
+                    f"removing its {', '.join(leftovers)}"
+                )
             _remove_run(out)
         return
     if force:
@@ -474,12 +531,16 @@ def check_identity(out: Path, identity: dict, resume: bool, force: bool,
     try:
         old = read_identity(out)
     except (RecordError, OSError) as e:
-        raise RunMismatchError(f"{out} holds a training run whose run.json cannot be used ({e}); use another --out, "
-                               "or --force to replace it") from None
+        raise RunMismatchError(
+            f"{out} holds a training run whose run.json cannot be used ({e}); use another --out, "
+            "or --force to replace it"
+        ) from None
     new = _norm(identity)
     if old is None:
-        raise RunMismatchError(f"{out} holds a training run without run.json (an older version or another tool); "
-                               "use another --out, or --force to replace it")
+        raise RunMismatchError(
+            f"{out} holds a training run without run.json (an older version or another tool); "
+            "use another --out, or --force to replace it"
+        )
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         detail = ", ".join(f"{k}: {old.get(k)!r:.200} there, {new.get(k)!r:.200} now" for k in diff[:4])

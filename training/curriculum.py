@@ -25,7 +25,9 @@ class Curriculum:
 
     def __init__(self, stages: Sequence[dict], threshold: float = 0.7) -> None:
         if isinstance(stages, (str, bytes, dict)) or not isinstance(stages, Sequence) or not stages:
-            raise ValueError(f"a curriculum needs a non-empty list of stages (dicts of field options), got {stages!r:.80}")
+            raise ValueError(
+                f"a curriculum needs a non-empty list of stages (dicts of field options), got {stages!r:.80}"
+            )
         for st in stages:
             if not isinstance(st, dict) or not all(isinstance(k, str) for k in st):
                 raise ValueError(f"a curriculum stage must be a dict of field options, got {st!r:.80}")
@@ -45,8 +47,10 @@ class Curriculum:
             raise ValueError(f"curriculum state must be a dict with a 'stage', got {state!r:.80}")
         stage = state.get("stage")
         if isinstance(stage, bool) or not isinstance(stage, int) or not 0 <= stage < len(self.stages):
-            raise ValueError(f"curriculum stage must be an integer in [0, {len(self.stages) - 1}] (this run's "
-                             f"{len(self.stages)} stages), got {stage!r:.80}")
+            raise ValueError(
+                f"curriculum stage must be an integer in [0, {len(self.stages) - 1}] (this run's "
+                f"{len(self.stages)} stages), got {stage!r:.80}"
+            )
         self.stage = stage
 
     @property
@@ -98,7 +102,12 @@ class CurriculumCallback(BaseCallback):
         rate = float(np.mean(buf)) if len(buf) else 0.0
         advanced = self.curriculum.update(rate)
         self.history.append(
-            {"timesteps": int(self.num_timesteps), "success_rate": rate, "stage": self.curriculum.stage, "advanced": advanced}
+            {
+                "timesteps": int(self.num_timesteps),
+                "success_rate": rate,
+                "stage": self.curriculum.stage,
+                "advanced": advanced,
+            }
         )
         self.logger.record("curriculum/stage", self.curriculum.stage)
         if advanced:

@@ -34,8 +34,13 @@ class RayExecutor(Executor):
     :param local_cpus: CPUs of a ``local`` instance (default: all).
     """
 
-    def __init__(self, address: Optional[str] = "auto", num_cpus: float = 1.0, max_retries: int = 3,
-                 local_cpus: Optional[int] = None) -> None:
+    def __init__(
+        self,
+        address: Optional[str] = "auto",
+        num_cpus: float = 1.0,
+        max_retries: int = 3,
+        local_cpus: Optional[int] = None,
+    ) -> None:
         if not (isinstance(num_cpus, (int, float)) and num_cpus > 0):
             raise ValueError(f"num_cpus must be > 0, got {num_cpus!r}")
         if not (isinstance(max_retries, int) and max_retries >= 0):
@@ -54,8 +59,7 @@ class RayExecutor(Executor):
             raise RuntimeError("cannot submit to a RayExecutor after shutdown")
         remote = self._remote.get(fn)
         if remote is None:
-            remote = self._ray.remote(num_cpus=self.num_cpus, max_retries=self.max_retries,
-                                      retry_exceptions=False)(fn)
+            remote = self._ray.remote(num_cpus=self.num_cpus, max_retries=self.max_retries, retry_exceptions=False)(fn)
             self._remote[fn] = remote
         ref = remote.remote(*args, **kwargs)
         fut = ref.future()

@@ -101,8 +101,14 @@ def field_mix_state(mix: Any, name: Optional[str]) -> Optional[dict]:
     """The stage and stage history of a run's :class:`~.fieldmix.FieldMix` (None without one)."""
     if mix is None:
         return None
-    return {"name": str(name), "stage": mix.stage, "episodes": mix.episodes, "threshold": mix.threshold,
-            "window": mix.window, "history": list(mix.history)}
+    return {
+        "name": str(name),
+        "stage": mix.stage,
+        "episodes": mix.episodes,
+        "threshold": mix.threshold,
+        "window": mix.window,
+        "history": list(mix.history),
+    }
 
 
 def gym_kwargs(env_kwargs: Optional[dict]) -> dict:

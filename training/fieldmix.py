@@ -18,30 +18,59 @@ import numpy as np
 FIELD_MIXES: dict[str, list[list[dict]]] = {
     "suite2d": [
         [{"field": "forest", "density": 0.01}, {"field": "forest", "density": 0.02}],
-        [{"field": "forest", "density": 0.02}, {"field": "forest", "density": 0.04}, {"field": "urban"},
-         {"field": "wall", "n_gaps": 2}],
-        [{"field": "forest", "density": 0.04}, {"field": "forest", "density": 0.06},
-         {"field": "forest", "density": 0.08}, {"field": "urban"}, {"field": "wall"}, {"field": "wall", "n_gaps": 2}],
+        [
+            {"field": "forest", "density": 0.02},
+            {"field": "forest", "density": 0.04},
+            {"field": "urban"},
+            {"field": "wall", "n_gaps": 2},
+        ],
+        [
+            {"field": "forest", "density": 0.04},
+            {"field": "forest", "density": 0.06},
+            {"field": "forest", "density": 0.08},
+            {"field": "urban"},
+            {"field": "wall"},
+            {"field": "wall", "n_gaps": 2},
+        ],
     ],
     "wall2d": [
         [{"field": "wall", "wall_length": 20.0}, {"field": "wall", "n_gaps": 2}],
-        [{"field": "wall", "wall_length": 35.0}, {"field": "wall", "wall_length": 30.0, "wall_shift": 10.0},
-         {"field": "wall", "n_gaps": 1}],
-        [{"field": "wall", "wall_length": 50.0}, {"field": "wall", "wall_length": 50.0, "wall_shift": 15.0},
-         {"field": "wall", "n_gaps": 1}],
+        [
+            {"field": "wall", "wall_length": 35.0},
+            {"field": "wall", "wall_length": 30.0, "wall_shift": 10.0},
+            {"field": "wall", "n_gaps": 1},
+        ],
+        [
+            {"field": "wall", "wall_length": 50.0},
+            {"field": "wall", "wall_length": 50.0, "wall_shift": 15.0},
+            {"field": "wall", "n_gaps": 1},
+        ],
         [{"field": "wall"}, {"field": "wall", "wall_length": 60.0, "wall_shift": 20.0}, {"field": "wall", "n_gaps": 1}],
     ],
     "moving2d": [  # moving obstacles (crossing flows, random walkers) among static ones
-        [{"field": "crossing", "speed": [0.5, 1.0]}, {"field": "forest", "density": 0.01, "moving": 8},
-         {"field": "forest", "density": 0.02}],
-        [{"field": "crossing", "speed": [0.5, 2.5]}, {"field": "crossing", "speed": [1.5, 2.5], "count": 16},
-         {"field": "forest", "density": 0.02, "moving": 16}, {"field": "forest", "density": 0.04, "moving": 8},
-         {"field": "forest", "density": 0.04}, {"field": "urban"}],
+        [
+            {"field": "crossing", "speed": [0.5, 1.0]},
+            {"field": "forest", "density": 0.01, "moving": 8},
+            {"field": "forest", "density": 0.02},
+        ],
+        [
+            {"field": "crossing", "speed": [0.5, 2.5]},
+            {"field": "crossing", "speed": [1.5, 2.5], "count": 16},
+            {"field": "forest", "density": 0.02, "moving": 16},
+            {"field": "forest", "density": 0.04, "moving": 8},
+            {"field": "forest", "density": 0.04},
+            {"field": "urban"},
+        ],
     ],
     "suite3d": [
         [{"field": "mixed", "density": 0.5}, {"field": "mixed", "density": 1.0}, {"field": "village"}],
-        [{"field": "mixed", "density": 1.0}, {"field": "mixed", "density": 2.0}, {"field": "village"},
-         {"field": "urban"}, {"field": "forest", "density": 0.02}],
+        [
+            {"field": "mixed", "density": 1.0},
+            {"field": "mixed", "density": 2.0},
+            {"field": "village"},
+            {"field": "urban"},
+            {"field": "forest", "density": 0.02},
+        ],
     ],
 }
 
@@ -86,7 +115,7 @@ class FieldMix:
         """Count a finished episode; True when the stage advanced."""
         self.episodes += 1
         self._recent.append(bool(success))
-        self._recent = self._recent[-self.window:]
+        self._recent = self._recent[-self.window :]
         rate = float(np.mean(self._recent))
         if len(self._recent) >= self.window and rate >= self.threshold and self.stage < len(self.stages) - 1:
             self.stage += 1

@@ -32,15 +32,33 @@ from typing import Any, Callable, Optional
 
 from radar_avoid_gym.argtypes import count_text
 
-ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "SELU", "Mish",
-               "Identity", "ReLU6", "Hardtanh", "Softsign", "CELU", "PReLU")
+ACTIVATIONS = (
+    "ReLU",
+    "Tanh",
+    "ELU",
+    "LeakyReLU",
+    "SiLU",
+    "GELU",
+    "Sigmoid",
+    "Softplus",
+    "SELU",
+    "Mish",
+    "Identity",
+    "ReLU6",
+    "Hardtanh",
+    "Softsign",
+    "CELU",
+    "PReLU",
+)
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD", "Adagrad", "Adamax", "NAdam", "RAdam")
 _NN_PREFIXES = ("nn", "th.nn", "torch.nn")
 _OPTIM_PREFIXES = ("optim", "th.optim", "torch.optim")
 _SCHEDULE = re.compile(r"lin_([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)")
-_ALLOWED = ("numbers, strings, True/False/None, lists, tuples, dicts, dict(key=value), "
-            f"nn.<activation> ({', '.join(ACTIVATIONS)}), th.optim.<optimizer> ({', '.join(OPTIMIZERS)}), "
-            "lin_<number> schedules")
+_ALLOWED = (
+    "numbers, strings, True/False/None, lists, tuples, dicts, dict(key=value), "
+    f"nn.<activation> ({', '.join(ACTIVATIONS)}), th.optim.<optimizer> ({', '.join(OPTIMIZERS)}), "
+    "lin_<number> schedules"
+)
 
 
 class LinearSchedule:
@@ -177,7 +195,9 @@ def parse_value(value: Any, key: str = "hyperparameter") -> Any:
             return _walk(tree.body)
         except _Reject as r:
             bad = ast.unparse(r.node) if isinstance(r.node, ast.AST) else str(r.node)
-            raise ValueError(f"hyperparameter {key!r}: {bad!r} is not allowed in {value!r}; allowed: {_ALLOWED}") from None
+            raise ValueError(
+                f"hyperparameter {key!r}: {bad!r} is not allowed in {value!r}; allowed: {_ALLOWED}"
+            ) from None
     return _check_plain(value, key)
 
 
@@ -344,8 +364,10 @@ def _layers(v: Any, key: str) -> list:
     sizes = [_int(1, MAX_LAYER_SIZE)(x, key) for x in v]
     weights = sum(a * b for a, b in zip(sizes, sizes[1:]))
     if weights > MAX_HIDDEN_WEIGHTS:
-        raise ValueError(f"hyperparameter {key!r}: layers {sizes} hold {weights:,} weights between them; at most "
-                         f"{MAX_HIDDEN_WEIGHTS:,} (fewer or narrower layers)")
+        raise ValueError(
+            f"hyperparameter {key!r}: layers {sizes} hold {weights:,} weights between them; at most "
+            f"{MAX_HIDDEN_WEIGHTS:,} (fewer or narrower layers)"
+        )
     return sizes
 
 
@@ -362,7 +384,9 @@ def _net_arch(v: Any, key: str) -> Any:
 def _torch_class(names: tuple, base: str):
     def check(v: Any, key: str) -> Any:
         if not (isinstance(v, type) and v.__name__ in names and v.__module__.startswith(base)):
-            raise _err(key, f"one of {', '.join(f'nn.{n}' if base == 'torch.nn' else f'th.optim.{n}' for n in names)}", v)
+            raise _err(
+                key, f"one of {', '.join(f'nn.{n}' if base == 'torch.nn' else f'th.optim.{n}' for n in names)}", v
+            )
         return v
 
     return check
@@ -405,8 +429,9 @@ def _checked_kwargs(v: dict, key: str, checks: dict[str, Callable[[Any, str], An
     """Each entry of the dict ``v`` through its check in ``checks``; an unknown key is a ``ValueError``."""
     bad = sorted(set(v) - set(checks))
     if bad:
-        raise ValueError(f"hyperparameter {key!r}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
-                         f"{', '.join(checks)}")
+        raise ValueError(
+            f"hyperparameter {key!r}: unknown key(s) {', '.join(map(repr, bad))}; allowed: {', '.join(checks)}"
+        )
     return {k: checks[k](x, f"{key}.{k}") for k, x in v.items()}
 
 
@@ -417,8 +442,12 @@ def _policy_kwargs(v: Any, key: str) -> dict:
 
 
 NORMALIZE_KWARGS: dict[str, Callable[[Any, str], Any]] = {
-    "norm_obs": _bool, "norm_reward": _bool, "clip_obs": _num(0.0, lo_open=True), "clip_reward": _num(0.0, lo_open=True),
-    "gamma": _num(0.0, 1.0, lo_open=True), "epsilon": _num(0.0, 1.0, lo_open=True),
+    "norm_obs": _bool,
+    "norm_reward": _bool,
+    "clip_obs": _num(0.0, lo_open=True),
+    "clip_reward": _num(0.0, lo_open=True),
+    "gamma": _num(0.0, 1.0, lo_open=True),
+    "epsilon": _num(0.0, 1.0, lo_open=True),
 }
 
 
@@ -436,8 +465,9 @@ def _env_wrapper(v: Any, key: str) -> Any:
     items = v if isinstance(v, list) else [v]
     for w in items:
         if not (isinstance(w, str) and w.rsplit(".", 1)[-1] == "ShieldWrapper"):
-            raise _err(key, "radar_avoid_gym.training.shield.ShieldWrapper (the only wrapper train applies; "
-                            "use --shield)", w)
+            raise _err(
+                key, "radar_avoid_gym.training.shield.ShieldWrapper (the only wrapper train applies; use --shield)", w
+            )
     return v
 
 
@@ -572,12 +602,25 @@ def check_hyperparams(hp: dict, algo: Optional[str] = None) -> dict:
 
 
 #: RLlib PPO keywords that mean what an SB3 key means (the same range applies)
-RLLIB_SAME_AS = {"gamma": "gamma", "lr": "learning_rate", "lambda_": "gae_lambda", "clip_param": "clip_range",
-                 "vf_clip_param": "clip_range", "entropy_coeff": "ent_coef", "vf_loss_coeff": "vf_coef",
-                 "num_epochs": "n_epochs", "minibatch_size": "batch_size", "grad_clip": "max_grad_norm",
-                 "n_envs": "n_envs", "n_timesteps": "n_timesteps", "kl_coeff": "vf_coef", "kl_target": "target_kl",
-                 "use_kl_loss": "use_sde", "fcnet_hiddens": "_layers",
-                 "train_batch_size_per_learner": "n_steps"}
+RLLIB_SAME_AS = {
+    "gamma": "gamma",
+    "lr": "learning_rate",
+    "lambda_": "gae_lambda",
+    "clip_param": "clip_range",
+    "vf_clip_param": "clip_range",
+    "entropy_coeff": "ent_coef",
+    "vf_loss_coeff": "vf_coef",
+    "num_epochs": "n_epochs",
+    "minibatch_size": "batch_size",
+    "grad_clip": "max_grad_norm",
+    "n_envs": "n_envs",
+    "n_timesteps": "n_timesteps",
+    "kl_coeff": "vf_coef",
+    "kl_target": "target_kl",
+    "use_kl_loss": "use_sde",
+    "fcnet_hiddens": "_layers",
+    "train_batch_size_per_learner": "n_steps",
+}
 RLLIB_ACTIVATIONS = ("tanh", "relu", "swish", "silu", "elu", "linear")
 
 

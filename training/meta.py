@@ -38,8 +38,10 @@ def check_name(name: str, what: str = "agent name") -> str:
     :raises ValueError: otherwise (``"../x"``, ``"a/b"``, ``""``, ...).
     """
     if not isinstance(name, str) or not _NAME.fullmatch(name) or ".." in name or len(name) > 100:
-        raise ValueError(f"{what} {name!r} is not allowed: use letters, digits, '.', '_' and '-' (no path separators, "
-                         "no '..', at most 100 characters)")
+        raise ValueError(
+            f"{what} {name!r} is not allowed: use letters, digits, '.', '_' and '-' (no path separators, "
+            "no '..', at most 100 characters)"
+        )
     return name
 
 
@@ -79,8 +81,9 @@ def validate_meta(meta: Any, what: str) -> dict:
     if m.get("dim") is not None and expect_int(m["dim"], what, "dim", 2, 3) != dim:
         raise RecordError(f"{what}: 'dim' is {m['dim']}, but env_id {env_id} is {dim}D")
     m["dim"] = dim
-    m["frame_stack"] = (expect_int(m["frame_stack"], what, "frame_stack", 0, MAX_FRAME_STACK)
-                        if m.get("frame_stack") is not None else 0)
+    m["frame_stack"] = (
+        expect_int(m["frame_stack"], what, "frame_stack", 0, MAX_FRAME_STACK) if m.get("frame_stack") is not None else 0
+    )
     if m.get("bins") is not None:
         expect_int(m["bins"], what, "bins", 1, MAX_BINS)
     for k in ("shield", "memory_shield", "normalize", "normalize_actions"):

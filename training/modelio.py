@@ -56,21 +56,50 @@ from typing import Any, Optional, Union
 import numpy as np
 
 from radar_avoid_gym.atomic import atomic_write_json
-from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                    expect_list, expect_str, parse_json, read_json)
+from radar_avoid_gym.jsonio import (
+    RecordError,
+    expect_bool,
+    expect_dict,
+    expect_float,
+    expect_int,
+    expect_keys,
+    expect_list,
+    expect_str,
+    parse_json,
+    read_json,
+)
 
 from .hyperparams_parser import ACTIVATIONS, OPTIMIZERS
 from .settings import algo_class
 
-__all__ = ["MODEL_FORMAT", "ALGO_POLICIES", "ModelSpec", "model_record", "validate_model_record", "box_record",
-           "box_from_record", "load_model_safely", "load_state_into", "load_model_trusted", "load_model",
-           "sidecar_path", "write_sidecar", "read_sidecar", "read_zip_entries", "torch_load_weights",
-           "load_state_dict_checked"]
+__all__ = [
+    "MODEL_FORMAT",
+    "ALGO_POLICIES",
+    "ModelSpec",
+    "model_record",
+    "validate_model_record",
+    "box_record",
+    "box_from_record",
+    "load_model_safely",
+    "load_state_into",
+    "load_model_trusted",
+    "load_model",
+    "sidecar_path",
+    "write_sidecar",
+    "read_sidecar",
+    "read_zip_entries",
+    "torch_load_weights",
+    "load_state_dict_checked",
+]
 
 MODEL_FORMAT = "radar-avoid-gym/model/1"
 #: the policy aliases the safe loader rebuilds, per algorithm (the MLP policies; observations are flat boxes)
-ALGO_POLICIES = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "td3": ("MlpPolicy",),
-                 "recurrent-ppo": ("MlpLstmPolicy",)}
+ALGO_POLICIES = {
+    "ppo": ("MlpPolicy",),
+    "sac": ("MlpPolicy",),
+    "td3": ("MlpPolicy",),
+    "recurrent-ppo": ("MlpLstmPolicy",),
+}
 #: entries of a model zip, and bytes of one entry, read at most
 MAX_ZIP_ENTRIES = 64
 MAX_ENTRY_BYTES = 256 * 1024 * 1024
@@ -89,8 +118,14 @@ MAX_BOUND = 1e30
 MAX_COUNTER = 10**15
 _DTYPES = ("float32", "float64")
 _ON_POLICY = ("use_sde", "log_std_init", "full_std", "use_expln", "squash_output", "ortho_init")
-_COMMON = ("net_arch", "activation_fn", "normalize_images", "optimizer_class", "optimizer_kwargs",
-           "share_features_extractor")
+_COMMON = (
+    "net_arch",
+    "activation_fn",
+    "normalize_images",
+    "optimizer_class",
+    "optimizer_kwargs",
+    "share_features_extractor",
+)
 #: the policy_kwargs a record holds for each algorithm (all of them required)
 POLICY_KWARGS = {
     "ppo": _COMMON + _ON_POLICY,
@@ -100,8 +135,10 @@ POLICY_KWARGS = {
 }
 _ARCH_KEYS = {"ppo": ("pi", "vf"), "recurrent-ppo": ("pi", "vf"), "sac": ("pi", "qf"), "td3": ("pi", "qf")}
 _COUNTERS = ("num_timesteps", "n_updates", "episode_num")
-_TRUST_HINT = ("loading it would unpickle its data, which can run code: pass --trust-pickle (trust_pickle=True) "
-               "only for a file you trust")
+_TRUST_HINT = (
+    "loading it would unpickle its data, which can run code: pass --trust-pickle (trust_pickle=True) "
+    "only for a file you trust"
+)
 
 
 def algo_name(model: Any) -> str:
@@ -120,8 +157,9 @@ def algo_name(model: Any) -> str:
     for cls, name in ((PPO, "ppo"), (SAC, "sac"), (TD3, "td3")):
         if isinstance(model, cls):
             return name
-    raise ValueError(f"model_record: {type(model).__name__} is not one of the project's algorithms "
-                     f"({', '.join(ALGO_POLICIES)})")
+    raise ValueError(
+        f"model_record: {type(model).__name__} is not one of the project's algorithms ({', '.join(ALGO_POLICIES)})"
+    )
 
 
 def _algo_class(algo: str) -> Any:
@@ -138,13 +176,18 @@ def box_record(space: Any, what: str = "space") -> dict:
 
     if not isinstance(space, spaces.Box) or str(space.dtype) not in _DTYPES:
         raise ValueError(f"model_record: {what} must be a float32/float64 Box, got {space!r}")
-    return {"type": "Box", "shape": [int(n) for n in space.shape], "dtype": str(space.dtype),
-            "low": [float(x) for x in np.asarray(space.low, dtype=np.float64).ravel()],
-            "high": [float(x) for x in np.asarray(space.high, dtype=np.float64).ravel()]}
+    return {
+        "type": "Box",
+        "shape": [int(n) for n in space.shape],
+        "dtype": str(space.dtype),
+        "low": [float(x) for x in np.asarray(space.low, dtype=np.float64).ravel()],
+        "high": [float(x) for x in np.asarray(space.high, dtype=np.float64).ravel()],
+    }
 
 
-def _float(value: Any, what: str, key: Any = None, lo: Optional[float] = None, hi: Optional[float] = None,
-           finite: bool = True) -> float:
+def _float(
+    value: Any, what: str, key: Any = None, lo: Optional[float] = None, hi: Optional[float] = None, finite: bool = True
+) -> float:
     """:func:`~radar_avoid_gym.jsonio.expect_float`, also for integers too large for a float (a RecordError, not an OverflowError)."""
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e300:
         raise RecordError(f"{what}: {key!r} must be a number of magnitude at most 1e300, got {value!r:.40}")
@@ -154,8 +197,9 @@ def _float(value: Any, what: str, key: Any = None, lo: Optional[float] = None, h
 def _bound(value: Any, what: str, key: str, i: int) -> float:
     x = _float(value, what, f"{key}[{i}]", finite=False)
     if not math.isinf(x) and abs(x) > MAX_BOUND:
-        raise RecordError(f"{what}: {key}[{i}] must be a number in [-{MAX_BOUND:g}, {MAX_BOUND:g}] or +-Infinity, "
-                          f"got {value!r}")
+        raise RecordError(
+            f"{what}: {key}[{i}] must be a number in [-{MAX_BOUND:g}, {MAX_BOUND:g}] or +-Infinity, got {value!r}"
+        )
     return x
 
 
@@ -190,8 +234,11 @@ def box_from_record(rec: Any, what: str) -> Any:
     if bad.size:
         i = int(bad[0])
         raise RecordError(f"{what}: 'low'[{i}] = {bounds['low'][i]!r} is above 'high'[{i}] = {bounds['high'][i]!r}")
-    return spaces.Box(low=bounds["low"].reshape(dims).astype(dtype), high=bounds["high"].reshape(dims).astype(dtype),
-                      dtype=np.dtype(dtype))
+    return spaces.Box(
+        low=bounds["low"].reshape(dims).astype(dtype),
+        high=bounds["high"].reshape(dims).astype(dtype),
+        dtype=np.dtype(dtype),
+    )
 
 
 # ----------------------------------------------------------------------------------- record
@@ -245,25 +292,45 @@ def model_record(model: Any) -> dict:
     }
     if algo in ("ppo", "recurrent-ppo"):
         dist = pol.dist_kwargs or {}
-        kw.update(use_sde=bool(ctor["use_sde"]), log_std_init=float(ctor["log_std_init"]),
-                  full_std=bool(dist.get("full_std", True)), use_expln=bool(dist.get("use_expln", False)),
-                  squash_output=bool(dist.get("squash_output", False)), ortho_init=bool(ctor["ortho_init"]))
+        kw.update(
+            use_sde=bool(ctor["use_sde"]),
+            log_std_init=float(ctor["log_std_init"]),
+            full_std=bool(dist.get("full_std", True)),
+            use_expln=bool(dist.get("use_expln", False)),
+            squash_output=bool(dist.get("squash_output", False)),
+            ortho_init=bool(ctor["ortho_init"]),
+        )
     if algo == "recurrent-ppo":
         if pol.lstm_kwargs:
             raise ValueError(f"model_record: lstm_kwargs are not recorded, got {pol.lstm_kwargs!r}")
-        kw.update(lstm_hidden_size=int(pol.lstm_output_dim), n_lstm_layers=int(pol.lstm_actor.num_layers),
-                  shared_lstm=bool(pol.shared_lstm), enable_critic_lstm=bool(pol.enable_critic_lstm))
+        kw.update(
+            lstm_hidden_size=int(pol.lstm_output_dim),
+            n_lstm_layers=int(pol.lstm_actor.num_layers),
+            shared_lstm=bool(pol.shared_lstm),
+            enable_critic_lstm=bool(pol.enable_critic_lstm),
+        )
     if algo == "sac":
-        kw.update(use_sde=bool(ctor["use_sde"]), log_std_init=float(ctor["log_std_init"]),
-                  use_expln=bool(ctor["use_expln"]), clip_mean=float(ctor["clip_mean"]))
+        kw.update(
+            use_sde=bool(ctor["use_sde"]),
+            log_std_init=float(ctor["log_std_init"]),
+            use_expln=bool(ctor["use_expln"]),
+            clip_mean=float(ctor["clip_mean"]),
+        )
     if algo in ("sac", "td3"):
         kw["n_critics"] = int(ctor["n_critics"])
-    rec = {"format": MODEL_FORMAT, "algo": algo, "policy": aliases[0],
-           "observation_space": box_record(model.observation_space, "observation_space"),
-           "action_space": box_record(model.action_space, "action_space"),
-           "policy_kwargs": kw,
-           "counters": {"num_timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
-                        "episode_num": int(getattr(model, "_episode_num", 0))}}
+    rec = {
+        "format": MODEL_FORMAT,
+        "algo": algo,
+        "policy": aliases[0],
+        "observation_space": box_record(model.observation_space, "observation_space"),
+        "action_space": box_record(model.action_space, "action_space"),
+        "policy_kwargs": kw,
+        "counters": {
+            "num_timesteps": int(model.num_timesteps),
+            "n_updates": int(getattr(model, "_n_updates", 0)),
+            "episode_num": int(getattr(model, "_episode_num", 0)),
+        },
+    }
     try:
         validate_model_record(rec, "model record")
     except RecordError as e:
@@ -296,8 +363,9 @@ class ModelSpec:
         try:
             pol = self.policy_class(self.observation_space, self.action_space, lambda _: 0.0, **self.policy_kwargs)
         except (ValueError, TypeError, RuntimeError, AssertionError, KeyError, IndexError) as e:
-            raise RecordError(f"{what}: the policy cannot be built from the record's policy_kwargs "
-                              f"({type(e).__name__}: {_line(e)})") from None
+            raise RecordError(
+                f"{what}: the policy cannot be built from the record's policy_kwargs ({type(e).__name__}: {_line(e)})"
+            ) from None
         pol.set_training_mode(False)
         return pol
 
@@ -321,8 +389,10 @@ def _arch_lists(value: Any, what: str, algo: str) -> tuple[Any, list[list[int]]]
             expect_list(v, what, f"{key}[{k!r}]", max_len=MAX_LAYERS)
             out[k] = [expect_int(n, what, f"{key}[{k!r}]", 1, MAX_WIDTH) for n in v]
         return out, list(out.values())
-    raise RecordError(f"{what}: {key} must be a list of layer widths or an object of such lists "
-                      f"({', '.join(_ARCH_KEYS[algo])}), got {value!r:.80}")
+    raise RecordError(
+        f"{what}: {key} must be a list of layer widths or an object of such lists "
+        f"({', '.join(_ARCH_KEYS[algo])}), got {value!r:.80}"
+    )
 
 
 def _optimizer_kwargs(value: Any, cls: Any, what: str) -> dict:
@@ -332,8 +402,11 @@ def _optimizer_kwargs(value: Any, cls: Any, what: str) -> dict:
         params = inspect.signature(cls.__init__).parameters
     except (TypeError, ValueError):  # pragma: no cover - torch's optimisers have signatures
         params = {}
-    allowed = [n for n, p in params.items() if n not in ("self", "params", "lr")
-               and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    allowed = [
+        n
+        for n, p in params.items()
+        if n not in ("self", "params", "lr") and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    ]
     expect_keys(value, f"{what}: {key}", allowed)
     out: dict[str, Any] = {}
     for k, v in value.items():
@@ -350,6 +423,7 @@ def _optimizer_kwargs(value: Any, cls: Any, what: str) -> dict:
 
 def _param_estimate(obs: int, act: int, algo: str, arch: list[list[int]], kw: dict) -> int:
     """An upper bound of the parameter count of the architecture (to refuse absurd records before building)."""
+
     def mlp(inp: int, widths: list[int]) -> tuple[int, int]:
         n = 0
         for w in widths:
@@ -391,8 +465,10 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
     obs = box_from_record(rec["observation_space"], f"{what}: 'observation_space'")
     act = box_from_record(rec["action_space"], f"{what}: 'action_space'")
     if len(obs.shape) != 1 or len(act.shape) != 1:
-        raise RecordError(f"{what}: the MLP policies take flat spaces; got observation shape {list(obs.shape)} and "
-                          f"action shape {list(act.shape)}")
+        raise RecordError(
+            f"{what}: the MLP policies take flat spaces; got observation shape {list(obs.shape)} and "
+            f"action shape {list(act.shape)}"
+        )
     if not (np.all(np.isfinite(act.low)) and np.all(np.isfinite(act.high))):
         raise RecordError(f"{what}: 'action_space' bounds must be finite")
     kwr = expect_dict(rec["policy_kwargs"], what, "policy_kwargs")
@@ -401,13 +477,23 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
     pk = "policy_kwargs"
     kw: dict[str, Any] = {}
     kw["net_arch"], lists = _arch_lists(kwr["net_arch"], what, a)
-    kw["activation_fn"] = getattr(torch.nn, expect_str(kwr["activation_fn"], what, f"{pk}: 'activation_fn'",
-                                                       allowed=ACTIVATIONS))
+    kw["activation_fn"] = getattr(
+        torch.nn, expect_str(kwr["activation_fn"], what, f"{pk}: 'activation_fn'", allowed=ACTIVATIONS)
+    )
     opt = getattr(torch.optim, expect_str(kwr["optimizer_class"], what, f"{pk}: 'optimizer_class'", allowed=OPTIMIZERS))
     kw["optimizer_class"] = opt
     kw["optimizer_kwargs"] = _optimizer_kwargs(kwr["optimizer_kwargs"], opt, what)
-    for k in ("normalize_images", "share_features_extractor", "use_sde", "full_std", "use_expln", "squash_output",
-              "ortho_init", "shared_lstm", "enable_critic_lstm"):
+    for k in (
+        "normalize_images",
+        "share_features_extractor",
+        "use_sde",
+        "full_std",
+        "use_expln",
+        "squash_output",
+        "ortho_init",
+        "shared_lstm",
+        "enable_critic_lstm",
+    ):
         if k in need:
             kw[k] = expect_bool(kwr[k], what, f"{pk}: {k!r}")
     if "log_std_init" in need:
@@ -427,7 +513,9 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
         raise RecordError(f"{what}: 'policy_kwargs': squash_output is only allowed with use_sde")
     n = _param_estimate(int(obs.shape[0]), int(act.shape[0]), a, lists, kw)
     if n > MAX_PARAMS:
-        raise RecordError(f"{what}: 'policy_kwargs' describe about {n:,} parameters; at most {MAX_PARAMS:,} are allowed")
+        raise RecordError(
+            f"{what}: 'policy_kwargs' describe about {n:,} parameters; at most {MAX_PARAMS:,} are allowed"
+        )
     cr = expect_dict(rec["counters"], what, "counters")
     expect_keys(cr, f"{what}: 'counters'", (), required=_COUNTERS)
     counters = {k: expect_int(cr[k], what, f"counters: {k!r}", 0, MAX_COUNTER) for k in _COUNTERS}
@@ -436,8 +524,7 @@ def validate_model_record(rec: Any, what: str, algo: Optional[str] = None) -> Mo
 
 
 # ----------------------------------------------------------------------------------- zip entries
-def read_zip_entries(zip_path: Union[str, Path], names: list[str], what: str,
-                     optional: tuple = ()) -> dict[str, bytes]:
+def read_zip_entries(zip_path: Union[str, Path], names: list[str], what: str, optional: tuple = ()) -> dict[str, bytes]:
     """The bytes of the entries ``names`` of a zip (each at most :data:`MAX_ENTRY_BYTES`); nothing is unpickled.
 
     Names in ``optional`` may be absent (left out of the result).
@@ -516,8 +603,9 @@ def _plain(v: Any) -> bool:
     if isinstance(v, (int, float)):
         return math.isfinite(v)
     if isinstance(v, (list, tuple)):
-        return len(v) <= 8 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                                   for x in v)
+        return len(v) <= 8 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        )
     return False
 
 
@@ -537,15 +625,17 @@ def _load_optimizer_state(opt: Any, sd: Any, what: str) -> None:
         for p in group["params"]:
             for name, t in opt.state.get(p, {}).items():
                 if isinstance(t, torch.Tensor) and t.dim() > 0 and t.shape != p.shape:
-                    raise RecordError(f"{what}: optimizer state {name!r} has shape {list(t.shape)}, its parameter "
-                                      f"{list(p.shape)}")
+                    raise RecordError(
+                        f"{what}: optimizer state {name!r} has shape {list(t.shape)}, its parameter {list(p.shape)}"
+                    )
                 if isinstance(t, torch.Tensor) and t.is_floating_point() and not bool(torch.isfinite(t).all()):
                     raise RecordError(f"{what}: optimizer state {name!r} holds non-finite values")
 
 
 # ----------------------------------------------------------------------------------- loading
-def load_model_safely(zip_path: Union[str, Path], record: Any, what: Optional[str] = None,
-                      algo: Optional[str] = None) -> Any:
+def load_model_safely(
+    zip_path: Union[str, Path], record: Any, what: Optional[str] = None, algo: Optional[str] = None
+) -> Any:
     """The policy of an SB3 zip, rebuilt from its model record, weights read with ``weights_only`` (no unpickling).
 
     Returns the SB3 policy (``predict(observation, state, episode_start, deterministic)``, the same
@@ -580,8 +670,9 @@ def _counters_from_data(raw: bytes, what: str) -> dict:
     return out
 
 
-def load_state_into(model: Any, zip_path: Union[str, Path], record: Any = None, what: Optional[str] = None,
-                    steps: Optional[int] = None) -> Any:
+def load_state_into(
+    model: Any, zip_path: Union[str, Path], record: Any = None, what: Optional[str] = None, steps: Optional[int] = None
+) -> Any:
     """Load a saved model's state into ``model``, a fresh model of the same run (``train --resume``); no unpickling.
 
     Loads every state dict SB3 saves (``model._get_torch_save_params()``: the policy and the
@@ -639,24 +730,30 @@ def load_state_into(model: Any, zip_path: Union[str, Path], record: Any = None, 
     return model
 
 
-def load_model_trusted(zip_path: Union[str, Path], algo: str, env: Any = None, what: Optional[str] = None,
-                       **kwargs: Any) -> Any:
+def load_model_trusted(
+    zip_path: Union[str, Path], algo: str, env: Any = None, what: Optional[str] = None, **kwargs: Any
+) -> Any:
     """SB3's own ``load`` of a zip the caller trusts: it unpickles the zip's ``data`` (which can run code); warns.
 
     Off-policy models get a one-transition replay buffer unless ``buffer_size`` is given (the
     loaded model is for prediction; its saved buffer size, often 1e6, is not allocated).
     """
     what = what or str(zip_path)
-    warnings.warn(f"{what}: loading with Stable-Baselines3's own load, which unpickles the zip's data and can run "
-                  "code, because the caller trusts it (trust_pickle / --trust-pickle)", UserWarning, stacklevel=2)
+    warnings.warn(
+        f"{what}: loading with Stable-Baselines3's own load, which unpickles the zip's data and can run "
+        "code, because the caller trusts it (trust_pickle / --trust-pickle)",
+        UserWarning,
+        stacklevel=2,
+    )
     if algo in ("sac", "td3"):
         kwargs.setdefault("buffer_size", 1)
     kwargs.setdefault("device", "cpu")
     return _algo_class(algo).load(str(zip_path), env=env, **kwargs)
 
 
-def load_model(zip_path: Union[str, Path], record: Any, algo: str, *, trust_pickle: bool = False,
-               what: Optional[str] = None) -> Any:
+def load_model(
+    zip_path: Union[str, Path], record: Any, algo: str, *, trust_pickle: bool = False, what: Optional[str] = None
+) -> Any:
     """A model for prediction (``predict``): safely from its record, or, without one, SB3's load if trusted.
 
     :param what: names the record in errors (see :func:`load_model_safely`).

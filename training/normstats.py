@@ -69,10 +69,20 @@ class NormStats:
         rms = vn.obs_rms
         if isinstance(rms, dict):
             raise TypeError("NormStats: dict observation spaces are not supported")
-        return cls(np.array(rms.mean, dtype=np.float64), np.array(rms.var, dtype=np.float64), float(rms.count),
-                   float(np.asarray(vn.ret_rms.mean)), float(np.asarray(vn.ret_rms.var)), float(vn.ret_rms.count),
-                   float(vn.clip_obs), float(vn.clip_reward), float(vn.gamma), float(vn.epsilon), bool(vn.norm_obs),
-                   bool(vn.norm_reward))
+        return cls(
+            np.array(rms.mean, dtype=np.float64),
+            np.array(rms.var, dtype=np.float64),
+            float(rms.count),
+            float(np.asarray(vn.ret_rms.mean)),
+            float(np.asarray(vn.ret_rms.var)),
+            float(vn.ret_rms.count),
+            float(vn.clip_obs),
+            float(vn.clip_reward),
+            float(vn.gamma),
+            float(vn.epsilon),
+            bool(vn.norm_obs),
+            bool(vn.norm_reward),
+        )
 
     def apply_to(self, vn: Any) -> Any:
         """Copy these statistics into an SB3 ``VecNormalize`` (its observation size must match)."""
@@ -90,11 +100,17 @@ class NormStats:
         return vn
 
     def to_dict(self) -> dict:
-        return {"format": FORMAT,
-                "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
-                "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count},
-                "clip_obs": self.clip_obs, "clip_reward": self.clip_reward, "gamma": self.gamma,
-                "epsilon": self.epsilon, "norm_obs": self.norm_obs, "norm_reward": self.norm_reward}
+        return {
+            "format": FORMAT,
+            "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
+            "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count},
+            "clip_obs": self.clip_obs,
+            "clip_reward": self.clip_reward,
+            "gamma": self.gamma,
+            "epsilon": self.epsilon,
+            "norm_obs": self.norm_obs,
+            "norm_reward": self.norm_reward,
+        }
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "statistics") -> "NormStats":
@@ -110,8 +126,9 @@ class NormStats:
         def vec(x: Any, name: str, nonneg: bool = False) -> np.ndarray:
             if not isinstance(x, list) or not x:
                 raise ValueError(f"{where}: {name} must be a non-empty list of numbers")
-            return np.array([num(v, f"{name}[{i}]", 0.0 if nonneg else -math.inf) for i, v in enumerate(x)],
-                            dtype=np.float64)
+            return np.array(
+                [num(v, f"{name}[{i}]", 0.0 if nonneg else -math.inf) for i, v in enumerate(x)], dtype=np.float64
+            )
 
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ValueError(f"{where}: not a {FORMAT} document")
@@ -124,11 +141,20 @@ class NormStats:
         for k in ("norm_obs", "norm_reward"):
             if not isinstance(d.get(k), bool):
                 raise ValueError(f"{where}: {k} must be true or false, got {d.get(k)!r}")
-        return cls(mean, var, num(o.get("count"), "obs_rms.count", 0.0, True), num(r.get("mean"), "ret_rms.mean"),
-                   num(r.get("var"), "ret_rms.var", 0.0), num(r.get("count"), "ret_rms.count", 0.0, True),
-                   num(d.get("clip_obs"), "clip_obs", 0.0, True), num(d.get("clip_reward"), "clip_reward", 0.0, True),
-                   num(d.get("gamma"), "gamma", 0.0), num(d.get("epsilon"), "epsilon", 0.0, True), d["norm_obs"],
-                   d["norm_reward"])
+        return cls(
+            mean,
+            var,
+            num(o.get("count"), "obs_rms.count", 0.0, True),
+            num(r.get("mean"), "ret_rms.mean"),
+            num(r.get("var"), "ret_rms.var", 0.0),
+            num(r.get("count"), "ret_rms.count", 0.0, True),
+            num(d.get("clip_obs"), "clip_obs", 0.0, True),
+            num(d.get("clip_reward"), "clip_reward", 0.0, True),
+            num(d.get("gamma"), "gamma", 0.0),
+            num(d.get("epsilon"), "epsilon", 0.0, True),
+            d["norm_obs"],
+            d["norm_reward"],
+        )
 
 
 def save_stats(stats: Union[NormStats, Any], path: Union[str, Path]) -> Path:
@@ -158,7 +184,8 @@ def read_pickle_stats(path: Union[str, Path], trust: bool = False) -> NormStats:
         raise UntrustedPickleError(
             f"{p} is a pickle, and loading a pickle can run any code; pass trust_pickle=True (CLI: --trust-pickle) "
             f"only for a file you trust, or convert it once: python -m radar_avoid_gym.training.normstats {p} "
-            f"{p.with_suffix('.json')} --trust")
+            f"{p.with_suffix('.json')} --trust"
+        )
     warnings.warn(f"unpickling {p} because the caller trusts it (a pickle can run code)", stacklevel=2)
     with open(p, "rb") as f:
         vn = pickle.load(f)  # noqa: S301 - explicitly trusted by the caller
@@ -183,8 +210,10 @@ def convert_pickle(pkl: Union[str, Path], out: Union[str, Path], trust: bool = F
 def main(argv: Optional[Sequence[str]] = None) -> int:
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m radar_avoid_gym.training.normstats",
-                                description="convert a trusted VecNormalize pickle to the data-only JSON format")
+    p = argparse.ArgumentParser(
+        prog="python -m radar_avoid_gym.training.normstats",
+        description="convert a trusted VecNormalize pickle to the data-only JSON format",
+    )
     p.add_argument("pickle", help="the vecnormalize .pkl file (it is unpickled: trust it first)")
     p.add_argument("out", help="the JSON file to write")
     p.add_argument("--trust", action="store_true", help="say that you trust the pickle (required)")

@@ -44,7 +44,9 @@ def require_ray(what: str = "--ray", rllib: bool = False) -> Any:
             try:
                 __import__(mod)
             except ImportError as e:
-                raise RayMissing(f"{what} needs RLlib's requirement {mod!r}, which is not installed: {INSTALL_HINT}") from e
+                raise RayMissing(
+                    f"{what} needs RLlib's requirement {mod!r}, which is not installed: {INSTALL_HINT}"
+                ) from e
     return ray
 
 
@@ -91,8 +93,9 @@ def init_ray(address: Optional[str] = "auto", num_cpus: Optional[int] = None, wh
         try:
             ray.init(address=addr, **kwargs)
         except ConnectionError as e:
-            raise ConnectionError(f"--ray {address}: no Ray cluster there ({e}); start one with `ray start --head` "
-                                  "or use --ray local") from e
+            raise ConnectionError(
+                f"--ray {address}: no Ray cluster there ({e}); start one with `ray start --head` or use --ray local"
+            ) from e
     return True
 
 
@@ -111,5 +114,7 @@ def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as e:
-        raise ConnectionError(f"--ray {address}: no Ray cluster answers there ({e}); start one with "
-                              "`ray start --head`, or use --ray local") from e
+        raise ConnectionError(
+            f"--ray {address}: no Ray cluster answers there ({e}); start one with "
+            "`ray start --head`, or use --ray local"
+        ) from e

@@ -64,8 +64,10 @@ class ResidualSpec:
         from radar_avoid_gym.baselines import LAWS, laws_for
 
         if dim not in LAWS[self.law].classes:
-            raise ValueError(f"residual law {self.law!r} exists in {'/'.join(map(str, LAWS[self.law].dims))}D, not {dim}D; "
-                             f"{dim}D laws: {', '.join(laws_for(dim, include_variants=True))}")
+            raise ValueError(
+                f"residual law {self.law!r} exists in {'/'.join(map(str, LAWS[self.law].dims))}D, not {dim}D; "
+                f"{dim}D laws: {', '.join(laws_for(dim, include_variants=True))}"
+            )
         return self
 
     def as_dict(self) -> dict:

@@ -86,8 +86,16 @@ from radar_avoid_gym.jsonio import RecordError
 from .checkpoints import RunMismatchError, _sha256, read_identity, write_identity
 from .hyperparams_parser import check_rllib_hyperparams, read_yaml
 from .meta import read_meta
-from .modelio import (MAX_ENTRY_BYTES, MAX_LAYERS, MAX_PARAMS, MAX_WIDTH, box_from_record, box_record,
-                      load_state_dict_checked, torch_load_weights)
+from .modelio import (
+    MAX_ENTRY_BYTES,
+    MAX_LAYERS,
+    MAX_PARAMS,
+    MAX_WIDTH,
+    box_from_record,
+    box_record,
+    load_state_dict_checked,
+    torch_load_weights,
+)
 from .backend import Backend, TrainingStopped, execute, write_evaluations
 from .seeds import EVAL_SEED_OFFSET
 from .settings import default_eval_freq, load_extras, parse_env_kwargs
@@ -156,7 +164,9 @@ def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
             e = ShieldWrapper(e, memory=memory)
         return frame_stack_wrapper(e, stack) if stack > 1 else e
     if wrappers.get("field_mix"):
-        raise ValueError("a field mix trains on single envs (gym_env_vectorize_mode 'sync'), not the vector entry point")
+        raise ValueError(
+            "a field mix trains on single envs (gym_env_vectorize_mode 'sync'), not the vector entry point"
+        )
     v = gym.make_vec(env_id, num_envs=int(n), vectorization_mode="vector_entry_point", **kwargs)
     if shield or memory:
         from .envs import env_info
@@ -168,7 +178,9 @@ def make_env(env_id: str, env_config: Optional[dict] = None) -> Any:
         mem = MemoryShield(info["dim"], info["bins"], info["params"]) if memory else None
 
         def transform(obs, actions, starts):
-            return mem(obs, actions, starts) if mem is not None else shield_actions(obs, actions, layout, info["params"])
+            return (
+                mem(obs, actions, starts) if mem is not None else shield_actions(obs, actions, layout, info["params"])
+            )
 
         v = observed_action_vector_wrapper(v, transform)
     if stack > 1:
@@ -206,8 +218,14 @@ def make_multi_env(env_config: Optional[dict] = None) -> Any:
             self.__dict__.update(inner.__dict__)
             core = self.par_env.batch.core
             cfg = self.par_env.config
-            self.params = ShieldParams(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid,
-                                       cfg.vehicle.dt, fov_deg=cfg.radar.fov_deg)
+            self.params = ShieldParams(
+                cfg.radar.range,
+                cfg.vehicle.v_max,
+                cfg.vehicle.a_max,
+                cfg.task.r_avoid,
+                cfg.vehicle.dt,
+                fov_deg=cfg.radar.fov_deg,
+            )
             dim, bins = int(self.par_env.dim), int(cfg.radar.bins)
             self.layout = layout_for(dim, bins, self.params)
             self.memory = MemoryShield(dim, bins, self.params) if memory else None
@@ -284,15 +302,29 @@ def training_keys() -> set[str]:
 
     keys = set()
     for fn in (PPOConfig.training, AlgorithmConfig.training):
-        keys |= {n for n, p in inspect.signature(fn).parameters.items()
-                 if n != "self" and p.kind is inspect.Parameter.KEYWORD_ONLY}
+        keys |= {
+            n
+            for n, p in inspect.signature(fn).parameters.items()
+            if n != "self" and p.kind is inspect.Parameter.KEYWORD_ONLY
+        }
     return keys
 
 
-def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int = 16, seed: int = 0,
-                 hyperparams: Optional[dict] = None, num_env_runners: int = 0, vector: bool = True,
-                 wrappers: Optional[dict] = None, vehicles: int = 1, independent: bool = False,
-                 multi_kwargs: Optional[dict] = None, normalize: bool = False) -> Any:
+def build_config(
+    env_id: str,
+    *,
+    env_kwargs: Optional[dict] = None,
+    n_envs: int = 16,
+    seed: int = 0,
+    hyperparams: Optional[dict] = None,
+    num_env_runners: int = 0,
+    vector: bool = True,
+    wrappers: Optional[dict] = None,
+    vehicles: int = 1,
+    independent: bool = False,
+    multi_kwargs: Optional[dict] = None,
+    normalize: bool = False,
+) -> Any:
     """The ``PPOConfig`` of a run (new API stack, torch, one local learner).
 
     :param n_envs: envs per env runner (one native vector env of this size with ``vector``).
@@ -321,8 +353,10 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
     allowed = training_keys()
     unknown = sorted(set(hp) - allowed)
     if unknown:
-        raise ValueError(f"unknown RLlib PPO hyperparameter(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(sorted(allowed | set(MODEL_KEYS) | set(META_KEYS)))}")
+        raise ValueError(
+            f"unknown RLlib PPO hyperparameter(s) {', '.join(unknown)}; allowed: "
+            f"{', '.join(sorted(allowed | set(MODEL_KEYS) | set(META_KEYS)))}"
+        )
     env_config = dict(env_kwargs or {})
     wrappers = {k: v for k, v in (wrappers or {}).items() if v}
     if wrappers.get("field_mix"):
@@ -337,22 +371,28 @@ def build_config(env_id: str, *, env_kwargs: Optional[dict] = None, n_envs: int 
         dim = 2 if "2D" in env_id else 3
         env_config.update(dict(multi_kwargs or {}), dim=dim, num_vehicles=int(vehicles))
         policies, mapping = multi_policies(int(vehicles), independent=bool(independent))
-        cfg = (cfg.environment(MULTI_ENV_NAME, env_config=env_config)
-               .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs))
-               .multi_agent(policies=policies, policy_mapping_fn=mapping))
+        cfg = (
+            cfg.environment(MULTI_ENV_NAME, env_config=env_config)
+            .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs))
+            .multi_agent(policies=policies, policy_mapping_fn=mapping)
+        )
     else:
         register_envs()
-        cfg = (cfg.environment(rllib_env_name(env_id), env_config=env_config)
-               .env_runners(num_env_runners=int(num_env_runners), num_envs_per_env_runner=int(n_envs),
-                            gym_env_vectorize_mode="vector_entry_point" if vector else "sync"))
+        cfg = cfg.environment(rllib_env_name(env_id), env_config=env_config).env_runners(
+            num_env_runners=int(num_env_runners),
+            num_envs_per_env_runner=int(n_envs),
+            gym_env_vectorize_mode="vector_entry_point" if vector else "sync",
+        )
     if normalize:
         if int(vehicles) > 1:
             raise ValueError("normalize with vehicles >= 2 is not supported on the rllib backend")
         cfg = cfg.env_runners(env_to_module_connector=_mean_std_filter)
-    cfg = (cfg.learners(num_learners=0)
-           .training(**hp)
-           .rl_module(model_config={k: (list(v) if k == "fcnet_hiddens" else v) for k, v in model.items()})
-           .debugging(seed=int(seed), log_level="ERROR"))
+    cfg = (
+        cfg.learners(num_learners=0)
+        .training(**hp)
+        .rl_module(model_config={k: (list(v) if k == "fcnet_hiddens" else v) for k, v in model.items()})
+        .debugging(seed=int(seed), log_level="ERROR")
+    )
     return cfg
 
 
@@ -394,7 +434,9 @@ class RLlibPolicy:
 
             dim = int(self.meta.get("dim") or space.shape[0])
             bins = int(self.meta.get("bins") or 1)
-            self.params = ShieldParams(**self.meta["shield_params"]) if self.meta.get("shield_params") else ShieldParams()
+            self.params = (
+                ShieldParams(**self.meta["shield_params"]) if self.meta.get("shield_params") else ShieldParams()
+            )
             self.layout = layout_for(dim, bins, self.params)
             if self.memory_shield:
                 self._memory = MemoryShield(dim, bins, self.params)
@@ -452,9 +494,17 @@ MODULE_FORMAT = "radar-avoid-gym/rllib-module/1"
 #: the RLModule classes the safe loader rebuilds
 MODULE_CLASSES = ("DefaultPPOTorchRLModule",)
 #: the ``model_config`` keys a module record may hold (any other key must have RLlib's default value)
-MODULE_CONFIG_KEYS = ("fcnet_hiddens", "fcnet_activation", "fcnet_use_layernorm", "head_fcnet_hiddens",
-                      "head_fcnet_activation", "head_fcnet_use_layernorm", "free_log_std", "log_std_clip_param",
-                      "vf_share_layers")
+MODULE_CONFIG_KEYS = (
+    "fcnet_hiddens",
+    "fcnet_activation",
+    "fcnet_use_layernorm",
+    "head_fcnet_hiddens",
+    "head_fcnet_activation",
+    "head_fcnet_use_layernorm",
+    "free_log_std",
+    "log_std_clip_param",
+    "vf_share_layers",
+)
 #: activations by name (RLlib's ``get_activation_fn`` for torch)
 MODULE_ACTIVATIONS = ("tanh", "relu", "elu", "swish", "silu", "linear")
 
@@ -488,10 +538,14 @@ def module_record(module: Any) -> dict:
     if other:
         raise ValueError(f"module_record: model_config settings {', '.join(other)} are not recorded")
     mc = {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in cfg.items() if k in MODULE_CONFIG_KEYS}
-    rec = {"format": MODULE_FORMAT, "module_class": name,
-           "observation_space": box_record(module.observation_space, "observation_space"),
-           "action_space": box_record(module.action_space, "action_space"),
-           "inference_only": bool(module.inference_only), "model_config": mc}
+    rec = {
+        "format": MODULE_FORMAT,
+        "module_class": name,
+        "observation_space": box_record(module.observation_space, "observation_space"),
+        "action_space": box_record(module.action_space, "action_space"),
+        "inference_only": bool(module.inference_only),
+        "model_config": mc,
+    }
     validate_module_record(rec, "module record")
     return rec
 
@@ -501,8 +555,16 @@ def validate_module_record(rec: Any, what: str) -> dict:
 
     :raises RecordError: a field missing, of the wrong type or out of range (named), unknown keys.
     """
-    from radar_avoid_gym.jsonio import (RecordError, expect_bool, expect_dict, expect_float, expect_int, expect_keys,
-                                        expect_list, expect_str)
+    from radar_avoid_gym.jsonio import (
+        RecordError,
+        expect_bool,
+        expect_dict,
+        expect_float,
+        expect_int,
+        expect_keys,
+        expect_list,
+        expect_str,
+    )
 
     keys = ("format", "module_class", "observation_space", "action_space", "inference_only", "model_config")
     expect_keys(expect_dict(rec, what), what, keys)
@@ -538,10 +600,16 @@ def validate_module_record(rec: Any, what: str) -> dict:
         params += (prev + 1) * w
         prev = max(prev, w)
     if 3 * params > MAX_PARAMS:
-        raise RecordError(f"{what}: 'model_config' describes about {3 * params:,} parameters; at most "
-                          f"{MAX_PARAMS:,} are allowed")
-    return {"module_class": cls, "observation_space": obs, "action_space": act,
-            "inference_only": expect_bool(rec["inference_only"], what, "inference_only"), "model_config": mc}
+        raise RecordError(
+            f"{what}: 'model_config' describes about {3 * params:,} parameters; at most {MAX_PARAMS:,} are allowed"
+        )
+    return {
+        "module_class": cls,
+        "observation_space": obs,
+        "action_space": act,
+        "inference_only": expect_bool(rec["inference_only"], what, "inference_only"),
+        "model_config": mc,
+    }
 
 
 def save_module_safely(module: Any, folder: Path) -> Path:
@@ -579,8 +647,13 @@ def obs_filter_stats(algo: Any) -> Optional[dict]:
         if isinstance(c, MeanStdFilter) and c._filters:
             f = next(iter(c._filters.values()))
             rs = f.running_stats
-            return {"mean": np.asarray(rs.mean, float).ravel().tolist(), "std": np.asarray(rs.std, float).ravel().tolist(),
-                    "clip": float(f.clip) if f.clip else None, "demean": bool(f.demean), "destd": bool(f.destd)}
+            return {
+                "mean": np.asarray(rs.mean, float).ravel().tolist(),
+                "std": np.asarray(rs.std, float).ravel().tolist(),
+                "clip": float(f.clip) if f.clip else None,
+                "demean": bool(f.demean),
+                "destd": bool(f.destd),
+            }
     return None
 
 
@@ -606,7 +679,10 @@ def read_obs_filter(folder: Path, size: int) -> Optional[dict]:
     if clip is not None and (isinstance(clip, bool) or not isinstance(clip, (int, float)) or not 0 < clip < 1e6):
         raise RecordError(f"{p}: 'clip' must be null or a number in (0, 1e6), got {clip!r:.80}")
     out["clip"] = None if clip is None else float(clip)
-    out["demean"], out["destd"] = expect_bool(rec["demean"], str(p), "demean"), expect_bool(rec["destd"], str(p), "destd")
+    out["demean"], out["destd"] = (
+        expect_bool(rec["demean"], str(p), "demean"),
+        expect_bool(rec["destd"], str(p), "destd"),
+    )
     return out
 
 
@@ -676,11 +752,17 @@ def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_p
     if not p.is_dir():
         raise FileNotFoundError(f"{checkpoint} is not an RLlib Algorithm checkpoint (no {p})")
     if not trust_pickle:
-        raise RecordError(f"{ck} has no {MODULE_RECORD} (an older run): loading its module would unpickle "
-                          "class_and_ctor_args.pkl, which can run code: pass --trust-pickle (trust_pickle=True) only "
-                          "for a checkpoint you trust")
-    warnings.warn(f"{p}: loading with RLlib's RLModule.from_checkpoint, which unpickles and can run code, because the "
-                  "caller trusts it (trust_pickle / --trust-pickle)", UserWarning, stacklevel=2)
+        raise RecordError(
+            f"{ck} has no {MODULE_RECORD} (an older run): loading its module would unpickle "
+            "class_and_ctor_args.pkl, which can run code: pass --trust-pickle (trust_pickle=True) only "
+            "for a checkpoint you trust"
+        )
+    warnings.warn(
+        f"{p}: loading with RLlib's RLModule.from_checkpoint, which unpickles and can run code, because the "
+        "caller trusts it (trust_pickle / --trust-pickle)",
+        UserWarning,
+        stacklevel=2,
+    )
     from ray.rllib.core.rl_module.rl_module import RLModule
 
     module = RLModule.from_checkpoint(str(p))
@@ -688,8 +770,9 @@ def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_p
     return RLlibPolicy(module, meta)
 
 
-def load_rllib_run(run_dir: str | Path, best: bool = False, trust_pickle: bool = False,
-                   meta: Optional[dict] = None) -> RLlibPolicy:
+def load_rllib_run(
+    run_dir: str | Path, best: bool = False, trust_pickle: bool = False, meta: Optional[dict] = None
+) -> RLlibPolicy:
     """The policy of a ``--backend rllib`` output folder (final or best checkpoint); see :func:`load_checkpoint`.
 
     ``meta``: the run's ``train_meta.json``, already read and checked (:func:`.meta.read_meta`); read here if None.
@@ -723,8 +806,9 @@ def check_rllib_identity(outp: Path, identity: dict, resume: bool) -> None:
     try:
         old = read_identity(outp)
     except (RecordError, OSError) as e:
-        raise RunMismatchError(f"{outp} holds a run whose run.json cannot be used ({e}); use another --out, or "
-                               "--force to replace it") from None
+        raise RunMismatchError(
+            f"{outp} holds a run whose run.json cannot be used ({e}); use another --out, or --force to replace it"
+        ) from None
     if old is None:
         return
     new = json.loads(json.dumps(identity, sort_keys=True, default=str))
@@ -774,7 +858,9 @@ def _save(algo: Any, path: Path, module_id: Optional[str] = None, module_ids: Se
         from radar_avoid_gym.atomic import atomic_write_json
 
         atomic_write_json(path / OBS_FILTER, stats, indent=1)
-    save_module_safely(algo.get_module(module_id) if module_id else algo.get_module(), path)  # what load_checkpoint reads
+    save_module_safely(
+        algo.get_module(module_id) if module_id else algo.get_module(), path
+    )  # what load_checkpoint reads
     _SAVE_S[0] += time.perf_counter() - t0
     return path
 
@@ -800,10 +886,13 @@ def evaluate_policy(policy: Any, env_id: str, env_kwargs: dict, seed: int, episo
 
     seeds = [EVAL_SEED_OFFSET + seed + i for i in range(episodes)]
     rows = rows_to_dicts(evaluate(policy, env_id, gym_kwargs(env_kwargs), seeds=seeds, num_envs=min(episodes, 16)))
-    return {"success_rate": float(np.mean([bool(r["success"]) for r in rows])),
-            "collision_rate": float(np.mean([bool(r["collision"]) for r in rows])),
-            "returns": [float(r["sum_reward"]) for r in rows], "lengths": [int(r["steps"]) for r in rows],
-            "successes": [bool(r["success"]) for r in rows]}
+    return {
+        "success_rate": float(np.mean([bool(r["success"]) for r in rows])),
+        "collision_rate": float(np.mean([bool(r["collision"]) for r in rows])),
+        "returns": [float(r["sum_reward"]) for r in rows],
+        "lengths": [int(r["steps"]) for r in rows],
+        "successes": [bool(r["success"]) for r in rows],
+    }
 
 
 def evaluate_multi(policies: dict, env_kwargs: dict, multi: dict, dim: int, seed: int, episodes: int) -> dict:
@@ -840,8 +929,13 @@ def evaluate_multi(policies: dict, env_kwargs: dict, multi: dict, dim: int, seed
             successes.append(bool(info.get("is_success", False)))
             collisions.append(bool(info.get("collision", False)))
     env.close()
-    return {"success_rate": float(np.mean(successes)), "collision_rate": float(np.mean(collisions)),
-            "returns": returns, "lengths": lengths, "successes": successes}
+    return {
+        "success_rate": float(np.mean(successes)),
+        "collision_rate": float(np.mean(collisions)),
+        "returns": returns,
+        "lengths": lengths,
+        "successes": successes,
+    }
 
 
 def _write_evals(outp: Path, evals: list[dict]) -> None:
@@ -867,9 +961,21 @@ class RLlibBackend(Backend):
 
     name = "rllib"
 
-    def __init__(self, *, num_env_runners: int = 0, vector: bool = True, ray_address: Optional[str] = "local",
-                 on_eval: Optional[Callable[[dict], None]] = None, verbose: int = 1, trust_pickle: bool = False) -> None:
-        if isinstance(num_env_runners, bool) or not isinstance(num_env_runners, int) or not 0 <= num_env_runners <= 1024:
+    def __init__(
+        self,
+        *,
+        num_env_runners: int = 0,
+        vector: bool = True,
+        ray_address: Optional[str] = "local",
+        on_eval: Optional[Callable[[dict], None]] = None,
+        verbose: int = 1,
+        trust_pickle: bool = False,
+    ) -> None:
+        if (
+            isinstance(num_env_runners, bool)
+            or not isinstance(num_env_runners, int)
+            or not 0 <= num_env_runners <= 1024
+        ):
             raise ValueError(f"num_env_runners must be an integer in [0, 1024], got {num_env_runners!r:.80}")
         self.num_env_runners, self.vector, self.ray_address = num_env_runners, bool(vector), ray_address
         self.on_eval, self.verbose, self.trust_pickle = on_eval, verbose, bool(trust_pickle)
@@ -899,8 +1005,10 @@ class RLlibBackend(Backend):
         multi: Optional[dict] = None
         if spec.vehicles > 1:
             if spec.frame_stack > 1:
-                raise ValueError("frame_stack with vehicles >= 2 is not supported on the rllib backend (the sb3 "
-                                 "backend stacks per vehicle); drop --frame-stack, or train with --backend sb3")
+                raise ValueError(
+                    "frame_stack with vehicles >= 2 is not supported on the rllib backend (the sb3 "
+                    "backend stacks per vehicle); drop --frame-stack, or train with --backend sb3"
+                )
             env_kwargs, multi = split_multi_kwargs(env_kwargs)
         from .envs import gym_kwargs
 
@@ -916,26 +1024,56 @@ class RLlibBackend(Backend):
         checkpoint_freq = int(spec.checkpoint_freq or default_checkpoint_freq(total, extras.get("checkpoint_freq")))
         warnings = []
         if spec.eval_freq is not None and spec.eval_freq > total:
-            warnings.append(f"--eval-freq {spec.eval_freq:,} exceeds --timesteps {total:,}: this run evaluates only "
-                            "at its end")
+            warnings.append(
+                f"--eval-freq {spec.eval_freq:,} exceeds --timesteps {total:,}: this run evaluates only at its end"
+            )
         vector = self.vector and env_kwargs.get("field_mix") is None
-        identity = {"backend": "rllib", "algo": spec.algo, "env_id": spec.env_id, "env_kwargs": env_kwargs,
-                    "seed": spec.seed, "n_envs": n_envs, "vector": bool(vector), "hyperparams": hp}
+        identity = {
+            "backend": "rllib",
+            "algo": spec.algo,
+            "env_id": spec.env_id,
+            "env_kwargs": env_kwargs,
+            "seed": spec.seed,
+            "n_envs": n_envs,
+            "vector": bool(vector),
+            "hyperparams": hp,
+        }
         if spec.normalize and spec.vehicles > 1:
-            raise ValueError("normalize with vehicles >= 2 is not supported on the rllib backend (one filter per "
-                             "vehicle); drop it, or train with --backend sb3")
-        for k, v in (("shield", spec.shield), ("memory_shield", spec.memory_shield),
-                     ("frame_stack", spec.frame_stack if spec.frame_stack > 1 else 0), ("normalize", spec.normalize)):
+            raise ValueError(
+                "normalize with vehicles >= 2 is not supported on the rllib backend (one filter per "
+                "vehicle); drop it, or train with --backend sb3"
+            )
+        for k, v in (
+            ("shield", spec.shield),
+            ("memory_shield", spec.memory_shield),
+            ("frame_stack", spec.frame_stack if spec.frame_stack > 1 else 0),
+            ("normalize", spec.normalize),
+        ):
             if v:  # only then, so that earlier runs keep their identity
                 identity[k] = v
         if multi is not None:
             identity["multi"] = dict(multi, num_vehicles=spec.vehicles, independent=spec.independent)
-        return {"spec": spec, "hyperparams": hp, "raw_hyperparams": hp, "env_kwargs": env_kwargs, "n_envs": n_envs,
-                "timesteps": total, "eval_freq": eval_freq, "eval_episodes": eval_episodes,
-                "checkpoint_freq": checkpoint_freq, "identity": identity, "warnings": warnings, "env_info": info,
-                "vector": vector, "multi": identity.get("multi"), "meta_backend": "rllib",
-                "shield": spec.shield, "frame_stack": spec.frame_stack if spec.frame_stack > 1 else 0,
-                "normalize": bool(spec.normalize), "eval_envs": eval_episodes}
+        return {
+            "spec": spec,
+            "hyperparams": hp,
+            "raw_hyperparams": hp,
+            "env_kwargs": env_kwargs,
+            "n_envs": n_envs,
+            "timesteps": total,
+            "eval_freq": eval_freq,
+            "eval_episodes": eval_episodes,
+            "checkpoint_freq": checkpoint_freq,
+            "identity": identity,
+            "warnings": warnings,
+            "env_info": info,
+            "vector": vector,
+            "multi": identity.get("multi"),
+            "meta_backend": "rllib",
+            "shield": spec.shield,
+            "frame_stack": spec.frame_stack if spec.frame_stack > 1 else 0,
+            "normalize": bool(spec.normalize),
+            "eval_envs": eval_episodes,
+        }
 
     def checkpoint_steps(self, outp: Path) -> list[int]:
         return checkpoint_steps(outp)
@@ -974,16 +1112,31 @@ class RLlibBackend(Backend):
         _FIELD_MIXES.pop(self.token, None)  # a fresh mix for this run (a resume restores its state below)
         mix_name = plan["env_kwargs"].get("field_mix")
         self.mix = field_mix_for(self.token, str(mix_name)) if mix_name is not None else None
-        wrappers = {"shield": spec.shield, "memory_shield": spec.memory_shield,
-                    "frame_stack": plan["frame_stack"], "field_mix": mix_name, "token": self.token}
+        wrappers = {
+            "shield": spec.shield,
+            "memory_shield": spec.memory_shield,
+            "frame_stack": plan["frame_stack"],
+            "field_mix": mix_name,
+            "token": self.token,
+        }
         if not any(wrappers[k] for k in ("shield", "memory_shield", "frame_stack", "field_mix")):
             wrappers = {}
         env_kwargs = {k: v for k, v in plan["env_kwargs"].items() if k != "field_mix"}
         multi = {k: v for k, v in (plan["multi"] or {}).items() if k not in ("num_vehicles", "independent")}
-        self.cfg = build_config(spec.env_id, env_kwargs=env_kwargs, n_envs=plan["n_envs"], seed=spec.seed,
-                                hyperparams=plan["hyperparams"], num_env_runners=self.num_env_runners,
-                                vector=plan["vector"], wrappers=wrappers, vehicles=spec.vehicles,
-                                independent=spec.independent, multi_kwargs=multi, normalize=bool(spec.normalize))
+        self.cfg = build_config(
+            spec.env_id,
+            env_kwargs=env_kwargs,
+            n_envs=plan["n_envs"],
+            seed=spec.seed,
+            hyperparams=plan["hyperparams"],
+            num_env_runners=self.num_env_runners,
+            vector=plan["vector"],
+            wrappers=wrappers,
+            vehicles=spec.vehicles,
+            independent=spec.independent,
+            multi_kwargs=multi,
+            normalize=bool(spec.normalize),
+        )
         t0 = time.perf_counter()
         self.started = init_ray(self.ray_address, what="--backend rllib")
         self.timing["ray_init_s"] = time.perf_counter() - t0
@@ -1008,13 +1161,22 @@ class RLlibBackend(Backend):
                     record = read_json(folder / RECORD_NAME, RECORD_NAME, expect=dict)
                     validate_shared_record(record, n, shape, f"{folder.name}/{RECORD_NAME}")
                 elif (outp / "eval" / "history.json").exists():  # written by an earlier version: its history file
-                    hist = [e for e in read_json(outp / "eval" / "history.json", "history.json", expect=list)
-                            if e["timesteps"] <= n]
-                    record = {"evaluations": {"timesteps": [e["timesteps"] for e in hist],
-                                              "results": [e["returns"] for e in hist],
-                                              "ep_lengths": [e["lengths"] for e in hist],
-                                              "successes": [e["successes"] for e in hist]},
-                              "best_mean_reward": None, "curriculum": None, "field_mix": None}
+                    hist = [
+                        e
+                        for e in read_json(outp / "eval" / "history.json", "history.json", expect=list)
+                        if e["timesteps"] <= n
+                    ]
+                    record = {
+                        "evaluations": {
+                            "timesteps": [e["timesteps"] for e in hist],
+                            "results": [e["returns"] for e in hist],
+                            "ep_lengths": [e["lengths"] for e in hist],
+                            "successes": [e["successes"] for e in hist],
+                        },
+                        "best_mean_reward": None,
+                        "curriculum": None,
+                        "field_mix": None,
+                    }
                 self.algorithm.restore_from_path(str(folder.resolve()))
             except Exception as e:  # noqa: BLE001 - a broken checkpoint of any kind: try the previous one
                 skipped.append(f"{n} steps: {type(e).__name__}: {e}")
@@ -1064,9 +1226,15 @@ class RLlibBackend(Backend):
 
     def _policy_meta(self) -> dict:
         info = self.plan_["env_info"]
-        return {"env_id": self.spec.env_id, "frame_stack": self.plan_["frame_stack"], "shield": self.spec.shield,
-                "memory_shield": self.spec.memory_shield, "dim": info["dim"], "bins": info["bins"],
-                "shield_params": info["params"].as_dict()}
+        return {
+            "env_id": self.spec.env_id,
+            "frame_stack": self.plan_["frame_stack"],
+            "shield": self.spec.shield,
+            "memory_shield": self.spec.memory_shield,
+            "dim": info["dim"],
+            "bins": info["bins"],
+            "shield_params": info["params"].as_dict(),
+        }
 
     def _module_id(self) -> Optional[str]:
         if self.spec.vehicles < 2:
@@ -1083,8 +1251,9 @@ class RLlibBackend(Backend):
         plan, spec = self.plan_, self.spec
         if spec.vehicles > 1:
             multi = {k: v for k, v in plan["multi"].items() if k != "independent"}
-            return evaluate_multi(self._policies(), plan["env_kwargs"], multi, plan["env_info"]["dim"], spec.seed,
-                                  plan["eval_episodes"])
+            return evaluate_multi(
+                self._policies(), plan["env_kwargs"], multi, plan["env_info"]["dim"], spec.seed, plan["eval_episodes"]
+            )
         policy = RLlibPolicy(self.algorithm.get_module(), self._policy_meta(), self._obs_stats())
         return evaluate_policy(policy, spec.env_id, plan["env_kwargs"], spec.seed, plan["eval_episodes"])
 
@@ -1092,25 +1261,40 @@ class RLlibBackend(Backend):
         st = obs_filter_stats(self.algorithm) if self.plan_["normalize"] else None
         if st is None:
             return None
-        return {"mean": np.asarray(st["mean"], np.float32), "std": np.asarray(st["std"], np.float32),
-                "clip": st["clip"], "demean": st["demean"], "destd": st["destd"]}
+        return {
+            "mean": np.asarray(st["mean"], np.float32),
+            "std": np.asarray(st["std"], np.float32),
+            "clip": st["clip"],
+            "demean": st["demean"],
+            "destd": st["destd"],
+        }
 
-    def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
-              heartbeat: Callable[[], None]) -> None:
+    def learn(
+        self, done: int, total: int, checkpoint: Callable[[], None], stop: dict, heartbeat: Callable[[], None]
+    ) -> None:
         plan, outp = self.plan_, self.outp
         eval_freq, freq = plan["eval_freq"], plan["checkpoint_freq"]
         next_eval = (done // eval_freq + 1) * eval_freq
         next_ckpt = (done // freq + 1) * freq
-        evals = [e for e in (json.loads((outp / "eval" / "history.json").read_text())
-                             if done and (outp / "eval" / "history.json").exists() else []) if e["timesteps"] <= done]
+        evals = [
+            e
+            for e in (
+                json.loads((outp / "eval" / "history.json").read_text())
+                if done and (outp / "eval" / "history.json").exists()
+                else []
+            )
+            if e["timesteps"] <= done
+        ]
         while self._steps < total and stop["signal"] is None:
             t0 = time.perf_counter()
             result = self.algorithm.train()
             self.timing["train_iterations_s"] += time.perf_counter() - t0
             n = _sampled(result)  # this iteration's env steps (a restored algorithm's counters may restart)
             if n <= 0:
-                raise TrainingStopped("an RLlib training iteration sampled no env steps (its env runners are gone?); "
-                                      "the newest checkpoint stays for --resume")
+                raise TrainingStopped(
+                    "an RLlib training iteration sampled no env steps (its env runners are gone?); "
+                    "the newest checkpoint stays for --resume"
+                )
             self.sampled += n
             self._steps += n
             if self.verbose:
@@ -1129,14 +1313,23 @@ class RLlibBackend(Backend):
                 _write_evals(outp, evals)
                 mean = float(np.mean(ev["returns"]))
                 if self.verbose:
-                    print(f"  eval at {self._steps}: success {ev['success_rate']:.2f}, collision "
-                          f"{ev['collision_rate']:.2f}", flush=True)
+                    print(
+                        f"  eval at {self._steps}: success {ev['success_rate']:.2f}, collision "
+                        f"{ev['collision_rate']:.2f}",
+                        flush=True,
+                    )
                 if mean > self._best:
                     self._best = mean
                     _save(self.algorithm, outp / BEST_CHECKPOINT, self._module_id(), self._module_ids())
                 if self.on_eval is not None:
-                    self.on_eval({"timesteps": self._steps, "success_rate": ev["success_rate"],
-                                  "collision_rate": ev["collision_rate"], "mean_reward": mean})
+                    self.on_eval(
+                        {
+                            "timesteps": self._steps,
+                            "success_rate": ev["success_rate"],
+                            "collision_rate": ev["collision_rate"],
+                            "mean_reward": mean,
+                        }
+                    )
                 next_eval = (self._steps // eval_freq + 1) * eval_freq
             if self._steps >= next_ckpt and self._steps < total:  # (the final checkpoint: execute's)
                 checkpoint()
@@ -1148,10 +1341,13 @@ class RLlibBackend(Backend):
         from radar_avoid_gym.atomic import atomic_write_json
 
         folder = _save(self.algorithm, outp / "checkpoints" / f"step_{steps}", self._module_id(), self._module_ids())
-        files = {n: {"name": n, "sha256": _sha256(folder / n), "size": (folder / n).stat().st_size}
-                 for n in (MODULE_STATE, MODULE_RECORD)}
-        atomic_write_json(folder / RECORD_NAME, {"format": RECORD_FORMAT, "steps": int(steps), "files": files,
-                                                 **record}, indent=1)
+        files = {
+            n: {"name": n, "sha256": _sha256(folder / n), "size": (folder / n).stat().st_size}
+            for n in (MODULE_STATE, MODULE_RECORD)
+        }
+        atomic_write_json(
+            folder / RECORD_NAME, {"format": RECORD_FORMAT, "steps": int(steps), "files": files, **record}, indent=1
+        )
 
     def save(self, outp: Path) -> None:
         _save(self.algorithm, outp / FINAL_CHECKPOINT, self._module_id(), self._module_ids())
@@ -1160,11 +1356,17 @@ class RLlibBackend(Backend):
 
     def meta(self) -> dict:
         s = self.timing["train_iterations_s"]
-        return {"num_env_runners": int(self.num_env_runners),
-                "env_vectorization": "vector_entry_point" if self.plan_["vector"] else "sync",
-                "ray_version": self.ray.__version__, "checkpoint": FINAL_CHECKPOINT, "normalize_actions": True,
-                "independent": self.spec.independent, **self.timing, "checkpoint_s": _SAVE_S[0],
-                "train_steps_per_s": self.sampled / s if s > 0 else None}
+        return {
+            "num_env_runners": int(self.num_env_runners),
+            "env_vectorization": "vector_entry_point" if self.plan_["vector"] else "sync",
+            "ray_version": self.ray.__version__,
+            "checkpoint": FINAL_CHECKPOINT,
+            "normalize_actions": True,
+            "independent": self.spec.independent,
+            **self.timing,
+            "checkpoint_s": _SAVE_S[0],
+            "train_steps_per_s": self.sampled / s if s > 0 else None,
+        }
 
     def close(self) -> None:
         try:
@@ -1246,14 +1448,43 @@ def train_rllib(
     """
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r} for the rllib backend; allowed: {', '.join(ALGOS)}")
-    spec = RunSpec(algo=algo, env_id=env_id, backend="rllib", env_kwargs=env_kwargs, shield=shield,
-                   memory_shield=memory_shield, frame_stack=frame_stack, timesteps=timesteps, seed=seed, n_envs=n_envs,
-                   checkpoint_freq=checkpoint_freq, eval_freq=eval_freq, eval_episodes=eval_episodes, vehicles=vehicles,
-                   independent=independent, hyperparams=hyperparams, hyperparams_file=hyperparams_file)
-    backend = RLlibBackend(num_env_runners=num_env_runners, vector=vector, ray_address=ray_address, on_eval=on_eval,
-                           verbose=verbose, trust_pickle=trust_pickle)
-    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
-                   log=log if verbose else (lambda *a, **k: None))
+    spec = RunSpec(
+        algo=algo,
+        env_id=env_id,
+        backend="rllib",
+        env_kwargs=env_kwargs,
+        shield=shield,
+        memory_shield=memory_shield,
+        frame_stack=frame_stack,
+        timesteps=timesteps,
+        seed=seed,
+        n_envs=n_envs,
+        checkpoint_freq=checkpoint_freq,
+        eval_freq=eval_freq,
+        eval_episodes=eval_episodes,
+        vehicles=vehicles,
+        independent=independent,
+        hyperparams=hyperparams,
+        hyperparams_file=hyperparams_file,
+    )
+    backend = RLlibBackend(
+        num_env_runners=num_env_runners,
+        vector=vector,
+        ray_address=ray_address,
+        on_eval=on_eval,
+        verbose=verbose,
+        trust_pickle=trust_pickle,
+    )
+    return execute(
+        backend,
+        spec,
+        out=out,
+        resume=resume,
+        force=force,
+        command=command,
+        handle_signals=handle_signals,
+        log=log if verbose else (lambda *a, **k: None),
+    )
 
 
 def main_from_args(a: argparse.Namespace, argv: list) -> int:
@@ -1263,29 +1494,54 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
 
     from .raysupport import RayMissing
 
-    unsupported = [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
-                                         ("--residual", a.residual is not None)) if on]
+    unsupported = [
+        flag
+        for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy), ("--residual", a.residual is not None))
+        if on
+    ]
     if unsupported:
         print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
         return 2
     try:
         meta = train_rllib(
-            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed,
+            a.algo,
+            a.env,
+            out=a.out,
+            timesteps=a.timesteps,
+            seed=a.seed,
             env_kwargs=parse_env_kwargs(a.env_kwargs) if a.env_kwargs is not None else None,
-            n_envs=a.n_envs, num_env_runners=a.num_env_runners, vector=not a.rllib_sync, resume=a.resume,
-            force=getattr(a, "force", False), trust_pickle=getattr(a, "trust_pickle", False),
-            eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq,
-            hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None, hyperparams_file=a.conf_file,
-            ray_address=a.ray or "local", verbose=a.verbose, shield=a.shield,
-            memory_shield=getattr(a, "memory_shield", False), frame_stack=a.frame_stack,
-            vehicles=getattr(a, "vehicles", 1), independent=getattr(a, "independent", False),
-            command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv))
+            n_envs=a.n_envs,
+            num_env_runners=a.num_env_runners,
+            vector=not a.rllib_sync,
+            resume=a.resume,
+            force=getattr(a, "force", False),
+            trust_pickle=getattr(a, "trust_pickle", False),
+            eval_freq=a.eval_freq,
+            eval_episodes=a.eval_episodes,
+            checkpoint_freq=a.checkpoint_freq,
+            hyperparams=parse_env_kwargs(a.hyperparams) if a.hyperparams else None,
+            hyperparams_file=a.conf_file,
+            ray_address=a.ray or "local",
+            verbose=a.verbose,
+            shield=a.shield,
+            memory_shield=getattr(a, "memory_shield", False),
+            frame_stack=a.frame_stack,
+            vehicles=getattr(a, "vehicles", 1),
+            independent=getattr(a, "independent", False),
+            command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),
+        )
     except RayMissing as e:
         print(f"radar-avoid train: error: {e}", file=sys.stderr)
         return 2
     except (ValueError, ConnectionError) as e:
         print(f"radar-avoid train: error: {e}", file=sys.stderr)
         return 2
-    print(json.dumps({k: meta[k] for k in ("algo", "env_id", "timesteps", "train_wall_s", "backend", "build_s",
-                                           "train_steps_per_s")}))
+    print(
+        json.dumps(
+            {
+                k: meta[k]
+                for k in ("algo", "env_id", "timesteps", "train_wall_s", "backend", "build_s", "train_steps_per_s")
+            }
+        )
+    )
     return 0

@@ -60,8 +60,9 @@ def load_hyperparams(algo: str, env_id: str, path: Optional[str] = None) -> dict
     if env_id not in data:
         raise ValueError(f"no hyperparameters for {env_id!r} in {p}; keys: {', '.join(map(str, data))[:300]}")
     if not isinstance(data[env_id], dict):
-        raise ValueError(f"{p}: the entry of {env_id} must be a mapping of hyperparameters, got "
-                         f"{type(data[env_id]).__name__}")
+        raise ValueError(
+            f"{p}: the entry of {env_id} must be a mapping of hyperparameters, got {type(data[env_id]).__name__}"
+        )
     return copy.deepcopy(data[env_id])
 
 
@@ -94,7 +95,9 @@ def parse_env_kwargs(items: Optional[Sequence[str]], option: str = "--env-kwargs
 
 
 #: the one meaning of ``--resume`` in ``radar-avoid bench``, ``train`` and ``sweep`` (their help texts)
-RESUME_HELP = "continue this {what} from its newest complete {record}, refusing a different {what} (other settings: {settings})"
+RESUME_HELP = (
+    "continue this {what} from its newest complete {record}, refusing a different {what} (other settings: {settings})"
+)
 
 
 #: evaluations per run at least, by default (:func:`default_eval_freq`)

@@ -51,12 +51,29 @@ class ShieldParams:
     :raises ValueError: a value out of its range (named).
     """
 
-    def __init__(self, radar_range: float = 15.0, v_max: float = 3.0, a_max: float = 3.0, r_avoid: float = 1.0,
-                 dt: float = 0.05, margin: float = 0.5, merge: float = 0.25, capacity: int = 64,
-                 fov_deg: float = 40.0, braking: bool = False, refute_tol: float = 0.05, cone_exempt: bool = True,
-                 keep_speed: bool = True) -> None:
-        for name, val in (("radar_range", radar_range), ("v_max", v_max), ("a_max", a_max), ("dt", dt),
-                          ("fov_deg", fov_deg)):
+    def __init__(
+        self,
+        radar_range: float = 15.0,
+        v_max: float = 3.0,
+        a_max: float = 3.0,
+        r_avoid: float = 1.0,
+        dt: float = 0.05,
+        margin: float = 0.5,
+        merge: float = 0.25,
+        capacity: int = 64,
+        fov_deg: float = 40.0,
+        braking: bool = False,
+        refute_tol: float = 0.05,
+        cone_exempt: bool = True,
+        keep_speed: bool = True,
+    ) -> None:
+        for name, val in (
+            ("radar_range", radar_range),
+            ("v_max", v_max),
+            ("a_max", a_max),
+            ("dt", dt),
+            ("fov_deg", fov_deg),
+        ):
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ValueError(f"ShieldParams: {name} must be a finite number > 0, got {val!r}")
         for name, val in (("r_avoid", r_avoid), ("margin", margin), ("merge", merge), ("refute_tol", refute_tol)):
@@ -91,10 +108,21 @@ class ShieldParams:
         return cls(cfg.radar.range, cfg.vehicle.v_max, cfg.vehicle.a_max, cfg.task.r_avoid, cfg.vehicle.dt, **memory)
 
     def as_dict(self) -> dict:
-        return dict(radar_range=self.radar_range, v_max=self.v_max, a_max=self.a_max, r_avoid=self.r_avoid,
-                    dt=self.dt, margin=self.margin, merge=self.merge, capacity=self.capacity, fov_deg=self.fov_deg,
-                    braking=self.braking, refute_tol=self.refute_tol, cone_exempt=self.cone_exempt,
-                    keep_speed=self.keep_speed)
+        return dict(
+            radar_range=self.radar_range,
+            v_max=self.v_max,
+            a_max=self.a_max,
+            r_avoid=self.r_avoid,
+            dt=self.dt,
+            margin=self.margin,
+            merge=self.merge,
+            capacity=self.capacity,
+            fov_deg=self.fov_deg,
+            braking=self.braking,
+            refute_tol=self.refute_tol,
+            cone_exempt=self.cone_exempt,
+            keep_speed=self.keep_speed,
+        )
 
 
 def layout_for(dim: int, bins: int = 1, params: Optional[ShieldParams] = None) -> ObservationLayout:
@@ -388,8 +416,15 @@ class ShieldedPolicy:
         eqs. 6-8 are not applied twice when ``base`` applies them already, a shielded agent).
     """
 
-    def __init__(self, base: Any, dim: int, bins: int = 1, params: Optional[ShieldParams] = None, name: str = "",
-                 memory: bool = False) -> None:
+    def __init__(
+        self,
+        base: Any,
+        dim: int,
+        bins: int = 1,
+        params: Optional[ShieldParams] = None,
+        name: str = "",
+        memory: bool = False,
+    ) -> None:
         self.base = base
         self.params = params or ShieldParams()
         self.layout = layout_for(dim, bins, self.params)
@@ -405,7 +440,9 @@ class ShieldedPolicy:
             self.base.reset(seed=seed)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
-        act, state = self.base.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        act, state = self.base.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
         obs = np.asarray(observation)
         acts = np.asarray(act).reshape(-1, self.layout.dim)
         if self.memory is not None:

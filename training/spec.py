@@ -152,21 +152,28 @@ class RunSpec:
         kw = _mapping("env_kwargs", self.env_kwargs)
         if self.field_mix is not None:
             if not isinstance(self.field_mix, str) or self.field_mix not in FIELD_MIXES:
-                raise ValueError(f"unknown field mix {self.field_mix!r:.80} (field_mix); known: {', '.join(FIELD_MIXES)}")
+                raise ValueError(
+                    f"unknown field mix {self.field_mix!r:.80} (field_mix); known: {', '.join(FIELD_MIXES)}"
+                )
             if kw is not None and kw.get("field_mix", self.field_mix) != self.field_mix:
-                raise ValueError(f"field_mix {self.field_mix!r} contradicts env_kwargs field_mix {kw['field_mix']!r:.80}")
+                raise ValueError(
+                    f"field_mix {self.field_mix!r} contradicts env_kwargs field_mix {kw['field_mix']!r:.80}"
+                )
         elif kw is not None and kw.get("field_mix") is not None:
             if not isinstance(kw["field_mix"], str) or kw["field_mix"] not in FIELD_MIXES:
-                raise ValueError(f"unknown field mix {kw['field_mix']!r:.80} (env_kwargs field_mix); known: "
-                                 f"{', '.join(FIELD_MIXES)}")
+                raise ValueError(
+                    f"unknown field mix {kw['field_mix']!r:.80} (env_kwargs field_mix); known: {', '.join(FIELD_MIXES)}"
+                )
             set_("field_mix", kw["field_mix"])
         if self.field_mix is not None and kw is not None:
             kw.pop("field_mix", None)
         set_("env_kwargs", kw)
         _flag("curriculum", self.curriculum, optional=True)
         if self.curriculum and self.field_mix is not None:
-            raise ValueError("curriculum and field_mix contradict each other (the field mix is a curriculum over field "
-                             "kinds): give one of them")
+            raise ValueError(
+                "curriculum and field_mix contradict each other (the field mix is a curriculum over field "
+                "kinds): give one of them"
+            )
         for k in ("shield", "memory_shield", "independent"):
             _flag(k, getattr(self, k))
         _flag("normalize", self.normalize, optional=True)
@@ -189,34 +196,54 @@ class RunSpec:
         set_("eval_episodes", _count("eval_episodes", self.eval_episodes, 1, MAX_EVAL_EPISODES, optional=True))
         set_("vehicles", _count("vehicles", self.vehicles, 1, MAX_VEHICLES))
         set_("hyperparams", _mapping("hyperparams", self.hyperparams))
-        if self.hyperparams_file is not None and (not isinstance(self.hyperparams_file, str) or not self.hyperparams_file):
+        if self.hyperparams_file is not None and (
+            not isinstance(self.hyperparams_file, str) or not self.hyperparams_file
+        ):
             raise ValueError(f"hyperparams_file must be None or a path, got {self.hyperparams_file!r:.80}")
         if self.independent and self.vehicles < 2:
             raise ValueError("independent (one policy per vehicle) needs vehicles >= 2")
         if self.vehicles >= 2:
-            clash = [k for k, on in (("curriculum", self.curriculum), ("field_mix", self.field_mix is not None),
-                                     ("residual", self.residual is not None)) if on]
+            clash = [
+                k
+                for k, on in (
+                    ("curriculum", self.curriculum),
+                    ("field_mix", self.field_mix is not None),
+                    ("residual", self.residual is not None),
+                )
+                if on
+            ]
             if clash:
-                raise ValueError(f"vehicles >= 2 (the multi-vehicle env) trains without {', '.join(clash)}: drop "
-                                 f"{'it' if len(clash) == 1 else 'them'}, or train one vehicle (vehicles 1)")
+                raise ValueError(
+                    f"vehicles >= 2 (the multi-vehicle env) trains without {', '.join(clash)}: drop "
+                    f"{'it' if len(clash) == 1 else 'them'}, or train one vehicle (vehicles 1)"
+                )
         self.check_backend()
 
     # ------------------------------------------------------------------ what a backend supports
     def features(self) -> list[str]:
         """The features of :data:`SUPPORT` this spec asks for."""
-        on = {"algorithms other than ppo": self.algo != "ppo", "shield": self.shield,
-              "memory_shield": self.memory_shield, "frame_stack": self.frame_stack > 1,
-              "field_mix": self.field_mix is not None, "curriculum": bool(self.curriculum),
-              "residual": self.residual is not None, "normalize": bool(self.normalize), "vehicles": self.vehicles > 1,
-              "independent": self.independent}
+        on = {
+            "algorithms other than ppo": self.algo != "ppo",
+            "shield": self.shield,
+            "memory_shield": self.memory_shield,
+            "frame_stack": self.frame_stack > 1,
+            "field_mix": self.field_mix is not None,
+            "curriculum": bool(self.curriculum),
+            "residual": self.residual is not None,
+            "normalize": bool(self.normalize),
+            "vehicles": self.vehicles > 1,
+            "independent": self.independent,
+        }
         return [k for k in SUPPORT if on[k]]
 
     def check_backend(self) -> None:
         """``ValueError`` naming every feature of this spec its backend does not train with (:data:`SUPPORT`)."""
         missing = [k for k in self.features() if self.backend not in SUPPORT[k]]
         if missing:
-            raise ValueError(f"backend {self.backend} does not support {', '.join(missing)}; supported there: "
-                             f"{', '.join(k for k, b in SUPPORT.items() if self.backend in b)}")
+            raise ValueError(
+                f"backend {self.backend} does not support {', '.join(missing)}; supported there: "
+                f"{', '.join(k for k, b in SUPPORT.items() if self.backend in b)}"
+            )
 
     # ------------------------------------------------------------------ views
     def gym_env_kwargs(self) -> Optional[dict]:

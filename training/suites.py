@@ -65,8 +65,10 @@ def moving_cases(n: int) -> list[Case]:
     each: a crossing flow at each of :data:`CROSSING_SPEEDS`, a forest with :data:`WANDERERS` random walkers,
     a four-vehicle swap in an open field and eight vehicles crossing a forest side by side."""
     out = []
-    for env_id, tag, forest in (("RadarAvoid2D-v0", "", {"density": 0.02}),
-                                ("RadarAvoid3D-v0", "-3D", {"field": "forest", "density": 0.01})):
+    for env_id, tag, forest in (
+        ("RadarAvoid2D-v0", "", {"density": 0.02}),
+        ("RadarAvoid3D-v0", "-3D", {"field": "forest", "density": 0.01}),
+    ):
         for v in CROSSING_SPEEDS:
             out.append(Case(f"crossing-{v:g}{tag}", env_id, {"field": "crossing", "speed": [v, v]}, "", math.nan, n))
         out.append(Case(f"forest-wanderers{tag}", env_id, {**forest, "moving": WANDERERS}, "", math.nan, n))
@@ -84,8 +86,24 @@ def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
     if kind == "tiny":
         s = seeds or 2
         return [
-            Case("forest-tiny", E2, {"start": [0.0, 0.0], "goal": [15.0, 0.0], "density": 0.02}, "forest-2D", 0.02, s, 200),
-            Case("empty-3D-tiny", E3, {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0]}, "", math.nan, s, 200),
+            Case(
+                "forest-tiny",
+                E2,
+                {"start": [0.0, 0.0], "goal": [15.0, 0.0], "density": 0.02},
+                "forest-2D",
+                0.02,
+                s,
+                200,
+            ),
+            Case(
+                "empty-3D-tiny",
+                E3,
+                {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0]},
+                "",
+                math.nan,
+                s,
+                200,
+            ),
         ]
     n = seeds or (16 if kind == "default" else 64)
     nd = seeds or (32 if kind == "default" else 128)
@@ -98,7 +116,9 @@ def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
     cases = []
     for d in forest:
         dense = d == DENSE_DENSITY
-        cases.append(Case(DENSE_FOREST if dense else f"forest-{d:g}", E2, {"density": d}, "forest-2D", d, nd if dense else n))
+        cases.append(
+            Case(DENSE_FOREST if dense else f"forest-{d:g}", E2, {"density": d}, "forest-2D", d, nd if dense else n)
+        )
     cases += [
         Case("wall", E2, {"field": "wall"}, "", math.nan, n),
         Case("urban", E2, {"field": "urban"}, "", math.nan, n),
@@ -108,9 +128,11 @@ def suite(kind: str = "default", seeds: Optional[int] = None) -> list[Case]:
         cases.append(Case(f"mixed-3D-{d:g}", E3, {"field": "mixed", "density": d}, "mixed-3D", d, n))
     cases += moving_cases(n)
     if kind == "full":
-        cases += [Case("wall-gaps", E2, {"field": "wall", "n_gaps": 2}, "", math.nan, n),
-                  Case("forest-3D", E3, {"field": "forest", "density": 0.01}, "", math.nan, n),
-                  Case("urban-3D", E3, {"field": "urban"}, "", math.nan, n)]
+        cases += [
+            Case("wall-gaps", E2, {"field": "wall", "n_gaps": 2}, "", math.nan, n),
+            Case("forest-3D", E3, {"field": "forest", "density": 0.01}, "", math.nan, n),
+            Case("urban-3D", E3, {"field": "urban"}, "", math.nan, n),
+        ]
     return cases
 
 
@@ -126,16 +148,31 @@ def summarize_cell(rows: list[dict]) -> dict:
     n = int(s["episodes"])
     k = sum(bool(r["success"]) for r in rows)
     lo, hi = wilson(k, n)
-    return {"episodes": n, "success": s["success_rate"], "success_lo": lo, "success_hi": hi,
-            "collision": s["collision_rate"], "vehicle_collision": s["vehicle_collision_rate"],
-            "timeout": s["timeout_rate"],
-            "min_clearance_m": s["min_clearance_min"], "mean_min_clearance_m": s["min_clearance_mean"],
-            "path_ratio": s["path_ratio_mean"], "time_to_goal_s": s["time_to_goal_mean"],
-            "cost": s["sum_cost_mean"], "decision_ms": s["decision_ms_mean"]}
+    return {
+        "episodes": n,
+        "success": s["success_rate"],
+        "success_lo": lo,
+        "success_hi": hi,
+        "collision": s["collision_rate"],
+        "vehicle_collision": s["vehicle_collision_rate"],
+        "timeout": s["timeout_rate"],
+        "min_clearance_m": s["min_clearance_min"],
+        "mean_min_clearance_m": s["min_clearance_mean"],
+        "path_ratio": s["path_ratio_mean"],
+        "time_to_goal_s": s["time_to_goal_mean"],
+        "cost": s["sum_cost_mean"],
+        "decision_ms": s["decision_ms_mean"],
+    }
 
 
-def heldout_eval(policy: Any, env_id: str, kind: str = "default", fields: Optional[Sequence[str]] = None,
-                 episodes: Optional[int] = None, batch: int = 64) -> list[dict]:
+def heldout_eval(
+    policy: Any,
+    env_id: str,
+    kind: str = "default",
+    fields: Optional[Sequence[str]] = None,
+    episodes: Optional[int] = None,
+    batch: int = 64,
+) -> list[dict]:
     """``policy`` on the fields of suite ``kind`` with ``env_id``, on the held-out seeds ``HELDOUT_SEED_BASE + i``.
 
     The seeds from :data:`.seeds.HELDOUT_SEED_BASE` are used neither in training, nor by the
@@ -158,12 +195,27 @@ def heldout_eval(policy: Any, env_id: str, kind: str = "default", fields: Option
     for c in cases:
         n = int(episodes or c.seeds)
         seeds = [HELDOUT_SEED_BASE + i for i in range(n)]
-        rows = rows_to_dicts(evaluate(policy, env_id, c.kwargs, seeds=seeds, num_envs=min(n, batch),
-                                      max_episode_steps=c.max_steps, label=c.label))
+        rows = rows_to_dicts(
+            evaluate(
+                policy,
+                env_id,
+                c.kwargs,
+                seeds=seeds,
+                num_envs=min(n, batch),
+                max_episode_steps=c.max_steps,
+                label=c.label,
+            )
+        )
         s = summarize_cell(rows)
-        out.append({"field": c.label, "kwargs": c.kwargs, "seeds": f"{seeds[0]}..{seeds[-1]}",
-                    "successes": sum(bool(r["success"]) for r in rows),
-                    **{k: s[k] for k in ("episodes", "success", "success_lo", "success_hi", "collision", "timeout")}})
+        out.append(
+            {
+                "field": c.label,
+                "kwargs": c.kwargs,
+                "seeds": f"{seeds[0]}..{seeds[-1]}",
+                "successes": sum(bool(r["success"]) for r in rows),
+                **{k: s[k] for k in ("episodes", "success", "success_lo", "success_hi", "collision", "timeout")},
+            }
+        )
     return out
 
 
@@ -173,5 +225,10 @@ def heldout_total(rows: Sequence[dict]) -> dict:
     k = sum(int(r["successes"]) for r in rows)
     n = sum(int(r["episodes"]) for r in rows)
     lo, hi = wilson(k, n)
-    return {"heldout_success": k / n if n else math.nan, "heldout_lo": lo, "heldout_hi": hi, "heldout_episodes": n,
-            "heldout_fields": {r["field"]: r["success"] for r in rows}}
+    return {
+        "heldout_success": k / n if n else math.nan,
+        "heldout_lo": lo,
+        "heldout_hi": hi,
+        "heldout_episodes": n,
+        "heldout_fields": {r["field"]: r["success"] for r in rows},
+    }

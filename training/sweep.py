@@ -68,8 +68,18 @@ from . import suites
 from .settings import RESUME_HELP
 from .suites import heldout_total
 
-SPEC_KEYS = ("name", "storage", "num_samples", "max_concurrent", "cpus_per_trial", "search_seed", "metric", "train",
-             "search", "heldout")
+SPEC_KEYS = (
+    "name",
+    "storage",
+    "num_samples",
+    "max_concurrent",
+    "cpus_per_trial",
+    "search_seed",
+    "metric",
+    "train",
+    "search",
+    "heldout",
+)
 SEARCH_KINDS = ("grid", "choice", "uniform", "loguniform", "randint")
 METRICS = ("heldout_success", "eval_success")
 HELDOUT_KEYS = ("suite", "fields", "episodes")
@@ -82,8 +92,19 @@ MAX_CPUS_PER_TRIAL = 1024
 MAX_GRID = 1000
 MAX_HELDOUT_EPISODES = 10_000
 #: arguments the sweep sets itself (not allowed in ``train`` or ``search``)
-RESERVED = ("out", "resume", "force", "progress_bar", "command", "verbose", "extra_callbacks", "on_eval", "ray_address",
-            "handle_signals", "log")
+RESERVED = (
+    "out",
+    "resume",
+    "force",
+    "progress_bar",
+    "command",
+    "verbose",
+    "extra_callbacks",
+    "on_eval",
+    "ray_address",
+    "handle_signals",
+    "log",
+)
 
 
 def train_arguments(backend: str) -> set[str]:
@@ -95,8 +116,9 @@ def train_arguments(backend: str) -> set[str]:
     else:
         raise ValueError(f"sweep train.backend must be 'sb3' or 'rllib', got {backend!r}")
     params = inspect.signature(fn).parameters
-    return ({"algo", "env_id"} | {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}) \
-        - set(RESERVED) | {"backend"}
+    return ({"algo", "env_id"} | {n for n, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY}) - set(
+        RESERVED
+    ) | {"backend"}
 
 
 @dataclass(frozen=True)
@@ -137,16 +159,20 @@ class SweepSpec:
         allowed = train_arguments(train["backend"])
         bad = sorted(set(train) - allowed)
         if bad:
-            raise ValueError(f"{source}: train: unknown argument(s) {', '.join(bad)} for backend "
-                             f"{train['backend']!r}; allowed: {', '.join(sorted(allowed))}")
+            raise ValueError(
+                f"{source}: train: unknown argument(s) {', '.join(bad)} for backend "
+                f"{train['backend']!r}; allowed: {', '.join(sorted(allowed))}"
+            )
         search = data.get("search") or {}
         if not isinstance(search, dict):
             raise ValueError(f"{source}: search must be a mapping of parameter -> {{kind: values}}")
         for key, spec in search.items():
             head = str(key).split(".", 1)[0]
             if head not in allowed or head == "backend":
-                raise ValueError(f"{source}: search: {key!r} is not a training argument; allowed: "
-                                 f"{', '.join(sorted(allowed - {'backend'}))} (dotted: env_kwargs.X, hyperparams.X)")
+                raise ValueError(
+                    f"{source}: search: {key!r} is not a training argument; allowed: "
+                    f"{', '.join(sorted(allowed - {'backend'}))} (dotted: env_kwargs.X, hyperparams.X)"
+                )
             if "." in str(key) and head not in ("env_kwargs", "hyperparams"):
                 raise ValueError(f"{source}: search: dotted key {key!r}: only env_kwargs.X and hyperparams.X")
             _check_search(key, spec, source)
@@ -159,18 +185,23 @@ class SweepSpec:
         for key, spec in search.items():
             kind, values = next(iter(spec.items()))
             for value in _search_values(kind, values):
-                _check_train_value(train["backend"], str(key), value, f"{source}: search.{key}.{kind}", train.get("algo"))
+                _check_train_value(
+                    train["backend"], str(key), value, f"{source}: search.{key}.{kind}", train.get("algo")
+                )
         num_samples = _int(data.get("num_samples", 1), "num_samples", source, 1, MAX_SAMPLES)
         trials = num_samples * math.prod(len(next(iter(sp.values()))) for sp in search.values() if "grid" in sp)
         if trials > MAX_TRIALS:
-            raise ValueError(f"{source}: the sweep has {trials:,} trials (num_samples x the grid sizes); at most "
-                             f"{MAX_TRIALS:,}")
+            raise ValueError(
+                f"{source}: the sweep has {trials:,} trials (num_samples x the grid sizes); at most {MAX_TRIALS:,}"
+            )
         max_concurrent = data.get("max_concurrent")
         if max_concurrent is not None:
             max_concurrent = _int(max_concurrent, "max_concurrent", source, 1, MAX_CONCURRENT)
         cpus = data.get("cpus_per_trial", 1)
         if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or not 0 < cpus <= MAX_CPUS_PER_TRIAL:
-            raise ValueError(f"{source}: cpus_per_trial must be a number in (0, {MAX_CPUS_PER_TRIAL}], got {cpus!r:.80}")
+            raise ValueError(
+                f"{source}: cpus_per_trial must be a number in (0, {MAX_CPUS_PER_TRIAL}], got {cpus!r:.80}"
+            )
         metric = data.get("metric", "heldout_success")
         if metric not in METRICS:
             raise ValueError(f"{source}: metric must be one of {', '.join(METRICS)}, got {metric!r}")
@@ -180,8 +211,11 @@ class SweepSpec:
         bad = sorted(set(heldout) - set(HELDOUT_KEYS))
         if bad:
             raise ValueError(f"{source}: heldout: unknown key(s) {', '.join(bad)}; allowed: {', '.join(HELDOUT_KEYS)}")
-        heldout = {"suite": heldout.get("suite", "default"), "fields": heldout.get("fields"),
-                   "episodes": heldout.get("episodes")}
+        heldout = {
+            "suite": heldout.get("suite", "default"),
+            "fields": heldout.get("fields"),
+            "episodes": heldout.get("episodes"),
+        }
         if heldout["suite"] not in ("tiny", "default", "full"):
             raise ValueError(f"{source}: heldout.suite must be tiny, default or full, got {heldout['suite']!r}")
         if heldout["episodes"] is not None:
@@ -192,12 +226,22 @@ class SweepSpec:
                 raise ValueError(f"{source}: heldout.fields must be a non-empty list of field labels")
             for f in heldout["fields"]:
                 if f not in labels:
-                    raise ValueError(f"{source}: heldout.fields: {f!r} is no field of the {heldout['suite']} suite; "
-                                     f"fields: {', '.join(labels)}")
-        return cls(name=name, train=train, search=dict(search), storage=str(data.get("storage", "out/sweeps")),
-                   num_samples=num_samples, max_concurrent=max_concurrent, cpus_per_trial=float(cpus),
-                   search_seed=_int(data.get("search_seed", 0), "search_seed", source, 0, 2**32 - 1), metric=metric,
-                   heldout=heldout)
+                    raise ValueError(
+                        f"{source}: heldout.fields: {f!r} is no field of the {heldout['suite']} suite; "
+                        f"fields: {', '.join(labels)}"
+                    )
+        return cls(
+            name=name,
+            train=train,
+            search=dict(search),
+            storage=str(data.get("storage", "out/sweeps")),
+            num_samples=num_samples,
+            max_concurrent=max_concurrent,
+            cpus_per_trial=float(cpus),
+            search_seed=_int(data.get("search_seed", 0), "search_seed", source, 0, 2**32 - 1),
+            metric=metric,
+            heldout=heldout,
+        )
 
     @classmethod
     def from_yaml(cls, path: str) -> "SweepSpec":
@@ -212,8 +256,10 @@ class SweepSpec:
 
 def _int(v: Any, name: str, source: str, lo: int, hi: Optional[int] = None) -> int:
     if not isinstance(v, int) or isinstance(v, bool) or v < lo or (hi is not None and v > hi):
-        raise ValueError(f"{source}: {name} must be an integer {f'in [{lo}, {count_text(hi)}]' if hi is not None else f'>= {lo}'}, "
-                         f"got {v!r:.80}")
+        raise ValueError(
+            f"{source}: {name} must be an integer {f'in [{lo}, {count_text(hi)}]' if hi is not None else f'>= {lo}'}, "
+            f"got {v!r:.80}"
+        )
     return v
 
 
@@ -224,9 +270,16 @@ def _count_bounds() -> dict[str, tuple[int, int]]:
     from .hyperparams_parser import MAX_FRAME_STACK
     from .train import MAX_ENV_RUNNERS, MAX_EVAL_EPISODES, MAX_SEED, MAX_TIMESTEPS
 
-    return {"timesteps": (1, MAX_TIMESTEPS), "n_envs": (1, MAX_NUM_ENVS), "eval_freq": (1, MAX_TIMESTEPS),
-            "eval_episodes": (1, MAX_EVAL_EPISODES), "checkpoint_freq": (1, MAX_TIMESTEPS), "seed": (0, MAX_SEED),
-            "frame_stack": (0, MAX_FRAME_STACK), "num_env_runners": (0, MAX_ENV_RUNNERS)}
+    return {
+        "timesteps": (1, MAX_TIMESTEPS),
+        "n_envs": (1, MAX_NUM_ENVS),
+        "eval_freq": (1, MAX_TIMESTEPS),
+        "eval_episodes": (1, MAX_EVAL_EPISODES),
+        "checkpoint_freq": (1, MAX_TIMESTEPS),
+        "seed": (0, MAX_SEED),
+        "frame_stack": (0, MAX_FRAME_STACK),
+        "num_env_runners": (0, MAX_ENV_RUNNERS),
+    }
 
 
 def _check_train_value(backend: str, key: str, value: Any, where: str, algo: Any = None) -> None:
@@ -273,7 +326,9 @@ def _check_train_value(backend: str, key: str, value: Any, where: str, algo: Any
 
         allowed = RLLIB_ALGOS if backend == "rllib" else ALGOS
         if value not in allowed:
-            raise ValueError(f"{where}: unknown algo {value!r:.80} for backend {backend}; allowed: {', '.join(allowed)}")
+            raise ValueError(
+                f"{where}: unknown algo {value!r:.80} for backend {backend}; allowed: {', '.join(allowed)}"
+            )
     elif head in ("shield", "native", "vector", "tensorboard") and not isinstance(value, bool):
         raise ValueError(f"{where} must be true or false, got {value!r:.80}")
     elif head == "curriculum" and value is not None and not isinstance(value, bool):
@@ -295,17 +350,24 @@ def _search_values(kind: str, values: list) -> list:
 
 def _check_search(key: str, spec: Any, source: str) -> None:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in SEARCH_KINDS:
-        raise ValueError(f"{source}: search.{key}: expected one of {{{', '.join(k + ': ...' for k in SEARCH_KINDS)}}}, "
-                         f"got {spec!r:.200}")
+        raise ValueError(
+            f"{source}: search.{key}: expected one of {{{', '.join(k + ': ...' for k in SEARCH_KINDS)}}}, "
+            f"got {spec!r:.200}"
+        )
     kind, v = next(iter(spec.items()))
     if kind in ("grid", "choice"):
         if not isinstance(v, list) or not v or len(v) > MAX_GRID:
             raise ValueError(f"{source}: search.{key}.{kind} must be a non-empty list of at most {MAX_GRID} values")
         return
-    if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                         and math.isfinite(x) for x in v) and v[0] < v[1]):
-        raise ValueError(f"{source}: search.{key}.{kind} must be [low, high] of finite numbers with low < high, "
-                         f"got {v!r:.200}")
+    if not (
+        isinstance(v, list)
+        and len(v) == 2
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        and v[0] < v[1]
+    ):
+        raise ValueError(
+            f"{source}: search.{key}.{kind} must be [low, high] of finite numbers with low < high, got {v!r:.200}"
+        )
     if kind == "loguniform" and v[0] <= 0:
         raise ValueError(f"{source}: search.{key}.loguniform needs low > 0, got {v!r:.200}")
     if kind == "randint" and not all(isinstance(x, int) for x in v):
@@ -319,8 +381,11 @@ def param_space(spec: SweepSpec) -> dict:
     space = {}
     for key, s in spec.search.items():
         kind, v = next(iter(s.items()))
-        space[key] = {"grid": tune.grid_search, "choice": tune.choice}[kind](list(v)) if kind in ("grid", "choice") \
+        space[key] = (
+            {"grid": tune.grid_search, "choice": tune.choice}[kind](list(v))
+            if kind in ("grid", "choice")
             else {"uniform": tune.uniform, "loguniform": tune.loguniform, "randint": tune.randint}[kind](*v)
+        )
     return space
 
 
@@ -342,8 +407,11 @@ def trial_kwargs(base: dict, config: dict) -> dict:
 def heldout_eval(policy: Any, env_id: str, heldout: dict) -> dict:
     """Pooled success of ``policy`` on the held-out seeds over the sweep file's ``heldout`` fields
     (:func:`.suites.heldout_eval`, :func:`.suites.heldout_total`)."""
-    return heldout_total(suites.heldout_eval(policy, env_id, heldout.get("suite") or "default",
-                                             heldout.get("fields"), heldout.get("episodes")))
+    return heldout_total(
+        suites.heldout_eval(
+            policy, env_id, heldout.get("suite") or "default", heldout.get("fields"), heldout.get("episodes")
+        )
+    )
 
 
 class _SB3Reporter:
@@ -378,8 +446,9 @@ class _SB3Reporter:
                 if len(ts) > self.seen:
                     self.seen = len(ts)
                     s = float(np.mean(succ[-1])) if succ is not None and len(succ) else math.nan
-                    _report({"timesteps": int(ts[-1]), "eval_success": s,
-                             "eval_reward": float(np.mean(z["results"][-1]))})
+                    _report(
+                        {"timesteps": int(ts[-1]), "eval_success": s, "eval_reward": float(np.mean(z["results"][-1]))}
+                    )
 
         return Reporter()
 
@@ -411,21 +480,40 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
 
         def on_eval(rec: dict) -> None:
             last.update(eval_success=rec["success_rate"])
-            _report({"timesteps": rec["timesteps"], "eval_success": rec["success_rate"],
-                     "eval_reward": rec["mean_reward"]})
+            _report(
+                {"timesteps": rec["timesteps"], "eval_success": rec["success_rate"], "eval_reward": rec["mean_reward"]}
+            )
 
         resume = rllib_last(out) is not None
         # trust_pickle: the trial folder lies in the sweep's experiment folder, which sweep() made or
         # checked as this user's (a trial may restart on another node, under another user's key)
-        meta = train_rllib(algo, env_id, out=str(out), resume=resume, force=not resume, verbose=0, on_eval=on_eval,
-                           command=f"sweep trial {ctx.get_trial_id()}", trust_pickle=True, **kw)
+        meta = train_rllib(
+            algo,
+            env_id,
+            out=str(out),
+            resume=resume,
+            force=not resume,
+            verbose=0,
+            on_eval=on_eval,
+            command=f"sweep trial {ctx.get_trial_id()}",
+            trust_pickle=True,
+            **kw,
+        )
     else:
         from .checkpoints import ResumeError, candidates
         from .train import train
 
         reporter = _SB3Reporter(out)
-        common = dict(out=str(out), progress_bar=False, verbose=0, extra_callbacks=[reporter], handle_signals=False,
-                      command=f"sweep trial {ctx.get_trial_id()}", log=lambda *a, **k: None, **kw)
+        common = dict(
+            out=str(out),
+            progress_bar=False,
+            verbose=0,
+            extra_callbacks=[reporter],
+            handle_signals=False,
+            command=f"sweep trial {ctx.get_trial_id()}",
+            log=lambda *a, **k: None,
+            **kw,
+        )
         resume = bool(candidates(out))  # a restarted trial continues from its newest complete checkpoint
         try:
             meta = train(algo, env_id, resume=resume, force=not resume, **common)
@@ -435,9 +523,14 @@ def run_trial(config: dict, base: dict, heldout: dict, root: str) -> None:
     ev = meta.get("eval") or {}
     eval_success = (ev.get("success_rate") or [math.nan])[-1]
     ho = heldout_eval(load_run(str(out)), env_id, heldout)
-    result = {"timesteps": int(meta["timesteps"]), "eval_success": float(eval_success),
-              "train_wall_s_total": float(meta.get("train_wall_s_total", math.nan)), "run": str(out),
-              "done": True, **ho}
+    result = {
+        "timesteps": int(meta["timesteps"]),
+        "eval_success": float(eval_success),
+        "train_wall_s_total": float(meta.get("train_wall_s_total", math.nan)),
+        "run": str(out),
+        "done": True,
+        **ho,
+    }
     (out / "trial_result.json").write_text(json.dumps(result, indent=2))
     _report(result)
 
@@ -479,18 +572,28 @@ def check_resume(exp: Path, spec: SweepSpec) -> None:
         raise ValueError(f"--resume: {p} is not a sweep record (format {SPEC_FORMAT!r})")
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-        detail = "; ".join(f"{k}: {json.dumps(old.get(k), default=str):.120} there, "
-                           f"{json.dumps(new.get(k), default=str):.120} now" for k in diff[:4])
-        raise ValueError(f"--resume: {exp} holds a sweep of other settings ({detail}); resume it with its own "
-                         "sweep file, or give this sweep another name or --storage")
+        detail = "; ".join(
+            f"{k}: {json.dumps(old.get(k), default=str):.120} there, {json.dumps(new.get(k), default=str):.120} now"
+            for k in diff[:4]
+        )
+        raise ValueError(
+            f"--resume: {exp} holds a sweep of other settings ({detail}); resume it with its own "
+            "sweep file, or give this sweep another name or --storage"
+        )
 
 
 def experiment_dir(spec: SweepSpec, storage: Optional[str] = None) -> Path:
     return Path(storage or spec.storage).expanduser().resolve() / spec.name
 
 
-def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Optional[str] = None, resume: bool = False,
-          verbose: int = 1, trust_pickle: bool = False) -> dict:
+def sweep(
+    spec: SweepSpec,
+    ray_address: Optional[str] = "local",
+    storage: Optional[str] = None,
+    resume: bool = False,
+    verbose: int = 1,
+    trust_pickle: bool = False,
+) -> dict:
     """Run (or with ``resume``, restore and finish) the sweep; write the table; return ``{"rows", "path", ...}``.
 
     A new sweep marks its experiment folder as this user's (:mod:`radar_avoid_gym.provenance`);
@@ -518,7 +621,9 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
     t0 = time.perf_counter()
     try:
         trainable = tune.with_resources(
-            tune.with_parameters(run_trial, base=spec.train, heldout=spec.heldout, root=str(exp)), {"cpu": spec.cpus_per_trial})
+            tune.with_parameters(run_trial, base=spec.train, heldout=spec.heldout, root=str(exp)),
+            {"cpu": spec.cpus_per_trial},
+        )
         if resume:
             if not tune.Tuner.can_restore(str(exp)):
                 raise ValueError(f"--resume: no sweep to restore in {exp}")
@@ -530,12 +635,22 @@ def sweep(spec: SweepSpec, ray_address: Optional[str] = "local", storage: Option
             mark_own(exp)
             atomic_write_json(exp / SPEC_RECORD, {"format": SPEC_FORMAT, "spec": spec_settings(spec)}, indent=1)
             tuner = tune.Tuner(
-                trainable, param_space=param_space(spec),
+                trainable,
+                param_space=param_space(spec),
                 # max_concurrent on the generator itself: Tune ignores max_concurrent_trials with a given one
-                tune_config=tune.TuneConfig(num_samples=spec.num_samples, search_alg=BasicVariantGenerator(
-                    random_state=spec.search_seed, max_concurrent=spec.max_concurrent or 0)),
-                run_config=tune.RunConfig(name=spec.name, storage_path=str(exp.parent), verbose=verbose,
-                                          failure_config=tune.FailureConfig(max_failures=2)))
+                tune_config=tune.TuneConfig(
+                    num_samples=spec.num_samples,
+                    search_alg=BasicVariantGenerator(
+                        random_state=spec.search_seed, max_concurrent=spec.max_concurrent or 0
+                    ),
+                ),
+                run_config=tune.RunConfig(
+                    name=spec.name,
+                    storage_path=str(exp.parent),
+                    verbose=verbose,
+                    failure_config=tune.FailureConfig(max_failures=2),
+                ),
+            )
         grid = tuner.fit()
         rows = table_rows(grid, spec)
     finally:
@@ -552,14 +667,24 @@ def table_rows(grid: Any, spec: SweepSpec) -> list[dict]:
     for r in grid:
         m = dict(r.metrics or {})
         cfg = dict(r.config or {})
-        row = {"trial": m.get("trial_id") or (Path(str(r.path)).name if r.path else "?"),
-               "status": "ERROR" if r.error is not None else ("DONE" if m.get("done") else "UNFINISHED")}
+        row = {
+            "trial": m.get("trial_id") or (Path(str(r.path)).name if r.path else "?"),
+            "status": "ERROR" if r.error is not None else ("DONE" if m.get("done") else "UNFINISHED"),
+        }
         row.update({k: cfg.get(k) for k in spec.search})
-        row.update({"timesteps": m.get("timesteps"), "eval_success": m.get("eval_success"),
-                    "heldout_success": m.get("heldout_success"), "heldout_lo": m.get("heldout_lo"),
-                    "heldout_hi": m.get("heldout_hi"), "heldout_episodes": m.get("heldout_episodes"),
-                    "train_wall_s": m.get("train_wall_s_total"), "run": m.get("run"),
-                    "error": (str(r.error).splitlines() or [""])[0][:200] if r.error is not None else ""})
+        row.update(
+            {
+                "timesteps": m.get("timesteps"),
+                "eval_success": m.get("eval_success"),
+                "heldout_success": m.get("heldout_success"),
+                "heldout_lo": m.get("heldout_lo"),
+                "heldout_hi": m.get("heldout_hi"),
+                "heldout_episodes": m.get("heldout_episodes"),
+                "train_wall_s": m.get("train_wall_s_total"),
+                "run": m.get("run"),
+                "error": (str(r.error).splitlines() or [""])[0][:200] if r.error is not None else "",
+            }
+        )
         rows.append(row)
     key = spec.metric
 
@@ -573,21 +698,41 @@ def table_rows(grid: Any, spec: SweepSpec) -> list[dict]:
 
 def markdown(spec: SweepSpec, rows: list[dict], wall: float, where: Path) -> str:
     ho = spec.heldout
-    lines = [f"# radar-avoid sweep {spec.name}", "",
-             f"{len(rows)} trial(s), {sum(r['status'] == 'DONE' for r in rows)} done; sorted by {spec.metric}. "
-             f"Held out: {ho.get('suite')} suite, fields {', '.join(ho.get('fields') or ['all of the env'])}, "
-             f"{ho.get('episodes') or 'the suite'}'s episodes per field, seeds from the held-out base (never used "
-             f"in training, in the evaluations during training or in the bench). Fixed: "
-             f"{json.dumps(spec.train, default=str)}. {wall:.0f} s wall for this invocation. Results: {where}.", ""]
+    lines = [
+        f"# radar-avoid sweep {spec.name}",
+        "",
+        f"{len(rows)} trial(s), {sum(r['status'] == 'DONE' for r in rows)} done; sorted by {spec.metric}. "
+        f"Held out: {ho.get('suite')} suite, fields {', '.join(ho.get('fields') or ['all of the env'])}, "
+        f"{ho.get('episodes') or 'the suite'}'s episodes per field, seeds from the held-out base (never used "
+        f"in training, in the evaluations during training or in the bench). Fixed: "
+        f"{json.dumps(spec.train, default=str)}. {wall:.0f} s wall for this invocation. Results: {where}.",
+        "",
+    ]
     params = list(spec.search)
-    head = ["trial", "status", *params, "timesteps", "eval success", "held-out success [95% Wilson]", "n",
-            "train wall (s)", "run"]
+    head = [
+        "trial",
+        "status",
+        *params,
+        "timesteps",
+        "eval success",
+        "held-out success [95% Wilson]",
+        "n",
+        "train wall (s)",
+        "run",
+    ]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [str(r["trial"]), r["status"] + (f" ({r['error']})" if r["error"] else ""),
-                 *[fmt_cell(r.get(p)) for p in params], fmt_cell(r["timesteps"]), fmt_cell(r["eval_success"], True),
-                 f"{fmt_cell(r['heldout_success'], True)} [{fmt_cell(r['heldout_lo'], True)}, {fmt_cell(r['heldout_hi'], True)}]",
-                 fmt_cell(r["heldout_episodes"]), fmt_cell(r["train_wall_s"]), str(r["run"] or "-")]
+        cells = [
+            str(r["trial"]),
+            r["status"] + (f" ({r['error']})" if r["error"] else ""),
+            *[fmt_cell(r.get(p)) for p in params],
+            fmt_cell(r["timesteps"]),
+            fmt_cell(r["eval_success"], True),
+            f"{fmt_cell(r['heldout_success'], True)} [{fmt_cell(r['heldout_lo'], True)}, {fmt_cell(r['heldout_hi'], True)}]",
+            fmt_cell(r["heldout_episodes"]),
+            fmt_cell(r["train_wall_s"]),
+            str(r["run"] or "-"),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -608,19 +753,33 @@ def build_parser() -> argparse.ArgumentParser:
     from radar_avoid_gym.argtypes import OneLineParser
 
     p = OneLineParser(prog="radar-avoid sweep", description="a grid/random search of training runs on Ray Tune")
-    p.add_argument("spec", metavar="SWEEP.yml", help="the sweep file (see the module docstring; an example: "
-                   "radar_avoid_gym/training/sweeps/ppo-2d.yml)")
-    p.add_argument("--ray", default="local", metavar="ADDRESS",
-                   help="local (default: start Ray here), auto (RAY_ADDRESS / this node's cluster) or HOST:PORT")
+    p.add_argument(
+        "spec",
+        metavar="SWEEP.yml",
+        help="the sweep file (see the module docstring; an example: radar_avoid_gym/training/sweeps/ppo-2d.yml)",
+    )
+    p.add_argument(
+        "--ray",
+        default="local",
+        metavar="ADDRESS",
+        help="local (default: start Ray here), auto (RAY_ADDRESS / this node's cluster) or HOST:PORT",
+    )
     p.add_argument("--storage", default=None, help="storage path (default: the file's, else out/sweeps)")
-    p.add_argument("--resume", action="store_true",
-                   help=RESUME_HELP.format(what="sweep", record="records (Tune's experiment state, each unfinished "
-                                           "trial from its newest complete checkpoint)",
-                                           settings="the sweep file's name, train, search, heldout, num_samples, "
-                                                    "search_seed, metric"))
-    p.add_argument("--trust-pickle", action="store_true",
-                   help="--resume a sweep folder not made by radar-avoid under this user account (Tune's state is "
-                        "unpickled, which can run code; a warning is issued): only for folders you trust")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help=RESUME_HELP.format(
+            what="sweep",
+            record="records (Tune's experiment state, each unfinished trial from its newest complete checkpoint)",
+            settings="the sweep file's name, train, search, heldout, num_samples, search_seed, metric",
+        ),
+    )
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="--resume a sweep folder not made by radar-avoid under this user account (Tune's state is "
+        "unpickled, which can run code; a warning is issued): only for folders you trust",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no Tune progress table")
     return p
 

@@ -87,8 +87,16 @@ from .backend import Backend, TrainingStopped, best_reward, empty_history, execu
 from .rllib_backend import RLlibBackend
 from .seeds import EVAL_SEED_OFFSET, MAX_TRAIN_SEED
 from .spec import MAX_EVAL_EPISODES, MAX_TIMESTEPS, MAX_VEHICLES, RunSpec, default_checkpoint_freq, split_multi_kwargs
-from .settings import (ALGOS, MIN_EVALUATIONS, RESUME_HELP, ZOO_NAMES, algo_class, default_eval_freq,  # noqa: F401
-                       hyperparams_path, load_extras, load_hyperparams, parse_env_kwargs)  # (ZOO_NAMES, hyperparams_path: re-exported)
+from .settings import (
+    ALGOS,
+    MIN_EVALUATIONS,
+    RESUME_HELP,
+    algo_class,
+    default_eval_freq,  # noqa: F401
+    load_extras,
+    load_hyperparams,
+    parse_env_kwargs,
+)  # (ZOO_NAMES, hyperparams_path: re-exported)
 
 #: bounds of the size arguments (checked before anything is built): a run's total env steps and the
 #: step counts between evaluations and checkpoints; episodes per evaluation; the training seed (the
@@ -101,11 +109,33 @@ MAX_ENV_RUNNERS = 1024
 MAX_ROLLOUT = 2**22
 MAX_BUFFER_BYTES = 16 * 2**30
 #: model arguments ``train`` sets itself or that need Python objects (not hyperparameter values)
-_NOT_HYPERPARAMS = ("self", "policy", "env", "seed", "verbose", "tensorboard_log", "device", "_init_setup_model",
-                    "action_noise", "replay_buffer_class", "rollout_buffer_class")
+_NOT_HYPERPARAMS = (
+    "self",
+    "policy",
+    "env",
+    "seed",
+    "verbose",
+    "tensorboard_log",
+    "device",
+    "_init_setup_model",
+    "action_noise",
+    "replay_buffer_class",
+    "rollout_buffer_class",
+)
 #: Keys of an rl-zoo3 hyperparameter entry that are not model-constructor arguments.
-ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "frame_stack", "callback",
-            "vec_env_wrapper", "noise_type", "noise_std", "normalize_kwargs")
+ZOO_KEYS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "env_wrapper",
+    "frame_stack",
+    "callback",
+    "vec_env_wrapper",
+    "noise_type",
+    "noise_std",
+    "normalize_kwargs",
+)
 
 
 #: the folder (in ``OUT/eval``) where SB3's EvalCallback writes its own copy of the evaluations
@@ -154,12 +184,17 @@ class _SafeEval:
 
             def history(self, upto: Optional[int] = None) -> dict:
                 """The evaluations so far; ``upto``: only those at or before that many steps."""
-                n = len(self.evaluations_timesteps) if upto is None else sum(
-                    int(t) <= upto for t in self.evaluations_timesteps)
-                return {"timesteps": [int(t) for t in self.evaluations_timesteps[:n]],
-                        "results": [[float(x) for x in r] for r in self.evaluations_results[:n]],
-                        "ep_lengths": [[int(x) for x in r] for r in self.evaluations_length[:n]],
-                        "successes": [[bool(x) for x in r] for r in self.evaluations_successes[:n]]}
+                n = (
+                    len(self.evaluations_timesteps)
+                    if upto is None
+                    else sum(int(t) <= upto for t in self.evaluations_timesteps)
+                )
+                return {
+                    "timesteps": [int(t) for t in self.evaluations_timesteps[:n]],
+                    "results": [[float(x) for x in r] for r in self.evaluations_results[:n]],
+                    "ep_lengths": [[int(x) for x in r] for r in self.evaluations_length[:n]],
+                    "successes": [[bool(x) for x in r] for r in self.evaluations_successes[:n]],
+                }
 
             def write_npz(self) -> None:
                 write_evaluations(outp, self.history())  # (the one writer of every backend: .backend)
@@ -205,11 +240,16 @@ def _say_rounding(model: Any, algo: str, done: int, total: int, log: Any) -> Non
     remaining = total - done
     if chunk and remaining > 0 and remaining % chunk:
         reach = done + -(-remaining // chunk) * chunk
-        per = (f"n_steps {model.n_steps} x n_envs {model.n_envs}" if getattr(model, "n_steps", None)
-               else f"train_freq {model.train_freq.frequency} x n_envs {model.n_envs}")
-        log(f"{algo} collects {chunk:,} env steps per round ({per}) and, as SB3's learn() does, runs whole rounds: "
+        per = (
+            f"n_steps {model.n_steps} x n_envs {model.n_envs}"
+            if getattr(model, "n_steps", None)
+            else f"train_freq {model.train_freq.frequency} x n_envs {model.n_envs}"
+        )
+        log(
+            f"{algo} collects {chunk:,} env steps per round ({per}) and, as SB3's learn() does, runs whole rounds: "
             f"this session runs to {reach:,} steps for --timesteps {total:,} (train_meta.json records both: "
-            f"timesteps {reach:,}, target_timesteps {total:,})")
+            f"timesteps {reach:,}, target_timesteps {total:,})"
+        )
 
 
 _default_checkpoint_freq = default_checkpoint_freq  # (one rule for every backend: .spec)
@@ -234,16 +274,22 @@ def _check_model_arguments(algo: str, hp: dict, model_kwargs: dict) -> None:
     allowed = set(inspect.signature(cls.__init__).parameters) - set(_NOT_HYPERPARAMS)
     unknown = sorted(set(model_kwargs) - allowed)
     if unknown:
-        raise ValueError(f"hyperparameter(s) {', '.join(map(repr, unknown))[:300]} are not arguments of "
-                         f"{cls.__name__}; allowed: {', '.join(sorted(allowed))}")
+        raise ValueError(
+            f"hyperparameter(s) {', '.join(map(repr, unknown))[:300]} are not arguments of "
+            f"{cls.__name__}; allowed: {', '.join(sorted(allowed))}"
+        )
     policies = sorted(k for k in getattr(cls, "policy_aliases", {}) if k.startswith("Mlp"))
     policy = hp.get("policy", "MlpPolicy")
     if policy not in policies:
-        raise ValueError(f"hyperparameter 'policy' must be one of {', '.join(policies)} for {algo} (vector "
-                         f"observations), got {policy!r:.80}")
+        raise ValueError(
+            f"hyperparameter 'policy' must be one of {', '.join(policies)} for {algo} (vector "
+            f"observations), got {policy!r:.80}"
+        )
 
 
-def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack: int, total: Optional[int] = None) -> None:
+def _check_buffers(
+    algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack: int, total: Optional[int] = None
+) -> None:
     """Refuse rollout / replay buffers beyond :data:`MAX_ROLLOUT` / :data:`MAX_BUFFER_BYTES` (allocated at once),
     and an on-policy ``total`` below one rollout (SB3 would run a whole rollout: several times what was asked)."""
     import inspect
@@ -254,30 +300,55 @@ def _check_buffers(algo: str, hp: dict, n_envs: int, obs_size: int, frame_stack:
         n_steps = int(hp.get("n_steps", defaults.get("n_steps", 2048)))
         rollout = n_steps * n_envs
         if not 2 <= rollout <= MAX_ROLLOUT:
-            raise ValueError(f"n_steps x n_envs = {n_steps} x {n_envs} = {rollout:,} env steps per rollout; it must "
-                             f"be in [2, {MAX_ROLLOUT:,}] (the rollout buffer is allocated at once)")
+            raise ValueError(
+                f"n_steps x n_envs = {n_steps} x {n_envs} = {rollout:,} env steps per rollout; it must "
+                f"be in [2, {MAX_ROLLOUT:,}] (the rollout buffer is allocated at once)"
+            )
         if total is not None and total < rollout:
-            raise ValueError(f"--timesteps {total:,} is less than one rollout, n_steps x n_envs = {n_steps} x {n_envs} "
-                             f"= {rollout:,} env steps, which {algo} always runs whole: give --timesteps >= {rollout:,}, "
-                             "or fewer n_steps (--hyperparams n_steps:N) or --n-envs")
+            raise ValueError(
+                f"--timesteps {total:,} is less than one rollout, n_steps x n_envs = {n_steps} x {n_envs} "
+                f"= {rollout:,} env steps, which {algo} always runs whole: give --timesteps >= {rollout:,}, "
+                "or fewer n_steps (--hyperparams n_steps:N) or --n-envs"
+            )
         need = rollout * obs_bytes
     else:
         size = int(hp.get("buffer_size", defaults.get("buffer_size", 1_000_000)))
         need = 2 * size * obs_bytes  # observations and next observations
     if need > MAX_BUFFER_BYTES:
-        raise ValueError(f"the {'rollout' if algo in ('ppo', 'recurrent-ppo') else 'replay'} buffer would hold "
-                         f"{need / 2**30:.1f} GiB of observations; at most {MAX_BUFFER_BYTES / 2**30:.0f} GiB "
-                         "(fewer n_steps / n_envs / buffer_size / frame stack)")
+        raise ValueError(
+            f"the {'rollout' if algo in ('ppo', 'recurrent-ppo') else 'replay'} buffer would hold "
+            f"{need / 2**30:.1f} GiB of observations; at most {MAX_BUFFER_BYTES / 2**30:.0f} GiB "
+            "(fewer n_steps / n_envs / buffer_size / frame stack)"
+        )
 
 
-def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] = None, seed: int = 0,
-            env_kwargs: Optional[dict] = None, n_envs: Optional[int] = None, shield: bool = False,
-            frame_stack: int = 0, residual: Optional[str] = None, residual_scale: float = 0.5,
-            curriculum: Optional[bool] = None, resume: bool = False, force: bool = False,
-            eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None,
-            checkpoint_freq: Optional[int] = None, hyperparams: Optional[dict] = None,
-            hyperparams_file: Optional[str] = None, native: bool = True, verbose: int = 0,
-            memory_shield: bool = False, normalize: Optional[bool] = None, vehicles: int = 1) -> dict:
+def prepare(
+    algo: str,
+    env_id: str,
+    *,
+    out: str = "-",
+    timesteps: Optional[int] = None,
+    seed: int = 0,
+    env_kwargs: Optional[dict] = None,
+    n_envs: Optional[int] = None,
+    shield: bool = False,
+    frame_stack: int = 0,
+    residual: Optional[str] = None,
+    residual_scale: float = 0.5,
+    curriculum: Optional[bool] = None,
+    resume: bool = False,
+    force: bool = False,
+    eval_freq: Optional[int] = None,
+    eval_episodes: Optional[int] = None,
+    checkpoint_freq: Optional[int] = None,
+    hyperparams: Optional[dict] = None,
+    hyperparams_file: Optional[str] = None,
+    native: bool = True,
+    verbose: int = 0,
+    memory_shield: bool = False,
+    normalize: Optional[bool] = None,
+    vehicles: int = 1,
+) -> dict:
     """Every check of :func:`train`'s arguments, without training: the run's settings, or a ``ValueError``.
 
     Reads the hyperparameter files and builds one env (``gymnasium.make``, to check the env kwargs);
@@ -294,7 +365,6 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
         file or value, or env kwargs the env refuses).
     """
 
-
     # (.curriculum imports stable-baselines3 and torch, seconds of import time that `--help` does not need)
     from .curriculum import Curriculum
 
@@ -305,12 +375,18 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     if not isinstance(out, (str, Path)) or not str(out).strip():
         raise ValueError(f"out must name a folder, got {out!r:.80}")
     if resume and force:
-        raise ValueError("resume and force contradict each other (--resume continues the run in --out, --force "
-                         "removes it and starts over); give one of them")
+        raise ValueError(
+            "resume and force contradict each other (--resume continues the run in --out, --force "
+            "removes it and starts over); give one of them"
+        )
     max_envs = _max_num_envs()
-    for name, v, hi in (("timesteps", timesteps, MAX_TIMESTEPS), ("n_envs", n_envs, max_envs),
-                        ("eval_freq", eval_freq, MAX_TIMESTEPS), ("eval_episodes", eval_episodes, MAX_EVAL_EPISODES),
-                        ("checkpoint_freq", checkpoint_freq, MAX_TIMESTEPS)):
+    for name, v, hi in (
+        ("timesteps", timesteps, MAX_TIMESTEPS),
+        ("n_envs", n_envs, max_envs),
+        ("eval_freq", eval_freq, MAX_TIMESTEPS),
+        ("eval_episodes", eval_episodes, MAX_EVAL_EPISODES),
+        ("checkpoint_freq", checkpoint_freq, MAX_TIMESTEPS),
+    ):
         if v is not None:
             _count(name, v, 1, hi)
     _count("seed", seed, 0, MAX_SEED)
@@ -337,8 +413,9 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     multi: Optional[dict] = None
     if vehicles > 1:  # the multi-vehicle env: its own kwargs apart, the single env's checked as usual
         if "field_mix" in env_kwargs or spec is not None or curriculum:
-            raise ValueError("vehicles >= 2 (the multi-vehicle env) trains without a field mix, a curriculum or a "
-                             "residual law")
+            raise ValueError(
+                "vehicles >= 2 (the multi-vehicle env) trains without a field mix, a curriculum or a residual law"
+            )
         env_kwargs, multi = split_multi_kwargs(env_kwargs)
         multi["num_vehicles"] = vehicles
         curriculum = False
@@ -351,8 +428,9 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
         from radar_avoid_gym.multi.sb3 import MultiVehicleVecEnv
 
         dim = int(info["dim"])
-        probe = MultiVehicleVecEnv(dim, 1, vehicles, **{**env_kwargs, **{k: v for k, v in multi.items()
-                                                                         if k != "num_vehicles"}})  # it checks its kwargs
+        probe = MultiVehicleVecEnv(
+            dim, 1, vehicles, **{**env_kwargs, **{k: v for k, v in multi.items() if k != "num_vehicles"}}
+        )  # it checks its kwargs
         probe.close()
         if n_envs * vehicles > MAX_NUM_ENVS:
             raise ValueError(f"n_envs x vehicles = {n_envs} x {vehicles} slots; at most {MAX_NUM_ENVS} (fewer n_envs)")
@@ -371,25 +449,38 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
     if curriculum is None:  # on by default, unless the field or an option the stages set was given
         curriculum = bool(cur_cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
     elif curriculum and staged:
-        raise ValueError(f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
-                         "or train without the curriculum (--no-curriculum)")
+        raise ValueError(
+            f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
+            "or train without the curriculum (--no-curriculum)"
+        )
     cur = Curriculum.from_config(cur_cfg) if curriculum else None
     if curriculum and cur is None:
         raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
     warnings = []
     if eval_freq is not None and eval_freq > total:
-        warnings.append(f"--eval-freq {eval_freq:,} exceeds --timesteps {total:,}: this run never evaluates (no "
-                        "best_model.zip, no evaluation history, no curriculum step); give --eval-freq <= "
-                        f"{total:,}, or leave it out (default: {default_eval_freq(total, extras.get('eval_freq')):,} "
-                        "for this run)")
-    eval_freq = _count("eval_freq", int(eval_freq or default_eval_freq(total, extras.get("eval_freq"))), 1,
-                       MAX_TIMESTEPS)
+        warnings.append(
+            f"--eval-freq {eval_freq:,} exceeds --timesteps {total:,}: this run never evaluates (no "
+            "best_model.zip, no evaluation history, no curriculum step); give --eval-freq <= "
+            f"{total:,}, or leave it out (default: {default_eval_freq(total, extras.get('eval_freq')):,} "
+            "for this run)"
+        )
+    eval_freq = _count(
+        "eval_freq", int(eval_freq or default_eval_freq(total, extras.get("eval_freq"))), 1, MAX_TIMESTEPS
+    )
     eval_episodes = _count("eval_episodes", int(eval_episodes or extras.get("eval_episodes", 10)), 1, MAX_EVAL_EPISODES)
     checkpoint_freq = int(checkpoint_freq or _default_checkpoint_freq(total, extras.get("checkpoint_freq")))
-    identity = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "seed": seed, "n_envs": n_envs,
-                "shield": bool(shield), "frame_stack": frame_stack, "backend": "native" if native else "dummy",
-                "curriculum": cur_cfg if cur is not None else None,
-                "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"}}
+    identity = {
+        "algo": algo,
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "seed": seed,
+        "n_envs": n_envs,
+        "shield": bool(shield),
+        "frame_stack": frame_stack,
+        "backend": "native" if native else "dummy",
+        "curriculum": cur_cfg if cur is not None else None,
+        "hyperparams": {k: to_jsonable(v) for k, v in hp.items() if k != "n_timesteps"},
+    }
     if spec is not None:  # only then, so that earlier runs keep their identity
         identity["residual"] = spec.as_dict()
     if memory_shield:
@@ -398,11 +489,27 @@ def prepare(algo: str, env_id: str, *, out: str = "-", timesteps: Optional[int] 
         identity["normalize"] = bool(asked_normalize)
     if multi is not None:
         identity["multi"] = multi
-    return {"residual": spec, "raw_hyperparams": raw_hp, "hyperparams": hp, "env_kwargs": env_kwargs,
-            "n_envs": n_envs, "timesteps": total, "normalize": normalize, "shield": bool(shield),
-            "frame_stack": frame_stack, "curriculum_config": cur_cfg, "curriculum": cur, "eval_freq": eval_freq,
-            "eval_episodes": eval_episodes, "checkpoint_freq": checkpoint_freq, "identity": identity, "env_info": info,
-            "warnings": warnings, "multi": multi, "memory_shield": bool(memory_shield)}
+    return {
+        "residual": spec,
+        "raw_hyperparams": raw_hp,
+        "hyperparams": hp,
+        "env_kwargs": env_kwargs,
+        "n_envs": n_envs,
+        "timesteps": total,
+        "normalize": normalize,
+        "shield": bool(shield),
+        "frame_stack": frame_stack,
+        "curriculum_config": cur_cfg,
+        "curriculum": cur,
+        "eval_freq": eval_freq,
+        "eval_episodes": eval_episodes,
+        "checkpoint_freq": checkpoint_freq,
+        "identity": identity,
+        "env_info": info,
+        "warnings": warnings,
+        "multi": multi,
+        "memory_shield": bool(memory_shield),
+    }
 
 
 _best_reward = best_reward  # (the name earlier versions used)
@@ -419,8 +526,16 @@ class SB3Backend(Backend):
 
     name = "sb3"
 
-    def __init__(self, *, native: bool = True, verbose: int = 0, progress_bar: bool = True, tensorboard: bool = True,
-                 extra_callbacks: Optional[list] = None, log: Any = print) -> None:
+    def __init__(
+        self,
+        *,
+        native: bool = True,
+        verbose: int = 0,
+        progress_bar: bool = True,
+        tensorboard: bool = True,
+        extra_callbacks: Optional[list] = None,
+        log: Any = print,
+    ) -> None:
         self.native, self.verbose, self.progress_bar = bool(native), verbose, progress_bar
         self.tensorboard, self.extra_callbacks, self.log = tensorboard, list(extra_callbacks or []), log
         self.model = self.venv = self.eval_env = self.vn = None
@@ -428,13 +543,29 @@ class SB3Backend(Backend):
 
     # ------------------------------------------------------------------ resolve
     def plan(self, spec: RunSpec) -> dict:
-        plan = prepare(spec.algo, spec.env_id, timesteps=spec.timesteps, seed=spec.seed,
-                       env_kwargs=spec.gym_env_kwargs(), n_envs=spec.n_envs, shield=spec.shield,
-                       frame_stack=spec.frame_stack, residual=spec.residual, residual_scale=spec.residual_scale,
-                       curriculum=spec.curriculum, eval_freq=spec.eval_freq, eval_episodes=spec.eval_episodes,
-                       checkpoint_freq=spec.checkpoint_freq, hyperparams=spec.hyperparams,
-                       hyperparams_file=spec.hyperparams_file, native=self.native, verbose=self.verbose,
-                       memory_shield=spec.memory_shield, normalize=spec.normalize, vehicles=spec.vehicles)
+        plan = prepare(
+            spec.algo,
+            spec.env_id,
+            timesteps=spec.timesteps,
+            seed=spec.seed,
+            env_kwargs=spec.gym_env_kwargs(),
+            n_envs=spec.n_envs,
+            shield=spec.shield,
+            frame_stack=spec.frame_stack,
+            residual=spec.residual,
+            residual_scale=spec.residual_scale,
+            curriculum=spec.curriculum,
+            eval_freq=spec.eval_freq,
+            eval_episodes=spec.eval_episodes,
+            checkpoint_freq=spec.checkpoint_freq,
+            hyperparams=spec.hyperparams,
+            hyperparams_file=spec.hyperparams_file,
+            native=self.native,
+            verbose=self.verbose,
+            memory_shield=spec.memory_shield,
+            normalize=spec.normalize,
+            vehicles=spec.vehicles,
+        )
         plan["spec"] = spec
         plan["meta_backend"] = plan["identity"]["backend"]
         plan["eval_envs"] = min(plan["n_envs"], plan["eval_episodes"])
@@ -458,9 +589,17 @@ class SB3Backend(Backend):
         self.plan_, self.outp, self.spec = plan, outp, spec
         env_kwargs, cur = plan["env_kwargs"], plan["curriculum"]
         self.mix = mix = new_field_mix(env_kwargs)  # shared by this run's training and evaluation envs
-        common = dict(shield=plan["shield"], memory_shield=spec.memory_shield, frame_stack=plan["frame_stack"],
-                      curriculum=cur is not None, native=self.native, residual=plan["residual"], field_mix=mix,
-                      vehicles=spec.vehicles, multi_kwargs=plan["multi"])
+        common = dict(
+            shield=plan["shield"],
+            memory_shield=spec.memory_shield,
+            frame_stack=plan["frame_stack"],
+            curriculum=cur is not None,
+            native=self.native,
+            residual=plan["residual"],
+            field_mix=mix,
+            vehicles=spec.vehicles,
+            multi_kwargs=plan["multi"],
+        )
         n_envs = plan["n_envs"]
         self.venv, self.backend_kind = make_vec(spec.env_id, n_envs, spec.seed, env_kwargs, **common)
         self.eval_env, _ = make_vec(spec.env_id, plan["eval_envs"], EVAL_SEED_OFFSET + spec.seed, env_kwargs, **common)
@@ -476,11 +615,20 @@ class SB3Backend(Backend):
             from stable_baselines3.common.noise import NormalActionNoise
 
             d = self.venv.action_space.shape[0]
-            self.model_kwargs["action_noise"] = NormalActionNoise(np.zeros(d), float(hp.get("noise_std", 0.1)) * np.ones(d))
+            self.model_kwargs["action_noise"] = NormalActionNoise(
+                np.zeros(d), float(hp.get("noise_std", 0.1)) * np.ones(d)
+            )
 
     def _new_model(self) -> Any:
-        return self.cls(self.plan_["hyperparams"].get("policy", "MlpPolicy"), self.venv, seed=self.spec.seed,
-                        verbose=self.verbose, tensorboard_log=self.tb, device="cpu", **self.model_kwargs)
+        return self.cls(
+            self.plan_["hyperparams"].get("policy", "MlpPolicy"),
+            self.venv,
+            seed=self.spec.seed,
+            verbose=self.verbose,
+            tensorboard_log=self.tb,
+            device="cpu",
+            **self.model_kwargs,
+        )
 
     def resume(self, outp: Path, log: Callable[[str], Any]) -> tuple[int, dict]:
         cur, mix, spec = self.plan_["curriculum"], self.mix, self.spec
@@ -495,8 +643,10 @@ class SB3Backend(Backend):
             return loaded, st
 
         env_kwargs = self.plan_["env_kwargs"]
-        shape = ckp.RunShape(cur.stages if cur is not None else None,
-                             (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None)
+        shape = ckp.RunShape(
+            cur.stages if cur is not None else None,
+            (str(env_kwargs["field_mix"]), len(mix.stages)) if mix is not None else None,
+        )
         ckpt, (model, stats), skipped = ckp.find_resumable(outp, self.vn is not None, load, shape)
         for why in skipped:
             log(f"skipping checkpoint at {why}")
@@ -524,14 +674,24 @@ class SB3Backend(Backend):
             self.model = self._new_model()
         plan, cur = self.plan_, self.plan_["curriculum"]
         _say_rounding(self.model, self.spec.algo, done, plan["timesteps"], self.log)
-        self.cur_cb = CurriculumCallback(cur, self.venv, self.eval_env, verbose=self.verbose) if cur is not None else None
+        self.cur_cb = (
+            CurriculumCallback(cur, self.venv, self.eval_env, verbose=self.verbose) if cur is not None else None
+        )
         if self.cur_cb is not None:
             self.cur_cb.history = list((record.get("curriculum") or {}).get("history") or [])
         n_slots = int(self.venv.num_envs)
-        self.eval_cb = _SafeEval.make(self.eval_env, self.outp, record.get("evaluations") or {}, best_reward(record),
-                                      done // n_slots, n_eval_episodes=plan["eval_episodes"],
-                                      eval_freq=max(1, plan["eval_freq"] // n_slots), deterministic=True,
-                                      callback_after_eval=self.cur_cb, verbose=self.verbose)
+        self.eval_cb = _SafeEval.make(
+            self.eval_env,
+            self.outp,
+            record.get("evaluations") or {},
+            best_reward(record),
+            done // n_slots,
+            n_eval_episodes=plan["eval_episodes"],
+            eval_freq=max(1, plan["eval_freq"] // n_slots),
+            deterministic=True,
+            callback_after_eval=self.cur_cb,
+            verbose=self.verbose,
+        )
         if done:
             self.eval_cb.write_npz()  # the history up to the checkpoint (a killed session's later evaluations are redone)
 
@@ -551,16 +711,28 @@ class SB3Backend(Backend):
         return {"stage": cur.stage, "options": cur.options, "history": self.cur_cb.history} if cur is not None else None
 
     def state(self) -> dict:
-        return {"curriculum": self._curriculum_state(),
-                "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix"))}
+        return {
+            "curriculum": self._curriculum_state(),
+            "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix")),
+        }
 
     def curriculum_meta(self) -> Optional[dict]:
         cur = self.plan_["curriculum"]
-        return {"stage": cur.stage, "options": cur.options, "stages": cur.stages, "threshold": cur.threshold,
-                "history": self.cur_cb.history} if cur is not None else None
+        return (
+            {
+                "stage": cur.stage,
+                "options": cur.options,
+                "stages": cur.stages,
+                "threshold": cur.threshold,
+                "history": self.cur_cb.history,
+            }
+            if cur is not None
+            else None
+        )
 
-    def learn(self, done: int, total: int, checkpoint: Callable[[], None], stop: dict,
-              heartbeat: Callable[[], None]) -> None:
+    def learn(
+        self, done: int, total: int, checkpoint: Callable[[], None], stop: dict, heartbeat: Callable[[], None]
+    ) -> None:
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
         freq, outp, backend = int(self.plan_["checkpoint_freq"]), self.outp, self
@@ -595,8 +767,13 @@ class SB3Backend(Backend):
                     if backend.plan_["curriculum"] is not None:
                         atomic_write_json(outp / "curriculum.json", backend._curriculum_state())
 
-        self.model.learn(total - done, callback=CallbackList([self.eval_cb, Keeper(), *self.extra_callbacks]),
-                         progress_bar=self.progress_bar, reset_num_timesteps=done == 0, tb_log_name=f"{self.spec.algo}")
+        self.model.learn(
+            total - done,
+            callback=CallbackList([self.eval_cb, Keeper(), *self.extra_callbacks]),
+            progress_bar=self.progress_bar,
+            reset_num_timesteps=done == 0,
+            tb_log_name=f"{self.spec.algo}",
+        )
 
     # ------------------------------------------------------------------ write, read
     def save_checkpoint(self, outp: Path, steps: int, record: dict) -> None:
@@ -704,19 +881,52 @@ def train(
     for name, v in (("env_kwargs", env_kwargs), ("hyperparams", hyperparams)):
         if v is not None and (not isinstance(v, dict) or not all(isinstance(k, str) for k in v)):
             raise ValueError(f"{name} must be a dict with string keys, got {v!r:.80}")
-    spec = RunSpec(algo=algo, env_id=env_id, backend="sb3", env_kwargs=env_kwargs, curriculum=curriculum,
-                   shield=shield, memory_shield=memory_shield, frame_stack=frame_stack, residual=residual,
-                   residual_scale=residual_scale, normalize=normalize, timesteps=timesteps, seed=seed, n_envs=n_envs,
-                   checkpoint_freq=checkpoint_freq, eval_freq=eval_freq, eval_episodes=eval_episodes,
-                   vehicles=vehicles, hyperparams=hyperparams, hyperparams_file=hyperparams_file)
-    backend = SB3Backend(native=native, verbose=verbose, progress_bar=progress_bar, tensorboard=tensorboard,
-                         extra_callbacks=extra_callbacks, log=log)
-    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
-                   log=log)
+    spec = RunSpec(
+        algo=algo,
+        env_id=env_id,
+        backend="sb3",
+        env_kwargs=env_kwargs,
+        curriculum=curriculum,
+        shield=shield,
+        memory_shield=memory_shield,
+        frame_stack=frame_stack,
+        residual=residual,
+        residual_scale=residual_scale,
+        normalize=normalize,
+        timesteps=timesteps,
+        seed=seed,
+        n_envs=n_envs,
+        checkpoint_freq=checkpoint_freq,
+        eval_freq=eval_freq,
+        eval_episodes=eval_episodes,
+        vehicles=vehicles,
+        hyperparams=hyperparams,
+        hyperparams_file=hyperparams_file,
+    )
+    backend = SB3Backend(
+        native=native,
+        verbose=verbose,
+        progress_bar=progress_bar,
+        tensorboard=tensorboard,
+        extra_callbacks=extra_callbacks,
+        log=log,
+    )
+    return execute(
+        backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals, log=log
+    )
 
 
-def run(spec: RunSpec, *, out: str, resume: bool = False, force: bool = False, command: Optional[str] = None,
-        handle_signals: bool = True, log: Any = print, **options: Any) -> dict:
+def run(
+    spec: RunSpec,
+    *,
+    out: str,
+    resume: bool = False,
+    force: bool = False,
+    command: Optional[str] = None,
+    handle_signals: bool = True,
+    log: Any = print,
+    **options: Any,
+) -> dict:
     """Train ``spec`` with the backend it names (:class:`SB3Backend` or :class:`.rllib_backend.RLlibBackend`).
 
     ``options``: the backend's own settings (SB3: ``native``, ``verbose``, ``progress_bar``,
@@ -729,8 +939,9 @@ def run(spec: RunSpec, *, out: str, resume: bool = False, force: bool = False, c
         backend: Backend = RLlibBackend(**options)
     else:
         backend = SB3Backend(log=log, **options)
-    return execute(backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals,
-                   log=log)
+    return execute(
+        backend, spec, out=out, resume=resume, force=force, command=command, handle_signals=handle_signals, log=log
+    )
 
 
 def _extras_text(key: str) -> str:
@@ -745,97 +956,188 @@ def _extras_text(key: str) -> str:
 def build_parser() -> argparse.ArgumentParser:
 
     p = OneLineParser(
-        prog="radar-avoid train", description="train an agent on a RadarAvoid env (SB3 or RLlib; one or several vehicles)",
+        prog="radar-avoid train",
+        description="train an agent on a RadarAvoid env (SB3 or RLlib; one or several vehicles)",
         epilog="Checkpoints (every 10% of the run by default, and on SIGINT/SIGTERM) go to OUT/checkpoints; "
-               "--resume continues from the newest complete one up to --timesteps, the run's total. Evaluations "
-               f"(held-out seeds) run at least {MIN_EVALUATIONS} times per run by default.")
+        "--resume continues from the newest complete one up to --timesteps, the run's total. Evaluations "
+        f"(held-out seeds) run at least {MIN_EVALUATIONS} times per run by default.",
+    )
     p.add_argument("--algo", required=True, choices=ALGOS, help="algorithm")
     p.add_argument("--env", required=True, choices=ENV_IDS, metavar="ENV_ID", help=f"env id: {', '.join(ENV_IDS)}")
-    p.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY:VALUE",
-                   help="env kwargs, rl-zoo3 style (density:0.02 start:'[0,0]'); default: radar_avoid.yml's")
-    p.add_argument("--timesteps", type=int_in(1, MAX_TIMESTEPS), default=None,
-                   help="the run's total env steps, also on --resume (default: the YAML's n_timesteps)")
+    p.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=None,
+        metavar="KEY:VALUE",
+        help="env kwargs, rl-zoo3 style (density:0.02 start:'[0,0]'); default: radar_avoid.yml's",
+    )
+    p.add_argument(
+        "--timesteps",
+        type=int_in(1, MAX_TIMESTEPS),
+        default=None,
+        help="the run's total env steps, also on --resume (default: the YAML's n_timesteps)",
+    )
     p.add_argument("--seed", type=int_in(0, MAX_SEED), default=0, help="training seed (envs seed+i; default 0)")
     p.add_argument("--out", required=True, help="output folder (refused if it holds another run, see --force)")
-    p.add_argument("--n-envs", type=int_in(1, _max_num_envs()), default=None,
-                   help=f"parallel envs, at most {_max_num_envs()} (default: the YAML's)")
+    p.add_argument(
+        "--n-envs",
+        type=int_in(1, _max_num_envs()),
+        default=None,
+        help=f"parallel envs, at most {_max_num_envs()} (default: the YAML's)",
+    )
     p.add_argument("--shield", action="store_true", help="shielded policy: commands pass through eqs. 6-8")
-    p.add_argument("--memory-shield", action="store_true",
-                   help="the memory shield in the loop: eqs. 6-8 and a margin from the returns seen before")
+    p.add_argument(
+        "--memory-shield",
+        action="store_true",
+        help="the memory shield in the loop: eqs. 6-8 and a margin from the returns seen before",
+    )
     ng = p.add_mutually_exclusive_group()
-    ng.add_argument("--normalize", dest="normalize", action="store_true", default=None,
-                    help="normalise observations (sb3: VecNormalize; rllib: its MeanStdFilter connector; default: the "
-                         "hyperparameter file's normalize)")
+    ng.add_argument(
+        "--normalize",
+        dest="normalize",
+        action="store_true",
+        default=None,
+        help="normalise observations (sb3: VecNormalize; rllib: its MeanStdFilter connector; default: the "
+        "hyperparameter file's normalize)",
+    )
     ng.add_argument("--no-normalize", dest="normalize", action="store_false", help="no observation normalisation")
-    p.add_argument("--vehicles", type=int_in(1, MAX_VEHICLES), default=1,
-                   help=f"vehicles per field, at most {MAX_VEHICLES}: 2 or more train one policy shared by every "
-                        "vehicle on the multi-vehicle env (--n-envs fields; default 1: the single-vehicle env)")
-    p.add_argument("--independent", action="store_true",
-                   help="rllib with --vehicles >= 2: one policy per vehicle instead of a shared one")
-    p.add_argument("--frame-stack", type=int_in(0, MAX_FRAME_STACK), default=0,
-                   help=f"stack N observations, at most {MAX_FRAME_STACK} (memory; default 0 = off)")
-    p.add_argument("--residual", default=None, metavar="LAW",
-                   help="residual agent: the policy's action corrects this law's command (e.g. turn)")
-    p.add_argument("--residual-scale", type=float_in(0.0, MAX_SCALE, lo_open=True), default=0.5,
-                   help="residual authority in action units (fractions of v_max), in (0, 2]; default 0.5")
+    p.add_argument(
+        "--vehicles",
+        type=int_in(1, MAX_VEHICLES),
+        default=1,
+        help=f"vehicles per field, at most {MAX_VEHICLES}: 2 or more train one policy shared by every "
+        "vehicle on the multi-vehicle env (--n-envs fields; default 1: the single-vehicle env)",
+    )
+    p.add_argument(
+        "--independent",
+        action="store_true",
+        help="rllib with --vehicles >= 2: one policy per vehicle instead of a shared one",
+    )
+    p.add_argument(
+        "--frame-stack",
+        type=int_in(0, MAX_FRAME_STACK),
+        default=0,
+        help=f"stack N observations, at most {MAX_FRAME_STACK} (memory; default 0 = off)",
+    )
+    p.add_argument(
+        "--residual",
+        default=None,
+        metavar="LAW",
+        help="residual agent: the policy's action corrects this law's command (e.g. turn)",
+    )
+    p.add_argument(
+        "--residual-scale",
+        type=float_in(0.0, MAX_SCALE, lo_open=True),
+        default=0.5,
+        help="residual authority in action units (fractions of v_max), in (0, 2]; default 0.5",
+    )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--curriculum", dest="curriculum", action="store_true", default=None,
-                   help="step the field density up by evaluation success (default: on unless --env-kwargs sets field, field_mix or density)")
+    g.add_argument(
+        "--curriculum",
+        dest="curriculum",
+        action="store_true",
+        default=None,
+        help="step the field density up by evaluation success (default: on unless --env-kwargs sets field, field_mix or density)",
+    )
     g.add_argument("--no-curriculum", dest="curriculum", action="store_false", help="no curriculum")
     rf = p.add_mutually_exclusive_group()
-    rf.add_argument("--resume", action="store_true",
-                    help=RESUME_HELP.format(what="run", record="checkpoint in --out, up to --timesteps (the total)",
-                                            settings="algo, env, env kwargs, seed, n_envs, shield, frame stack, "
-                                                     "curriculum, hyperparameters"))
-    rf.add_argument("--force", action="store_true",
-                    help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)")
+    rf.add_argument(
+        "--resume",
+        action="store_true",
+        help=RESUME_HELP.format(
+            what="run",
+            record="checkpoint in --out, up to --timesteps (the total)",
+            settings="algo, env, env kwargs, seed, n_envs, shield, frame stack, curriculum, hyperparameters",
+        ),
+    )
+    rf.add_argument(
+        "--force",
+        action="store_true",
+        help="start over in an --out that holds a run (its checkpoints, evaluations and model are removed)",
+    )
     yml_freq, yml_episodes = _extras_text("eval_freq"), _extras_text("eval_episodes")
-    p.add_argument("--eval-freq", type=int_in(1, MAX_TIMESTEPS), default=None,
-                   help=f"env steps between evaluations (default: radar_avoid.yml's eval_freq, {yml_freq}, or a fifth of "
-                        f"--timesteps, whichever is smaller, so that a run evaluates at least {MIN_EVALUATIONS} times; a "
-                        "value above --timesteps is warned about: that run never evaluates)")
-    p.add_argument("--eval-episodes", type=int_in(1, MAX_EVAL_EPISODES), default=None,
-                   help=f"episodes per evaluation, at most {MAX_EVAL_EPISODES:,} (default: radar_avoid.yml's "
-                        f"eval_episodes, {yml_episodes})")
-    p.add_argument("--checkpoint-freq", type=int_in(1, MAX_TIMESTEPS), default=None,
-                   help="env steps between checkpoints (default: 10%% of --timesteps)")
-    p.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY:VALUE",
-                   help="override YAML entries (values: numbers, lists, dicts, nn.<activation>, lin_<x>; never code)")
+    p.add_argument(
+        "--eval-freq",
+        type=int_in(1, MAX_TIMESTEPS),
+        default=None,
+        help=f"env steps between evaluations (default: radar_avoid.yml's eval_freq, {yml_freq}, or a fifth of "
+        f"--timesteps, whichever is smaller, so that a run evaluates at least {MIN_EVALUATIONS} times; a "
+        "value above --timesteps is warned about: that run never evaluates)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int_in(1, MAX_EVAL_EPISODES),
+        default=None,
+        help=f"episodes per evaluation, at most {MAX_EVAL_EPISODES:,} (default: radar_avoid.yml's "
+        f"eval_episodes, {yml_episodes})",
+    )
+    p.add_argument(
+        "--checkpoint-freq",
+        type=int_in(1, MAX_TIMESTEPS),
+        default=None,
+        help="env steps between checkpoints (default: 10%% of --timesteps)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        nargs="*",
+        default=None,
+        metavar="KEY:VALUE",
+        help="override YAML entries (values: numbers, lists, dicts, nn.<activation>, lin_<x>; never code)",
+    )
     p.add_argument("--conf-file", default=None, help="another rl-zoo3 style YAML file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
-    p.add_argument("--dummy", action="store_true", help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env")
+    p.add_argument(
+        "--dummy",
+        action="store_true",
+        help="fallback: SB3 DummyVecEnv over gymnasium.make instead of the native vector env",
+    )
     p.add_argument("-v", "--verbose", type=int_in(0, MAX_VERBOSE), default=1, help="SB3 verbosity (0, 1, 2; default 1)")
     # RLlib (optional, the ray extra): radar_avoid_gym.training.rllib_backend
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="sb3 (default) or rllib (RLlib's PPO)")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="rllib: local (default), auto or HOST:PORT")
-    p.add_argument("--num-env-runners", type=int_in(0, MAX_ENV_RUNNERS), default=None,
-                   help="rllib: remote env runners (default 0: sample here)")
+    p.add_argument(
+        "--num-env-runners",
+        type=int_in(0, MAX_ENV_RUNNERS),
+        default=None,
+        help="rllib: remote env runners (default 0: sample here)",
+    )
     p.add_argument("--rllib-sync", action="store_true", help="rllib: sync vector over single envs, not the native one")
-    p.add_argument("--trust-pickle", action="store_true",
-                   help="rllib --resume: restore a run folder not made by radar-avoid under this user account "
-                        "(RLlib's saved state is unpickled, which can run code; a warning is issued): only for folders "
-                        "you trust")
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="rllib --resume: restore a run folder not made by radar-avoid under this user account "
+        "(RLlib's saved state is unpickled, which can run code; a warning is issued): only for folders "
+        "you trust",
+    )
     return p
 
 
 #: options of the rllib backend only (an error with ``--backend sb3``, where they would be ignored)
-RLLIB_OPTIONS = (("--ray", "ray", None), ("--num-env-runners", "num_env_runners", None), ("--rllib-sync", "rllib_sync", False),
-                 ("--trust-pickle", "trust_pickle", False))
+RLLIB_OPTIONS = (
+    ("--ray", "ray", None),
+    ("--num-env-runners", "num_env_runners", None),
+    ("--rllib-sync", "rllib_sync", False),
+    ("--trust-pickle", "trust_pickle", False),
+)
 
 
 def _check_cli(a: argparse.Namespace) -> None:
     """Contradictory or unused options of ``radar-avoid train`` (``ValueError``)."""
     if a.resume and a.force:
-        raise ValueError("--resume and --force contradict each other (--resume continues the run in --out, "
-                         "--force removes it and starts over); give one of them")
+        raise ValueError(
+            "--resume and --force contradict each other (--resume continues the run in --out, "
+            "--force removes it and starts over); give one of them"
+        )
     if not a.out.strip():
         raise ValueError("--out must name a folder, got ''")
     if a.backend == "sb3":  # (the sb3-only options with --backend rllib: rllib_backend.main_from_args)
         unused = [flag for flag, dest, default in RLLIB_OPTIONS if getattr(a, dest) != default]
         if unused:
-            raise ValueError(f"{', '.join(unused)} {'is' if len(unused) == 1 else 'are'} for --backend rllib only "
-                             "(the sb3 backend trains here, in this process); drop it, or add --backend rllib")
+            raise ValueError(
+                f"{', '.join(unused)} {'is' if len(unused) == 1 else 'are'} for --backend rllib only "
+                "(the sb3 backend trains here, in this process); drop it, or add --backend rllib"
+            )
 
 
 def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> None:
@@ -850,21 +1152,43 @@ def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optio
 
 def _rllib_unsupported(a: argparse.Namespace) -> list[str]:
     """The options of ``radar-avoid train`` the rllib backend does not train with (:data:`.spec.SUPPORT`)."""
-    return [flag for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy),
-                                  ("--residual", a.residual is not None)) if on]
+    return [
+        flag
+        for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy), ("--residual", a.residual is not None))
+        if on
+    ]
 
 
 def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> RunSpec:
     """The :class:`~.spec.RunSpec` of parsed ``radar-avoid train`` arguments (``ValueError`` on a bad combination)."""
     if a.independent and a.backend != "rllib":
-        raise ValueError("--independent (one policy per vehicle) is for --backend rllib only; the sb3 backend "
-                         "trains one policy shared by every vehicle")
-    return RunSpec(algo=a.algo, env_id=a.env, backend=a.backend, env_kwargs=env_kwargs, curriculum=a.curriculum,
-                   shield=a.shield, memory_shield=a.memory_shield, frame_stack=a.frame_stack, residual=a.residual,
-                   residual_scale=a.residual_scale, normalize=a.normalize, timesteps=a.timesteps, seed=a.seed,
-                   n_envs=a.n_envs,
-                   checkpoint_freq=a.checkpoint_freq, eval_freq=a.eval_freq, eval_episodes=a.eval_episodes,
-                   vehicles=a.vehicles, independent=a.independent, hyperparams=hyper, hyperparams_file=a.conf_file)
+        raise ValueError(
+            "--independent (one policy per vehicle) is for --backend rllib only; the sb3 backend "
+            "trains one policy shared by every vehicle"
+        )
+    return RunSpec(
+        algo=a.algo,
+        env_id=a.env,
+        backend=a.backend,
+        env_kwargs=env_kwargs,
+        curriculum=a.curriculum,
+        shield=a.shield,
+        memory_shield=a.memory_shield,
+        frame_stack=a.frame_stack,
+        residual=a.residual,
+        residual_scale=a.residual_scale,
+        normalize=a.normalize,
+        timesteps=a.timesteps,
+        seed=a.seed,
+        n_envs=a.n_envs,
+        checkpoint_freq=a.checkpoint_freq,
+        eval_freq=a.eval_freq,
+        eval_episodes=a.eval_episodes,
+        vehicles=a.vehicles,
+        independent=a.independent,
+        hyperparams=hyper,
+        hyperparams_file=a.conf_file,
+    )
 
 
 def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dict]]:
@@ -890,12 +1214,31 @@ def validate_args(argv: Sequence[str]) -> tuple[argparse.Namespace, Optional[dic
             return a, None
         spec_from_args(a, env_kwargs, hyper)
         plan = prepare(
-            a.algo, a.env, out=a.out, timesteps=a.timesteps, seed=a.seed, env_kwargs=env_kwargs, n_envs=a.n_envs,
-            shield=a.shield, frame_stack=a.frame_stack, residual=a.residual, residual_scale=a.residual_scale,
-            curriculum=a.curriculum, resume=a.resume, force=a.force, eval_freq=a.eval_freq,
-            eval_episodes=a.eval_episodes, checkpoint_freq=a.checkpoint_freq, hyperparams=hyper,
-            hyperparams_file=a.conf_file, native=not a.dummy, verbose=a.verbose, memory_shield=a.memory_shield,
-            vehicles=a.vehicles, normalize=a.normalize)
+            a.algo,
+            a.env,
+            out=a.out,
+            timesteps=a.timesteps,
+            seed=a.seed,
+            env_kwargs=env_kwargs,
+            n_envs=a.n_envs,
+            shield=a.shield,
+            frame_stack=a.frame_stack,
+            residual=a.residual,
+            residual_scale=a.residual_scale,
+            curriculum=a.curriculum,
+            resume=a.resume,
+            force=a.force,
+            eval_freq=a.eval_freq,
+            eval_episodes=a.eval_episodes,
+            checkpoint_freq=a.checkpoint_freq,
+            hyperparams=hyper,
+            hyperparams_file=a.conf_file,
+            native=not a.dummy,
+            verbose=a.verbose,
+            memory_shield=a.memory_shield,
+            vehicles=a.vehicles,
+            normalize=a.normalize,
+        )
     except (ValueError, TypeError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
     a.parsed_env_kwargs, a.parsed_hyperparams = env_kwargs, hyper
@@ -911,20 +1254,36 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     a, _ = validate_args(argv)
     command = "radar-avoid train " + " ".join(shlex.quote(x) for x in argv)
     if a.backend == "rllib" and _rllib_unsupported(a):
-        print(f"{parser.prog}: error: {', '.join(_rllib_unsupported(a))} not supported with --backend rllib",
-              file=sys.stderr)
+        print(
+            f"{parser.prog}: error: {', '.join(_rllib_unsupported(a))} not supported with --backend rllib",
+            file=sys.stderr,
+        )
         return 2
     try:
         spec = spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
         if a.backend == "rllib":
-            options = dict(num_env_runners=a.num_env_runners, vector=not a.rllib_sync, ray_address=a.ray or "local",
-                           verbose=a.verbose, trust_pickle=a.trust_pickle)
+            options = dict(
+                num_env_runners=a.num_env_runners,
+                vector=not a.rllib_sync,
+                ray_address=a.ray or "local",
+                verbose=a.verbose,
+                trust_pickle=a.trust_pickle,
+            )
         else:
-            options = dict(native=not a.dummy, verbose=a.verbose, progress_bar=not a.no_progress,
-                           tensorboard=not a.no_tensorboard)
+            options = dict(
+                native=not a.dummy, verbose=a.verbose, progress_bar=not a.no_progress, tensorboard=not a.no_tensorboard
+            )
         meta = run(spec, out=a.out, resume=a.resume, force=a.force, command=command, **options)
-    except (ResumeError, RunMismatchError, ValueError, TypeError, OSError, RayMissing, ConnectionError,
-            TrainingStopped) as e:
+    except (
+        ResumeError,
+        RunMismatchError,
+        ValueError,
+        TypeError,
+        OSError,
+        RayMissing,
+        ConnectionError,
+        TrainingStopped,
+    ) as e:
         if a.backend == "rllib":  # (the rllib backend's errors return 2, as its earlier entry did)
             print(f"{parser.prog}: error: {one_line(e)}", file=sys.stderr)
             return 2

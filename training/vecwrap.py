@@ -7,8 +7,11 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 
-def observed_action_wrapper(venv: Any, transform: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
-                            on_reset: Optional[Callable[[], None]] = None):
+def observed_action_wrapper(
+    venv: Any,
+    transform: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    on_reset: Optional[Callable[[], None]] = None,
+):
     """An SB3 ``VecEnvWrapper`` over ``venv`` whose actions become ``transform(obs, actions, starts)``.
 
     ``obs`` (N, n) is the observation the actions answer (the last one ``venv`` returned, raw),

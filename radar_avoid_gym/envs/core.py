@@ -60,11 +60,17 @@ _TERM_COLUMNS = ("progress", "time", "proximity", "goal_term", "collision_term")
 #: is below ``r_avoid``, else 0.0; "event" the step's flag (False where the step's events do not
 #: count); "terms" the reward terms (:data:`REWARD_TERMS`, 0.0 where events do not count).
 INFO_FIELDS: tuple[tuple[str, str, str], ...] = (
-    ("position", "copy", "position"), ("velocity", "copy", "velocity"), ("radar", "copy", "ranges"),
-    ("radar_axis", "copy", "axis"), ("clearance", "clearance", "center_clearance"),
-    ("cost", "cost", "center_clearance"), ("goal_distance", "copy", "goal_distance"),
-    ("collision", "event", "collision"), ("is_success", "event", "success"),
-    ("action_invalid", "event", "action_invalid"), ("reward_terms", "terms", ""),
+    ("position", "copy", "position"),
+    ("velocity", "copy", "velocity"),
+    ("radar", "copy", "ranges"),
+    ("radar_axis", "copy", "axis"),
+    ("clearance", "clearance", "center_clearance"),
+    ("cost", "cost", "center_clearance"),
+    ("goal_distance", "copy", "goal_distance"),
+    ("collision", "event", "collision"),
+    ("is_success", "event", "success"),
+    ("action_invalid", "event", "action_invalid"),
+    ("reward_terms", "terms", ""),
 )
 #: The state fields of several columns (d or bins), read as arrays even with one column.
 _VECTOR_FIELDS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges")
@@ -209,11 +215,21 @@ class RadarAvoidCore:
         sl = self.state_layout.slices
         self._columns = np.array(self.state_layout.columns(), np.int64)
         values = {
-            "v_max": vehicle.v_max, "a_max": vehicle.a_max, "tau_v": vehicle.tau_v, "dt": vehicle.dt,
-            "radius": vehicle.radius, "r_max": radar.range, "half_angle": radar.half_angle,
-            "min_speed": radar.min_speed, "r_avoid": task.r_avoid, "goal_radius": task.goal_radius,
-            "w_progress": reward.progress, "w_goal": reward.goal, "w_collision": reward.collision,
-            "w_time": reward.time, "w_proximity": reward.proximity,
+            "v_max": vehicle.v_max,
+            "a_max": vehicle.a_max,
+            "tau_v": vehicle.tau_v,
+            "dt": vehicle.dt,
+            "radius": vehicle.radius,
+            "r_max": radar.range,
+            "half_angle": radar.half_angle,
+            "min_speed": radar.min_speed,
+            "r_avoid": task.r_avoid,
+            "goal_radius": task.goal_radius,
+            "w_progress": reward.progress,
+            "w_goal": reward.goal,
+            "w_collision": reward.collision,
+            "w_time": reward.time,
+            "w_proximity": reward.proximity,
         }
         self._params = np.array(Params(**{n: float(v) for n, v in values.items()}), np.float64)
         self._o = {n: sl[n].start for n, _ in self.state_layout.fields}
@@ -237,8 +253,22 @@ class RadarAvoidCore:
         self._stacked: Optional[tuple[World, np.ndarray]] = None
 
     #: attributes that are views of :attr:`state` or built from its layout (rebuilt, never copied, by pickle and deepcopy)
-    _VIEWS = ("position", "velocity", "acceleration", "axis", "start", "goal", "ranges", "true_ranges",
-              "center_clearance", "goal_distance", "_cols", "_row_info", "_batch_info", "_kernel_entry")
+    _VIEWS = (
+        "position",
+        "velocity",
+        "acceleration",
+        "axis",
+        "start",
+        "goal",
+        "ranges",
+        "true_ranges",
+        "center_clearance",
+        "goal_distance",
+        "_cols",
+        "_row_info",
+        "_batch_info",
+        "_kernel_entry",
+    )
 
     def _bind_views(self) -> None:
         """Make the named column attributes views of :attr:`state` (the kernel writes only ``state``)."""
@@ -247,8 +277,10 @@ class RadarAvoidCore:
             setattr(self, name, st[:, sl[name]])
         self.center_clearance = st[:, sl["center_clearance"].start]
         self.goal_distance = st[:, sl["goal_distance"].start]
-        self._cols = {n: st[:, sl[n].start] for n in
-                      ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS}
+        self._cols = {
+            n: st[:, sl[n].start]
+            for n in ("reward", "collision", "success", "action_invalid", "terminated") + _TERM_COLUMNS
+        }
         self._kernel_entry: dict[bool, Callable[..., None]] = {}  # see _compiled_entry (found again after a copy)
         self._row_info = info_builder(self.state_layout, False)  # (generated code: rebuilt, not pickled)
         self._batch_info = info_builder(self.state_layout, True)
@@ -334,8 +366,24 @@ class RadarAvoidCore:
         dyn_t = dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays()
         entry = self._kernel_entry.get(dyn_t is None)
         if entry is not None:  # the compiled function itself, without the dispatcher's type checks
-            entry(t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
-                  self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+            entry(
+                t.obs,
+                t.poly,
+                t.slots,
+                t.cells,
+                t.items,
+                t.ground,
+                dyn_t,
+                self.state,
+                self._params,
+                self._columns,
+                actions,
+                mask,
+                self.live,
+                mode,
+                self.obs,
+                self._work,
+            )
             return
         args = self._kernel_args(actions, mask, mode)
         core_kernel(*args)
@@ -347,8 +395,24 @@ class RadarAvoidCore:
         """The arguments of :func:`core_kernel` for one call (in its order)."""
         t, dyn = self.table, self.dynamic
         dyn_t = dyn._tuple if dyn._arrays is not None else dyn.kernel_arrays()
-        return (t.obs, t.poly, t.slots, t.cells, t.items, t.ground, dyn_t, self.state,
-                self._params, self._columns, actions, mask, self.live, mode, self.obs, self._work)
+        return (
+            t.obs,
+            t.poly,
+            t.slots,
+            t.cells,
+            t.items,
+            t.ground,
+            dyn_t,
+            self.state,
+            self._params,
+            self._columns,
+            actions,
+            mask,
+            self.live,
+            mode,
+            self.obs,
+            self._work,
+        )
 
     def _noise(self, idx: np.ndarray) -> None:
         """Radar noise on rows ``idx`` (each from its own generator), observation rewritten."""
@@ -413,8 +477,14 @@ class RadarAvoidCore:
         )
 
     # ------------------------------------------------------------------ views
-    def render_frame(self, i: int, trail: np.ndarray, title: str = "", vehicle_trails: Optional[Any] = None,
-                     all_vehicles: bool = False):
+    def render_frame(
+        self,
+        i: int,
+        trail: np.ndarray,
+        title: str = "",
+        vehicle_trails: Optional[Any] = None,
+        all_vehicles: bool = False,
+    ):
         """Vehicle ``i``'s state as a :class:`~radar_avoid_gym.render.RenderFrame` (``trail``: past positions, m).
 
         The frame holds the moving obstacles of ``i``'s field (group) at their pose now, with

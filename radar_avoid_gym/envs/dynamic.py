@@ -117,9 +117,9 @@ class DynamicTable:
             prm = packed.prm.copy()
             prm[:, MV.MV_WP_BASE] += wbase
             self.prm[sl] = prm
-            self.waypoints[wbase:wbase + nw] = packed.waypoints
-            self.groups[g, MV.G_LO:MV.G_LO + self.dim] = packed.bounds[0]
-            self.groups[g, MV.G_HI:MV.G_HI + self.dim] = packed.bounds[1]
+            self.waypoints[wbase : wbase + nw] = packed.waypoints
+            self.groups[g, MV.G_LO : MV.G_LO + self.dim] = packed.bounds[0]
+            self.groups[g, MV.G_HI : MV.G_HI + self.dim] = packed.bounds[1]
             walk = prm[:, MV.MV_MODEL] == MV.WANDER
             keys = np.zeros(n, np.uint64)
             if walk.any():
@@ -191,9 +191,25 @@ class DynamicTable:
         if self._arrays is None:
             self._pack()
             self._arrays = MV.DynamicArrays(
-                self.obs, self.poly, self.slots, self.cells, self.items, self.src, self.disp, self.local,
-                self.ref, self.vel, self.prm, self.key, self.waypoints, self.groups, self.group_of,
-                self.members, self.member_start, self.shared)
+                self.obs,
+                self.poly,
+                self.slots,
+                self.cells,
+                self.items,
+                self.src,
+                self.disp,
+                self.local,
+                self.ref,
+                self.vel,
+                self.prm,
+                self.key,
+                self.waypoints,
+                self.groups,
+                self.group_of,
+                self.members,
+                self.member_start,
+                self.shared,
+            )
             self._tuple = (self._fbuf, self._ibuf, self._sizes) if self.enabled else None
         return self._arrays
 
@@ -201,21 +217,24 @@ class DynamicTable:
         """Copy every array into one float64 and one int64 buffer and rebind them as views there."""
         parts = [(name, getattr(self, name)) for name, _ in MV.FLOAT_FIELDS]
         fbuf = np.concatenate([a.reshape(-1) for _, a in parts]) if parts else np.zeros(0)
-        ints = [getattr(self, name).view(np.int64) if name == "key" else getattr(self, name).astype(np.int64, copy=False)
-                for name in MV.INT_FIELDS]
+        ints = [
+            getattr(self, name).view(np.int64) if name == "key" else getattr(self, name).astype(np.int64, copy=False)
+            for name in MV.INT_FIELDS
+        ]
         ibuf = np.concatenate([a.reshape(-1) for a in ints])
         o = 0
         for name, a in parts:
-            setattr(self, name, fbuf[o:o + a.size].reshape(a.shape))
+            setattr(self, name, fbuf[o : o + a.size].reshape(a.shape))
             o += a.size
         j = 0
         for name, a in zip(MV.INT_FIELDS, ints):
-            view = ibuf[j:j + a.size]
+            view = ibuf[j : j + a.size]
             setattr(self, name, view.view(np.uint64) if name == "key" else view)
             j += a.size
         m, g = len(self.local), len(self.groups)
-        self._sizes = np.array([len(self.obs), m, len(self.waypoints), g, len(self.cells), len(self.items), self.n],
-                               np.int64)
+        self._sizes = np.array(
+            [len(self.obs), m, len(self.waypoints), g, len(self.cells), len(self.items), self.n], np.int64
+        )
         self._fbuf, self._ibuf = fbuf, ibuf
 
     def moving_poses(self, g: int) -> tuple[np.ndarray, np.ndarray]:
@@ -224,7 +243,7 @@ class DynamicTable:
         rows = np.zeros((n, 13))
         for j in range(n):
             MV.translate_row(self.local, b + j, rows, j, *self.ref[b + j])
-        return rows, self.vel[b:b + n, :self.dim].copy()
+        return rows, self.vel[b : b + n, : self.dim].copy()
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)

@@ -166,7 +166,9 @@ class RadarAvoidEnv(gym.Env):
     # ------------------------------------------------------------------ rendering
     def render_frame(self):
         """The current state as a :class:`~radar_avoid_gym.render.RenderFrame`."""
-        return self.core.render_frame(0, np.asarray(self._trail), title=f"{type(self).__name__} ({self.field_source.label})")
+        return self.core.render_frame(
+            0, np.asarray(self._trail), title=f"{type(self).__name__} ({self.field_source.label})"
+        )
 
     def render(self):
         if self.render_mode is None:
@@ -325,7 +327,9 @@ class RadarAvoid2DEnv(RadarAvoidEnv):
 """
     )
 
-    def __init__(self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(
+        self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any
+    ) -> None:
         super().__init__(2, field, start=start, goal=goal, render_mode=render_mode, **kwargs)
 
 
@@ -357,5 +361,7 @@ class RadarAvoid3DEnv(RadarAvoidEnv):
 """
     )
 
-    def __init__(self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(
+        self, field: Any = None, start: Any = None, goal: Any = None, render_mode: Optional[str] = None, **kwargs: Any
+    ) -> None:
         super().__init__(3, field, start=start, goal=goal, render_mode=render_mode, **kwargs)

@@ -58,7 +58,13 @@ ARGUMENT_FIELDS: dict[str, tuple[str, str]] = {
     "reward_proximity": ("reward", "proximity"),
 }
 
-_SECTIONS = {"vehicle": VehicleConfig, "radar": RadarConfig, "noise": RadarNoise, "task": TaskConfig, "reward": RewardConfig}
+_SECTIONS = {
+    "vehicle": VehicleConfig,
+    "radar": RadarConfig,
+    "noise": RadarNoise,
+    "task": TaskConfig,
+    "reward": RewardConfig,
+}
 
 
 def argument_defaults() -> dict[str, Any]:
@@ -197,7 +203,9 @@ class FieldSource:
             self.moving_field = field
             field = field.base
             if isinstance(field, MovingField):
-                raise ValueError("MovingField.base must be a generator name, a World or a pymunk.Space, not a MovingField")
+                raise ValueError(
+                    "MovingField.base must be a generator name, a World or a pymunk.Space, not a MovingField"
+                )
         if isinstance(field, str):
             if field not in GENERATORS or dim not in FIELD_DIMS[field]:
                 allowed = sorted(n for n, dims in FIELD_DIMS.items() if dim in dims)
@@ -205,8 +213,15 @@ class FieldSource:
             self.name = field
             # a dry run validates every option (and the endpoints, the default ones included) now,
             # not at the first reset; it draws from its own generator, never from the environment's
-            dry = generate_field(field, dim, np.random.default_rng(0), start=self.start, goal=self.goal,
-                                 vehicle_radius=self.vehicle_radius, **self.options)
+            dry = generate_field(
+                field,
+                dim,
+                np.random.default_rng(0),
+                start=self.start,
+                goal=self.goal,
+                vehicle_radius=self.vehicle_radius,
+                **self.options,
+            )
             self._check_apart(np.array(dry.start), np.array(dry.goal))
             if self.moving_field is not None:
                 self._user_moving(dry.world(), np.array(dry.start), np.array(dry.goal), dry.bounds)
@@ -239,8 +254,10 @@ class FieldSource:
             probe = World(self.dim, moving.shapes, ground=False)
             for name, c in zip(("start", "goal"), probe.clearance(np.stack([start, goal]))):
                 if not c > self.vehicle_radius:
-                    raise ValueError(f"{name} lies inside or touching a moving obstacle at its start pose: clearance "
-                                     f"{c:.3g} m <= vehicle_radius {self.vehicle_radius:g} m")
+                    raise ValueError(
+                        f"{name} lies inside or touching a moving obstacle at its start pose: clearance "
+                        f"{c:.3g} m <= vehicle_radius {self.vehicle_radius:g} m"
+                    )
         return moving
 
     def _check_apart(self, start: np.ndarray, goal: np.ndarray) -> None:
@@ -263,15 +280,29 @@ class FieldSource:
             assert self.start is not None and self.goal is not None  # (checked by __init__)
             return self.fixed_world, self.start, self.goal, None, self.fixed_moving
         assert self.name is not None
-        f = generate_field(self.name, self.dim, rng, start=self.start, goal=self.goal,
-                           vehicle_radius=self.vehicle_radius, **self.options)
+        f = generate_field(
+            self.name,
+            self.dim,
+            rng,
+            start=self.start,
+            goal=self.goal,
+            vehicle_radius=self.vehicle_radius,
+            **self.options,
+        )
         start, goal = np.array(f.start), np.array(f.goal)
         self._check_apart(start, goal)
         if self.moving_field is not None:
             own = self._user_moving(f.world(), start, goal, f.bounds)
-            merged = own if f.moving is None else MovingSet(
-                f.moving.obstacles + own.obstacles,
-                np.stack([np.minimum(f.moving.bounds[0], own.bounds[0]), np.maximum(f.moving.bounds[1], own.bounds[1])]))
+            merged = (
+                own
+                if f.moving is None
+                else MovingSet(
+                    f.moving.obstacles + own.obstacles,
+                    np.stack(
+                        [np.minimum(f.moving.bounds[0], own.bounds[0]), np.maximum(f.moving.bounds[1], own.bounds[1])]
+                    ),
+                )
+            )
             f = f.with_moving(merged)
         return f.world(), start, goal, f, f.moving
 
@@ -345,7 +376,9 @@ def check_action(action: Any, shape: tuple[int, ...], name: str = "action") -> n
     except Exception:
         raise TypeError(f"{name} must be a real array of shape {shape}, got {action!r}") from None
     if arr.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real (int or float) array of shape {shape}, got dtype {arr.dtype}: {action!r}")
+        raise TypeError(
+            f"{name} must be a real (int or float) array of shape {shape}, got dtype {arr.dtype}: {action!r}"
+        )
     if arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}: {action!r}")
     return arr.astype(np.float64, copy=False)

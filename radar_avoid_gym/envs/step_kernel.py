@@ -82,10 +82,26 @@ class StateLayout(ColumnLayout):
     def fields(self) -> tuple[tuple[str, int], ...]:
         d, b = self.dim, self.bins
         return (
-            ("position", d), ("velocity", d), ("acceleration", d), ("axis", d), ("start", d), ("goal", d),
-            ("ranges", b), ("true_ranges", b), ("center_clearance", 1), ("goal_distance", 1),
-            ("reward", 1), ("progress", 1), ("time", 1), ("proximity", 1), ("goal_term", 1), ("collision_term", 1),
-            ("collision", 1), ("success", 1), ("action_invalid", 1), ("terminated", 1),
+            ("position", d),
+            ("velocity", d),
+            ("acceleration", d),
+            ("axis", d),
+            ("start", d),
+            ("goal", d),
+            ("ranges", b),
+            ("true_ranges", b),
+            ("center_clearance", 1),
+            ("goal_distance", 1),
+            ("reward", 1),
+            ("progress", 1),
+            ("time", 1),
+            ("proximity", 1),
+            ("goal_term", 1),
+            ("collision_term", 1),
+            ("collision", 1),
+            ("success", 1),
+            ("action_invalid", 1),
+            ("terminated", 1),
         )
 
     def columns(self) -> "Columns":
@@ -168,7 +184,7 @@ def new_work(b: int) -> np.ndarray:
     return np.zeros((b, WORK_COLS))
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def work_views(a):
     return Work(a[:, 0:3], a[:, 3:6], a[:, 6:9], a[:, 9:12], a[:, 12], a[:, 13], a[:, 14], a[:, 15])
 
@@ -222,7 +238,7 @@ def place(st, r, c):
     st[r, c.goal_distance] = n
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def track(st, r, c, prm, actions, w, vc):
     """Action -> velocity command (non-finite rows: the zero command) -> sat(v_cmd, v_max) ->
     acceleration loop -> limited double integrator; into ``w.old``, ``w.xn``, ``w.vn``, ``w.acc``
@@ -255,7 +271,7 @@ def track(st, r, c, prm, actions, w, vc):
     w.collision[r] = 0.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def collide_static(world, st, r, c, prm, w, scratch):
     """Swept test of row ``r``'s step against the static field, where the last clearance leaves
     room for a contact; on contact the row stops at the contact point with zero velocity."""
@@ -273,7 +289,7 @@ def collide_static(world, st, r, c, prm, w, scratch):
             w.collision[r] = 1.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def collide_moving(dyn, r, c, prm, w, n_movers, dscratch):
     """Swept test of row ``r``'s (possibly shortened) step against its group's moving rows in
     relative motion (its own body skipped); on contact the row stops at the contact point."""
@@ -289,7 +305,7 @@ def collide_moving(dyn, r, c, prm, w, n_movers, dscratch):
         w.collision[r] = 1.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def commit(st, r, c, prm, w, resetting):
     """Write the new position, velocity and acceleration; the radar axis follows the velocity
     above ``min_speed``; the goal distance; a resetting row is placed back at its start (no
@@ -324,7 +340,7 @@ def commit(st, r, c, prm, w, resetting):
     w.dist[r] = dist
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, p, e):
     """Radar scan (static field, then the moving rows of the row's group with its own body
     hidden; per bin the nearer) and clearance of row ``r``, into its ``ranges``,
@@ -365,7 +381,7 @@ def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, ro
     st[r, c.center_clearance] = cc
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def observe(st, r, c, prm, out, row):
     """Row ``r``'s observation (:meth:`radar_avoid_gym.observation.ObservationLayout.build`)."""
     d, bins = c.dim, c.bins
@@ -393,7 +409,7 @@ def observe(st, r, c, prm, out, row):
         out[r, j] = min(max(st[r, c.position + 2], 0.0), ALTITUDE_SCALE) / ALTITUDE_SCALE
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def reward(st, r, c, prm, w, resetting):
     """Reward terms and termination of row ``r``'s step."""
     dist, prev = w.dist[r], w.prev[r]
@@ -488,17 +504,17 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     ispace = np.empty(n_s + n_d, np.int64)
     fspace = np.empty(2 * (bins + 1) + 2 * bins + 9)
     scratch = ispace[:n_s]
-    edges = MV.c_view(fspace[:2 * (bins + 1)], (bins + 1, 2))
+    edges = MV.c_view(fspace[: 2 * (bins + 1)], (bins + 1, 2))
     o = 2 * (bins + 1)
-    row = fspace[o:o + bins]
+    row = fspace[o : o + bins]
     if dyn is None:  # (never used then: the moving stages are compiled out)
         dscratch, row2 = scratch, row
     else:
-        dscratch, row2 = ispace[n_s:], fspace[o + bins:o + 2 * bins]
+        dscratch, row2 = ispace[n_s:], fspace[o + bins : o + 2 * bins]
     o += 2 * bins
-    pbuf = fspace[o:o + 3]
-    ebuf = fspace[o + 3:o + 6]
-    vc = fspace[o + 6:o + 9]
+    pbuf = fspace[o : o + 3]
+    ebuf = fspace[o + 3 : o + 6]
+    vc = fspace[o + 6 : o + 9]
     # bodies count only in a shared group: without one, no body is placed and no grid rebuilt for them
     any_shared = False
     if dyn is not None:

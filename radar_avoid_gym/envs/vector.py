@@ -125,11 +125,16 @@ class RadarAvoidVectorEnv(VectorEnv):
         render_mode: Optional[str] = None,
         **kwargs: Any,
     ) -> None:
-        if (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
-                or not 1 <= num_envs <= MAX_NUM_ENVS):
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or not 1 <= num_envs <= MAX_NUM_ENVS
+        ):
             raise ValueError(f"num_envs must be an integer in [1, {MAX_NUM_ENVS}], got {num_envs!r}")
         if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
         ):
             raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -322,8 +327,15 @@ class RadarAvoidVectorEnv(VectorEnv):
         if src.name is None:
             raise ValueError("a fixed world takes no generator options")
         field = src.moving_field if src.moving_field is not None else src.name  # (its moving obstacles stay)
-        self.field_source = FieldSource(src.dim, field, src.start, src.goal, dict(src.options, **options),
-                                        vehicle_radius=src.vehicle_radius, goal_radius=src.goal_radius)
+        self.field_source = FieldSource(
+            src.dim,
+            field,
+            src.start,
+            src.goal,
+            dict(src.options, **options),
+            vehicle_radius=src.vehicle_radius,
+            goal_radius=src.goal_radius,
+        )
 
     # ------------------------------------------------------------------ sub-environments
     def sub_env(self, i: int) -> "SubEnv":
@@ -460,12 +472,16 @@ class SubEnv:
 class RadarAvoid2DVectorEnv(RadarAvoidVectorEnv):
     """``RadarAvoid2D-v0`` vectorised: N sub-environments, default field ``forest`` (module docstring)."""
 
-    def __init__(self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any
+    ) -> None:
         super().__init__(2, num_envs, field, start, goal, **kwargs)
 
 
 class RadarAvoid3DVectorEnv(RadarAvoidVectorEnv):
     """``RadarAvoid3D-v0`` vectorised: N sub-environments, default field ``mixed`` (module docstring)."""
 
-    def __init__(self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, field: Any = None, start: Any = None, goal: Any = None, **kwargs: Any
+    ) -> None:
         super().__init__(3, num_envs, field, start, goal, **kwargs)

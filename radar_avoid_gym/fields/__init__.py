@@ -37,7 +37,15 @@ from . import crossing, empty, forest, mixed, patrol, urban, village, wall
 from .base import CLEARANCE_MARGIN, Field, PlacementError, endpoint_context
 from .movers import MOVING_OPTIONS, add_wanderers, split_moving_options
 
-__all__ = ["GENERATORS", "FIELD_DIMS", "generate_field", "Field", "PlacementError", "CLEARANCE_MARGIN", "MOVING_OPTIONS"]
+__all__ = [
+    "GENERATORS",
+    "FIELD_DIMS",
+    "generate_field",
+    "Field",
+    "PlacementError",
+    "CLEARANCE_MARGIN",
+    "MOVING_OPTIONS",
+]
 
 _MODULES = (empty, forest, wall, urban, village, mixed, crossing, patrol)
 

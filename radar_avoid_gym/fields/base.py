@@ -181,8 +181,9 @@ class Field:
         set_(self, "moving", moving)
 
     @classmethod
-    def _generated(cls, dim: int, start: np.ndarray, goal: np.ndarray, bounds: Optional[np.ndarray],
-                   world: World) -> "Field":
+    def _generated(
+        cls, dim: int, start: np.ndarray, goal: np.ndarray, bounds: Optional[np.ndarray], world: World
+    ) -> "Field":
         """A Field of a generator's checked output (finite float endpoints of ``dim`` coordinates,
         ``(2, dim)`` bounds or None, a World built from its rows), without the checks again."""
         f = object.__new__(cls)

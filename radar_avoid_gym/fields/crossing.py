@@ -103,7 +103,9 @@ def padded_bounds(band: np.ndarray, s: np.ndarray, g: np.ndarray, padding: float
     return out
 
 
-def trees(dim: int, rng: np.random.Generator, density: float, bounds: np.ndarray, s: np.ndarray, g: np.ndarray) -> np.ndarray:
+def trees(
+    dim: int, rng: np.random.Generator, density: float, bounds: np.ndarray, s: np.ndarray, g: np.ndarray
+) -> np.ndarray:
     """Static rows: ``density`` trees/m^2 (radius 0.25 m) over the band, clear of the endpoints."""
     lo, hi = bounds[0][:2], bounds[1][:2]
     n = int(round(density * float(np.prod(hi - lo))))
@@ -119,7 +121,9 @@ def trees(dim: int, rng: np.random.Generator, density: float, bounds: np.ndarray
     return rows
 
 
-def band_field(name: str, dim: int, rng: np.random.Generator, start: Any, goal: Any, options: dict, spec: Mapping[str, Any]):
+def band_field(
+    name: str, dim: int, rng: np.random.Generator, start: Any, goal: Any, options: dict, spec: Mapping[str, Any]
+):
     """The static part of a field of moving obstacles across a route band: ``(options, start,
     goal, field, band box, keep-out distance of the moving obstacles from the endpoints)``."""
     opt = parse_options(name, options, spec)
@@ -166,5 +170,3 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     if dim == 3:
         mb[0, 2] = r
     return base.with_moving(MovingSet(tuple(obstacles), mb))
-
-

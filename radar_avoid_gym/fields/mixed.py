@@ -111,9 +111,7 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     """
     dim = check_dim(NAME, dim, DIMS)
     opt = parse_options(NAME, options, _spec(dim))
-    s, g, s_free, g_free = resolve_endpoints(
-        NAME, dim, start, goal, DEFAULT_START_XY, DEFAULT_GOAL_XY, opt["altitude"]
-    )
+    s, g, s_free, g_free = resolve_endpoints(NAME, dim, start, goal, DEFAULT_START_XY, DEFAULT_GOAL_XY, opt["altitude"])
     j_s = opt["jitter"] if s_free else 0.0
     j_g = opt["jitter"] if g_free else 0.0
     j = max(j_s, j_g)

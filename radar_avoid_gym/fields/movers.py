@@ -53,12 +53,14 @@ def _turn(generator: str, name: str, value: Any) -> float:
 
 
 #: The moving-obstacle options of every generator.
-MOVING_OPTIONS: Mapping[str, Option] = MappingProxyType({
-    "moving": Option(0, _count),
-    "moving_speed": Option((0.5, 2.0), _speed),
-    "moving_radius": Option(0.5, _radius),
-    "moving_turn_rate": Option(1.0, _turn),
-})
+MOVING_OPTIONS: Mapping[str, Option] = MappingProxyType(
+    {
+        "moving": Option(0, _count),
+        "moving_speed": Option((0.5, 2.0), _speed),
+        "moving_radius": Option(0.5, _radius),
+        "moving_turn_rate": Option(1.0, _turn),
+    }
+)
 
 
 def split_moving_options(options: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -88,7 +90,9 @@ def keep_out(field: Field, radius: float, vehicle_radius: float) -> float:
     return radius + vehicle_radius + CLEARANCE_MARGIN + START_GAP
 
 
-def start_points(rng: np.random.Generator, n: int, lo: np.ndarray, hi: np.ndarray, field: Field, gap: float) -> np.ndarray:
+def start_points(
+    rng: np.random.Generator, n: int, lo: np.ndarray, hi: np.ndarray, field: Field, gap: float
+) -> np.ndarray:
     """``n`` points uniform in [lo, hi], each at least ``gap`` from the start and the goal (redrawn)."""
     ends = np.stack([field.start, field.goal])[:, : len(lo)]
     pts = rng.uniform(lo, hi, size=(n, len(lo)))
@@ -102,8 +106,9 @@ def start_points(rng: np.random.Generator, n: int, lo: np.ndarray, hi: np.ndarra
     return pts
 
 
-def add_wanderers(generator: str, field: Field, rng: np.random.Generator, options: Mapping[str, Any],
-                  vehicle_radius: float) -> Field:
+def add_wanderers(
+    generator: str, field: Field, rng: np.random.Generator, options: Mapping[str, Any], vehicle_radius: float
+) -> Field:
     """``field`` with the ``moving`` random walkers of ``options`` added to its moving set."""
     opt = parse_options(generator, options, MOVING_OPTIONS)
     n = opt["moving"]
@@ -121,8 +126,11 @@ def add_wanderers(generator: str, field: Field, rng: np.random.Generator, option
     shapes = [Circle(tuple(p), r) if dim == 2 else Sphere(tuple(p), r) for p in pts]
     new = [MovingObstacle(s, w) for s, w in zip(shapes, walk)]
     old = list(field.moving.obstacles) if field.moving is not None else []
-    box = bounds if field.moving is None else np.stack([np.minimum(bounds[0], field.moving.bounds[0]),
-                                                        np.maximum(bounds[1], field.moving.bounds[1])])
+    box = (
+        bounds
+        if field.moving is None
+        else np.stack([np.minimum(bounds[0], field.moving.bounds[0]), np.maximum(bounds[1], field.moving.bounds[1])])
+    )
     if len(old) + len(new) > MAX_MOVING:
         raise ValueError(f"{generator}: at most {MAX_MOVING} moving obstacles in one field, got {len(old) + len(new)}")
     return field.with_moving(MovingSet(tuple(old + new), box))

@@ -112,8 +112,12 @@ def generate(dim: int, rng: np.random.Generator, start: Any = None, goal: Any = 
     lo, hi = region_around(s, g, opt["padding"])
     x0, nx = _cell_range(lo[0], hi[0], s[0], period, w / 2.0, b)
     y0, ny = _cell_range(lo[1], hi[1], s[1], period, w / 2.0, b)
-    check_count(NAME, "blocks", float(nx) * float(ny),
-                "raise block_size or street_width, lower padding, or bring start and goal closer")
+    check_count(
+        NAME,
+        "blocks",
+        float(nx) * float(ny),
+        "raise block_size or street_width, lower padding, or bring start and goal closer",
+    )
     gx, gy = np.meshgrid(np.arange(x0, x0 + nx), np.arange(y0, y0 + ny), indexing="ij")
     centres = s[:2] + period * (np.stack([gx.ravel(), gy.ravel()], axis=1) + 0.5)
     n = len(centres)
@@ -149,8 +153,13 @@ def _rectangles(centre: np.ndarray, half: np.ndarray, c: np.ndarray, s: np.ndarr
     n = len(centre)
     local = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])  # counter-clockwise
     lx, ly = local[None, :, 0] * half[:, None], local[None, :, 1] * half[:, None]
-    v = np.stack([centre[:, None, 0] + c[:, None] * lx - s[:, None] * ly,
-                  centre[:, None, 1] + s[:, None] * lx + c[:, None] * ly], axis=2)  # (N, 4, 2)
+    v = np.stack(
+        [
+            centre[:, None, 0] + c[:, None] * lx - s[:, None] * ly,
+            centre[:, None, 1] + s[:, None] * lx + c[:, None] * ly,
+        ],
+        axis=2,
+    )  # (N, 4, 2)
     first = np.lexsort((v[:, :, 1], v[:, :, 0]), axis=1)[:, 0]  # lowest x, then lowest y
     v = v[np.arange(n)[:, None], (first[:, None] + np.arange(4)) % 4]
     edge = np.roll(v, -1, axis=1) - v

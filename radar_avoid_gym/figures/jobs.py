@@ -53,14 +53,24 @@ class Job:
 
 def _run(job: Job) -> tuple[str, list[EpisodeResult], list[Trajectory]]:
     if job.walls is None:
-        out = evaluate(job.law, job.env_id, dict(job.env_kwargs), seeds=list(job.seeds), law_params=dict(job.law_params),
-                       num_envs=len(job.seeds), label=job.key, record=job.record)
+        out = evaluate(
+            job.law,
+            job.env_id,
+            dict(job.env_kwargs),
+            seeds=list(job.seeds),
+            law_params=dict(job.law_params),
+            num_envs=len(job.seeds),
+            label=job.key,
+            record=job.record,
+        )
         rows, trajs = out if job.record else (out, [])
         return job.key, rows, trajs
     rows, trajs = [], []
     for seed, (y, x0, x1) in zip(job.seeds, job.walls):
         kw = {**job.env_kwargs, "field": paper_wall(y, x0, x1)}
-        out = evaluate(job.law, job.env_id, kw, seeds=[seed], law_params=dict(job.law_params), label=job.key, record=job.record)
+        out = evaluate(
+            job.law, job.env_id, kw, seeds=[seed], law_params=dict(job.law_params), label=job.key, record=job.record
+        )
         r, t = out if job.record else (out, [])
         rows += r
         trajs += t
@@ -70,8 +80,20 @@ def _run(job: Job) -> tuple[str, list[EpisodeResult], list[Trajectory]]:
 def _job_file(cache_dir: Path, job: Job) -> Path:
     import hashlib
 
-    digest = hashlib.sha1(repr((job.key, job.env_id, sorted(job.env_kwargs.items()), job.law, job.seeds,
-                                sorted(job.law_params.items()), job.record, job.walls)).encode()).hexdigest()[:16]
+    digest = hashlib.sha1(
+        repr(
+            (
+                job.key,
+                job.env_id,
+                sorted(job.env_kwargs.items()),
+                job.law,
+                job.seeds,
+                sorted(job.law_params.items()),
+                job.record,
+                job.walls,
+            )
+        ).encode()
+    ).hexdigest()[:16]
     return cache_dir / f"{digest}.npz"
 
 
@@ -101,8 +123,9 @@ def _run_cached(args: tuple) -> tuple[str, list[EpisodeResult], list[Trajectory]
     return out
 
 
-def _run_all(jobs: Sequence[Job], workers: int, cache_dir: Path | None = None
-             ) -> dict[str, tuple[list[EpisodeResult], list[Trajectory]]]:
+def _run_all(
+    jobs: Sequence[Job], workers: int, cache_dir: Path | None = None
+) -> dict[str, tuple[list[EpisodeResult], list[Trajectory]]]:
     """Run every job (in ``workers`` processes); with ``cache_dir`` each job's result is kept in a
     file there and reused by a later run with the same job, so an interrupted run resumes."""
     results: dict[str, tuple[list[EpisodeResult], list[Trajectory]]] = {}
@@ -113,8 +136,12 @@ def _run_all(jobs: Sequence[Job], workers: int, cache_dir: Path | None = None
     else:
         from radar_avoid_gym.workers import exit_with_parent
 
-        pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(order))), mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=exit_with_parent, initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(
+            max_workers=max(1, min(workers, len(order))),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=exit_with_parent,
+            initargs=(os.getpid(),),
+        )
         outputs = pool.map(_run_cached, order)
     try:
         for key, rows, trajs in outputs:
@@ -156,19 +183,39 @@ def grids(quick: bool, seeds: Sequence[int] | None = None) -> Grids:
     if quick:
         s = tuple(seeds) if seeds is not None else QUICK_SEEDS
         return Grids(
-            s, s, s, (42.0,), (5.0, 40.0), (0.01, 0.05), ("random", "turn"),
-            (0.005, 0.04), ("random", "turn"), (0.5, 5.0), ("perpendicular",),
-            {"start": (0.0, 0.0), "goal": (40.0, 0.0)}, {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)}, 60.0, 100.0,
+            s,
+            s,
+            s,
+            (42.0,),
+            (5.0, 40.0),
+            (0.01, 0.05),
+            ("random", "turn"),
+            (0.005, 0.04),
+            ("random", "turn"),
+            (0.5, 5.0),
+            ("perpendicular",),
+            {"start": (0.0, 0.0), "goal": (40.0, 0.0)},
+            {"start": (0.0, 0.0, 20.0), "goal": (40.0, 0.0, 20.0)},
+            60.0,
+            100.0,
         )
     s = tuple(seeds) if seeds is not None else DEFAULT_SEEDS
     sweep = s[: max(3, len(s) // 2)]
     return Grids(
-        s, sweep, sweep,
-        (0.0, 20.0, 35.0, 50.0, 65.0), (5.0, 15.0, 30.0, 50.0),
-        (0.005, 0.01, 0.02, 0.03, 0.05, 0.1), ("random", "turn", "random_cycle", "turn_follow"),
-        (0.005, 0.01, 0.02, 0.04), ("random", "turn", "random_cycle", "turn_follow"),
-        (0.5, 2.0, 4.0), ("perpendicular",),
-        {}, {"start": (0.0, 35.0, 20.0), "goal": (100.0, 100.0, 20.0)}, 100.0,
+        s,
+        sweep,
+        sweep,
+        (0.0, 20.0, 35.0, 50.0, 65.0),
+        (5.0, 15.0, 30.0, 50.0),
+        (0.005, 0.01, 0.02, 0.03, 0.05, 0.1),
+        ("random", "turn", "random_cycle", "turn_follow"),
+        (0.005, 0.01, 0.02, 0.04),
+        ("random", "turn", "random_cycle", "turn_follow"),
+        (0.5, 2.0, 4.0),
+        ("perpendicular",),
+        {},
+        {"start": (0.0, 35.0, 20.0), "goal": (100.0, 100.0, 20.0)},
+        100.0,
     )
 
 
@@ -221,5 +268,3 @@ def build_jobs(g: Grids) -> list[Job]:
                 kw = {"field": "forest", "tree_radius": radius, "density": d, "dt": 0.01, **g.sweep_2d}
                 jobs.append(Job(f"density2|{kind}|{law}|{d:g}", ENV_2D, kw, law, g.sweep_seeds))
     return jobs
-
-

@@ -108,8 +108,9 @@ def _legend_below(fig: Any, axes: Sequence[Any], notes: Sequence[str] = ()) -> A
     return legend_right(fig, axes, notes)
 
 
-def _draw_curves(ax: Any, curves: Mapping[str, Sequence[Point]], styles: Mapping[str, Any], log: bool,
-                 panel: str) -> list[str]:
+def _draw_curves(
+    ax: Any, curves: Mapping[str, Sequence[Point]], styles: Mapping[str, Any], log: bool, panel: str
+) -> list[str]:
     """Draw one curve per policy (markers, line, interval bars); return the notes of coinciding curves."""
     names = list(curves)
     for k, name in enumerate(names):
@@ -120,20 +121,37 @@ def _draw_curves(ax: Any, curves: Mapping[str, Sequence[Point]], styles: Mapping
         hi = np.array([p[3] if p[3] is not None else p[1] for p in pts], dtype=float)
         yerr = np.vstack([np.clip(ys - lo, 0.0, None), np.clip(hi - ys, 0.0, None)])
         yerr = np.nan_to_num(yerr, nan=0.0)
-        ax.errorbar(spread_positions(xs, k, len(names), log=log), ys, yerr=yerr, label=name, ms=5.0, lw=1.3,
-                    elinewidth=0.8, capsize=2.0, alpha=0.95, **styles[name].plot_kwargs())
+        ax.errorbar(
+            spread_positions(xs, k, len(names), log=log),
+            ys,
+            yerr=yerr,
+            label=name,
+            ms=5.0,
+            lw=1.3,
+            elinewidth=0.8,
+            capsize=2.0,
+            alpha=0.95,
+            **styles[name].plot_kwargs(),
+        )
     ordered = {n: sorted(c, key=lambda p: p[0]) for n, c in curves.items()}
     same = coinciding({n: ([p[0] for p in c], [p[1] for p in c]) for n, c in ordered.items()})
     return coinciding_note(panel, same)
 
 
-def _law_curves(rows: Sequence[Mapping[str, Any]], col: str, lo: str | None = None, hi: str | None = None,
-                scale: float = 1.0) -> dict[str, list[Point]]:
+def _law_curves(
+    rows: Sequence[Mapping[str, Any]], col: str, lo: str | None = None, hi: str | None = None, scale: float = 1.0
+) -> dict[str, list[Point]]:
     """Curves per law from study rows: ``col`` (and its interval columns) times ``scale`` against ``x``."""
     out: dict[str, list[Point]] = {}
     for r in rows:
-        out.setdefault(r["law"], []).append((float(r["x"]), scale * float(r[col]),
-                                             scale * float(r[lo]) if lo else None, scale * float(r[hi]) if hi else None))
+        out.setdefault(r["law"], []).append(
+            (
+                float(r["x"]),
+                scale * float(r[col]),
+                scale * float(r[lo]) if lo else None,
+                scale * float(r[hi]) if hi else None,
+            )
+        )
     return out
 
 
@@ -162,8 +180,16 @@ def trajectory_2d_figure(runs: Sequence[tuple[str, Trajectory]], title: str) -> 
     drawn = pad_window(window, 0.5 * max(window[1] - window[0], window[3] - window[2]))
     for k, (law, t) in enumerate(runs):
         frame = t.frame(radar_range=15.0)
-        plot_trajectory(ax, frame, window=drawn, obstacles=(k == 0), endpoints=(k == 0), color=styles[law].color,
-                        label=f"{law}: {_outcome(t.result)}", set_limits=False)
+        plot_trajectory(
+            ax,
+            frame,
+            window=drawn,
+            obstacles=(k == 0),
+            endpoints=(k == 0),
+            color=styles[law].color,
+            label=f"{law}: {_outcome(t.result)}",
+            set_limits=False,
+        )
     ax.set_xlim(window[0], window[1])
     ax.set_ylim(window[2], window[3])
     ax.plot([], [], "o", color=rstyle.OBSTACLE_FACE, ms=3, ls="none", label="obstacle (point trees: dots; wall: line)")
@@ -203,12 +229,28 @@ def trajectory_3d_figure(t: Trajectory, title: str, law: str = "perpendicular") 
     k = _seen_step(t)
     frame = t.frame(k, radar_range=15.0)
     full = t.frame(-1)
-    plot_trajectory(ax, full, obstacles=True, trail=True, endpoints=True, color=policy_style(law).color,
-                    label=f"{law}: {_outcome(t.result)}")
-    plot_trajectory(ax, frame, obstacles=False, trail=False, endpoints=False, vehicle=True, radar=True, set_limits=False)
+    plot_trajectory(
+        ax,
+        full,
+        obstacles=True,
+        trail=True,
+        endpoints=True,
+        color=policy_style(law).color,
+        label=f"{law}: {_outcome(t.result)}",
+    )
+    plot_trajectory(
+        ax, frame, obstacles=False, trail=False, endpoints=False, vehicle=True, radar=True, set_limits=False
+    )
     seen = bool(frame.seen.any())
-    ax.plot([], [], [], color=rstyle.RADAR_HIT if seen else rstyle.RADAR_CLEAR, lw=4, alpha=0.6,
-            label=f"radar cone at t = {t.times[k]:.1f} s (15 m, 40 deg){', obstacle seen' if seen else ''}")
+    ax.plot(
+        [],
+        [],
+        [],
+        color=rstyle.RADAR_HIT if seen else rstyle.RADAR_CLEAR,
+        lw=4,
+        alpha=0.6,
+        label=f"radar cone at t = {t.times[k]:.1f} s (15 m, 40 deg){', obstacle seen' if seen else ''}",
+    )
     ax.plot([], [], [], "s", mfc="none", mec=rstyle.START, ls="none", label="start")
     ax.plot([], [], [], "*", color=rstyle.GOAL, ms=10, ls="none", label="goal")
     ax.set_xlabel("x (m)")
@@ -245,10 +287,21 @@ def _plot_history(path: Path, times: np.ndarray, values: np.ndarray, quantity: s
 def density_figure(density2: Sequence[Mapping[str, Any]], density3: Sequence[Mapping[str, Any]]) -> Any:
     """``density.png``: success (%) against density per law; point trees, 0.25 m trees, the 3D mixed field."""
     fig, axes = _figure(15.5, 4.6, ncols=3)
-    panels = [("point trees", [r for r in density2 if r["kind"] == "points"], DENSITY_2D_LABEL, "2D, point trees, dt 0.01 s"),
-              ("0.25 m trees", [r for r in density2 if r["kind"] == "trees"], DENSITY_2D_LABEL, "2D, 0.25 m trees, dt 0.01 s"),
-              ("3D mixed", [r for r in density3 if r["kind"] == "mixed"], DENSITY_3D_LABEL,
-               "3D mixed field, dt 0.01 s (fig. 8: scale 0.5)")]
+    panels = [
+        ("point trees", [r for r in density2 if r["kind"] == "points"], DENSITY_2D_LABEL, "2D, point trees, dt 0.01 s"),
+        (
+            "0.25 m trees",
+            [r for r in density2 if r["kind"] == "trees"],
+            DENSITY_2D_LABEL,
+            "2D, 0.25 m trees, dt 0.01 s",
+        ),
+        (
+            "3D mixed",
+            [r for r in density3 if r["kind"] == "mixed"],
+            DENSITY_3D_LABEL,
+            "3D mixed field, dt 0.01 s (fig. 8: scale 0.5)",
+        ),
+    ]
     styles = policy_styles([r["law"] for _, rows, _, _ in panels for r in rows])
     notes: list[str] = []
     for ax, (name, rows, xlabel, title) in zip(axes, panels):
@@ -261,8 +314,12 @@ def density_figure(density2: Sequence[Mapping[str, Any]], density3: Sequence[Map
         ax.grid(alpha=0.3)
         ax.set_title(title, fontsize=10)
     every = list(density2) + list(density3)
-    legend_right(fig, axes, [WILSON_NOTE + (f" ({_episodes_note(every)})" if _episodes_note(every) else ""),
-                             *with_header(notes)], by_policy=True)
+    legend_right(
+        fig,
+        axes,
+        [WILSON_NOTE + (f" ({_episodes_note(every)})" if _episodes_note(every) else ""), *with_header(notes)],
+        by_policy=True,
+    )
     return fig
 
 
@@ -277,10 +334,15 @@ def rates_figure(rates: Sequence[Mapping[str, Any]]) -> Any:
     styles = policy_styles([r["law"] for r in rates])
     dts = sorted({float(r["x"]) for r in rates})
     notes: list[str] = []
-    panels = (("success", _law_curves(rates, "success_rate", "success_lo", "success_hi", scale=100.0), PERCENT_LABEL),
-              ("collisions", _law_curves(rates, "collision_rate", scale=100.0), "collisions (%)"),
-              ("clearance", _law_curves(rates, "min_clearance_median", "min_clearance_lo", "min_clearance_hi"),
-               "median minimum clearance (m)"))
+    panels = (
+        ("success", _law_curves(rates, "success_rate", "success_lo", "success_hi", scale=100.0), PERCENT_LABEL),
+        ("collisions", _law_curves(rates, "collision_rate", scale=100.0), "collisions (%)"),
+        (
+            "clearance",
+            _law_curves(rates, "min_clearance_median", "min_clearance_lo", "min_clearance_hi"),
+            "median minimum clearance (m)",
+        ),
+    )
     for ax, (name, curves, ylabel) in zip(axes[:3], panels):
         notes += _draw_curves(ax, curves, styles, log=True, panel=name)
         if dts:
@@ -309,9 +371,16 @@ def rates_figure(rates: Sequence[Mapping[str, Any]]) -> Any:
     ax.grid(alpha=0.3)
     ax.set_title("period-2 cycle of the sampled loop", fontsize=10)
     ep = _episodes_note(rates)
-    legend_right(fig, axes, title="forest of 0.25 m trees, 0.01 trees/m²", notes=[f"{WILSON_NOTE} (success{', ' + ep if ep else ''})",
-                             "clearance bars: 95 % bootstrap interval of the median; axis from 0 m",
-                             *with_header(notes)])
+    legend_right(
+        fig,
+        axes,
+        title="forest of 0.25 m trees, 0.01 trees/m²",
+        notes=[
+            f"{WILSON_NOTE} (success{', ' + ep if ep else ''})",
+            "clearance bars: 95 % bootstrap interval of the median; axis from 0 m",
+            *with_header(notes),
+        ],
+    )
     return fig
 
 
@@ -325,15 +394,24 @@ def wall_map_figure(wall: Sequence[Mapping[str, Any]]) -> Any:
     fig, axes = _figure(5.2 * max(1, len(laws)) + 3.5, 4.8, ncols=max(1, len(laws)))
     for ax, law in zip(axes, laws):
         rows = [r for r in wall if r["law"] == law]
-        for outcome, marker, face, name in (("success", "o", "#222222", "reached the goal"),
-                                            ("timeout", "s", "none", "at rest / time-out"),
-                                            ("collision", "x", "#222222", "collision")):
+        for outcome, marker, face, name in (
+            ("success", "o", "#222222", "reached the goal"),
+            ("timeout", "s", "none", "at rest / time-out"),
+            ("collision", "x", "#222222", "collision"),
+        ):
             rs = [r for r in rows if r[outcome]]
             kw = {"facecolors": face, "edgecolors": "#222222"} if marker != "x" else {"c": face}
-            ax.scatter([r["bearing_deg"] for r in rs], [r["extent_m"] for r in rs], marker=marker, s=60, label=name, **kw)
+            ax.scatter(
+                [r["bearing_deg"] for r in rs], [r["extent_m"] for r in rs], marker=marker, s=60, label=name, **kw
+            )
         bs = np.linspace(0.0, max(r["bearing_deg"] for r in rows) + 2, 100)
-        ax.plot(bs, [rest_extent(b, 50.0) for b in bs], "k--", lw=1.2,
-                label=f"E*: rest point, sin(phi*) = v_mag/v_max (phi* = {rest_angle_deg():.1f} deg)")
+        ax.plot(
+            bs,
+            [rest_extent(b, 50.0) for b in bs],
+            "k--",
+            lw=1.2,
+            label=f"E*: rest point, sin(phi*) = v_mag/v_max (phi* = {rest_angle_deg():.1f} deg)",
+        )
         ax.set_ylim(0.0, max(r["extent_m"] for r in rows) * 1.15)
         ax.set_xlim(-2.0, max(r["bearing_deg"] for r in rows) + 4.0)
         ax.set_xlabel("goal bearing off the wall normal (deg)")
@@ -342,8 +420,9 @@ def wall_map_figure(wall: Sequence[Mapping[str, Any]]) -> Any:
         variant = st.linestyle != "-"
         ax.set_title(f"{law}{' (not the paper' + chr(39) + 's)' if variant else ''}", fontsize=10, color=st.color)
         ax.grid(alpha=0.3)
-    legend_right(fig, axes, ["one episode per cell"],
-                 title="wall 50 m ahead, goal 50 m behind it;\nbearing toward the turn side")
+    legend_right(
+        fig, axes, ["one episode per cell"], title="wall 50 m ahead, goal 50 m behind it;\nbearing toward the turn side"
+    )
     return fig
 
 
@@ -360,8 +439,9 @@ def _family_label(family: str) -> str:
     return f"{family} density (generator units)"
 
 
-def success_vs_density_figure(panels: Sequence[tuple[str, Mapping[str, Sequence[Point]]]],
-                              episodes: Sequence[int] | None = None) -> Any:
+def success_vs_density_figure(
+    panels: Sequence[tuple[str, Mapping[str, Sequence[Point]]]], episodes: Sequence[int] | None = None
+) -> Any:
     """The bench's ``success_vs_density.png``: success (%) against density per policy, one panel per field family.
 
     :param panels: ``(family, {policy: [(density, success, lo, hi), ...]})`` with rates in [0, 1]
@@ -380,8 +460,13 @@ def success_vs_density_figure(panels: Sequence[tuple[str, Mapping[str, Sequence[
     styles = policy_styles([n for _, curves in panels for n in curves])
     notes: list[str] = []
     for ax, (fam, curves) in zip(axes, panels):
-        pct = {n: [(p[0], 100.0 * p[1], None if p[2] is None else 100.0 * p[2], None if p[3] is None else 100.0 * p[3])
-                   for p in pts] for n, pts in sorted(curves.items())}
+        pct = {
+            n: [
+                (p[0], 100.0 * p[1], None if p[2] is None else 100.0 * p[2], None if p[3] is None else 100.0 * p[3])
+                for p in pts
+            ]
+            for n, pts in sorted(curves.items())
+        }
         notes += _draw_curves(ax, pct, styles, log=True, panel=fam)
         xs = [p[0] for pts in curves.values() for p in pts]
         if xs:
@@ -392,6 +477,7 @@ def success_vs_density_figure(panels: Sequence[tuple[str, Mapping[str, Sequence[
         ax.set_title(f"success vs density: {fam}", fontsize=10)
     ns = sorted(set(episodes or []))
     ep = "" if not ns else (f"{ns[0]} episodes per point" if len(ns) == 1 else f"{ns[0]}-{ns[-1]} episodes per point")
-    legend_right(fig, axes, [WILSON_NOTE + (f" ({ep})" if ep else ""), *with_header(notes)], fontsize=7.0,
-                 by_policy=True)
+    legend_right(
+        fig, axes, [WILSON_NOTE + (f" ({ep})" if ep else ""), *with_header(notes)], fontsize=7.0, by_policy=True
+    )
     return fig

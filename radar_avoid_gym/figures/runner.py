@@ -37,8 +37,16 @@ from radar_avoid_gym.figures.tables import (
     density_markdown,
 )
 
-__all__ = ["DOCS_BEGIN", "DOCS_END", "FiguresReport", "check_docs", "docs_markdown", "main", "replace_docs_section",
-           "write_docs"]
+__all__ = [
+    "DOCS_BEGIN",
+    "DOCS_END",
+    "FiguresReport",
+    "check_docs",
+    "docs_markdown",
+    "main",
+    "replace_docs_section",
+    "write_docs",
+]
 
 #: The marker lines of a documentation page between which ``main(..., docs=FILE)`` writes the run's tables
 #: (a begin line is recognised by its start, ``<!-- figures:begin``; the end line must match exactly).
@@ -92,8 +100,10 @@ def _by_seed(result: tuple[list[EpisodeResult], list[Trajectory]]) -> tuple[list
 
 # ---------------------------------------------------------------------------- the docs section
 def _claims_intro(g: Grids, quick: bool) -> str:
-    return (f"Seeds per claim: {len(g.seeds)} ({g.seeds[0]}..{g.seeds[-1]}); quick = {quick}. Criteria fixed in "
-            "`radar_avoid_gym.figures.CRITERIA`; intervals: Wilson 95 % for rates, 95 % bootstrap for medians.")
+    return (
+        f"Seeds per claim: {len(g.seeds)} ({g.seeds[0]}..{g.seeds[-1]}); quick = {quick}. Criteria fixed in "
+        "`radar_avoid_gym.figures.CRITERIA`; intervals: Wilson 95 % for rates, 95 % bootstrap for medians."
+    )
 
 
 def docs_markdown(g: Grids, quick: bool, claims_md: str, wall_md: str, rates_md: str, density_md: str) -> str:
@@ -101,14 +111,15 @@ def docs_markdown(g: Grids, quick: bool, claims_md: str, wall_md: str, rates_md:
     (``quick run (3 seeds)`` for ``quick``), then the claims, wall-map, control-rate and density tables,
     the same Markdown as ``claims.md``, ``wall_map.md``, ``control_rate.md`` and ``density.md``."""
     n = len(g.seeds)
-    size = (f"quick run ({n} seeds)" if quick
-            else f"full run ({n} seeds per claim, {len(g.sweep_seeds)} per study cell)")
-    return (f"Tables of the last `radar-avoid figures --docs` run: {size}, seeds {g.seeds[0]}..{g.seeds[-1]}.\n\n"
-            f"### Claims\n\n{_claims_intro(g, quick)}\n\n{claims_md.strip()}\n\n"
-            f"### Wall map (turn laws, wall 50 m ahead, goal 50 m behind it, dt 0.01 s, {g.wall_flight_time:g} s, "
-            f"one episode per cell)\n\n{wall_md.strip()}\n\n"
-            f"### Control rate (forest of 0.25 m trees, {len(g.sweep_seeds)} seeds per cell)\n\n{rates_md.strip()}\n\n"
-            f"{density_md.strip()}\n")
+    size = f"quick run ({n} seeds)" if quick else f"full run ({n} seeds per claim, {len(g.sweep_seeds)} per study cell)"
+    return (
+        f"Tables of the last `radar-avoid figures --docs` run: {size}, seeds {g.seeds[0]}..{g.seeds[-1]}.\n\n"
+        f"### Claims\n\n{_claims_intro(g, quick)}\n\n{claims_md.strip()}\n\n"
+        f"### Wall map (turn laws, wall 50 m ahead, goal 50 m behind it, dt 0.01 s, {g.wall_flight_time:g} s, "
+        f"one episode per cell)\n\n{wall_md.strip()}\n\n"
+        f"### Control rate (forest of 0.25 m trees, {len(g.sweep_seeds)} seeds per cell)\n\n{rates_md.strip()}\n\n"
+        f"{density_md.strip()}\n"
+    )
 
 
 def _marker_lines(text: str, name: str) -> tuple[int, int]:
@@ -117,9 +128,11 @@ def _marker_lines(text: str, name: str) -> tuple[int, int]:
     begins = [i for i, line in enumerate(lines) if line.strip().startswith(_BEGIN_PREFIX)]
     ends = [i for i, line in enumerate(lines) if line.strip() == DOCS_END]
     if len(begins) != 1 or len(ends) != 1 or ends[0] < begins[0]:
-        raise ValueError(f"{name}: needs one line {DOCS_BEGIN!r} and, after it, one line {DOCS_END!r} around the "
-                         f"section radar-avoid figures --docs writes (found {len(begins)} begin and {len(ends)} end "
-                         "marker lines)")
+        raise ValueError(
+            f"{name}: needs one line {DOCS_BEGIN!r} and, after it, one line {DOCS_END!r} around the "
+            f"section radar-avoid figures --docs writes (found {len(begins)} begin and {len(ends)} end "
+            "marker lines)"
+        )
     return begins[0], ends[0]
 
 
@@ -206,27 +219,43 @@ def main(
     i5 = _pick(results["paper-fig5"][0], results["paper-fig6"][0])
     t5, t6 = results["paper-fig5"][1][i5], results["paper-fig6"][1][i5]
     files["fig5"] = out / "fig5.png"
-    _plot_2d(files["fig5"], [("random", t5)], "Fig. 5 (paper-fig5): random augmentation, forest of random points, dt 0.01 s")
+    _plot_2d(
+        files["fig5"], [("random", t5)], "Fig. 5 (paper-fig5): random augmentation, forest of random points, dt 0.01 s"
+    )
     files["fig6"] = out / "fig6.png"
-    _plot_2d(files["fig6"], [("turn", t6), ("random", t5)],
-             "Fig. 6 (paper-fig6): systematic right turn, gamma = 90 deg, same forest as fig. 5")
+    _plot_2d(
+        files["fig6"],
+        [("turn", t6), ("random", t5)],
+        "Fig. 6 (paper-fig6): systematic right turn, gamma = 90 deg, same forest as fig. 5",
+    )
     i7 = _pick(results["paper-fig7"][0], results["paper-fig7-random"][0])
     t7, t7r = results["paper-fig7"][1][i7], results["paper-fig7-random"][1][i7]
     files["fig7"] = out / "fig7.png"
-    _plot_2d(files["fig7"], [("turn", t7), ("random", t7r)],
-             "Fig. 7 (paper-fig7): right turn at a 40 m wall, (10, 0) -> (100, 100)")
+    _plot_2d(
+        files["fig7"],
+        [("turn", t7), ("random", t7r)],
+        "Fig. 7 (paper-fig7): right turn at a 40 m wall, (10, 0) -> (100, 100)",
+    )
     i8 = _pick(results["paper-fig8"][0])
     t8 = results["paper-fig8"][1][i8]
     files["fig8"] = out / "fig8.png"
-    _plot_3d(files["fig8"], t8, "Fig. 8 (paper-fig8): perpendicular augmentation (eq. 13, gamma = 40 deg), sparse 3D field")
+    _plot_3d(
+        files["fig8"], t8, "Fig. 8 (paper-fig8): perpendicular augmentation (eq. 13, gamma = 40 deg), sparse 3D field"
+    )
     what = _outcome(t8.result)
     files["fig9"] = out / "fig9.png"
     _plot_history(files["fig9"], t8.times, t8.positions, "position", "m", f"Fig. 9: position history ({what})")
     files["fig10"] = out / "fig10.png"
     _plot_history(files["fig10"], t8.times, t8.velocities, "velocity", "m/s", f"Fig. 10: velocity history ({what})")
     files["fig11"] = out / "fig11.png"
-    _plot_history(files["fig11"], t8.times, t8.accelerations, "commanded acceleration", "m/s$^2$",
-                  f"Fig. 11: commanded acceleration history ({what})")
+    _plot_history(
+        files["fig11"],
+        t8.times,
+        t8.accelerations,
+        "commanded acceleration",
+        "m/s$^2$",
+        f"Fig. 11: commanded acceleration history ({what})",
+    )
     files["density_png"] = out / "density.png"
     _plot_density(files["density_png"], density2, density3)
     files["control_rate_png"] = out / "control_rate.png"
@@ -259,4 +288,3 @@ def main(
     if docs is not None:
         files["docs"] = write_docs(docs, section)
     return FiguresReport(out, claims, files, density2 + density3, rates, wall, decision_ms, all_rows, section)
-

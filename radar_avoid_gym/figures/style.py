@@ -54,8 +54,12 @@ SETTING_LINESTYLE = ":"
 #: Marker and line style per wrapper of a learned policy (bench names ``<kind>:<name>``).
 KIND_MARKERS = {"agent": "h", "run": "h", "shielded": "p", "shielded-run": "p", "memshield": "d", "memshield-run": "d"}
 KIND_LINESTYLES: Mapping[str, Any] = {
-    "agent": "-", "run": "-", "shielded": "-.", "shielded-run": "-.",
-    "memshield": (0, (5, 1.5, 1, 1.5, 1, 1.5)), "memshield-run": (0, (5, 1.5, 1, 1.5, 1, 1.5)),
+    "agent": "-",
+    "run": "-",
+    "shielded": "-.",
+    "shielded-run": "-.",
+    "memshield": (0, (5, 1.5, 1, 1.5, 1, 1.5)),
+    "memshield-run": (0, (5, 1.5, 1, 1.5, 1, 1.5)),
 }
 _LEARNED_MARKERS = ("h", "p", "d", "H")
 
@@ -90,7 +94,9 @@ def _law_info(name: str) -> bool | None:
 
 def _law_style(law: str) -> tuple[str, str]:
     colors = render_style.POLICY_COLORS
-    color = colors.get(law) or render_style.OTHER_POLICY_COLORS[_stable_index(law, len(render_style.OTHER_POLICY_COLORS))]
+    color = (
+        colors.get(law) or render_style.OTHER_POLICY_COLORS[_stable_index(law, len(render_style.OTHER_POLICY_COLORS))]
+    )
     marker = render_style.POLICY_MARKERS.get(law) or render_style.MARKERS[_stable_index(law, len(render_style.MARKERS))]
     return color, marker
 
@@ -127,7 +133,9 @@ def policy_style(name: str) -> PolicyStyle:
             if at:  # the same law at another setting: its colour, another marker, dotted
                 i = render_style.MARKERS.index(marker) if marker in render_style.MARKERS else 0
                 step = 1 + _stable_index(setting, len(render_style.MARKERS) - 1)
-                return PolicyStyle(color, render_style.MARKERS[(i + step) % len(render_style.MARKERS)], SETTING_LINESTYLE)
+                return PolicyStyle(
+                    color, render_style.MARKERS[(i + step) % len(render_style.MARKERS)], SETTING_LINESTYLE
+                )
             return PolicyStyle(color, marker, "-" if paper else render_style.VARIANT_LINESTYLE)
     palette = render_style.OTHER_POLICY_COLORS
     color = palette[_stable_index(base, len(palette))]
@@ -161,8 +169,11 @@ def policy_styles(names: Iterable[str]) -> dict[str, PolicyStyle]:
         taken = set(network_color.values())
         if want in taken and len(taken) < len(palette):
             i = palette.index(want) if want in palette else 0
-            want = next(palette[(i + k) % len(palette)] for k in range(1, len(palette))
-                        if palette[(i + k) % len(palette)] not in taken)
+            want = next(
+                palette[(i + k) % len(palette)]
+                for k in range(1, len(palette))
+                if palette[(i + k) % len(palette)] not in taken
+            )
         network_color[_network(n)] = want
     out: dict[str, PolicyStyle] = {}
     used: set[tuple[str, str]] = set()
@@ -184,8 +195,9 @@ def policy_styles(names: Iterable[str]) -> dict[str, PolicyStyle]:
 
 
 # ----------------------------------------------------------------------------- figures and axes
-def new_figure(width: float, height: float, ncols: int = 1, projection: str | None = None,
-               dpi: float = 110.0) -> tuple[Any, list[Any]]:
+def new_figure(
+    width: float, height: float, ncols: int = 1, projection: str | None = None, dpi: float = 110.0
+) -> tuple[Any, list[Any]]:
     """A figure (inches, constrained layout, Agg canvas; no pyplot) with ``ncols`` axes in one row."""
     from radar_avoid_gym.render._backend import require_matplotlib
 
@@ -211,8 +223,15 @@ def note_handle() -> Any:
     return Line2D([], [], ls="none", marker="none")
 
 
-def legend_right(fig: Any, axes: Sequence[Any], notes: Sequence[str] = (), fontsize: float = 8.0,
-                 title: str | None = None, wrap: int = 46, by_policy: bool = False) -> Any:
+def legend_right(
+    fig: Any,
+    axes: Sequence[Any],
+    notes: Sequence[str] = (),
+    fontsize: float = 8.0,
+    title: str | None = None,
+    wrap: int = 46,
+    by_policy: bool = False,
+) -> Any:
     """One legend (the union of the panels' labels, then ``notes``) right of every panel.
 
     Placed by the constrained layout outside every axes and inside the figure, so it covers no
@@ -232,8 +251,17 @@ def legend_right(fig: Any, axes: Sequence[Any], notes: Sequence[str] = (), fonts
         handles.append(note_handle())
         labels.append(textwrap.fill(note, wrap))
     ncol = 1 if len(labels) <= 26 else 2
-    return fig.legend(handles, labels, loc="outside right upper", fontsize=fontsize, ncol=ncol, title=title,
-                      title_fontsize=fontsize, frameon=False, handlelength=2.6)
+    return fig.legend(
+        handles,
+        labels,
+        loc="outside right upper",
+        fontsize=fontsize,
+        ncol=ncol,
+        title=title,
+        title_fontsize=fontsize,
+        frameon=False,
+        handlelength=2.6,
+    )
 
 
 def percent_axis(ax: Any, label: str = PERCENT_LABEL) -> None:
@@ -303,10 +331,15 @@ def coinciding(curves: Mapping[str, tuple[Sequence[float], Sequence[float]]], to
             continue
         xa, ya = curves[a]
         group = [a]
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             xb, yb = curves[b]
-            if b not in seen and len(xa) == len(xb) and len(xa) > 0 and list(xa) == list(xb) and all(
-                    (math.isnan(p) and math.isnan(q)) or abs(p - q) <= tol for p, q in zip(ya, yb)):
+            if (
+                b not in seen
+                and len(xa) == len(xb)
+                and len(xa) > 0
+                and list(xa) == list(xb)
+                and all((math.isnan(p) and math.isnan(q)) or abs(p - q) <= tol for p, q in zip(ya, yb))
+            ):
                 group.append(b)
         if len(group) > 1:
             seen.update(group)

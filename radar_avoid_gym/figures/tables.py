@@ -35,16 +35,24 @@ def _group(results: Mapping[str, tuple[list[EpisodeResult], list[Trajectory]]], 
         lo, hi = wilson(k, len(rows))
         clear = [r.min_clearance for r in rows if not r.collision]
         clear_lo, clear_hi = bootstrap_median(clear)
-        out.append({
-            "study": prefix, "kind": parts[1] if prefix.startswith("density") else "",
-            "law": parts[2] if prefix.startswith("density") else parts[1],
-            "x": float(parts[-1]), "episodes": len(rows),
-            "success_rate": k / len(rows), "success_lo": lo, "success_hi": hi,
-            "collision_rate": _rate(rows, "collision"), "timeout_rate": _rate(rows, "timeout"),
-            "min_clearance_median": float(np.median(clear)) if clear else float("nan"),
-            "min_clearance_lo": clear_lo, "min_clearance_hi": clear_hi,
-            "path_ratio_median": float(np.median([r.path_ratio for r in ok])) if ok else float("nan"),
-        })
+        out.append(
+            {
+                "study": prefix,
+                "kind": parts[1] if prefix.startswith("density") else "",
+                "law": parts[2] if prefix.startswith("density") else parts[1],
+                "x": float(parts[-1]),
+                "episodes": len(rows),
+                "success_rate": k / len(rows),
+                "success_lo": lo,
+                "success_hi": hi,
+                "collision_rate": _rate(rows, "collision"),
+                "timeout_rate": _rate(rows, "timeout"),
+                "min_clearance_median": float(np.median(clear)) if clear else float("nan"),
+                "min_clearance_lo": clear_lo,
+                "min_clearance_hi": clear_hi,
+                "path_ratio_median": float(np.median([r.path_ratio for r in ok])) if ok else float("nan"),
+            }
+        )
     return sorted(out, key=lambda d: (d["kind"], d["law"], d["x"]))
 
 
@@ -56,9 +64,19 @@ def _wall_table(results: Mapping[str, tuple[list[EpisodeResult], list[Trajectory
             continue
         r = rows[0]
         beta, e = float(parts[2]), float(parts[3])
-        out.append({"law": parts[1], "bearing_deg": beta, "extent_m": e, "success": r.success, "collision": r.collision,
-                    "timeout": r.timeout, "time_s": r.time_s, "min_clearance": r.min_clearance,
-                    "predicted_pass": e < rest_extent(beta, 50.0)})
+        out.append(
+            {
+                "law": parts[1],
+                "bearing_deg": beta,
+                "extent_m": e,
+                "success": r.success,
+                "collision": r.collision,
+                "timeout": r.timeout,
+                "time_s": r.time_s,
+                "min_clearance": r.min_clearance,
+                "predicted_pass": e < rest_extent(beta, 50.0),
+            }
+        )
     return sorted(out, key=lambda d: (d["law"], d["bearing_deg"], d["extent_m"]))
 
 
@@ -76,8 +94,10 @@ def _write_csv(path: Path, dicts: Sequence[Mapping[str, Any]]) -> None:
 def _grid_markdown(rows: Sequence[Mapping[str, Any]], xname: str, cell: Any, group: str = "law") -> str:
     xs = sorted({r["x"] for r in rows})
     groups = list(dict.fromkeys(r[group] if group == "law" else (r["kind"], r["law"]) for r in rows))
-    lines = [f"| {'law' if group == 'law' else 'field, law'} | " + " | ".join(f"{xname} {x:g}" for x in xs) + " |",
-             "|---|" + "---|" * len(xs)]
+    lines = [
+        f"| {'law' if group == 'law' else 'field, law'} | " + " | ".join(f"{xname} {x:g}" for x in xs) + " |",
+        "|---|" + "---|" * len(xs),
+    ]
     for gname in groups:
         cells = []
         for x in xs:
@@ -95,8 +115,11 @@ def _rates_markdown(rates: Sequence[Mapping[str, Any]], h_tau: float = 0.5) -> s
         s = cycle_speed(dt, h_tau)
         head.append(f"| {dt:g} | {dt / h_tau:.3f} | {s:.3f} | {'above' if s > V_MIN else 'below'} |")
     fmt = lambda m: f"{_pct(m['success_rate'])} / {_pct(m['collision_rate'])} / {m['min_clearance_median']:.2f}"
-    return ("\n".join(head) + "\n\nsuccess (%) / collisions (%) / median min clearance (m), forest of 0.25 m trees:\n\n"
-            + _grid_markdown(rates, "dt", fmt))
+    return (
+        "\n".join(head)
+        + "\n\nsuccess (%) / collisions (%) / median min clearance (m), forest of 0.25 m trees:\n\n"
+        + _grid_markdown(rates, "dt", fmt)
+    )
 
 
 def _wall_markdown(wall: Sequence[Mapping[str, Any]]) -> str:
@@ -105,9 +128,11 @@ def _wall_markdown(wall: Sequence[Mapping[str, Any]]) -> str:
         rows = [r for r in wall if r["law"] == law]
         es = sorted({r["extent_m"] for r in rows})
         bs = sorted({r["bearing_deg"] for r in rows})
-        out.append(f"**{law}**: outcome per goal bearing beta (deg, rows) and wall extent past the crossing E (m, columns); "
-                   f"S = success, R = at rest / time-out, C = collision; (p) = the rest-point bound predicts a pass "
-                   f"(E < E*(beta)):\n")
+        out.append(
+            f"**{law}**: outcome per goal bearing beta (deg, rows) and wall extent past the crossing E (m, columns); "
+            f"S = success, R = at rest / time-out, C = collision; (p) = the rest-point bound predicts a pass "
+            f"(E < E*(beta)):\n"
+        )
         out.append("| beta \\ E | " + " | ".join(f"{e:g}" for e in es) + " | E* (m) |")
         out.append("|---|" + "---|" * (len(es) + 1))
         for b in bs:
@@ -133,8 +158,9 @@ def _pct(rate: float) -> str:
 def density_markdown(density2: Sequence[Mapping[str, Any]], density3: Sequence[Mapping[str, Any]]) -> str:
     """``density.md``: success (%) with its 95 % Wilson interval per law against the density."""
     fmt = lambda m: f"{_pct(m['success_rate'])} [{100 * m['success_lo']:.0f}, {100 * m['success_hi']:.0f}]"
-    return ("### 2D success (%, 95 % Wilson interval) against forest density (trees/m^2), dt 0.01 s\n\n"
-            + _grid_markdown(density2, "", fmt, group="kind")
-            + "\n### 3D success (%, 95 % Wilson interval) against the mixed density scale "
-              "(1 = the generator's reference counts per m^2), dt 0.01 s\n\n"
-            + _grid_markdown(density3, "", fmt))
+    return (
+        "### 2D success (%, 95 % Wilson interval) against forest density (trees/m^2), dt 0.01 s\n\n"
+        + _grid_markdown(density2, "", fmt, group="kind")
+        + "\n### 3D success (%, 95 % Wilson interval) against the mixed density scale "
+        "(1 = the generator's reference counts per m^2), dt 0.01 s\n\n" + _grid_markdown(density3, "", fmt)
+    )

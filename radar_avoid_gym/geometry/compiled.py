@@ -56,6 +56,8 @@ class PackedArrays(NamedTuple):
     cells: np.ndarray
     items: np.ndarray
     ground: bool
+
+
 #: Distances within this many metres of the radius count as contact in the swept test.
 CONTACT_TOLERANCE = 1e-7
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
@@ -348,7 +350,9 @@ def box_candidates(w, s, xlo, ylo, xhi, yhi, out):
 @njit(cache=True)
 def box_candidates_of(obs, slots, cells, items, s, xlo, ylo, xhi, yhi, out):
     """:func:`box_candidates` for a caller in Python (the arrays one by one)."""
-    return box_candidates(PackedArrays(obs, np.zeros((0, 8, 5)), slots, cells, items, False), s, xlo, ylo, xhi, yhi, out)
+    return box_candidates(
+        PackedArrays(obs, np.zeros((0, 8, 5)), slots, cells, items, False), s, xlo, ylo, xhi, yhi, out
+    )
 
 
 @njit(cache=True)
@@ -418,7 +422,7 @@ def _min_sdf_run(w, base, ib, c_from, c_to, dim, px, py, pz, xlo, ylo, xhi, yhi,
     return best
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def clearance_row(w, dim, s, px, py, pz, cap, hint):
     """Signed distance from p to the nearest obstacle (or the ground) of slot ``s``, capped at
     ``cap`` (m; inf: exact). ``hint``: a known upper bound of the answer (inf: none), e.g. the
@@ -452,14 +456,15 @@ def clearance_row(w, dim, s, px, py, pz, cap, hint):
                 c0 = cb + cx * nyi
                 if p1x >= p0x and p0x <= cx <= p1x:
                     if i0y <= p0y - 1:
-                        best = _min_sdf_run(w, base, ib, c0 + i0y, c0 + p0y - 1, dim,
-                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                        best = _min_sdf_run(
+                            w, base, ib, c0 + i0y, c0 + p0y - 1, dim, px, py, pz, bxlo, bylo, bxhi, byhi, best
+                        )
                     if p1y + 1 <= i1y:
-                        best = _min_sdf_run(w, base, ib, c0 + p1y + 1, c0 + i1y, dim,
-                                            px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                        best = _min_sdf_run(
+                            w, base, ib, c0 + p1y + 1, c0 + i1y, dim, px, py, pz, bxlo, bylo, bxhi, byhi, best
+                        )
                 else:
-                    best = _min_sdf_run(w, base, ib, c0 + i0y, c0 + i1y, dim,
-                                        px, py, pz, bxlo, bylo, bxhi, byhi, best)
+                    best = _min_sdf_run(w, base, ib, c0 + i0y, c0 + i1y, dim, px, py, pz, bxlo, bylo, bxhi, byhi, best)
             p0x, p1x, p0y, p1y = i0x, i1x, i0y, i1y
             margin = np.inf
             if i0x > 0:
@@ -582,7 +587,7 @@ def swept_batch(obs, poly, slots, cells, items, ground, dim, slot_of, p0, p1, ra
 
 
 # ---------------------------------------------------------------------- 2D radar scan
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def scan_row_2d(w, s, px, py, ex, ey, max_range, half_angle, bins, out, scratch, edges):
     """Range (m) of the nearest obstacle point in each of ``bins`` equal slices of the sector of
     half angle ``half_angle`` (< pi/2) about the unit axis (ex, ey), written into ``out``
@@ -685,8 +690,9 @@ def scan_batch_2d(obs, poly, slots, cells, items, slot_of, p, e, max_range, half
     scratch = np.empty(max(items.shape[0], 1), np.int64)
     edges = np.empty((bins + 1, 2))
     for r in range(p.shape[0]):
-        scan_row_2d(w, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1],
-                    max_range, half_angle, bins, out[r], scratch, edges)
+        scan_row_2d(
+            w, slot_of[r], p[r, 0], p[r, 1], e[r, 0], e[r, 1], max_range, half_angle, bins, out[r], scratch, edges
+        )
 
 
 # ---------------------------------------------------------------------- grid building
@@ -787,13 +793,20 @@ def fill_boxes(obs, poly):
     for i in range(obs.shape[0]):
         kf = obs[i, 0]
         k = int(kf) if kf == kf and abs(kf) < 1e9 else -1
-        if k != kf or not (k == CIRCLE or k == SEGMENT or k == POLYGON or k == SPHERE or k == CAPSULE
-                           or k == CYLINDER or k == BOX):
+        if k != kf or not (
+            k == CIRCLE or k == SEGMENT or k == POLYGON or k == SPHERE or k == CAPSULE or k == CYLINDER or k == BOX
+        ):
             return i
         if k == POLYGON:
             pf, cf = obs[i, 1], obs[i, 2]
-            if not (pf >= 0.0 and pf < poly.shape[0] and pf == np.floor(pf) and cf >= 3.0
-                    and cf <= poly.shape[1] and cf == np.floor(cf)):
+            if not (
+                pf >= 0.0
+                and pf < poly.shape[0]
+                and pf == np.floor(pf)
+                and cf >= 3.0
+                and cf <= poly.shape[1]
+                and cf == np.floor(cf)
+            ):
                 return i
         if k == CIRCLE or k == SPHERE or k == CYLINDER:
             r = obs[i, 3] if k != SPHERE else obs[i, 4]

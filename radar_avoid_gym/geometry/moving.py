@@ -127,8 +127,18 @@ class DynamicArrays(NamedTuple):
 #: The float fields of :class:`DynamicArrays` in the float buffer, in order, with their widths;
 #: their rows: ``obs``, ``src``, ``disp`` R = M + B; ``local``, ``ref``, ``vel``, ``prm`` M;
 #: ``waypoints`` W; ``groups``, ``slots`` G.
-FLOAT_FIELDS = (("obs", 13), ("src", 3), ("disp", 3), ("local", 13), ("ref", 3), ("vel", 3), ("prm", MV_COLS),
-                ("waypoints", 3), ("groups", G_COLS), ("slots", 9))
+FLOAT_FIELDS = (
+    ("obs", 13),
+    ("src", 3),
+    ("disp", 3),
+    ("local", 13),
+    ("ref", 3),
+    ("vel", 3),
+    ("prm", MV_COLS),
+    ("waypoints", 3),
+    ("groups", G_COLS),
+    ("slots", 9),
+)
 #: The int64 fields in the int buffer, in order: ``cells`` C, ``items`` I, ``group_of`` and
 #: ``members`` B, ``member_start`` G + 1, ``key`` M (uint64 bits), ``shared`` G.
 INT_FIELDS = ("cells", "items", "group_of", "members", "member_start", "key", "shared")
@@ -144,7 +154,7 @@ def c_view(a, shape):
     return a.reshape(shape)
 
 
-@overload(c_view, inline='always')
+@overload(c_view, inline="always")
 def _c_view_compiled(a, shape):
     def impl(a, shape):
         return _c_view(a, shape)
@@ -155,77 +165,108 @@ def _c_view_compiled(a, shape):
 @intrinsic
 def _c_view(typingctx, a, shape):
     """:func:`c_view` in compiled code: a view of ``a``'s data with the C strides of ``shape``."""
-    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == 'C'
-            and isinstance(shape, types.BaseTuple) and all(isinstance(t, types.Integer) for t in shape.types)):
+    if not (
+        isinstance(a, types.Array)
+        and a.ndim == 1
+        and a.layout == "C"
+        and isinstance(shape, types.BaseTuple)
+        and all(isinstance(t, types.Integer) for t in shape.types)
+    ):
         return None
     nd = shape.count
-    ret = a.copy(ndim=nd, layout='C')
+    ret = a.copy(ndim=nd, layout="C")
 
     def codegen(context, builder, sig, args):
         src = make_array(sig.args[0])(context, builder, args[0])
         intp = context.get_value_type(types.intp)
-        dims = [context.cast(builder, v, t, types.intp)
-                for v, t in zip(cgutils.unpack_tuple(builder, args[1], nd), shape.types)]
+        dims = [
+            context.cast(builder, v, t, types.intp)
+            for v, t in zip(cgutils.unpack_tuple(builder, args[1], nd), shape.types)
+        ]
         step = src.itemsize
         strides = [step] * nd
         for k in range(nd - 1, 0, -1):
             step = builder.mul(step, dims[k])
             strides[k - 1] = step
         out = make_array(ret)(context, builder)
-        populate_array(out, data=src.data, shape=cgutils.pack_array(builder, dims, intp),
-                       strides=cgutils.pack_array(builder, strides, intp), itemsize=src.itemsize,
-                       meminfo=src.meminfo, parent=src.parent)
+        populate_array(
+            out,
+            data=src.data,
+            shape=cgutils.pack_array(builder, dims, intp),
+            strides=cgutils.pack_array(builder, strides, intp),
+            itemsize=src.itemsize,
+            meminfo=src.meminfo,
+            parent=src.parent,
+        )
         return impl_ret_borrowed(context, builder, ret, out._getvalue())
 
     return ret(a, shape), codegen
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def unpack(fb, ib, sizes):
     """:class:`DynamicArrays` as views of the float buffer ``fb``, the int buffer ``ib`` and the
     ``sizes`` (see :data:`FLOAT_FIELDS`, :data:`INT_FIELDS`): three arrays cross into compiled
     code instead of eighteen (a call costs about 0.1 us per array)."""
     R, M, W, G, C, I, B = sizes[0], sizes[1], sizes[2], sizes[3], sizes[4], sizes[5], sizes[6]
     o = 0
-    obs = c_view(fb[o:o + R * 13], (R, 13))
+    obs = c_view(fb[o : o + R * 13], (R, 13))
     o += R * 13
-    src = c_view(fb[o:o + R * 3], (R, 3))
+    src = c_view(fb[o : o + R * 3], (R, 3))
     o += R * 3
-    disp = c_view(fb[o:o + R * 3], (R, 3))
+    disp = c_view(fb[o : o + R * 3], (R, 3))
     o += R * 3
-    local = c_view(fb[o:o + M * 13], (M, 13))
+    local = c_view(fb[o : o + M * 13], (M, 13))
     o += M * 13
-    ref = c_view(fb[o:o + M * 3], (M, 3))
+    ref = c_view(fb[o : o + M * 3], (M, 3))
     o += M * 3
-    vel = c_view(fb[o:o + M * 3], (M, 3))
+    vel = c_view(fb[o : o + M * 3], (M, 3))
     o += M * 3
-    prm = c_view(fb[o:o + M * MV_COLS], (M, MV_COLS))
+    prm = c_view(fb[o : o + M * MV_COLS], (M, MV_COLS))
     o += M * MV_COLS
-    waypoints = c_view(fb[o:o + W * 3], (W, 3))
+    waypoints = c_view(fb[o : o + W * 3], (W, 3))
     o += W * 3
-    groups = c_view(fb[o:o + G * G_COLS], (G, G_COLS))
+    groups = c_view(fb[o : o + G * G_COLS], (G, G_COLS))
     o += G * G_COLS
-    slots = c_view(fb[o:o + G * 9], (G, 9))
+    slots = c_view(fb[o : o + G * 9], (G, 9))
     j = 0
-    cells = ib[j:j + C]
+    cells = ib[j : j + C]
     j += C
-    items = ib[j:j + I]
+    items = ib[j : j + I]
     j += I
-    group_of = ib[j:j + B]
+    group_of = ib[j : j + B]
     j += B
-    members = ib[j:j + B]
+    members = ib[j : j + B]
     j += B
-    member_start = ib[j:j + G + 1]
+    member_start = ib[j : j + G + 1]
     j += G + 1
-    key = ib[j:j + M].view(np.uint64)
+    key = ib[j : j + M].view(np.uint64)
     j += M
-    shared = ib[j:j + G]
+    shared = ib[j : j + G]
     poly = c_view(fb[:0], (0, 8, 5))  # a view, not an allocation
-    return DynamicArrays(obs, poly, slots, cells, items, src, disp, local, ref, vel, prm, key,
-                         waypoints, groups, group_of, members, member_start, shared)
+    return DynamicArrays(
+        obs,
+        poly,
+        slots,
+        cells,
+        items,
+        src,
+        disp,
+        local,
+        ref,
+        vel,
+        prm,
+        key,
+        waypoints,
+        groups,
+        group_of,
+        members,
+        member_start,
+        shared,
+    )
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def world_of(d):
     """The moving rows as a packed world (:class:`~.compiled.PackedArrays`, no ground): what the
     grid queries of the static field take, so the same scan and clearance serve both."""
@@ -233,7 +274,7 @@ def world_of(d):
 
 
 # ---------------------------------------------------------------------- rows
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def translate_row(local, m, out, g, x, y, z):
     """Write into ``out[g]`` the row ``local[m]`` moved by (x, y, z), bounding box included."""
     for j in range(13):
@@ -264,7 +305,7 @@ def translate_row(local, m, out, g, x, y, z):
     out[g, 12] += y
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def widen_box(obs, g, dx, dy):
     """Grow the x-y box of row ``g`` to also hold the row moved back by (dx, dy) (its earlier pose)."""
     obs[g, 9] = min(obs[g, 9], obs[g, 9] - dx)
@@ -290,7 +331,7 @@ def body_row(obs, g, dim, x, y, z, radius, dx, dy):
 
 
 # ---------------------------------------------------------------------- motion
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def uniform(key, counter):
     """A uniform number in [0, 1) from a 64-bit key and a counter (splitmix64: a pure function,
     so a random walk is reproduced from its key alone)."""
@@ -301,7 +342,7 @@ def uniform(key, counter):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _reflect(x, v, lo, hi):
     """Fold x back into [lo, hi] by reflection; v's sign points back inside after a fold."""
     if not hi > lo:
@@ -318,7 +359,7 @@ def _reflect(x, v, lo, hi):
     return min(max(x, lo), hi), v
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _wrap_line(ref, vel, m, dim, lo, hi):
     """Wrap a point that left the box [lo, hi] back along its line of motion: it reappears where
     that line enters the box, as far in as it had gone out (for a motion along an axis this is
@@ -354,7 +395,7 @@ def _wrap_line(ref, vel, m, dim, lo, hi):
     return wrapped
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _patrol(ref, vel, p, waypoints, m, dim, dt):
     """Advance a patrol by ``speed * dt`` of arc length along its waypoint loop (any number of
     laps: whole laps of the loop are taken off first)."""
@@ -395,7 +436,7 @@ def _patrol(ref, vel, p, waypoints, m, dim, dt):
             left = left % lap
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _wander(ref, vel, p, key, m, dim, dt, lo, hi):
     """One step of the random walk: heading (and pitch) change by at most ``turn * dt``, speed by
     at most ``(hi - lo) * dt`` per second of range, within [speed_lo, speed_hi]; reflected at the bounds."""
@@ -436,8 +477,8 @@ def advance_group(d: DynamicArrays, g, dim, dt):
     """Move the obstacles of group ``g`` by one step of ``dt`` s and write their rows (pose now,
     box holding the pose before), ``src`` and ``disp``."""
     gr = d.groups
-    lo = gr[g, G_LO:G_LO + 3]  # views of the bounds, not copies
-    hi = gr[g, G_HI:G_HI + 3]
+    lo = gr[g, G_LO : G_LO + 3]  # views of the bounds, not copies
+    hi = gr[g, G_HI : G_HI + 3]
     ref, vel, prm, obs, src, disp = d.ref, d.vel, d.prm, d.obs, d.src, d.disp
     b0 = int(gr[g, G_MV_BASE])
     for m in range(b0, b0 + int(gr[g, G_MV_COUNT])):
@@ -479,7 +520,7 @@ def place_group(d: DynamicArrays, g):
 
 
 # ---------------------------------------------------------------------- the per-group grid
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _file(obs, g, ox, oy, cs, nx, ny):
     i0x = int(min(max(math.floor((obs[g, 9] - ox) / cs), 0.0), nx - 1.0))
     i1x = int(min(max(math.floor((obs[g, 11] - ox) / cs), 0.0), nx - 1.0))
@@ -488,7 +529,7 @@ def _file(obs, g, ox, oy, cs, nx, ny):
     return i0x, i1x, i0y, i1y
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def _group_row(d: DynamicArrays, q, nm, b0, v0, live, n_movers):
     """Row id of the ``q``-th candidate row of a group (its ``nm`` moving obstacles from ``b0``,
     then the bodies of its vehicles from ``members[v0]``), or -1 for a vehicle not live."""
@@ -624,18 +665,35 @@ def swept_dynamic_row(d: DynamicArrays, s, dim, p0, p1, radius, own, scratch):
         if kind == CIRCLE or kind == SPHERE:
             cz = d.src[g, 2] if dim == 3 else 0.0
             rad = obs[g, 3] if kind == CIRCLE else obs[g, 4]
-            f = moving_sphere_contact(ax - d.src[g, 0], ay - d.src[g, 1], az - cz,
-                                      (bx - ax) - ux, (by - ay) - uy, (bz - az) - uz if dim == 3 else 0.0,
-                                      radius + rad + CONTACT_TOLERANCE)
+            f = moving_sphere_contact(
+                ax - d.src[g, 0],
+                ay - d.src[g, 1],
+                az - cz,
+                (bx - ax) - ux,
+                (by - ay) - uy,
+                (bz - az) - uz if dim == 3 else 0.0,
+                radius + rad + CONTACT_TOLERANCE,
+            )
         else:
-            f = swept_pair(obs, d.poly, g, dim, ax + ux, ay + uy, az + (uz if dim == 3 else 0.0),
-                           (bx - ax) - ux, (by - ay) - uy, ((bz - az) - uz) if dim == 3 else 0.0, radius)
+            f = swept_pair(
+                obs,
+                d.poly,
+                g,
+                dim,
+                ax + ux,
+                ay + uy,
+                az + (uz if dim == 3 else 0.0),
+                (bx - ax) - ux,
+                (by - ay) - uy,
+                ((bz - az) - uz) if dim == 3 else 0.0,
+                radius,
+            )
         if f < frac:
             frac, hit = f, g
     return frac, hit
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def hide_row(obs, g):
     """Take row ``g`` out of every grid query (its box is moved to +inf); returns the old x-low
     bound for :func:`show_row`. The kernels reject a row by its box before anything else."""
@@ -644,6 +702,6 @@ def hide_row(obs, g):
     return x
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline="always")
 def show_row(obs, g, x):
     obs[g, 9] = x

@@ -117,13 +117,21 @@ def _check_polygon_refs(obs: np.ndarray, poly: np.ndarray, what: str) -> None:
     if poly.ndim != 3 or poly.shape[1:] != (8, 5):
         raise ValueError(f"poly must be a (P, 8, 5) polygon table, got shape {poly.shape}")
     idx, cnt = obs[rows, 1], obs[rows, 2]
-    bad = ~((idx >= 0) & (idx < len(poly)) & (idx == np.floor(idx)) & (cnt >= 3) & (cnt <= poly.shape[1])
-            & (cnt == np.floor(cnt)))
+    bad = ~(
+        (idx >= 0)
+        & (idx < len(poly))
+        & (idx == np.floor(idx))
+        & (cnt >= 3)
+        & (cnt <= poly.shape[1])
+        & (cnt == np.floor(cnt))
+    )
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): polygon index {float(idx[k])!r} must be an integer in "
-                         f"[0, P - 1] (P = {len(poly)} polygons in poly) and vertex count {float(cnt[k])!r} one in "
-                         f"[3, {poly.shape[1]}]")
+        raise ValueError(
+            f"{what}[{int(rows[k])}] (Polygon): polygon index {float(idx[k])!r} must be an integer in "
+            f"[0, P - 1] (P = {len(poly)} polygons in poly) and vertex count {float(cnt[k])!r} one in "
+            f"[3, {poly.shape[1]}]"
+        )
 
 
 #: Per kind: the primitive's name and, per parameter column p0.., its name and role: "c" a
@@ -134,12 +142,24 @@ _PARAMS = {
     K.SEGMENT: ("Segment", (("a[0]", "c"), ("a[1]", "c"), ("b[0]", "c"), ("b[1]", "c"), ("radius", "s"))),
     K.POLYGON: ("Polygon", ()),
     K.SPHERE: ("Sphere", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("radius", "s"))),
-    K.CAPSULE: ("Capsule", (("a[0]", "c"), ("a[1]", "c"), ("a[2]", "c"), ("b[0]", "c"), ("b[1]", "c"),
-                            ("b[2]", "c"), ("radius", "s"))),
-    K.CYLINDER: ("Cylinder", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"), ("z_min", "c"),
-                              ("z_max", "c"))),
-    K.BOX: ("Box", (("center[0]", "c"), ("center[1]", "c"), ("center[2]", "c"), ("half_extents[0]", "p"),
-                    ("half_extents[1]", "p"), ("half_extents[2]", "p"), ("cos(yaw)", "u"), ("sin(yaw)", "u"))),
+    K.CAPSULE: (
+        "Capsule",
+        (("a[0]", "c"), ("a[1]", "c"), ("a[2]", "c"), ("b[0]", "c"), ("b[1]", "c"), ("b[2]", "c"), ("radius", "s")),
+    ),
+    K.CYLINDER: ("Cylinder", (("center[0]", "c"), ("center[1]", "c"), ("radius", "s"), ("z_min", "c"), ("z_max", "c"))),
+    K.BOX: (
+        "Box",
+        (
+            ("center[0]", "c"),
+            ("center[1]", "c"),
+            ("center[2]", "c"),
+            ("half_extents[0]", "p"),
+            ("half_extents[1]", "p"),
+            ("half_extents[2]", "p"),
+            ("cos(yaw)", "u"),
+            ("sin(yaw)", "u"),
+        ),
+    ),
 }
 _KINDS_OF_DIM = {2: K.KINDS_2D, 3: K.KINDS_3D}
 
@@ -178,8 +198,15 @@ def check_rows(dim: int, obs: np.ndarray, poly: np.ndarray, what: str = "rows", 
     are not read otherwise. One compiled pass (:mod:`.rowcheck`); numpy names the culprit."""
     if len(obs) == 0:
         return
-    bad = int(first_bad_row(np.ascontiguousarray(obs, dtype=np.float64), np.ascontiguousarray(poly, dtype=np.float64),
-                            int(dim), float(MAX_EXTENT), bool(given_boxes)))
+    bad = int(
+        first_bad_row(
+            np.ascontiguousarray(obs, dtype=np.float64),
+            np.ascontiguousarray(poly, dtype=np.float64),
+            int(dim),
+            float(MAX_EXTENT),
+            bool(given_boxes),
+        )
+    )
     if bad >= 0:
         with np.errstate(all="ignore"):  # NaN and huge values are what is being explained
             _explain_rows(dim, obs, poly, what, given_boxes, bad)
@@ -194,8 +221,9 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         names = ", ".join(f"{_PARAMS[k][0]} ({k})" for k in _KINDS_OF_DIM[dim])
-        raise ValueError(f"{what}[{i}]: kind {float(kinds[i])!r} is not a {dim}D obstacle; a {dim}D world holds "
-                         f"{names}")
+        raise ValueError(
+            f"{what}[{i}]: kind {float(kinds[i])!r} is not a {dim}D obstacle; a {dim}D world holds {names}"
+        )
     is_poly = kinds == K.POLYGON
     if is_poly.any():
         _check_polygon_rows(obs, poly, np.flatnonzero(is_poly), what, interval)
@@ -204,7 +232,7 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
         rows = np.flatnonzero(kinds == code)
         if len(rows) == 0 or code == K.POLYGON:
             continue
-        vals = obs[rows, 1:1 + len(params)]
+        vals = obs[rows, 1 : 1 + len(params)]
         for j, (pname, role) in enumerate(params):
             v = vals[:, j]
             if role == "c":
@@ -223,14 +251,18 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
             wrong = ~(vals[:, 3] < vals[:, 4])
             if wrong.any():
                 k = int(np.flatnonzero(wrong)[0])
-                raise ValueError(f"{what}[{int(rows[k])}] (Cylinder): z_min {float(vals[k, 3])!r} must be < "
-                                 f"z_max {float(vals[k, 4])!r}")
+                raise ValueError(
+                    f"{what}[{int(rows[k])}] (Cylinder): z_min {float(vals[k, 3])!r} must be < "
+                    f"z_max {float(vals[k, 4])!r}"
+                )
         if code == K.BOX:
             wrong = ~(np.abs(vals[:, 6] ** 2 + vals[:, 7] ** 2 - 1.0) <= 1e-9)
             if wrong.any():
                 k = int(np.flatnonzero(wrong)[0])
-                raise ValueError(f"{what}[{int(rows[k])}] (Box): (cos(yaw), sin(yaw)) = ({float(vals[k, 6])!r}, "
-                                 f"{float(vals[k, 7])!r}) must be a unit pair")
+                raise ValueError(
+                    f"{what}[{int(rows[k])}] (Box): (cos(yaw), sin(yaw)) = ({float(vals[k, 6])!r}, "
+                    f"{float(vals[k, 7])!r}) must be a unit pair"
+                )
     # each obstacle wholly inside the cube: its coordinates plus its size
     zlo, zhi = _z_extent(obs) if dim == 3 else (np.zeros(len(obs)), np.zeros(len(obs)))
     reach = np.stack([-obs[:, 9], -obs[:, 10], obs[:, 11], obs[:, 12], -zlo, zhi], axis=1)
@@ -250,10 +282,14 @@ def _explain_rows(dim: int, given: np.ndarray, poly: np.ndarray, what: str, give
         off = ~(np.all(lo_ok, axis=1) & np.all(hi_ok, axis=1))
         if off.any():
             i = int(np.flatnonzero(off)[0])
-            raise ValueError(f"{what}[{i}]: its bounding-box columns {given[i, 9:13].tolist()} do not hold the "
-                             f"obstacle ({obs[i, 9:13].tolist()}); pass boxes=None to have them filled")
-    raise ValueError(f"{what}[{bad}]: its parameters {given[bad, :9].tolist()} are outside the ranges check_rows "
-                     f"states (unused columns must be finite)")
+            raise ValueError(
+                f"{what}[{i}]: its bounding-box columns {given[i, 9:13].tolist()} do not hold the "
+                f"obstacle ({obs[i, 9:13].tolist()}); pass boxes=None to have them filled"
+            )
+    raise ValueError(
+        f"{what}[{bad}]: its parameters {given[bad, :9].tolist()} are outside the ranges check_rows "
+        f"states (unused columns must be finite)"
+    )
 
 
 def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, what: str, interval: str) -> None:
@@ -268,8 +304,10 @@ def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, wha
     bad_vertex = ~np.all(np.abs(verts) <= MAX_EXTENT, axis=2)
     if bad_vertex.any():
         k, m = (int(v[0]) for v in np.nonzero(bad_vertex))
-        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): vertices[{m}] = {verts[k, m].tolist()} must be "
-                         f"finite and in {interval} (MAX_EXTENT)")
+        raise ValueError(
+            f"{what}[{int(rows[k])}] (Polygon): vertices[{m}] = {verts[k, m].tolist()} must be "
+            f"finite and in {interval} (MAX_EXTENT)"
+        )
     if not np.all(np.isfinite(tables)):
         bad = ~np.all(np.isfinite(tables), axis=(1, 2))
         raise ValueError(f"{what}[{int(rows[int(np.flatnonzero(bad)[0])])}] (Polygon): its edge table holds NaN or inf")
@@ -284,14 +322,20 @@ def _check_polygon_rows(obs: np.ndarray, poly: np.ndarray, rows: np.ndarray, wha
         after = np.take_along_axis(edge, nxt[:, :, None], axis=1)
         turn = edge[:, :, 0] * after[:, :, 1] - edge[:, :, 1] * after[:, :, 0]
     tol = 1e-9 * (1.0 + np.abs(d))
-    ok_used = ((length > 0.0) & np.all(np.abs(tables[:, :, 2:4] - nrm) <= 1e-9, axis=2)
-               & (np.abs(tables[:, :, 4] - d) <= tol) & (turn >= -1e-9 * length * np.roll(length, -1, axis=1)))
+    ok_used = (
+        (length > 0.0)
+        & np.all(np.abs(tables[:, :, 2:4] - nrm) <= 1e-9, axis=2)
+        & (np.abs(tables[:, :, 4] - d) <= tol)
+        & (turn >= -1e-9 * length * np.roll(length, -1, axis=1))
+    )
     ok_pad = np.all(verts == verts[:, :1], axis=2) & np.all(tables[:, :, 2:4] == 0.0, axis=2) & (tables[:, :, 4] == 1.0)
     bad = ~np.all(np.where(used, ok_used, ok_pad), axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{what}[{int(rows[k])}] (Polygon): its edge table in poly[{int(idx[k])}] is not that of a "
-                         f"convex counter-clockwise polygon of its {int(cnt[k])} vertices (world.pack_polygons writes it)")
+        raise ValueError(
+            f"{what}[{int(rows[k])}] (Polygon): its edge table in poly[{int(idx[k])}] is not that of a "
+            f"convex counter-clockwise polygon of its {int(cnt[k])} vertices (world.pack_polygons writes it)"
+        )
 
 
 def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[float, float, float, int, int]:
@@ -305,8 +349,12 @@ def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[flo
             f"the field spans x-y [{lo.tolist()}, {hi.tolist()}] m, beyond the supported {extent_interval()} "
             "(MAX_EXTENT)"
         )
-    if not (isinstance(cell_size, (int, float, np.integer, np.floating)) and not isinstance(cell_size, (bool, np.bool_))
-            and math.isfinite(cell_size) and cell_size > 0):
+    if not (
+        isinstance(cell_size, (int, float, np.integer, np.floating))
+        and not isinstance(cell_size, (bool, np.bool_))
+        and math.isfinite(cell_size)
+        and cell_size > 0
+    ):
         raise ValueError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
     cell = max(float(cell_size), max(ex, ey) / MAX_GRID_SIDE)
     nx = max(1, min(MAX_GRID_SIDE, int(math.ceil(ex / cell))))
@@ -314,7 +362,9 @@ def grid_geometry(lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[flo
     return x0, y0, cell, nx, ny
 
 
-def build_grid(obs: np.ndarray, lo: np.ndarray, hi: np.ndarray, cell_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def build_grid(
+    obs: np.ndarray, lo: np.ndarray, hi: np.ndarray, cell_size: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One slot row (9,), CSR ``cells`` and ``items`` for the rows ``obs`` over the box [lo, hi]."""
     ox, oy, cell, nx, ny = grid_geometry(lo, hi, cell_size)
     n = len(obs)
@@ -394,8 +444,10 @@ class SlotTable:
             return
         pw = getattr(world, "packed", None)
         if not isinstance(pw, PackedWorld) or pw.n_slots != 1 or pw.dim != self.dim:
-            raise ValueError(f"slot {i} takes a single-field World of dim {self.dim}, got {type(world).__name__}"
-                             + (f" (dim {pw.dim}, {pw.n_slots} fields)" if isinstance(pw, PackedWorld) else ""))
+            raise ValueError(
+                f"slot {i} takes a single-field World of dim {self.dim}, got {type(world).__name__}"
+                + (f" (dim {pw.dim}, {pw.n_slots} fields)" if isinstance(pw, PackedWorld) else "")
+            )
         old = self._region[i]
         self._release(i)
         key = id(world)
@@ -412,14 +464,14 @@ class SlotTable:
             region["refs"] = 0
             region["world"] = world
             ob, pb, cb, ib = region["obs"][0], region["poly"][0], region["cells"][0], region["items"][0]
-            self.obs[ob:ob + len(obs)] = obs
+            self.obs[ob : ob + len(obs)] = obs
             if len(poly):
-                self.poly[pb:pb + len(poly)] = poly
-                rows = self.obs[ob:ob + len(obs)]
+                self.poly[pb : pb + len(poly)] = poly
+                rows = self.obs[ob : ob + len(obs)]
                 m = rows[:, 0] == K.POLYGON
                 rows[m, 1] += pb
-            self.cells[cb:cb + len(cells)] = cells
-            self.items[ib:ib + len(items)] = items
+            self.cells[cb : cb + len(cells)] = cells
+            self.items[ib : ib + len(items)] = items
             slot = pw.slots[0].copy()
             slot[0:4] = (ob, len(obs), cb, ib)
             region["slot"] = slot
@@ -452,6 +504,17 @@ class SlotTable:
         for i, w in enumerate(worlds):
             if w is not None:
                 fresh.set(i, w)
-        for name in ("obs", "poly", "cells", "items", "slots", "_used", "_region", "_owner_world", "_shared", "_live_rows"):
+        for name in (
+            "obs",
+            "poly",
+            "cells",
+            "items",
+            "slots",
+            "_used",
+            "_region",
+            "_owner_world",
+            "_shared",
+            "_live_rows",
+        ):
             setattr(self, name, getattr(fresh, name))
         self.compactions += 1

@@ -154,11 +154,13 @@ class Polygon:
         try:
             raw = np.asarray(self.vertices)
         except (TypeError, ValueError):  # ragged
-            raise ValueError(f"Polygon.vertices must be at least 3 points (x, y) of real coordinates (m), "
-                             f"got {self.vertices!r:.200}") from None
+            raise ValueError(
+                f"Polygon.vertices must be at least 3 points (x, y) of real coordinates (m), got {self.vertices!r:.200}"
+            ) from None
         if raw.dtype.kind not in "iuf":
-            raise ValueError(f"Polygon.vertices must be real coordinates (m), got dtype {raw.dtype}: "
-                             f"{self.vertices!r:.200}")
+            raise ValueError(
+                f"Polygon.vertices must be real coordinates (m), got dtype {raw.dtype}: {self.vertices!r:.200}"
+            )
         if not isinstance(self.vertices, np.ndarray) and _holds_bool(self.vertices):
             raise ValueError(f"Polygon.vertices must be real coordinates (m), not bools: {self.vertices!r:.200}")
         pts = raw.astype(float)
@@ -167,15 +169,14 @@ class Polygon:
         if not np.all(np.isfinite(pts)):
             raise ValueError("Polygon.vertices must be finite")
         if not np.all(np.abs(pts) <= _packed.MAX_EXTENT):
-            raise ValueError(f"Polygon.vertices must lie in {_packed.extent_interval()} (MAX_EXTENT), "
-                             f"got {pts.tolist()!r:.200}")
+            raise ValueError(
+                f"Polygon.vertices must lie in {_packed.extent_interval()} (MAX_EXTENT), got {pts.tolist()!r:.200}"
+            )
         hull = convex_hull(pts)
         if len(hull) < 3:
             raise ValueError("Polygon.vertices are degenerate (collinear); area must be > 0")
         if len(hull) > MAX_POLYGON_VERTICES:
-            raise ValueError(
-                f"Polygon has {len(hull)} hull vertices; at most {MAX_POLYGON_VERTICES} are supported"
-            )
+            raise ValueError(f"Polygon has {len(hull)} hull vertices; at most {MAX_POLYGON_VERTICES} are supported")
         object.__setattr__(self, "vertices", tuple((float(x), float(y)) for x, y in hull))
 
     @staticmethod

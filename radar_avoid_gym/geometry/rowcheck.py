@@ -47,8 +47,13 @@ def polygon_table_ok(poly, p, cnt, m):
         if not (_c(poly[p, j, 0], m) and _c(poly[p, j, 1], m)):
             return False
         if j >= cnt:
-            if not (poly[p, j, 0] == poly[p, 0, 0] and poly[p, j, 1] == poly[p, 0, 1] and poly[p, j, 2] == 0.0
-                    and poly[p, j, 3] == 0.0 and poly[p, j, 4] == 1.0):
+            if not (
+                poly[p, j, 0] == poly[p, 0, 0]
+                and poly[p, j, 1] == poly[p, 0, 1]
+                and poly[p, j, 2] == 0.0
+                and poly[p, j, 3] == 0.0
+                and poly[p, j, 4] == 1.0
+            ):
                 return False
             continue
         j1, j2 = (j + 1) % cnt, (j + 2) % cnt
@@ -59,8 +64,11 @@ def polygon_table_ok(poly, p, cnt, m):
             return False
         nx, ny = ey / length, -ex / length
         d = nx * poly[p, j, 0] + ny * poly[p, j, 1]
-        if not (abs(poly[p, j, 2] - nx) <= TOL and abs(poly[p, j, 3] - ny) <= TOL
-                and abs(poly[p, j, 4] - d) <= TOL * (1.0 + abs(d))):
+        if not (
+            abs(poly[p, j, 2] - nx) <= TOL
+            and abs(poly[p, j, 3] - ny) <= TOL
+            and abs(poly[p, j, 4] - d) <= TOL * (1.0 + abs(d))
+        ):
             return False
         if not ex * fy - ey * fx >= -TOL * length * math.hypot(fx, fy):
             return False
@@ -89,8 +97,14 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
         elif dim == 2 and k == K.POLYGON:
             used = 2
             idx, cnt = p[0], p[1]
-            ok = (idx >= 0.0 and idx < npoly and idx == math.floor(idx) and cnt >= 3.0 and cnt <= poly.shape[1]
-                  and cnt == math.floor(cnt))
+            ok = (
+                idx >= 0.0
+                and idx < npoly
+                and idx == math.floor(idx)
+                and cnt >= 3.0
+                and cnt <= poly.shape[1]
+                and cnt == math.floor(cnt)
+            )
             xlo, ylo, xhi, yhi = math.inf, math.inf, -math.inf, -math.inf
             if ok:
                 q = int(idx)
@@ -105,8 +119,15 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
             zlo, zhi = p[2] - p[3], p[2] + p[3]
         elif dim == 3 and k == K.CAPSULE:
             used = 7
-            ok = (_c(p[0], m) and _c(p[1], m) and _c(p[2], m) and _c(p[3], m) and _c(p[4], m) and _c(p[5], m)
-                  and _s(p[6], m))
+            ok = (
+                _c(p[0], m)
+                and _c(p[1], m)
+                and _c(p[2], m)
+                and _c(p[3], m)
+                and _c(p[4], m)
+                and _c(p[5], m)
+                and _s(p[6], m)
+            )
             xlo, xhi = min(p[0], p[3]) - p[6], max(p[0], p[3]) + p[6]
             ylo, yhi = min(p[1], p[4]) - p[6], max(p[1], p[4]) + p[6]
             zlo, zhi = min(p[2], p[5]) - p[6], max(p[2], p[5]) + p[6]
@@ -116,8 +137,18 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
             xlo, ylo, xhi, yhi = p[0] - p[2], p[1] - p[2], p[0] + p[2], p[1] + p[2]
             zlo, zhi = p[3], p[4]
         elif dim == 3 and k == K.BOX:
-            ok = (_c(p[0], m) and _c(p[1], m) and _c(p[2], m) and p[3] > 0.0 and p[4] > 0.0 and p[5] > 0.0
-                  and p[3] <= m and p[4] <= m and p[5] <= m and abs(p[6] * p[6] + p[7] * p[7] - 1.0) <= TOL)
+            ok = (
+                _c(p[0], m)
+                and _c(p[1], m)
+                and _c(p[2], m)
+                and p[3] > 0.0
+                and p[4] > 0.0
+                and p[5] > 0.0
+                and p[3] <= m
+                and p[4] <= m
+                and p[5] <= m
+                and abs(p[6] * p[6] + p[7] * p[7] - 1.0) <= TOL
+            )
             c, sn = abs(p[6]), abs(p[7])
             ex, ey = c * p[3] + sn * p[4], sn * p[3] + c * p[4]
             xlo, ylo, xhi, yhi = p[0] - ex, p[1] - ey, p[0] + ex, p[1] + ey
@@ -131,8 +162,11 @@ def first_bad_row(obs, poly, dim, m, given_boxes):
                 return i
         if not (_c(xlo, m) and _c(xhi, m) and _c(ylo, m) and _c(yhi, m) and _c(zlo, m) and _c(zhi, m)):
             return i
-        if given_boxes and not (obs[i, 9] <= xlo + TOL * (1.0 + abs(xlo)) and obs[i, 10] <= ylo + TOL * (1.0 + abs(ylo))
-                                and obs[i, 11] >= xhi - TOL * (1.0 + abs(xhi))
-                                and obs[i, 12] >= yhi - TOL * (1.0 + abs(yhi))):
+        if given_boxes and not (
+            obs[i, 9] <= xlo + TOL * (1.0 + abs(xlo))
+            and obs[i, 10] <= ylo + TOL * (1.0 + abs(ylo))
+            and obs[i, 11] >= xhi - TOL * (1.0 + abs(xhi))
+            and obs[i, 12] >= yhi - TOL * (1.0 + abs(yhi))
+        ):
             return i
     return -1

@@ -61,8 +61,9 @@ CONTACT_TOLERANCE = C.CONTACT_TOLERANCE
 MAX_BINS = 4096
 
 
-def _number(value, name: str, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
-            unit: str = "m") -> float:
+def _number(
+    value, name: str, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False, unit: str = "m"
+) -> float:
     """``value`` as a float in the interval, else ``ValueError`` naming ``name`` and the interval
     (bools, strings, None, NaN and inf are refused; ``hi`` may be inf for an open top)."""
     interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'} {unit}"
@@ -173,8 +174,10 @@ def unpack_shapes(dim: int, obs: np.ndarray, poly: np.ndarray) -> tuple:
 
 def _as_points(points, d: int, name: str) -> np.ndarray:
     """``points`` as a C-contiguous float64 (M, d) array, or ValueError (see the module docstring)."""
-    want = (f"{name} must be a real array of shape (M, {d}), one row per point (a single point is "
-            f"[[{', '.join('xyz'[:d])}]])")
+    want = (
+        f"{name} must be a real array of shape (M, {d}), one row per point (a single point is "
+        f"[[{', '.join('xyz'[:d])}]])"
+    )
     try:
         raw = np.asarray(points)
     except (TypeError, ValueError):  # ragged
@@ -188,8 +191,10 @@ def _as_points(points, d: int, name: str) -> np.ndarray:
     if not inside.all():
         k = int(np.flatnonzero(~inside.all(axis=1))[0])
         rule = "finite" if not np.all(np.isfinite(p[k])) else f"in {extent_interval()} (MAX_EXTENT)"
-        raise ValueError(f"{name} must be finite with every coordinate in {extent_interval()} (MAX_EXTENT); "
-                         f"row {k} is {p[k].tolist()}, not {rule}")
+        raise ValueError(
+            f"{name} must be finite with every coordinate in {extent_interval()} (MAX_EXTENT); "
+            f"row {k} is {p[k].tolist()}, not {rule}"
+        )
     return p
 
 
@@ -246,8 +251,11 @@ class World:
         _check_dim(dim)
         out = object.__new__(cls)
         obs = _real_table(obs, "obs", (C.OBS_COLS,)).reshape(-1, C.OBS_COLS)
-        poly = empty_poly() if poly is None else _real_table(poly, "poly", (MAX_POLYGON_VERTICES, 5)).reshape(
-            -1, MAX_POLYGON_VERTICES, 5)
+        poly = (
+            empty_poly()
+            if poly is None
+            else _real_table(poly, "poly", (MAX_POLYGON_VERTICES, 5)).reshape(-1, MAX_POLYGON_VERTICES, 5)
+        )
         check_rows(dim, obs, poly, "rows", given_boxes=bool(boxes))
         if not boxes:
             C.fill_boxes(obs, poly)  # (the rows are valid: the compiled fill reads only what they name)
@@ -282,6 +290,7 @@ class World:
             if box is None:
                 return np.zeros(2), np.full(2, self.cell_size)
             return np.array(box[:2]), np.array(box[2:])
+
         def bad() -> ValueError:
             return ValueError(f"region must be (lo, hi) corners with lo <= hi, got {region!r}")
 
@@ -363,8 +372,15 @@ class World:
         out.n_worlds = sum(w.n_worlds for w in worlds)
         out.region_lo = np.concatenate([w.region_lo for w in worlds])
         out.region_hi = np.concatenate([w.region_hi for w in worlds])
-        out.packed = PackedWorld(first.dim, first.ground, np.concatenate(obs), np.concatenate(poly),
-                                 np.concatenate(slots), np.concatenate(cells), np.concatenate(items))
+        out.packed = PackedWorld(
+            first.dim,
+            first.ground,
+            np.concatenate(obs),
+            np.concatenate(poly),
+            np.concatenate(slots),
+            np.concatenate(cells),
+            np.concatenate(items),
+        )
         return out
 
     # ------------------------------------------------------------------ argument checks
@@ -397,15 +413,26 @@ class World:
         lo = _as_points(lo, 2, "lo")
         hi = _as_points(hi, 2, "hi")
         if lo.shape != hi.shape or np.any(hi < lo):
-            raise ValueError(f"lo and hi must be boxes of one shape (M, 2) with lo <= hi, got shapes {lo.shape}, "
-                             f"{hi.shape}")
+            raise ValueError(
+                f"lo and hi must be boxes of one shape (M, 2) with lo <= hi, got shapes {lo.shape}, {hi.shape}"
+            )
         world = self._world_index(world, len(lo))
         p = self.packed
         scratch = np.empty(max(len(p.items), 1), np.int64)
         qs, ids = [], []
         for k in range(len(world)):
-            m = C.box_candidates_of(p.obs, p.slots, p.cells, p.items, int(world[k]), float(lo[k, 0]), float(lo[k, 1]),
-                                 float(hi[k, 0]), float(hi[k, 1]), scratch)
+            m = C.box_candidates_of(
+                p.obs,
+                p.slots,
+                p.cells,
+                p.items,
+                int(world[k]),
+                float(lo[k, 0]),
+                float(lo[k, 1]),
+                float(hi[k, 0]),
+                float(hi[k, 1]),
+                scratch,
+            )
             got = np.unique(scratch[:m])
             qs.append(np.full(len(got), k, np.int64))
             ids.append(got)
@@ -453,11 +480,14 @@ class World:
         hit = np.zeros(len(p0), dtype=bool)
         frac = np.ones(len(p0))
         pk = self.packed
-        C.swept_batch(pk.obs, pk.poly, pk.slots, pk.cells, pk.items, self.ground, self.dim, w, p0, p1,
-                      float(radius), hit, frac)
+        C.swept_batch(
+            pk.obs, pk.poly, pk.slots, pk.cells, pk.items, self.ground, self.dim, w, p0, p1, float(radius), hit, frac
+        )
         return hit, frac
 
-    def radar_scan(self, positions, axes, max_range: float, half_angle: float, bins: int, world_index=None) -> np.ndarray:
+    def radar_scan(
+        self, positions, axes, max_range: float, half_angle: float, bins: int, world_index=None
+    ) -> np.ndarray:
         """Range (m) of the nearest obstacle point in each radar bin, ``max_range`` when none.
 
         2D: bins are equal angular slices of the sector of half angle ``half_angle`` (rad)
@@ -488,11 +518,35 @@ class World:
         out = np.empty((len(p), int(bins)))
         pk = self.packed
         if self.dim == 2:
-            C.scan_batch_2d(pk.obs, pk.poly, pk.slots, pk.cells, pk.items, w, p, u, float(max_range),
-                            float(half_angle), int(bins), out)
+            C.scan_batch_2d(
+                pk.obs,
+                pk.poly,
+                pk.slots,
+                pk.cells,
+                pk.items,
+                w,
+                p,
+                u,
+                float(max_range),
+                float(half_angle),
+                int(bins),
+                out,
+            )
         else:
-            scan_batch_3d(pk.obs, pk.slots, pk.cells, pk.items, self.ground, w, p, u, float(max_range),
-                          float(half_angle), int(bins), out)
+            scan_batch_3d(
+                pk.obs,
+                pk.slots,
+                pk.cells,
+                pk.items,
+                self.ground,
+                w,
+                p,
+                u,
+                float(max_range),
+                float(half_angle),
+                int(bins),
+                out,
+            )
         return out
 
     # ------------------------------------------------------------------ interop

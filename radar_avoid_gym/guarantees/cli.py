@@ -23,21 +23,39 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> OneLineParser:
     from .search import LAW_CELLS
 
-    p = OneLineParser(prog="radar-avoid guarantees",
-                      description="search for collisions inside and outside the reactive laws' guarantee conditions")
+    p = OneLineParser(
+        prog="radar-avoid guarantees",
+        description="search for collisions inside and outside the reactive laws' guarantee conditions",
+    )
     p.add_argument("--out", default="out/guarantees", help="results folder (default out/guarantees; cached, resumable)")
-    p.add_argument("--seed", type=int_in(0, 2 ** 32 - 1), default=0, help="search seed (default 0)")
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="search seed (default 0)")
     p.add_argument("--quick", action="store_true", help="a few episodes per cell (for CI; the same as --size quick)")
-    p.add_argument("--size", choices=("quick", "standard", "full"), default="full",
-                   help="search size (default full: 102,400 episodes per law inside; standard: a quarter of it, "
-                        "the same cells as full's first quarter)")
-    p.add_argument("--laws", nargs="+", default=None, choices=sorted({law for law, _ in LAW_CELLS}),
-                   help="only these laws (default all)")
-    p.add_argument("--address", default=None,
-                   help="run the cells on Ray: local, auto, HOST:PORT or ray://HOST:PORT (needs the ray extra)")
+    p.add_argument(
+        "--size",
+        choices=("quick", "standard", "full"),
+        default="full",
+        help="search size (default full: 102,400 episodes per law inside; standard: a quarter of it, "
+        "the same cells as full's first quarter)",
+    )
+    p.add_argument(
+        "--laws",
+        nargs="+",
+        default=None,
+        choices=sorted({law for law, _ in LAW_CELLS}),
+        help="only these laws (default all)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="run the cells on Ray: local, auto, HOST:PORT or ray://HOST:PORT (needs the ray extra)",
+    )
     p.add_argument("--docs", default=None, metavar="MD", help="write the table into this document's generated section")
-    p.add_argument("--pictures", default=None, metavar="DIR", help="draw each counterexample to DIR/guarantee_<law>_<d>d.png")
-    p.add_argument("--counterexamples", default=None, metavar="DIR", help="also copy the counterexample JSON files to DIR")
+    p.add_argument(
+        "--pictures", default=None, metavar="DIR", help="draw each counterexample to DIR/guarantee_<law>_<d>d.png"
+    )
+    p.add_argument(
+        "--counterexamples", default=None, metavar="DIR", help="also copy the counterexample JSON files to DIR"
+    )
     return p
 
 
@@ -61,8 +79,11 @@ def _run(a) -> int:
     table = runner.table_markdown(rows, size_name, a.seed)
     print(table)
     atomic_write_text(out / "table.md", table)
-    atomic_write_json(out / "results.json", {"size": size_name, "seed": a.seed, "rows": rows,
-                                             "summary": runner.summary(rows)}, indent=1)
+    atomic_write_json(
+        out / "results.json",
+        {"size": size_name, "seed": a.seed, "rows": rows, "summary": runner.summary(rows)},
+        indent=1,
+    )
     paths = runner.write_counterexamples(records, out / "counterexamples")
     if a.counterexamples:
         runner.write_counterexamples(records, Path(a.counterexamples))

@@ -122,20 +122,20 @@ def braking_distance(config: EnvConfig) -> float:
     """Upper bound (m) on the distance eqs. 6-8 fly along the route once k_avoid = 1 at v_max:
     ``v^2 / (2 a) + a tau^2 / 2`` (full authority down to ``a tau``, then the loop's exponential tail)."""
     veh = config.vehicle
-    return veh.v_max ** 2 / (2.0 * veh.a_max) + veh.a_max * veh.tau_v ** 2 / 2.0
+    return veh.v_max**2 / (2.0 * veh.a_max) + veh.a_max * veh.tau_v**2 / 2.0
 
 
 def critical_reach(config: EnvConfig, r_avoid: Optional[float] = None) -> float:
     """The largest critical range ``r_cr + r_avoid`` (m) at any speed: ``v_max^2 / (2 a_max) + r_avoid``."""
     veh = config.vehicle
     r = config.task.r_avoid if r_avoid is None else float(r_avoid)
-    return veh.v_max ** 2 / (2.0 * veh.a_max) + r
+    return veh.v_max**2 / (2.0 * veh.a_max) + r
 
 
 def guaranteed_gap(config: EnvConfig) -> float:
     """The least gap (m) the ``braking`` condition leaves ahead on the route: ``r_avoid - a tau^2/2 - 2 v dt``."""
     veh = config.vehicle
-    return config.task.r_avoid - veh.a_max * veh.tau_v ** 2 / 2.0 - 2.0 * veh.v_max * veh.dt
+    return config.task.r_avoid - veh.a_max * veh.tau_v**2 / 2.0 - 2.0 * veh.v_max * veh.dt
 
 
 @functools.lru_cache(maxsize=256)
@@ -150,8 +150,13 @@ def kick_speed(law: str, config: EnvConfig) -> float:
         raise ValueError(f"law must be 'random' or 'random_cycle' for a kick speed, got {law!r}")
     layout = ObservationLayout(config.dim, config.radar.bins, config.radar.range, config.vehicle.v_max)
     lo, hi = layout.bounds()
-    policy = make_policy(law, observation_space=spaces.Box(lo, hi, dtype=np.float32),
-                         action_space=spaces.Box(-1.0, 1.0, (config.dim,), dtype=np.float32), config=config, seed=0)
+    policy = make_policy(
+        law,
+        observation_space=spaces.Box(lo, hi, dtype=np.float32),
+        action_space=spaces.Box(-1.0, 1.0, (config.dim,), dtype=np.float32),
+        config=config,
+        seed=0,
+    )
     return float(getattr(policy, "v_trigger", policy.v_min))
 
 
@@ -192,8 +197,11 @@ def start_reach(law: str, config: EnvConfig) -> float:
 # ---------------------------------------------------------------------------- clauses
 def _no_noise(cfg: EnvConfig) -> Clause:
     n = cfg.radar.noise
-    return Clause("ideal radar", not n.enabled,
-                  f"noise std {n.range_std:g} m, miss {n.miss_prob:g}, false alarm {n.false_alarm_prob:g} (need all 0)")
+    return Clause(
+        "ideal radar",
+        not n.enabled,
+        f"noise std {n.range_std:g} m, miss {n.miss_prob:g}, false alarm {n.false_alarm_prob:g} (need all 0)",
+    )
 
 
 def _one_bin(cfg: EnvConfig) -> Clause:
@@ -212,15 +220,20 @@ def _loop(cfg: EnvConfig) -> Clause:
 def _sight(cfg: EnvConfig) -> Clause:
     need = critical_reach(cfg)
     have = cfg.radar.range * DETECTION_FRACTION
-    return Clause("range", have > need, f"radar range {cfg.radar.range:g} m vs v^2/(2a) + r_avoid = {need:.4g} m (need more)")
+    return Clause(
+        "range", have > need, f"radar range {cfg.radar.range:g} m vs v^2/(2a) + r_avoid = {need:.4g} m (need more)"
+    )
 
 
 def _margin(cfg: EnvConfig) -> Clause:
     g = guaranteed_gap(cfg)
     v = cfg.vehicle
-    return Clause("lag and sampling", g > 0.0,
-                  f"r_avoid - a tau^2/2 - 2 v dt = {cfg.task.r_avoid:g} - {v.a_max * v.tau_v ** 2 / 2:.4g} - "
-                  f"{2 * v.v_max * v.dt:.4g} = {g:.4g} m (need > 0)")
+    return Clause(
+        "lag and sampling",
+        g > 0.0,
+        f"r_avoid - a tau^2/2 - 2 v dt = {cfg.task.r_avoid:g} - {v.a_max * v.tau_v**2 / 2:.4g} - "
+        f"{2 * v.v_max * v.dt:.4g} = {g:.4g} m (need > 0)",
+    )
 
 
 @dataclass(frozen=True)
@@ -239,7 +252,11 @@ class FieldTest:
 
     def clause(self, i: int = 0) -> Clause:
         rel = ">" if self.strict else ">="
-        return Clause(self.name, bool(self.holds()[i]), f"{self.what} {float(self.values[i]):.4g} m (need {rel} {self.need:.4g} m)")
+        return Clause(
+            self.name,
+            bool(self.holds()[i]),
+            f"{self.what} {float(self.values[i]):.4g} m (need {rel} {self.need:.4g} m)",
+        )
 
 
 def _start_clear(cfg: EnvConfig, batch: BallBatch) -> FieldTest:
@@ -251,12 +268,21 @@ def _route_clear(cfg: EnvConfig, batch: BallBatch) -> FieldTest:
 
 
 def _corridor(batch: BallBatch, corridor: Corridor, what: str) -> FieldTest:
-    return FieldTest(what, batch.corridor_clearance(corridor.extension), corridor.half_width, corridor.strict,
-                     f"corridor (extension {corridor.extension:.4g} m) clearance")
+    return FieldTest(
+        what,
+        batch.corridor_clearance(corridor.extension),
+        corridor.half_width,
+        corridor.strict,
+        f"corridor (extension {corridor.extension:.4g} m) clearance",
+    )
 
 
 def _start_cone(cfg: EnvConfig, batch: BallBatch, reach: float) -> FieldTest:
-    values = batch.start_cone_clearance(cfg.radar.half_angle, reach) if math.isfinite(reach) else np.full(len(batch), -np.inf)
+    values = (
+        batch.start_cone_clearance(cfg.radar.half_angle, reach)
+        if math.isfinite(reach)
+        else np.full(len(batch), -np.inf)
+    )
     return FieldTest("start cone clear", values, 0.0, True, f"start cone (reach {reach:.4g} m) clearance")
 
 
@@ -320,46 +346,69 @@ def _kick_fields(cfg: EnvConfig, batch: BallBatch, law: str) -> list[FieldTest]:
 
 def _kick_config(cfg: EnvConfig, law: str) -> list[Clause]:
     w, vk = _nominal_floor(cfg), kick_speed(law, cfg)
-    return [_no_noise(cfg), _one_bin(cfg), _loop(cfg),
-            Clause("nominal above the kick", w > vk, f"min(v_max, goal_radius / tau_x) = {w:.4g} m/s vs kick speed "
-                                                     f"{vk:.4g} m/s (need more)")]
+    return [
+        _no_noise(cfg),
+        _one_bin(cfg),
+        _loop(cfg),
+        Clause(
+            "nominal above the kick",
+            w > vk,
+            f"min(v_max, goal_radius / tau_x) = {w:.4g} m/s vs kick speed {vk:.4g} m/s (need more)",
+        ),
+    ]
 
 
 CONDITIONS: dict[str, Condition] = {
     "clear-route": Condition(
-        "clear-route", ("nominal",), "the route start-goal clears every obstacle",
+        "clear-route",
+        ("nominal",),
+        "the route start-goal clears every obstacle",
         lambda cfg, law: [],
         lambda cfg, law: Corridor(cfg.vehicle.radius, 0.0, strict=True),
         lambda cfg, batch, law: [_route_clear(cfg, batch)],
     ),
     "kick-free": Condition(
-        "kick-free", ("random", "random_cycle"),
+        "kick-free",
+        ("random", "random_cycle"),
         "never kicks: corridor of extension R clear by sin(alpha)(Rc + ln(w/(w - v_kick))), start cone clear",
-        _kick_config, _kick_corridor_of, _kick_fields,
+        _kick_config,
+        _kick_corridor_of,
+        _kick_fields,
     ),
     "never-critical": Condition(
-        "never-critical", ("basic", "safe", "climb"),
+        "never-critical",
+        ("basic", "safe", "climb"),
         "never critical: corridor of extension Rc clear by more than Rc sin(alpha)",
         lambda cfg, law: [_no_noise(cfg), _one_bin(cfg)],
         _critical_corridor,
-        lambda cfg, batch, law: [_route_clear(cfg, batch), _corridor(batch, _critical_corridor(cfg, law), "critical corridor")],
+        lambda cfg, batch, law: [
+            _route_clear(cfg, batch),
+            _corridor(batch, _critical_corridor(cfg, law), "critical corridor"),
+        ],
     ),
     "silent": Condition(
-        "silent", ("turn", "turn_follow", "perpendicular", "combined"),
+        "silent",
+        ("turn", "turn_follow", "perpendicular", "combined"),
         "radar never sees anything: corridor of extension R clear by R sin(alpha)",
         lambda cfg, law: [_no_noise(cfg)],
         _silent_corridor,
-        lambda cfg, batch, law: [_route_clear(cfg, batch), _corridor(batch, _silent_corridor(cfg, law), "silent corridor")],
+        lambda cfg, batch, law: [
+            _route_clear(cfg, batch),
+            _corridor(batch, _silent_corridor(cfg, law), "silent corridor"),
+        ],
     ),
 }
+
 
 def braking_lemma(config: EnvConfig) -> Verdict:
     """The clauses of the braking lemma of eqs. 6-8 (``docs/guarantees.md``): ideal radar, one bin, a
     point vehicle, dt < tau_v, ``R > v^2/(2a) + r_avoid`` and ``r_avoid > a tau^2/2 + 2 v dt``. Under them
     eqs. 6-8 bring the vehicle to rest at least :func:`guaranteed_gap` short of the first obstacle on
     the route; it is not a condition for collision-free flight (the sampled loop's rest is unstable)."""
-    return Verdict("braking lemma", (_no_noise(config), _one_bin(config), _point(config), _loop(config),
-                                     _sight(config), _margin(config)))
+    return Verdict(
+        "braking lemma",
+        (_no_noise(config), _one_bin(config), _point(config), _loop(config), _sight(config), _margin(config)),
+    )
 
 
 #: The condition of each law (the same in 2D and 3D).

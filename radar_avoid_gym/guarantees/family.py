@@ -58,7 +58,11 @@ class FieldFamily:
     def __post_init__(self) -> None:
         if isinstance(self.dim, bool) or self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim!r}")
-        if isinstance(self.n_obstacles, bool) or not isinstance(self.n_obstacles, int) or not 0 <= self.n_obstacles <= MAX_OBSTACLES:
+        if (
+            isinstance(self.n_obstacles, bool)
+            or not isinstance(self.n_obstacles, int)
+            or not 0 <= self.n_obstacles <= MAX_OBSTACLES
+        ):
             raise ValueError(f"n_obstacles must be an integer in [0, {MAX_OBSTACLES}], got {self.n_obstacles!r}")
 
     @property
@@ -88,14 +92,16 @@ class FieldFamily:
         b = self.decode_batch(th[None], corridor, half_angle)
         return BallField(self.dim, b.centers[0], b.radii[0], b.start[0], b.goal[0])
 
-    def decode_batch(self, thetas: np.ndarray, corridor: Optional[Corridor] = None, half_angle: float = 0.0) -> BallBatch:
+    def decode_batch(
+        self, thetas: np.ndarray, corridor: Optional[Corridor] = None, half_angle: float = 0.0
+    ) -> BallBatch:
         """The fields of the rows of ``thetas`` (N, n_params) as a :class:`~.fields.BallBatch` (see :meth:`decode`)."""
         th = np.asarray(thetas, dtype=float)
         if th.ndim != 2 or th.shape[1] != self.n_params or not np.all(np.isfinite(th)):
             raise ValueError(f"thetas must be finite reals of shape (N, {self.n_params}), got shape {th.shape}")
         n, k = len(th), self.n_obstacles
         x = unit_interval(th)
-        r = x[:, self.route_params:].reshape(n, k, self.ball_params)
+        r = x[:, self.route_params :].reshape(n, k, self.ball_params)
         if self.dim == 2:
             length = LENGTH[0] + (LENGTH[1] - LENGTH[0]) * x[:, 0]
             heading = 2.0 * np.pi * x[:, 1] - np.pi
@@ -114,7 +120,7 @@ class FieldFamily:
             start[:, 2] = z0
         goal = start + length[:, None] * u
         along = ALONG[0] + (ALONG[1] - ALONG[0]) * r[:, :, 0]
-        lateral = LATERAL * (2.0 * r[:, :, 1:1 + normals.shape[1]] - 1.0)
+        lateral = LATERAL * (2.0 * r[:, :, 1 : 1 + normals.shape[1]] - 1.0)
         radii = RADIUS[0] + (RADIUS[1] - RADIUS[0]) * r[:, :, -1]
         offsets = np.einsum("nkj,njd->nkd", lateral, normals)
         centers = start[:, None] + (along * length[:, None])[..., None] * u[:, None] + offsets
@@ -135,8 +141,9 @@ def _unit(d: np.ndarray, fallback: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.where(n > 1e-9, d / np.where(n > 1e-9, n, 1.0), fb)
 
 
-def _push_off(centers: np.ndarray, radii: np.ndarray, p: np.ndarray, clearance: float, offsets: np.ndarray,
-              u: np.ndarray) -> np.ndarray:
+def _push_off(
+    centers: np.ndarray, radii: np.ndarray, p: np.ndarray, clearance: float, offsets: np.ndarray, u: np.ndarray
+) -> np.ndarray:
     """Each ball (N, K) moved radially away from the point ``p`` (N, dim) until its surface is ``clearance`` m from it."""
     d = centers - p[:, None]
     need = radii + clearance
@@ -163,8 +170,11 @@ def _inside(centers, radii, start, goal, u, offsets, corridor: Corridor, half_an
         s = np.einsum("nkd,nd->nk", q, u)
         lat = np.sqrt(np.maximum(rho * rho - s * s, 0.0))
         phi = np.arctan2(lat, s)
-        dc = np.where(phi <= half_angle, 0.0, np.where(phi >= half_angle + math.pi / 2, rho,
-                                                        rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))))
+        dc = np.where(
+            phi <= half_angle,
+            0.0,
+            np.where(phi >= half_angle + math.pi / 2, rho, rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))),
+        )
         hit = np.maximum(dc, rho - corridor.start_reach) - radii <= slack
         moved = start[:, None] + _unit(q, offsets, u) * (corridor.start_reach + radii + slack)[..., None]
         c = np.where(hit[..., None], moved, c)

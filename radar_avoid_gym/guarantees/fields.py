@@ -60,7 +60,11 @@ class BallField:
             return
         if isinstance(self.dim, bool) or self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim!r}")
-        c = np.array(self.centers, dtype=float).reshape(-1, self.dim) if np.size(self.centers) else np.zeros((0, self.dim))
+        c = (
+            np.array(self.centers, dtype=float).reshape(-1, self.dim)
+            if np.size(self.centers)
+            else np.zeros((0, self.dim))
+        )
         centers = _array(c, "centers", (len(c), self.dim))
         radii = _array(np.array(self.radii, dtype=float).reshape(-1), "radii", (len(centers),))
         if np.any(radii < 0):
@@ -138,8 +142,13 @@ class BallField:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (lists of floats)."""
-        return {"dim": self.dim, "centers": self.centers.tolist(), "radii": self.radii.tolist(),
-                "start": self.start.tolist(), "goal": self.goal.tolist()}
+        return {
+            "dim": self.dim,
+            "centers": self.centers.tolist(),
+            "radii": self.radii.tolist(),
+            "start": self.start.tolist(),
+            "goal": self.goal.tolist(),
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "BallField":
@@ -180,8 +189,11 @@ class BallBatch:
         u = self.direction
         b = self.goal + float(extension) * u
         ab = b - self.start
-        t = np.clip(np.einsum("nkd,nd->nk", self.centers - self.start[:, None], ab) / np.einsum("nd,nd->n", ab, ab)[:, None],
-                    0.0, 1.0)
+        t = np.clip(
+            np.einsum("nkd,nd->nk", self.centers - self.start[:, None], ab) / np.einsum("nd,nd->n", ab, ab)[:, None],
+            0.0,
+            1.0,
+        )
         foot = self.start[:, None] + t[..., None] * ab[:, None]
         d = np.linalg.norm(self.centers - foot, axis=2) - self.radii
         out = d.min(axis=1) if d.shape[1] else np.full(len(self), np.inf)
@@ -200,8 +212,11 @@ class BallBatch:
             rho = np.linalg.norm(q, axis=2)
             lat = np.sqrt(np.maximum(rho * rho - s * s, 0.0))
             phi = np.arctan2(lat, s)
-            dc = np.where(phi <= half_angle, 0.0, np.where(phi >= half_angle + math.pi / 2, rho,
-                                                            rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))))
+            dc = np.where(
+                phi <= half_angle,
+                0.0,
+                np.where(phi >= half_angle + math.pi / 2, rho, rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))),
+            )
             out = (np.maximum(dc, rho - reach) - self.radii).min(axis=1)
         if self.dim == 3:
             low = np.arcsin(np.clip(u[:, 2], -1.0, 1.0)) - half_angle
@@ -223,8 +238,13 @@ class BallBatch:
         out = []
         for i in range(len(self)):
             f = object.__new__(BallField)
-            for name, v in (("dim", self.dim), ("centers", self.centers[i]), ("radii", self.radii[i]),
-                            ("start", self.start[i]), ("goal", self.goal[i])):
+            for name, v in (
+                ("dim", self.dim),
+                ("centers", self.centers[i]),
+                ("radii", self.radii[i]),
+                ("start", self.start[i]),
+                ("goal", self.goal[i]),
+            ):
                 object.__setattr__(f, name, v)
             object.__setattr__(f, "_trusted", True)
             out.append(f)
@@ -248,5 +268,8 @@ def cone_distance(q: np.ndarray, axis: np.ndarray, half_angle: float) -> np.ndar
     lat = np.linalg.norm(q - s[:, None] * axis, axis=1)
     rho = np.linalg.norm(q, axis=1)
     phi = np.arctan2(lat, s)
-    return np.where(phi <= half_angle, 0.0,
-                    np.where(phi >= half_angle + math.pi / 2, rho, rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))))
+    return np.where(
+        phi <= half_angle,
+        0.0,
+        np.where(phi >= half_angle + math.pi / 2, rho, rho * np.sin(np.minimum(phi - half_angle, math.pi / 2))),
+    )

@@ -89,14 +89,24 @@ def make_law(law: str, config: EnvConfig, keys: Sequence[int]) -> Any:
 
     layout = ObservationLayout(config.dim, config.radar.bins, config.radar.range, config.vehicle.v_max)
     lo, hi = layout.bounds()
-    policy = make_policy(law, observation_space=spaces.Box(lo, hi, dtype=np.float32),
-                         action_space=spaces.Box(-1.0, 1.0, (config.dim,), dtype=np.float32), config=config, seed=0)
+    policy = make_policy(
+        law,
+        observation_space=spaces.Box(lo, hi, dtype=np.float32),
+        action_space=spaces.Box(-1.0, 1.0, (config.dim,), dtype=np.float32),
+        config=config,
+        seed=0,
+    )
     policy._rng = RowStreams(keys)
     return policy
 
 
-def fly(law: str, fields: Sequence[BallField], seeds: Sequence[int], env_kwargs: Optional[Mapping[str, Any]] = None,
-        max_flight_time: float = 25.0) -> Outcome:
+def fly(
+    law: str,
+    fields: Sequence[BallField],
+    seeds: Sequence[int],
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    max_flight_time: float = 25.0,
+) -> Outcome:
     """Fly ``law`` once in each field (episode seed ``seeds[i]``) with the env configuration
     ``env_kwargs`` (the env's keyword arguments, e.g. ``{"radar_range": 2.6}``), all in one core,
     for at most ``max_flight_time`` s of flight each.
@@ -147,8 +157,14 @@ def fly(law: str, fields: Sequence[BallField], seeds: Sequence[int], env_kwargs:
     return Outcome(min_clear, collision, success, steps)
 
 
-def replay_env(law: str, field: BallField, seed: int, env_kwargs: Optional[Mapping[str, Any]] = None,
-               max_flight_time: float = 25.0, record: bool = False) -> tuple[Outcome, Optional[dict]]:
+def replay_env(
+    law: str,
+    field: BallField,
+    seed: int,
+    env_kwargs: Optional[Mapping[str, Any]] = None,
+    max_flight_time: float = 25.0,
+    record: bool = False,
+) -> tuple[Outcome, Optional[dict]]:
     """One episode through the public env (``gymnasium.make("RadarAvoid{d}D-v0", field=World, ...)``),
     the law drawing from the episode's stream as in :func:`fly`.
 
@@ -159,14 +175,24 @@ def replay_env(law: str, field: BallField, seed: int, env_kwargs: Optional[Mappi
 
     import radar_avoid_gym  # noqa: F401  (registers the envs)
 
-    env = gym.make(f"RadarAvoid{field.dim}D-v0", field=field.world(), start=tuple(field.start), goal=tuple(field.goal),
-                   max_flight_time=float(max_flight_time), **dict(env_kwargs or {}))
+    env = gym.make(
+        f"RadarAvoid{field.dim}D-v0",
+        field=field.world(),
+        start=tuple(field.start),
+        goal=tuple(field.goal),
+        max_flight_time=float(max_flight_time),
+        **dict(env_kwargs or {}),
+    )
     try:
         config = env.unwrapped.config
         policy = make_law(law, config, [stream_key(seed)])
         obs, info = env.reset(seed=0)
-        trace = {"positions": [info["position"]], "velocities": [info["velocity"]], "axes": [info["radar_axis"]],
-                 "ranges": [info["radar"]]}
+        trace = {
+            "positions": [info["position"]],
+            "velocities": [info["velocity"]],
+            "axes": [info["radar_axis"]],
+            "ranges": [info["radar"]],
+        }
         min_clear, collision, success, steps = float(info["clearance"]), False, False, 0
         state, start = None, np.ones(1, dtype=bool)
         while True:
@@ -178,8 +204,12 @@ def replay_env(law: str, field: BallField, seed: int, env_kwargs: Optional[Mappi
             collision |= bool(info["collision"])
             success |= bool(info["is_success"])
             if record:
-                for k, key in (("positions", "position"), ("velocities", "velocity"), ("axes", "radar_axis"),
-                               ("ranges", "radar")):
+                for k, key in (
+                    ("positions", "position"),
+                    ("velocities", "velocity"),
+                    ("axes", "radar_axis"),
+                    ("ranges", "radar"),
+                ):
                     trace[k].append(info[key])
             if terminated or truncated:
                 break

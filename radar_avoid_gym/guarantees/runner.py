@@ -27,8 +27,17 @@ from .fields import BallField
 from .rollout import Outcome, replay_env
 from .search import FORMAT, LAW_CELLS, OUTSIDE, Size, cell_name, cell_specs, counterexample_record, run_cell
 
-__all__ = ["run", "table_rows", "table_markdown", "write_doc_table", "replay", "load_counterexample", "picture",
-           "DOC_START", "DOC_END"]
+__all__ = [
+    "run",
+    "table_rows",
+    "table_markdown",
+    "write_doc_table",
+    "replay",
+    "load_counterexample",
+    "picture",
+    "DOC_START",
+    "DOC_END",
+]
 
 DOC_START = "<!-- guarantees-table:start (written by `radar-avoid guarantees --docs`) -->"
 DOC_END = "<!-- guarantees-table:end -->"
@@ -44,8 +53,15 @@ def _cached(path: Path, spec: dict) -> Optional[dict]:
     return rec
 
 
-def run(out: Path, size: Size, seed: int, laws: Optional[list[str]] = None, address: Optional[str] = None,
-        log: Callable[[str], None] = print, job: Callable[[dict], dict] = run_cell) -> list[dict]:
+def run(
+    out: Path,
+    size: Size,
+    seed: int,
+    laws: Optional[list[str]] = None,
+    address: Optional[str] = None,
+    log: Callable[[str], None] = print,
+    job: Callable[[dict], dict] = run_cell,
+) -> list[dict]:
     """Run (or read back) every cell of the search into ``out/cells`` and return the cell records.
 
     :param address: a Ray address (``local``, ``auto``, ``HOST:PORT``): the pending cells run as Ray
@@ -71,8 +87,10 @@ def run(out: Path, size: Size, seed: int, laws: Optional[list[str]] = None, addr
         name = cell_name(rec["spec"])
         atomic_write_json(cells_dir / f"{name}.json", rec, root=out)
         records[name] = rec
-        log(f"  {name}: {rec['episodes']} episodes, {rec['collisions']} collisions, worst clearance "
-            f"{_m(rec['worst_clearance'])}, {rec['episodes_per_s'] or 0:.0f} episodes/s")
+        log(
+            f"  {name}: {rec['episodes']} episodes, {rec['collisions']} collisions, worst clearance "
+            f"{_m(rec['worst_clearance'])}, {rec['episodes_per_s'] or 0:.0f} episodes/s"
+        )
 
     if pending and address is not None:
         from radar_avoid_gym.training.raysupport import init_ray, require_ray
@@ -106,10 +124,22 @@ def table_rows(records: Iterable[dict]) -> list[dict]:
     for rec in records:
         spec = rec["spec"]
         key = (spec["law"], int(spec["dim"]))
-        row = rows.setdefault(key, {"law": key[0], "dim": key[1], "condition": spec["condition"],
-                                    "inside_episodes": 0, "inside_collisions": 0, "inside_worst": None,
-                                    "outside_episodes": 0, "outside_collisions": 0, "outside_worst": None,
-                                    "outside_what": OUTSIDE[spec["condition"]][2], "wall_s": 0.0})
+        row = rows.setdefault(
+            key,
+            {
+                "law": key[0],
+                "dim": key[1],
+                "condition": spec["condition"],
+                "inside_episodes": 0,
+                "inside_collisions": 0,
+                "inside_worst": None,
+                "outside_episodes": 0,
+                "outside_collisions": 0,
+                "outside_worst": None,
+                "outside_what": OUTSIDE[spec["condition"]][2],
+                "wall_s": 0.0,
+            },
+        )
         side = spec["envelope"]
         row[f"{side}_episodes"] += rec["episodes"]
         row[f"{side}_collisions"] += rec["collisions"]
@@ -123,19 +153,26 @@ def table_rows(records: Iterable[dict]) -> list[dict]:
 
 def table_markdown(rows: list[dict], size_name: str, seed: int) -> str:
     """The envelope table (Markdown) with a line on its size and speed."""
-    lines = ["| law | dim | condition | episodes inside | collisions inside | worst clearance inside | "
-             "outside: what is dropped | episodes outside | collisions outside |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| law | dim | condition | episodes inside | collisions inside | worst clearance inside | "
+        "outside: what is dropped | episodes outside | collisions outside |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| `{r['law']}` | {r['dim']}D | {r['condition']}: {CONDITIONS[r['condition']].summary} | "
-                     f"{r['inside_episodes']:,} | {r['inside_collisions']} | {_m(r['inside_worst'])} | "
-                     f"{r['outside_what']} | {r['outside_episodes']:,} | {r['outside_collisions']} |")
+        lines.append(
+            f"| `{r['law']}` | {r['dim']}D | {r['condition']}: {CONDITIONS[r['condition']].summary} | "
+            f"{r['inside_episodes']:,} | {r['inside_collisions']} | {_m(r['inside_worst'])} | "
+            f"{r['outside_what']} | {r['outside_episodes']:,} | {r['outside_collisions']} |"
+        )
     episodes = sum(r["inside_episodes"] + r["outside_episodes"] for r in rows)
     wall = sum(r["wall_s"] for r in rows)
     rate = f"{episodes / wall:.0f}" if wall > 0 else "-"
-    lines += ["", f"Size `{size_name}`, seed {seed}: {episodes:,} episodes in {wall:.0f} s of cell time "
-                  f"({rate} episodes/s on one core). Worst clearance: the least clearance over the episodes "
-                  "that did not collide."]
+    lines += [
+        "",
+        f"Size `{size_name}`, seed {seed}: {episodes:,} episodes in {wall:.0f} s of cell time "
+        f"({rate} episodes/s on one core). Worst clearance: the least clearance over the episodes "
+        "that did not collide.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -190,8 +227,14 @@ def load_counterexample(path: Path) -> dict:
 
 def replay(rec: dict, record: bool = False) -> tuple[Outcome, Optional[dict]]:
     """Fly a counterexample again through the public env (:func:`.rollout.replay_env`)."""
-    return replay_env(rec["law"], BallField.from_dict(rec["field"]), int(rec["episode_seed"]), rec["env_kwargs"],
-                      float(rec["max_flight_time"]), record=record)
+    return replay_env(
+        rec["law"],
+        BallField.from_dict(rec["field"]),
+        int(rec["episode_seed"]),
+        rec["env_kwargs"],
+        float(rec["max_flight_time"]),
+        record=record,
+    )
 
 
 def picture(rec: dict, path: Path) -> Outcome:
@@ -205,18 +248,32 @@ def picture(rec: dict, path: Path) -> Outcome:
     what = "collision" if out.collision[0] else "no collision"
     t = int(out.steps[0]) * cfg.vehicle.dt
     title = f"{rec['law']} {rec['dim']}D, outside {rec['condition']}: {what} after {t:.1f} s (dt {cfg.vehicle.dt:g} s)"
-    frame = RenderFrame(dim=field.dim, shapes=field.world().shapes, ground=field.dim == 3,
-                        position=trace["positions"][-1], velocity=trace["velocities"][-1], radar_axis=trace["axes"][-1],
-                        radar_ranges=trace["ranges"][-1], radar_range=cfg.radar.range, radar_fov_deg=cfg.radar.fov_deg,
-                        goal=field.goal, start=field.start, trail=trace["positions"], goal_radius=cfg.task.goal_radius,
-                        vehicle_radius=cfg.vehicle.radius, title=title)
+    frame = RenderFrame(
+        dim=field.dim,
+        shapes=field.world().shapes,
+        ground=field.dim == 3,
+        position=trace["positions"][-1],
+        velocity=trace["velocities"][-1],
+        radar_axis=trace["axes"][-1],
+        radar_ranges=trace["ranges"][-1],
+        radar_range=cfg.radar.range,
+        radar_fov_deg=cfg.radar.fov_deg,
+        goal=field.goal,
+        start=field.start,
+        trail=trace["positions"],
+        goal_radius=cfg.task.goal_radius,
+        vehicle_radius=cfg.vehicle.radius,
+        title=title,
+    )
     save_png(render_rgb(frame, width=1000 if field.dim == 3 else 800, height=700), path)
     return out
 
 
 def summary(rows: list[dict]) -> dict[str, Any]:
     """Totals of the table: episodes inside and outside, collisions inside (must be 0), outside."""
-    return {"inside_episodes": sum(r["inside_episodes"] for r in rows),
-            "inside_collisions": sum(r["inside_collisions"] for r in rows),
-            "outside_episodes": sum(r["outside_episodes"] for r in rows),
-            "outside_collisions": sum(r["outside_collisions"] for r in rows)}
+    return {
+        "inside_episodes": sum(r["inside_episodes"] for r in rows),
+        "inside_collisions": sum(r["inside_collisions"] for r in rows),
+        "outside_episodes": sum(r["outside_episodes"] for r in rows),
+        "outside_collisions": sum(r["outside_collisions"] for r in rows),
+    }

@@ -59,16 +59,42 @@ class Size:
 
 SIZES: dict[str, Size] = {
     "quick": Size(instances=2, popsize=8, generations=2, reps_inside=1, reps_outside=1, max_flight_time=20.0),
-    "standard": Size(instances=16, popsize=32, generations=50, reps_inside=1, reps_outside=1, max_flight_time=20.0,
-                     generations_outside=12),
-    "full": Size(instances=16, popsize=32, generations=50, reps_inside=4, reps_outside=1, max_flight_time=20.0,
-                 generations_outside=12),
+    "standard": Size(
+        instances=16,
+        popsize=32,
+        generations=50,
+        reps_inside=1,
+        reps_outside=1,
+        max_flight_time=20.0,
+        generations_outside=12,
+    ),
+    "full": Size(
+        instances=16,
+        popsize=32,
+        generations=50,
+        reps_inside=4,
+        reps_outside=1,
+        max_flight_time=20.0,
+        generations_outside=12,
+    ),
 }
 
 #: (law, dim) of every cell, in table order.
 LAW_CELLS: tuple[tuple[str, int], ...] = (
-    ("nominal", 2), ("basic", 2), ("random", 2), ("random_cycle", 2), ("safe", 2), ("turn", 2), ("turn_follow", 2),
-    ("nominal", 3), ("basic", 3), ("random", 3), ("random_cycle", 3), ("climb", 3), ("turn", 3), ("perpendicular", 3),
+    ("nominal", 2),
+    ("basic", 2),
+    ("random", 2),
+    ("random_cycle", 2),
+    ("safe", 2),
+    ("turn", 2),
+    ("turn_follow", 2),
+    ("nominal", 3),
+    ("basic", 3),
+    ("random", 3),
+    ("random_cycle", 3),
+    ("climb", 3),
+    ("turn", 3),
+    ("perpendicular", 3),
     ("combined", 3),
 )
 
@@ -93,7 +119,7 @@ def cell_name(spec: dict) -> str:
 
 def cell_specs(size: Size, seed: int, laws: Optional[list[str]] = None) -> list[dict]:
     """Every cell of a search of ``size`` under ``seed`` (only ``laws``, when given), as JSON-ready dicts."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 32:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise ValueError(f"seed must be an integer in [0, 2**32), got {seed!r}")
     cells = [lc for lc in LAW_CELLS if laws is None or lc[0] in laws]
     if laws is not None:
@@ -110,12 +136,30 @@ def cell_specs(size: Size, seed: int, laws: Optional[list[str]] = None) -> list[
                 if rep >= reps:
                     continue
                 kwargs = dict(INSIDE.get(cond, {})) if envelope == "inside" else dict(OUTSIDE[cond][0])
-                cell_seed = int(np.random.SeedSequence([seed, index, 0 if envelope == "inside" else 1, rep]).generate_state(1)[0])
-                cell_size = {"instances": size.instances, "popsize": size.popsize,
-                             "generations": size.generations_of(envelope), "max_flight_time": size.max_flight_time,
-                             "n_obstacles": size.n_obstacles}
-                out.append({"format": FORMAT, "law": law, "dim": dim, "envelope": envelope, "rep": rep, "condition": cond,
-                            "seed": cell_seed, "search_seed": seed, "env_kwargs": kwargs, "size": cell_size})
+                cell_seed = int(
+                    np.random.SeedSequence([seed, index, 0 if envelope == "inside" else 1, rep]).generate_state(1)[0]
+                )
+                cell_size = {
+                    "instances": size.instances,
+                    "popsize": size.popsize,
+                    "generations": size.generations_of(envelope),
+                    "max_flight_time": size.max_flight_time,
+                    "n_obstacles": size.n_obstacles,
+                }
+                out.append(
+                    {
+                        "format": FORMAT,
+                        "law": law,
+                        "dim": dim,
+                        "envelope": envelope,
+                        "rep": rep,
+                        "condition": cond,
+                        "seed": cell_seed,
+                        "search_seed": seed,
+                        "env_kwargs": kwargs,
+                        "size": cell_size,
+                    }
+                )
     return out
 
 
@@ -142,8 +186,18 @@ def run_cell(spec: dict) -> dict:
     corridor = cond.corridor(config, law) if inside else None
     rng = np.random.default_rng(spec["seed"])
     randn = _randn(rng)
-    opts = {"popsize": int(size["popsize"]), "seed": math.nan, "randn": randn, "verbose": -9, "tolfun": 0.0, "tolx": 0.0,
-            "tolfunhist": 0.0, "tolstagnation": 10 ** 9, "tolflatfitness": 10 ** 9, "tolconditioncov": math.inf}
+    opts = {
+        "popsize": int(size["popsize"]),
+        "seed": math.nan,
+        "randn": randn,
+        "verbose": -9,
+        "tolfun": 0.0,
+        "tolx": 0.0,
+        "tolfunhist": 0.0,
+        "tolstagnation": 10**9,
+        "tolflatfitness": 10**9,
+        "tolconditioncov": math.inf,
+    }
 
     def new_es():
         return cma.CMAEvolutionStrategy(rng.uniform(0.0, 2.0, family.n_params), 0.5, dict(opts))
@@ -163,7 +217,7 @@ def run_cell(spec: dict) -> dict:
         thetas = np.concatenate(asks)
         batch = family.decode_batch(thetas, corridor, config.radar.half_angle)
         ok = cond.inside_batch(config, batch, law) if inside else np.ones(len(thetas), dtype=bool)
-        seeds = rng.integers(0, 2 ** 63 - 1, len(thetas)).tolist()
+        seeds = rng.integers(0, 2**63 - 1, len(thetas)).tolist()
         scores = np.full(len(thetas), config.radar.range)
         idx = np.flatnonzero(ok)
         rejected += int(len(thetas) - len(idx))
@@ -180,20 +234,37 @@ def run_cell(spec: dict) -> dict:
                 worst = min(worst, float(clear.min()))
             for j in np.flatnonzero(out.collision):
                 i = int(idx[j])
-                kept.append((float(scores[i]), len(kept), {
-                    "params": thetas[i].tolist(), "episode_seed": int(seeds[i]), "field": fields[i].to_dict(),
-                    "steps": int(out.steps[j]), "generation": gen}))
+                kept.append(
+                    (
+                        float(scores[i]),
+                        len(kept),
+                        {
+                            "params": thetas[i].tolist(),
+                            "episode_seed": int(seeds[i]),
+                            "field": fields[i].to_dict(),
+                            "steps": int(out.steps[j]),
+                            "generation": gen,
+                        },
+                    )
+                )
                 kept.sort(key=lambda t: (t[0], t[1]))
                 del kept[KEEP_COUNTEREXAMPLES:]
         start = 0
         for es, a in zip(searches, asks):
-            es.tell(list(a), scores[start:start + len(a)].tolist())
+            es.tell(list(a), scores[start : start + len(a)].tolist())
             start += len(a)
     wall = time.perf_counter() - t0
     return {
-        "format": FORMAT, "spec": spec, "episodes": flown, "rejected": rejected, "collisions": collisions,
-        "worst_clearance": worst if math.isfinite(worst) else None, "restarts": restarts, "wall_s": wall,
-        "fly_s": fly_s, "episodes_per_s": flown / wall if wall > 0 else None,
+        "format": FORMAT,
+        "spec": spec,
+        "episodes": flown,
+        "rejected": rejected,
+        "collisions": collisions,
+        "worst_clearance": worst if math.isfinite(worst) else None,
+        "restarts": restarts,
+        "wall_s": wall,
+        "fly_s": fly_s,
+        "episodes_per_s": flown / wall if wall > 0 else None,
         "counterexamples": [c for _, _, c in kept],
     }
 
@@ -205,8 +276,19 @@ def counterexample_record(cell: dict, index: int = 0) -> dict:
     c = cell["counterexamples"][index]
     config = build_config(int(spec["dim"]), **spec["env_kwargs"])
     verdict = condition_for(spec["law"]).check(config, BallField.from_dict(c["field"]), spec["law"])
-    return {"law": spec["law"], "dim": int(spec["dim"]), "envelope": spec["envelope"], "condition": spec["condition"],
-            "env_kwargs": spec["env_kwargs"], "max_flight_time": spec["size"]["max_flight_time"],
-            "family": {"dim": int(spec["dim"]), "n_obstacles": spec["size"]["n_obstacles"]},
-            "params": c["params"], "episode_seed": c["episode_seed"], "field": c["field"], "steps": c["steps"],
-            "search_seed": spec["search_seed"], "cell": cell_name(spec), "outside_because": list(verdict.failed)}
+    return {
+        "law": spec["law"],
+        "dim": int(spec["dim"]),
+        "envelope": spec["envelope"],
+        "condition": spec["condition"],
+        "env_kwargs": spec["env_kwargs"],
+        "max_flight_time": spec["size"]["max_flight_time"],
+        "family": {"dim": int(spec["dim"]), "n_obstacles": spec["size"]["n_obstacles"]},
+        "params": c["params"],
+        "episode_seed": c["episode_seed"],
+        "field": c["field"],
+        "steps": c["steps"],
+        "search_seed": spec["search_seed"],
+        "cell": cell_name(spec),
+        "outside_because": list(verdict.failed),
+    }

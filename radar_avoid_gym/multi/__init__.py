@@ -17,8 +17,16 @@ from .fields import DEFAULT_VEHICLE_RADIUS, MAX_VEHICLES, VehicleFields
 from .layouts import LAYOUTS
 from .parallel import RadarAvoidParallelEnv
 
-__all__ = ["parallel_env", "env", "raw_env", "RadarAvoidParallelEnv", "VehicleFields", "LAYOUTS", "MAX_VEHICLES",
-           "DEFAULT_VEHICLE_RADIUS"]
+__all__ = [
+    "parallel_env",
+    "env",
+    "raw_env",
+    "RadarAvoidParallelEnv",
+    "VehicleFields",
+    "LAYOUTS",
+    "MAX_VEHICLES",
+    "DEFAULT_VEHICLE_RADIUS",
+]
 
 
 def parallel_env(**kwargs: Any) -> RadarAvoidParallelEnv:

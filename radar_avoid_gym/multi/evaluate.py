@@ -47,12 +47,21 @@ def picture(law: str, path: str, seed: int = 0, **env_kwargs: Any) -> list[Vehic
 
     env = RadarAvoidParallelEnv(**env_kwargs)
     a0 = env.possible_agents[0]
-    policy = make_policy(law, observation_space=env.observation_space(a0), action_space=env.action_space(a0),
-                         config=env.config, seed=seed)
+    policy = make_policy(
+        law,
+        observation_space=env.observation_space(a0),
+        action_space=env.action_space(a0),
+        config=env.config,
+        seed=seed,
+    )
     rows = fly(policy, env, seed)
-    ends = ", ".join(f"{r.agent} " + ("goal" if r.success else "collision" if r.collision else "time-out") for r in rows)
-    frame = dataclasses.replace(env.render_frame(a0, all_vehicles=True),
-                                title=f"{len(rows)} vehicles, {env.batch.layout}, law {law}, seed {seed}: {ends}")
+    ends = ", ".join(
+        f"{r.agent} " + ("goal" if r.success else "collision" if r.collision else "time-out") for r in rows
+    )
+    frame = dataclasses.replace(
+        env.render_frame(a0, all_vehicles=True),
+        title=f"{len(rows)} vehicles, {env.batch.layout}, law {law}, seed {seed}: {ends}",
+    )
     Image.fromarray(render_rgb(frame, width=900, height=700)).save(path)
     return rows
 
@@ -82,8 +91,14 @@ def fly(policy: Any, env: RadarAvoidParallelEnv, seed: int) -> list[VehicleOutco
             steps[a] += 1
             if terms[a] or truncs[a]:
                 info = infos[a]
-                out[a] = VehicleOutcome(seed, a, bool(info["is_success"]), bool(info["collision"]),
-                                        bool(info["collision"]) and _touching_vehicle(core, k, before), steps[a])
+                out[a] = VehicleOutcome(
+                    seed,
+                    a,
+                    bool(info["is_success"]),
+                    bool(info["collision"]),
+                    bool(info["collision"]) and _touching_vehicle(core, k, before),
+                    steps[a],
+                )
     return [out[a] for a in agents]
 
 
@@ -97,8 +112,15 @@ def _touching_vehicle(core: Any, k: int, live_before: np.ndarray) -> bool:
     return bool(d.min() <= 2.0 * core.vehicle.radius + 1e-6)
 
 
-def evaluate_vehicles(policy: Any, seeds: Sequence[int], env_kwargs: Mapping[str, Any], *, env_id: str = "",
-                      label: str = "", max_episode_steps: Optional[int] = None) -> list[EpisodeResult]:
+def evaluate_vehicles(
+    policy: Any,
+    seeds: Sequence[int],
+    env_kwargs: Mapping[str, Any],
+    *,
+    env_id: str = "",
+    label: str = "",
+    max_episode_steps: Optional[int] = None,
+) -> list[EpisodeResult]:
     """One policy in every vehicle of a multi-vehicle field: one harness row per vehicle and seed.
 
     ``env_kwargs`` are :class:`RadarAvoidParallelEnv`'s (``dim``, ``num_vehicles``, ``layout``, the
@@ -118,8 +140,13 @@ def evaluate_vehicles(policy: Any, seeds: Sequence[int], env_kwargs: Mapping[str
     agents = list(env.possible_agents)
     a0 = agents[0]
     if isinstance(policy, str):
-        policy = make_policy(policy, observation_space=env.observation_space(a0), action_space=env.action_space(a0),
-                             config=env.config, seed=policy_seed(int(seeds[0])) if len(seeds) else 0)
+        policy = make_policy(
+            policy,
+            observation_space=env.observation_space(a0),
+            action_space=env.action_space(a0),
+            config=env.config,
+            seed=policy_seed(int(seeds[0])) if len(seeds) else 0,
+        )
     name, dt, n = _policy_name(policy), float(env.config.vehicle.dt), len(agents)
     core, kw_text = env.core, _kwargs_text(env_kwargs)
     rows: list[EpisodeResult] = []
@@ -162,17 +189,32 @@ def evaluate_vehicles(policy: Any, seeds: Sequence[int], env_kwargs: Mapping[str
                     contact[k] = _touching_vehicle(core, k, before)
                 timeout[k] |= bool(truncs[a]) and not terms[a]
         for k in range(n):
-            rows.append(EpisodeResult(
-                policy=name, env_id=env_id, seed=int(seed), episode=episode, success=bool(success[k]),
-                collision=bool(collision[k]), timeout=bool(timeout[k] and not success[k] and not collision[k]),
-                steps=int(steps[k]), time_s=float(steps[k] * dt),
-                min_clearance=0.0 if collision[k] else float(min_clear[k]), path_length=float(path[k]),
-                straight_line=float(straight[k]),
-                path_ratio=float(path[k] / straight[k]) if straight[k] > 0 else float("nan"),
-                time_to_goal=float(steps[k] * dt) if success[k] else float("nan"), sum_cost=float(cost[k]),
-                sum_reward=float(reward[k]), decision_ms=float(1e3 * decide[k] / max(steps[k], 1)),
-                final_goal_distance=float(final[k]), label=label, env_kwargs=kw_text, vehicle=k,
-                vehicle_collision=bool(contact[k])))
+            rows.append(
+                EpisodeResult(
+                    policy=name,
+                    env_id=env_id,
+                    seed=int(seed),
+                    episode=episode,
+                    success=bool(success[k]),
+                    collision=bool(collision[k]),
+                    timeout=bool(timeout[k] and not success[k] and not collision[k]),
+                    steps=int(steps[k]),
+                    time_s=float(steps[k] * dt),
+                    min_clearance=0.0 if collision[k] else float(min_clear[k]),
+                    path_length=float(path[k]),
+                    straight_line=float(straight[k]),
+                    path_ratio=float(path[k] / straight[k]) if straight[k] > 0 else float("nan"),
+                    time_to_goal=float(steps[k] * dt) if success[k] else float("nan"),
+                    sum_cost=float(cost[k]),
+                    sum_reward=float(reward[k]),
+                    decision_ms=float(1e3 * decide[k] / max(steps[k], 1)),
+                    final_goal_distance=float(final[k]),
+                    label=label,
+                    env_kwargs=kw_text,
+                    vehicle=k,
+                    vehicle_collision=bool(contact[k]),
+                )
+            )
     return rows
 
 
@@ -182,30 +224,44 @@ def evaluate_law(law: str, seeds: Sequence[int], **env_kwargs: Any) -> dict[str,
 
     env = RadarAvoidParallelEnv(**env_kwargs)
     a0 = env.possible_agents[0]
-    policy = make_policy(law, observation_space=env.observation_space(a0), action_space=env.action_space(a0),
-                         config=env.config, seed=int(seeds[0]) if len(seeds) else 0)
+    policy = make_policy(
+        law,
+        observation_space=env.observation_space(a0),
+        action_space=env.action_space(a0),
+        config=env.config,
+        seed=int(seeds[0]) if len(seeds) else 0,
+    )
     rows = [r for s in seeds for r in fly(policy, env, int(s))]
     n = max(len(rows), 1)
-    return {"law": law, "vehicles": len(env.possible_agents), "episodes": len(seeds), "flights": len(rows),
-            "success": sum(r.success for r in rows) / n, "collision": sum(r.collision for r in rows) / n,
-            "vehicle_contact": sum(r.vehicle_contact for r in rows) / n,
-            "timeout": sum(not r.success and not r.collision for r in rows) / n,
-            "mean_steps": float(np.mean([r.steps for r in rows])) if rows else 0.0}
+    return {
+        "law": law,
+        "vehicles": len(env.possible_agents),
+        "episodes": len(seeds),
+        "flights": len(rows),
+        "success": sum(r.success for r in rows) / n,
+        "collision": sum(r.collision for r in rows) / n,
+        "vehicle_contact": sum(r.vehicle_contact for r in rows) / n,
+        "timeout": sum(not r.success and not r.collision for r in rows) / n,
+        "mean_steps": float(np.mean([r.steps for r in rows])) if rows else 0.0,
+    }
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     from ..baselines import LAWS
 
-    p = OneLineParser(prog="radar-avoid multi",
-                      description="fly one law in every vehicle of a multi-vehicle field")
+    p = OneLineParser(prog="radar-avoid multi", description="fly one law in every vehicle of a multi-vehicle field")
     p.add_argument("--law", nargs="+", default=["random"], choices=list(LAWS), help="law(s) to fly (default random)")
     p.add_argument("--dim", type=int, choices=(2, 3), default=2)
     p.add_argument("--vehicles", type=int_in(1, MAX_VEHICLES), default=4)
     p.add_argument("--field", default=None, help="generator name (default: forest in 2D, mixed in 3D)")
     p.add_argument("--layout", choices=LAYOUTS, default="swap")
     p.add_argument("--seeds", type=int_in(1, 10_000), default=10)
-    p.add_argument("--picture", default=None, metavar="PNG",
-                   help="also save a top view of seed 0 flown by the last law (2D), e.g. swap.png")
+    p.add_argument(
+        "--picture",
+        default=None,
+        metavar="PNG",
+        help="also save a top view of seed 0 flown by the last law (2D), e.g. swap.png",
+    )
     a = p.parse_args(argv)
     kw: dict[str, Any] = {"dim": a.dim, "num_vehicles": a.vehicles, "layout": a.layout}
     if a.field:
@@ -214,8 +270,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print("|---|---|---|---|---|---|---|---|")
     for law in a.law:
         r = evaluate_law(law, list(range(a.seeds)), **kw)
-        print(f"| {law} | {r['vehicles']} | {r['flights']} | {r['success']:.2f} | {r['collision']:.2f} | "
-              f"{r['vehicle_contact']:.2f} | {r['timeout']:.2f} | {r['mean_steps']:.0f} |")
+        print(
+            f"| {law} | {r['vehicles']} | {r['flights']} | {r['success']:.2f} | {r['collision']:.2f} | "
+            f"{r['vehicle_contact']:.2f} | {r['timeout']:.2f} | {r['mean_steps']:.0f} |"
+        )
     if a.picture:
         picture(a.law[-1], a.picture, 0, **kw)
         print(f"picture: {a.picture}")

@@ -33,8 +33,12 @@ def check_count(name: str, value: Any, hi: int) -> int:
 
 
 def check_spacing(value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(value) or not 0.0 < float(value) <= 1000.0:
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not np.isfinite(value)
+        or not 0.0 < float(value) <= 1000.0
+    ):
         raise ValueError(f"spacing must be a number in (0, 1000] m, got {value!r:.80}")
     return float(value)
 
@@ -52,16 +56,28 @@ class VehicleFields:
     :param spacing: lane spacing (m) of ``lanes``.
     """
 
-    def __init__(self, dim: int, num_fields: int, num_vehicles: int, field: Any = None, scenario: Optional[str] = None,
-                 start: Any = None, goal: Any = None, layout: str = "lanes", spacing: float = 4.0,
-                 kwargs: Optional[Mapping[str, Any]] = None) -> None:
+    def __init__(
+        self,
+        dim: int,
+        num_fields: int,
+        num_vehicles: int,
+        field: Any = None,
+        scenario: Optional[str] = None,
+        start: Any = None,
+        goal: Any = None,
+        layout: str = "lanes",
+        spacing: float = 4.0,
+        kwargs: Optional[Mapping[str, Any]] = None,
+    ) -> None:
         if isinstance(dim, (bool, np.bool_)) or dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim!r:.80}")
         self.num_fields = check_count("num_fields", num_fields, MAX_TOTAL_VEHICLES)
         self.num_vehicles = check_count("num_vehicles", num_vehicles, MAX_VEHICLES)
         if self.num_fields * self.num_vehicles > MAX_TOTAL_VEHICLES:
-            raise ValueError(f"num_fields * num_vehicles must be at most {MAX_TOTAL_VEHICLES}, got "
-                             f"{self.num_fields} * {self.num_vehicles}")
+            raise ValueError(
+                f"num_fields * num_vehicles must be at most {MAX_TOTAL_VEHICLES}, got "
+                f"{self.num_fields} * {self.num_vehicles}"
+            )
         if layout not in L.LAYOUTS:
             raise ValueError(f"layout must be one of {', '.join(L.LAYOUTS)}, got {layout!r:.80}")
         self.layout = layout
@@ -72,8 +88,10 @@ class VehicleFields:
         self.config, self.source = prepare_env(dim, scenario, field, start, goal, kw, own)
         cfg: EnvConfig = self.config
         if not cfg.vehicle.radius > 0.0:
-            raise ValueError(f"vehicle_radius must be > 0 m with several vehicles (each is an obstacle to the others), "
-                             f"got {cfg.vehicle.radius!r}")
+            raise ValueError(
+                f"vehicle_radius must be > 0 m with several vehicles (each is an obstacle to the others), "
+                f"got {cfg.vehicle.radius!r}"
+            )
         self.dim = dim
         n_total = self.num_fields * self.num_vehicles
         self.core = RadarAvoidCore(dim, n_total, cfg.vehicle, cfg.radar, cfg.task, cfg.reward)
@@ -100,8 +118,18 @@ class VehicleFields:
             region = np.stack([pts.min(0) - 20.0, pts.max(0) + 20.0])
             if self.dim == 3:
                 region[0, 2] = 0.0
-        starts, goals = L.endpoints(self.layout, self.num_vehicles, s, g, self.spacing, rng, world, region,
-                                    cfg.vehicle.radius, cfg.task.goal_radius)
+        starts, goals = L.endpoints(
+            self.layout,
+            self.num_vehicles,
+            s,
+            g,
+            self.spacing,
+            rng,
+            world,
+            region,
+            cfg.vehicle.radius,
+            cfg.task.goal_radius,
+        )
         what = f"{self.layout} layout of {self.num_vehicles} vehicles"
         if not (np.all(np.isfinite(starts)) and np.all(np.abs(np.concatenate([starts, goals])) <= MAX_EXTENT)):
             raise ValueError(f"{what}: endpoints beyond the geometry's extent")
@@ -113,7 +141,9 @@ class VehicleFields:
             clear = world.clearance(points)
             if np.any(clear <= cfg.vehicle.radius):
                 k = int(np.argmin(clear))
-                raise ValueError(f"{what}: endpoint {points[k].tolist()} lies inside or touching an obstacle of the world")
+                raise ValueError(
+                    f"{what}: endpoint {points[k].tolist()} lies inside or touching an obstacle of the world"
+                )
         else:
             world = L.clear_world(world, points, cfg.vehicle.radius)
         moving = L.clear_moving(moving, points, cfg.vehicle.radius)

@@ -44,10 +44,18 @@ def route_frame(s: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.array([-u[1], u[0]])
 
 
-def endpoints(layout: str, n: int, s: np.ndarray, g: np.ndarray, spacing: float,
-              rng: Optional[np.random.Generator] = None, world: Optional[World] = None,
-              region: Optional[np.ndarray] = None, vehicle_radius: float = 0.0,
-              goal_radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def endpoints(
+    layout: str,
+    n: int,
+    s: np.ndarray,
+    g: np.ndarray,
+    spacing: float,
+    rng: Optional[np.random.Generator] = None,
+    world: Optional[World] = None,
+    region: Optional[np.ndarray] = None,
+    vehicle_radius: float = 0.0,
+    goal_radius: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """(starts, goals), each (n, dim), of ``layout`` around the field's start ``s`` and goal ``g``."""
     dim = len(s)
     u, nrm = route_frame(s, g)
@@ -77,8 +85,9 @@ def endpoints(layout: str, n: int, s: np.ndarray, g: np.ndarray, spacing: float,
     raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
 
 
-def _random_endpoints(n: int, dim: int, rng: np.random.Generator, world: Optional[World], region: np.ndarray,
-                      r: float, goal_radius: float) -> tuple[np.ndarray, np.ndarray]:
+def _random_endpoints(
+    n: int, dim: int, rng: np.random.Generator, world: Optional[World], region: np.ndarray, r: float, goal_radius: float
+) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = region[0].copy(), region[1].copy()
     if dim == 3:  # flight altitudes: between 2 and 10 m (or the region's top)
         lo[2], hi[2] = 2.0 + r, max(min(hi[2], 10.0), 2.0 + r)
@@ -92,19 +101,27 @@ def _random_endpoints(n: int, dim: int, rng: np.random.Generator, world: Optiona
                 continue
             if out and np.linalg.norm(p - out[0][len(pts)]) <= goal_radius + need:
                 continue  # a goal well away from its own start
-            if world is not None and world.n_obstacles and not float(world.clearance(p[None])[0]) > CLEARANCE_MARGIN + r:
+            if (
+                world is not None
+                and world.n_obstacles
+                and not float(world.clearance(p[None])[0]) > CLEARANCE_MARGIN + r
+            ):
                 continue
             pts.append(p)
             if len(pts) == n:
                 break
         if len(pts) < n:
-            raise ValueError(f"no room for {n} random {which} {need:g} m apart in the field's region; "
-                             "lower num_vehicles or choose another layout")
+            raise ValueError(
+                f"no room for {n} random {which} {need:g} m apart in the field's region; "
+                "lower num_vehicles or choose another layout"
+            )
         out.append(np.array(pts))
     return out[0], out[1]
 
 
-def check_separation(starts: np.ndarray, goals: np.ndarray, vehicle_radius: float, goal_radius: float, what: str) -> None:
+def check_separation(
+    starts: np.ndarray, goals: np.ndarray, vehicle_radius: float, goal_radius: float, what: str
+) -> None:
     """ValueError unless starts (and goals) are ``2 r + SEPARATION`` apart and no start lies within
     ``goal_radius`` of its goal."""
     need = 2.0 * vehicle_radius + SEPARATION
@@ -113,8 +130,10 @@ def check_separation(starts: np.ndarray, goals: np.ndarray, vehicle_radius: floa
             d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
             d[np.diag_indices(len(pts))] = np.inf
             if d.min() < need:
-                raise ValueError(f"{what}: two vehicles' {name} are {d.min():.3g} m apart, closer than "
-                                 f"2 * vehicle_radius + {SEPARATION:g} = {need:g} m; raise spacing or lower num_vehicles")
+                raise ValueError(
+                    f"{what}: two vehicles' {name} are {d.min():.3g} m apart, closer than "
+                    f"2 * vehicle_radius + {SEPARATION:g} = {need:g} m; raise spacing or lower num_vehicles"
+                )
     close = np.linalg.norm(goals - starts, axis=1)
     if np.any(close <= goal_radius):
         raise ValueError(f"{what}: a vehicle's start lies within goal_radius {goal_radius:g} m of its goal")
@@ -147,5 +166,3 @@ def clear_moving(moving: Optional[MovingSet], points: np.ndarray, vehicle_radius
     if len(keep) == len(moving):
         return moving
     return MovingSet(tuple(moving.obstacles[i] for i in keep), moving.bounds)
-
-

@@ -74,21 +74,41 @@ class RadarAvoidParallelEnv(ParallelEnv):
     ``render_mode`` (``"rgb_array"``) and every configuration argument of the single env.
     """
 
-    metadata: dict[str, Any] = {"name": "radar_avoid_multi_v0", "render_modes": ["rgb_array"], "render_fps": 20,
-                "is_parallelizable": True}
+    metadata: dict[str, Any] = {
+        "name": "radar_avoid_multi_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
 
-    def __init__(self, dim: int = 2, num_vehicles: int = 4, field: Any = None, scenario: Optional[str] = None,
-                 start: Any = None, goal: Any = None, layout: str = "lanes", spacing: float = 4.0,
-                 max_episode_steps: Optional[int] = None, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        dim: int = 2,
+        num_vehicles: int = 4,
+        field: Any = None,
+        scenario: Optional[str] = None,
+        start: Any = None,
+        goal: Any = None,
+        layout: str = "lanes",
+        spacing: float = 4.0,
+        max_episode_steps: Optional[int] = None,
+        render_mode: Optional[str] = None,
+        **kwargs: Any,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r:.80}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r:.80}"
+            )
         self.batch = VehicleFields(dim, 1, num_vehicles, field, scenario, start, goal, layout, spacing, kwargs)
         cfg = self.config = self.batch.config
         if max_episode_steps is None:
             self.max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt)
         else:
-            if isinstance(max_episode_steps, (bool, np.bool_)) or not isinstance(max_episode_steps, (int, np.integer)) \
-                    or max_episode_steps < 1:
+            if (
+                isinstance(max_episode_steps, (bool, np.bool_))
+                or not isinstance(max_episode_steps, (int, np.integer))
+                or max_episode_steps < 1
+            ):
                 raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r:.80}")
             self.max_episode_steps = int(max_episode_steps)
         self.dim = dim
@@ -122,7 +142,9 @@ class RadarAvoidParallelEnv(ParallelEnv):
         try:
             return self.agent_name_mapping[agent]
         except (KeyError, TypeError):
-            raise ValueError(f"unknown agent {agent!r:.80}; the agents are uav_0 .. uav_{len(self.possible_agents) - 1}") from None
+            raise ValueError(
+                f"unknown agent {agent!r:.80}; the agents are uav_0 .. uav_{len(self.possible_agents) - 1}"
+            ) from None
 
     @property
     def np_random(self) -> np.random.Generator:
@@ -161,8 +183,9 @@ class RadarAvoidParallelEnv(ParallelEnv):
 
     def step(self, actions: dict):
         if not self.agents:
-            raise RuntimeError("step() called with no agent in flight (before reset(), or after every agent finished): "
-                               "call reset()")
+            raise RuntimeError(
+                "step() called with no agent in flight (before reset(), or after every agent finished): call reset()"
+            )
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
         unknown = [a for a in actions if a not in self.agent_name_mapping or a not in self.agents]
@@ -202,9 +225,13 @@ class RadarAvoidParallelEnv(ParallelEnv):
         in flight (``all_vehicles``: the finished ones too, where they ended) with their trails."""
         k = self._index(agent)
         trails = [np.asarray(t) for t in self._trails] if self._trails else None
-        return self.core.render_frame(k, trails[k] if trails else np.zeros((0, self.dim)),
-                                      title=f"{type(self).__name__} ({self.batch.label}, {len(self.possible_agents)} vehicles)",
-                                      vehicle_trails=trails, all_vehicles=all_vehicles)
+        return self.core.render_frame(
+            k,
+            trails[k] if trails else np.zeros((0, self.dim)),
+            title=f"{type(self).__name__} ({self.batch.label}, {len(self.possible_agents)} vehicles)",
+            vehicle_trails=trails,
+            all_vehicles=all_vehicles,
+        )
 
     def render(self):
         if self.render_mode is None:

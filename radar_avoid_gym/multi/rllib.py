@@ -66,21 +66,28 @@ def register() -> str:
     return RLLIB_ENV_NAME
 
 
-def ppo_config(env_config: Optional[dict] = None, *, seed: int = 0, train_batch_size: int = 1000,
-               minibatch_size: int = 250, num_epochs: int = 2) -> Any:
+def ppo_config(
+    env_config: Optional[dict] = None,
+    *,
+    seed: int = 0,
+    train_batch_size: int = 1000,
+    minibatch_size: int = 250,
+    num_epochs: int = 2,
+) -> Any:
     """A PPO config (new API stack, torch, one local learner) with one policy shared by every vehicle."""
     from ray.rllib.algorithms.ppo import PPOConfig
 
     register()
-    cfg = (PPOConfig()
-           .framework("torch")
-           .environment(RLLIB_ENV_NAME, env_config=dict(env_config or {}))
-           .env_runners(num_env_runners=0)
-           .learners(num_learners=0)
-           .multi_agent(policies={SHARED_POLICY}, policy_mapping_fn=_shared)
-           .training(train_batch_size_per_learner=train_batch_size, minibatch_size=minibatch_size,
-                     num_epochs=num_epochs)
-           .debugging(seed=int(seed), log_level="ERROR"))
+    cfg = (
+        PPOConfig()
+        .framework("torch")
+        .environment(RLLIB_ENV_NAME, env_config=dict(env_config or {}))
+        .env_runners(num_env_runners=0)
+        .learners(num_learners=0)
+        .multi_agent(policies={SHARED_POLICY}, policy_mapping_fn=_shared)
+        .training(train_batch_size_per_learner=train_batch_size, minibatch_size=minibatch_size, num_epochs=num_epochs)
+        .debugging(seed=int(seed), log_level="ERROR")
+    )
     return cfg
 
 

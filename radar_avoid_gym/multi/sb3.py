@@ -38,10 +38,21 @@ class MultiVehicleVecEnv(VecEnv):
         generator options, configuration).
     """
 
-    def __init__(self, dim: int = 2, num_fields: int = 4, num_vehicles: int = 4, max_episode_steps: Optional[int] = None,
-                 info_keys: Sequence[str] = ("is_success", "collision"), field: Any = None,
-                 scenario: Optional[str] = None, start: Any = None, goal: Any = None, layout: str = "lanes",
-                 spacing: float = 4.0, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        dim: int = 2,
+        num_fields: int = 4,
+        num_vehicles: int = 4,
+        max_episode_steps: Optional[int] = None,
+        info_keys: Sequence[str] = ("is_success", "collision"),
+        field: Any = None,
+        scenario: Optional[str] = None,
+        start: Any = None,
+        goal: Any = None,
+        layout: str = "lanes",
+        spacing: float = 4.0,
+        **kwargs: Any,
+    ) -> None:
         self.batch = VehicleFields(dim, num_fields, num_vehicles, field, scenario, start, goal, layout, spacing, kwargs)
         cfg = self.config = self.batch.config
         self.info_keys = tuple(info_keys)
@@ -50,8 +61,11 @@ class MultiVehicleVecEnv(VecEnv):
             raise ValueError(f"unknown info_keys {unknown}; the info keys are {list(INFO_KEYS)}")
         if max_episode_steps is None:
             max_episode_steps = cfg.task.max_steps(cfg.vehicle.dt) or 2000
-        if isinstance(max_episode_steps, (bool, np.bool_)) or not isinstance(max_episode_steps, (int, np.integer)) \
-                or max_episode_steps < 1:
+        if (
+            isinstance(max_episode_steps, (bool, np.bool_))
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
             raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r:.80}")
         self.max_episode_steps = int(max_episode_steps)
         core = self.batch.core
@@ -73,7 +87,9 @@ class MultiVehicleVecEnv(VecEnv):
     # ------------------------------------------------------------------ VecEnv API
     def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
         """Seed field ``f`` with ``seed + f`` at the next reset."""
-        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
         self._field_seeds = [None if seed is None else int(seed) + f for f in range(self.batch.num_fields)]
         return self._field_seeds

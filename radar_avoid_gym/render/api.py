@@ -95,9 +95,16 @@ def plot_trajectory(
     require_matplotlib()
     from radar_avoid_gym.render import style
 
-    kw: dict[str, Any] = dict(obstacles=obstacles, trail=trail, endpoints=endpoints, vehicle=vehicle, radar=radar,
-              trail_color=color or style.TRAIL, trail_label=label,
-              moving=obstacles if moving is None else bool(moving))
+    kw: dict[str, Any] = dict(
+        obstacles=obstacles,
+        trail=trail,
+        endpoints=endpoints,
+        vehicle=vehicle,
+        radar=radar,
+        trail_color=color or style.TRAIL,
+        trail_label=label,
+        moving=obstacles if moving is None else bool(moving),
+    )
     if getattr(ax, "name", "") == "3d":
         if frame.dim != 3:
             raise ValueError("a 3D axes needs a 3D frame")

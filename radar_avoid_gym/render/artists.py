@@ -103,8 +103,9 @@ def add_outlines(
         ax.add_collection(wires, autolim=False)
     if points:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        dots = ax.scatter(pts[:, 0], pts[:, 1], s=6.0 * ui * ui, c=point_faces, marker="o", linewidths=0,
-                          alpha=alpha, zorder=zorder)
+        dots = ax.scatter(
+            pts[:, 0], pts[:, 1], s=6.0 * ui * ui, c=point_faces, marker="o", linewidths=0, alpha=alpha, zorder=zorder
+        )
         dots.set_gid(gid)
 
 
@@ -112,8 +113,16 @@ def draw_trail(ax: Any, points: np.ndarray, ui: float = 1.0, color: str = style.
     """Draw the past path ``points`` ``(T, 2)`` (m) as a line; returns the Line2D (or None)."""
     if len(points) < 1:
         return None
-    (line,) = ax.plot(points[:, 0], points[:, 1], color=color, lw=1.8 * ui, zorder=4, label=label,
-                      solid_capstyle="round", solid_joinstyle="round")
+    (line,) = ax.plot(
+        points[:, 0],
+        points[:, 1],
+        color=color,
+        lw=1.8 * ui,
+        zorder=4,
+        label=label,
+        solid_capstyle="round",
+        solid_joinstyle="round",
+    )
     return line
 
 
@@ -122,10 +131,29 @@ def draw_vehicle(ax: Any, p: np.ndarray, radius: float, ui: float = 1.0) -> None
     from matplotlib.patches import Circle as CirclePatch
 
     if radius > 0.0:
-        place(ax, CirclePatch(p, radius, facecolor=style.VEHICLE, edgecolor=style.VEHICLE_EDGE,  # type: ignore[arg-type]
-                                 lw=0.8 * ui, alpha=0.55, zorder=7))
-    ax.plot([p[0]], [p[1]], marker="o", ms=7.5 * ui, mfc=style.VEHICLE, mec=style.VEHICLE_EDGE,
-            mew=1.2 * ui, zorder=8, ls="none")
+        place(
+            ax,
+            CirclePatch(
+                p,  # type: ignore[arg-type]
+                radius,
+                facecolor=style.VEHICLE,
+                edgecolor=style.VEHICLE_EDGE,
+                lw=0.8 * ui,
+                alpha=0.55,
+                zorder=7,
+            ),
+        )
+    ax.plot(
+        [p[0]],
+        [p[1]],
+        marker="o",
+        ms=7.5 * ui,
+        mfc=style.VEHICLE,
+        mec=style.VEHICLE_EDGE,
+        mew=1.2 * ui,
+        zorder=8,
+        ls="none",
+    )
 
 
 def draw_velocity(ax: Any, p: np.ndarray, v: np.ndarray, ui: float = 1.0) -> None:
@@ -135,8 +163,20 @@ def draw_velocity(ax: Any, p: np.ndarray, v: np.ndarray, ui: float = 1.0) -> Non
     if float(np.hypot(v[0], v[1])) < 1e-9:
         return
     tip = p + v * style.VELOCITY_ARROW_S
-    place(ax, FancyArrowPatch(tuple(p), tuple(tip), arrowstyle="-|>", mutation_scale=11 * ui,
-                                 color=style.VELOCITY, lw=1.6 * ui, zorder=9, shrinkA=0, shrinkB=0))
+    place(
+        ax,
+        FancyArrowPatch(
+            tuple(p),
+            tuple(tip),
+            arrowstyle="-|>",
+            mutation_scale=11 * ui,
+            color=style.VELOCITY,
+            lw=1.6 * ui,
+            zorder=9,
+            shrinkA=0,
+            shrinkB=0,
+        ),
+    )
 
 
 def draw_moving_velocities(ax: Any, refs: np.ndarray, velocities: np.ndarray, ui: float = 1.0) -> list:
@@ -150,8 +190,17 @@ def draw_moving_velocities(ax: Any, refs: np.ndarray, velocities: np.ndarray, ui
         if float(np.hypot(v[0], v[1])) < 1e-9:
             continue
         tip = p + v * style.MOVING_ARROW_S
-        arrow = FancyArrowPatch(tuple(p), tuple(tip), arrowstyle="-|>", mutation_scale=9 * ui,
-                                color=style.MOVING_VELOCITY, lw=1.3 * ui, zorder=6.5, shrinkA=0, shrinkB=0)
+        arrow = FancyArrowPatch(
+            tuple(p),
+            tuple(tip),
+            arrowstyle="-|>",
+            mutation_scale=9 * ui,
+            color=style.MOVING_VELOCITY,
+            lw=1.3 * ui,
+            zorder=6.5,
+            shrinkA=0,
+            shrinkB=0,
+        )
         arrow.set_gid("moving_velocity")
         out.append(place(ax, arrow))
     return out
@@ -167,12 +216,27 @@ def draw_other_vehicles(ax: Any, points: np.ndarray, radius: float, ui: float = 
     if not len(pts):
         return
     if radius > 0.0:
-        discs = PatchCollection([CirclePatch(tuple(p), radius) for p in pts], facecolors=style.OTHER_VEHICLE,
-                                edgecolors=style.OTHER_VEHICLE_EDGE, linewidths=0.8 * ui, alpha=0.55, zorder=6.8)
+        discs = PatchCollection(
+            [CirclePatch(tuple(p), radius) for p in pts],
+            facecolors=style.OTHER_VEHICLE,
+            edgecolors=style.OTHER_VEHICLE_EDGE,
+            linewidths=0.8 * ui,
+            alpha=0.55,
+            zorder=6.8,
+        )
         discs.set_gid("other_vehicles")
         ax.add_collection(discs, autolim=False)
-    (marks,) = ax.plot(pts[:, 0], pts[:, 1], marker="o", ms=6.5 * ui, mfc=style.OTHER_VEHICLE,
-                       mec=style.OTHER_VEHICLE_EDGE, mew=1.1 * ui, zorder=6.9, ls="none")
+    (marks,) = ax.plot(
+        pts[:, 0],
+        pts[:, 1],
+        marker="o",
+        ms=6.5 * ui,
+        mfc=style.OTHER_VEHICLE,
+        mec=style.OTHER_VEHICLE_EDGE,
+        mew=1.1 * ui,
+        zorder=6.9,
+        ls="none",
+    )
     marks.set_gid("other_vehicles")
 
 
@@ -183,8 +247,9 @@ def draw_other_trails(ax: Any, trails: Sequence[np.ndarray], ui: float = 1.0) ->
     lines = [np.asarray(t, dtype=float) for t in trails if len(t) > 1]
     if not lines:
         return
-    coll = LineCollection(lines, colors=style.OTHER_TRAIL, linewidths=1.4 * ui, zorder=3.8, capstyle="round",
-                          joinstyle="round")
+    coll = LineCollection(
+        lines, colors=style.OTHER_TRAIL, linewidths=1.4 * ui, zorder=3.8, capstyle="round", joinstyle="round"
+    )
     coll.set_gid("other_trails")
     ax.add_collection(coll, autolim=False)
 
@@ -194,13 +259,25 @@ def draw_endpoints(ax: Any, start: np.ndarray, goal: np.ndarray, goal_radius: fl
     from matplotlib.patches import Circle as CirclePatch
 
     if goal_radius > 0.0:
-        place(ax, CirclePatch(goal, goal_radius, facecolor=style.GOAL, edgecolor=style.GOAL,  # type: ignore[arg-type]
-                                 alpha=0.25, lw=1.2 * ui, zorder=3))
+        place(
+            ax,
+            CirclePatch(
+                goal,  # type: ignore[arg-type]
+                goal_radius,
+                facecolor=style.GOAL,
+                edgecolor=style.GOAL,
+                alpha=0.25,
+                lw=1.2 * ui,
+                zorder=3,
+            ),
+        )
         place(ax, CirclePatch(goal, goal_radius, fill=False, edgecolor=style.GOAL, lw=1.2 * ui, zorder=3))  # type: ignore[arg-type]
-    ax.plot([goal[0]], [goal[1]], marker="*", ms=13 * ui, mfc=style.GOAL, mec="#14532d", mew=0.8 * ui,
-            zorder=6, ls="none")
-    ax.plot([start[0]], [start[1]], marker="s", ms=7 * ui, mfc="none", mec=style.START, mew=1.6 * ui,
-            zorder=6, ls="none")
+    ax.plot(
+        [goal[0]], [goal[1]], marker="*", ms=13 * ui, mfc=style.GOAL, mec="#14532d", mew=0.8 * ui, zorder=6, ls="none"
+    )
+    ax.plot(
+        [start[0]], [start[1]], marker="s", ms=7 * ui, mfc="none", mec=style.START, mew=1.6 * ui, zorder=6, ls="none"
+    )
 
 
 def draw_sector_bins(
@@ -233,27 +310,65 @@ def draw_sector_bins(
         if seen[i]:
             filled.append(Wedge(p, max(ranges[i], 1e-6), t1, t2))  # type: ignore[arg-type]
             colors.append(style.RADAR_HIT)
-            place(ax, Arc(p, 2 * ranges[i], 2 * ranges[i], theta1=t1, theta2=t2, color=style.RADAR_HIT,  # type: ignore[arg-type]
-                             lw=3.0 * ui, zorder=5.5))
+            place(
+                ax,
+                Arc(
+                    p,  # type: ignore[arg-type]
+                    2 * ranges[i],
+                    2 * ranges[i],
+                    theta1=t1,
+                    theta2=t2,
+                    color=style.RADAR_HIT,
+                    lw=3.0 * ui,
+                    zorder=5.5,
+                ),
+            )
         else:
             filled.append(Wedge(p, radar_range, t1, t2))  # type: ignore[arg-type]
             colors.append(style.RADAR_CLEAR)
-    ax.add_collection(PatchCollection(full, facecolors="none", edgecolors=style.RADAR_OUTLINE,
-                                      linewidths=0.7 * ui, linestyles="--", zorder=5), autolim=False)
+    ax.add_collection(
+        PatchCollection(
+            full, facecolors="none", edgecolors=style.RADAR_OUTLINE, linewidths=0.7 * ui, linestyles="--", zorder=5
+        ),
+        autolim=False,
+    )
     alphas = [0.5 if c == style.RADAR_HIT else 0.16 for c in colors]
-    ax.add_collection(PatchCollection(filled, facecolors=[_rgba(c, a) for c, a in zip(colors, alphas)],
-                                      edgecolors="none", zorder=4.5), autolim=False)
+    ax.add_collection(
+        PatchCollection(
+            filled, facecolors=[_rgba(c, a) for c, a in zip(colors, alphas)], edgecolors="none", zorder=4.5
+        ),
+        autolim=False,
+    )
 
 
 def draw_volume(ax: Any, full_hull: np.ndarray, seen_hull: np.ndarray | None, ui: float = 1.0) -> None:
     """Draw a projected 3D radar volume: its outline to full range and, if something is seen, the part up to the hit."""
     from matplotlib.patches import Polygon as PolygonPatch
 
-    place(ax, PolygonPatch(full_hull, closed=True, facecolor=_rgba(style.RADAR_CLEAR, 0.16 if seen_hull is None else 0.06),
-                              edgecolor=style.RADAR_OUTLINE, lw=0.7 * ui, ls="--", zorder=4.5))
+    place(
+        ax,
+        PolygonPatch(
+            full_hull,
+            closed=True,
+            facecolor=_rgba(style.RADAR_CLEAR, 0.16 if seen_hull is None else 0.06),
+            edgecolor=style.RADAR_OUTLINE,
+            lw=0.7 * ui,
+            ls="--",
+            zorder=4.5,
+        ),
+    )
     if seen_hull is not None:
-        place(ax, PolygonPatch(seen_hull, closed=True, facecolor=_rgba(style.RADAR_HIT, 0.5),
-                                  edgecolor=style.RADAR_HIT, lw=1.6 * ui, zorder=5))
+        place(
+            ax,
+            PolygonPatch(
+                seen_hull,
+                closed=True,
+                facecolor=_rgba(style.RADAR_HIT, 0.5),
+                edgecolor=style.RADAR_HIT,
+                lw=1.6 * ui,
+                zorder=5,
+            ),
+        )
 
 
 def draw_bin_strip(ax: Any, ranges: np.ndarray, seen: np.ndarray, radar_range: float, ui: float = 1.0) -> None:
@@ -267,23 +382,65 @@ def draw_bin_strip(ax: Any, ranges: np.ndarray, seen: np.ndarray, radar_range: f
     cell_w = min(0.05, 0.3 / n)
     x0 = 0.98 - n * cell_w
     y0, h = 0.91, 0.05
-    place(ax, FancyBboxPatch((x0 - 0.17, y0 - 0.012), n * cell_w + 0.17 + 0.008, h + 0.024,
-                             boxstyle="round,pad=0,rounding_size=0.01", transform=ax.transAxes,
-                             facecolor=(1, 1, 1, 0.78), edgecolor="none", zorder=19, clip_on=False))
+    place(
+        ax,
+        FancyBboxPatch(
+            (x0 - 0.17, y0 - 0.012),
+            n * cell_w + 0.17 + 0.008,
+            h + 0.024,
+            boxstyle="round,pad=0,rounding_size=0.01",
+            transform=ax.transAxes,
+            facecolor=(1, 1, 1, 0.78),
+            edgecolor="none",
+            zorder=19,
+            clip_on=False,
+        ),
+    )
     for i in range(n):
         closeness = 1.0 - ranges[i] / radar_range
         color = _rgba(style.RADAR_HIT, 0.25 + 0.75 * closeness) if seen[i] else _rgba(style.RADAR_CLEAR, 0.25)
-        place(ax, Rectangle((x0 + i * cell_w, y0), cell_w, h, transform=ax.transAxes, facecolor=color,
-                               edgecolor=style.RADAR_OUTLINE, lw=0.6 * ui, zorder=20, clip_on=False))
-    ax.text(x0 - 0.01, y0 + h / 2, "radar bins", transform=ax.transAxes, ha="right", va="center",
-            fontsize=7.5 * ui, color=style.MUTED_TEXT, zorder=20)
+        place(
+            ax,
+            Rectangle(
+                (x0 + i * cell_w, y0),
+                cell_w,
+                h,
+                transform=ax.transAxes,
+                facecolor=color,
+                edgecolor=style.RADAR_OUTLINE,
+                lw=0.6 * ui,
+                zorder=20,
+                clip_on=False,
+            ),
+        )
+    ax.text(
+        x0 - 0.01,
+        y0 + h / 2,
+        "radar bins",
+        transform=ax.transAxes,
+        ha="right",
+        va="center",
+        fontsize=7.5 * ui,
+        color=style.MUTED_TEXT,
+        zorder=20,
+    )
 
 
 def draw_info(ax: Any, lines: Sequence[str], ui: float = 1.0) -> None:
     """Write short status lines in the upper-left corner of ``ax`` on a translucent box."""
-    ax.text(0.015, 0.985, "\n".join(lines), transform=ax.transAxes, ha="left", va="top", fontsize=8.5 * ui,
-            color=style.TEXT, zorder=20, family="monospace",
-            bbox=dict(boxstyle="round,pad=0.3", facecolor=(1, 1, 1, 0.78), edgecolor="none"))
+    ax.text(
+        0.015,
+        0.985,
+        "\n".join(lines),
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=8.5 * ui,
+        color=style.TEXT,
+        zorder=20,
+        family="monospace",
+        bbox=dict(boxstyle="round,pad=0.3", facecolor=(1, 1, 1, 0.78), edgecolor="none"),
+    )
 
 
 #: the centre-line colour of thin shapes per face colour (:func:`add_outlines`)

@@ -87,8 +87,9 @@ def captioned_figure(rgb: np.ndarray, caption: str, fontsize: float = 9.0) -> An
     ax.imshow(arr, interpolation="nearest")
     ax.axis("off")
     if lines:
-        fig.text(0.5, 1.0 - 6.0 / (h + band), "\n".join(lines), ha="center", va="top", fontsize=fontsize,
-                 linespacing=1.25)
+        fig.text(
+            0.5, 1.0 - 6.0 / (h + band), "\n".join(lines), ha="center", va="top", fontsize=fontsize, linespacing=1.25
+        )
     return fig
 
 

@@ -190,11 +190,14 @@ class RenderFrame:
         try:
             trails = tuple(self.vehicle_trails)
         except TypeError:
-            raise ValueError(f"RenderFrame.vehicle_trails must be a sequence of (T, {d}) arrays, "
-                             f"got {self.vehicle_trails!r:.80}") from None
+            raise ValueError(
+                f"RenderFrame.vehicle_trails must be a sequence of (T, {d}) arrays, got {self.vehicle_trails!r:.80}"
+            ) from None
         k = 0 if self.vehicles is None else len(self.vehicles)
         if trails and len(trails) != k:
-            raise ValueError(f"RenderFrame.vehicle_trails must hold one trail per other vehicle ({k}), got {len(trails)}")
+            raise ValueError(
+                f"RenderFrame.vehicle_trails must hold one trail per other vehicle ({k}), got {len(trails)}"
+            )
         out = []
         for j, t in enumerate(trails):
             try:

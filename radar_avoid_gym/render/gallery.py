@@ -73,8 +73,12 @@ def gallery_items(fields: Sequence[str] | None = None) -> list[GalleryItem]:
 
 
 def _check(value: float, name: str, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or not lo <= value <= hi:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(value)
+        or not lo <= value <= hi
+    ):
         raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}")
     return float(value)
 
@@ -119,32 +123,48 @@ def render_field(item: GalleryItem, path: str | Path, *, seed: int = 0, size_in:
     finally:
         env.close()
     assert traj is not None  # (record=True)
-    frame = traj.frame(radar_range=cfg.radar.range, radar_fov_deg=cfg.radar.fov_deg,
-                       goal_radius=cfg.task.goal_radius, vehicle_radius=cfg.vehicle.radius)
+    frame = traj.frame(
+        radar_range=cfg.radar.range,
+        radar_fov_deg=cfg.radar.fov_deg,
+        goal_radius=cfg.task.goal_radius,
+        vehicle_radius=cfg.vehicle.radius,
+    )
     fig = Figure(figsize=(size_in, size_in), dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_axes((0.12, 0.09, 0.84, 0.8))
     plot_trajectory(ax, frame, view="top", vehicle=True, radar=True, label=f"law {item.law}")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"field '{item.field}' ({item.env_id}, top view)\nlaw {item.law}, seed {seed}: {_outcome(row)}",
-                 fontsize=9)
+    ax.set_title(
+        f"field '{item.field}' ({item.env_id}, top view)\nlaw {item.law}, seed {seed}: {_outcome(row)}", fontsize=9
+    )
     fig.savefig(Path(path), dpi=dpi)
-    return {"field": item.field, "env_id": item.env_id, "law": item.law, "seed": seed, "success": bool(row.success),
-            "collision": bool(row.collision), "time_s": float(row.time_s), "path_m": float(row.path_length),
-            "file": str(path)}
+    return {
+        "field": item.field,
+        "env_id": item.env_id,
+        "law": item.law,
+        "seed": seed,
+        "success": bool(row.success),
+        "collision": bool(row.collision),
+        "time_s": float(row.time_s),
+        "path_m": float(row.path_length),
+        "file": str(path),
+    }
 
 
-def write_gallery(out: str | Path, fields: Sequence[str] | None = None, *, seed: int = 0, size_in: float = 6.0,
-                  dpi: int = 100) -> list[dict]:
+def write_gallery(
+    out: str | Path, fields: Sequence[str] | None = None, *, seed: int = 0, size_in: float = 6.0, dpi: int = 100
+) -> list[dict]:
     """Write ``gallery_<field>.png`` for every field (see :func:`gallery_items`) into the folder ``out``.
 
     :returns: one summary per picture (see :func:`render_field`).
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    return [render_field(item, folder / item.filename, seed=seed, size_in=size_in, dpi=dpi)
-            for item in gallery_items(fields)]
+    return [
+        render_field(item, folder / item.filename, seed=seed, size_in=size_in, dpi=dpi)
+        for item in gallery_items(fields)
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -216,7 +216,12 @@ def clip_segment(a: ArrayLike, b: ArrayLike, window: Window) -> tuple[np.ndarray
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     d = b - a
     t0, t1 = 0.0, 1.0
-    for p, q in ((-d[0], a[0] - window[0]), (d[0], window[1] - a[0]), (-d[1], a[1] - window[2]), (d[1], window[3] - a[1])):
+    for p, q in (
+        (-d[0], a[0] - window[0]),
+        (d[0], window[1] - a[0]),
+        (-d[1], a[1] - window[2]),
+        (d[1], window[3] - a[1]),
+    ):
         if p == 0.0:
             if q < 0.0:
                 return None

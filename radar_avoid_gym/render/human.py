@@ -19,8 +19,9 @@ from typing import Optional
 __all__ = ["NON_INTERACTIVE_BACKENDS", "display_problem", "human_render_warning", "warn_no_window"]
 
 #: matplotlib backends that draw to files or memory only (lower case).
-NON_INTERACTIVE_BACKENDS = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template",
-                                      "module://matplotlib_inline.backend_inline", "inline"})
+NON_INTERACTIVE_BACKENDS = frozenset(
+    {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template", "module://matplotlib_inline.backend_inline", "inline"}
+)
 
 
 @functools.lru_cache(maxsize=1)
@@ -69,18 +70,23 @@ def display_problem() -> str | None:
 
 def human_render_warning(problem: str) -> str:
     """The warning of a ``"human"`` env that cannot open a window because of ``problem``."""
-    return (f"render_mode='human' cannot open a window: {problem}; this env draws nothing (render() "
-            "returns None and step() skips drawing). Use render_mode='rgb_array' for the frames as arrays "
-            "(radar_avoid_gym.render.save_png writes one to a file), or run where a display and an "
-            "interactive matplotlib backend are available.")
+    return (
+        f"render_mode='human' cannot open a window: {problem}; this env draws nothing (render() "
+        "returns None and step() skips drawing). Use render_mode='rgb_array' for the frames as arrays "
+        "(radar_avoid_gym.render.save_png writes one to a file), or run where a display and an "
+        "interactive matplotlib backend are available."
+    )
 
 
 def _caller_stacklevel() -> int:
     """The ``stacklevel`` of the first frame outside gymnasium and this package (the user's call)."""
     import gymnasium
 
-    skip = tuple(os.path.dirname(os.path.abspath(str(m.__file__))) + os.sep
-                 for m in (gymnasium, sys.modules["radar_avoid_gym"]) if getattr(m, "__file__", None))
+    skip = tuple(
+        os.path.dirname(os.path.abspath(str(m.__file__))) + os.sep
+        for m in (gymnasium, sys.modules["radar_avoid_gym"])
+        if getattr(m, "__file__", None)
+    )
     frame: Optional[FrameType] = sys._getframe(1)
     level = 1
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(skip):

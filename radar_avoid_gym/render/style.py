@@ -91,8 +91,18 @@ POLICY_MARKERS = {
 }
 #: Colours of the other policies (learned agents, training runs, unknown names): none is a law's colour.
 OTHER_POLICY_COLORS = (
-    "#e377c2", "#aa3377", "#006d5b", "#b8860b", "#4b3f9e", "#c0392b",
-    "#0077bb", "#6b8e23", "#ee3377", "#5d4037", "#009988", "#a05195",
+    "#e377c2",
+    "#aa3377",
+    "#006d5b",
+    "#b8860b",
+    "#4b3f9e",
+    "#c0392b",
+    "#0077bb",
+    "#6b8e23",
+    "#ee3377",
+    "#5d4037",
+    "#009988",
+    "#a05195",
 )
 #: Every marker the policy styles use, in the order collisions are resolved in.
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "8", "h", "p", "d", "H")

@@ -34,8 +34,17 @@ from radar_avoid_gym.render.geometry import (
     windows_overlap,
 )
 
-__all__ = ["WINDOW_PAD_M", "view_window", "draw_top_view", "render_top_down", "status_lines", "ui_scale",
-           "visible_moving", "draw_moving_top", "draw_others_top"]
+__all__ = [
+    "WINDOW_PAD_M",
+    "view_window",
+    "draw_top_view",
+    "render_top_down",
+    "status_lines",
+    "ui_scale",
+    "visible_moving",
+    "draw_moving_top",
+    "draw_others_top",
+]
 
 #: Margin (m) added on every side of the points that must be in view.
 WINDOW_PAD_M = 10.0
@@ -201,8 +210,16 @@ def draw_top_view(
 
 def _draw_radar_top(ax: Any, frame: RenderFrame, ui: float) -> None:
     if frame.dim == 2:
-        artists.draw_sector_bins(ax, frame.position, frame.radar_axis, frame.radar_ranges, frame.seen,
-                                 frame.radar_range, frame.radar_fov_deg, ui)
+        artists.draw_sector_bins(
+            ax,
+            frame.position,
+            frame.radar_axis,
+            frame.radar_ranges,
+            frame.seen,
+            frame.radar_range,
+            frame.radar_fov_deg,
+            ui,
+        )
         return
     full, hit = radar_hulls(frame, plane=lambda p: p[:, :2])
     artists.draw_volume(ax, full, hit, ui)
@@ -250,8 +267,9 @@ def _build_2d(width: int, height: int) -> Any:
         left, bottom, right, top = 44 * ui, 32 * ui, 10 * ui, 26 * ui
         ax = fig.add_axes(pixel_rect(fig, left, bottom, width - left - right, height - bottom - top))
         style_map_axes(ax, ui)
-        title = fig.text(0.5, 1.0 - 5 * ui / height, "", ha="center", va="top", fontsize=10 * ui,
-                         color=style.TEXT, weight="bold")
+        title = fig.text(
+            0.5, 1.0 - 5 * ui / height, "", ha="center", va="top", fontsize=10 * ui, color=style.TEXT, weight="bold"
+        )
         return {"main": ax, "title": title}
 
     return build

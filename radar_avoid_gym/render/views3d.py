@@ -111,8 +111,9 @@ def _path_segments(frame: RenderFrame) -> list[tuple[np.ndarray, np.ndarray]]:
     return segs
 
 
-def side_shapes(frame: RenderFrame, candidates: list, corridor: float = SIDE_CORRIDOR_M,
-                extent: Callable[[Any], Window] = _extent) -> list:
+def side_shapes(
+    frame: RenderFrame, candidates: list, corridor: float = SIDE_CORRIDOR_M, extent: Callable[[Any], Window] = _extent
+) -> list:
     """The ``candidates`` whose horizontal bounding circle comes within ``corridor`` m of the path.
 
     :param extent: a shape's horizontal bounding box (default: cached per shape).
@@ -172,8 +173,10 @@ def draw_side_view(
         window = side_window(frame, proj)
     if frame.ground:
         span = window[1] - window[0]
-        artists.place(ax, Rectangle((window[0] - span, -1e4), 3 * span, 1e4, facecolor=style.GROUND_FACE,
-                               edgecolor="none", zorder=1))
+        artists.place(
+            ax,
+            Rectangle((window[0] - span, -1e4), 3 * span, 1e4, facecolor=style.GROUND_FACE, edgecolor="none", zorder=1),
+        )
         ax.axhline(0.0, color=style.GROUND_EDGE, lw=1.4 * ui, zorder=1.5)
     if obstacles:
         shapes = side_shapes(frame, visible_shapes(frame, view_window(frame)), corridor)
@@ -205,8 +208,16 @@ def _draw_moving_side(ax: Any, frame: RenderFrame, proj: SideProjection, corrido
         near = side_shapes(frame, cand, corridor, extent=shape_xy_extent)
         if near:
             outlines = [o for s in near for o in side_outlines(s, proj.origin, proj.u)]
-            artists.add_outlines(ax, outlines, style.MOVING_FACE, edge=style.MOVING_EDGE, ui=ui, alpha=0.85,
-                                 zorder=2.2, gid="moving_obstacles")
+            artists.add_outlines(
+                ax,
+                outlines,
+                style.MOVING_FACE,
+                edge=style.MOVING_EDGE,
+                ui=ui,
+                alpha=0.85,
+                zorder=2.2,
+                gid="moving_obstacles",
+            )
             if frame.moving_velocity is not None:
                 keep = {id(s) for s in near}
                 idx = [j for j, s in enumerate(frame.moving) if id(s) in keep]
@@ -318,14 +329,20 @@ def draw_perspective(
     if window is None:
         window = view_window(frame)
     ax.computed_zorder = False
-    path_top = max(float(frame.position[2]), float(frame.start[2]), float(frame.goal[2]),
-                   float(frame.trail[:, 2].max()) if len(frame.trail) else 0.0)
+    path_top = max(
+        float(frame.position[2]),
+        float(frame.start[2]),
+        float(frame.goal[2]),
+        float(frame.trail[:, 2].max()) if len(frame.trail) else 0.0,
+    )
     z_top = path_top + 5.0  # shown up to here, and up to obstacle tops capped at path_top + 30 m
     if frame.ground:
         x0, x1, y0, y1 = window
         ground = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
-        ax.add_collection3d(Poly3DCollection([ground], facecolors=[(*_to_rgb(style.GROUND_FACE), 0.45)],
-                                             edgecolors="none", zorder=0), autolim=False)
+        ax.add_collection3d(
+            Poly3DCollection([ground], facecolors=[(*_to_rgb(style.GROUND_FACE), 0.45)], edgecolors="none", zorder=0),
+            autolim=False,
+        )
     if obstacles:
         faces: list[np.ndarray] = []
         colors: list = []
@@ -333,8 +350,11 @@ def draw_perspective(
         z = frame.position[2]
         for s in visible_shapes(frame, window):
             z0, z1 = shape_z_extent(s)
-            base = style.OBSTACLE_FACE if z0 - frame.vehicle_radius <= z <= z1 + frame.vehicle_radius \
+            base = (
+                style.OBSTACLE_FACE
+                if z0 - frame.vehicle_radius <= z <= z1 + frame.vehicle_radius
                 else style.OBSTACLE_FACE_OFF
+            )
             if isinstance(s, Capsule):
                 part = clip_segment(s.a, s.b, window)  # the window's part only: the box holds every line
                 if part is not None:
@@ -347,27 +367,51 @@ def draw_perspective(
         if faces:
             # autolim=False: mplot3d pads ragged faces into an array whose padding it then
             # reads when autoscaling (garbage limits, sometimes NaN); limits are set below.
-            ax.add_collection3d(Poly3DCollection(faces, facecolors=np.concatenate(colors),
-                                                 edgecolors=(0.15, 0.17, 0.2, 0.35), linewidths=0.25 * ui,
-                                                 zorder=1), autolim=False)
+            ax.add_collection3d(
+                Poly3DCollection(
+                    faces,
+                    facecolors=np.concatenate(colors),
+                    edgecolors=(0.15, 0.17, 0.2, 0.35),
+                    linewidths=0.25 * ui,
+                    zorder=1,
+                ),
+                autolim=False,
+            )
         if wires:
-            ax.add_collection3d(Line3DCollection(wires, colors=style.WIRE, linewidths=1.6 * ui, zorder=1.5),
-                               autolim=False)
+            ax.add_collection3d(
+                Line3DCollection(wires, colors=style.WIRE, linewidths=1.6 * ui, zorder=1.5), autolim=False
+            )
     if moving:
         _draw_moving_perspective(ax, frame, window, ui)
     if radar and frame.radar_pointed:
         _draw_cone_wire(ax, frame, ui)
     line = None
     if trail and len(frame.trail):
-        (line,) = ax.plot(frame.trail[:, 0], frame.trail[:, 1], frame.trail[:, 2], color=trail_color,
-                          lw=1.6 * ui, label=trail_label, zorder=3)
+        (line,) = ax.plot(
+            frame.trail[:, 0],
+            frame.trail[:, 1],
+            frame.trail[:, 2],
+            color=trail_color,
+            lw=1.6 * ui,
+            label=trail_label,
+            zorder=3,
+        )
     if endpoints:
         ax.plot(*[[v] for v in frame.goal], marker="*", ms=11 * ui, color=style.GOAL, ls="none", zorder=4)
         ax.plot(*[[v] for v in frame.start], marker="s", ms=6 * ui, mfc="none", mec=style.START, ls="none", zorder=4)
     if vehicle:
         p = frame.position
-        ax.plot([p[0]], [p[1]], [p[2]], marker="o", ms=6 * ui, mfc=style.VEHICLE, mec=style.VEHICLE_EDGE,
-                ls="none", zorder=5)
+        ax.plot(
+            [p[0]],
+            [p[1]],
+            [p[2]],
+            marker="o",
+            ms=6 * ui,
+            mfc=style.VEHICLE,
+            mec=style.VEHICLE_EDGE,
+            ls="none",
+            zorder=5,
+        )
         if frame.ground:  # drop line to the ground: reads the altitude at a glance
             ax.plot([p[0], p[0]], [p[1], p[1]], [0.0, p[2]], color=style.VEHICLE, lw=0.8 * ui, ls=":", zorder=3)
     if set_limits:
@@ -399,8 +443,13 @@ def _draw_moving_perspective(ax: Any, frame: RenderFrame, window: Window, ui: fl
         faces.extend(f)
         colors.append(_shaded(brightness, moving_face(frame, s)))
     if faces:
-        solids = Poly3DCollection(faces, facecolors=np.concatenate(colors), edgecolors=(0.48, 0.32, 0.0, 0.35),
-                                  linewidths=0.25 * ui, zorder=1.2)
+        solids = Poly3DCollection(
+            faces,
+            facecolors=np.concatenate(colors),
+            edgecolors=(0.48, 0.32, 0.0, 0.35),
+            linewidths=0.25 * ui,
+            zorder=1.2,
+        )
         solids.set_gid("moving_obstacles")
         ax.add_collection3d(solids, autolim=False)
     if wires:
@@ -412,8 +461,18 @@ def _draw_moving_perspective(ax: Any, frame: RenderFrame, window: Window, ui: fl
         vel = frame.moving_velocity[idx] * style.MOVING_ARROW_S
         go = np.linalg.norm(vel, axis=1) > 1e-9
         if go.any():
-            q = ax.quiver(refs[go, 0], refs[go, 1], refs[go, 2], vel[go, 0], vel[go, 1], vel[go, 2],
-                          color=style.MOVING_VELOCITY, linewidths=1.2 * ui, arrow_length_ratio=0.3, zorder=2.5)
+            q = ax.quiver(
+                refs[go, 0],
+                refs[go, 1],
+                refs[go, 2],
+                vel[go, 0],
+                vel[go, 1],
+                vel[go, 2],
+                color=style.MOVING_VELOCITY,
+                linewidths=1.2 * ui,
+                arrow_length_ratio=0.3,
+                zorder=2.5,
+            )
             q.set_gid("moving_velocity")
     for t in frame.vehicle_trails:
         if len(t) > 1:
@@ -421,8 +480,17 @@ def _draw_moving_perspective(ax: Any, frame: RenderFrame, window: Window, ui: fl
             tl.set_gid("other_trails")
     if frame.vehicles is not None and len(frame.vehicles):
         v = frame.vehicles
-        (mk,) = ax.plot(v[:, 0], v[:, 1], v[:, 2], marker="o", ms=5.5 * ui, mfc=style.OTHER_VEHICLE,
-                        mec=style.OTHER_VEHICLE_EDGE, ls="none", zorder=4.5)
+        (mk,) = ax.plot(
+            v[:, 0],
+            v[:, 1],
+            v[:, 2],
+            marker="o",
+            ms=5.5 * ui,
+            mfc=style.OTHER_VEHICLE,
+            mec=style.OTHER_VEHICLE_EDGE,
+            ls="none",
+            zorder=4.5,
+        )
         mk.set_gid("other_vehicles")
 
 
@@ -512,8 +580,9 @@ def _build_3d(width: int, height: int, perspective: bool) -> Callable[[Any], dic
                 axis.set_label_text(name, fontsize=6.5 * ui, color=style.MUTED_TEXT)
                 axis.labelpad = -3.0 * ui
             axes["persp"] = ax3
-        axes["title"] = fig.text(0.5, 1.0 - 5 * ui / height, "", ha="center", va="top", fontsize=10 * ui,
-                                 color=style.TEXT, weight="bold")
+        axes["title"] = fig.text(
+            0.5, 1.0 - 5 * ui / height, "", ha="center", va="top", fontsize=10 * ui, color=style.TEXT, weight="bold"
+        )
         return axes
 
     return build
@@ -527,8 +596,9 @@ def render_views3d(frame: RenderFrame, width: int = 640, height: int = 640, *, p
     if frame.dim != 3:
         raise ValueError("render_views3d needs a 3D frame")
     require_matplotlib()
-    entry: CachedFigure = cached_figure(("views3d", bool(perspective)), width, height,
-                                        _build_3d(width, height, perspective))
+    entry: CachedFigure = cached_figure(
+        ("views3d", bool(perspective)), width, height, _build_3d(width, height, perspective)
+    )
     ui = ui_scale(width, height)
     with entry.lock:
         top, side = entry.axes["top"], entry.axes["side"]

@@ -21,5 +21,18 @@ and caching cells), :mod:`.report` (the Markdown tables), :mod:`.plots` (the PNG
 from .plan import FOREST, MIXED, PAPER_SENSOR, Cell, Sensor, StudyField, StudyPlan, full_plan, make_plan, quick_plan
 from .runner import CellResult, StudyResult, run_study
 
-__all__ = ["FOREST", "MIXED", "PAPER_SENSOR", "Cell", "Sensor", "StudyField", "StudyPlan", "full_plan", "make_plan",
-           "quick_plan", "CellResult", "StudyResult", "run_study"]
+__all__ = [
+    "FOREST",
+    "MIXED",
+    "PAPER_SENSOR",
+    "Cell",
+    "Sensor",
+    "StudyField",
+    "StudyPlan",
+    "full_plan",
+    "make_plan",
+    "quick_plan",
+    "CellResult",
+    "StudyResult",
+    "run_study",
+]

@@ -32,20 +32,27 @@ DEFAULT_DOCS = Path("docs/sensors.md")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="radar-avoid sensors",
-                      description="the sensor study: success and collisions of the reactive laws against radar "
-                                  "field of view, bins and range over forest and 3D mixed-field densities")
+    p = OneLineParser(
+        prog="radar-avoid sensors",
+        description="the sensor study: success and collisions of the reactive laws against radar "
+        "field of view, bins and range over forest and 3D mixed-field densities",
+    )
     p.add_argument("--quick", action="store_true", help="the small study (seconds to a minute; for CI)")
     p.add_argument("--out", default=None, help="output folder (default out/sensors; --quick: out/sensors-quick)")
-    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=None,
-                   help="episodes per cell (default 32; --quick: 4)")
-    p.add_argument("--seed", type=int_in(0, MAX_SEED - MAX_EPISODES), default=None,
-                   help="first episode seed (default 3000000)")
+    p.add_argument(
+        "--episodes", type=int_in(1, MAX_EPISODES), default=None, help="episodes per cell (default 32; --quick: 4)"
+    )
+    p.add_argument(
+        "--seed", type=int_in(0, MAX_SEED - MAX_EPISODES), default=None, help="first episode seed (default 3000000)"
+    )
     p.add_argument("--no-agents", action="store_true", help="do not fly the shipped learned agents")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--docs", default=None,
-                   help="Markdown file whose generated section is replaced, plots in pictures/ beside it "
-                        f"(default {DEFAULT_DOCS} for the full study, none with --quick)")
+    g.add_argument(
+        "--docs",
+        default=None,
+        help="Markdown file whose generated section is replaced, plots in pictures/ beside it "
+        f"(default {DEFAULT_DOCS} for the full study, none with --quick)",
+    )
     g.add_argument("--no-docs", action="store_true", help="write the tables and plots to --out only")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     return p
@@ -55,14 +62,48 @@ def cells_csv(res: StudyResult) -> str:
     """One CSV row per cell: where, who, which sensor, counts, rates and 95 % Wilson intervals."""
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
-    w.writerow(["field", "density", "policy", "sensor", "range_m", "fov_deg", "bins", "reading", "episodes",
-                "success", "success_lo", "success_hi", "collision", "collision_lo", "collision_hi", "timeout", "wall_s"])
+    w.writerow(
+        [
+            "field",
+            "density",
+            "policy",
+            "sensor",
+            "range_m",
+            "fov_deg",
+            "bins",
+            "reading",
+            "episodes",
+            "success",
+            "success_lo",
+            "success_hi",
+            "collision",
+            "collision_lo",
+            "collision_hi",
+            "timeout",
+            "wall_s",
+        ]
+    )
     for r in res.cells:
         c, s = r.cell, r.cell.sensor
-        w.writerow([c.study_field.name, f"{c.density:g}", c.policy, s.key, f"{s.range_m:g}", f"{s.fov_deg:g}", s.bins,
-                    s.reading, r.n, f"{r.success:.4f}", *(f"{v:.4f}" for v in r.interval("success")),
-                    f"{r.collision:.4f}", *(f"{v:.4f}" for v in r.interval("collision")), f"{r.timeout:.4f}",
-                    f"{r.wall_s:.2f}"])
+        w.writerow(
+            [
+                c.study_field.name,
+                f"{c.density:g}",
+                c.policy,
+                s.key,
+                f"{s.range_m:g}",
+                f"{s.fov_deg:g}",
+                s.bins,
+                s.reading,
+                r.n,
+                f"{r.success:.4f}",
+                *(f"{v:.4f}" for v in r.interval("success")),
+                f"{r.collision:.4f}",
+                *(f"{v:.4f}" for v in r.interval("collision")),
+                f"{r.timeout:.4f}",
+                f"{r.wall_s:.2f}",
+            ]
+        )
     return buf.getvalue()
 
 
@@ -124,8 +165,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         files = write_outputs(res, out, docs)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{parser.prog}: error: {one_line(e)}\n")
-    print(f"radar-avoid sensors: {len(res.cells)} cells ({res.computed} computed, {res.reused} from the cache) "
-          f"in {time.perf_counter() - t0:.0f} s")
+    print(
+        f"radar-avoid sensors: {len(res.cells)} cells ({res.computed} computed, {res.reused} from the cache) "
+        f"in {time.perf_counter() - t0:.0f} s"
+    )
     for name, path in files.items():
         print(f"{name:>28s}: {path}")
     return 0

@@ -196,8 +196,13 @@ class StudyPlan:
     fovs: tuple[float, ...] = (20.0, 40.0, 60.0, 90.0, 120.0)
     bins: tuple[int, ...] = (1, 2, 4, 8)
     ranges: tuple[float, ...] = (5.0, 10.0, 15.0, 20.0, 30.0)
-    joint: tuple[Sensor, ...] = (Sensor(15.0, 90.0, 4), Sensor(15.0, 90.0, 8), Sensor(15.0, 120.0, 4),
-                                 Sensor(15.0, 120.0, 8), Sensor(30.0, 120.0, 8))
+    joint: tuple[Sensor, ...] = (
+        Sensor(15.0, 90.0, 4),
+        Sensor(15.0, 90.0, 8),
+        Sensor(15.0, 120.0, 4),
+        Sensor(15.0, 120.0, 8),
+        Sensor(30.0, 120.0, 8),
+    )
     min_range: tuple[Sensor, ...] = (Sensor(15.0, 120.0, 8),)
     forest_densities: tuple[float, ...] = (0.01, 0.02, 0.04, 0.06, 0.08)
     mixed_densities: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0)
@@ -224,7 +229,11 @@ class StudyPlan:
         s(self, "min_range", tuple(Sensor(x.range_m, x.fov_deg, x.bins, "min_range") for x in self.min_range))
         for name, f in (("forest_densities", FOREST), ("mixed_densities", MIXED)):
             lo, hi = f.density_bounds
-            s(self, name, tuple(_real(name, v, lo, hi, f.density_unit) for v in _seq(name, getattr(self, name), empty=True)))
+            s(
+                self,
+                name,
+                tuple(_real(name, v, lo, hi, f.density_unit) for v in _seq(name, getattr(self, name), empty=True)),
+            )
         for name, dim in (("laws_2d", 2), ("laws_3d", 3)):
             allowed = laws_for(dim, include_variants=True)
             laws = tuple(_seq(name, getattr(self, name), empty=True))
@@ -311,9 +320,17 @@ def full_plan(**overrides: Any) -> StudyPlan:
 def quick_plan(**overrides: Any) -> StudyPlan:
     """A small study for CI: two cone widths, bins and ranges, one law per dimension, 4 episodes."""
     kw: dict[str, Any] = dict(
-        fovs=(40.0, 120.0), bins=(1, 4), ranges=(15.0, 30.0), joint=(Sensor(15.0, 120.0, 4),),
-        min_range=(Sensor(15.0, 120.0, 4),), forest_densities=(0.02, 0.08), mixed_densities=(1.0,),
-        laws_2d=("turn",), laws_3d=("perpendicular",), agents=(), episodes=4,
+        fovs=(40.0, 120.0),
+        bins=(1, 4),
+        ranges=(15.0, 30.0),
+        joint=(Sensor(15.0, 120.0, 4),),
+        min_range=(Sensor(15.0, 120.0, 4),),
+        forest_densities=(0.02, 0.08),
+        mixed_densities=(1.0,),
+        laws_2d=("turn",),
+        laws_3d=("perpendicular",),
+        agents=(),
+        episodes=4,
     )
     kw.update(overrides)
     return StudyPlan(**kw)
@@ -326,4 +343,3 @@ def make_plan(size: str = "full", **overrides: Any) -> StudyPlan:
     if size == "quick":
         return quick_plan(**overrides)
     raise ValueError(f"size must be one of ('full', 'quick'), got {size!r:.80}")
-

@@ -85,17 +85,29 @@ def plot_density(res: StudyResult, f: StudyField, densities: Sequence[float], pa
                 if not pts:
                     continue
                 vals = [_bars(r, column) for _, r in pts]
-                ax.errorbar([d for d, _ in pts], [v[0] for v in vals], yerr=[[v[1] for v in vals], [v[2] for v in vals]],
-                            marker=SENSOR_MARKERS[k % len(SENSOR_MARKERS)], ms=4, lw=1.4, capsize=2,
-                            color=SENSOR_COLORS[k % len(SENSOR_COLORS)], label=label,
-                            ls="--" if k == 0 else "-", zorder=3 if k == 0 else 2)
+                ax.errorbar(
+                    [d for d, _ in pts],
+                    [v[0] for v in vals],
+                    yerr=[[v[1] for v in vals], [v[2] for v in vals]],
+                    marker=SENSOR_MARKERS[k % len(SENSOR_MARKERS)],
+                    ms=4,
+                    lw=1.4,
+                    capsize=2,
+                    color=SENSOR_COLORS[k % len(SENSOR_COLORS)],
+                    label=label,
+                    ls="--" if k == 0 else "-",
+                    zorder=3 if k == 0 else 2,
+                )
             _percent_axis(ax, f"{column} rate" if j == 0 else "")
             short = f.density_unit.split(" (")[0]  # "trees/m^2", "density scale" (its meaning in the title)
             ax.set_xlabel((short if short.startswith("density") else f"density ({short})") if i == 1 else "")
             if i == 0:
                 ax.set_title(law, fontsize=10)
-    fig.suptitle(f"{f.name}: success and collisions against density ({f.density_unit}) per sensor "
-                 f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)", fontsize=10)
+    fig.suptitle(
+        f"{f.name}: success and collisions against density ({f.density_unit}) per sensor "
+        f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)",
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))  # room for the title
     _legend_below(fig, [a for row in axes for a in row], ncol=min(4, len(sensors)))
     return _save(fig, path)
@@ -119,11 +131,20 @@ def plot_sweeps(res: StudyResult, f: StudyField, densities: Sequence[float], pat
                 if not pts:
                     continue
                 vals = [_bars(r, "success") for _, r in pts]
-                ax.errorbar([x for x, _ in pts], [v[0] for v in vals], yerr=[[v[1] for v in vals], [v[2] for v in vals]],
-                            marker="o", ms=3.5, lw=1.3, capsize=2, color=cmap(k / max(1, len(densities) - 1) * 0.9),
-                            label=f"density {d:g}")
-            ax.axvline(getattr(plan.base, attr), color="grey", ls=":", lw=1.0,
-                       label=f"paper sensor ({plan.base.label})")
+                ax.errorbar(
+                    [x for x, _ in pts],
+                    [v[0] for v in vals],
+                    yerr=[[v[1] for v in vals], [v[2] for v in vals]],
+                    marker="o",
+                    ms=3.5,
+                    lw=1.3,
+                    capsize=2,
+                    color=cmap(k / max(1, len(densities) - 1) * 0.9),
+                    label=f"density {d:g}",
+                )
+            ax.axvline(
+                getattr(plan.base, attr), color="grey", ls=":", lw=1.0, label=f"paper sensor ({plan.base.label})"
+            )
             _percent_axis(ax, f"{law}\nsuccess rate" if j == 0 else "")
             unit_text = {"deg": "field of view (deg)", "bins": "angular bins", "m": "radar range (m)"}[unit]
             ax.set_xlabel(unit_text if i == len(laws) - 1 else "")
@@ -131,8 +152,11 @@ def plot_sweeps(res: StudyResult, f: StudyField, densities: Sequence[float], pat
                 ax.set_xticks(sorted({s.bins for s in sweep}))
             if i == 0:
                 ax.set_title(f"{name} (others as the paper's)", fontsize=10)
-    fig.suptitle(f"{f.name}: success against one sensor parameter at a time; density in {f.density_unit} "
-                 f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)", fontsize=10)
+    fig.suptitle(
+        f"{f.name}: success against one sensor parameter at a time; density in {f.density_unit} "
+        f"({plan.episodes} episodes per point; bars: 95 % Wilson interval)",
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))  # room for the title
     _legend_below(fig, [a for row in axes for a in row], ncol=min(6, len(densities) + 1))
     return _save(fig, path)
@@ -146,7 +170,9 @@ def write_plots(res: StudyResult, folder: Path) -> dict[str, Path]:
     for f, densities in res.plan.fields():
         short = f.field
         out[f"{f.name}: success and collisions against density"] = plot_density(
-            res, f, densities, folder / f"sensors_{short}.png")
+            res, f, densities, folder / f"sensors_{short}.png"
+        )
         out[f"{f.name}: success against each sensor parameter"] = plot_sweeps(
-            res, f, densities, folder / f"sensors_sweeps_{short}.png")
+            res, f, densities, folder / f"sensors_sweeps_{short}.png"
+        )
     return out

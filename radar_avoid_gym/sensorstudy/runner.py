@@ -28,8 +28,17 @@ from radar_avoid_gym.stats import wilson
 
 from .plan import Cell, Sensor, StudyPlan
 
-__all__ = ["BATCH", "CellResult", "StudyResult", "AgentEntry", "cell_key", "cell_path", "run_cell", "run_study",
-           "shipped_agents"]
+__all__ = [
+    "BATCH",
+    "CellResult",
+    "StudyResult",
+    "AgentEntry",
+    "cell_key",
+    "cell_path",
+    "run_cell",
+    "run_study",
+    "shipped_agents",
+]
 
 #: Most episodes flown at once on the vector env.
 BATCH = 64
@@ -130,8 +139,11 @@ def shipped_agents() -> list[AgentEntry]:
         kw = info.get("env_kwargs") or {}
         dim = int(info.get("dim", 0))
         try:
-            sensor = Sensor(float(kw.get("radar_range", default.range)), float(kw.get("radar_fov_deg", default.fov_deg)),
-                            int(kw.get("radar_bins", default.bins)))
+            sensor = Sensor(
+                float(kw.get("radar_range", default.range)),
+                float(kw.get("radar_fov_deg", default.fov_deg)),
+                int(kw.get("radar_bins", default.bins)),
+            )
         except ValueError as e:
             out.append(AgentEntry(name, dim, None, f"its training sensor is outside the study's bounds: {e}"))
             continue
@@ -219,9 +231,15 @@ def _load_cell(path: Path, key: dict, episodes: int) -> Optional[tuple[tuple[dic
 
 def _episode_row(r: Any) -> dict:
     ttg = float(r.time_to_goal)
-    return {"seed": r.seed, "success": bool(r.success), "collision": bool(r.collision), "timeout": bool(r.timeout),
-            "steps": int(r.steps), "min_clearance": float(r.min_clearance),
-            "time_to_goal": ttg if math.isfinite(ttg) else None}
+    return {
+        "seed": r.seed,
+        "success": bool(r.success),
+        "collision": bool(r.collision),
+        "timeout": bool(r.timeout),
+        "steps": int(r.steps),
+        "min_clearance": float(r.min_clearance),
+        "time_to_goal": ttg if math.isfinite(ttg) else None,
+    }
 
 
 def run_cell(cell: Cell, plan: StudyPlan) -> tuple[tuple[dict, ...], float]:
@@ -239,13 +257,26 @@ def run_cell(cell: Cell, plan: StudyPlan) -> tuple[tuple[dict, ...], float]:
     else:
         raise ValueError(f"cell policy must be 'law:<name>' or 'agent:<name>', got {cell.policy!r:.80}")
     t0 = time.perf_counter()
-    rows = evaluate(policy, cell.study_field.env_id, cell.env_kwargs(), seeds=seeds, law_params=law_params,
-                    num_envs=min(len(seeds), BATCH), max_episode_steps=plan.max_steps, label=cell.sensor.key)
+    rows = evaluate(
+        policy,
+        cell.study_field.env_id,
+        cell.env_kwargs(),
+        seeds=seeds,
+        law_params=law_params,
+        num_envs=min(len(seeds), BATCH),
+        max_episode_steps=plan.max_steps,
+        label=cell.sensor.key,
+    )
     return tuple(_episode_row(r) for r in rows), time.perf_counter() - t0
 
 
-def run_study(plan: StudyPlan, cache: Optional[Path] = None, *, log: Optional[Callable[[str], None]] = None,
-              runner: Callable[[Cell, StudyPlan], tuple[tuple[dict, ...], float]] = run_cell) -> StudyResult:
+def run_study(
+    plan: StudyPlan,
+    cache: Optional[Path] = None,
+    *,
+    log: Optional[Callable[[str], None]] = None,
+    runner: Callable[[Cell, StudyPlan], tuple[tuple[dict, ...], float]] = run_cell,
+) -> StudyResult:
     """Run (or resume) every cell of ``plan``; finished cells are read from ``cache`` when given.
 
     :param plan: the study.
@@ -268,8 +299,12 @@ def run_study(plan: StudyPlan, cache: Optional[Path] = None, *, log: Optional[Ca
             torch.set_num_threads(1)
         except ImportError:
             flown = []
-            agents = [AgentEntry(a.name, a.dim, None, "not flown: the train extra (torch) is not installed")
-                      if a.name in plan.agents else a for a in agents]
+            agents = [
+                AgentEntry(a.name, a.dim, None, "not flown: the train extra (torch) is not installed")
+                if a.name in plan.agents
+                else a
+                for a in agents
+            ]
     cells = plan.law_cells() + agent_cells(plan, flown)
     results: list[CellResult] = []
     computed = reused = 0
@@ -292,8 +327,10 @@ def run_study(plan: StudyPlan, cache: Optional[Path] = None, *, log: Optional[Ca
             spent = time.perf_counter() - t_start
             left = spent / computed * (len(cells) - i - 1)
             s = results[-1]
-            log(f"[{i + 1}/{len(cells)}] {cell.study_field.name} {cell.density:g} {cell.policy} {cell.sensor.key}: "
-                f"success {s.success:.0%}, collision {s.collision:.0%} ({wall:.1f} s; about {left / 60:.0f} min left)")
+            log(
+                f"[{i + 1}/{len(cells)}] {cell.study_field.name} {cell.density:g} {cell.policy} {cell.sensor.key}: "
+                f"success {s.success:.0%}, collision {s.collision:.0%} ({wall:.1f} s; about {left / 60:.0f} min left)"
+            )
     return StudyResult(plan, results, agents, computed, reused)
 
 

@@ -61,9 +61,22 @@ def perceive(law: Any, observations: np.ndarray) -> Perception:
     k = np.where(detected, k_avoid(r0, r_cr, law.r_avoid), 0.0)
     v_mod, active = basic_modification(v_nom, e0, k, detected)
     return Perception(
-        ranges=ranges, axis=axis, velocity=vel, speed=speed, goal_vector=o["goal_vector"],
-        goal_distance=o["goal_distance"], altitude=o.get("altitude"), detected=detected, r0=r0, e0=e0,
-        v_nom=v_nom, r_cr=r_cr, k=k, v_mod=v_mod, active=active, critical=active & (r0 <= r_cr + law.r_avoid),
+        ranges=ranges,
+        axis=axis,
+        velocity=vel,
+        speed=speed,
+        goal_vector=o["goal_vector"],
+        goal_distance=o["goal_distance"],
+        altitude=o.get("altitude"),
+        detected=detected,
+        r0=r0,
+        e0=e0,
+        v_nom=v_nom,
+        r_cr=r_cr,
+        k=k,
+        v_mod=v_mod,
+        active=active,
+        critical=active & (r0 <= r_cr + law.r_avoid),
     )
 
 

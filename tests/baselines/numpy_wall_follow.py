@@ -73,16 +73,18 @@ def command(law: Any, p: Perception, state: np.ndarray, draws: np.ndarray) -> tu
     st[:, 6] = has
     # FOLLOW: steer the predicted range to r_follow (delta > 0: toward the wall side)
     r_pred = r + law.lookahead * np.minimum(rate, 0.0)
-    delta = np.clip(law.gain * (r_pred - law.r_follow) / law.r_follow, -math.pi / 2.0,
-                    math.radians(law.max_steer_deg))
+    delta = np.clip(law.gain * (r_pred - law.r_follow) / law.r_follow, -math.pi / 2.0, math.radians(law.max_steer_deg))
     c_lo = 0.5 * law.clearance
     speed = law.v_follow * np.clip((r - c_lo) / (law.r_follow - c_lo), law.speed_floor, 1.0)
     d = rotate_2d(h, -sg * delta)
     # nothing in sight: orbit the remembered return at the clearance
     qh, qn = _unit(q)
     tangent = rotate_2d(qh, sg * math.pi / 2.0)
-    phi = np.clip(law.orbit_gain * (qn - law.clearance) / law.clearance, -math.radians(law.max_steer_deg),
-                  math.radians(law.max_steer_deg))
+    phi = np.clip(
+        law.orbit_gain * (qn - law.clearance) / law.clearance,
+        -math.radians(law.max_steer_deg),
+        math.radians(law.max_steer_deg),
+    )
     orbit = ~seen & has
     d[orbit] = rotate_2d(tangent, -sg * phi)[orbit]
     speed[orbit] = law.v_orbit

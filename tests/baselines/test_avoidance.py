@@ -30,7 +30,7 @@ def test_critical_range_hand_values():
     assert r_cr[0] == pytest.approx(9.0 / 6.0)  # v^2 / (2 a_max) = 1.5 m
     assert r_cr[1] == pytest.approx(1.0 / 6.0)  # only the component along e0
     assert r_cr[2] == 0.0  # moving away: no stopping distance toward the obstacle
-    assert r_cr[3] == pytest.approx(1.8 ** 2 / 6.0)
+    assert r_cr[3] == pytest.approx(1.8**2 / 6.0)
 
 
 def test_basic_modification_removes_component_along_e0():
@@ -179,8 +179,13 @@ def test_period2_cycle_speed_at_dt_005_equals_the_formula():
     from radar_avoid_gym.geometry.world import World
 
     world = World(2, [Circle((30.0, 0.15), 0.25)])
-    (row,), (traj,) = evaluate("random", "RadarAvoid2D-v0", {"field": world, "start": (0.0, 0.0), "goal": (100.0, 0.5),
-                                                              "dt": 0.05}, seeds=[0], record=True)
+    (row,), (traj,) = evaluate(
+        "random",
+        "RadarAvoid2D-v0",
+        {"field": world, "start": (0.0, 0.0), "goal": (100.0, 0.5), "dt": 0.05},
+        seeds=[0],
+        record=True,
+    )
     speed = np.linalg.norm(traj.velocities, axis=1)
     cyc = speed[-30:-2]  # the last steps before the creep ends at the tree
     assert row.collision  # the creep: the cycle's mean velocity carries the vehicle into the tree

@@ -26,7 +26,7 @@ from radar_avoid_gym.geometry.world import World
 from radar_avoid_gym.observation import ObservationLayout
 
 TOL = 1e-12
-FLOAT32_ULP = 2.0 ** -23  # actions are below 1 in norm
+FLOAT32_ULP = 2.0**-23  # actions are below 1 in norm
 
 #: (law, dim, parameters): every law and every parameter choice that changes the arithmetic
 LAW_CASES = (
@@ -43,10 +43,20 @@ LAW_CASES = (
     + [("perpendicular", 3, {"apply": a}) for a in APPLY_MODES]
     + [("perpendicular", 3, {"direction": "cw", "gamma_deg": 120.0})]
     + [("climb", 3, {}), ("climb", 3, {"climb_step": 0.5, "v_climb": 1.0, "v_min": 0.5})]
-    + [("combined", 3, {"augmentation": aug, "apply": a}) for aug in ("perpendicular", "cone") for a in ("k_avoid", "modification")]
-    + [("combined", 3, {"direction": "cw", "gamma_deg": 180.0, "climb_step": 0.5, "v_min": 0.5}),
-       ("combined", 3, {"augmentation": "cone", "gamma_deg": 180.0})]
-    + [("random_cycle", d, p) for d in (2, 3) for p in ({}, {"require_detection": False, "hold": 0.2, "cycle_margin": 2.0})]
+    + [
+        ("combined", 3, {"augmentation": aug, "apply": a})
+        for aug in ("perpendicular", "cone")
+        for a in ("k_avoid", "modification")
+    ]
+    + [
+        ("combined", 3, {"direction": "cw", "gamma_deg": 180.0, "climb_step": 0.5, "v_min": 0.5}),
+        ("combined", 3, {"augmentation": "cone", "gamma_deg": 180.0}),
+    ]
+    + [
+        ("random_cycle", d, p)
+        for d in (2, 3)
+        for p in ({}, {"require_detection": False, "hold": 0.2, "cycle_margin": 2.0})
+    ]
 )
 #: radar and perception options common to every law: (radar bins, law parameters)
 READINGS = [
@@ -200,22 +210,35 @@ def test_single_observations_equal_the_batch_for_every_law():
                     np.testing.assert_array_equal(si, st[i : i + 1])
 
 
-@pytest.mark.parametrize("name,kw,steps", [
-    ("safe", {}, 400),
-    ("random_cycle", {}, 400),
-    ("climb", {}, 900),
-    ("combined", {}, 900),
-])
+@pytest.mark.parametrize(
+    "name,kw,steps",
+    [
+        ("safe", {}, 400),
+        ("random_cycle", {}, 400),
+        ("climb", {}, 900),
+        ("combined", {}, 900),
+    ],
+)
 def test_closed_loop_flight_equals_the_numpy_law(name, kw, steps):
     """Fly the compiled law and feed every observation to the numpy law too: same actions and
     the same recurrent state at every step, through brake, manoeuvre and cruise."""
     if name in ("safe", "random_cycle"):
-        env = gym.make("RadarAvoid2D-v0", field=World(2, [Circle((12.0, 0.0), 0.5)]), start=(0.0, 0.0),
-                       goal=(25.0, 0.0), max_episode_steps=steps)
+        env = gym.make(
+            "RadarAvoid2D-v0",
+            field=World(2, [Circle((12.0, 0.0), 0.5)]),
+            start=(0.0, 0.0),
+            goal=(25.0, 0.0),
+            max_episode_steps=steps,
+        )
     else:
         house = Box((12.0, 0.0, 4.0), (2.0, 30.0, 4.0))
-        env = gym.make("RadarAvoid3D-v0", field=World(3, [house]), start=(0.0, 0.0, 5.0), goal=(25.0, 0.0, 5.0),
-                       max_episode_steps=steps)
+        env = gym.make(
+            "RadarAvoid3D-v0",
+            field=World(3, [house]),
+            start=(0.0, 0.0, 5.0),
+            goal=(25.0, 0.0, 5.0),
+            max_episode_steps=steps,
+        )
     law = make_policy(name, env, seed=3, **kw)
     ref_rng = np.random.default_rng(3)
     obs, _ = env.reset(seed=0)
@@ -247,9 +270,13 @@ def test_rollout_is_unchanged_against_the_numpy_law():
             self._last = np.asarray(observation).reshape(-1, self.layout.size)
             return super().predict(observation, state, episode_start, deterministic)
 
-    env = gym.make("RadarAvoid2D-v0", field="forest", density=0.03, start=(0.0, 0.0), goal=(40.0, 0.0), max_episode_steps=400)
+    env = gym.make(
+        "RadarAvoid2D-v0", field="forest", density=0.03, start=(0.0, 0.0), goal=(40.0, 0.0), max_episode_steps=400
+    )
     ours, _ = rollout(make_policy("turn", env, seed=0), env, 0)
-    theirs, _ = rollout(NumpyTurn(env.observation_space, env.action_space, make_policy("turn", env).config, seed=0), env, 0)
+    theirs, _ = rollout(
+        NumpyTurn(env.observation_space, env.action_space, make_policy("turn", env).config, seed=0), env, 0
+    )
     assert (ours.success, ours.collision, ours.steps) == (theirs.success, theirs.collision, theirs.steps)
     assert ours.min_clearance == pytest.approx(theirs.min_clearance, abs=1e-5)
 
@@ -259,9 +286,17 @@ def _rows(dim: int) -> np.ndarray:
     rng = np.random.default_rng(7 + dim)
     big = np.finfo(float).max
     rows = rng.normal(size=(3000, dim)) * 10.0 ** rng.uniform(-300, 300, (3000, 1))
-    extreme = [np.full(dim, big), np.r_[big, -big, np.zeros(dim - 2)], np.zeros(dim), np.r_[np.nan, np.ones(dim - 1)],
-               np.r_[np.inf, np.ones(dim - 1)], np.r_[-np.inf, np.inf, np.zeros(dim - 2)], np.full(dim, np.nan),
-               np.r_[0.6, 0.8, np.zeros(dim - 2)], np.r_[1e154, 1e154, np.zeros(dim - 2)]]
+    extreme = [
+        np.full(dim, big),
+        np.r_[big, -big, np.zeros(dim - 2)],
+        np.zeros(dim),
+        np.r_[np.nan, np.ones(dim - 1)],
+        np.r_[np.inf, np.ones(dim - 1)],
+        np.r_[-np.inf, np.inf, np.zeros(dim - 2)],
+        np.full(dim, np.nan),
+        np.r_[0.6, 0.8, np.zeros(dim - 2)],
+        np.r_[1e154, 1e154, np.zeros(dim - 2)],
+    ]
     return np.vstack([rows, extreme])
 
 
@@ -300,8 +335,13 @@ def test_kernel_codes_follow_the_python_names():
     law = _law("turn", 2)
     p = law.perceive(_observations(law, 4, np.random.default_rng(0)))
     with pytest.raises(ValueError, match="unknown law code"):
-        K.commands(99, K.Percept(*[np.zeros(4) if getattr(p, f) is None else getattr(p, f) for f in K.Percept._fields]),
-                   np.zeros((4, 0)), np.zeros((4, 0)), K.param_vector(v_max=3.0))
+        K.commands(
+            99,
+            K.Percept(*[np.zeros(4) if getattr(p, f) is None else getattr(p, f) for f in K.Percept._fields]),
+            np.zeros((4, 0)),
+            np.zeros((4, 0)),
+            K.param_vector(v_max=3.0),
+        )
 
 
 def test_changed_parameters_take_effect():

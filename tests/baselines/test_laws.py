@@ -176,7 +176,9 @@ def test_turn_acts_to_the_right_and_random_kicks_only_when_slow():
     cfg = env_config(env)
     lay = make_policy("turn", env).layout
     # heading north at 2 m/s, obstacle 1.2 m ahead, goal straight ahead
-    obs = lay.build(np.array([[1.2]]), np.array([[0.0, 1.0]]), np.array([[0.0, 2.0]]), np.zeros((1, 2)), np.array([[0.0, 50.0]]))
+    obs = lay.build(
+        np.array([[1.2]]), np.array([[0.0, 1.0]]), np.array([[0.0, 2.0]]), np.zeros((1, 2)), np.array([[0.0, 50.0]])
+    )
     turn = make_policy("turn", env)
     a, _ = turn.predict(obs[0])
     assert a[0] > 0.5  # pushed east = right of north
@@ -186,7 +188,9 @@ def test_turn_acts_to_the_right_and_random_kicks_only_when_slow():
     np.testing.assert_allclose(basic, 0.0, atol=1e-6)  # k = 1: the component toward the obstacle is removed
     rnd = make_policy("random", env, seed=0)
     np.testing.assert_allclose(rnd.predict(obs[0])[0], basic, atol=1e-6)  # fast: no kick
-    slow = lay.build(np.array([[1.2]]), np.array([[0.0, 1.0]]), np.array([[0.0, 0.05]]), np.zeros((1, 2)), np.array([[0.0, 50.0]]))
+    slow = lay.build(
+        np.array([[1.2]]), np.array([[0.0, 1.0]]), np.array([[0.0, 0.05]]), np.zeros((1, 2)), np.array([[0.0, 50.0]])
+    )
     kick = rnd.predict(slow[0])[0] - make_policy("basic", env).predict(slow[0])[0]
     assert np.linalg.norm(kick * cfg.vehicle.v_max) == pytest.approx(rnd.v_mag, rel=1e-4)
 
@@ -219,7 +223,9 @@ def test_nominal_hits_the_tree_and_basic_stalls():
 
 
 def test_perpendicular_passes_a_pillar_counter_clockwise():
-    env = _single_obstacle(3, Cylinder((12.0, 0.0), 0.5, 0.0, 40.0), (0.0, 0.0, 10.0), (25.0, 0.0, 10.0), max_episode_steps=600)
+    env = _single_obstacle(
+        3, Cylinder((12.0, 0.0), 0.5, 0.0, 40.0), (0.0, 0.0, 10.0), (25.0, 0.0, 10.0), max_episode_steps=600
+    )
     row, traj = _fly("perpendicular", env)
     assert row.success and not row.collision
     at = traj.positions[np.argmin(np.abs(traj.positions[:, 0] - 12.0))]
@@ -239,7 +245,9 @@ def test_climb_laws_go_over_a_low_building(name):
 def test_cone_turn_climbs_over_a_sphere():
     from radar_avoid_gym.geometry.primitives import Sphere
 
-    env = _single_obstacle(3, Sphere((12.0, 0.0, 10.0), 1.0), (0.0, 0.0, 10.0), (25.0, 0.0, 10.0), max_episode_steps=600)
+    env = _single_obstacle(
+        3, Sphere((12.0, 0.0, 10.0), 1.0), (0.0, 0.0, 10.0), (25.0, 0.0, 10.0), max_episode_steps=600
+    )
     row, traj = _fly("turn", env)
     assert row.success and not row.collision
     assert traj.positions[:, 2].max() > 10.5  # eq. 13 with gamma = 90 deg points up
@@ -312,7 +320,9 @@ def test_climb_law_climbs_its_step_then_continues():
     lay = law.layout
 
     def obs(r0, vel, z, axis=(1.0, 0.0, 0.0)):
-        return lay.build(np.array([[r0]]), np.array([axis]), np.array([vel]), np.array([[0.0, 0.0, z]]), np.array([[50.0, 0.0, z]]))[0]
+        return lay.build(
+            np.array([[r0]]), np.array([axis]), np.array([vel]), np.array([[0.0, 0.0, z]]), np.array([[50.0, 0.0, z]])
+        )[0]
 
     _, state = law.predict(obs(1.0, (0.05, 0.0, 0.0), 5.0))  # at hover in front of a wall: brake, then climb
     _, state = law.predict(obs(1.0, (0.0, 0.0, 0.0), 5.0), state=state)

@@ -27,15 +27,21 @@ from radar_avoid_gym.observation import ObservationLayout
 
 ENV = "RadarAvoid2D-v0"
 TOL = 1e-12
-FLOAT32_ULP = 2.0 ** -23  # actions are below 1 in norm
+FLOAT32_ULP = 2.0**-23  # actions are below 1 in norm
 
 #: parameter choices that change the arithmetic or the branches
 PARAM_CASES = [
     {},
     {"direction": "left"},
     {"clearance": 0.5, "v_follow": 1.0, "gain": 3.0, "max_steer_deg": 30.0, "speed_floor": 1.0},
-    {"direction": "left", "leave_margin_deg": 0.0, "orbit_gain": 2.5, "lookahead": 0.0, "rate_tau": 0.05,
-     "min_follow": 0.0},
+    {
+        "direction": "left",
+        "leave_margin_deg": 0.0,
+        "orbit_gain": 2.5,
+        "lookahead": 0.0,
+        "rate_tau": 0.05,
+        "min_follow": 0.0,
+    },
     {"clearance": 2.0, "lookahead": 3.0, "rate_tau": 2.0, "min_follow": 5.0, "max_steer_deg": 90.0},
 ]
 #: radar and perception options: (radar bins, law parameters)
@@ -72,8 +78,12 @@ def _observations(law: wf.WallFollow2DLaw, n: int, rng: np.random.Generator, gar
     kind = rng.integers(0, 5, (n, lay.bins))
     ranges = np.select(
         [kind == 0, kind == 1, kind == 2, kind == 3],
-        [np.full((n, lay.bins), r_max), r_f * rng.uniform(0.7, 1.3, (n, lay.bins)),
-         rng.uniform(0.0, 0.6 * law.clearance, (n, lay.bins)), rng.uniform(r_f, 2.2 * r_f, (n, lay.bins))],
+        [
+            np.full((n, lay.bins), r_max),
+            r_f * rng.uniform(0.7, 1.3, (n, lay.bins)),
+            rng.uniform(0.0, 0.6 * law.clearance, (n, lay.bins)),
+            rng.uniform(r_f, 2.2 * r_f, (n, lay.bins)),
+        ],
         rng.uniform(0.0, r_max, (n, lay.bins)),
     )
     ranges[rng.random(n) < 0.25] = r_max  # nothing in sight: the orbit
@@ -127,13 +137,31 @@ def test_registered_as_a_2d_variant_outside_the_paper_suite():
     assert p.r_follow == pytest.approx(1.0 / np.sin(np.radians(20.0)))  # the range of a parallel wall 1 m away
 
 
-@pytest.mark.parametrize("name,value", [
-    ("clearance", 0.0), ("clearance", 5.0), ("clearance", float("nan")), ("clearance", True),
-    ("v_follow", 0.0), ("v_follow", 3.5), ("gain", -1.0), ("gain", 11.0), ("max_steer_deg", 0.0),
-    ("max_steer_deg", 91.0), ("leave_margin_deg", -1.0), ("leave_margin_deg", 45.0), ("orbit_gain", 0.0),
-    ("lookahead", -0.5), ("rate_tau", 0.01), ("min_follow", 101.0), ("speed_floor", 0.0), ("speed_floor", 1.5),
-    ("direction", "up"), ("clearance", "1"),
-])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("clearance", 0.0),
+        ("clearance", 5.0),
+        ("clearance", float("nan")),
+        ("clearance", True),
+        ("v_follow", 0.0),
+        ("v_follow", 3.5),
+        ("gain", -1.0),
+        ("gain", 11.0),
+        ("max_steer_deg", 0.0),
+        ("max_steer_deg", 91.0),
+        ("leave_margin_deg", -1.0),
+        ("leave_margin_deg", 45.0),
+        ("orbit_gain", 0.0),
+        ("lookahead", -0.5),
+        ("rate_tau", 0.01),
+        ("min_follow", 101.0),
+        ("speed_floor", 0.0),
+        ("speed_floor", 1.5),
+        ("direction", "up"),
+        ("clearance", "1"),
+    ],
+)
 def test_bad_parameters_raise_naming_the_parameter_and_its_range(name, value):
     with pytest.raises(ValueError, match=name) as err:
         make_policy("wall_follow", _env(), **{name: value})
@@ -170,7 +198,9 @@ def test_batched_decisions_equal_per_row_decisions_on_real_episodes():
         starts = np.array([t == 700 and i == 1 for i in range(len(seeds))])
         a_b, b_state = batch.predict(obs, state=b_state, episode_start=starts if starts.any() else None)
         for i in range(len(seeds)):
-            a_i, r_states[i] = row.predict(obs[i], state=r_states[i], episode_start=starts[i:i + 1] if starts.any() else None)
+            a_i, r_states[i] = row.predict(
+                obs[i], state=r_states[i], episode_start=starts[i : i + 1] if starts.any() else None
+            )
             np.testing.assert_array_equal(a_i, a_b[i])
             np.testing.assert_array_equal(r_states[i][0], b_state[i])
         follows += int((b_state[:, 0] == wf.FOLLOW).sum())
@@ -278,10 +308,13 @@ def test_compiled_law_maps_garbage_like_the_numpy_law(bins):
     np.testing.assert_allclose(state, ref_state, rtol=TOL, atol=TOL, equal_nan=True)
 
 
-@pytest.mark.parametrize("scenario,kw,steps", [
-    ("paper-fig7", {}, 2600),
-    ("paper-fig6", {"direction": "left", "clearance": 0.7}, 1500),
-])
+@pytest.mark.parametrize(
+    "scenario,kw,steps",
+    [
+        ("paper-fig7", {}, 2600),
+        ("paper-fig6", {"direction": "left", "clearance": 0.7}, 1500),
+    ],
+)
 def test_closed_loop_flight_equals_the_numpy_law(scenario, kw, steps):
     """Fly the compiled law in a batch of envs and feed every observation to the numpy law too:
     the same actions and recurrent state at every step, through GOAL, FOLLOW and the orbit; an

@@ -21,13 +21,30 @@ import radar_avoid_gym  # noqa: F401  (registers the ids)
 #: (name, env id, env kwargs, seed, steps at most)
 CASES = (
     ("forest2d", "RadarAvoid2D-v0", dict(field="forest"), 0, 150),
-    ("forest2d_dense", "RadarAvoid2D-v0", dict(field="forest", density=0.2, tree_radius=0.6,
-                                               start=(0.0, 0.0), goal=(6.0, 0.0), padding=6.0), 1, 150),
-    ("urban2d", "RadarAvoid2D-v0", dict(field="urban", radar_bins=5, radar_range_noise=0.1,
-                                        radar_miss_prob=0.05, radar_false_alarm_prob=0.02), 2, 150),
+    (
+        "forest2d_dense",
+        "RadarAvoid2D-v0",
+        dict(field="forest", density=0.2, tree_radius=0.6, start=(0.0, 0.0), goal=(6.0, 0.0), padding=6.0),
+        1,
+        150,
+    ),
+    (
+        "urban2d",
+        "RadarAvoid2D-v0",
+        dict(field="urban", radar_bins=5, radar_range_noise=0.1, radar_miss_prob=0.05, radar_false_alarm_prob=0.02),
+        2,
+        150,
+    ),
     ("mixed3d", "RadarAvoid3D-v0", dict(field="mixed"), 3, 150),
-    ("mixed3d_dense", "RadarAvoid3D-v0", dict(field="mixed", density=5.0, start=(0.0, 0.0, 3.0), goal=(8.0, 0.0, 3.0),
-                                              padding=6.0, radar_bins=4, dt=0.1), 4, 150),
+    (
+        "mixed3d_dense",
+        "RadarAvoid3D-v0",
+        dict(
+            field="mixed", density=5.0, start=(0.0, 0.0, 3.0), goal=(8.0, 0.0, 3.0), padding=6.0, radar_bins=4, dt=0.1
+        ),
+        4,
+        150,
+    ),
     ("village3d", "RadarAvoid3D-v0", dict(field="village", max_flight_time=4.0), 5, 150),
 )
 

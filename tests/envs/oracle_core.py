@@ -40,6 +40,7 @@ import numpy as np
 
 from radar_avoid_gym.config import RadarConfig, RewardConfig, TaskConfig, VehicleConfig
 from radar_avoid_gym.dynamics import saturate_norm, tracking_step
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "geometry"))
 from numpy_oracle import OracleWorld as World  # noqa: E402
 from radar_avoid_gym.observation import ObservationLayout

@@ -69,7 +69,9 @@ def test_fused_core_equals_the_numpy_core(dim, field, options, kwargs):
         out = core.step(a, reset)
         oref = ref.step(a, reset)
         for name in ("position", "velocity", "axis", "center_clearance", "goal_distance"):
-            np.testing.assert_allclose(getattr(core, name), getattr(ref, name), rtol=0, atol=1e-9, err_msg=f"{name} at {t}")
+            np.testing.assert_allclose(
+                getattr(core, name), getattr(ref, name), rtol=0, atol=1e-9, err_msg=f"{name} at {t}"
+            )
         if exact_3d:
             assert np.all(core.ranges >= ref.ranges - 1e-6)
         else:

@@ -37,7 +37,7 @@ def _table_defaults() -> dict[str, float]:
 def test_table_lists_every_config_default_with_its_value():
     table = _table_defaults()
     defaults = argument_defaults()
-    assert set(table) == set(defaults), (set(table) ^ set(defaults))
+    assert set(table) == set(defaults), set(table) ^ set(defaults)
     for name, value in defaults.items():
         assert table[name] == pytest.approx(float(value), rel=1e-12), name
 

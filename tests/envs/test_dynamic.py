@@ -17,8 +17,10 @@ BOUNDS = np.array([[-50.0, -50.0], [50.0, 50.0]])
 
 def _set(n: int, speed: float = 1.0, walk: bool = False) -> MovingSet:
     motion = (lambda k: RandomWalk((0.5, 2.0), 1.0, float(k))) if walk else (lambda k: Linear((speed, 0.1 * k)))
-    return MovingSet(tuple(MovingObstacle(Circle((-40.0 + k % 80, -40.0 + 2.0 * (k // 80)), 0.5), motion(k))
-                           for k in range(n)), BOUNDS)
+    return MovingSet(
+        tuple(MovingObstacle(Circle((-40.0 + k % 80, -40.0 + 2.0 * (k // 80)), 0.5), motion(k)) for k in range(n)),
+        BOUNDS,
+    )
 
 
 def _rows(t: DynamicTable, g: int) -> np.ndarray:

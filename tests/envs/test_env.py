@@ -151,7 +151,17 @@ def test_info_contents(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=1)
     cfg = env.unwrapped.config
-    for key in ("position", "velocity", "radar", "radar_axis", "clearance", "collision", "cost", "is_success", "reward_terms"):
+    for key in (
+        "position",
+        "velocity",
+        "radar",
+        "radar_axis",
+        "clearance",
+        "collision",
+        "cost",
+        "is_success",
+        "reward_terms",
+    ):
         assert key in info
     _, reward, _, _, info = env.step(env.action_space.sample())
     assert info["radar"].shape == (cfg.radar.bins,)

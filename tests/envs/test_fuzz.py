@@ -18,11 +18,29 @@ from radar_avoid_gym.geometry import Box, Capsule, Circle, Cylinder, Polygon, Se
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 weird = st.one_of(
-    st.none(), st.booleans(), st.text(max_size=3), st.just(float("nan")), st.just(float("inf")),
-    st.floats(-1e6, 1e6, allow_nan=False), st.integers(-5, 100), st.lists(st.floats(-10, 10), max_size=4),
+    st.none(),
+    st.booleans(),
+    st.text(max_size=3),
+    st.just(float("nan")),
+    st.just(float("inf")),
+    st.floats(-1e6, 1e6, allow_nan=False),
+    st.integers(-5, 100),
+    st.lists(st.floats(-10, 10), max_size=4),
 )
-CONFIG = ["dt", "radar_range", "radar_fov_deg", "radar_bins", "vehicle_radius", "v_max", "a_max", "tau_v",
-          "goal_radius", "max_flight_time", "r_avoid", "radar_miss_prob"]
+CONFIG = [
+    "dt",
+    "radar_range",
+    "radar_fov_deg",
+    "radar_bins",
+    "vehicle_radius",
+    "v_max",
+    "a_max",
+    "tau_v",
+    "goal_radius",
+    "max_flight_time",
+    "r_avoid",
+    "radar_miss_prob",
+]
 
 
 def _clean_run(env, dim, actions):
@@ -53,15 +71,20 @@ def test_config_kwargs(dim, name, value):
     _clean_run(env.unwrapped, dim, [np.ones(dim)] * 3)
 
 
-endpoint = st.one_of(weird, st.lists(st.floats(-200, 200, allow_nan=False), min_size=2, max_size=3),
-                     st.lists(st.sampled_from(["1", True, 1j, None]), min_size=2, max_size=3))
+endpoint = st.one_of(
+    weird,
+    st.lists(st.floats(-200, 200, allow_nan=False), min_size=2, max_size=3),
+    st.lists(st.sampled_from(["1", True, 1j, None]), min_size=2, max_size=3),
+)
 
 
 @SETTINGS
 @given(dim=st.sampled_from([2, 3]), field=st.sampled_from(["empty", "forest", "wall"]), start=endpoint, goal=endpoint)
 def test_endpoints(dim, field, start, goal):
     try:
-        env = gym.make(f"RadarAvoid{dim}D-v0", field=field, start=start, goal=goal, density=0.01, disable_env_checker=True)
+        env = gym.make(
+            f"RadarAvoid{dim}D-v0", field=field, start=start, goal=goal, density=0.01, disable_env_checker=True
+        )
     except Exception as err:  # noqa: BLE001
         assert _error_ok(err), repr(err)
         return
@@ -71,7 +94,10 @@ def test_endpoints(dim, field, start, goal):
 action = st.one_of(
     st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=4),
     st.lists(st.floats(-1e300, 1e300), min_size=2, max_size=3),
-    st.booleans(), st.text(max_size=3), st.complex_numbers(max_magnitude=2), st.none(),
+    st.booleans(),
+    st.text(max_size=3),
+    st.complex_numbers(max_magnitude=2),
+    st.none(),
 )
 
 
@@ -114,8 +140,9 @@ def test_user_worlds(dim, data):
     world = World(dim, shapes)
     z = (5.0,) if dim == 3 else ()
     try:
-        env = gym.make(f"RadarAvoid{dim}D-v0", field=world, start=(0.0, 0.0) + z, goal=(30.0, 20.0) + z,
-                       disable_env_checker=True)
+        env = gym.make(
+            f"RadarAvoid{dim}D-v0", field=world, start=(0.0, 0.0) + z, goal=(30.0, 20.0) + z, disable_env_checker=True
+        )
     except Exception as err:  # noqa: BLE001
         assert _error_ok(err), repr(err)
         return
@@ -125,8 +152,16 @@ def test_user_worlds(dim, data):
     assert np.isfinite(world.clearance(p)).all() or (dim == 2 and not shapes)
 
 
-@pytest.mark.parametrize("bad", [lambda: Circle((0, 0), "1"), lambda: Circle(("a", 0), 1.0), lambda: Sphere((0, 0, True), 1.0),
-                                 lambda: Cylinder((0, 0), 1.0, "0", 5.0), lambda: Box((0, 0, 0), (1, 1, 1), "0")])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda: Circle((0, 0), "1"),
+        lambda: Circle(("a", 0), 1.0),
+        lambda: Sphere((0, 0, True), 1.0),
+        lambda: Cylinder((0, 0), 1.0, "0", 5.0),
+        lambda: Box((0, 0, 0), (1, 1, 1), "0"),
+    ],
+)
 def test_primitive_types(bad):
     with pytest.raises(ValueError):
         bad()
@@ -135,11 +170,20 @@ def test_primitive_types(bad):
 # ---------------------------------------------------------------- hostile arguments, all together
 BIG = 1.797e308
 huge = st.sampled_from([1e7, -1e7, 1e7 + 1.0, 9.9e6, 1.4e154, 1e155, -BIG, 1e12, 1e308])
-coordinate = st.one_of(st.floats(-300, 300, allow_nan=False), st.integers(-300, 300), huge, st.booleans(),
-                       st.sampled_from([float("nan"), float("inf"), np.True_, np.float32(3.5), "1", None]))
+coordinate = st.one_of(
+    st.floats(-300, 300, allow_nan=False),
+    st.integers(-300, 300),
+    huge,
+    st.booleans(),
+    st.sampled_from([float("nan"), float("inf"), np.True_, np.float32(3.5), "1", None]),
+)
 point = st.one_of(st.none(), st.lists(coordinate, min_size=1, max_size=4), weird)
-number = st.one_of(st.floats(-10, 700, allow_nan=False), st.integers(-5, 700), st.booleans(),
-                   st.sampled_from([float("nan"), float("inf"), -1.0, 1e300, np.True_, "2"]))
+number = st.one_of(
+    st.floats(-10, 700, allow_nan=False),
+    st.integers(-5, 700),
+    st.booleans(),
+    st.sampled_from([float("nan"), float("inf"), -1.0, 1e300, np.True_, "2"]),
+)
 OPTIONS = {
     "empty": ("padding", "jitter"),
     "forest": ("density", "tree_radius", "padding"),
@@ -148,10 +192,22 @@ OPTIONS = {
     "village": ("density", "padding"),
     "mixed": ("density", "padding"),
 }
-small = {"density": st.one_of(st.floats(0.0, 0.05), number), "padding": st.one_of(st.floats(0.0, 60.0), number),
-         "fill": st.one_of(st.floats(0.0, 1.0), number), "n_gaps": st.one_of(st.integers(-1, 6), number)}
-HUGE_ACTIONS = [[BIG, BIG, BIG], [-BIG, BIG, 0.0], [1e308, -1e308, 1e308], [np.inf, 0.0, 0.0], [np.nan, 1.0, 1.0],
-                [0.3, -0.2, 0.1], [1.0, 1.0, 1.0], [-np.inf, BIG, 2.0]]
+small = {
+    "density": st.one_of(st.floats(0.0, 0.05), number),
+    "padding": st.one_of(st.floats(0.0, 60.0), number),
+    "fill": st.one_of(st.floats(0.0, 1.0), number),
+    "n_gaps": st.one_of(st.integers(-1, 6), number),
+}
+HUGE_ACTIONS = [
+    [BIG, BIG, BIG],
+    [-BIG, BIG, 0.0],
+    [1e308, -1e308, 1e308],
+    [np.inf, 0.0, 0.0],
+    [np.nan, 1.0, 1.0],
+    [0.3, -0.2, 0.1],
+    [1.0, 1.0, 1.0],
+    [-np.inf, BIG, 2.0],
+]
 
 
 CATEGORIES = ("scenario", "options", "start", "goal", "config", "max_episode_steps", "seed", "num_envs")
@@ -163,8 +219,13 @@ def hostile_case(draw, dim, vector):
     bad = draw(st.sets(st.sampled_from(CATEGORIES), max_size=2), label="hostile")
     fields = [f for f in OPTIONS if dim == 3 or f not in ("village", "mixed")]
     kw = {}
-    scenario = draw(st.sampled_from(["nope", True, 3] if "scenario" in bad else
-                                    [None, None, f"paper-fig{5 if dim == 2 else 8}", "paper-fig7" if dim == 2 else None]))
+    scenario = draw(
+        st.sampled_from(
+            ["nope", True, 3]
+            if "scenario" in bad
+            else [None, None, f"paper-fig{5 if dim == 2 else 8}", "paper-fig7" if dim == 2 else None]
+        )
+    )
     if scenario is not None:
         kw["scenario"] = scenario
     field = draw(st.sampled_from(fields + [None]))
@@ -180,10 +241,18 @@ def hostile_case(draw, dim, vector):
         elif draw(st.booleans()):
             kw[name] = draw(plain)
     if "config" in bad:
-        for name in draw(st.lists(st.sampled_from(["goal_radius", "dt", "max_flight_time", "radar_bins", "v_max"]),
-                                  min_size=1, max_size=2, unique=True)):
+        for name in draw(
+            st.lists(
+                st.sampled_from(["goal_radius", "dt", "max_flight_time", "radar_bins", "v_max"]),
+                min_size=1,
+                max_size=2,
+                unique=True,
+            )
+        ):
             kw[name] = draw(number)
-    steps = draw(st.sampled_from([0, True, 2.5, "3", -7] if "max_episode_steps" in bad else [None, None, -1, 1, 3, 3000]))
+    steps = draw(
+        st.sampled_from([0, True, 2.5, "3", -7] if "max_episode_steps" in bad else [None, None, -1, 1, 3, 3000])
+    )
     if steps is not None:
         kw["max_episode_steps"] = steps
     seed = draw(st.sampled_from([True, -1, np.True_, 1.5, "0"] if "seed" in bad else [None, 0, 7, np.int64(3)]))

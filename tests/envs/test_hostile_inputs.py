@@ -62,10 +62,18 @@ def test_urban_generates_every_documented_block_size_and_street_width(dim):
 
 
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize("options", [
-    {"block_size": 150.0}, {"block_size": 149.0}, {"block_size": 500.0}, {"street_width": 140.0},
-    {"street_width": 200.0}, {"block_size": 500.0, "street_width": 200.0}, {"block_size": 2.0, "street_width": 4.0},
-])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"block_size": 150.0},
+        {"block_size": 149.0},
+        {"block_size": 500.0},
+        {"street_width": 140.0},
+        {"street_width": 200.0},
+        {"block_size": 500.0, "street_width": 200.0},
+        {"block_size": 2.0, "street_width": 4.0},
+    ],
+)
 def test_urban_make_reset_and_step_at_the_documented_extremes(env_id, options):
     env = gym.make(env_id, field="urban", goal_radius=50.0, **options)
     obs, info = env.reset(seed=0)
@@ -81,8 +89,12 @@ def test_default_endpoints_within_goal_radius_are_refused_at_make_not_at_reset(e
     # (100, 100) against a given start 5 m from it), not only a pair of given ones
     for field in ("empty", "forest"):
         with pytest.raises(ValueError, match="5 m apart, within goal_radius 10 m"):
-            gym.make(env_id, field=field, start=(100.0, 95.0) + _z(env_id, 20.0 if field == "empty" else 5.0),
-                     goal_radius=10.0)
+            gym.make(
+                env_id,
+                field=field,
+                start=(100.0, 95.0) + _z(env_id, 20.0 if field == "empty" else 5.0),
+                goal_radius=10.0,
+            )
 
 
 # ------------------------------------------------------------------ 8. huge endpoints
@@ -91,7 +103,9 @@ def test_default_endpoints_within_goal_radius_are_refused_at_make_not_at_reset(e
 @pytest.mark.parametrize("x", [1e155, -1.4e154, MAX_EXTENT * (1 + 1e-12), 1e308])
 def test_endpoints_beyond_the_extent_cap_are_refused_at_make(env_id, name, x):
     point = (x, 0.0) + _z(env_id)
-    with pytest.raises(ValueError, match=re.escape(f"{name} coordinates must lie in [-{MAX_EXTENT:g}, {MAX_EXTENT:g}]")):
+    with pytest.raises(
+        ValueError, match=re.escape(f"{name} coordinates must lie in [-{MAX_EXTENT:g}, {MAX_EXTENT:g}]")
+    ):
         gym.make(env_id, field="empty", **{name: point})
     with pytest.raises(ValueError, match=name):
         VECTOR[env_id](num_envs=2, field="empty", **{name: point})
@@ -133,7 +147,9 @@ def _assert_steps_alike(a, b, actions, vector: bool = False) -> None:
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
 @pytest.mark.parametrize("steps_before", [0, 25])
 def test_single_env_copy_steps_like_its_original(env_id, how, steps_before):
-    env = gym.make(env_id, max_episode_steps=60, radar_range_noise=0.2, radar_miss_prob=0.1)  # noise: the rngs travel too
+    env = gym.make(
+        env_id, max_episode_steps=60, radar_range_noise=0.2, radar_miss_prob=0.1
+    )  # noise: the rngs travel too
     env.reset(seed=3)
     for a in _actions(env.action_space, steps_before, 1):
         env.step(a)
@@ -194,8 +210,10 @@ def test_a_copy_leaves_the_human_render_window_behind():
 def test_a_copy_before_the_first_reset_and_the_fixed_world_env_copy():
     from radar_avoid_gym.scenarios import paper_wall
 
-    for env in (gym.make("RadarAvoid2D-v0"),
-                gym.make("RadarAvoid2D-v0", field=paper_wall(), start=(10.0, 0.0), goal=(100.0, 100.0))):
+    for env in (
+        gym.make("RadarAvoid2D-v0"),
+        gym.make("RadarAvoid2D-v0", field=paper_wall(), start=(10.0, 0.0), goal=(100.0, 100.0)),
+    ):
         twin = copy.deepcopy(env)
         assert data_equivalence(env.reset(seed=1), twin.reset(seed=1), exact=True)
         _assert_steps_alike(env, twin, _actions(env.action_space, 20, 0))
@@ -205,8 +223,9 @@ def test_a_copy_before_the_first_reset_and_the_fixed_world_env_copy():
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
 def test_vector_env_copy_steps_like_its_original_and_is_independent(env_id, how):
     n = 4
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=15,
-                       radar_range_noise=0.2)
+    env = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=15, radar_range_noise=0.2
+    )
     env.reset(seed=0)
     for a in _actions(env.action_space, 7, 1):
         env.step(a)
@@ -304,18 +323,22 @@ def _peak_mib(fn) -> tuple[float, str]:
         tracemalloc.stop()
 
 
-@pytest.mark.parametrize("field, options, what, names", [
-    ("urban", {"block_size": 2.0, "street_width": 4.0}, "blocks", ("block_size", "street_width", "padding")),
-    ("forest", {"density": 0.2}, "trees", ("density", "padding")),
-    ("village", {"density": 0.02}, "obstacles|houses", ("density", "padding")),
-    ("mixed", {"density": 5.0}, "obstacles", ("density", "padding")),
-])
+@pytest.mark.parametrize(
+    "field, options, what, names",
+    [
+        ("urban", {"block_size": 2.0, "street_width": 4.0}, "blocks", ("block_size", "street_width", "padding")),
+        ("forest", {"density": 0.2}, "trees", ("density", "padding")),
+        ("village", {"density": 0.02}, "obstacles|houses", ("density", "padding")),
+        ("mixed", {"density": 5.0}, "obstacles", ("density", "padding")),
+    ],
+)
 def test_obstacle_counts_are_bounded_before_anything_is_allocated(field, options, what, names):
     dim = 2 if field in ("urban", "forest") else 3
     z = (5.0,) if dim == 3 else ()
     far = (MAX_EXTENT, MAX_EXTENT - 100.0) + z  # inside the extent cap, a huge region
-    peak, msg = _peak_mib(lambda: generate_field(field, dim, np.random.default_rng(0), start=(0.0, 0.0) + z,
-                                                 goal=far, **options))
+    peak, msg = _peak_mib(
+        lambda: generate_field(field, dim, np.random.default_rng(0), start=(0.0, 0.0) + z, goal=far, **options)
+    )
     assert peak < 8.0, peak
     assert f"at most {MAX_OBSTACLES}" in msg and any(w in msg for w in what.split("|")), msg
     assert all(n in msg for n in names) and "start and goal" in msg, msg
@@ -326,8 +349,17 @@ def test_obstacle_counts_are_bounded_before_anything_is_allocated(field, options
 @pytest.mark.slow
 def test_a_field_near_the_obstacle_cap_is_cheap():
     # packed rows, no Python object per block: ~0.9 million urban blocks in about a second
-    f = generate_field("urban", 3, np.random.default_rng(0), block_size=2.0, street_width=4.0, fill=1.0,
-                       start=(0.0, 0.0, 5.0), goal=(5600.0, 5600.0, 5.0), padding=0.0)
+    f = generate_field(
+        "urban",
+        3,
+        np.random.default_rng(0),
+        block_size=2.0,
+        street_width=4.0,
+        fill=1.0,
+        start=(0.0, 0.0, 5.0),
+        goal=(5600.0, 5600.0, 5.0),
+        padding=0.0,
+    )
     world = f.world()
     assert 0.8 * MAX_OBSTACLES < world.n_obstacles <= MAX_OBSTACLES
     # a street crossing, 2 m from the four block corners around it; inside a block
@@ -353,14 +385,19 @@ def test_num_envs_is_capped_in_make_vec_and_the_sb3_adapter():
 # ------------------------------------------------------------------ 16. actions near DBL_MAX
 BIG = 1.797e308
 
+
 def _huge_actions(dim: int) -> list[tuple[list, list, bool]]:
     """(action, the unit-box action it must act like, action_invalid)."""
-    out = [([BIG] * dim, [1.0] * dim, False), ([1e308] * dim, [1.0] * dim, False),
-           ([-BIG, BIG] + [0.0] * (dim - 2), [-1.0, 1.0] + [0.0] * (dim - 2), False),
-           ([BIG, -BIG] + [BIG] * (dim - 2), [1.0, -1.0] + [1.0] * (dim - 2), False),  # (not into the ground)
-           ([np.finfo(float).max, 0.0] + [0.0] * (dim - 2), [1.0, 0.0] + [0.0] * (dim - 2), False),
-           ([np.inf] * dim, [0.0] * dim, True), ([-np.inf, BIG] + [0.0] * (dim - 2), [0.0] * dim, True),
-           ([np.nan] + [BIG] * (dim - 1), [0.0] * dim, True)]
+    out = [
+        ([BIG] * dim, [1.0] * dim, False),
+        ([1e308] * dim, [1.0] * dim, False),
+        ([-BIG, BIG] + [0.0] * (dim - 2), [-1.0, 1.0] + [0.0] * (dim - 2), False),
+        ([BIG, -BIG] + [BIG] * (dim - 2), [1.0, -1.0] + [1.0] * (dim - 2), False),  # (not into the ground)
+        ([np.finfo(float).max, 0.0] + [0.0] * (dim - 2), [1.0, 0.0] + [0.0] * (dim - 2), False),
+        ([np.inf] * dim, [0.0] * dim, True),
+        ([-np.inf, BIG] + [0.0] * (dim - 2), [0.0] * dim, True),
+        ([np.nan] + [BIG] * (dim - 1), [0.0] * dim, True),
+    ]
     return out
 
 
@@ -462,19 +499,22 @@ def test_a_preset_field_options_do_not_leak_into_another_field():
     assert env3.unwrapped.field_source.options == {}
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    ({"field": "forest", "jitter": np.True_}, "jitter"),
-    ({"field": "wall", "n_gaps": True}, "n_gaps"),
-    ({"field": "urban", "fill": True}, "fill"),
-    ({"field": "forest", "density": float("nan")}, "density"),
-    ({"field": "forest", "padding": 1e300}, "padding"),
-    ({"dt": np.True_}, "dt"),
-    ({"max_flight_time": True}, "max_flight_time"),
-    ({"radar_bins": True}, "radar_bins"),
-    ({"goal_radius": 1e300}, "goal_radius"),
-    ({"field": True}, "field"),
-    ({"scenario": True}, "scenario"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"field": "forest", "jitter": np.True_}, "jitter"),
+        ({"field": "wall", "n_gaps": True}, "n_gaps"),
+        ({"field": "urban", "fill": True}, "fill"),
+        ({"field": "forest", "density": float("nan")}, "density"),
+        ({"field": "forest", "padding": 1e300}, "padding"),
+        ({"dt": np.True_}, "dt"),
+        ({"max_flight_time": True}, "max_flight_time"),
+        ({"radar_bins": True}, "radar_bins"),
+        ({"goal_radius": 1e300}, "goal_radius"),
+        ({"field": True}, "field"),
+        ({"scenario": True}, "scenario"),
+    ],
+)
 def test_other_arguments_refuse_bools_nan_and_huge_values(kwargs, name):
     with pytest.raises(ValueError, match=name):
         gym.make("RadarAvoid2D-v0", **kwargs)
@@ -482,9 +522,17 @@ def test_other_arguments_refuse_bools_nan_and_huge_values(kwargs, name):
         RadarAvoid2DVectorEnv(num_envs=2, **kwargs)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"y": True}, "y"), ({"x_min": np.True_}, "x_min"), ({"x_max": "75"}, "x_max"),
-                                          ({"x_max": 1e300}, "x_max"), ({"y": -MAX_EXTENT * 2}, "y"),
-                                          ({"thickness": float("nan")}, "thickness")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"y": True}, "y"),
+        ({"x_min": np.True_}, "x_min"),
+        ({"x_max": "75"}, "x_max"),
+        ({"x_max": 1e300}, "x_max"),
+        ({"y": -MAX_EXTENT * 2}, "y"),
+        ({"thickness": float("nan")}, "thickness"),
+    ],
+)
 def test_paper_wall_coordinates_are_real_and_inside_the_extent_cap(kwargs, name):
     from radar_avoid_gym.scenarios import paper_wall
 

@@ -38,8 +38,9 @@ def test_single_vector_and_sb3_infos_agree(env_id):
     kw = dict(KW) if env_id.startswith("RadarAvoid2D") else dict(max_episode_steps=40)
     seed = 5
     single = gym.make(env_id, **kw)
-    vector = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point",
-                          autoreset_mode=AutoresetMode.SAME_STEP, **kw)
+    vector = gym.make_vec(
+        env_id, num_envs=1, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP, **kw
+    )
     sb3 = RadarAvoidSB3VecEnv(env_id, num_envs=1, info_keys="all", **kw)
     sb3.seed(seed)
     _, info_s = single.reset(seed=seed)

@@ -93,11 +93,33 @@ def test_copies_mid_episode_step_the_same(env_id, kw, clone):
 # ---------------------------------------------------------------------- the vector env
 VECTOR = [
     ("RadarAvoid2D-v0", dict(field="crossing", count=20, half_width=6.0, start=(0.0, 0.0), goal=(12.0, 0.0))),
-    ("RadarAvoid2D-v0", dict(field="forest", moving=8, density=0.05, start=(0.0, 0.0), goal=(10.0, 0.0),
-                             moving_radius=1.5, moving_speed=(1.0, 4.0), padding=4.0)),
+    (
+        "RadarAvoid2D-v0",
+        dict(
+            field="forest",
+            moving=8,
+            density=0.05,
+            start=(0.0, 0.0),
+            goal=(10.0, 0.0),
+            moving_radius=1.5,
+            moving_speed=(1.0, 4.0),
+            padding=4.0,
+        ),
+    ),
     ("RadarAvoid3D-v0", dict(field="patrol", count=12, half_width=5.0, start=(0.0, 0.0, 4.0), goal=(10.0, 0.0, 4.0))),
-    ("RadarAvoid3D-v0", dict(field="mixed", moving=8, density=2.0, start=(0.0, 0.0, 3.0), goal=(10.0, 0.0, 3.0),
-                             padding=4.0, moving_radius=1.5, moving_speed=(1.0, 4.0))),
+    (
+        "RadarAvoid3D-v0",
+        dict(
+            field="mixed",
+            moving=8,
+            density=2.0,
+            start=(0.0, 0.0, 3.0),
+            goal=(10.0, 0.0, 3.0),
+            padding=4.0,
+            moving_radius=1.5,
+            moving_speed=(1.0, 4.0),
+        ),
+    ),
 ]
 
 
@@ -228,8 +250,11 @@ def test_moving_field_of_the_wrong_dimension_or_options_is_refused():
     field = MovingField("empty", [MovingObstacle(Circle((20.0, 0.0), 1.0), Linear((-2.0, 0.0)))])
     with pytest.raises(ValueError, match="3D"):
         gym.make("RadarAvoid3D-v0", field=field)
-    for bad, name in ((dict(moving=-1), "moving"), (dict(moving_speed=(3, 1)), "moving_speed"),
-                      (dict(moving_radius=0), "moving_radius")):
+    for bad, name in (
+        (dict(moving=-1), "moving"),
+        (dict(moving_speed=(3, 1)), "moving_speed"),
+        (dict(moving_radius=0), "moving_radius"),
+    ):
         with pytest.raises(ValueError, match=name):
             gym.make("RadarAvoid2D-v0", field="forest", **bad)
 

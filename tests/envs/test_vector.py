@@ -135,8 +135,9 @@ def test_same_data_and_infos_as_gymnasium_sync_vector_env(env_id, mode):
     kw = dict(FAST[env_id], max_episode_steps=40)
     if "2D" in env_id:
         kw.update(radar_bins=3, radar_range_noise=0.2, radar_miss_prob=0.1, radar_false_alarm_prob=0.05)
-    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode,
-                       episode_statistics=False, **kw)
+    vec = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, episode_statistics=False, **kw
+    )
     syn = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw)
     a_obs, a_info = vec.reset(seed=5)
     b_obs, b_info = syn.reset(seed=5)
@@ -271,7 +272,9 @@ def test_episode_statistics_match_the_steps(mode):
 
 
 def test_compatible_with_record_episode_statistics():
-    env = gym.wrappers.vector.RecordEpisodeStatistics(make_vec("RadarAvoid2D-v0", 2, max_episode_steps=6, episode_statistics=False))
+    env = gym.wrappers.vector.RecordEpisodeStatistics(
+        make_vec("RadarAvoid2D-v0", 2, max_episode_steps=6, episode_statistics=False)
+    )
     env.reset(seed=0)
     for _ in range(7):
         _, _, _, _, info = env.step(np.full((2, 2), 0.3))
@@ -373,9 +376,15 @@ def test_fixed_world_vector_env():
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_batched_policy_drives_the_vector_env(env_id):
     """A batched predict(obs (N, n)) -> actions (N, d) from the observation alone reaches the goals."""
-    env = gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point", field="empty",
-                       start=(0.0, 0.0) + ((5.0,) if "3D" in env_id else ()),
-                       goal=(10.0, 0.0) + ((5.0,) if "3D" in env_id else ()), max_episode_steps=200)
+    env = gym.make_vec(
+        env_id,
+        num_envs=8,
+        vectorization_mode="vector_entry_point",
+        field="empty",
+        start=(0.0, 0.0) + ((5.0,) if "3D" in env_id else ()),
+        goal=(10.0, 0.0) + ((5.0,) if "3D" in env_id else ()),
+        max_episode_steps=200,
+    )
     layout = env.layout
 
     def predict(obs: np.ndarray) -> np.ndarray:

@@ -148,8 +148,10 @@ def test_urban_goal_inside_block_is_an_error_not_a_removal() -> None:
 def test_generated_endpoints_clear_the_vehicle_hull(dim) -> None:
     for seed in range(5):
         f = generate_field("forest", dim, rng(seed), density=0.1, tree_radius=1.0, jitter=5.0, vehicle_radius=3.0)
-        assert np.all(World(dim=dim, shapes=list(f.shapes), ground=False).clearance(np.stack([f.start, f.goal]))
-                      >= 3.0 + CLEARANCE_MARGIN - 1e-9)
+        assert np.all(
+            World(dim=dim, shapes=list(f.shapes), ground=False).clearance(np.stack([f.start, f.goal]))
+            >= 3.0 + CLEARANCE_MARGIN - 1e-9
+        )
 
 
 def test_point_trees_are_allowed() -> None:
@@ -367,7 +369,9 @@ def test_placement_failure_is_clear() -> None:
     with pytest.raises(PlacementError, match="could not place start clear of obstacles.*lower density"):
         place_clear("mixed", "start", world, rng(), np.array([0.0, 35.0, 20.0]), 5.0)
     with pytest.raises(RuntimeError, match="could not place goal"):
-        jitter_endpoints("mixed", 3, blocker, rng(), np.array([200.0, 0.0, 20.0]), np.array([0.0, 35.0, 20.0]), 5.0, 5.0)
+        jitter_endpoints(
+            "mixed", 3, blocker, rng(), np.array([200.0, 0.0, 20.0]), np.array([0.0, 35.0, 20.0]), 5.0, 5.0
+        )
     assert issubclass(PlacementError, ValueError)
 
 

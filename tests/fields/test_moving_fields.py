@@ -118,7 +118,7 @@ def test_moving_k_adds_random_walkers(name):
         f = _gen(name, dim, 1, moving=5, moving_speed=(0.7, 1.9), moving_radius=0.8, moving_turn_rate=0.4)
         old = () if base.moving is None else base.moving.obstacles
         assert f.moving.obstacles[: len(old)] == old
-        walkers = f.moving.obstacles[len(old):]
+        walkers = f.moving.obstacles[len(old) :]
         assert len(walkers) == 5
         for o in walkers:
             assert isinstance(o.motion, RandomWalk)
@@ -147,27 +147,37 @@ def test_forest_moving_5():
     assert generate_field("forest", 2, rng(0), moving=0).moving is None
 
 
-@pytest.mark.parametrize("bad,option", [
-    (dict(moving=-1), "moving"),
-    (dict(moving=2.5), "moving"),
-    (dict(moving=True), "moving"),
-    (dict(moving=1025), "moving"),
-    (dict(moving_speed=(3, 1)), "moving_speed"),
-    (dict(moving_speed=5.0), "moving_speed"),
-    (dict(moving_speed=(0.5, 500.0)), "moving_speed"),
-    (dict(moving_radius=0), "moving_radius"),
-    (dict(moving_radius=11.0), "moving_radius"),
-    (dict(moving_turn_rate=-1.0), "moving_turn_rate"),
-    (dict(moving_turn_rate=float("nan")), "moving_turn_rate"),
-])
+@pytest.mark.parametrize(
+    "bad,option",
+    [
+        (dict(moving=-1), "moving"),
+        (dict(moving=2.5), "moving"),
+        (dict(moving=True), "moving"),
+        (dict(moving=1025), "moving"),
+        (dict(moving_speed=(3, 1)), "moving_speed"),
+        (dict(moving_speed=5.0), "moving_speed"),
+        (dict(moving_speed=(0.5, 500.0)), "moving_speed"),
+        (dict(moving_radius=0), "moving_radius"),
+        (dict(moving_radius=11.0), "moving_radius"),
+        (dict(moving_turn_rate=-1.0), "moving_turn_rate"),
+        (dict(moving_turn_rate=float("nan")), "moving_turn_rate"),
+    ],
+)
 @pytest.mark.parametrize("name", ["forest", "crossing"])
 def test_bad_moving_options_name_the_option(bad, option, name):
     with pytest.raises(ValueError, match=option):
         generate_field(name, 2, rng(), **bad)
 
 
-@pytest.mark.parametrize("bad,option", [(dict(speed=(3.0, 1.0)), "speed"), (dict(count=0), "count"),
-                                        (dict(radius=0.0), "radius"), (dict(half_width=1.0), "half_width")])
+@pytest.mark.parametrize(
+    "bad,option",
+    [
+        (dict(speed=(3.0, 1.0)), "speed"),
+        (dict(count=0), "count"),
+        (dict(radius=0.0), "radius"),
+        (dict(half_width=1.0), "half_width"),
+    ],
+)
 @pytest.mark.parametrize("name", ["crossing", "patrol"])
 def test_bad_generator_options(bad, option, name):
     with pytest.raises(ValueError, match=option):
@@ -197,7 +207,10 @@ def test_crossing_obstacles_keep_to_their_crossing_lines(route):
     for _ in range(3000):
         MV.advance_group(d, 0, 2, 0.1)
         drift = max(drift, float(np.abs((d.ref[:m, :2] - f.start) @ u - along0).max()))
-        near = min(near, float(np.linalg.norm(d.ref[:m, :2] - f.start, axis=1).min()),
-                   float(np.linalg.norm(d.ref[:m, :2] - f.goal, axis=1).min()))
+        near = min(
+            near,
+            float(np.linalg.norm(d.ref[:m, :2] - f.start, axis=1).min()),
+            float(np.linalg.norm(d.ref[:m, :2] - f.goal, axis=1).min()),
+        )
     assert drift < 1e-6, drift
     assert near >= keep_out(f, 0.75, VR), near

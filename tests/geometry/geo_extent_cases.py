@@ -83,31 +83,98 @@ def cases(E: float) -> list[Case]:
     # ------------------------------------------------------------------ 2D
     c, r = (0.9 * E, -0.6 * E), 1.5
     n = _u(1.0, 2.0)
-    out.append(Case("circle far", "circle", 2, ("circle", c, r), Circle(c, r), np.add(c, r * n), n, [np.array([-n[1], n[0]])]))
+    out.append(
+        Case("circle far", "circle", 2, ("circle", c, r), Circle(c, r), np.add(c, r * n), n, [np.array([-n[1], n[0]])])
+    )
     c, r = (0.0, -E / 2), E / 2 - 30.0
-    out.append(Case("circle big", "circle", 2, ("circle", c, r), Circle(c, r), np.array([0.0, c[1] + r]), np.array([0.0, 1.0]),
-                    [np.array([1.0, 0.0])]))
+    out.append(
+        Case(
+            "circle big",
+            "circle",
+            2,
+            ("circle", c, r),
+            Circle(c, r),
+            np.array([0.0, c[1] + r]),
+            np.array([0.0, 1.0]),
+            [np.array([1.0, 0.0])],
+        )
+    )
     for rad in (0.0, 0.5):
         a, b = (-L, 30.0), (L, 30.0)
         face = ((Dd(-L), Dd(30.0) - Dd(rad)), (Dd(L), Dd(30.0) - Dd(rad)))
-        out.append(Case(f"segment long r={rad:g}", "segment", 2, ("segment", a, b, rad), Segment(a, b, rad),
-                        np.array([3.0, 30.0 - rad]), np.array([0.0, -1.0]), [np.array([1.0, 0.0])],
-                        side=_line_side(a, b) if rad == 0 else None, face=face))
+        out.append(
+            Case(
+                f"segment long r={rad:g}",
+                "segment",
+                2,
+                ("segment", a, b, rad),
+                Segment(a, b, rad),
+                np.array([3.0, 30.0 - rad]),
+                np.array([0.0, -1.0]),
+                [np.array([1.0, 0.0])],
+                side=_line_side(a, b) if rad == 0 else None,
+                face=face,
+            )
+        )
     a, b = (-E, -E / 2 + 30.0), (E, E / 2 + 30.0)
     n = _u(1.0, -2.0)
-    out.append(Case("segment slanted r=0", "segment", 2, ("segment", a, b, 0.0), Segment(a, b, 0.0), np.array([4.0, 32.0]), n,
-                    [_u(2.0, 1.0)], side=_line_side(a, b), face=(H._vec(a), H._vec(b))))
+    out.append(
+        Case(
+            "segment slanted r=0",
+            "segment",
+            2,
+            ("segment", a, b, 0.0),
+            Segment(a, b, 0.0),
+            np.array([4.0, 32.0]),
+            n,
+            [_u(2.0, 1.0)],
+            side=_line_side(a, b),
+            face=(H._vec(a), H._vec(b)),
+        )
+    )
     a, b = (0.9 * E, E / 2), (0.9 * E - 8.0, E / 2 + 5.0)
     n = _u(5.0, 8.0)
-    out.append(Case("segment far r=0.2", "segment", 2, ("segment", a, b, 0.2), Segment(a, b, 0.2),
-                    np.add(np.add(a, b) / 2, 0.2 * n), n, [_u(-8.0, 5.0)]))
+    out.append(
+        Case(
+            "segment far r=0.2",
+            "segment",
+            2,
+            ("segment", a, b, 0.2),
+            Segment(a, b, 0.2),
+            np.add(np.add(a, b) / 2, 0.2 * n),
+            n,
+            [_u(-8.0, 5.0)],
+        )
+    )
     vs = ((-E, 30.0), (E, 30.0), (E, E), (-E, E))
     face = (H._vec(vs[0]), H._vec(vs[1]))
-    out.append(Case("polygon long", "polygon", 2, ("polygon", vs), Polygon(vs), np.array([2.0, 30.0]), np.array([0.0, -1.0]),
-                    [np.array([1.0, 0.0])], face=face))
+    out.append(
+        Case(
+            "polygon long",
+            "polygon",
+            2,
+            ("polygon", vs),
+            Polygon(vs),
+            np.array([2.0, 30.0]),
+            np.array([0.0, -1.0]),
+            [np.array([1.0, 0.0])],
+            face=face,
+        )
+    )
     vs = ((-E, -E / 2 + 30.0), (E, E / 2 + 30.0), (-E, E))
-    out.append(Case("polygon slanted", "polygon", 2, ("polygon", vs), Polygon(vs), np.array([4.0, 32.0]), _u(1.0, -2.0),
-                    [_u(2.0, 1.0)], face=(H._vec(vs[0]), H._vec(vs[1]))))
+    out.append(
+        Case(
+            "polygon slanted",
+            "polygon",
+            2,
+            ("polygon", vs),
+            Polygon(vs),
+            np.array([4.0, 32.0]),
+            _u(1.0, -2.0),
+            [_u(2.0, 1.0)],
+            face=(H._vec(vs[0]), H._vec(vs[1])),
+        )
+    )
     cx, cy = -0.8 * E, 0.7 * E
     ang = np.arange(6) * (np.pi / 3)
     vs = tuple((cx + 3.0 * math.cos(t), cy + 3.0 * math.sin(t)) for t in ang)
@@ -120,48 +187,144 @@ def cases(E: float) -> list[Case]:
     # ------------------------------------------------------------------ 3D
     c, r = (0.7 * E, -0.5 * E, 0.3 * E), 2.0
     n = _u(1.0, 1.0, 1.0)
-    out.append(Case("sphere far", "sphere", 3, ("sphere", c, r), Sphere(c, r), np.add(c, r * n), n, [_u(1.0, -1.0, 0.0), _u(1.0, 1.0, -2.0)]))
+    out.append(
+        Case(
+            "sphere far",
+            "sphere",
+            3,
+            ("sphere", c, r),
+            Sphere(c, r),
+            np.add(c, r * n),
+            n,
+            [_u(1.0, -1.0, 0.0), _u(1.0, 1.0, -2.0)],
+        )
+    )
     c, r = (0.0, 0.0, -E / 2), E / 2 - 30.0
-    out.append(Case("sphere big", "sphere", 3, ("sphere", c, r), Sphere(c, r), np.array([0.0, 0.0, c[2] + r]), np.array([0.0, 0.0, 1.0]),
-                    [np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])]))
+    out.append(
+        Case(
+            "sphere big",
+            "sphere",
+            3,
+            ("sphere", c, r),
+            Sphere(c, r),
+            np.array([0.0, 0.0, c[2] + r]),
+            np.array([0.0, 0.0, 1.0]),
+            [np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])],
+        )
+    )
     for rad in (0.0, 0.05):
         a, b = (-L, 30.0, 5.0), (L, 30.0, 5.0)
         face = ((Dd(-L), Dd(30.0) - Dd(rad)), (Dd(L), Dd(30.0) - Dd(rad)))
-        out.append(Case(f"capsule long r={rad:g}", "capsule", 3, ("capsule", a, b, rad), Capsule(a, b, rad),
-                        np.array([3.0, 30.0 - rad, 5.0]), np.array([0.0, -1.0, 0.0]), [np.array([1.0, 0.0, 0.0])],
-                        side=_line_side(a, b) if rad == 0 else None, face=face if rad == 0 else None))
+        out.append(
+            Case(
+                f"capsule long r={rad:g}",
+                "capsule",
+                3,
+                ("capsule", a, b, rad),
+                Capsule(a, b, rad),
+                np.array([3.0, 30.0 - rad, 5.0]),
+                np.array([0.0, -1.0, 0.0]),
+                [np.array([1.0, 0.0, 0.0])],
+                side=_line_side(a, b) if rad == 0 else None,
+                face=face if rad == 0 else None,
+            )
+        )
     a, b = (-L, -L / 2, -L / 3), (L, L / 2, L / 3)
     d = _u(6.0, 3.0, 2.0)
     n = _u(1.0, -2.0, 0.0)
-    out.append(Case("capsule slanted r=0.05", "capsule", 3, ("capsule", a, b, 0.05), Capsule(a, b, 0.05), 0.05 * n, n, [d]))
+    out.append(
+        Case("capsule slanted r=0.05", "capsule", 3, ("capsule", a, b, 0.05), Capsule(a, b, 0.05), 0.05 * n, n, [d])
+    )
     a = (0.9 * E, -E / 2, E / 4)
     b = (a[0] - 5.0, a[1] + 3.0, a[2] - 2.0)
     dd = _u(-5.0, 3.0, -2.0)
     n = _u(3.0, 5.0, 0.0)
-    out.append(Case("capsule far r=0.1", "capsule", 3, ("capsule", a, b, 0.1), Capsule(a, b, 0.1), np.add(a, b) / 2 + 0.1 * n, n, [dd]))
+    out.append(
+        Case(
+            "capsule far r=0.1",
+            "capsule",
+            3,
+            ("capsule", a, b, 0.1),
+            Capsule(a, b, 0.1),
+            np.add(a, b) / 2 + 0.1 * n,
+            n,
+            [dd],
+        )
+    )
     c, r = (0.0, -E / 2), E / 2 - 30.0
-    out.append(Case("cylinder big", "cylinder", 3, ("cylinder", c, r, -E, E), Cylinder(c, r, -E, E),
-                    np.array([0.0, c[1] + r, 3.0]), np.array([0.0, 1.0, 0.0]), [np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]))
+    out.append(
+        Case(
+            "cylinder big",
+            "cylinder",
+            3,
+            ("cylinder", c, r, -E, E),
+            Cylinder(c, r, -E, E),
+            np.array([0.0, c[1] + r, 3.0]),
+            np.array([0.0, 1.0, 0.0]),
+            [np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])],
+        )
+    )
     c, r = (0.6 * E, -0.6 * E), 0.5
     n = _u(1.0, 1.0, 0.0)
-    out.append(Case("cylinder far tall", "cylinder", 3, ("cylinder", c, r, 0.0, E), Cylinder(c, r, 0.0, E),
-                    np.array([c[0] + r * n[0], c[1] + r * n[1], 7.0]), n, [_u(-1.0, 1.0, 0.0), np.array([0.0, 0.0, 1.0])]))
+    out.append(
+        Case(
+            "cylinder far tall",
+            "cylinder",
+            3,
+            ("cylinder", c, r, 0.0, E),
+            Cylinder(c, r, 0.0, E),
+            np.array([c[0] + r * n[0], c[1] + r * n[1], 7.0]),
+            n,
+            [_u(-1.0, 1.0, 0.0), np.array([0.0, 0.0, 1.0])],
+        )
+    )
     c, h = (0.0, -E / 2, 0.0), (E / 2, E / 2 - 30.0, E / 2)
     face = ((Dd(-E / 2), H.D(c[1]) + H.D(h[1])), (Dd(E / 2), H.D(c[1]) + H.D(h[1])))
-    out.append(Case("box big", "box", 3, ("box", c, h, 0.0), Box(c, h, 0.0), np.array([1.0, c[1] + h[1], 2.0]),
-                    np.array([0.0, 1.0, 0.0]), [np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])], face=face))
+    out.append(
+        Case(
+            "box big",
+            "box",
+            3,
+            ("box", c, h, 0.0),
+            Box(c, h, 0.0),
+            np.array([1.0, c[1] + h[1], 2.0]),
+            np.array([0.0, 1.0, 0.0]),
+            [np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])],
+            face=face,
+        )
+    )
     yaw = 0.3
     c, h = (0.0, -E / 2, 0.0), (E / 4, E / 4, E / 2)
     co, si = math.cos(yaw), math.sin(yaw)
     lx = si * h[1] / co
     base = np.array([c[0] + co * lx - si * h[1], c[1] + si * lx + co * h[1], 1.0])
-    out.append(Case("box big yawed", "box", 3, ("box", c, h, yaw), Box(c, h, yaw), base, np.array([-si, co, 0.0]),
-                    [np.array([co, si, 0.0]), np.array([0.0, 0.0, 1.0])]))
+    out.append(
+        Case(
+            "box big yawed",
+            "box",
+            3,
+            ("box", c, h, yaw),
+            Box(c, h, yaw),
+            base,
+            np.array([-si, co, 0.0]),
+            [np.array([co, si, 0.0]), np.array([0.0, 0.0, 1.0])],
+        )
+    )
     c, h, yaw = (-0.7 * E, 0.5 * E, 0.2 * E), (2.0, 3.0, 1.5), 0.7
     co, si = math.cos(yaw), math.sin(yaw)
     base = np.array([c[0] - si * h[1], c[1] + co * h[1], c[2]])
-    out.append(Case("box far", "box", 3, ("box", c, h, yaw), Box(c, h, yaw), base, np.array([-si, co, 0.0]),
-                    [np.array([co, si, 0.0]), np.array([0.0, 0.0, 1.0])]))
+    out.append(
+        Case(
+            "box far",
+            "box",
+            3,
+            ("box", c, h, yaw),
+            Box(c, h, yaw),
+            base,
+            np.array([-si, co, 0.0]),
+            [np.array([co, si, 0.0]), np.array([0.0, 0.0, 1.0])],
+        )
+    )
     return out
 
 

@@ -219,6 +219,7 @@ def path_distance_2d(shape, p0, p1) -> float:
 
 def boundary_samples_2d(shape, h: float) -> np.ndarray:
     """Points on the boundary of a 2D primitive, no two neighbours more than ``h`` apart (arc length)."""
+
     def arc(c, r, a0, a1):
         n = max(2, int(math.ceil(abs(a1 - a0) * r / h)) + 1)
         t = np.linspace(a0, a1, n)
@@ -240,10 +241,14 @@ def boundary_samples_2d(shape, h: float) -> np.ndarray:
         L = np.linalg.norm(d)
         th = math.atan2(d[1], d[0]) if L > 0 else 0.0
         n = np.array([-math.sin(th), math.cos(th)])
-        return np.concatenate([
-            line(a + r * n, b + r * n), line(a - r * n, b - r * n),
-            arc(b, r, th - np.pi / 2, th + np.pi / 2), arc(a, r, th + np.pi / 2, th + 3 * np.pi / 2),
-        ])
+        return np.concatenate(
+            [
+                line(a + r * n, b + r * n),
+                line(a - r * n, b - r * n),
+                arc(b, r, th - np.pi / 2, th + np.pi / 2),
+                arc(a, r, th + np.pi / 2, th + 3 * np.pi / 2),
+            ]
+        )
     v = np.asarray(shape.vertices)
     return np.concatenate([line(v[i], v[(i + 1) % len(v)]) for i in range(len(v))])
 
@@ -362,7 +367,9 @@ def volume_samples_3d(shape, h: float) -> np.ndarray:
     return g[contains_3d(shape, g)]
 
 
-def random_field_3d(rng: np.random.Generator, n: int = 8, size: float = 20.0, kinds=("sphere", "capsule", "cylinder", "box")) -> list:
+def random_field_3d(
+    rng: np.random.Generator, n: int = 8, size: float = 20.0, kinds=("sphere", "capsule", "cylinder", "box")
+) -> list:
     shapes = []
     for _ in range(n):
         kind = kinds[int(rng.integers(len(kinds)))]

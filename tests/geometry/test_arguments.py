@@ -58,49 +58,64 @@ def test_a_single_point_is_one_row():
         W2.swept_collision(P2, P2[:1], 0.1)
 
 
-@pytest.mark.parametrize("radius, match", [
-    (math.nan, r"radius must be in \[0, 1e\+07\] m, got nan"), (-0.1, r"radius must be in \[0, 1e\+07\] m"),
-    (math.inf, r"radius must be in"), (True, r"radius must be a real number"), ("0.1", r"radius must be a real number"),
-    (None, r"radius must be a real number"), (np.array([0.1]), r"radius must be a real number"),
-])
+@pytest.mark.parametrize(
+    "radius, match",
+    [
+        (math.nan, r"radius must be in \[0, 1e\+07\] m, got nan"),
+        (-0.1, r"radius must be in \[0, 1e\+07\] m"),
+        (math.inf, r"radius must be in"),
+        (True, r"radius must be a real number"),
+        ("0.1", r"radius must be a real number"),
+        (None, r"radius must be a real number"),
+        (np.array([0.1]), r"radius must be a real number"),
+    ],
+)
 def test_swept_collision_refuses_bad_radius(radius, match):
     with pytest.raises(ValueError, match=match):
         W2.swept_collision(P2, P2 + 1.0, radius)
 
 
-@pytest.mark.parametrize("cap, match", [
-    (math.nan, r"max_distance must be in \[0, inf\] m"), (-1.0, r"max_distance must be in"),
-    (True, r"max_distance must be a real number"), ("5", r"max_distance must be a real number"),
-])
+@pytest.mark.parametrize(
+    "cap, match",
+    [
+        (math.nan, r"max_distance must be in \[0, inf\] m"),
+        (-1.0, r"max_distance must be in"),
+        (True, r"max_distance must be a real number"),
+        ("5", r"max_distance must be a real number"),
+    ],
+)
 def test_clearance_refuses_bad_max_distance(cap, match):
     with pytest.raises(ValueError, match=match):
         W2.clearance(P2, max_distance=cap)
     assert W2.clearance(P2, max_distance=math.inf).shape == (2,)
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"bins": 0}, rf"bins must be an integer in \[1, {MAX_BINS}\], got 0"),
-    ({"bins": 2.5}, r"bins must be an integer in \[1, 4096\], got 2\.5"),
-    ({"bins": 3.0}, r"bins must be an integer"),
-    ({"bins": True}, r"bins must be an integer"),
-    ({"bins": -1}, r"bins must be an integer"),
-    ({"bins": 10**9}, r"bins must be an integer in \[1, 4096\]"),
-    ({"half_angle": math.nan}, r"half_angle must be in \(0, 1\.5708\) rad, got nan"),
-    ({"half_angle": -0.3}, r"half_angle must be in \(0, 1\.5708\) rad, got -0\.3"),
-    ({"half_angle": 0.0}, r"half_angle must be in \(0, 1\.5708\) rad"),
-    ({"half_angle": math.pi / 2}, r"half_angle must be in \(0, 1\.5708\) rad"),
-    ({"half_angle": False}, r"half_angle must be a real number"),
-    ({"max_range": 0.0}, r"max_range must be in \(0, 1e\+07\] m, got 0\.0"),
-    ({"max_range": -5.0}, r"max_range must be in \(0, 1e\+07\] m"),
-    ({"max_range": math.nan}, r"max_range must be in"),
-    ({"max_range": math.inf}, r"max_range must be in"),
-    ({"max_range": True}, r"max_range must be a real number"),
-    ({"axes": [[2.0, 0.0], [0.0, 1.0]]}, r"axes must be unit vectors .* row 0 has norm 2"),
-    ({"axes": [[0.0, 0.0], [0.0, 1.0]]}, r"axes must be unit vectors"),
-    ({"axes": [[math.nan, 0.0], [0.0, 1.0]]}, r"axes must be finite"),
-    ({"axes": [[1.0, 0.0]]}, r"axes must have the shape of positions"),
-    ({"positions": [0.0, 0.0]}, r"positions must be a real array of shape \(M, 2\)"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"bins": 0}, rf"bins must be an integer in \[1, {MAX_BINS}\], got 0"),
+        ({"bins": 2.5}, r"bins must be an integer in \[1, 4096\], got 2\.5"),
+        ({"bins": 3.0}, r"bins must be an integer"),
+        ({"bins": True}, r"bins must be an integer"),
+        ({"bins": -1}, r"bins must be an integer"),
+        ({"bins": 10**9}, r"bins must be an integer in \[1, 4096\]"),
+        ({"half_angle": math.nan}, r"half_angle must be in \(0, 1\.5708\) rad, got nan"),
+        ({"half_angle": -0.3}, r"half_angle must be in \(0, 1\.5708\) rad, got -0\.3"),
+        ({"half_angle": 0.0}, r"half_angle must be in \(0, 1\.5708\) rad"),
+        ({"half_angle": math.pi / 2}, r"half_angle must be in \(0, 1\.5708\) rad"),
+        ({"half_angle": False}, r"half_angle must be a real number"),
+        ({"max_range": 0.0}, r"max_range must be in \(0, 1e\+07\] m, got 0\.0"),
+        ({"max_range": -5.0}, r"max_range must be in \(0, 1e\+07\] m"),
+        ({"max_range": math.nan}, r"max_range must be in"),
+        ({"max_range": math.inf}, r"max_range must be in"),
+        ({"max_range": True}, r"max_range must be a real number"),
+        ({"axes": [[2.0, 0.0], [0.0, 1.0]]}, r"axes must be unit vectors .* row 0 has norm 2"),
+        ({"axes": [[0.0, 0.0], [0.0, 1.0]]}, r"axes must be unit vectors"),
+        ({"axes": [[math.nan, 0.0], [0.0, 1.0]]}, r"axes must be finite"),
+        ({"axes": [[1.0, 0.0]]}, r"axes must have the shape of positions"),
+        ({"positions": [0.0, 0.0]}, r"positions must be a real array of shape \(M, 2\)"),
+    ],
+)
 @pytest.mark.parametrize("world", ["2d", "3d"])
 def test_radar_scan_refuses_bad_arguments_by_name(kw, match, world):
     w, p = (W2, P2) if world == "2d" else (W3, P3)
@@ -113,19 +128,22 @@ def test_radar_scan_refuses_bad_arguments_by_name(kw, match, world):
         w.radar_scan(args.pop("positions"), args.pop("axes"), **args)
 
 
-@pytest.mark.parametrize("index, match", [
-    (2.5, r"world_index must be integers in \[0, 1\].*got 2\.5"),
-    (np.array([0.0, 1.0]), r"world_index must be integers"),
-    (True, r"world_index must be integers"),
-    ([True, False], r"world_index must be integers"),
-    (math.nan, r"world_index must be integers"),
-    ("0", r"world_index must be integers"),
-    (2, r"world_index must be integers in \[0, 1\].*got values from 2 to 2"),
-    (-1, r"got values from -1 to -1"),
-    ([0, 1, 0], r"got shape \(3,\)"),
-    ([[0, 1]], r"got shape \(1, 2\)"),
-    (None, r"world_index is required for a stacked World"),
-])
+@pytest.mark.parametrize(
+    "index, match",
+    [
+        (2.5, r"world_index must be integers in \[0, 1\].*got 2\.5"),
+        (np.array([0.0, 1.0]), r"world_index must be integers"),
+        (True, r"world_index must be integers"),
+        ([True, False], r"world_index must be integers"),
+        (math.nan, r"world_index must be integers"),
+        ("0", r"world_index must be integers"),
+        (2, r"world_index must be integers in \[0, 1\].*got values from 2 to 2"),
+        (-1, r"got values from -1 to -1"),
+        ([0, 1, 0], r"got shape \(3,\)"),
+        ([[0, 1]], r"got shape \(1, 2\)"),
+        (None, r"world_index is required for a stacked World"),
+    ],
+)
 def test_world_index_is_checked(index, match):
     stacked = World.stack([W2, W2])
     with pytest.raises(ValueError, match=match):
@@ -135,35 +153,41 @@ def test_world_index_is_checked(index, match):
     np.testing.assert_array_equal(stacked.clearance(P2, world_index=np.array([0, 1])), W2.clearance(P2))
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: World(2.0, []), r"dim must be the integer 2 or 3, got 2\.0"),
-    (lambda: World(True, []), r"dim must be the integer 2 or 3"),
-    (lambda: World(4, []), r"dim must be the integer 2 or 3, got 4"),
-    (lambda: World(2, None), r"shapes must be a sequence of obstacle primitives"),
-    (lambda: World(2, "circle"), r"shapes must be a sequence"),
-    (lambda: World(2, [Sphere((0.0, 0.0, 0.0), 1.0)]), r"shapes\[0\] is a Sphere; a 2D world accepts"),
-    (lambda: World(3, [], ground="yes"), r"ground must be True, False or None"),
-    (lambda: World(3, [], ground=1), r"ground must be True, False or None"),
-    (lambda: World(2, [], ground=True), r"ground=True is only meaningful for a 3D world"),
-    (lambda: World(2, [], cell_size=0.0), r"cell_size must be in \(0, 1e\+07\] m"),
-    (lambda: World(2, [], cell_size=math.nan), r"cell_size must be in"),
-    (lambda: World(2, [], cell_size=1e300), r"cell_size must be in \(0, 1e\+07\] m"),
-    (lambda: World(2, [], cell_size=True), r"cell_size must be a real number"),
-    (lambda: World(2, [], region=((0.0, 0.0), (math.nan, 1.0))), r"region must be \(lo, hi\) corners"),
-    (lambda: World(2, [], region=((0.0, 0.0), (-1.0, 1.0))), r"region must be \(lo, hi\) corners with lo <= hi"),
-    (lambda: World(2, [], region=((0.0, 0.0), (2e7, 1.0))), r"region corners must lie in \[-1e\+07, 1e\+07\] m"),
-    (lambda: World(2, [], region=5), r"region must be \(lo, hi\) corners"),
-    (lambda: World(2, [], region=((0.0, True), (1.0, 1.0))), r"region must be \(lo, hi\) corners"),
-    (lambda: World(2, [], region="ab"), r"region must be \(lo, hi\) corners"),
-    (lambda: World.stack([]), r"World.stack needs at least one world"),
-    (lambda: World.stack([W2, "w"]), r"World.stack takes Worlds; worlds\[1\] is a str"),
-    (lambda: World.stack([W2, W3]), r"one dimension"),
-    (lambda: World.from_pymunk("space"), r"from_pymunk takes a pymunk.Space, got str"),
-    (lambda: World.from_rows(2, np.zeros((2, 5))), r"obs must be a real array of rows \(13,\)"),
-    (lambda: World.from_rows(2, [["a"] * 13]), r"obs must be a real array"),
-    (lambda: World.from_rows(2, np.zeros((1, 13))), r"rows\[0\]: kind 0\.0 is not a 2D obstacle"),
-    (lambda: World.from_rows(3, np.full((1, 13), 5.0)), r"rows\[0\]: kind 5\.0 is not a 3D obstacle; a 3D world holds Sphere \(0\)"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: World(2.0, []), r"dim must be the integer 2 or 3, got 2\.0"),
+        (lambda: World(True, []), r"dim must be the integer 2 or 3"),
+        (lambda: World(4, []), r"dim must be the integer 2 or 3, got 4"),
+        (lambda: World(2, None), r"shapes must be a sequence of obstacle primitives"),
+        (lambda: World(2, "circle"), r"shapes must be a sequence"),
+        (lambda: World(2, [Sphere((0.0, 0.0, 0.0), 1.0)]), r"shapes\[0\] is a Sphere; a 2D world accepts"),
+        (lambda: World(3, [], ground="yes"), r"ground must be True, False or None"),
+        (lambda: World(3, [], ground=1), r"ground must be True, False or None"),
+        (lambda: World(2, [], ground=True), r"ground=True is only meaningful for a 3D world"),
+        (lambda: World(2, [], cell_size=0.0), r"cell_size must be in \(0, 1e\+07\] m"),
+        (lambda: World(2, [], cell_size=math.nan), r"cell_size must be in"),
+        (lambda: World(2, [], cell_size=1e300), r"cell_size must be in \(0, 1e\+07\] m"),
+        (lambda: World(2, [], cell_size=True), r"cell_size must be a real number"),
+        (lambda: World(2, [], region=((0.0, 0.0), (math.nan, 1.0))), r"region must be \(lo, hi\) corners"),
+        (lambda: World(2, [], region=((0.0, 0.0), (-1.0, 1.0))), r"region must be \(lo, hi\) corners with lo <= hi"),
+        (lambda: World(2, [], region=((0.0, 0.0), (2e7, 1.0))), r"region corners must lie in \[-1e\+07, 1e\+07\] m"),
+        (lambda: World(2, [], region=5), r"region must be \(lo, hi\) corners"),
+        (lambda: World(2, [], region=((0.0, True), (1.0, 1.0))), r"region must be \(lo, hi\) corners"),
+        (lambda: World(2, [], region="ab"), r"region must be \(lo, hi\) corners"),
+        (lambda: World.stack([]), r"World.stack needs at least one world"),
+        (lambda: World.stack([W2, "w"]), r"World.stack takes Worlds; worlds\[1\] is a str"),
+        (lambda: World.stack([W2, W3]), r"one dimension"),
+        (lambda: World.from_pymunk("space"), r"from_pymunk takes a pymunk.Space, got str"),
+        (lambda: World.from_rows(2, np.zeros((2, 5))), r"obs must be a real array of rows \(13,\)"),
+        (lambda: World.from_rows(2, [["a"] * 13]), r"obs must be a real array"),
+        (lambda: World.from_rows(2, np.zeros((1, 13))), r"rows\[0\]: kind 0\.0 is not a 2D obstacle"),
+        (
+            lambda: World.from_rows(3, np.full((1, 13), 5.0)),
+            r"rows\[0\]: kind 5\.0 is not a 3D obstacle; a 3D world holds Sphere \(0\)",
+        ),
+    ],
+)
 def test_world_construction_refuses_bad_arguments_by_name(make, match):
     with pytest.raises(ValueError, match=match):
         make()
@@ -185,7 +209,10 @@ def test_packed_rows_are_checked_like_primitives():
     # a polygon row must point at real vertices before the compiled fill reads them
     obs2, poly2 = pack_shapes(2, [W2.shapes[0]])
     obs2[0, 0] = 12.0  # POLYGON, index 0 into an empty table
-    with pytest.raises(ValueError, match=r"rows\[0\] \(Polygon\): polygon index 5\.0 must be an integer in \[0, P - 1\] \(P = 0 polygons"):
+    with pytest.raises(
+        ValueError,
+        match=r"rows\[0\] \(Polygon\): polygon index 5\.0 must be an integer in \[0, P - 1\] \(P = 0 polygons",
+    ):
         World.from_rows(2, obs2, poly2)
 
 

@@ -49,10 +49,21 @@ def test_an_endpoint_far_away_costs_nothing_in_memory():
 def test_no_tunnelling_through_thin_walls_and_wires_at_high_speed(dim):
     """v_max 50 m/s and dt 0.2 s: 10 m per step across 0-thickness walls / 1 cm wires."""
     z = (5.0,) if dim == 3 else ()
-    wall = Segment((20.0, -50.0), (20.0, 50.0), 0.0) if dim == 2 else Capsule((20.0, -50.0, 5.0), (20.0, 50.0, 5.0), 0.01)
+    wall = (
+        Segment((20.0, -50.0), (20.0, 50.0), 0.0) if dim == 2 else Capsule((20.0, -50.0, 5.0), (20.0, 50.0, 5.0), 0.01)
+    )
     world = World(dim, [wall])
-    env = gym.make(f"RadarAvoid{dim}D-v0", field=world, start=(0.0, 0.0) + z, goal=(60.0, 0.0) + z, v_max=50.0,
-                   a_max=100.0, dt=0.2, tau_v=0.001, disable_env_checker=True).unwrapped
+    env = gym.make(
+        f"RadarAvoid{dim}D-v0",
+        field=world,
+        start=(0.0, 0.0) + z,
+        goal=(60.0, 0.0) + z,
+        v_max=50.0,
+        a_max=100.0,
+        dt=0.2,
+        tau_v=0.001,
+        disable_env_checker=True,
+    ).unwrapped
     for seed in range(5):
         env.reset(seed=seed)
         rng = np.random.default_rng(seed)
@@ -90,5 +101,7 @@ def test_point_obstacles_semantics():
     assert w.radar_scan([[0.0, 0.0]], [[1.0, 0.0]], 15.0, np.radians(20.0), 1)[0, 0] == pytest.approx(10.0)
     assert w.radar_scan([[0.0, 0.0]], [[0.0, 1.0]], 15.0, np.radians(20.0), 1)[0, 0] == 15.0
     w3 = World(3, [Sphere((10.0, 0.0, 5.0), 0.0)], ground=False)
-    assert w3.radar_scan([[0.0, 0.0, 5.0]], [[1.0, 0.0, 0.0]], 15.0, np.radians(20.0), 1)[0, 0] == pytest.approx(10.0, abs=1e-3)
+    assert w3.radar_scan([[0.0, 0.0, 5.0]], [[1.0, 0.0, 0.0]], 15.0, np.radians(20.0), 1)[0, 0] == pytest.approx(
+        10.0, abs=1e-3
+    )
     assert Polygon.rectangle((0, 0), 1, 1) is not None

@@ -55,7 +55,11 @@ def test_clearance_2d_matches_pymunk(seed):
 
 
 def test_clearance_2d_single_kinds_inside_and_outside():
-    shapes = [Circle((0.0, 0.0), 1.5), Segment((5.0, -2.0), (7.0, 3.0), 0.4), Polygon(((10, 0), (13, 0), (12, 2), (10.5, 2.5)))]
+    shapes = [
+        Circle((0.0, 0.0), 1.5),
+        Segment((5.0, -2.0), (7.0, 3.0), 0.4),
+        Polygon(((10, 0), (13, 0), (12, 2), (10.5, 2.5))),
+    ]
     rng = np.random.default_rng(7)
     for s in shapes:
         space, _ = pymunk_space([s])
@@ -129,7 +133,9 @@ def test_clearance_3d_matches_dense_surface_sampling(shape):
     h = 0.04
     s = surface_samples_3d(shape, 0.2)
     lo, hi = s.min(axis=0) - 1.0, s.max(axis=0) + 1.0
-    pts = np.concatenate([rng.uniform(lo, hi, (150, 3)), s[rng.integers(len(s), size=40)] + rng.normal(scale=0.15, size=(40, 3))])
+    pts = np.concatenate(
+        [rng.uniform(lo, hi, (150, 3)), s[rng.integers(len(s), size=40)] + rng.normal(scale=0.15, size=(40, 3))]
+    )
     ref = signed_sampled_distance(shape, pts, h)
     got = World(3, [shape], ground=False).clearance(pts)
     # every surface point is within h of a sample: |true - sampled| <= h, and the sampled

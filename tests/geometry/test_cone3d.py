@@ -408,7 +408,10 @@ def reference(ob: Obstacle, e, alpha, bins, refine=True):
             best = tf[i]
             if refine:
                 de = eta[1] - eta[0]
-                best = min(best, golden(lambda et: float(ob.hits(fan(np.clip(et, -eta_max, eta_max)))[0]), eta[i] - de, eta[i] + de))
+                best = min(
+                    best,
+                    golden(lambda et: float(ob.hits(fan(np.clip(et, -eta_max, eta_max)))[0]), eta[i] - de, eta[i] + de),
+                )
             up[k - 1] = min(up[k - 1], best)
             up[k] = min(up[k], best)
     return up
@@ -542,7 +545,14 @@ def test_wires_and_points_exact():
         ref = np.minimum([wire_reference(*seg, e, h, alpha, bins, b) for b in range(bins)], R)
         cyl = scan(C.CYLINDER, np.array([c[0], c[1], 0.0, z0, z1, 0, 0, 0]), p, e, alpha, bins)
         yaw = rng.uniform(-np.pi, np.pi)
-        box = scan(C.BOX, np.array([c[0], c[1], 0.5 * (z0 + z1), 0, 0, 0.5 * (z1 - z0), math.cos(yaw), math.sin(yaw)]), p, e, alpha, bins)
+        box = scan(
+            C.BOX,
+            np.array([c[0], c[1], 0.5 * (z0 + z1), 0, 0, 0.5 * (z1 - z0), math.cos(yaw), math.sin(yaw)]),
+            p,
+            e,
+            alpha,
+            bins,
+        )
         for got in (cyl, box):
             assert np.all(got <= ref + EPS) and np.all(got >= ref - TOL - EPS), (i, got, ref)
     # a point obstacle is seen exactly where it lies in a bin, nowhere else
@@ -572,7 +582,9 @@ def test_closed_forms_equal_generic_solver():
         p[2] = rng.uniform(0.01, 14.0)
         g = np.full(bins, R)
         C.ground_range_3d(p, e, alpha, R, bins, g)
-        box = scan(C.BOX, np.array([0, 0, -25.0, 1e4, 1e4, 25.0, 1.0, 0.0]), p, e, alpha, bins)  # clipped to the range inside
+        box = scan(
+            C.BOX, np.array([0, 0, -25.0, 1e4, 1e4, 25.0, 1.0, 0.0]), p, e, alpha, bins
+        )  # clipped to the range inside
         assert np.all(box <= g + EPS) and np.all(box >= g - TOL - EPS), (g, box)
 
 

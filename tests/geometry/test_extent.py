@@ -57,12 +57,16 @@ def test_a_thin_wall_spanning_the_whole_extent_stops_the_vehicle(dim):
     """The report's case at the cap: a zero-thickness wall (2D) / 5 cm wire (3D) from -MAX_EXTENT to
     +MAX_EXTENT at y = 30 between (0, 0) and (50, 50): the flight ends in a collision at y = 30."""
     z = (5.0,) if dim == 3 else ()
-    wall = (Segment((-MAX_EXTENT, 30.0), (MAX_EXTENT, 30.0), 0.0) if dim == 2
-            else Capsule((-MAX_EXTENT + 1, 30.0, 5.0), (MAX_EXTENT - 1, 30.0, 5.0), 0.05))
+    wall = (
+        Segment((-MAX_EXTENT, 30.0), (MAX_EXTENT, 30.0), 0.0)
+        if dim == 2
+        else Capsule((-MAX_EXTENT + 1, 30.0, 5.0), (MAX_EXTENT - 1, 30.0, 5.0), 0.05)
+    )
     world = World(dim, [wall], ground=False if dim == 3 else None)
     assert world.clearance([(25.0, 29.9) + z])[0] == pytest.approx(0.1 - (0.05 if dim == 3 else 0.0), abs=1e-9)
-    env = gym.make(f"RadarAvoid{dim}D-v0", field=world, start=(0.0, 0.0) + z, goal=(50.0, 50.0) + z,
-                   disable_env_checker=True).unwrapped
+    env = gym.make(
+        f"RadarAvoid{dim}D-v0", field=world, start=(0.0, 0.0) + z, goal=(50.0, 50.0) + z, disable_env_checker=True
+    ).unwrapped
     env.reset(seed=0)
     for _ in range(2000):
         a = np.zeros(dim)
@@ -159,8 +163,11 @@ def test_regions_queries_radii_and_ranges_beyond_the_cap_are_refused(dim):
     with pytest.raises(ValueError, match=r"region corners must lie in \[-1e\+07, 1e\+07\] m"):
         World(dim, [], region=((0.0, 0.0), (BEYOND, 1.0)))
     World(dim, [], region=((-MAX_EXTENT, -MAX_EXTENT), (MAX_EXTENT, MAX_EXTENT)))  # at the cap: fine
-    w = World(dim, [Circle((0.0, 0.0), 1.0)] if dim == 2 else [Sphere((0.0, 0.0, 5.0), 1.0)],
-              ground=False if dim == 3 else None)
+    w = World(
+        dim,
+        [Circle((0.0, 0.0), 1.0)] if dim == 2 else [Sphere((0.0, 0.0, 5.0), 1.0)],
+        ground=False if dim == 3 else None,
+    )
     edge = np.array([(MAX_EXTENT, -MAX_EXTENT) + z])
     assert w.clearance(edge)[0] > 0.9 * MAX_EXTENT
     for name, call in [

@@ -25,9 +25,13 @@ SETTINGS = settings(max_examples=80, deadline=None, suppress_health_check=[Healt
 BEYOND = float(np.nextafter(MAX_EXTENT, math.inf))
 
 junk = st.one_of(
-    st.none(), st.booleans(), st.text(max_size=3), st.complex_numbers(max_magnitude=2),
+    st.none(),
+    st.booleans(),
+    st.text(max_size=3),
+    st.complex_numbers(max_magnitude=2),
     st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, BEYOND, -BEYOND, MAX_EXTENT, 0.0, -0.0, 1e-300]),
-    st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**30), 10**30),
+    st.floats(allow_nan=True, allow_infinity=True),
 )
 number = st.one_of(st.floats(-30.0, 30.0), junk)
 pos_number = st.one_of(st.floats(0.0, 5.0), junk)
@@ -50,20 +54,24 @@ def _call(fn):
 
 
 def point_of(dim: int):
-    return st.one_of(st.tuples(*([number] * dim)), st.lists(number, max_size=4), junk,
-                     st.tuples(*([st.floats(-20.0, 20.0)] * dim)))
+    return st.one_of(
+        st.tuples(*([number] * dim)), st.lists(number, max_size=4), junk, st.tuples(*([st.floats(-20.0, 20.0)] * dim))
+    )
 
 
 def points_of(dim: int):
     good = st.lists(st.lists(st.floats(-40.0, 40.0), min_size=dim, max_size=dim), min_size=1, max_size=5)
     return st.one_of(
-        good, good.map(np.array),
+        good,
+        good.map(np.array),
         st.lists(st.lists(number, min_size=dim, max_size=dim), max_size=4),  # junk values, right shape
         st.lists(number, max_size=4),  # 1-D
         st.lists(st.lists(number, max_size=4), max_size=3),  # ragged / wrong width
         st.lists(st.lists(st.booleans(), min_size=dim, max_size=dim), min_size=1, max_size=2),
         junk,
-        st.just(np.zeros((2, dim, 1))), st.just(np.zeros((0, dim))), st.just(np.array([["1"] * dim])),
+        st.just(np.zeros((2, dim, 1))),
+        st.just(np.zeros((0, dim))),
+        st.just(np.array([["1"] * dim])),
     )
 
 
@@ -106,8 +114,9 @@ def test_world_construction(dim, data):
         kwargs["region"] = data.draw(st.one_of(junk, st.tuples(point_of(2), point_of(2))))
     if data.draw(st.booleans()):
         kwargs["cell_size"] = data.draw(pos_number)
-    world, err = _call(lambda: World(data.draw(st.one_of(st.just(dim), junk)) if extra == "junk" else dim,
-                                     shapes, **kwargs))
+    world, err = _call(
+        lambda: World(data.draw(st.one_of(st.just(dim), junk)) if extra == "junk" else dim, shapes, **kwargs)
+    )
     if err is not None:
         return
     p = np.array([[1.0, -2.0, 3.0][:dim], [35.0, 12.0, 40.0][:dim]])
@@ -124,19 +133,31 @@ def test_world_construction(dim, data):
 @SETTINGS
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_packed_rows(dim, data):
-    base = ([Circle((0.0, 0.0), 1.0), Segment((2.0, 0.0), (4.0, 1.0), 0.2), Polygon(((5.0, 5.0), (7.0, 5.0), (6.0, 7.0)))]
-            if dim == 2 else [Sphere((0.0, 0.0, 3.0), 1.0), Capsule((2.0, 0.0, 3.0), (4.0, 1.0, 2.0), 0.1),
-                              Cylinder((6.0, 6.0), 0.5, 0.0, 4.0), Box((9.0, 0.0, 2.0), (1.0, 2.0, 1.0), 0.4)])
+    base = (
+        [Circle((0.0, 0.0), 1.0), Segment((2.0, 0.0), (4.0, 1.0), 0.2), Polygon(((5.0, 5.0), (7.0, 5.0), (6.0, 7.0)))]
+        if dim == 2
+        else [
+            Sphere((0.0, 0.0, 3.0), 1.0),
+            Capsule((2.0, 0.0, 3.0), (4.0, 1.0, 2.0), 0.1),
+            Cylinder((6.0, 6.0), 0.5, 0.0, 4.0),
+            Box((9.0, 0.0, 2.0), (1.0, 2.0, 1.0), 0.4),
+        ]
+    )
     obs, poly = pack_shapes(dim, base)
     for _ in range(data.draw(st.integers(1, 4))):
         i = data.draw(st.integers(0, len(obs) - 1))
         j = data.draw(st.integers(0, 8))
-        v = data.draw(st.one_of(st.sampled_from([math.nan, math.inf, -1.0, BEYOND, 1e300, 0.0, 7.0, 12.0, 2.5, 99.0]),
-                                st.floats(-50.0, 50.0)))
+        v = data.draw(
+            st.one_of(
+                st.sampled_from([math.nan, math.inf, -1.0, BEYOND, 1e300, 0.0, 7.0, 12.0, 2.5, 99.0]),
+                st.floats(-50.0, 50.0),
+            )
+        )
         obs[i, j] = v
     if data.draw(st.booleans()) and len(poly):
         poly[0, data.draw(st.integers(0, 7)), data.draw(st.integers(0, 4))] = data.draw(
-            st.sampled_from([math.nan, math.inf, BEYOND, 3.0]))
+            st.sampled_from([math.nan, math.inf, BEYOND, 3.0])
+        )
     boxes = data.draw(st.sampled_from([None, True]))
     world, err = _call(lambda: World.from_rows(dim, obs, poly, ground=dim == 3, boxes=boxes))
     if err is not None:
@@ -152,7 +173,8 @@ def test_packed_rows(dim, data):
 
 def good_points(dim: int, n: int):
     return st.lists(st.lists(st.floats(-40.0, 40.0), min_size=dim, max_size=dim), min_size=n, max_size=n).map(
-        lambda v: np.array(v, dtype=float).reshape(-1, dim))
+        lambda v: np.array(v, dtype=float).reshape(-1, dim)
+    )
 
 
 def unit_axes(dim: int, n: int):
@@ -168,29 +190,51 @@ def unit_axes(dim: int, n: int):
 @given(dim=st.sampled_from([2, 3]), which=st.sampled_from(["clearance", "swept", "scan", "candidates"]), data=st.data())
 def test_queries(dim, which, data):
     """Valid arguments, then one or two of them replaced by junk."""
-    shapes = ([Circle((0.0, 0.0), 1.0), Segment((3.0, -5.0), (3.0, 5.0), 0.0)] if dim == 2
-              else [Sphere((0.0, 0.0, 3.0), 1.0), Capsule((3.0, -5.0, 3.0), (3.0, 5.0, 3.0), 0.05)])
+    shapes = (
+        [Circle((0.0, 0.0), 1.0), Segment((3.0, -5.0), (3.0, 5.0), 0.0)]
+        if dim == 2
+        else [Sphere((0.0, 0.0, 3.0), 1.0), Capsule((3.0, -5.0, 3.0), (3.0, 5.0, 3.0), 0.05)]
+    )
     worlds = [World(dim, shapes), World(dim, shapes[:1])]
     stacked = data.draw(st.booleans())
     world = World.stack(worlds) if stacked else worlds[0]
     n = data.draw(st.integers(0, 4))
     args = {
-        "clearance": {"points": good_points(dim, n), "world_index": st.just(0 if stacked else None),
-                      "max_distance": st.one_of(st.none(), st.floats(0.0, 50.0), st.just(math.inf))},
-        "swept": {"start": good_points(dim, n), "end": good_points(dim, n), "radius": st.floats(0.0, 2.0),
-                  "world_index": st.just(np.zeros(n, np.int64) if stacked else None)},
-        "scan": {"positions": good_points(dim, n), "axes": unit_axes(dim, n), "max_range": st.floats(0.5, 50.0),
-                 "half_angle": st.floats(0.01, 1.5), "bins": st.integers(1, 8),
-                 "world_index": st.just(np.ones(n, np.int64) if stacked else None)},
-        "candidates": {"world": st.just(np.zeros(n, np.int64)), "lo": good_points(2, n).map(lambda a: a - 1.0),
-                       "hi": good_points(2, n).map(lambda a: a * 0 + 100.0)},
+        "clearance": {
+            "points": good_points(dim, n),
+            "world_index": st.just(0 if stacked else None),
+            "max_distance": st.one_of(st.none(), st.floats(0.0, 50.0), st.just(math.inf)),
+        },
+        "swept": {
+            "start": good_points(dim, n),
+            "end": good_points(dim, n),
+            "radius": st.floats(0.0, 2.0),
+            "world_index": st.just(np.zeros(n, np.int64) if stacked else None),
+        },
+        "scan": {
+            "positions": good_points(dim, n),
+            "axes": unit_axes(dim, n),
+            "max_range": st.floats(0.5, 50.0),
+            "half_angle": st.floats(0.01, 1.5),
+            "bins": st.integers(1, 8),
+            "world_index": st.just(np.ones(n, np.int64) if stacked else None),
+        },
+        "candidates": {
+            "world": st.just(np.zeros(n, np.int64)),
+            "lo": good_points(2, n).map(lambda a: a - 1.0),
+            "hi": good_points(2, n).map(lambda a: a * 0 + 100.0),
+        },
     }[which]
     kw = {k: data.draw(v) for k, v in args.items()}
     bad = data.draw(st.lists(st.sampled_from(sorted(kw)), min_size=0, max_size=2, unique=True))
     for k in bad:
         kw[k] = data.draw(st.one_of(points_of(dim), junk, st.just(2.5), st.just(10**9), st.just(np.array([0.0]))))
-    fn = {"clearance": world.clearance, "swept": world.swept_collision, "scan": world.radar_scan,
-          "candidates": world.candidates}[which]
+    fn = {
+        "clearance": world.clearance,
+        "swept": world.swept_collision,
+        "scan": world.radar_scan,
+        "candidates": world.candidates,
+    }[which]
     out, err = _call(lambda: fn(**kw))
     if err is not None:
         return
@@ -222,7 +266,9 @@ def test_radar_module(data):
         assert out.shape == np.asarray(axis).shape and np.all(np.isfinite(out))
     radar = Radar(RadarConfig(bins=3))
     ranges = data.draw(st.one_of(st.just(np.full((2, 3), 7.0)), points_of(3), junk))
-    rngs = data.draw(st.one_of(st.just([np.random.default_rng(0), np.random.default_rng(1)]), st.lists(junk, max_size=2)))
+    rngs = data.draw(
+        st.one_of(st.just([np.random.default_rng(0), np.random.default_rng(1)]), st.lists(junk, max_size=2))
+    )
     out, err = _call(lambda: radar.add_noise(ranges, rngs))
     if err is None:
         assert out.shape == np.asarray(ranges).shape

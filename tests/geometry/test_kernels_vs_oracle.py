@@ -56,8 +56,9 @@ def test_clearance_equals_oracle(dim, seed):
     pts = _queries(rng, dim, shapes)
     np.testing.assert_allclose(world.clearance(pts), oracle.clearance(pts), rtol=0, atol=TOL)
     for cap in (0.0, 3.0, 15.0):
-        np.testing.assert_allclose(world.clearance(pts, max_distance=cap), oracle.clearance(pts, max_distance=cap),
-                                   rtol=0, atol=TOL)
+        np.testing.assert_allclose(
+            world.clearance(pts, max_distance=cap), oracle.clearance(pts, max_distance=cap), rtol=0, atol=TOL
+        )
 
 
 @pytest.mark.parametrize("dim", [2, 3])

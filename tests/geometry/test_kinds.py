@@ -35,9 +35,18 @@ def test_no_other_source_assigns_a_kind_code():
 
 
 def test_packed_rows_carry_the_codes():
-    w2 = World(2, [Circle((0.0, 0.0), 1.0), Segment((0.0, 0.0), (1.0, 1.0), 0.1),
-                            Polygon(((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)))])
-    w3 = World(3, [Sphere((0.0, 0.0, 1.0), 1.0), Capsule((0.0, 0.0, 1.0), (1.0, 1.0, 1.0), 0.1),
-                            Cylinder((0.0, 0.0), 1.0, 0.0, 2.0), Box((0.0, 0.0, 1.0), (1.0, 1.0, 1.0))])
+    w2 = World(
+        2,
+        [Circle((0.0, 0.0), 1.0), Segment((0.0, 0.0), (1.0, 1.0), 0.1), Polygon(((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)))],
+    )
+    w3 = World(
+        3,
+        [
+            Sphere((0.0, 0.0, 1.0), 1.0),
+            Capsule((0.0, 0.0, 1.0), (1.0, 1.0, 1.0), 0.1),
+            Cylinder((0.0, 0.0), 1.0, 0.0, 2.0),
+            Box((0.0, 0.0, 1.0), (1.0, 1.0, 1.0)),
+        ],
+    )
     assert w2.packed.obs[:, 0].tolist() == [kinds.CIRCLE, kinds.SEGMENT, kinds.POLYGON]
     assert w3.packed.obs[:, 0].tolist() == [kinds.SPHERE, kinds.CAPSULE, kinds.CYLINDER, kinds.BOX]

@@ -65,9 +65,11 @@ def _cases(rng, n, dim, kind):
     off_dir = _perpendicular(rng, e)
     reach = rad + rb
     pick = rng.random(n)
-    miss = np.where(pick < 0.45, rng.uniform(0.0, 1.3, n) * reach + rng.uniform(0.0, 0.3, n),
-                    np.where(pick < 0.75, reach * (1.0 + rng.uniform(-1e-3, 1e-3, n)),
-                             rng.uniform(0.0, 6.0, n)))
+    miss = np.where(
+        pick < 0.45,
+        rng.uniform(0.0, 1.3, n) * reach + rng.uniform(0.0, 0.3, n),
+        np.where(pick < 0.75, reach * (1.0 + rng.uniform(-1e-3, 1e-3, n)), rng.uniform(0.0, 6.0, n)),
+    )
     target = core + miss[:, None] * off_dir
     w_dir = np.where(rng.random((n, 1)) < 0.5, _unit(rng, n, dim), _perpendicular(rng, off_dir))
     w = w_dir * rng.uniform(0.2, 8.0, (n, 1))  # body displacement relative to the obstacle
@@ -105,8 +107,12 @@ def _gap(rows, src, disp, p0, p1, rb, s):
     a = np.zeros((len(rows), 3))
     b = np.zeros((len(rows), 3))
     rad = np.zeros(len(rows))
-    for k, (ia, ib, ir) in {CIRCLE: ((1, 2), (1, 2), 3), SPHERE: ((1, 2, 3), (1, 2, 3), 4),
-                            SEGMENT: ((1, 2), (3, 4), 5), CAPSULE: ((1, 2, 3), (4, 5, 6), 7)}.items():
+    for k, (ia, ib, ir) in {
+        CIRCLE: ((1, 2), (1, 2), 3),
+        SPHERE: ((1, 2, 3), (1, 2, 3), 4),
+        SEGMENT: ((1, 2), (3, 4), 5),
+        CAPSULE: ((1, 2, 3), (4, 5, 6), 7),
+    }.items():
         m = kind == k
         a[np.ix_(m, range(len(ia)))] = rows[np.ix_(m, ia)]
         b[np.ix_(m, range(len(ib)))] = rows[np.ix_(m, ib)]
@@ -370,8 +376,9 @@ def test_linear_wrap_keeps_to_the_line_of_motion(dim, diagonal):
         assert err.max() < 1e-8, (i, err.max())
         if not diagonal:
             k = int(np.flatnonzero(v[i])[0])
-            np.testing.assert_allclose(got[:, i, k], lo[k] + np.mod(x0[i, k] - lo[k] + v[i, k] * t, hi[k] - lo[k]),
-                                       rtol=0, atol=1e-8)
+            np.testing.assert_allclose(
+                got[:, i, k], lo[k] + np.mod(x0[i, k] - lo[k] + v[i, k] * t, hi[k] - lo[k]), rtol=0, atol=1e-8
+            )
     assert np.all((got >= lo - 1e-9) & (got <= hi + 1e-9))
     np.testing.assert_array_equal(path["vel"][:, :, :dim], np.broadcast_to(v, got.shape))
     # a wrap is a jump: the row's motion over that step is its velocity's
@@ -453,10 +460,18 @@ def test_random_walk_limits(dim):
     speeds = [(float(a), float(a + b)) for a, b in zip(rng.uniform(0.2, 3.0, n), rng.uniform(0.0, 4.0, n))]
     turns = rng.uniform(0.0, 3.0, n)
     mk = Circle if dim == 2 else Sphere
-    obs = [MovingObstacle(mk(tuple(x0[i]), 0.3),
-                          RandomWalk(speeds[i], float(turns[i]), float(rng.uniform(-3, 3)),
-                                     float(rng.uniform(-0.4, 0.4)) if dim == 3 else 0.0))
-           for i in range(n)]
+    obs = [
+        MovingObstacle(
+            mk(tuple(x0[i]), 0.3),
+            RandomWalk(
+                speeds[i],
+                float(turns[i]),
+                float(rng.uniform(-3, 3)),
+                float(rng.uniform(-0.4, 0.4)) if dim == 3 else 0.0,
+            ),
+        )
+        for i in range(n)
+    ]
     _, path = _drive(obs, np.stack([lo, hi]), steps, dt, dim, rng=np.random.default_rng(5))
     ref, vel, prm, disp = path["ref"][:, :, :dim], path["vel"][:, :, :dim], path["prm"], path["disp"][:, :, :dim]
     s_lo = np.array([s[0] for s in speeds])

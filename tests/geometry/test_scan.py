@@ -70,7 +70,9 @@ def ray_hits_2d(shape, p: np.ndarray, u: np.ndarray) -> np.ndarray:
             return crossing(a, b)
         e = b - a
         n = np.array([-e[1], e[0]]) / np.linalg.norm(e)
-        return np.minimum.reduce([circle(a, r), circle(b, r), crossing(a + r * n, b + r * n), crossing(a - r * n, b - r * n)])
+        return np.minimum.reduce(
+            [circle(a, r), circle(b, r), crossing(a + r * n, b + r * n), crossing(a - r * n, b - r * n)]
+        )
     v = np.asarray(shape.vertices)
     return np.minimum.reduce([crossing(v[i], v[(i + 1) % len(v)]) for i in range(len(v))])
 
@@ -190,7 +192,16 @@ def test_scan_2d_bins_order_right_to_left_and_edges():
     np.testing.assert_allclose(got, [6.0, 6.0], atol=1e-12)
 
 
-@pytest.mark.parametrize("shape", [Circle((0.0, 0.0), 1.0), Segment((-1.0, 0.0), (1.0, 0.0), 0.0), Segment((-1.0, 0.0), (1.0, 0.0), 0.3), Polygon.rectangle((0.0, 0.0), 2.0, 1.0, 0.3)], ids=lambda s: type(s).__name__ + str(getattr(s, "radius", "")))
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Circle((0.0, 0.0), 1.0),
+        Segment((-1.0, 0.0), (1.0, 0.0), 0.0),
+        Segment((-1.0, 0.0), (1.0, 0.0), 0.3),
+        Polygon.rectangle((0.0, 0.0), 2.0, 1.0, 0.3),
+    ],
+    ids=lambda s: type(s).__name__ + str(getattr(s, "radius", "")),
+)
 def test_scan_2d_behind_beyond_range_inside(shape):
     world = World(2, [shape])
     half = math.radians(85)  # a 170 deg field of view
@@ -409,7 +420,9 @@ def test_trace_rays_tolerance_covers_the_bin_boundaries():
             assert np.all(coef[:, 0] >= math.cos(half) - 1e-12)  # rays lie in the cone
             # dense boundary directions: rim, and the planes between slices
             phi = np.linspace(0.0, 2 * np.pi, 4000)
-            rim = np.stack([np.full_like(phi, math.cos(half)), math.sin(half) * np.cos(phi), math.sin(half) * np.sin(phi)], 1)
+            rim = np.stack(
+                [np.full_like(phi, math.cos(half)), math.sin(half) * np.cos(phi), math.sin(half) * np.sin(phi)], 1
+            )
             pts = [rim]
             w = 2 * half / bins
             for k in range(1, bins):
@@ -482,10 +495,16 @@ def test_scan_3d_inside_behind_and_beyond_range(shape):
     grounded = World(3, [shape], ground=True)
     world = World(3, [shape], ground=False)
     for bins in (1, 3):
-        np.testing.assert_array_equal(grounded.radar_scan([[0.0, 0.0, 5.0]], [[1.0, 0.0, 0.0]], R, 0.35, bins), np.zeros((1, bins)))
-        np.testing.assert_array_equal(world.radar_scan([[0.0, 0.0, 5.0]], [[0.0, 1.0, 0.0]], R, 0.35, bins), np.zeros((1, bins)))
+        np.testing.assert_array_equal(
+            grounded.radar_scan([[0.0, 0.0, 5.0]], [[1.0, 0.0, 0.0]], R, 0.35, bins), np.zeros((1, bins))
+        )
+        np.testing.assert_array_equal(
+            world.radar_scan([[0.0, 0.0, 5.0]], [[0.0, 1.0, 0.0]], R, 0.35, bins), np.zeros((1, bins))
+        )
         # below ground also reads 0
-        np.testing.assert_array_equal(grounded.radar_scan([[30.0, 0.0, -0.5]], [[1.0, 0.0, 0.0]], R, 0.35, bins), np.zeros((1, bins)))
+        np.testing.assert_array_equal(
+            grounded.radar_scan([[30.0, 0.0, -0.5]], [[1.0, 0.0, 0.0]], R, 0.35, bins), np.zeros((1, bins))
+        )
         # behind: beyond the obstacle's far side, looking away
         for d in ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0], unit([1.0, 1.0, 0.0])):
             d = np.asarray(d)
@@ -494,7 +513,9 @@ def test_scan_3d_inside_behind_and_beyond_range(shape):
             np.testing.assert_array_equal(got, np.full((1, bins), R))
         # straight ahead but beyond range (and clear of the ground) -> nothing; within range -> seen
         p = np.array([-R - 4.0, 0.0, 5.0])
-        np.testing.assert_array_equal(world.radar_scan([p], [[1.0, 0.0, 0.0]], R, math.radians(10), bins), np.full((1, bins), R))
+        np.testing.assert_array_equal(
+            world.radar_scan([p], [[1.0, 0.0, 0.0]], R, math.radians(10), bins), np.full((1, bins), R)
+        )
         got = world.radar_scan([p + [6.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], R, math.radians(10), bins)
         assert got.min() < R and np.all(got <= R)
 
@@ -534,6 +555,8 @@ def test_scan_on_stacked_worlds_matches_separate(dim):
     idx = rng.integers(len(worlds), size=m)
     for bins in (1, 3):
         got = stacked.radar_scan(pts, axes, R, math.radians(25), bins, world_index=idx)
-        ref = np.concatenate([worlds[idx[k]].radar_scan(pts[k : k + 1], axes[k : k + 1], R, math.radians(25), bins) for k in range(m)])
+        ref = np.concatenate(
+            [worlds[idx[k]].radar_scan(pts[k : k + 1], axes[k : k + 1], R, math.radians(25), bins) for k in range(m)]
+        )
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
         assert np.sum(ref < R) > 3

@@ -67,7 +67,11 @@ def test_swept_2d_matches_pymunk_segment_query(seed, radius):
             if normal is not None:
                 approach = abs(float(np.dot(normal, d))) / np.linalg.norm(d)
                 if approach > 0.05:  # not grazing: the first contact is well conditioned
-                    assert abs(frac[k] - first.alpha) <= fraction_tolerance(np.linalg.norm(d), approach), (k, frac[k], first.alpha)
+                    assert abs(frac[k] - first.alpha) <= fraction_tolerance(np.linalg.norm(d), approach), (
+                        k,
+                        frac[k],
+                        first.alpha,
+                    )
             assert np.linalg.norm(p0[k] + frac[k] * d - c_exact) <= 1e-3  # even when grazing
             contact = p0[k] + frac[k] * d
             c = world.clearance(contact[None])[0]
@@ -187,7 +191,9 @@ def test_no_tunnelling_through_thin_wire(vehicle_radius):
     step = V_MAX * rng.uniform(1e-3, 0.2, n)
     step[:40] = 50.0
     for base in ([0.0, 0.0, 5.0], [10.0, -3.0, 2.0]):
-        world = World(3, [Capsule((base[0] - 5.0, base[1], base[2]), (base[0] + 5.0, base[1], base[2]), wire)], ground=True)
+        world = World(
+            3, [Capsule((base[0] - 5.0, base[1], base[2]), (base[0] + 5.0, base[1], base[2]), wire)], ground=True
+        )
         contact = wire + vehicle_radius
         for offset, expect in ((contact - 1e-3, True), (0.0, True), (contact + 1e-3, False)):
             p0, p1 = _crossing_paths_3d(rng, n, offset, step)

@@ -24,7 +24,7 @@ from radar_avoid_gym.guarantees.search import INSIDE, LAW_CELLS
 
 def test_braking_numbers_at_the_paper_vehicle():
     cfg = build_config(2)
-    assert critical_reach(cfg) == pytest.approx(3.0 ** 2 / 6.0 + 1.0)
+    assert critical_reach(cfg) == pytest.approx(3.0**2 / 6.0 + 1.0)
     assert guaranteed_gap(cfg) == pytest.approx(1.0 - 3.0 * 0.25 / 2 - 2 * 3.0 * 0.05)
     assert braking_lemma(cfg).inside
     assert not braking_lemma(build_config(2, radar_range=2.4)).inside

@@ -10,7 +10,9 @@ from radar_avoid_gym.guarantees import cli, runner
 from radar_avoid_gym.guarantees.rollout import RowStreams, stream_key
 from radar_avoid_gym.guarantees.search import SIZES, cell_specs, run_cell
 
-COUNTEREXAMPLES = sorted((Path(__file__).resolve().parents[2] / "radar_avoid_gym" / "guarantees" / "counterexamples").glob("*.json"))
+COUNTEREXAMPLES = sorted(
+    (Path(__file__).resolve().parents[2] / "radar_avoid_gym" / "guarantees" / "counterexamples").glob("*.json")
+)
 
 
 def _spec(law, dim, envelope, seed=0):

@@ -72,7 +72,9 @@ def test_two_vehicles_head_on_see_each_other_at_the_closed_form_range(dim):
                 assert infos[a]["radar"][0] == pytest.approx(gap, abs=1e-9)
                 seen += 1
             ground = infos[a]["position"][2] if dim == 3 else np.inf
-            np.testing.assert_allclose(infos[a]["clearance"], min(gap, e.core.radar_config.range, ground) - r, atol=1e-9)
+            np.testing.assert_allclose(
+                infos[a]["clearance"], min(gap, e.core.radar_config.range, ground) - r, atol=1e-9
+            )
     assert seen > 10
     # the contact ends both, in the same step, symmetrically
     assert terms == {"uav_0": True, "uav_1": True}
@@ -128,13 +130,23 @@ def test_starts_and_goals_are_clear_of_each_other_and_the_field():
         assert np.all(e.world.clearance(np.concatenate([core.start, core.goal])) > core.vehicle.radius)
 
 
-@pytest.mark.parametrize("kwargs,needle", [
-    ({"num_vehicles": 0}, "num_vehicles"), ({"num_vehicles": 257}, "num_vehicles"), ({"num_vehicles": True}, "num_vehicles"),
-    ({"layout": "ring"}, "layout"), ({"spacing": 0.0}, "spacing"), ({"spacing": float("nan")}, "spacing"),
-    ({"vehicle_radius": 0.0}, "vehicle_radius"), ({"num_vehicles": 8, "spacing": 0.6}, "spacing"),
-    ({"bogus": 1}, "bogus"), ({"dim": 4}, "dim"), ({"max_episode_steps": 0}, "max_episode_steps"),
-    ({"render_mode": "human"}, "render_mode"),
-])
+@pytest.mark.parametrize(
+    "kwargs,needle",
+    [
+        ({"num_vehicles": 0}, "num_vehicles"),
+        ({"num_vehicles": 257}, "num_vehicles"),
+        ({"num_vehicles": True}, "num_vehicles"),
+        ({"layout": "ring"}, "layout"),
+        ({"spacing": 0.0}, "spacing"),
+        ({"spacing": float("nan")}, "spacing"),
+        ({"vehicle_radius": 0.0}, "vehicle_radius"),
+        ({"num_vehicles": 8, "spacing": 0.6}, "spacing"),
+        ({"bogus": 1}, "bogus"),
+        ({"dim": 4}, "dim"),
+        ({"max_episode_steps": 0}, "max_episode_steps"),
+        ({"render_mode": "human"}, "render_mode"),
+    ],
+)
 def test_bad_arguments_are_value_errors_naming_them(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         RadarAvoidParallelEnv(**kwargs)
@@ -161,8 +173,9 @@ def test_a_single_env_policy_flies_each_vehicle_unchanged():
     assert nominal["vehicle_contact"] > 0.5
     assert turn["success"] > nominal["success"] and turn["vehicle_contact"] < nominal["vehicle_contact"]
     e = parallel_env(num_vehicles=3)
-    pol = make_policy("turn", observation_space=e.observation_space("uav_0"), action_space=e.action_space("uav_0"),
-                      config=e.config)
+    pol = make_policy(
+        "turn", observation_space=e.observation_space("uav_0"), action_space=e.action_space("uav_0"), config=e.config
+    )
     obs, _ = e.reset(seed=0)
     act, _ = pol.predict(np.stack([obs[a] for a in e.agents]))
     assert act.shape == (3, 2)
@@ -182,8 +195,26 @@ def test_radar_avoid_multi_command(capsys, tmp_path):
     pytest.importorskip("matplotlib")  # --picture (the render extra)
     from radar_avoid_gym.cli import main
 
-    assert main(["multi", "--law", "nominal", "--vehicles", "2", "--layout", "swap", "--field", "empty", "--seeds", "1",
-                 "--picture", str(tmp_path / "swap.png")]) == 0
+    assert (
+        main(
+            [
+                "multi",
+                "--law",
+                "nominal",
+                "--vehicles",
+                "2",
+                "--layout",
+                "swap",
+                "--field",
+                "empty",
+                "--seeds",
+                "1",
+                "--picture",
+                str(tmp_path / "swap.png"),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     row = [line for line in out.splitlines() if line.startswith("| nominal")][0]
     assert row.split("|")[2].strip() == "2" and (tmp_path / "swap.png").stat().st_size > 1000

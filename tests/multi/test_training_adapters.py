@@ -21,9 +21,16 @@ def _run(venv, steps, rng):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_sb3_vec_env_slots_are_vehicles_and_fields_expire(dim):
-    venv = MultiVehicleVecEnv(dim=dim, num_fields=2, num_vehicles=3, max_episode_steps=40, layout="swap",
-                              field="empty", start=(0.0, 0.0) + ((5.0,) if dim == 3 else ()),
-                              goal=(12.0, 0.0) + ((5.0,) if dim == 3 else ()))
+    venv = MultiVehicleVecEnv(
+        dim=dim,
+        num_fields=2,
+        num_vehicles=3,
+        max_episode_steps=40,
+        layout="swap",
+        field="empty",
+        start=(0.0, 0.0) + ((5.0,) if dim == 3 else ()),
+        goal=(12.0, 0.0) + ((5.0,) if dim == 3 else ()),
+    )
     assert venv.num_envs == 6 and venv.observation_space.shape == venv.batch.core.obs.shape[1:]
     venv.seed(0)
     obs = venv.reset()
@@ -51,8 +58,16 @@ def test_sb3_vec_env_slots_are_vehicles_and_fields_expire(dim):
 
 
 def test_sb3_vec_env_waits_while_the_start_is_taken():
-    venv = MultiVehicleVecEnv(dim=2, num_fields=1, num_vehicles=2, max_episode_steps=500, field="empty",
-                              layout="swap", start=(0.0, 0.0), goal=(6.0, 0.0))
+    venv = MultiVehicleVecEnv(
+        dim=2,
+        num_fields=1,
+        num_vehicles=2,
+        max_episode_steps=500,
+        field="empty",
+        layout="swap",
+        start=(0.0, 0.0),
+        goal=(6.0, 0.0),
+    )
     venv.seed(1)
     venv.reset()
     core = venv.batch.core
@@ -79,8 +94,15 @@ def test_ppo_smoke_run_on_the_sb3_adapter():
     assert len(model.ep_info_buffer) > 0  # vehicles finished episodes (respawned or the field expired)
 
 
-@pytest.mark.parametrize("kwargs,needle", [({"num_fields": 0}, "num_fields"), ({"max_episode_steps": 0}, "max_episode_steps"),
-                                           ({"info_keys": ("bogus",)}, "info_keys"), ({"num_fields": 100, "num_vehicles": 100}, "num_fields")])
+@pytest.mark.parametrize(
+    "kwargs,needle",
+    [
+        ({"num_fields": 0}, "num_fields"),
+        ({"max_episode_steps": 0}, "max_episode_steps"),
+        ({"info_keys": ("bogus",)}, "info_keys"),
+        ({"num_fields": 100, "num_vehicles": 100}, "num_fields"),
+    ],
+)
 def test_sb3_adapter_bad_arguments(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         MultiVehicleVecEnv(**kwargs)
@@ -104,8 +126,12 @@ def test_rllib_multi_agent_env_ends_episodes_and_trains():
         ray.shutdown()
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        algo = ppo_config({"dim": 2, "num_vehicles": 3, "max_episode_steps": 100}, train_batch_size=600,
-                          minibatch_size=200, num_epochs=1).build_algo()
+        algo = ppo_config(
+            {"dim": 2, "num_vehicles": 3, "max_episode_steps": 100},
+            train_batch_size=600,
+            minibatch_size=200,
+            num_epochs=1,
+        ).build_algo()
         res = algo.train()
         algo.stop()
     finally:

@@ -22,8 +22,12 @@ def renderer_of(fig: Any) -> Any:
 
 
 def _inside(inner: Any, outer: Any, tol: float = TOL) -> bool:
-    return (inner.x0 >= outer.x0 - tol and inner.y0 >= outer.y0 - tol
-            and inner.x1 <= outer.x1 + tol and inner.y1 <= outer.y1 + tol)
+    return (
+        inner.x0 >= outer.x0 - tol
+        and inner.y0 >= outer.y0 - tol
+        and inner.x1 <= outer.x1 + tol
+        and inner.y1 <= outer.y1 + tol
+    )
 
 
 def _overlap(a: Any, b: Any, tol: float = TOL) -> bool:
@@ -95,8 +99,14 @@ def visible_texts(fig: Any) -> list[Any]:
     from matplotlib.text import Text
 
     undrawn = _undrawn_tick_labels(fig)
-    return [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip() and id(t) not in undrawn
-            and (t.axes is None or t.axes.get_visible())]
+    return [
+        t
+        for t in fig.findobj(Text)
+        if t.get_visible()
+        and t.get_text().strip()
+        and id(t) not in undrawn
+        and (t.axes is None or t.axes.get_visible())
+    ]
 
 
 def text_problems(fig: Any, r: Any = None) -> list[str]:
@@ -106,7 +116,9 @@ def text_problems(fig: Any, r: Any = None) -> list[str]:
     for t in visible_texts(fig):
         box = t.get_window_extent(r)
         if not _inside(box, fig.bbox):
-            probs.append(f"text {t.get_text()[:60]!r} at {box.extents.round(1)} leaves the canvas {fig.bbox.extents.round(1)}")
+            probs.append(
+                f"text {t.get_text()[:60]!r} at {box.extents.round(1)} leaves the canvas {fig.bbox.extents.round(1)}"
+            )
     return probs
 
 

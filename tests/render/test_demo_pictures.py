@@ -32,8 +32,13 @@ def runs():
     for env_id, scenario, law in DEMO_RUNS:
         row, traj, cfg = demo_episode(env_id, scenario, law, 0)
         title, caption = _demo_caption(env_id, scenario, law, row)
-        frame = traj.frame(title=title, radar_range=cfg.radar.range, radar_fov_deg=cfg.radar.fov_deg,
-                           goal_radius=cfg.task.goal_radius, vehicle_radius=cfg.vehicle.radius)
+        frame = traj.frame(
+            title=title,
+            radar_range=cfg.radar.range,
+            radar_fov_deg=cfg.radar.fov_deg,
+            goal_radius=cfg.task.goal_radius,
+            vehicle_radius=cfg.vehicle.radius,
+        )
         out[traj.dim] = (row, traj, frame, caption)
     return out
 
@@ -66,9 +71,14 @@ def test_demo_renderings_label_every_axis_and_keep_texts_inside(runs, dim):
         assert [ax3.get_xlabel(), ax3.get_ylabel(), ax3.get_zlabel()] == ["x (m)", "y (m)", "z (m)"]
         r = renderer_of(fig)
         texts = [ax3.xaxis.label, ax3.yaxis.label, ax3.zaxis.label]
-        texts += [t.label1 for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis) for t in axis.get_major_ticks()
-                  if t.label1.get_visible() and t.label1.get_text()
-                  and min(axis.get_view_interval()) <= t.get_loc() <= max(axis.get_view_interval())]
+        texts += [
+            t.label1
+            for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis)
+            for t in axis.get_major_ticks()
+            if t.label1.get_visible()
+            and t.label1.get_text()
+            and min(axis.get_view_interval()) <= t.get_loc() <= max(axis.get_view_interval())
+        ]
         for t in texts:
             box = t.get_window_extent(r)
             assert 0.0 <= box.x0 and box.x1 <= w and 0.0 <= box.y0 and box.y1 <= h, (t.get_text(), box.extents)

@@ -24,9 +24,11 @@ from radar_avoid_gym.figures.style import (  # noqa: E402
 from radar_avoid_gym.stats import wilson  # noqa: E402
 
 #: The bench's policy names of one 2D panel (laws at two control periods, agents and their shields).
-BENCH_NAMES = ([f"law:{n}" for n in ("nominal", "basic", "random", "turn", "safe")]
-               + [f"law:{n}@dt=0.01" for n in ("nominal", "basic", "random", "turn", "safe")]
-               + [f"{k}:{a}" for a in ("ppo-mix-2d", "ppo-wall-2d", "ppo-shielded-2d") for k in ("agent", "shielded", "memshield")])
+BENCH_NAMES = (
+    [f"law:{n}" for n in ("nominal", "basic", "random", "turn", "safe")]
+    + [f"law:{n}@dt=0.01" for n in ("nominal", "basic", "random", "turn", "safe")]
+    + [f"{k}:{a}" for a in ("ppo-mix-2d", "ppo-wall-2d", "ppo-shielded-2d") for k in ("agent", "shielded", "memshield")]
+)
 
 
 def legend_text(fig) -> str:
@@ -44,37 +46,74 @@ def drawn_tick_labels(fig) -> list[str]:
 
 def _row(law, x, k, n, kind="", clear=1.5, collide=0):
     lo, hi = wilson(k, n)
-    return {"study": "s", "kind": kind, "law": law, "x": x, "episodes": n, "success_rate": k / n, "success_lo": lo,
-            "success_hi": hi, "collision_rate": collide / n, "timeout_rate": 0.0, "min_clearance_median": clear,
-            "min_clearance_lo": clear - 0.3, "min_clearance_hi": clear + 0.2, "path_ratio_median": 1.0}
+    return {
+        "study": "s",
+        "kind": kind,
+        "law": law,
+        "x": x,
+        "episodes": n,
+        "success_rate": k / n,
+        "success_lo": lo,
+        "success_hi": hi,
+        "collision_rate": collide / n,
+        "timeout_rate": 0.0,
+        "min_clearance_median": clear,
+        "min_clearance_lo": clear - 0.3,
+        "min_clearance_hi": clear + 0.2,
+        "path_ratio_median": 1.0,
+    }
 
 
 def density_rows():
-    d2 = [_row(law, x, k, 3, kind) for kind in ("points", "trees") for law, ks in (("random", (3, 2)), ("turn", (3, 2)))
-          for x, k in zip((0.005, 0.04), ks)]
+    d2 = [
+        _row(law, x, k, 3, kind)
+        for kind in ("points", "trees")
+        for law, ks in (("random", (3, 2)), ("turn", (3, 2)))
+        for x, k in zip((0.005, 0.04), ks)
+    ]
     d3 = [_row("perpendicular", x, k, 3, "mixed") for x, k in ((0.5, 2), (5.0, 1))]
     return d2, d3
 
 
 def rate_rows():
     # the random and the turn law agree in every cell: the two curves coincide
-    return [_row(law, dt, k, 3, clear=1.6101 + 0.001 * i) for law in ("random", "turn")
-            for i, (dt, k) in enumerate(((0.01, 3), (0.05, 2)))]
+    return [
+        _row(law, dt, k, 3, clear=1.6101 + 0.001 * i)
+        for law in ("random", "turn")
+        for i, (dt, k) in enumerate(((0.01, 3), (0.05, 2)))
+    ]
 
 
 def wall_rows():
-    return [{"law": law, "bearing_deg": 42.0, "extent_m": e, "success": e < 10, "collision": False, "timeout": e >= 10,
-             "time_s": 50.0, "min_clearance": 0.3, "predicted_pass": e < 10} for law in ("turn", "turn_follow")
-            for e in (5.0, 40.0)]
+    return [
+        {
+            "law": law,
+            "bearing_deg": 42.0,
+            "extent_m": e,
+            "success": e < 10,
+            "collision": False,
+            "timeout": e >= 10,
+            "time_s": 50.0,
+            "min_clearance": 0.3,
+            "predicted_pass": e < 10,
+        }
+        for law in ("turn", "turn_follow")
+        for e in (5.0, 40.0)
+    ]
 
 
 @pytest.fixture(scope="module")
 def episodes():
     """Short recorded episodes of the figure scenarios (5 s of flight each)."""
-    _, t2 = evaluate("random", "RadarAvoid2D-v0", {"scenario": "paper-fig5", "max_flight_time": 5.0}, seeds=[0], record=True)
-    _, t6 = evaluate("turn", "RadarAvoid2D-v0", {"scenario": "paper-fig6", "max_flight_time": 5.0}, seeds=[0], record=True)
-    _, t3 = evaluate("perpendicular", "RadarAvoid3D-v0", {"scenario": "paper-fig8", "max_flight_time": 5.0}, seeds=[0],
-                     record=True)
+    _, t2 = evaluate(
+        "random", "RadarAvoid2D-v0", {"scenario": "paper-fig5", "max_flight_time": 5.0}, seeds=[0], record=True
+    )
+    _, t6 = evaluate(
+        "turn", "RadarAvoid2D-v0", {"scenario": "paper-fig6", "max_flight_time": 5.0}, seeds=[0], record=True
+    )
+    _, t3 = evaluate(
+        "perpendicular", "RadarAvoid3D-v0", {"scenario": "paper-fig8", "max_flight_time": 5.0}, seeds=[0], record=True
+    )
     return t2[0], t6[0], t3[0]
 
 
@@ -86,8 +125,9 @@ def figures(episodes):
     title = "Fig. 6 (paper-fig6): systematic right turn, gamma = 90 deg, same forest as fig. 5"
     return {
         "fig6": plots.trajectory_2d_figure([("turn", t6), ("random", t2)], title),
-        "fig8": plots.trajectory_3d_figure(t3, "Fig. 8 (paper-fig8): perpendicular augmentation (eq. 13, gamma = 40 deg), "
-                                               "sparse 3D field"),
+        "fig8": plots.trajectory_3d_figure(
+            t3, "Fig. 8 (paper-fig8): perpendicular augmentation (eq. 13, gamma = 40 deg), sparse 3D field"
+        ),
         "fig9": plots.history_figure(t3.times, t3.positions, "position", "m", "Fig. 9: position history (seed 0)"),
         "fig11": plots.history_figure(t3.times, t3.accelerations, "commanded acceleration", "m/s$^2$", "Fig. 11"),
         "density": plots.density_figure(d2, d3),
@@ -159,7 +199,7 @@ def test_offsets_and_coincidence_helpers():
     moved = [spread_positions(xs, k, 3) for k in range(3)]
     assert moved[1] == pytest.approx(xs)  # the middle curve stays put
     assert all(a < b for a, b in zip(moved[0], moved[2]))
-    assert all(b / a < 2 ** 0.2 for a, b in zip(moved[0], moved[2]))  # within a fifth of the gap (log x)
+    assert all(b / a < 2**0.2 for a, b in zip(moved[0], moved[2]))  # within a fifth of the gap (log x)
     assert coinciding({"a": ([1, 2], [0.5, 1.0]), "b": ([1, 2], [0.5, 1.0]), "c": ([1, 2], [0.5, 0.9])}) == [["a", "b"]]
 
 

@@ -37,9 +37,18 @@ def test_unknown_or_empty_field_lists_are_refused(fields):
         gallery_items(fields)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"seed": -1}, "seed"), ({"seed": 2**32}, "seed"), ({"seed": True}, "seed"),
-                                          ({"size_in": 1.0}, "size_in"), ({"size_in": float("nan")}, "size_in"),
-                                          ({"dpi": 10}, "dpi"), ({"dpi": 100.0}, "dpi")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"seed": -1}, "seed"),
+        ({"seed": 2**32}, "seed"),
+        ({"seed": True}, "seed"),
+        ({"size_in": 1.0}, "size_in"),
+        ({"size_in": float("nan")}, "size_in"),
+        ({"dpi": 10}, "dpi"),
+        ({"dpi": 100.0}, "dpi"),
+    ],
+)
 def test_bad_parameters_name_themselves(tmp_path, kwargs, name):
     with pytest.raises(ValueError, match=name):
         render_field(gallery_items(["empty"])[0], tmp_path / "x.png", **kwargs)

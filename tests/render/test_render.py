@@ -99,8 +99,11 @@ def test_2d_obstacle_outside_window_is_culled() -> None:
 
 @pytest.mark.parametrize(
     "shape",
-    [Box((70.0, 55.0, 10.0), (3.0, 2.0, 10.0), 0.3), Cylinder((70.0, 55.0), 1.5, 0.0, 25.0),
-     Sphere((70.0, 52.0, 20.0), 2.0)],
+    [
+        Box((70.0, 55.0, 10.0), (3.0, 2.0, 10.0), 0.3),
+        Cylinder((70.0, 55.0), 1.5, 0.0, 25.0),
+        Sphere((70.0, 52.0, 20.0), 2.0),
+    ],
     ids=["box", "cylinder", "sphere"],
 )
 def test_3d_obstacle_changes_pixels_in_top_and_side_views(shape: object) -> None:
@@ -133,8 +136,13 @@ def test_2d_seen_bin_is_drawn_differently_from_a_clear_bin() -> None:
 
 def test_2d_bins_are_drawn_in_their_own_directions() -> None:
     """Bin 0 is the clockwise-most bin: with the axis along +x it lies below (south of) the axis."""
-    kw = dict(position=np.array([50.0, 50.0]), trail=np.zeros((0, 2)), start=np.array([50.0, 50.0]),
-              goal=np.array([51.0, 50.0]), velocity=np.zeros(2))
+    kw = dict(
+        position=np.array([50.0, 50.0]),
+        trail=np.zeros((0, 2)),
+        start=np.array([50.0, 50.0]),
+        goal=np.array([51.0, 50.0]),
+        velocity=np.zeros(2),
+    )
     right = reddish(render_rgb(make_frame_2d(ranges=(8.0, 15.0), radar_fov_deg=90.0, **kw), 500, 500))
     left = reddish(render_rgb(make_frame_2d(ranges=(15.0, 8.0), radar_fov_deg=90.0, **kw), 500, 500))
     assert right.sum() > 20 and left.sum() > 20
@@ -318,10 +326,22 @@ def test_point_obstacles_are_drawn_as_dots() -> None:
     from radar_avoid_gym.render import artists, plot_trajectory, style
     from radar_avoid_gym.render.frame import RenderFrame
 
-    frame = RenderFrame(dim=2, shapes=(Circle((5.0, 5.0), 0.0), Circle((8.0, 2.0), 1.0)), ground=False,
-                        position=np.zeros(2), velocity=np.zeros(2), radar_axis=np.zeros(2), radar_ranges=[15.0],
-                        radar_range=15.0, radar_fov_deg=40.0, goal=np.array([10.0, 10.0]), start=np.zeros(2),
-                        trail=np.zeros((0, 2)), goal_radius=1.0, vehicle_radius=0.0)
+    frame = RenderFrame(
+        dim=2,
+        shapes=(Circle((5.0, 5.0), 0.0), Circle((8.0, 2.0), 1.0)),
+        ground=False,
+        position=np.zeros(2),
+        velocity=np.zeros(2),
+        radar_axis=np.zeros(2),
+        radar_ranges=[15.0],
+        radar_range=15.0,
+        radar_fov_deg=40.0,
+        goal=np.array([10.0, 10.0]),
+        start=np.zeros(2),
+        trail=np.zeros((0, 2)),
+        goal_radius=1.0,
+        vehicle_radius=0.0,
+    )
     fig = Figure(figsize=(4, 4))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)

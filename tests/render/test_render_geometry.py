@@ -39,12 +39,12 @@ def test_box_footprint_rotates_about_its_centre() -> None:
 def test_side_outlines_project_along_track() -> None:
     origin, u = along_track_basis(np.array([0.0, 0.0, 5.0]), np.array([10.0, 10.0, 5.0]))
     assert np.allclose(u, [math.sqrt(0.5)] * 2)
-    (kind, verts), = side_outlines(Cylinder((10.0, 10.0), 1.0, 2.0, 8.0), origin, u)
+    ((kind, verts),) = side_outlines(Cylinder((10.0, 10.0), 1.0, 2.0, 8.0), origin, u)
     assert kind == "poly"
     s_c = math.hypot(10.0, 10.0)
     assert np.allclose([verts[:, 0].min(), verts[:, 0].max()], [s_c - 1, s_c + 1])
     assert np.allclose([verts[:, 1].min(), verts[:, 1].max()], [2.0, 8.0])
-    (kind, c, r), = side_outlines(Sphere((3.0, 3.0, 7.0), 0.5), origin, u)
+    ((kind, c, r),) = side_outlines(Sphere((3.0, 3.0, 7.0), 0.5), origin, u)
     assert kind == "circle" and np.allclose(c, [math.hypot(3, 3), 7.0]) and r == 0.5
     outs = side_outlines(Capsule((0, 0, 1), (0, 0, 9), 0.0), origin, u)
     assert [o[0] for o in outs] == ["line"]

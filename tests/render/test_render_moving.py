@@ -49,11 +49,16 @@ def _gid(ax, gid: str) -> list:
 MOVING_2D = (Circle((60.0, 30.0), 3.0), Segment((20.0, 70.0), (30.0, 72.0), 0.4))
 VEL_2D = np.array([[0.0, 4.0], [2.0, 0.0]])
 OTHERS_2D = np.array([[25.0, 40.0], [80.0, 60.0]])
-TRAILS_2D = (np.c_[np.linspace(5.0, 25.0, 20), np.full(20, 40.0)], np.c_[np.linspace(95.0, 80.0, 20), np.full(20, 60.0)])
+TRAILS_2D = (
+    np.c_[np.linspace(5.0, 25.0, 20), np.full(20, 40.0)],
+    np.c_[np.linspace(95.0, 80.0, 20), np.full(20, 60.0)],
+)
 
 
 def _frame_2d(**kw):
-    args = dict(shapes=forest_2d(40), moving=MOVING_2D, moving_velocity=VEL_2D, vehicles=OTHERS_2D, vehicle_trails=TRAILS_2D)
+    args = dict(
+        shapes=forest_2d(40), moving=MOVING_2D, moving_velocity=VEL_2D, vehicles=OTHERS_2D, vehicle_trails=TRAILS_2D
+    )
     args.update(kw)
     return make_frame_2d(**args)
 
@@ -62,8 +67,9 @@ def _frame_2d(**kw):
 def test_empty_fields_leave_the_pictures_unchanged():
     shapes = forest_2d(40)
     plain = render_rgb(make_frame_2d(shapes), W, H)
-    empty = make_frame_2d(shapes, moving=(), moving_velocity=np.zeros((0, 2)), vehicles=np.zeros((0, 2)),
-                          vehicle_trails=())
+    empty = make_frame_2d(
+        shapes, moving=(), moving_velocity=np.zeros((0, 2)), vehicles=np.zeros((0, 2)), vehicle_trails=()
+    )
     assert np.array_equal(plain, render_rgb(empty, W, H))
     shapes3 = field_3d(30)
     plain3 = render_rgb(make_frame_3d(shapes3), 1000, 600)
@@ -71,20 +77,35 @@ def test_empty_fields_leave_the_pictures_unchanged():
     assert np.array_equal(plain3, render_rgb(empty3, 1000, 600))
 
 
-@pytest.mark.parametrize("kw, needle", [
-    (dict(moving=(Polygon.rectangle((10, 10), 2, 2),)), "RenderFrame.moving[0] must be a Circle or Segment in 2D"),
-    (dict(moving=(Sphere((1, 1, 1), 1.0),)), "RenderFrame.moving[0] must be a Circle or Segment"),
-    (dict(moving=5), "RenderFrame.moving must be a sequence"),
-    (dict(moving=MOVING_2D, moving_velocity=np.zeros((3, 2))), "RenderFrame.moving_velocity must have shape (2, 2)"),
-    (dict(moving=MOVING_2D, moving_velocity=np.zeros((2, 3))), "RenderFrame.moving_velocity must have shape (2, 2)"),
-    (dict(moving=MOVING_2D, moving_velocity=[[0, np.nan], [0, 0]]), "RenderFrame.moving_velocity must be finite"),
-    (dict(moving=MOVING_2D, moving_velocity="fast"), "RenderFrame.moving_velocity must be a real array"),
-    (dict(vehicles=np.zeros((2, 3))), "RenderFrame.vehicles must have shape (n, 2)"),
-    (dict(vehicles=[[np.inf, 0.0]]), "RenderFrame.vehicles must be finite"),
-    (dict(vehicles=OTHERS_2D, vehicle_trails=(TRAILS_2D[0],)), "RenderFrame.vehicle_trails must hold one trail per other vehicle (2), got 1"),
-    (dict(vehicle_trails=TRAILS_2D), "one trail per other vehicle (0)"),
-    (dict(vehicles=OTHERS_2D, vehicle_trails=(TRAILS_2D[0], np.zeros((4, 3)))), "RenderFrame.vehicle_trails[1] must have shape (T, 2)"),
-])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        (dict(moving=(Polygon.rectangle((10, 10), 2, 2),)), "RenderFrame.moving[0] must be a Circle or Segment in 2D"),
+        (dict(moving=(Sphere((1, 1, 1), 1.0),)), "RenderFrame.moving[0] must be a Circle or Segment"),
+        (dict(moving=5), "RenderFrame.moving must be a sequence"),
+        (
+            dict(moving=MOVING_2D, moving_velocity=np.zeros((3, 2))),
+            "RenderFrame.moving_velocity must have shape (2, 2)",
+        ),
+        (
+            dict(moving=MOVING_2D, moving_velocity=np.zeros((2, 3))),
+            "RenderFrame.moving_velocity must have shape (2, 2)",
+        ),
+        (dict(moving=MOVING_2D, moving_velocity=[[0, np.nan], [0, 0]]), "RenderFrame.moving_velocity must be finite"),
+        (dict(moving=MOVING_2D, moving_velocity="fast"), "RenderFrame.moving_velocity must be a real array"),
+        (dict(vehicles=np.zeros((2, 3))), "RenderFrame.vehicles must have shape (n, 2)"),
+        (dict(vehicles=[[np.inf, 0.0]]), "RenderFrame.vehicles must be finite"),
+        (
+            dict(vehicles=OTHERS_2D, vehicle_trails=(TRAILS_2D[0],)),
+            "RenderFrame.vehicle_trails must hold one trail per other vehicle (2), got 1",
+        ),
+        (dict(vehicle_trails=TRAILS_2D), "one trail per other vehicle (0)"),
+        (
+            dict(vehicles=OTHERS_2D, vehicle_trails=(TRAILS_2D[0], np.zeros((4, 3)))),
+            "RenderFrame.vehicle_trails[1] must have shape (T, 2)",
+        ),
+    ],
+)
 def test_bad_moving_or_vehicle_fields_are_named(kw, needle):
     with pytest.raises(ValueError) as e:
         make_frame_2d(**kw)
@@ -117,9 +138,9 @@ def test_2d_moving_obstacle_drawn_in_its_colour_where_it_is():
     rows, cols = np.nonzero(moving)
     near = (np.abs(rows - r) < 25) & (np.abs(cols - c) < 25)
     assert near.sum() > 0.5 * moving.sum()  # most of the amber is the disc's, around its centre
-    assert moving[int(round(r)) - 3:int(round(r)) + 4, int(round(c)) - 3:int(round(c)) + 4].any()
+    assert moving[int(round(r)) - 3 : int(round(r)) + 4, int(round(c)) - 3 : int(round(c)) + 4].any()
     # never the static grey there
-    assert not _mask(img, style.OBSTACLE_FACE, 6)[int(r) - 2:int(r) + 3, int(c) - 2:int(c) + 3].any()
+    assert not _mask(img, style.OBSTACLE_FACE, 6)[int(r) - 2 : int(r) + 3, int(c) - 2 : int(c) + 3].any()
 
 
 def test_2d_velocity_arrows_are_one_second_long_from_the_reference_point():
@@ -153,7 +174,7 @@ def test_2d_other_vehicles_and_their_trails():
     assert not _mask(render_rgb(make_frame_2d(), W, H), style.OTHER_VEHICLE, 20).any()
     for x, y in OTHERS_2D:
         r, c = (int(round(v)) for v in _pixel(ax, x, y))
-        assert purple[r - 3:r + 4, c - 3:c + 4].any(), (x, y)
+        assert purple[r - 3 : r + 4, c - 3 : c + 4].any(), (x, y)
 
 
 def test_plot_trajectory_draws_movers_with_the_obstacles_only():
@@ -172,14 +193,21 @@ def test_plot_trajectory_draws_movers_with_the_obstacles_only():
 
 
 # ----------------------------------------------------------------------------- 3D pictures
-MOVING_3D = (Sphere((60.0, 40.0, 20.0), 3.0), Capsule((20.0, 55.0, 19.0), (30.0, 57.0, 21.0), 0.5),
-             Sphere((45.0, 68.0, 45.0), 2.0))  # the last far above the vehicle (z 20) and off the side corridor
+MOVING_3D = (
+    Sphere((60.0, 40.0, 20.0), 3.0),
+    Capsule((20.0, 55.0, 19.0), (30.0, 57.0, 21.0), 0.5),
+    Sphere((45.0, 68.0, 45.0), 2.0),
+)  # the last far above the vehicle (z 20) and off the side corridor
 VEL_3D = np.array([[0.0, 4.0, 0.0], [2.0, 0.0, 1.0], [3.0, 0.0, 0.0]])
 
 
 def _frame_3d(**kw):
-    args = dict(moving=MOVING_3D, moving_velocity=VEL_3D, vehicles=np.array([[25.0, 45.0, 20.0]]),
-                vehicle_trails=(np.c_[np.linspace(5, 25, 10), np.full(10, 45.0), np.full(10, 20.0)],))
+    args = dict(
+        moving=MOVING_3D,
+        moving_velocity=VEL_3D,
+        vehicles=np.array([[25.0, 45.0, 20.0]]),
+        vehicle_trails=(np.c_[np.linspace(5, 25, 10), np.full(10, 45.0), np.full(10, 20.0)],),
+    )
     args.update(kw)
     return make_frame_3d(field_3d(20), **args)
 
@@ -197,7 +225,7 @@ def test_3d_moving_obstacles_in_every_view(perspective):
     top, side = entry.axes["top"], entry.axes["side"]
     px, py = top.transData.transform((60.0, 40.0))
     r, c = int(round(H - py)), int(round(px))
-    assert amber[r - 3:r + 4, c - 3:c + 4].any()  # the sphere's footprint where it is
+    assert amber[r - 3 : r + 4, c - 3 : c + 4].any()  # the sphere's footprint where it is
     assert len(_gid(top, "moving_velocity")) == 3
     assert _gid(side, "moving_obstacles")  # the sphere beside the route and the capsule are in the corridor
     # side arrows: along-track and vertical components only; the sphere crossing at right angles has none
@@ -362,12 +390,15 @@ def _drop_moving_arrays(doc):
     return ["t0_moving_ref"]
 
 
-@pytest.mark.parametrize("edit, needle", [
-    (_drop_moving_shapes, "come together"),
-    (_drop_moving_arrays, "come together"),
-    (_drop_one_moving_shape, "moving_ref must be (61, 11, 3)"),
-    (_a_polygon_moves, "moving_shapes[0] is a Polygon, not a moving obstacle of 2D"),
-])
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (_drop_moving_shapes, "come together"),
+        (_drop_moving_arrays, "come together"),
+        (_drop_one_moving_shape, "moving_ref must be (61, 11, 3)"),
+        (_a_polygon_moves, "moving_shapes[0] is a Polygon, not a moving obstacle of 2D"),
+    ],
+)
 def test_malformed_moving_records_are_refused(tmp_path, edit, needle):
     from radar_avoid_gym.episode_store import load_episodes, save_episodes
     from radar_avoid_gym.jsonio import RecordError

@@ -19,20 +19,43 @@ EPISODES = 2
 FIELD = "forest-tiny"
 # the shipped rows, with fewer EvalCallback episodes during training, and PPO with shorter rollouts so
 # that one fits in the budget (n_steps 64 x 16 envs), to keep the test short
-TABLE = {"ppo": abl.VARIANTS["ppo"] + " --eval-episodes 2 --hyperparams n_steps:64",
-         "sac-fs4": abl.VARIANTS["sac-fs4"] + " --eval-episodes 2"}
+TABLE = {
+    "ppo": abl.VARIANTS["ppo"] + " --eval-episodes 2 --hyperparams n_steps:64",
+    "sac-fs4": abl.VARIANTS["sac-fs4"] + " --eval-episodes 2",
+}
 
 
 def outcome(rows):
     """What a cell decides (seeded episodes); not its timing (decision_ms) nor NaN-valued means."""
-    keys = ("field", "variant", "mode", "policy", "episodes", "success", "success_lo", "success_hi", "collision",
-            "timeout", "train_wall_s", "n_envs")
+    keys = (
+        "field",
+        "variant",
+        "mode",
+        "policy",
+        "episodes",
+        "success",
+        "success_lo",
+        "success_hi",
+        "collision",
+        "timeout",
+        "train_wall_s",
+        "n_envs",
+    )
     return [tuple(r[k] for k in keys) for r in rows]
 
 
 def run(out, **kw):
-    return abl.ablation(str(out), fields=[FIELD], variants=list(TABLE), timesteps=BUDGET, episodes=EPISODES,
-                        suite_kind="tiny", verbose=False, table=TABLE, **kw)
+    return abl.ablation(
+        str(out),
+        fields=[FIELD],
+        variants=list(TABLE),
+        timesteps=BUDGET,
+        episodes=EPISODES,
+        suite_kind="tiny",
+        verbose=False,
+        table=TABLE,
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +68,12 @@ def first(tmp_path_factory):
 def test_the_table_has_one_row_per_variant_and_evaluation(first):
     out, res = first
     rows = res["rows"]
-    assert [(r["variant"], r["mode"]) for r in rows] == [("ppo", "agent"), ("ppo", "memshield"),
-                                                         ("sac-fs4", "agent"), ("sac-fs4", "memshield")]
+    assert [(r["variant"], r["mode"]) for r in rows] == [
+        ("ppo", "agent"),
+        ("ppo", "memshield"),
+        ("sac-fs4", "agent"),
+        ("sac-fs4", "memshield"),
+    ]
     assert {r["field"] for r in rows} == {FIELD}
     by = {(r["variant"], r["mode"]): r for r in rows}
     assert by[("ppo", "agent")]["algo"] == "ppo" and by[("sac-fs4", "agent")]["algo"] == "sac"
@@ -113,26 +140,40 @@ def test_a_rerun_trains_and_evaluates_nothing(first, monkeypatch):
     assert again["trained"] == [] and again["evaluated"] == []
     assert outcome(again["rows"]) == outcome(res["rows"])
     # a lost cell (a kill between the run and its evaluation) is evaluated again, alone
-    victim = abl.cell_job(next(r for r in abl.plan([FIELD], list(TABLE), BUDGET, EPISODES, suite_kind="tiny", table=TABLE)[1] if r.variant == "sac-fs4"),
-                          "memshield", out)
+    victim = abl.cell_job(
+        next(
+            r
+            for r in abl.plan([FIELD], list(TABLE), BUDGET, EPISODES, suite_kind="tiny", table=TABLE)[1]
+            if r.variant == "sac-fs4"
+        ),
+        "memshield",
+        out,
+    )
     cell_path(out, victim).unlink()
     partial = run(out)
-    assert partial["trained"] == [] and len(partial["evaluated"]) == 1 and partial["evaluated"][0].endswith(":memshield")
+    assert (
+        partial["trained"] == [] and len(partial["evaluated"]) == 1 and partial["evaluated"][0].endswith(":memshield")
+    )
     assert outcome(partial["rows"]) == outcome(res["rows"])  # seeded episodes: the same cell again
 
 
-@pytest.mark.parametrize("kw, needle", [
-    ({"variants": ["nope"]}, "--variants: 'nope' is no variant"),
-    ({"fields": ["nope"]}, "--fields: 'nope' is no field"),
-    ({"timesteps": 0}, "--timesteps must be an integer in .1, 10_000_000_000., got 0"),
-    ({"timesteps": 10**11}, "--timesteps must be an integer in .1, 10_000_000_000., got 100000000000"),
-    ({"episodes": 0}, "--episodes must be an integer in .1, 10000., got 0"),
-    ({"threads": 10**6}, "--threads must be an integer in .1, 256., got 1000000"),
-    ({"table": {"bad": "--algo ppo --hyperparams gamma:2"}, "variants": ["bad"]},
-     "--variants: variant 'bad' .* hyperparameter 'gamma' must be a finite number in"),
-    ({"table": {"bad": "--algo nope"}, "variants": ["bad"]}, "--variants: variant 'bad'"),
-    ({"table": {"bad": "--algo ppo --timesteps 5"}, "variants": ["bad"]}, "which the ablation sets for every row"),
-])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"variants": ["nope"]}, "--variants: 'nope' is no variant"),
+        ({"fields": ["nope"]}, "--fields: 'nope' is no field"),
+        ({"timesteps": 0}, "--timesteps must be an integer in .1, 10_000_000_000., got 0"),
+        ({"timesteps": 10**11}, "--timesteps must be an integer in .1, 10_000_000_000., got 100000000000"),
+        ({"episodes": 0}, "--episodes must be an integer in .1, 10000., got 0"),
+        ({"threads": 10**6}, "--threads must be an integer in .1, 256., got 1000000"),
+        (
+            {"table": {"bad": "--algo ppo --hyperparams gamma:2"}, "variants": ["bad"]},
+            "--variants: variant 'bad' .* hyperparameter 'gamma' must be a finite number in",
+        ),
+        ({"table": {"bad": "--algo nope"}, "variants": ["bad"]}, "--variants: variant 'bad'"),
+        ({"table": {"bad": "--algo ppo --timesteps 5"}, "variants": ["bad"]}, "which the ablation sets for every row"),
+    ],
+)
 def test_bad_input_names_the_parameter(tmp_path, kw, needle):
     args = {"fields": ["forest-dense"], "variants": ["ppo"], **kw}
     with pytest.raises(ValueError, match=needle.replace("(", r"\(")):
@@ -140,13 +181,16 @@ def test_bad_input_names_the_parameter(tmp_path, kw, needle):
     assert not (tmp_path / "runs").exists()  # refused before any work
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--variants", "nope"], "--variants: 'nope' is no variant"),
-    (["--fields", "forest"], "--fields: 'forest' is no field"),
-    (["--timesteps", "0"], "--timesteps: expected an integer in [1, 10_000_000_000], got '0'"),
-    (["--episodes", "1e9"], "--episodes: expected an integer in [1, 10000], got '1e9'"),
-    (["--threads", "-1"], "--threads: expected an integer in [1, 256], got '-1'"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--variants", "nope"], "--variants: 'nope' is no variant"),
+        (["--fields", "forest"], "--fields: 'forest' is no field"),
+        (["--timesteps", "0"], "--timesteps: expected an integer in [1, 10_000_000_000], got '0'"),
+        (["--episodes", "1e9"], "--episodes: expected an integer in [1, 10000], got '1e9'"),
+        (["--threads", "-1"], "--threads: expected an integer in [1, 256], got '-1'"),
+    ],
+)
 def test_the_cli_subcommand_gives_one_line_errors(tmp_path, capsys, argv, needle):
     from radar_avoid_gym.cli import main
 

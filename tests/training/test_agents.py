@@ -9,8 +9,9 @@ pytest.importorskip("stable_baselines3")
 from radar_avoid_gym.training import agents  # noqa: E402
 
 
-@pytest.mark.parametrize("name", ["../../x", "../x", "a/b", "a\\b", "..", ".hidden", "", "x" * 101, "/etc/passwd",
-                                  "a..b", "name\n"])
+@pytest.mark.parametrize(
+    "name", ["../../x", "../x", "a/b", "a\\b", "..", ".hidden", "", "x" * 101, "/etc/passwd", "a..b", "name\n"]
+)
 def test_bad_names_are_refused(tmp_path, name):
     with pytest.raises(ValueError, match="not allowed"):
         agents.load_agent(name)

@@ -29,20 +29,56 @@ SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[Heal
 PARSER = bench.build_parser()
 OPTIONS = sorted({o for a in PARSER._actions for o in a.option_strings if o not in ("-h", "--help")})
 junk = st.one_of(
-    st.sampled_from(["0", "1", "2", "-1", "3", "99999", "1e3", "2.5", "nan", "", " ", "=", "-", "--", "law:", "forest",
-                     "x=", "=y", "a=b", "r=/nonexistent", "local", "1" * 5000, "\x00", "\udcff", "-q", "--tiny"]),
+    st.sampled_from(
+        [
+            "0",
+            "1",
+            "2",
+            "-1",
+            "3",
+            "99999",
+            "1e3",
+            "2.5",
+            "nan",
+            "",
+            " ",
+            "=",
+            "-",
+            "--",
+            "law:",
+            "forest",
+            "x=",
+            "=y",
+            "a=b",
+            "r=/nonexistent",
+            "local",
+            "1" * 5000,
+            "\x00",
+            "\udcff",
+            "-q",
+            "--tiny",
+        ]
+    ),
     st.text(max_size=8),
-    st.integers(-10**6, 10**6).map(str),
+    st.integers(-(10**6), 10**6).map(str),
 )
 FLAGS = sorted({o for a in PARSER._actions for o in a.option_strings if a.nargs == 0} - {"-h", "--help"})
-GOOD = {"--out": ["out/x"], "--seeds": ["1", "4"], "--workers": ["1", str(bench.max_workers())],
-        "--only": ["law:", "agent:"], "--fields": ["forest", "wall"], "--ray": ["local"]}
+GOOD = {
+    "--out": ["out/x"],
+    "--seeds": ["1", "4"],
+    "--workers": ["1", str(bench.max_workers())],
+    "--only": ["law:", "agent:"],
+    "--fields": ["forest", "wall"],
+    "--ray": ["local"],
+}
 token = st.one_of(st.sampled_from(OPTIONS), junk, st.sampled_from(OPTIONS).map(lambda o: o[:4]))
 #: an option with a valid value (a normal parse is likely), an option with junk, a flag, or junk
 chunk = st.one_of(
     st.sampled_from(sorted(GOOD)).flatmap(lambda o: st.sampled_from(GOOD[o]).map(lambda v: [o, v])),
-    st.tuples(st.sampled_from(OPTIONS), junk).map(list), st.sampled_from(FLAGS).map(lambda f: [f]),
-    token.map(lambda t: [t]))
+    st.tuples(st.sampled_from(OPTIONS), junk).map(list),
+    st.sampled_from(FLAGS).map(lambda f: [f]),
+    token.map(lambda t: [t]),
+)
 
 
 @SETTINGS
@@ -66,8 +102,13 @@ def test_parser_parses_or_exits_2_on_one_line(argv):
 
 # ----------------------------------------------------------------------------------- records
 weird = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=6), st.lists(st.integers(), max_size=3), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**30), 10**30),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=6),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
     st.just("__DEEP__"),
 )
 DEEP = st.integers(10, 5000)
@@ -118,13 +159,19 @@ def _mutate(data, obj: object) -> object:
 def valid(tmp_path_factory):
     """A finished tiny bench (law:turn at both periods on the tiny forest, 2 episodes), its jobs and a scratch dir."""
     out = tmp_path_factory.mktemp("bench-fuzz")
-    bench.bench(str(out), "tiny", seeds=2, workers=1, include_agents=False, only=["law:turn"], fields=["forest"],
-                verbose=False)
+    bench.bench(
+        str(out), "tiny", seeds=2, workers=1, include_agents=False, only=["law:turn"], fields=["forest"], verbose=False
+    )
     cases, jobs = bench.plan("tiny", 2, include_agents=False, only=["law:turn"], fields=["forest"])
     cell = json.loads(bench.cell_path(out, jobs[0]).read_text())
     results = json.loads((out / "bench.json").read_text())
-    return {"cell": cell, "job": jobs[0], "results": results, "cases": cases,
-            "scratch": Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))}
+    return {
+        "cell": cell,
+        "job": jobs[0],
+        "results": results,
+        "cases": cases,
+        "scratch": Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp())),
+    }
 
 
 @pytest.mark.slow

@@ -26,6 +26,7 @@ TINY = ["--tiny", "--seeds", "1", "--workers", "1", "--no-agents", "-q"]
 
 def _strict(text: str) -> object:
     """``json.loads`` that fails on a bare NaN / Infinity (as strict JSON parsers do)."""
+
     def refuse(name: str) -> None:
         raise ValueError(f"bare {name} in JSON")
 
@@ -89,7 +90,7 @@ def _children(pid: int) -> list[int]:
             stat = Path(f"/proc/{d}/stat").read_text()
         except OSError:
             continue
-        if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
+        if int(stat[stat.rindex(")") + 2 :].split()[1]) == pid:
             kids.append(int(d))
     return kids
 
@@ -99,7 +100,7 @@ def _alive(pid: int) -> bool:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return False
-    return stat[stat.rindex(")") + 2:].split()[0] not in ("Z", "X")  # a zombie has exited
+    return stat[stat.rindex(")") + 2 :].split()[0] not in ("Z", "X")  # a zombie has exited
 
 
 def _wait_dead(pids: list[int], limit: float) -> float:
@@ -122,8 +123,12 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="ne
 @needs_proc
 @pytest.mark.skipif(bench.max_workers() < 2, reason="needs 2 CPUs for 2 workers")
 def test_sigkill_of_the_bench_ends_its_workers(tmp_path):
-    p = subprocess.Popen(CLI + ["--tiny", "--seeds", "8", "--workers", "2", "--no-agents", "-q", "--out", str(tmp_path)],
-                         env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    p = subprocess.Popen(
+        CLI + ["--tiny", "--seeds", "8", "--workers", "2", "--no-agents", "-q", "--out", str(tmp_path)],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     kids: list[int] = []
     try:
         t0 = time.monotonic()
@@ -237,8 +242,9 @@ def test_tiny_bench_with_4_seeds_writes_its_plot(tmp_path):
 def cell_case(tmp_path_factory):
     """A finished bench folder of 2 cells (law:turn on the tiny forest, 2 seeds) and its jobs."""
     out = tmp_path_factory.mktemp("bench-cells")
-    kw = dict(kind="tiny", seeds=2, workers=1, include_agents=False, only=["law:turn"], fields=["forest"],
-              verbose=False)
+    kw = dict(
+        kind="tiny", seeds=2, workers=1, include_agents=False, only=["law:turn"], fields=["forest"], verbose=False
+    )
     bench.bench(str(out), **kw)
     _, jobs = bench.plan("tiny", 2, include_agents=False, only=["law:turn"], fields=["forest"])
     return out, jobs, kw
@@ -251,7 +257,9 @@ def _valid(out: Path, job) -> dict:
 BROKEN = {
     "rows of empty objects": lambda c: dict(c, rows=[{}, {}]),
     "rows of numbers": lambda c: dict(c, rows=[1, 2]),
-    "a row short of a column": lambda c: dict(c, rows=[{k: v for k, v in r.items() if k != "success"} for r in c["rows"]]),
+    "a row short of a column": lambda c: dict(
+        c, rows=[{k: v for k, v in r.items() if k != "success"} for r in c["rows"]]
+    ),
     "a string success": lambda c: dict(c, rows=[dict(r, success="yes") for r in c["rows"]]),
     "negative steps": lambda c: dict(c, rows=[dict(r, steps=-1) for r in c["rows"]]),
     "a NaN clearance": lambda c: dict(c, rows=[dict(r, min_clearance=float("nan")) for r in c["rows"]]),
@@ -278,8 +286,9 @@ def test_a_broken_cell_is_a_record_error_and_a_redo(cell_case, name):
     assert len(said) == 1 and "mutated.json" in said[0] and "running the cell again" in said[0]
 
 
-@pytest.mark.parametrize("text", ["[" * 100_000 + "]" * 100_000, '{"key": ' * 5000 + "1" + "}" * 5000, "not json", "",
-                                  "\udcff"])
+@pytest.mark.parametrize(
+    "text", ["[" * 100_000 + "]" * 100_000, '{"key": ' * 5000 + "1" + "}" * 5000, "not json", "", "\udcff"]
+)
 def test_deep_or_junk_cell_files_are_record_errors(cell_case, tmp_path, text):
     _, jobs, _ = cell_case
     path = tmp_path / "junk.json"
@@ -317,8 +326,26 @@ def test_bench_reruns_broken_cells_with_a_warning(cell_case, tmp_path, capsys):
     bad["law:turn"].write_text(json.dumps(dict(_valid(out, jobs[0]), rows=[{}, {}])))
     bad["law:turn@dt=0.01"].write_text("[" * 100_000 + "]" * 100_000)
     good = _valid(src, jobs[0])
-    assert bench.main(["--tiny", "--seeds", "2", "--workers", "1", "--no-agents", "--only", "law:turn", "--fields",
-                       "forest", "--out", str(out), "-q"]) == 0
+    assert (
+        bench.main(
+            [
+                "--tiny",
+                "--seeds",
+                "2",
+                "--workers",
+                "1",
+                "--no-agents",
+                "--only",
+                "law:turn",
+                "--fields",
+                "forest",
+                "--out",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err
     warnings = [line for line in err.splitlines() if "warning:" in line]
     assert len(warnings) == 2 and all("running the cell again" in w for w in warnings), err
@@ -327,8 +354,11 @@ def test_bench_reruns_broken_cells_with_a_warning(cell_case, tmp_path, capsys):
         again = bench.read_cell(bench.cell_path(out, j), j)
         assert len(again["rows"]) == 2
     strip = lambda rows: [{k: v for k, v in r.items() if k != "decision_ms"} for r in rows]  # noqa: E731
-    assert strip(bench.read_cell(bench.cell_path(out, jobs[0]), jobs[0])["rows"]) == \
-        strip(bench.read_cell(bench.cell_path(src, jobs[0]), jobs[0])["rows"]) != []
+    assert (
+        strip(bench.read_cell(bench.cell_path(out, jobs[0]), jobs[0])["rows"])
+        == strip(bench.read_cell(bench.cell_path(src, jobs[0]), jobs[0])["rows"])
+        != []
+    )
     assert good["key"] == _valid(out, jobs[0])["key"]
 
 
@@ -359,8 +389,7 @@ def test_result_set_and_cells_are_strict_json_and_read_back(cell_case):
 
 
 def test_a_nan_density_is_written_as_null(tmp_path):
-    kw = dict(kind="tiny", seeds=1, workers=1, include_agents=False, only=["law:turn"], fields=["empty"],
-              verbose=False)
+    kw = dict(kind="tiny", seeds=1, workers=1, include_agents=False, only=["law:turn"], fields=["empty"], verbose=False)
     res = bench.bench(str(tmp_path), **kw)
     assert all(math.isnan(s["density"]) for s in res["summary"])  # the 3D empty field has no density
     data = _strict((tmp_path / "bench.json").read_text())

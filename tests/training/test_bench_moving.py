@@ -51,8 +51,13 @@ def test_heldout_evaluation_covers_the_single_vehicle_fields_only():
 
 def test_one_row_per_vehicle_and_a_head_on_contact_is_a_vehicle_collision():
     # two vehicles swapping ends fly head-on; the nominal law does not avoid, so they meet
-    rows = evaluate_vehicles("nominal", [5, 6], {"dim": 2, "num_vehicles": 2, "layout": "swap", "field": "empty"},
-                             env_id="RadarAvoid2D-v0", label="head-on")
+    rows = evaluate_vehicles(
+        "nominal",
+        [5, 6],
+        {"dim": 2, "num_vehicles": 2, "layout": "swap", "field": "empty"},
+        env_id="RadarAvoid2D-v0",
+        label="head-on",
+    )
     assert [(r.seed, r.vehicle) for r in rows] == [(5, 0), (5, 1), (6, 0), (6, 1)]
     assert all(r.collision and r.vehicle_collision and not r.success and r.min_clearance == 0.0 for r in rows)
     assert all(r.env_id == "RadarAvoid2D-v0" and r.label == "head-on" for r in rows)
@@ -73,8 +78,15 @@ def test_the_law_that_avoids_keeps_the_four_vehicle_swap_apart():
 
 @pytest.mark.slow
 def test_a_bench_of_the_multi_vehicle_swap_reports_vehicle_collisions_apart_and_resumes(tmp_path):
-    args = dict(kind="default", seeds=2, workers=1, include_agents=False, only=["law:nominal", "law:safe"],
-                fields=["swap-4"], verbose=False)
+    args = dict(
+        kind="default",
+        seeds=2,
+        workers=1,
+        include_agents=False,
+        only=["law:nominal", "law:safe"],
+        fields=["swap-4"],
+        verbose=False,
+    )
     out = tmp_path / "b"
     res = bench.bench(str(out), **args)
     assert res["cells_done"] == res["cells_total"] == 6  # (nominal, safe in 2D; nominal in 3D) x 2 periods
@@ -85,12 +97,21 @@ def test_a_bench_of_the_multi_vehicle_swap_reports_vehicle_collisions_apart_and_
     with open(out / "episodes.csv", newline="") as f:
         eps = [r for r in csv.DictReader(f) if r["field"] == "swap-4" and r["policy"] == "law:safe"]
     assert sorted((int(r["seed"]), int(r["vehicle"])) for r in eps) == [
-        (s, k) for s in (2_000_000, 2_000_001) for k in range(4)]
+        (s, k) for s in (2_000_000, 2_000_001) for k in range(4)
+    ]
     assert "of which vehicle" in (out / "bench.md").read_text()
     # a shipped agent flies every vehicle of the field too (one batched call)
     agent = next(a for a in list_agents() if int(agent_info(a)["dim"]) == 2)
-    cells_agent = bench.bench(str(tmp_path / "a"), kind="default", seeds=1, workers=1, include_laws=False,
-                              only=[f"agent:{agent}"], fields=["swap-4"], verbose=False)
+    cells_agent = bench.bench(
+        str(tmp_path / "a"),
+        kind="default",
+        seeds=1,
+        workers=1,
+        include_laws=False,
+        only=[f"agent:{agent}"],
+        fields=["swap-4"],
+        verbose=False,
+    )
     row = next(s for s in cells_agent["summary"] if s["policy"] == f"agent:{agent}" and s["field"] == "swap-4")
     assert row["episodes"] == 4
     # a rerun reads every finished cell back (one row per vehicle and seed) instead of flying it again
@@ -102,8 +123,11 @@ def test_a_bench_of_the_multi_vehicle_swap_reports_vehicle_collisions_apart_and_
     doc = json.loads(cells[0].read_text())
     doc["rows"] = doc["rows"][:-1]
     cells[0].write_text(json.dumps(doc))
-    job = next(j for j in bench.plan(**{k: v for k, v in args.items() if k not in ("workers", "verbose")})[1]
-               if bench.cell_path(out, j) == cells[0])
+    job = next(
+        j
+        for j in bench.plan(**{k: v for k, v in args.items() if k not in ("workers", "verbose")})[1]
+        if bench.cell_path(out, j) == cells[0]
+    )
     with pytest.raises(ValueError, match="of 4 vehicles each"):
         bench.read_cell(cells[0], job)
 
@@ -121,11 +145,22 @@ def test_a_tiny_training_run_on_each_new_field(tmp_path, label):
         env_kwargs["layout"] = case.layout
         multi = {"vehicles": case.vehicles}
     steps = max(256, 32 * 2 * case.vehicles)  # one rollout: n_steps x 2 fields x the vehicles of each
-    spec = RunSpec(algo="ppo", env_id=case.env_id, backend="sb3", env_kwargs=env_kwargs, timesteps=steps, seed=0,
-                   n_envs=2, eval_freq=steps, eval_episodes=1, curriculum=False,
-                   hyperparams={"n_steps": 32, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
-                   **multi)
-    meta = train.run(spec, out=str(tmp_path / "run"), progress_bar=False, tensorboard=False, verbose=0,
-                     log=lambda *a, **k: None)
+    spec = RunSpec(
+        algo="ppo",
+        env_id=case.env_id,
+        backend="sb3",
+        env_kwargs=env_kwargs,
+        timesteps=steps,
+        seed=0,
+        n_envs=2,
+        eval_freq=steps,
+        eval_episodes=1,
+        curriculum=False,
+        hyperparams={"n_steps": 32, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
+        **multi,
+    )
+    meta = train.run(
+        spec, out=str(tmp_path / "run"), progress_bar=False, tensorboard=False, verbose=0, log=lambda *a, **k: None
+    )
     assert meta["timesteps"] >= steps and meta["eval"]["timesteps"]
     assert meta.get("vehicles", 1) == case.vehicles

@@ -119,8 +119,9 @@ def test_any_executor_gives_the_same_results(tmp_path):
     _, jobs = bench.plan("tiny", 1, include_agents=False, only=["turn"])
     assert pickle.loads(pickle.dumps(jobs[0])).key == jobs[0].key
     a, b = bench.run_cell(jobs[0]), bench.run_cell(pickle.loads(pickle.dumps(jobs[0])))
-    assert [{k: v for k, v in r.items() if k not in TIMING} for r in a["rows"]] == \
-        [{k: v for k, v in r.items() if k not in TIMING} for r in b["rows"]]
+    assert [{k: v for k, v in r.items() if k not in TIMING} for r in a["rows"]] == [
+        {k: v for k, v in r.items() if k not in TIMING} for r in b["rows"]
+    ]
 
 
 @pytest.mark.slow
@@ -163,8 +164,12 @@ def test_read_only_out_fails_before_any_cell(tmp_path, monkeypatch):
 
 
 def test_empty_selection_is_refused_and_keeps_results(tmp_path, capsys):
-    assert bench.main(["--tiny", "--seeds", "1", "--workers", "1", "--no-agents", "--only", "turn", "--out",
-                       str(tmp_path), "-q"]) == 0
+    assert (
+        bench.main(
+            ["--tiny", "--seeds", "1", "--workers", "1", "--no-agents", "--only", "turn", "--out", str(tmp_path), "-q"]
+        )
+        == 0
+    )
     before = (tmp_path / "bench.csv").read_bytes()
     for argv in (["--fields", "nothing"], ["--only", "zzz"], ["--no-laws", "--no-agents"]):
         with pytest.raises(SystemExit) as e:

@@ -17,16 +17,36 @@ from radar_avoid_gym.stats import fmt_cell, wilson  # noqa: E402
 
 def row(field, policy, k, n, collisions):
     lo, hi = wilson(k, n)
-    return {"field": field, "env": "RadarAvoid2D-v0", "density": math.nan, "policy": policy, "episodes": n,
-            "success": k / n, "success_lo": lo, "success_hi": hi, "collision": collisions / n, "vehicle_collision": 0.0,
-            "timeout": (n - k - collisions) / n, "min_clearance_m": 0.1, "mean_min_clearance_m": 0.5,
-            "path_ratio": 1.1, "time_to_goal_s": 40.0, "cost": 3.0, "decision_ms": 0.1}
+    return {
+        "field": field,
+        "env": "RadarAvoid2D-v0",
+        "density": math.nan,
+        "policy": policy,
+        "episodes": n,
+        "success": k / n,
+        "success_lo": lo,
+        "success_hi": hi,
+        "collision": collisions / n,
+        "vehicle_collision": 0.0,
+        "timeout": (n - k - collisions) / n,
+        "min_clearance_m": 0.1,
+        "mean_min_clearance_m": 0.5,
+        "path_ratio": 1.1,
+        "time_to_goal_s": 40.0,
+        "cost": 3.0,
+        "decision_ms": 0.1,
+    }
 
 
 def dense_rows():
     """forest-dense as measured: the best law at 16 %, an agent at 75 % with 12 % collisions, a 0 % run that never collides."""
-    return bench.mark_best([row("forest-dense", "law:safe", 5, 32, 0), row("forest-dense", "agent:ppo-mix-2d", 24, 32, 4),
-                            row("forest-dense", "memshield-run:tiny", 0, 32, 0)])
+    return bench.mark_best(
+        [
+            row("forest-dense", "law:safe", 5, 32, 0),
+            row("forest-dense", "agent:ppo-mix-2d", 24, 32, 4),
+            row("forest-dense", "memshield-run:tiny", 0, 32, 0),
+        ]
+    )
 
 
 def test_a_zero_success_policy_never_answers_the_target():
@@ -55,8 +75,15 @@ def test_no_learned_success_at_all_names_no_policy():
 def test_only_the_default_suite_as_it_is_is_judged():
     assert Scope().judged and Scope().title(11) == "default suite"
     assert Scope(runs_ok := "default").judged  # (--run folders may be added: the scope ignores them)
-    for narrowed in (Scope(fields=("forest",)), Scope(seeds=4), Scope(only=("law:",)), Scope(laws=False),
-                     Scope(agents=False), Scope("tiny"), Scope("full")):
+    for narrowed in (
+        Scope(fields=("forest",)),
+        Scope(seeds=4),
+        Scope(only=("law:",)),
+        Scope(laws=False),
+        Scope(agents=False),
+        Scope("tiny"),
+        Scope("full"),
+    ):
         assert not narrowed.judged, narrowed
     for custom in (Scope(fields=("forest",)), Scope(seeds=4), Scope("tiny")):
         assert "default suite" != custom.title(3) and not custom.title(3).startswith("default suite"), custom
@@ -66,13 +93,36 @@ def test_only_the_default_suite_as_it_is_is_judged():
 
 def test_a_narrowed_suite_prints_no_verdicts_and_is_not_the_default_suite(tmp_path):
     cases = [Case("forest-dense", "RadarAvoid2D-v0", {"density": 0.08}, "forest-2D", 0.08, 32)]
-    cells = [{"key": {"field": s["field"], "policy": s["policy"]},
-              "rows": [{"field": s["field"], "policy": s["policy"], "success": i < round(s["success"] * 32),
-                        "collision": False, "timeout": i >= round(s["success"] * 32), "seed": 2_000_000 + i,
-                        "env_id": "RadarAvoid2D-v0", "steps": 10, "time_s": 1.0, "path_length": 10.0,
-                        "path_ratio": 1.0, "time_to_goal": 1.0, "min_clearance": 1.0, "sum_cost": 0.0,
-                        "sum_reward": 0.0, "decision_ms": 0.1, "label": "", "episode": i} for i in range(32)]}
-             for s in dense_rows() if not s["policy"].endswith("@best")]
+    cells = [
+        {
+            "key": {"field": s["field"], "policy": s["policy"]},
+            "rows": [
+                {
+                    "field": s["field"],
+                    "policy": s["policy"],
+                    "success": i < round(s["success"] * 32),
+                    "collision": False,
+                    "timeout": i >= round(s["success"] * 32),
+                    "seed": 2_000_000 + i,
+                    "env_id": "RadarAvoid2D-v0",
+                    "steps": 10,
+                    "time_s": 1.0,
+                    "path_length": 10.0,
+                    "path_ratio": 1.0,
+                    "time_to_goal": 1.0,
+                    "min_clearance": 1.0,
+                    "sum_cost": 0.0,
+                    "sum_reward": 0.0,
+                    "decision_ms": 0.1,
+                    "label": "",
+                    "episode": i,
+                }
+                for i in range(32)
+            ],
+        }
+        for s in dense_rows()
+        if not s["policy"].endswith("@best")
+    ]
     narrowed = Scope(fields=("forest-dense",))
     res = bench._write_results(tmp_path, "default", cases, cells, len(cells), 1.0, 1, scope=narrowed)
     md = (tmp_path / "bench.md").read_text()
@@ -97,12 +147,19 @@ def test_the_ground_in_the_cone_is_a_computed_reason():
     assert f"{reach:.1f} m ahead" in note and "15 m range" in note and "at 5 m altitude" in note
     high = Case("high", "RadarAvoid3D-v0", {"field": "empty", "start": [0.0, 0.0, 6.0], "goal": [10.0, 0.0, 6.0]})
     assert bench.geometry_notes(high) == []  # 6 / sin 20 deg = 17.5 m > 15 m: the cone clears the ground
-    narrow = Case("narrow", "RadarAvoid3D-v0", {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0],
-                                                 "radar_fov_deg": 30.0})
+    narrow = Case(
+        "narrow",
+        "RadarAvoid3D-v0",
+        {"field": "empty", "start": [0.0, 0.0, 5.0], "goal": [10.0, 0.0, 5.0], "radar_fov_deg": 30.0},
+    )
     assert bench.geometry_notes(narrow) == []  # 5 / sin 15 deg = 19.3 m: the lower edge meets the ground past 15 m
     assert bench.geometry_notes(next(c for c in bench.suite("tiny") if c.dim == 2)) == []
-    summary = bench.mark_best([dict(row("empty-3D-tiny", "law:perpendicular", 0, 2, 0), env="RadarAvoid3D-v0"),
-                               dict(row("empty-3D-tiny", "law:turn", 2, 2, 0), env="RadarAvoid3D-v0")])
+    summary = bench.mark_best(
+        [
+            dict(row("empty-3D-tiny", "law:perpendicular", 0, 2, 0), env="RadarAvoid3D-v0"),
+            dict(row("empty-3D-tiny", "law:turn", 2, 2, 0), env="RadarAvoid3D-v0"),
+        ]
+    )
     (line,) = bench.field_notes(summary, [tiny3d])
     assert line.startswith("- empty-3D-tiny: law:perpendicular fails (0% success); the ground is inside the radar cone")
     assert "law:turn" not in line

@@ -30,16 +30,34 @@ def test_policy_setting_and_cell_env():
 
 
 def _row(field, policy, success, collision):
-    return {"field": field, "policy": policy, "success": success, "collision": collision, "episodes": 10,
-            "vehicle_collision": 0.0, "success_lo": 0.0, "success_hi": 1.0,
-            "timeout": 1 - success - collision, "min_clearance_m": 0.1,
-            "path_ratio": 1.1, "time_to_goal_s": 40.0, "cost": 3.0, "decision_ms": 0.1}
+    return {
+        "field": field,
+        "policy": policy,
+        "success": success,
+        "collision": collision,
+        "episodes": 10,
+        "vehicle_collision": 0.0,
+        "success_lo": 0.0,
+        "success_hi": 1.0,
+        "timeout": 1 - success - collision,
+        "min_clearance_m": 0.1,
+        "path_ratio": 1.1,
+        "time_to_goal_s": 40.0,
+        "cost": 3.0,
+        "decision_ms": 0.1,
+    }
 
 
 def test_mark_best_rows_and_marks():
-    rows = [_row("f", "law:turn", 0.3, 0.0), _row("f", "law:turn@dt=0.01", 0.6, 0.1),
-            _row("f", "law:safe", 0.6, 0.0), _row("f", "agent:a", 0.6, 0.2),
-            _row("g", "law:turn", 0.9, 0.0), _row("g", "law:turn@dt=0.01", 0.9, 0.0), _row("g", "memshield:a", 0.5, 0.0)]
+    rows = [
+        _row("f", "law:turn", 0.3, 0.0),
+        _row("f", "law:turn@dt=0.01", 0.6, 0.1),
+        _row("f", "law:safe", 0.6, 0.0),
+        _row("f", "agent:a", 0.6, 0.2),
+        _row("g", "law:turn", 0.9, 0.0),
+        _row("g", "law:turn@dt=0.01", 0.9, 0.0),
+        _row("g", "memshield:a", 0.5, 0.0),
+    ]
     out = mark_best(rows)
     by = {(r["field"], r["policy"]): r for r in out}
     best_turn = by[("f", "law:turn@best")]
@@ -50,15 +68,28 @@ def test_mark_best_rows_and_marks():
     assert {p for (f, p), r in by.items() if f == "g" and r["best"]} == {"law:turn", "law:turn@dt=0.01"}
     # idempotent: @best rows are rebuilt, not doubled
     assert len(mark_best(out)) == len(out)
-    md = bench.markdown(sorted(out, key=lambda r: (r["field"], r["policy"])), None, "tiny", 0.0, 1,
-                        [Case("f", "RadarAvoid2D-v0", seeds=10)])
+    md = bench.markdown(
+        sorted(out, key=lambda r: (r["field"], r["policy"])),
+        None,
+        "tiny",
+        0.0,
+        1,
+        [Case("f", "RadarAvoid2D-v0", seeds=10)],
+    )
     assert "| f | **law:safe** \u2605 | dt=0.05 |" in md and "| f | law:turn@best | dt=0.01 |" in md
 
 
 @pytest.mark.slow
 def test_tiny_bench_reads_the_new_cells(tmp_path):
-    res = bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, only=["law:turn", "memshield:ppo-mix-2d"],
-                      fields=["forest"], verbose=False)
+    res = bench.bench(
+        str(tmp_path),
+        "tiny",
+        seeds=1,
+        workers=1,
+        only=["law:turn", "memshield:ppo-mix-2d"],
+        fields=["forest"],
+        verbose=False,
+    )
     pols = {r["policy"] for r in res["summary"]}
     assert {"law:turn", "law:turn@dt=0.01", "law:turn@best"} <= pols
     assert any(p.startswith("memshield:") for p in pols)
@@ -77,18 +108,32 @@ def test_tiny_bench_reads_the_new_cells(tmp_path):
 
 
 def test_targets_per_field():
-    rows = mark_best([_row("f", "law:safe", 0.3, 0.0), _row("f", "law:safe@dt=0.01", 0.5, 0.0),
-                      _row("f", "agent:a", 0.65, 0.0), _row("f", "memshield:a", 0.55, 0.0),
-                      _row("g", "law:turn", 0.95, 0.0), _row("g", "agent:a", 0.95, 0.1),
-                      _row("h", "law:turn", 0.95, 0.1), _row("h", "memshield:a", 0.95, 0.0)])
+    rows = mark_best(
+        [
+            _row("f", "law:safe", 0.3, 0.0),
+            _row("f", "law:safe@dt=0.01", 0.5, 0.0),
+            _row("f", "agent:a", 0.65, 0.0),
+            _row("f", "memshield:a", 0.55, 0.0),
+            _row("g", "law:turn", 0.95, 0.0),
+            _row("g", "agent:a", 0.95, 0.1),
+            _row("h", "law:turn", 0.95, 0.1),
+            _row("h", "memshield:a", 0.95, 0.0),
+        ]
+    )
     t = {x["field"]: x for x in bench.targets(rows)}
     # f: the law's best setting (dt=0.01, 50%) is the reference: +15 points at no more collisions
     assert t["f"]["best_law"] == "law:safe@dt=0.01" and t["f"]["needed_points"] == 10 and t["f"]["met"]
     assert not t["g"]["met"]  # as good, but more collisions
     assert t["h"]["met"] and t["h"]["best_learned"] == "memshield:a"
     # the answer is the most successful policy within the law's collision rate, not the most successful overall
-    krows = mark_best([_row("k", "law:safe", 0.2, 0.0), _row("k", "agent:a", 0.9, 0.05),
-                       _row("k", "memshield:a", 0.6, 0.0), _row("k", "memshield:b", 0.4, 0.0)])
+    krows = mark_best(
+        [
+            _row("k", "law:safe", 0.2, 0.0),
+            _row("k", "agent:a", 0.9, 0.05),
+            _row("k", "memshield:a", 0.6, 0.0),
+            _row("k", "memshield:b", 0.4, 0.0),
+        ]
+    )
     (tk,) = bench.targets(krows)
     assert tk["met"] and tk["best_learned"] == "memshield:a" and tk["gap_points"] == pytest.approx(40)
     aim = bench.aim_check([dict(r, field=bench.DENSE_FOREST) for r in krows])

@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 import pytest
+
 yaml = pytest.importorskip("yaml")
 
 pytest.importorskip("stable_baselines3")
@@ -23,26 +24,130 @@ from hypothesis import strategies as st  # noqa: E402
 from radar_avoid_gym import cli  # noqa: E402
 from radar_avoid_gym.training import ablation, sweep, train  # noqa: E402
 
-SETTINGS = settings(max_examples=80, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-                                           HealthCheck.data_too_large])
+SETTINGS = settings(
+    max_examples=80,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
+)
 
-JUNK_WORDS = ["-1", "0", "1", "2", "7", "64", "4096", "4097", "1000000", "1e3", "1e400", "-1e400", "nan", "-nan", "inf",
-              "-inf", "10000000000", "10000000001", "99999999999999999999999", "", " ", "0x10", "1_000", "١٢",
-              "é", "💥", "\u202e", "ppo", "sac", "RadarAvoid2D-v0", "RadarAvoid3D-v0", "turn", "climb", "auto", "local",
-              "nowhere:1", "a:b", "--out", "-v", "true", "None", "[]", "{}", "lin_-1", "lin_nan"]
-JUNK = st.one_of(st.sampled_from(JUNK_WORDS), st.integers(-2**70, 2**70).map(str),
-                 st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6))
-HP_KEYS = ["learning_rate", "gamma", "gae_lambda", "n_steps", "batch_size", "n_epochs", "clip_range", "ent_coef",
-           "vf_coef", "max_grad_norm", "buffer_size", "policy_kwargs", "normalize", "n_envs", "n_timesteps",
-           "frame_stack", "policy", "seed", "lr", "lambda_", "fcnet_hiddens", "minibatch_size", "", "zz"]
-HP_VALUES = st.one_of(JUNK, st.sampled_from([
-    "dict(net_arch=[100000000])", "dict(net_arch=[64]*3)", "dict(net_arch=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1])",
-    "dict(activation_fn=nn.Tanh)", "dict(a=__import__('os'))", "{'norm_obs': True}", "lin_3e-4", "(1, 'step')",
-    "[" * 300 + "]" * 300, "[" * 50 + "1" + "]" * 50, "MlpPolicy", "nn.ReLU", "2**100"]))
+JUNK_WORDS = [
+    "-1",
+    "0",
+    "1",
+    "2",
+    "7",
+    "64",
+    "4096",
+    "4097",
+    "1000000",
+    "1e3",
+    "1e400",
+    "-1e400",
+    "nan",
+    "-nan",
+    "inf",
+    "-inf",
+    "10000000000",
+    "10000000001",
+    "99999999999999999999999",
+    "",
+    " ",
+    "0x10",
+    "1_000",
+    "١٢",
+    "é",
+    "💥",
+    "\u202e",
+    "ppo",
+    "sac",
+    "RadarAvoid2D-v0",
+    "RadarAvoid3D-v0",
+    "turn",
+    "climb",
+    "auto",
+    "local",
+    "nowhere:1",
+    "a:b",
+    "--out",
+    "-v",
+    "true",
+    "None",
+    "[]",
+    "{}",
+    "lin_-1",
+    "lin_nan",
+]
+JUNK = st.one_of(
+    st.sampled_from(JUNK_WORDS),
+    st.integers(-(2**70), 2**70).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=6),
+)
+HP_KEYS = [
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "buffer_size",
+    "policy_kwargs",
+    "normalize",
+    "n_envs",
+    "n_timesteps",
+    "frame_stack",
+    "policy",
+    "seed",
+    "lr",
+    "lambda_",
+    "fcnet_hiddens",
+    "minibatch_size",
+    "",
+    "zz",
+]
+HP_VALUES = st.one_of(
+    JUNK,
+    st.sampled_from(
+        [
+            "dict(net_arch=[100000000])",
+            "dict(net_arch=[64]*3)",
+            "dict(net_arch=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1])",
+            "dict(activation_fn=nn.Tanh)",
+            "dict(a=__import__('os'))",
+            "{'norm_obs': True}",
+            "lin_3e-4",
+            "(1, 'step')",
+            "[" * 300 + "]" * 300,
+            "[" * 50 + "1" + "]" * 50,
+            "MlpPolicy",
+            "nn.ReLU",
+            "2**100",
+        ]
+    ),
+)
 ENV_KEYS = ["density", "field", "start", "goal", "max_episode_steps", "field_mix", "jitter", "scenario", "dt", "zz", ""]
-ENV_VALUES = st.one_of(JUNK, st.sampled_from(["'empty'", "'forest'", "[0,0]", "[0,0,0]", "[1e308,0]", "'suite2d'",
-                                              "'nosuchmix'", "0.02", "'paper-fig5'", "[" * 200 + "]" * 200]))
+ENV_VALUES = st.one_of(
+    JUNK,
+    st.sampled_from(
+        [
+            "'empty'",
+            "'forest'",
+            "[0,0]",
+            "[0,0,0]",
+            "[1e308,0]",
+            "'suite2d'",
+            "'nosuchmix'",
+            "0.02",
+            "'paper-fig5'",
+            "[" * 200 + "]" * 200,
+        ]
+    ),
+)
 
 
 def mostly(good, junk=JUNK, level: int = 3):
@@ -55,8 +160,11 @@ def key_value(keys, values):
 
 
 def _options(parser: argparse.ArgumentParser) -> list[argparse.Action]:
-    return [a for a in parser._actions  # noqa: SLF001
-            if a.option_strings and not isinstance(a, (argparse._HelpAction, argparse._VersionAction))]  # noqa: SLF001
+    return [
+        a
+        for a in parser._actions  # noqa: SLF001
+        if a.option_strings and not isinstance(a, (argparse._HelpAction, argparse._VersionAction))
+    ]  # noqa: SLF001
 
 
 def option_argv(data, parser: argparse.ArgumentParser, extra_values: dict, max_options: int = 5) -> list[str]:
@@ -113,8 +221,10 @@ def files(tmp_path_factory) -> dict[str, str]:
         "broken.yml": "RadarAvoid2D-v0: {n_steps: [\n",
         "tag.yml": "RadarAvoid2D-v0: !!python/object/apply:os.system ['touch pwned']\n",
         "deep.yml": "RadarAvoid2D-v0: " + "[" * 500 + "]" * 500 + "\n",
-        "laughs.yml": "".join(f"{c}: &{c} [{', '.join([f'*{p}'] * 10) if p else '1, 1, 1, 1, 1, 1, 1, 1, 1, 1'}]\n"
-                              for p, c in zip(["", "a", "b", "c", "d", "e"], "abcdef")),
+        "laughs.yml": "".join(
+            f"{c}: &{c} [{', '.join([f'*{p}'] * 10) if p else '1, 1, 1, 1, 1, 1, 1, 1, 1, 1'}]\n"
+            for p, c in zip(["", "a", "b", "c", "d", "e"], "abcdef")
+        ),
         "binary.yml": "\x00\xff\xfe",
         "list.yml": "- 1\n- 2\n",
     }
@@ -144,8 +254,11 @@ def train_argv(data, files, out: str) -> list[str]:
         base += ["--out", data.draw(mostly(st.just(out), level=level))]
     values = train_values(files, level)
     deep = []  # the checks past the parser: hyperparameters, env kwargs, the hyperparameter file
-    for flag, dest, n in (("--hyperparams", "hyperparams", 3), ("--env-kwargs", "env_kwargs", 2),
-                          ("--conf-file", "conf_file", 1)):
+    for flag, dest, n in (
+        ("--hyperparams", "hyperparams", 3),
+        ("--env-kwargs", "env_kwargs", 2),
+        ("--conf-file", "conf_file", 1),
+    ):
         if data.draw(st.booleans(), label=f"with {flag}"):
             deep += [flag, *data.draw(st.lists(values[dest], min_size=1, max_size=n))]
     return base + option_argv(data, train.build_parser(), values, 3) + deep
@@ -154,21 +267,56 @@ def train_argv(data, files, out: str) -> list[str]:
 def train_values(files, level: int) -> dict:
     """Per option of ``train``: plausible values (in range or just past its edges), ``level`` in ten junk."""
     ints = lambda *v: mostly(st.sampled_from([str(x) for x in v]), level=level)  # noqa: E731
-    good_hp = st.sampled_from(["gamma:0.99", "n_steps:32", "batch_size:32", "n_epochs:1", "learning_rate:lin_3e-4",
-                               "policy_kwargs:dict(net_arch=[64, 64])", "ent_coef:0.0", "clip_range:0.2",
-                               "normalize:False", "n_envs:2", "frame_stack:2", "lr:1e-3", "fcnet_hiddens:[8]"])
-    good_env = st.sampled_from(["field:'empty'", "start:[0,0]", "goal:[6,0]", "max_episode_steps:60", "density:0.01",
-                                "field_mix:'suite2d'", "jitter:1.0", "scenario:'paper-fig5'"])
-    return {"timesteps": ints(1, 64, 100, 10**10, 10**10 + 1), "n_envs": ints(1, 2, 16, 4096, 4097),
-            "eval_freq": ints(1, 64), "eval_episodes": ints(1, 2, 10000, 10001), "checkpoint_freq": ints(1, 64),
-            "seed": ints(0, 1, 2**31 - 1, 2**31), "frame_stack": ints(0, 1, 4, 64, 65), "verbose": ints(0, 1, 2, 3),
-            "num_env_runners": ints(0, 2, 1024, 1025), "residual": mostly(st.sampled_from(["turn", "climb", "nope"]), level=level),
-            "residual_scale": mostly(st.sampled_from(["0.5", "2", "2.0001", "1e-9"]), level=level),
-            "ray": mostly(st.sampled_from(["local", "auto", "nowhere:1"]), level=level),
-            "env_kwargs": mostly(good_env, key_value(ENV_KEYS, ENV_VALUES), level=5),
-            "hyperparams": mostly(good_hp, key_value(HP_KEYS, HP_VALUES), level=5), "conf_file": conf_paths(files),
-            "out": mostly(st.just("run"), level=level), "algo": st.sampled_from(train.ALGOS),
-            "env": st.sampled_from(["RadarAvoid2D-v0", "RadarAvoid3D-v0"]), "backend": st.sampled_from(["sb3", "rllib"])}
+    good_hp = st.sampled_from(
+        [
+            "gamma:0.99",
+            "n_steps:32",
+            "batch_size:32",
+            "n_epochs:1",
+            "learning_rate:lin_3e-4",
+            "policy_kwargs:dict(net_arch=[64, 64])",
+            "ent_coef:0.0",
+            "clip_range:0.2",
+            "normalize:False",
+            "n_envs:2",
+            "frame_stack:2",
+            "lr:1e-3",
+            "fcnet_hiddens:[8]",
+        ]
+    )
+    good_env = st.sampled_from(
+        [
+            "field:'empty'",
+            "start:[0,0]",
+            "goal:[6,0]",
+            "max_episode_steps:60",
+            "density:0.01",
+            "field_mix:'suite2d'",
+            "jitter:1.0",
+            "scenario:'paper-fig5'",
+        ]
+    )
+    return {
+        "timesteps": ints(1, 64, 100, 10**10, 10**10 + 1),
+        "n_envs": ints(1, 2, 16, 4096, 4097),
+        "eval_freq": ints(1, 64),
+        "eval_episodes": ints(1, 2, 10000, 10001),
+        "checkpoint_freq": ints(1, 64),
+        "seed": ints(0, 1, 2**31 - 1, 2**31),
+        "frame_stack": ints(0, 1, 4, 64, 65),
+        "verbose": ints(0, 1, 2, 3),
+        "num_env_runners": ints(0, 2, 1024, 1025),
+        "residual": mostly(st.sampled_from(["turn", "climb", "nope"]), level=level),
+        "residual_scale": mostly(st.sampled_from(["0.5", "2", "2.0001", "1e-9"]), level=level),
+        "ray": mostly(st.sampled_from(["local", "auto", "nowhere:1"]), level=level),
+        "env_kwargs": mostly(good_env, key_value(ENV_KEYS, ENV_VALUES), level=5),
+        "hyperparams": mostly(good_hp, key_value(HP_KEYS, HP_VALUES), level=5),
+        "conf_file": conf_paths(files),
+        "out": mostly(st.just("run"), level=level),
+        "algo": st.sampled_from(train.ALGOS),
+        "env": st.sampled_from(["RadarAvoid2D-v0", "RadarAvoid3D-v0"]),
+        "backend": st.sampled_from(["sb3", "rllib"]),
+    }
 
 
 @pytest.mark.slow
@@ -187,14 +335,36 @@ def test_train_parser_and_its_checks(data, files, empty_cwd, capsys):
 
 
 # ----------------------------------------------------------------------------------- sweep
-VALID_SWEEP = {"name": "s", "train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "timesteps": 100,
-                                      "hyperparams": {"n_steps": 32}},
-               "search": {"seed": {"grid": [0, 1]}, "hyperparams.learning_rate": {"loguniform": [1e-4, 1e-3]}},
-               "heldout": {"suite": "tiny", "episodes": 2}, "num_samples": 1, "cpus_per_trial": 1}
-SWEEP_JUNK = st.one_of(st.none(), st.booleans(), st.integers(-2**70, 2**70), st.floats(allow_nan=True),
-                       st.text(max_size=5), st.lists(st.integers(-3, 3), max_size=3),
-                       st.sampled_from([{}, [], {"grid": []}, {"uniform": [0, float("inf")]}, {"randint": [1, 10**9]},
-                                        {"grid": list(range(2000))}, "../x", 10**30, -1, 0]))
+VALID_SWEEP = {
+    "name": "s",
+    "train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "timesteps": 100, "hyperparams": {"n_steps": 32}},
+    "search": {"seed": {"grid": [0, 1]}, "hyperparams.learning_rate": {"loguniform": [1e-4, 1e-3]}},
+    "heldout": {"suite": "tiny", "episodes": 2},
+    "num_samples": 1,
+    "cpus_per_trial": 1,
+}
+SWEEP_JUNK = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**70), 2**70),
+    st.floats(allow_nan=True),
+    st.text(max_size=5),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.sampled_from(
+        [
+            {},
+            [],
+            {"grid": []},
+            {"uniform": [0, float("inf")]},
+            {"randint": [1, 10**9]},
+            {"grid": list(range(2000))},
+            "../x",
+            10**30,
+            -1,
+            0,
+        ]
+    ),
+)
 
 
 def mutate(data, value):
@@ -263,13 +433,21 @@ def test_ablation_parser_and_its_plan(data, empty_cwd, capsys):
 def test_the_dispatcher_and_every_subcommand_parser(data, files, empty_cwd, capsys):
     top = cli.build_parser()
     subs = top._subparsers._group_actions[0].choices  # noqa: SLF001
-    command = data.draw(mostly(st.sampled_from(["demo", "figures", "train", "sweep", "ablation", "perf", "bench"]),
-                               level=2))
+    command = data.draw(
+        mostly(st.sampled_from(["demo", "figures", "train", "sweep", "ablation", "perf", "bench"]), level=2)
+    )
     few = lambda *v: mostly(st.sampled_from([str(x) for x in v]))  # noqa: E731
-    demo_figures = {"seed": few(0, 1, 2**32 - 1, 2**32), "law_2d": few("random", "turn", "safe"),
-                    "law_3d": few("perpendicular", "climb"), "scenario_2d": few("paper-fig5", "", "paper-fig8"),
-                    "scenario_3d": few("paper-fig8", ""), "seeds": few(1, 3, 10000, 10001),
-                    "workers": few(1, 2, 256, 257), "out": few("out"), "cache": few("cache", "")}
+    demo_figures = {
+        "seed": few(0, 1, 2**32 - 1, 2**32),
+        "law_2d": few("random", "turn", "safe"),
+        "law_3d": few("perpendicular", "climb"),
+        "scenario_2d": few("paper-fig5", "", "paper-fig8"),
+        "scenario_3d": few("paper-fig8", ""),
+        "seeds": few(1, 3, 10000, 10001),
+        "workers": few(1, 2, 256, 257),
+        "out": few("out"),
+        "cache": few("cache", ""),
+    }
     if command == "train":
         rest = train_argv(data, files, str(empty_cwd.parent / "run"))
     elif command == "sweep":

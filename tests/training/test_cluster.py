@@ -53,8 +53,12 @@ DEADLINE_S = 300
 def cluster():
     if ray.is_initialized():  # pragma: no cover - another module left it running
         ray.shutdown()
-    cl = Cluster(initialize_head=True, head_node_args=dict(num_cpus=1, object_store_memory=OBJECT_STORE,
-                                                           include_dashboard=False, _system_config=FAST_DEATH))
+    cl = Cluster(
+        initialize_head=True,
+        head_node_args=dict(
+            num_cpus=1, object_store_memory=OBJECT_STORE, include_dashboard=False, _system_config=FAST_DEATH
+        ),
+    )
     ray.init(address=cl.address, log_to_driver=False)
     yield cl
     ray.shutdown()
@@ -87,8 +91,14 @@ def _alive_nodes() -> int:
 class NodeKiller:
     """Kill ``node`` from a thread once ``ready()`` is true; ``snapshot()`` is taken just before."""
 
-    def __init__(self, cluster: Cluster, node, ready: Callable[[], bool],
-                 snapshot: Callable[[], dict] = dict, after: Optional[Callable[[], None]] = None) -> None:
+    def __init__(
+        self,
+        cluster: Cluster,
+        node,
+        ready: Callable[[], bool],
+        snapshot: Callable[[], dict] = dict,
+        after: Optional[Callable[[], None]] = None,
+    ) -> None:
         self.cluster, self.node, self.ready, self.snapshot, self.after = cluster, node, ready, snapshot, after
         self.before: Optional[dict] = None
         self.at: Optional[float] = None
@@ -163,7 +173,13 @@ def _tasks_on(node, name: str) -> int:
     n = 0
     for p in _processes_under(node.all_processes["raylet"][0].process.pid):
         try:
-            n += Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")[0].decode(errors="replace").startswith(f"ray::{name}")
+            n += (
+                Path(f"/proc/{p}/cmdline")
+                .read_bytes()
+                .split(b"\0")[0]
+                .decode(errors="replace")
+                .startswith(f"ray::{name}")
+            )
         except OSError:
             pass
     return n
@@ -177,8 +193,12 @@ def test_bench_loses_no_cell_to_a_lost_node(tmp_path, cluster, worker):
     out = tmp_path / "cluster"
     cells = out / bench.CELLS_DIR
     # killed once a cell is on disk while the worker node runs another one (lost with it, run again on the head)
-    with NodeKiller(cluster, worker, ready=lambda: any(cells.glob("*.json")) and _tasks_on(worker, "run_cell") > 0,
-                    snapshot=lambda: _files(cells.glob("*.json"))) as k:
+    with NodeKiller(
+        cluster,
+        worker,
+        ready=lambda: any(cells.glob("*.json")) and _tasks_on(worker, "run_cell") > 0,
+        snapshot=lambda: _files(cells.glob("*.json")),
+    ) as k:
         assert bench.main(args + ["--ray", cluster.address, "--out", str(out)]) == 0
     assert k.at is not None, "the bench ended before the worker node could be killed"
     res = json.loads((out / "bench.json").read_text())
@@ -194,8 +214,10 @@ def test_bench_loses_no_cell_to_a_lost_node(tmp_path, cluster, worker):
     assert len(after) == res["cells_total"]
     assert bench.main(args + ["--ray", cluster.address, "--out", str(out), "--resume"]) == 0
     assert _files(cells.glob("*.json")) == after
-    print(f"\nbench: worker node killed at {k.at:.1f} s with {len(k.before)} of {res['cells_total']} cells on disk; "
-          f"run {k.run_s:.1f} s")
+    print(
+        f"\nbench: worker node killed at {k.at:.1f} s with {len(k.before)} of {res['cells_total']} cells on disk; "
+        f"run {k.run_s:.1f} s"
+    )
 
 
 # ----------------------------------------------------------------------------------- sweep
@@ -219,9 +241,11 @@ search:
   seed: {{grid: [0, 1, 2]}}
 heldout: {{suite: tiny, fields: [forest-tiny], episodes: 2}}
 """
-SWEEP_TRAIN = {"timesteps": 384, "env_kwargs": {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0],
-                                                "max_episode_steps": 60},
-               "hyperparams": {"n_steps": 32, "batch_size": 32, "n_epochs": 1}}
+SWEEP_TRAIN = {
+    "timesteps": 384,
+    "env_kwargs": {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_episode_steps": 60},
+    "hyperparams": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+}
 
 
 def _trials_on(node, trial_ids) -> set[str]:
@@ -262,8 +286,11 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
     exp = tmp_path / "sweeps" / "lost-node"
 
     def finished_by_tune(tid: str) -> bool:  # Tune holds the trial's final result (the held-out evaluation)
-        return any("heldout_success" in line for f in glob.glob(str(exp / f"run_trial_{tid}_*" / "result.json"))
-                   for line in open(f))
+        return any(
+            "heldout_success" in line
+            for f in glob.glob(str(exp / f"run_trial_{tid}_*" / "result.json"))
+            for line in open(f)
+        )
 
     def state() -> tuple[list[str], list[str], set[str]]:
         ids = [Path(d).name for d in glob.glob(str(exp / "runs" / "*"))]
@@ -285,8 +312,12 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
         if done and held[0]:
             ray.kill(hold)
             held[0] = False
-        return bool(done) and bool(there) and not there & set(done) and all(
-            0 < max(steps_saved(t), default=0) <= last_ok for t in there)
+        return (
+            bool(done)
+            and bool(there)
+            and not there & set(done)
+            and all(0 < max(steps_saved(t), default=0) <= last_ok for t in there)
+        )
 
     snap: dict = {}
 
@@ -326,10 +357,21 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
             t, seed = Path(row["run"]).name, int(row["seed"])
             meta = json.loads((runs[t] / "train_meta.json").read_text())
             ref = tmp_path / "one-node" / t
-            common = dict(out=str(ref), seed=seed, n_envs=2, eval_freq=192, eval_episodes=2, checkpoint_freq=64,
-                          tensorboard=False, env_kwargs=SWEEP_TRAIN["env_kwargs"],
-                          hyperparams=SWEEP_TRAIN["hyperparams"], progress_bar=False, verbose=0,
-                          handle_signals=False, log=lambda *a, **kw: None)
+            common = dict(
+                out=str(ref),
+                seed=seed,
+                n_envs=2,
+                eval_freq=192,
+                eval_episodes=2,
+                checkpoint_freq=64,
+                tensorboard=False,
+                env_kwargs=SWEEP_TRAIN["env_kwargs"],
+                hyperparams=SWEEP_TRAIN["hyperparams"],
+                progress_bar=False,
+                verbose=0,
+                handle_signals=False,
+                log=lambda *a, **kw: None,
+            )
             if meta["resumed_from"] is not None:
                 train("ppo", "RadarAvoid2D-v0", timesteps=int(meta["resumed_from"]), **common)
                 ref_meta = train("ppo", "RadarAvoid2D-v0", timesteps=SWEEP_TRAIN["timesteps"], resume=True, **common)
@@ -337,13 +379,16 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
                 ref_meta = train("ppo", "RadarAvoid2D-v0", timesteps=SWEEP_TRAIN["timesteps"], **common)
             assert ref_meta["timesteps"] == meta["timesteps"] and ref_meta["eval"] == meta["eval"], t
             assert _policy_weights(ref) == _policy_weights(runs[t]), t
-            ho = sweep.heldout_eval(load_run(str(ref)), "RadarAvoid2D-v0", {"suite": "tiny", "fields": ["forest-tiny"],
-                                                                            "episodes": 2})
+            ho = sweep.heldout_eval(
+                load_run(str(ref)), "RadarAvoid2D-v0", {"suite": "tiny", "fields": ["forest-tiny"], "episodes": 2}
+            )
             assert ho["heldout_success"] == float(row["heldout_success"]), t
     finally:
         torch.set_num_threads(threads)
-    print(f"\nsweep: worker node killed at {k.at:.1f} s (finished: {snap['done']}, lost: {snap['lost']}); "
-          f"run {k.run_s:.1f} s")
+    print(
+        f"\nsweep: worker node killed at {k.at:.1f} s (finished: {snap['done']}, lost: {snap['lost']}); "
+        f"run {k.run_s:.1f} s"
+    )
 
 
 # ----------------------------------------------------------------------------------- rllib
@@ -362,12 +407,38 @@ def _without_eval_at(ev: dict, step: int) -> dict:
 
 
 def _rllib_argv(out: Path, timesteps: int, address: str, *extra: str) -> list[str]:
-    return ["train", "--backend", "rllib", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--timesteps", str(timesteps),
-            "--out", str(out), "--n-envs", "2", "--num-env-runners", "1", "--eval-freq", str(RLLIB_EVAL_FREQ),
-            "--eval-episodes",
-            "2", "--checkpoint-freq", "128", "--ray", address, "-v", "0",
-            "--env-kwargs", *[f"{k}:{v!r}" for k, v in RLLIB_ENV.items()],
-            "--hyperparams", *[f"{k}:{v!r}" for k, v in RLLIB_HP.items()], *extra]
+    return [
+        "train",
+        "--backend",
+        "rllib",
+        "--algo",
+        "ppo",
+        "--env",
+        "RadarAvoid2D-v0",
+        "--timesteps",
+        str(timesteps),
+        "--out",
+        str(out),
+        "--n-envs",
+        "2",
+        "--num-env-runners",
+        "1",
+        "--eval-freq",
+        str(RLLIB_EVAL_FREQ),
+        "--eval-episodes",
+        "2",
+        "--checkpoint-freq",
+        "128",
+        "--ray",
+        address,
+        "-v",
+        "0",
+        "--env-kwargs",
+        *[f"{k}:{v!r}" for k, v in RLLIB_ENV.items()],
+        "--hyperparams",
+        *[f"{k}:{v!r}" for k, v in RLLIB_HP.items()],
+        *extra,
+    ]
 
 
 def _module(ck: Path) -> str:
@@ -388,11 +459,16 @@ def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
     def snapshot() -> dict:  # every file of the complete checkpoints (a later one may be half written)
         return _files(f for d in complete() for f in d.rglob("*") if f.is_file())
 
-    with NodeKiller(cluster, worker, ready=lambda: bool(complete()), snapshot=snapshot,
-                    after=lambda: ray.kill(hold)) as k:
+    with NodeKiller(
+        cluster, worker, ready=lambda: bool(complete()), snapshot=snapshot, after=lambda: ray.kill(hold)
+    ) as k:
         # a command of its own, as on a real cluster: when it ends, so do its actors
-        r = subprocess.run([sys.executable, "-m", "radar_avoid_gym.cli", *_rllib_argv(out, total, cluster.address)],
-                           capture_output=True, text=True, timeout=DEADLINE_S)
+        r = subprocess.run(
+            [sys.executable, "-m", "radar_avoid_gym.cli", *_rllib_argv(out, total, cluster.address)],
+            capture_output=True,
+            text=True,
+            timeout=DEADLINE_S,
+        )
         rc = r.returncode
     assert k.at is not None, "the training ended before the worker node could be killed"
     assert _alive_nodes() == 1
@@ -431,6 +507,8 @@ def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
     assert ev["success_rate"] == ref_ev["success_rate"]
     exact = all(_module(ckdir / s) == _module(ref / "checkpoints" / s) for s in steps)
     on_disk = sorted({Path(p).relative_to(ckdir).parts[0] for p in k.before})
-    print(f"\nrllib: worker node killed at {k.at:.1f} s with {on_disk} on disk; "
-          f"first run rc {rc} ({r.stderr.strip().splitlines()[-1:] if rc else ''}), resumed from {resumed}; "
-          f"run {k.run_s:.1f} s; after the resume bit-identical to the one-node run: {exact}")
+    print(
+        f"\nrllib: worker node killed at {k.at:.1f} s with {on_disk} on disk; "
+        f"first run rc {rc} ({r.stderr.strip().splitlines()[-1:] if rc else ''}), resumed from {resumed}; "
+        f"run {k.run_s:.1f} s; after the resume bit-identical to the one-node run: {exact}"
+    )

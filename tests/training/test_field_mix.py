@@ -76,10 +76,25 @@ def test_tiny_training_on_the_field_distribution(tmp_path):
     venv, backend = make_vec("RadarAvoid2D-v0", 2, 0, kw, frame_stack=3)
     assert backend == "dummy" and venv.observation_space.shape == (24,)
     venv.close()
-    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "r"), timesteps=128, seed=0, env_kwargs=kw,
-                       n_envs=2, shield=True, frame_stack=3, curriculum=False, native=False,
-                       hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, progress_bar=False,
-                       tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64)
+    meta = train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(tmp_path / "r"),
+        timesteps=128,
+        seed=0,
+        env_kwargs=kw,
+        n_envs=2,
+        shield=True,
+        frame_stack=3,
+        curriculum=False,
+        native=False,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        progress_bar=False,
+        tensorboard=False,
+        eval_freq=64,
+        eval_episodes=2,
+        checkpoint_freq=64,
+    )
     assert meta["env_kwargs"]["field_mix"] == "suite2d" and meta["frame_stack"] == 3
     saved = json.loads((tmp_path / "r" / "train_meta.json").read_text())
     assert saved["timesteps"] >= 128 and (tmp_path / "r" / "model.zip").exists()
@@ -92,9 +107,22 @@ def test_a_retrain_from_the_same_settings_is_identical(tmp_path):
     from stable_baselines3 import PPO
 
     kw = {"field_mix": "suite2d", "max_episode_steps": 40}
-    common = dict(timesteps=128, seed=3, env_kwargs=kw, n_envs=2, shield=True, frame_stack=2, curriculum=False,
-                  native=False, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, progress_bar=False,
-                  tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64)
+    common = dict(
+        timesteps=128,
+        seed=3,
+        env_kwargs=kw,
+        n_envs=2,
+        shield=True,
+        frame_stack=2,
+        curriculum=False,
+        native=False,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        progress_bar=False,
+        tensorboard=False,
+        eval_freq=64,
+        eval_episodes=2,
+        checkpoint_freq=64,
+    )
     metas = [train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / f"r{i}"), **common) for i in (0, 1)]
     assert metas[0]["eval"] == metas[1]["eval"] and metas[0]["field_mix"] == metas[1]["field_mix"]
     p0, p1 = (PPO.load(str(tmp_path / f"r{i}" / "model.zip"), device="cpu").policy.state_dict() for i in (0, 1))
@@ -103,9 +131,20 @@ def test_a_retrain_from_the_same_settings_is_identical(tmp_path):
 
 def test_resume_continues_the_field_mix_stage(tmp_path):
     kw = {"field_mix": "suite2d", "max_episode_steps": 20}
-    common = dict(seed=0, env_kwargs=kw, n_envs=2, frame_stack=0, curriculum=False, native=False,
-                  hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, progress_bar=False,
-                  tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64)
+    common = dict(
+        seed=0,
+        env_kwargs=kw,
+        n_envs=2,
+        frame_stack=0,
+        curriculum=False,
+        native=False,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        progress_bar=False,
+        tensorboard=False,
+        eval_freq=64,
+        eval_episodes=2,
+        checkpoint_freq=64,
+    )
     out = str(tmp_path / "r")
     first = train.train("ppo", "RadarAvoid2D-v0", out=out, timesteps=128, **common)
     assert first["field_mix"]["episodes"] > 0

@@ -34,9 +34,17 @@ from radar_avoid_gym.jsonio import RecordError  # noqa: E402
 from radar_avoid_gym.training import agents, bench, checkpoints as ckp, train  # noqa: E402
 
 TINY_2D = {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_episode_steps": 60}
-FAST = dict(progress_bar=False, tensorboard=False, eval_freq=32, eval_episodes=2, checkpoint_freq=32, n_envs=2,
-            env_kwargs=TINY_2D, log=lambda *a: None,
-            hyperparams={"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"})
+FAST = dict(
+    progress_bar=False,
+    tensorboard=False,
+    eval_freq=32,
+    eval_episodes=2,
+    checkpoint_freq=32,
+    n_envs=2,
+    env_kwargs=TINY_2D,
+    log=lambda *a: None,
+    hyperparams={"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
+)
 CASE = next(c for c in bench.suite("tiny") if c.env_id == "RadarAvoid2D-v0")
 
 
@@ -57,8 +65,10 @@ def inject(zip_path: Path, marker: Path) -> Path:
     with zipfile.ZipFile(zip_path) as z:
         entries = {n: z.read(n) for n in z.namelist()}
     data = json.loads(entries["data"])
-    data["innocent_looking"] = {":type:": "<class 'dict'>",
-                                ":serialized:": base64.b64encode(cloudpickle.dumps(Marker(marker))).decode()}
+    data["innocent_looking"] = {
+        ":type:": "<class 'dict'>",
+        ":serialized:": base64.b64encode(cloudpickle.dumps(Marker(marker))).decode(),
+    }
     entries["data"] = json.dumps(data, indent=4).encode()
     with zipfile.ZipFile(zip_path, "w") as z:
         for n, b in entries.items():
@@ -113,8 +123,24 @@ def test_bench_run_unpickles_nothing(run, marker, tmp_path):
     inject(run / "model.zip", marker)
     for kind in ("run", "shielded-run", "memshield-run"):
         _predicts(bench.build_policy(f"{kind}:x", CASE, {"x": str(run)}))
-    rc = bench.main(["--tiny", "--seeds", "1", "--workers", "1", "--no-laws", "--no-agents", "--fields", CASE.label,
-                     "--run", f"x={run}", "-q", "--out", str(tmp_path / "bench")])
+    rc = bench.main(
+        [
+            "--tiny",
+            "--seeds",
+            "1",
+            "--workers",
+            "1",
+            "--no-laws",
+            "--no-agents",
+            "--fields",
+            CASE.label,
+            "--run",
+            f"x={run}",
+            "-q",
+            "--out",
+            str(tmp_path / "bench"),
+        ]
+    )
     assert rc == 0 and json.loads((tmp_path / "bench" / "bench.json").read_text())["cells_done"] == 3
     assert not marker.exists()
 
@@ -137,8 +163,9 @@ def test_train_resume_unpickles_nothing(run, marker, with_model_record):
         p = ckp.paths(run, newest)["record"]
         p.write_text(json.dumps({k: v for k, v in json.loads(p.read_text()).items() if k != "model"}))
     said = []
-    m = train.train("ppo", "RadarAvoid2D-v0", out=str(run), timesteps=96, seed=0, resume=True,
-                    **dict(FAST, log=said.append))
+    m = train.train(
+        "ppo", "RadarAvoid2D-v0", out=str(run), timesteps=96, seed=0, resume=True, **dict(FAST, log=said.append)
+    )
     assert m["resumed_from"] == newest and m["timesteps"] == 96, said  # it loaded that very checkpoint
     assert not marker.exists()
 
@@ -192,8 +219,9 @@ def test_without_a_record_only_the_trust_flag_loads_and_it_warns(run, marker, tm
     # shipping a trusted old run gives an agent with a record, which then loads safely
     marker.unlink()
     with pytest.warns(UserWarning, match="unpickles"):
-        assert agents.main([str(run), "old", "--dest", str(tmp_path / "store"), "--episodes", "0",
-                            "--trust-pickle"]) == 0
+        assert (
+            agents.main([str(run), "old", "--dest", str(tmp_path / "store"), "--episodes", "0", "--trust-pickle"]) == 0
+        )
     marker.unlink()
     _predicts(agents.load_agent_from(tmp_path / "store", "old"))
     assert not marker.exists()
@@ -213,15 +241,29 @@ def test_rllib_checkpoint_unpickles_nothing(tmp_path, marker):
     from radar_avoid_gym.training import rllib_backend as rb
 
     env = gym.make("RadarAvoid2D-v0", **TINY_2D)
-    module = RLModuleSpec(module_class=DefaultPPOTorchRLModule, observation_space=env.observation_space,
-                          action_space=env.action_space, inference_only=True,
-                          model_config={"fcnet_hiddens": [8], "fcnet_activation": "tanh"}).build()
+    module = RLModuleSpec(
+        module_class=DefaultPPOTorchRLModule,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        inference_only=True,
+        model_config={"fcnet_hiddens": [8], "fcnet_activation": "tanh"},
+    ).build()
     run = tmp_path / "rl"
     ck = run / rb.FINAL_CHECKPOINT
     module.save_to_path(str(rb.module_path(ck)))  # RLlib's own files (pickles)
     rb.save_module_safely(module, ck)  # what training writes beside them
-    (run / "train_meta.json").write_text(json.dumps({"algo": "ppo", "env_id": "RadarAvoid2D-v0", "backend": "rllib",
-                                                     "env_kwargs": TINY_2D, "frame_stack": 0, "shield": False}))
+    (run / "train_meta.json").write_text(
+        json.dumps(
+            {
+                "algo": "ppo",
+                "env_id": "RadarAvoid2D-v0",
+                "backend": "rllib",
+                "env_kwargs": TINY_2D,
+                "frame_stack": 0,
+                "shield": False,
+            }
+        )
+    )
     ctor = rb.module_path(ck) / "class_and_ctor_args.pkl"
     genuine = ctor.read_bytes()
     ctor.write_bytes(pickle.dumps(Marker(marker)))
@@ -246,17 +288,23 @@ def test_bad_rllib_module_records_are_value_errors(tmp_path):
     pytest.importorskip("tree")
     from radar_avoid_gym.training import rllib_backend as rb
 
-    good = {"format": rb.MODULE_FORMAT, "module_class": "DefaultPPOTorchRLModule",
-            "observation_space": {"type": "Box", "shape": [8], "dtype": "float32", "low": [-1.0] * 8, "high": [1.0] * 8},
-            "action_space": {"type": "Box", "shape": [2], "dtype": "float32", "low": [-1.0] * 2, "high": [1.0] * 2},
-            "inference_only": True, "model_config": {"fcnet_hiddens": [8], "fcnet_activation": "tanh"}}
+    good = {
+        "format": rb.MODULE_FORMAT,
+        "module_class": "DefaultPPOTorchRLModule",
+        "observation_space": {"type": "Box", "shape": [8], "dtype": "float32", "low": [-1.0] * 8, "high": [1.0] * 8},
+        "action_space": {"type": "Box", "shape": [2], "dtype": "float32", "low": [-1.0] * 2, "high": [1.0] * 2},
+        "inference_only": True,
+        "model_config": {"fcnet_hiddens": [8], "fcnet_activation": "tanh"},
+    }
     rb.validate_module_record(good, "rec")
-    for path, value, match in ((("module_class",), "os.system", "module_class"),
-                               (("model_config", "fcnet_activation"), "__import__", "fcnet_activation"),
-                               (("model_config", "fcnet_hiddens"), [4096] * 16, "parameters"),
-                               (("model_config", "fcnet_kernel_initializer"), "os.system", "unknown key"),
-                               (("model_config", "log_std_clip_param"), 10**400, "log_std_clip_param"),
-                               (("inference_only",), "yes", "inference_only")):
+    for path, value, match in (
+        (("module_class",), "os.system", "module_class"),
+        (("model_config", "fcnet_activation"), "__import__", "fcnet_activation"),
+        (("model_config", "fcnet_hiddens"), [4096] * 16, "parameters"),
+        (("model_config", "fcnet_kernel_initializer"), "os.system", "unknown key"),
+        (("model_config", "log_std_clip_param"), 10**400, "log_std_clip_param"),
+        (("inference_only",), "yes", "inference_only"),
+    ):
         bad = copy.deepcopy(good)
         d = bad
         for k in path[:-1]:
@@ -328,24 +376,50 @@ def test_a_foreign_env_id_is_refused_and_never_imported(run, tmp_path, evil_modu
 
 # ----------------------------------------------------------------------------------- item 3: metadata fields
 BAD_META = [
-    ("frame_stack", 1e11, "frame_stack"), ("frame_stack", 10**11, "frame_stack"), ("frame_stack", -3, "frame_stack"),
-    ("frame_stack", 65, "frame_stack"), ("frame_stack", "4", "frame_stack"), ("frame_stack", 4, "observes shape"),
-    ("bins", 1e9, "bins"), ("bins", 10**9, "bins"), ("bins", 0, "bins"), ("bins", 4, "radar bins"),
-    ("dim", 7, "dim"), ("dim", 3, "'dim' is 3, but env_id RadarAvoid2D-v0 is 2D"), ("dim", "2", "dim"),
-    ("shield_params", {"bogus": 1.0}, "unknown key.*bogus"), ("shield_params", {"capacity": 10**9}, "capacity"),
-    ("shield_params", {"radar_range": "far"}, "radar_range"), ("shield_params", {"radar_range": -1.0}, "radar_range"),
-    ("shield_params", {"braking": 1}, "braking"), ("shield_params", [1], "shield_params"),
-    ("residual", {"law": "nope"}, "residual.*unknown"), ("residual", {"law": ["turn"]}, "residual"),
-    ("residual", {"law": "turn", "scale": 10**400}, "scale"), ("residual", {"law": "turn", "scale": math.nan}, "scale"),
-    ("residual", {"law": "climb"}, "residual.*3D"), ("residual", {"law": "turn", "x": 1}, "residual"),
+    ("frame_stack", 1e11, "frame_stack"),
+    ("frame_stack", 10**11, "frame_stack"),
+    ("frame_stack", -3, "frame_stack"),
+    ("frame_stack", 65, "frame_stack"),
+    ("frame_stack", "4", "frame_stack"),
+    ("frame_stack", 4, "observes shape"),
+    ("bins", 1e9, "bins"),
+    ("bins", 10**9, "bins"),
+    ("bins", 0, "bins"),
+    ("bins", 4, "radar bins"),
+    ("dim", 7, "dim"),
+    ("dim", 3, "'dim' is 3, but env_id RadarAvoid2D-v0 is 2D"),
+    ("dim", "2", "dim"),
+    ("shield_params", {"bogus": 1.0}, "unknown key.*bogus"),
+    ("shield_params", {"capacity": 10**9}, "capacity"),
+    ("shield_params", {"radar_range": "far"}, "radar_range"),
+    ("shield_params", {"radar_range": -1.0}, "radar_range"),
+    ("shield_params", {"braking": 1}, "braking"),
+    ("shield_params", [1], "shield_params"),
+    ("residual", {"law": "nope"}, "residual.*unknown"),
+    ("residual", {"law": ["turn"]}, "residual"),
+    ("residual", {"law": "turn", "scale": 10**400}, "scale"),
+    ("residual", {"law": "turn", "scale": math.nan}, "scale"),
+    ("residual", {"law": "climb"}, "residual.*3D"),
+    ("residual", {"law": "turn", "x": 1}, "residual"),
     ("residual", "turn", "residual"),
-    ("env_kwargs", [1], "env_kwargs"), ("env_kwargs", {"density": 1e9}, "env_kwargs.*density"),
-    ("env_kwargs", {"bogus": 1}, "env_kwargs.*bogus"), ("env_kwargs", {"field_mix": 5}, "field_mix"),
-    ("env_id", "RadarAvoid4D-v0", "env_id"), ("env_id", _DEL, "no 'env_id'"), ("env_id", 2, "env_id"),
-    ("algo", "a2c", "algo"), ("algo", "sac", "'algo' is 'ppo', but the metadata says 'sac'"),
-    ("backend", "tensorflow", "backend"), ("shield", "yes", "shield"), ("normalize", 1, "normalize"),
-    ("seed", -1, "seed"), ("seed", 2**40, "seed"), ("name", 5, "name"), ("timesteps", -5, "timesteps"),
-    ("n_envs", 10**6, "n_envs"), ("model", [], "model"),
+    ("env_kwargs", [1], "env_kwargs"),
+    ("env_kwargs", {"density": 1e9}, "env_kwargs.*density"),
+    ("env_kwargs", {"bogus": 1}, "env_kwargs.*bogus"),
+    ("env_kwargs", {"field_mix": 5}, "field_mix"),
+    ("env_id", "RadarAvoid4D-v0", "env_id"),
+    ("env_id", _DEL, "no 'env_id'"),
+    ("env_id", 2, "env_id"),
+    ("algo", "a2c", "algo"),
+    ("algo", "sac", "'algo' is 'ppo', but the metadata says 'sac'"),
+    ("backend", "tensorflow", "backend"),
+    ("shield", "yes", "shield"),
+    ("normalize", 1, "normalize"),
+    ("seed", -1, "seed"),
+    ("seed", 2**40, "seed"),
+    ("name", 5, "name"),
+    ("timesteps", -5, "timesteps"),
+    ("n_envs", 10**6, "n_envs"),
+    ("model", [], "model"),
 ]
 
 
@@ -358,9 +432,16 @@ def test_bad_run_metadata_is_a_one_line_value_error(run, field, value, match):
     assert "\n" not in msg and ("train_meta.json" in msg or (field == "algo" and "model.json" in msg)), msg
 
 
-@pytest.mark.parametrize("field,value,match", [("frame_stack", 1e11, "frame_stack"), ("bins", 10**9, "bins"),
-                                               ("shield_params", {"bogus": 1.0}, "bogus"), ("dim", 7, "dim"),
-                                               ("model", "x", "model")])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("frame_stack", 1e11, "frame_stack"),
+        ("bins", 10**9, "bins"),
+        ("shield_params", {"bogus": 1.0}, "bogus"),
+        ("dim", 7, "dim"),
+        ("model", "x", "model"),
+    ],
+)
 def test_bad_agent_metadata_is_a_one_line_value_error(run, tmp_path, field, value, match):
     store = tmp_path / "store"
     agents.ship(str(run), "a", dest=str(store))
@@ -372,22 +453,67 @@ def test_bad_agent_metadata_is_a_one_line_value_error(run, tmp_path, field, valu
 
 def test_unreadable_metadata_files_are_value_errors(run):
     p = run / "train_meta.json"
-    for text in ("{", "[1, 2]", "[" * 100 + "]" * 100, '{"env_id": "RadarAvoid2D-v0", "algo": "ppo", "frame_stack": NaN}'):
+    for text in (
+        "{",
+        "[1, 2]",
+        "[" * 100 + "]" * 100,
+        '{"env_id": "RadarAvoid2D-v0", "algo": "ppo", "frame_stack": NaN}',
+    ):
         p.write_text(text)
         with pytest.raises(ValueError, match="train_meta.json"):
             agents.load_run(str(run))
 
 
 # ----------------------------------------------------------------------------------- fuzz
-_LEAF = st.one_of(st.none(), st.booleans(), st.integers(-5, 100), st.integers(min_value=2**31, max_value=10**400),
-                  st.integers(max_value=-(2**31)), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=10),
-                  st.sampled_from(["RadarAvoid2D-v0", "RadarAvoid3D-v0", "this:Foo2D-v0", "ppo", "sac", "turn", "safe",
-                                   "climb", "native", "rllib", "empty", "forest"]))
-_ANY = st.recursive(_LEAF, lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=8), c,
-                                                                                          max_size=4)),
-                    max_leaves=12)
-_FIELDS = ["env_id", "algo", "backend", "frame_stack", "bins", "dim", "shield", "normalize", "seed", "name",
-           "timesteps", "n_envs", "env_kwargs", "shield_params", "residual", "model", "other"]
+_LEAF = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-5, 100),
+    st.integers(min_value=2**31, max_value=10**400),
+    st.integers(max_value=-(2**31)),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=10),
+    st.sampled_from(
+        [
+            "RadarAvoid2D-v0",
+            "RadarAvoid3D-v0",
+            "this:Foo2D-v0",
+            "ppo",
+            "sac",
+            "turn",
+            "safe",
+            "climb",
+            "native",
+            "rllib",
+            "empty",
+            "forest",
+        ]
+    ),
+)
+_ANY = st.recursive(
+    _LEAF,
+    lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=8), c, max_size=4)),
+    max_leaves=12,
+)
+_FIELDS = [
+    "env_id",
+    "algo",
+    "backend",
+    "frame_stack",
+    "bins",
+    "dim",
+    "shield",
+    "normalize",
+    "seed",
+    "name",
+    "timesteps",
+    "n_envs",
+    "env_kwargs",
+    "shield_params",
+    "residual",
+    "model",
+    "other",
+]
 
 
 def _nest(depth: int):
@@ -412,8 +538,22 @@ def meta_mutations(draw, base: dict):
         else:  # a key inside an object field (env_kwargs, shield_params, residual, model)
             sub = draw(st.sampled_from(["env_kwargs", "shield_params", "residual"]))
             entry = meta.get(sub) if isinstance(meta.get(sub), dict) else {}
-            key = draw(st.sampled_from(["radar_range", "capacity", "braking", "law", "scale", "density", "field",
-                                        "radar_bins", "jitter", "x"]))
+            key = draw(
+                st.sampled_from(
+                    [
+                        "radar_range",
+                        "capacity",
+                        "braking",
+                        "law",
+                        "scale",
+                        "density",
+                        "field",
+                        "radar_bins",
+                        "jitter",
+                        "x",
+                    ]
+                )
+            )
             entry[key] = draw(_LEAF)
             meta[sub] = entry
     return meta
@@ -431,8 +571,9 @@ def fuzz_run(base_run, tmp_path_factory) -> tuple[Path, dict]:
 
 
 @pytest.mark.slow
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
 def test_fuzzed_metadata_loads_or_raises_value_error(fuzz_run, data):
     d, base = fuzz_run

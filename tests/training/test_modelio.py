@@ -26,14 +26,32 @@ from radar_avoid_gym.jsonio import RecordError, parse_json  # noqa: E402
 from radar_avoid_gym.training import agents, checkpoints as ckp, modelio, train  # noqa: E402
 
 TINY_2D = {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_episode_steps": 60}
-ARCH = {"ppo": dict(net_arch=[8]), "sac": dict(net_arch=[8]), "td3": dict(net_arch=[8]),
-        "recurrent-ppo": dict(net_arch=[8], lstm_hidden_size=8)}
-SMALL = {"ppo": {"n_steps": 16, "batch_size": 16}, "recurrent-ppo": {"n_steps": 16, "batch_size": 16},
-         "sac": {"buffer_size": 1000}, "td3": {"buffer_size": 1000}}
-FAST = dict(progress_bar=False, tensorboard=False, eval_freq=32, eval_episodes=2, checkpoint_freq=32, n_envs=2,
-            env_kwargs=TINY_2D, log=lambda *a: None)
-RUN_HP = {"ppo": {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
-          "sac": {"learning_starts": 16, "buffer_size": 1000, "batch_size": 16, "policy_kwargs": "dict(net_arch=[8])"}}
+ARCH = {
+    "ppo": dict(net_arch=[8]),
+    "sac": dict(net_arch=[8]),
+    "td3": dict(net_arch=[8]),
+    "recurrent-ppo": dict(net_arch=[8], lstm_hidden_size=8),
+}
+SMALL = {
+    "ppo": {"n_steps": 16, "batch_size": 16},
+    "recurrent-ppo": {"n_steps": 16, "batch_size": 16},
+    "sac": {"buffer_size": 1000},
+    "td3": {"buffer_size": 1000},
+}
+FAST = dict(
+    progress_bar=False,
+    tensorboard=False,
+    eval_freq=32,
+    eval_episodes=2,
+    checkpoint_freq=32,
+    n_envs=2,
+    env_kwargs=TINY_2D,
+    log=lambda *a: None,
+)
+RUN_HP = {
+    "ppo": {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[8])"},
+    "sac": {"learning_starts": 16, "buffer_size": 1000, "batch_size": 16, "policy_kwargs": "dict(net_arch=[8])"},
+}
 
 
 def tiny_model(algo: str, seed: int = 0):
@@ -243,7 +261,9 @@ def test_safe_resume_trains_exactly_as_a_resume_through_sb3s_load(tmp_path, monk
     assert pa.keys() == pb.keys()
     for k in pa:
         np.testing.assert_array_equal(pa[k], pb[k], err_msg=k)
-    assert json.loads((a / "model.json").read_text())["counters"] == json.loads((b / "model.json").read_text())["counters"]
+    assert (
+        json.loads((a / "model.json").read_text())["counters"] == json.loads((b / "model.json").read_text())["counters"]
+    )
 
 
 @pytest.mark.slow
@@ -283,13 +303,13 @@ def test_shipped_agents_load_safely_and_act_exactly_as_through_sb3s_load():
         d = agents.agents_dir()
         ref_model = train.algo_class(meta["algo"]).load(str(d / f"{n}.zip"), device="cpu")  # our own files
         stats = load_stats(d / f"{n}.vecnormalize.json") if (d / f"{n}.vecnormalize.json").exists() else None
-        ref = agents.AgentPolicy(ref_model, {**meta, "bins": pol.bins, "shield_params": pol.meta["shield_params"]},
-                                 stats)
+        ref = agents.AgentPolicy(
+            ref_model, {**meta, "bins": pol.bins, "shield_params": pol.meta["shield_params"]}, stats
+        )
         env = gym.make(meta["env_id"])
         obs, _ = env.reset(seed=7)
         rng = np.random.default_rng(3)
-        x = np.stack([obs] + [np.clip(obs + rng.normal(0, 0.1, obs.shape), -1, 1).astype(np.float32)
-                              for _ in range(7)])
+        x = np.stack([obs] + [np.clip(obs + rng.normal(0, 0.1, obs.shape), -1, 1).astype(np.float32) for _ in range(7)])
         for t in range(6):  # a few steps, so that frame stacks fill
             starts = np.full(len(x), t == 0)
             a, _ = pol.predict(x, episode_start=starts)
@@ -299,13 +319,20 @@ def test_shipped_agents_load_safely_and_act_exactly_as_through_sb3s_load():
 
 
 # ----------------------------------------------------------------------------------- fuzz
-_JSON_LEAF = st.one_of(st.none(), st.booleans(), st.integers(min_value=-(10**30), max_value=10**30),
-                       st.integers(min_value=10**300, max_value=10**400), st.floats(allow_nan=True, allow_infinity=True),
-                       st.text(max_size=12), st.sampled_from(["Tanh", "ReLU", "Adam", "MlpPolicy", "Box", "float32",
-                                                              "ppo", "sac", "os.system", "__import__"]))
-_JSON = st.recursive(_JSON_LEAF, lambda c: st.one_of(st.lists(c, max_size=5),
-                                                     st.dictionaries(st.text(max_size=8), c, max_size=5)),
-                     max_leaves=20)
+_JSON_LEAF = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**30), max_value=10**30),
+    st.integers(min_value=10**300, max_value=10**400),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+    st.sampled_from(["Tanh", "ReLU", "Adam", "MlpPolicy", "Box", "float32", "ppo", "sac", "os.system", "__import__"]),
+)
+_JSON = st.recursive(
+    _JSON_LEAF,
+    lambda c: st.one_of(st.lists(c, max_size=5), st.dictionaries(st.text(max_size=8), c, max_size=5)),
+    max_leaves=20,
+)
 
 
 def _paths(rec, prefix=()):
@@ -334,9 +361,28 @@ def _tweak(draw, value):
     if isinstance(value, float):
         return draw(st.one_of(st.floats(-3.0, 3.0), st.floats(allow_nan=True, allow_infinity=True)))
     if isinstance(value, str):
-        return draw(st.one_of(st.sampled_from(["Tanh", "ReLU", "ELU", "Adam", "SGD", "MlpPolicy", "MlpLstmPolicy",
-                                               "float64", "float32", "Box", "ppo", "td3", "os.system"]),
-                              st.text(max_size=6)))
+        return draw(
+            st.one_of(
+                st.sampled_from(
+                    [
+                        "Tanh",
+                        "ReLU",
+                        "ELU",
+                        "Adam",
+                        "SGD",
+                        "MlpPolicy",
+                        "MlpLstmPolicy",
+                        "float64",
+                        "float32",
+                        "Box",
+                        "ppo",
+                        "td3",
+                        "os.system",
+                    ]
+                ),
+                st.text(max_size=6),
+            )
+        )
     if isinstance(value, list):
         return draw(st.lists(st.integers(1, 64), max_size=4)) if all(isinstance(x, int) for x in value) else value
     return value
@@ -374,8 +420,9 @@ def ppo_saved(saved):
 
 
 @pytest.mark.slow
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
 def test_fuzzed_model_records_load_or_raise_value_error(ppo_saved, data):
     zp, rec = ppo_saved

@@ -47,14 +47,17 @@ def test_json_round_trip_normalises_like_vecnormalize(tmp_path):
     assert other.ret_rms.count == vn.ret_rms.count
 
 
-@pytest.mark.parametrize("change, needle", [
-    (lambda d: d.update(format="x"), "not a radar-avoid-gym/vecnormalize/1"),
-    (lambda d: d["obs_rms"].update(var=[-1.0] * len(d["obs_rms"]["var"])), "obs_rms.var\\[0\\] must be >= 0"),
-    (lambda d: d["obs_rms"].update(mean=d["obs_rms"]["mean"][:-1]), "entries"),
-    (lambda d: d["obs_rms"].update(mean=["__import__('os')"] * 8), "must be a finite number"),
-    (lambda d: d.update(clip_obs=0), "clip_obs must be > 0"),
-    (lambda d: d.update(norm_obs="yes"), "norm_obs must be true or false"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (lambda d: d.update(format="x"), "not a radar-avoid-gym/vecnormalize/1"),
+        (lambda d: d["obs_rms"].update(var=[-1.0] * len(d["obs_rms"]["var"])), "obs_rms.var\\[0\\] must be >= 0"),
+        (lambda d: d["obs_rms"].update(mean=d["obs_rms"]["mean"][:-1]), "entries"),
+        (lambda d: d["obs_rms"].update(mean=["__import__('os')"] * 8), "must be a finite number"),
+        (lambda d: d.update(clip_obs=0), "clip_obs must be > 0"),
+        (lambda d: d.update(norm_obs="yes"), "norm_obs must be true or false"),
+    ],
+)
 def test_bad_statistics_are_refused(tmp_path, change, needle):
     d = NormStats(np.zeros(8), np.ones(8), 10.0).to_dict()
     change(d)
@@ -71,7 +74,9 @@ def test_malicious_pickle_is_not_loaded_unless_trusted(tmp_path):
         normstats.read_pickle_stats(pkl)
     assert not marker.exists()
     # a run folder with only the old pickle: load_run refuses and runs nothing
-    (tmp_path / "train_meta.json").write_text(json.dumps({"algo": "ppo", "env_id": "RadarAvoid2D-v0", "normalize": True}))
+    (tmp_path / "train_meta.json").write_text(
+        json.dumps({"algo": "ppo", "env_id": "RadarAvoid2D-v0", "normalize": True})
+    )
     (tmp_path / "model.zip").write_bytes(b"")
     with pytest.raises(UntrustedPickleError):
         agents.load_run(str(tmp_path))

@@ -13,8 +13,15 @@ from hypothesis import strategies as st
 from radar_avoid_gym.training.normstats import NormStats, load_stats, save_stats
 
 VALID = NormStats(np.array([0.1, -2.0, 3.0]), np.array([1.0, 0.5, 2.0]), 100.0).to_dict()
-junk = st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(), st.text(max_size=4),
-                 st.lists(st.floats(), max_size=3), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+junk = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**30), 10**30),
+    st.floats(),
+    st.text(max_size=4),
+    st.lists(st.floats(), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
 
 
 def _paths(d, prefix=()):

@@ -100,13 +100,25 @@ def test_ray_executor_validates():
 
 # ----------------------------------------------------------------------------------- rllib
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id,kwargs,field", [("RadarAvoid2D-v0", TINY_2D, "forest-tiny"),
-                                                 ("RadarAvoid3D-v0", TINY_3D, "empty-3D-tiny")])
+@pytest.mark.parametrize(
+    "env_id,kwargs,field", [("RadarAvoid2D-v0", TINY_2D, "forest-tiny"), ("RadarAvoid3D-v0", TINY_3D, "empty-3D-tiny")]
+)
 def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id, kwargs, field):
     out = tmp_path / "run"
-    meta = rllib_backend.train_rllib("ppo", env_id, out=str(out), timesteps=256, seed=3, env_kwargs=kwargs, n_envs=4,
-                                     eval_freq=128, eval_episodes=2, checkpoint_freq=128, hyperparams=RLLIB_TINY,
-                                     verbose=0)
+    meta = rllib_backend.train_rllib(
+        "ppo",
+        env_id,
+        out=str(out),
+        timesteps=256,
+        seed=3,
+        env_kwargs=kwargs,
+        n_envs=4,
+        eval_freq=128,
+        eval_episodes=2,
+        checkpoint_freq=128,
+        hyperparams=RLLIB_TINY,
+        verbose=0,
+    )
     assert meta["backend"] == "rllib" and meta["timesteps"] >= 256 and meta["env_vectorization"] == "vector_entry_point"
     assert (out / rllib_backend.FINAL_CHECKPOINT).is_dir() and rllib_backend.last_checkpoint(out)[1] >= 256
     z = np.load(out / "eval" / "evaluations.npz")
@@ -120,16 +132,34 @@ def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id
     act, state = policy.predict(np.zeros(policy.module.observation_space.shape, np.float32))
     assert state is None and act.shape == policy.module.action_space.shape and np.all(np.abs(act) <= 1)
     # ... and the bench takes it unchanged, as a run, shielded and memory-shielded
-    res = bench.bench(str(tmp_path / "b"), "tiny", workers=1, runs={"rl": str(out)}, include_laws=False,
-                      include_agents=False, fields=[field], verbose=False)
+    res = bench.bench(
+        str(tmp_path / "b"),
+        "tiny",
+        workers=1,
+        runs={"rl": str(out)},
+        include_laws=False,
+        include_agents=False,
+        fields=[field],
+        verbose=False,
+    )
     import hashlib
 
-    assert bench._policy_fingerprint("run", "rl", {"rl": str(out)}) != hashlib.sha256().hexdigest()[:16]  # weights hashed
+    assert (
+        bench._policy_fingerprint("run", "rl", {"rl": str(out)}) != hashlib.sha256().hexdigest()[:16]
+    )  # weights hashed
     names = {s["policy"] for s in res["summary"]}
     assert names == {"run:rl", "shielded-run:rl", "memshield-run:rl"}
     case = next(c for c in bench.suite("tiny") if c.label == field)
-    rows = rows_to_dicts(evaluate(policy, env_id, case.kwargs, seeds=bench.case_seeds(case),
-                                  num_envs=case.seeds, max_episode_steps=case.max_steps))
+    rows = rows_to_dicts(
+        evaluate(
+            policy,
+            env_id,
+            case.kwargs,
+            seeds=bench.case_seeds(case),
+            num_envs=case.seeds,
+            max_episode_steps=case.max_steps,
+        )
+    )
     cell = [r for r in json.loads((tmp_path / "b" / "bench.json").read_text())["summary"] if r["policy"] == "run:rl"][0]
     assert cell["episodes"] == len(rows) and cell["success"] == np.mean([r["success"] for r in rows])
 
@@ -137,14 +167,46 @@ def test_rllib_ppo_checkpoint_loads_into_the_bench(tmp_path, ray_address, env_id
 @pytest.mark.slow
 def test_rllib_resume_and_native_vector_env(tmp_path, ray_address):
     out = tmp_path / "run"
-    common = dict(out=str(out), seed=0, env_kwargs=TINY_2D, n_envs=2, eval_freq=10_000, eval_episodes=1,
-                  checkpoint_freq=128, hyperparams=RLLIB_TINY, verbose=0)
+    common = dict(
+        out=str(out),
+        seed=0,
+        env_kwargs=TINY_2D,
+        n_envs=2,
+        eval_freq=10_000,
+        eval_episodes=1,
+        checkpoint_freq=128,
+        hyperparams=RLLIB_TINY,
+        verbose=0,
+    )
     from radar_avoid_gym.cli import main
 
-    argv = ["train", "--backend", "rllib", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--timesteps", "128",
-            "--out", str(out), "--n-envs", "2", "--eval-freq", "10000", "--eval-episodes", "1", "--checkpoint-freq",
-            "128", "--env-kwargs", *[f"{k}:{v!r}" for k, v in TINY_2D.items()], "--hyperparams",
-            *[f"{k}:{v!r}" for k, v in RLLIB_TINY.items()], "-v", "0"]
+    argv = [
+        "train",
+        "--backend",
+        "rllib",
+        "--algo",
+        "ppo",
+        "--env",
+        "RadarAvoid2D-v0",
+        "--timesteps",
+        "128",
+        "--out",
+        str(out),
+        "--n-envs",
+        "2",
+        "--eval-freq",
+        "10000",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-freq",
+        "128",
+        "--env-kwargs",
+        *[f"{k}:{v!r}" for k, v in TINY_2D.items()],
+        "--hyperparams",
+        *[f"{k}:{v!r}" for k, v in RLLIB_TINY.items()],
+        "-v",
+        "0",
+    ]
     assert main(argv) == 0
     assert json.loads((out / "train_meta.json").read_text())["command"].startswith("radar-avoid train --backend rllib")
     with pytest.raises(ValueError, match="--resume"):  # an existing run is not overwritten silently
@@ -202,12 +264,20 @@ def test_sweep_two_trials_table_and_restore_after_a_kill(tmp_path, ray_address):
             runs = glob.glob(str(exp / "runs" / "*"))
             finished = [d for d in runs if os.path.exists(f"{d}/trial_result.json")]
             # a complete training checkpoint: its record (rl_model_<N>_steps.json) is written last
-            midway = [d for d in runs if d not in finished and any(
-                re.fullmatch(r"rl_model_\d+_steps\.json", Path(f).name)
-                for f in glob.glob(f"{d}/checkpoints/rl_model_*_steps.json"))]
+            midway = [
+                d
+                for d in runs
+                if d not in finished
+                and any(
+                    re.fullmatch(r"rl_model_\d+_steps\.json", Path(f).name)
+                    for f in glob.glob(f"{d}/checkpoints/rl_model_*_steps.json")
+                )
+            ]
             if finished and midway:
                 break
-            assert p.poll() is None, "the sweep ended before it could be killed midway: " + p.stderr.read().decode()[-800:]
+            assert p.poll() is None, (
+                "the sweep ended before it could be killed midway: " + p.stderr.read().decode()[-800:]
+            )
             assert time.time() < deadline, "the sweep made no progress"
             time.sleep(0.05)
     finally:

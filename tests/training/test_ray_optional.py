@@ -20,8 +20,9 @@ NO_RAY = "import sys; sys.modules['ray'] = None\n"
 
 
 def _run_without_ray(code: str, timeout: int = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", NO_RAY + textwrap.dedent(code)], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-c", NO_RAY + textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout
+    )
 
 
 @pytest.mark.slow
@@ -37,11 +38,26 @@ def test_package_and_modules_import_without_ray():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("argv", [
-    ["bench", "--tiny", "--ray", "local", "--out", "{tmp}/b"],
-    ["sweep", "{tmp}/s.yml", "--ray", "local"],
-    ["train", "--backend", "rllib", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", "{tmp}/t", "--timesteps", "8"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["bench", "--tiny", "--ray", "local", "--out", "{tmp}/b"],
+        ["sweep", "{tmp}/s.yml", "--ray", "local"],
+        [
+            "train",
+            "--backend",
+            "rllib",
+            "--algo",
+            "ppo",
+            "--env",
+            "RadarAvoid2D-v0",
+            "--out",
+            "{tmp}/t",
+            "--timesteps",
+            "8",
+        ],
+    ],
+)
 def test_ray_options_without_ray_are_one_line_errors(tmp_path, argv):
     (tmp_path / "s.yml").write_text("name: s\ntrain: {algo: ppo, env_id: RadarAvoid2D-v0}\n")
     argv = [a.format(tmp=tmp_path) for a in argv]
@@ -56,7 +72,7 @@ def test_non_ray_bench_runs_without_ray(tmp_path):
     r = _run_without_ray(f"""
         from radar_avoid_gym.cli import main
         rc = main(['bench', '--tiny', '--seeds', '1', '--workers', '1', '--no-agents', '--only', 'law:safe',
-                   '--fields', 'forest', '--out', {str(tmp_path / 'b')!r}, '-q'])
+                   '--fields', 'forest', '--out', {str(tmp_path / "b")!r}, '-q'])
         assert sys.modules['ray'] is None
         sys.exit(rc)
     """)
@@ -91,26 +107,29 @@ def test_sweep_spec_defaults_and_example_file():
     assert set(ex.search) == {"seed", "env_kwargs.density", "hyperparams.learning_rate"}
 
 
-@pytest.mark.parametrize("over,match", [
-    ({"bogus": 1}, "unknown key"),
-    ({"train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "learning_rate": 1}}, "unknown argument"),
-    ({"train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "backend": "jax"}}, "backend"),
-    ({"train": {"algo": "ppo"}}, "env_id"),
-    ({"search": {"sed": {"grid": [0]}}}, "not a training argument"),
-    ({"search": {"seed": {"grid": []}}}, "non-empty list"),
-    ({"search": {"seed": [0, 1]}}, "expected one of"),
-    ({"search": {"hyperparams.learning_rate": {"loguniform": [0, 1e-3]}}}, "low > 0"),
-    ({"search": {"seed": {"randint": [0.5, 3]}}}, "integers"),
-    ({"search": {"timesteps.x": {"grid": [1]}}}, "dotted key"),
-    ({"num_samples": 0}, "num_samples"),
-    ({"cpus_per_trial": 0}, "cpus_per_trial"),
-    ({"metric": "reward"}, "metric"),
-    ({"heldout": {"fields": ["nowhere"]}}, "no field"),
-    ({"heldout": {"suite": "huge"}}, "heldout.suite"),
-    ({"heldout": {"episodes": 0}}, "heldout.episodes"),
-    ({"heldout": {"seeds": 3}}, "unknown key"),
-    ({"name": "../x"}, "not allowed"),
-])
+@pytest.mark.parametrize(
+    "over,match",
+    [
+        ({"bogus": 1}, "unknown key"),
+        ({"train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "learning_rate": 1}}, "unknown argument"),
+        ({"train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0", "backend": "jax"}}, "backend"),
+        ({"train": {"algo": "ppo"}}, "env_id"),
+        ({"search": {"sed": {"grid": [0]}}}, "not a training argument"),
+        ({"search": {"seed": {"grid": []}}}, "non-empty list"),
+        ({"search": {"seed": [0, 1]}}, "expected one of"),
+        ({"search": {"hyperparams.learning_rate": {"loguniform": [0, 1e-3]}}}, "low > 0"),
+        ({"search": {"seed": {"randint": [0.5, 3]}}}, "integers"),
+        ({"search": {"timesteps.x": {"grid": [1]}}}, "dotted key"),
+        ({"num_samples": 0}, "num_samples"),
+        ({"cpus_per_trial": 0}, "cpus_per_trial"),
+        ({"metric": "reward"}, "metric"),
+        ({"heldout": {"fields": ["nowhere"]}}, "no field"),
+        ({"heldout": {"suite": "huge"}}, "heldout.suite"),
+        ({"heldout": {"episodes": 0}}, "heldout.episodes"),
+        ({"heldout": {"seeds": 3}}, "unknown key"),
+        ({"name": "../x"}, "not allowed"),
+    ],
+)
 def test_sweep_spec_rejects_bad_input(over, match):
     with pytest.raises(ValueError, match=match):
         _spec(**over)
@@ -119,8 +138,12 @@ def test_sweep_spec_rejects_bad_input(over, match):
 def test_sweep_trial_kwargs_set_dotted_keys_without_touching_the_base():
     base = {"algo": "ppo", "env_kwargs": {"density": 0.02, "jitter": 5.0}, "hyperparams": None}
     kw = sweep.trial_kwargs(base, {"seed": 3, "env_kwargs.density": 0.04, "hyperparams.learning_rate": 1e-3})
-    assert kw == {"algo": "ppo", "seed": 3, "env_kwargs": {"density": 0.04, "jitter": 5.0},
-                  "hyperparams": {"learning_rate": 1e-3}}
+    assert kw == {
+        "algo": "ppo",
+        "seed": 3,
+        "env_kwargs": {"density": 0.04, "jitter": 5.0},
+        "hyperparams": {"learning_rate": 1e-3},
+    }
     assert base["env_kwargs"]["density"] == 0.02
 
 

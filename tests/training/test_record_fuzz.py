@@ -25,13 +25,24 @@ from radar_avoid_gym.training import checkpoints as ckp  # noqa: E402
 from radar_avoid_gym.training import train  # noqa: E402
 from radar_avoid_gym.training.curriculum import Curriculum  # noqa: E402
 
-SETTINGS = settings(max_examples=150, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-                                           HealthCheck.data_too_large])
+SETTINGS = settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
+)
 ENV = "RadarAvoid2D-v0"
 KWARGS = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
-FAST = dict(progress_bar=False, tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64, n_envs=2,
-            hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, log=lambda *a: None)
+FAST = dict(
+    progress_bar=False,
+    tensorboard=False,
+    eval_freq=64,
+    eval_episodes=2,
+    checkpoint_freq=64,
+    n_envs=2,
+    hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    log=lambda *a: None,
+)
 
 
 def _deep(depth: int):
@@ -42,11 +53,28 @@ def _deep(depth: int):
 
 
 JUNK = st.one_of(
-    st.none(), st.booleans(), st.integers(-2**80, 2**80), st.sampled_from([10**30, -1, 0, 1, 2, 99, 2**63]),
-    st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([math.nan, math.inf, -math.inf]),
-    st.text(max_size=8), st.sampled_from(["zz", "", "é💥", "radar-avoid-gym/checkpoint/1", "0" * 64]),
-    st.sampled_from([[], {}, [1], {"stage": 0}, {"": None}, _deep(70), _deep(300), list(range(5000)),
-                     [[0.0]] * 3, {"timesteps": [], "results": [], "ep_lengths": [], "successes": []}]),
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**80), 2**80),
+    st.sampled_from([10**30, -1, 0, 1, 2, 99, 2**63]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([math.nan, math.inf, -math.inf]),
+    st.text(max_size=8),
+    st.sampled_from(["zz", "", "é💥", "radar-avoid-gym/checkpoint/1", "0" * 64]),
+    st.sampled_from(
+        [
+            [],
+            {},
+            [1],
+            {"stage": 0},
+            {"": None},
+            _deep(70),
+            _deep(300),
+            list(range(5000)),
+            [[0.0]] * 3,
+            {"timesteps": [], "results": [], "ep_lengths": [], "successes": []},
+        ]
+    ),
 )
 
 
@@ -80,7 +108,7 @@ def write_mutated(data, path: Path, value) -> None:
         text = text[: data.draw(st.integers(0, max(0, len(text) - 1)))]
     elif how == "garbled":
         i = data.draw(st.integers(0, max(0, len(text) - 1)))
-        text = text[:i] + data.draw(st.sampled_from(["\x00", "}", "[", '"', "\\", "é", "NaN"])) + text[i + 1:]
+        text = text[:i] + data.draw(st.sampled_from(["\x00", "}", "[", '"', "\\", "é", "NaN"])) + text[i + 1 :]
     elif how == "empty":
         text = ""
     if how == "bytes":

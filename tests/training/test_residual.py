@@ -19,9 +19,16 @@ from radar_avoid_gym.training.envs import make_vec  # noqa: E402
 from radar_avoid_gym.training.residual import ResidualCombiner, ResidualSpec, saturate_rows  # noqa: E402
 
 
-@pytest.mark.parametrize("law, scale, match", [("nope", 0.5, "residual law"), ("turn", 0.0, "scale"),
-                                              ("turn", 2.5, "scale"), ("turn", float("nan"), "scale"),
-                                              ("turn", True, "scale")])
+@pytest.mark.parametrize(
+    "law, scale, match",
+    [
+        ("nope", 0.5, "residual law"),
+        ("turn", 0.0, "scale"),
+        ("turn", 2.5, "scale"),
+        ("turn", float("nan"), "scale"),
+        ("turn", True, "scale"),
+    ],
+)
 def test_spec_refuses_bad_input(law, scale, match):
     with pytest.raises(ValueError, match=match):
         ResidualSpec(law, scale)
@@ -57,8 +64,13 @@ def _trajectory_obs(env_id: str, law: str, kw: dict, seed: int, n: int) -> np.nd
     return np.array(out)
 
 
-@pytest.mark.parametrize("env_id, law, kw", [("RadarAvoid3D-v0", "climb", {"field": "village"}),
-                                             ("RadarAvoid2D-v0", "safe", {"field": "forest", "density": 0.06})])
+@pytest.mark.parametrize(
+    "env_id, law, kw",
+    [
+        ("RadarAvoid3D-v0", "climb", {"field": "village"}),
+        ("RadarAvoid2D-v0", "safe", {"field": "forest", "density": 0.06}),
+    ],
+)
 def test_zero_residual_is_the_law_and_keeps_its_state_per_row(env_id, law, kw):
     """A zero correction gives the law's own command, row by row, with its recurrent state per row."""
     obs = _trajectory_obs(env_id, law, kw, seed=3, n=200)
@@ -109,10 +121,26 @@ def test_vec_residual_with_zero_actions_flies_the_law():
 
 def test_tiny_residual_training_on_the_3d_distribution_and_deployment(tmp_path):
     kw = {"field_mix": "suite3d", "max_episode_steps": 40}
-    meta = train.train("ppo", "RadarAvoid3D-v0", out=str(tmp_path / "r"), timesteps=128, seed=0, env_kwargs=kw,
-                       n_envs=2, frame_stack=2, residual="turn", residual_scale=0.5, curriculum=False, native=False,
-                       hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, progress_bar=False,
-                       tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64)
+    meta = train.train(
+        "ppo",
+        "RadarAvoid3D-v0",
+        out=str(tmp_path / "r"),
+        timesteps=128,
+        seed=0,
+        env_kwargs=kw,
+        n_envs=2,
+        frame_stack=2,
+        residual="turn",
+        residual_scale=0.5,
+        curriculum=False,
+        native=False,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        progress_bar=False,
+        tensorboard=False,
+        eval_freq=64,
+        eval_episodes=2,
+        checkpoint_freq=64,
+    )
     saved = json.loads((tmp_path / "r" / "train_meta.json").read_text())
     assert saved["residual"] == {"law": "turn", "scale": 0.5} == meta["residual"]
     assert saved["field_mix"]["name"] == "suite3d" and saved["field_mix"]["episodes"] >= 1
@@ -134,13 +162,39 @@ def test_tiny_residual_training_on_the_3d_distribution_and_deployment(tmp_path):
 
 def test_cli_residual_flag_is_validated(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
-        train.main(["--algo", "ppo", "--env", "RadarAvoid2D-v0", "--out", str(tmp_path / "x"), "--residual", "climb",
-                    "--timesteps", "64"])
+        train.main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "RadarAvoid2D-v0",
+                "--out",
+                str(tmp_path / "x"),
+                "--residual",
+                "climb",
+                "--timesteps",
+                "64",
+            ]
+        )
     assert e.value.code == 2
     assert "climb" in capsys.readouterr().err
 
 
 def test_rllib_backend_refuses_a_residual(tmp_path, capsys):
-    rc = train.main(["--algo", "ppo", "--env", "RadarAvoid3D-v0", "--out", str(tmp_path / "x"), "--backend", "rllib",
-                     "--residual", "turn", "--timesteps", "64"])
+    rc = train.main(
+        [
+            "--algo",
+            "ppo",
+            "--env",
+            "RadarAvoid3D-v0",
+            "--out",
+            str(tmp_path / "x"),
+            "--backend",
+            "rllib",
+            "--residual",
+            "turn",
+            "--timesteps",
+            "64",
+        ]
+    )
     assert rc == 2 and "--residual not supported with --backend rllib" in capsys.readouterr().err

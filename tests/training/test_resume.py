@@ -24,14 +24,51 @@ from radar_avoid_gym.training import train  # noqa: E402
 from radar_avoid_gym.training.checkpoints import ResumeError, RunMismatchError  # noqa: E402
 
 TOTAL = 1024
-CLI = [sys.executable, "-m", "radar_avoid_gym.training.train", "--algo", "ppo", "--env", "RadarAvoid2D-v0",
-       "--env-kwargs", "field:'empty'", "start:[0,0]", "goal:[6,0]", "max_episode_steps:60", "--n-envs", "2",
-       "--checkpoint-freq", "64", "--eval-freq", "64", "--eval-episodes", "2", "--hyperparams", "n_steps:32",
-       "batch_size:32", "n_epochs:1", "--no-progress", "--no-tensorboard", "-v", "0", "--timesteps", str(TOTAL)]
+CLI = [
+    sys.executable,
+    "-m",
+    "radar_avoid_gym.training.train",
+    "--algo",
+    "ppo",
+    "--env",
+    "RadarAvoid2D-v0",
+    "--env-kwargs",
+    "field:'empty'",
+    "start:[0,0]",
+    "goal:[6,0]",
+    "max_episode_steps:60",
+    "--n-envs",
+    "2",
+    "--checkpoint-freq",
+    "64",
+    "--eval-freq",
+    "64",
+    "--eval-episodes",
+    "2",
+    "--hyperparams",
+    "n_steps:32",
+    "batch_size:32",
+    "n_epochs:1",
+    "--no-progress",
+    "--no-tensorboard",
+    "-v",
+    "0",
+    "--timesteps",
+    str(TOTAL),
+]
 ENV = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
 TINY_2D = {"field": "empty", "start": [0.0, 0.0], "goal": [6.0, 0.0], "max_episode_steps": 60}
-FAST = dict(progress_bar=False, tensorboard=False, eval_freq=64, eval_episodes=2, checkpoint_freq=64, n_envs=2,
-            env_kwargs=TINY_2D, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, log=lambda *a: None)
+FAST = dict(
+    progress_bar=False,
+    tensorboard=False,
+    eval_freq=64,
+    eval_episodes=2,
+    checkpoint_freq=64,
+    n_envs=2,
+    env_kwargs=TINY_2D,
+    hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    log=lambda *a: None,
+)
 
 
 def run_cli(out: Path, *extra: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -177,8 +214,9 @@ def test_broken_newest_checkpoint_falls_back_and_missing_stats_are_named(tmp_pat
     ckp.paths(out, 192)["model"].write_bytes(b"")  # a kill while the zip was written (old behaviour)
     ckp.paths(out, 128)["stats"].unlink()  # a checkpoint without its statistics
     said = []
-    m = train.train("ppo", "RadarAvoid2D-v0", out=str(out), timesteps=256, seed=0, resume=True,
-                    **dict(FAST, log=said.append))
+    m = train.train(
+        "ppo", "RadarAvoid2D-v0", out=str(out), timesteps=256, seed=0, resume=True, **dict(FAST, log=said.append)
+    )
     assert m["resumed_from"] == 64 and m["timesteps"] == 256
     assert any("192" in s and "does not match" in s for s in said), said
     assert any("128" in s and "rl_model_vecnormalize_128_steps.json is missing" in s for s in said), said
@@ -196,8 +234,9 @@ def test_resume_without_checkpoint_is_an_error(tmp_path):
 
 @pytest.mark.slow
 def test_default_checkpoints_every_tenth_of_the_run(tmp_path):
-    m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=640, seed=0,
-                    **dict(FAST, checkpoint_freq=None))
+    m = train.train(
+        "ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=640, seed=0, **dict(FAST, checkpoint_freq=None)
+    )
     assert m["checkpoint_freq"] == 64
     assert ckp.candidates(tmp_path) == list(range(640, 0, -64))
 
@@ -207,8 +246,14 @@ def test_another_run_in_out_is_refused_unless_forced(tmp_path):
     with pytest.raises(RunMismatchError, match="seed"):
         train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, resume=True, **FAST)
     with pytest.raises(RunMismatchError, match="algo"):
-        train.train("sac", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0,
-                    **dict(FAST, hyperparams={"learning_starts": 32, "buffer_size": 1000, "batch_size": 32}))
+        train.train(
+            "sac",
+            "RadarAvoid2D-v0",
+            out=str(tmp_path),
+            timesteps=64,
+            seed=0,
+            **dict(FAST, hyperparams={"learning_starts": 32, "buffer_size": 1000, "batch_size": 32}),
+        )
     with pytest.raises(RunMismatchError, match="already holds this run"):
         train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, **FAST)
     m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=1, force=True, **FAST)

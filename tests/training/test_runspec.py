@@ -29,9 +29,19 @@ QUIET = dict(log=lambda *a, **k: None)
 
 
 def _spec(backend: str, **kw) -> RunSpec:
-    base = dict(algo="ppo", env_id=ENV, backend=backend, env_kwargs=TINY, timesteps=256, seed=1, n_envs=2,
-                eval_freq=128, eval_episodes=2, curriculum=False,
-                hyperparams=SB3_TINY if backend == "sb3" else RLLIB_TINY)
+    base = dict(
+        algo="ppo",
+        env_id=ENV,
+        backend=backend,
+        env_kwargs=TINY,
+        timesteps=256,
+        seed=1,
+        n_envs=2,
+        eval_freq=128,
+        eval_episodes=2,
+        curriculum=False,
+        hyperparams=SB3_TINY if backend == "sb3" else RLLIB_TINY,
+    )
     base.update(kw)
     return RunSpec(**base)
 
@@ -41,40 +51,46 @@ def _options(backend: str) -> dict:
 
 
 # ----------------------------------------------------------------------------------- validation
-@pytest.mark.parametrize("kw, needle", [
-    ({"algo": "a2c"}, r"unknown algo 'a2c' for backend sb3; allowed: ppo, sac, td3, recurrent-ppo"),
-    ({"algo": "sac", "backend": "rllib"}, r"unknown algo 'sac' for backend rllib; allowed: ppo"),
-    ({"env_id": "CartPole-v1"}, r"unknown env id 'CartPole-v1'; allowed: RadarAvoid2D-v0"),
-    ({"backend": "jax"}, r"unknown backend 'jax'; allowed: sb3, rllib"),
-    ({"timesteps": 0}, r"timesteps must be an integer in \[1, 10_000_000_000\], got 0"),
-    ({"timesteps": 2.5}, r"timesteps must be an integer in \[1, 10_000_000_000\], got 2.5"),
-    ({"seed": -1}, r"seed must be an integer in \[0, 2_147_483_647\], got -1"),
-    ({"seed": True}, r"seed must be an integer in \[0, 2_147_483_647\], got True"),
-    ({"n_envs": 5000}, r"n_envs must be an integer in \[1, 4096\], got 5000"),
-    ({"frame_stack": 65}, r"frame_stack must be an integer in \[0, 64\], got 65"),
-    ({"checkpoint_freq": 0}, r"checkpoint_freq must be an integer in \[1, 10_000_000_000\], got 0"),
-    ({"eval_freq": -3}, r"eval_freq must be an integer in \[1, 10_000_000_000\], got -3"),
-    ({"eval_episodes": 10**5}, r"eval_episodes must be an integer in \[1, 10000\], got 100000"),
-    ({"vehicles": 0}, r"vehicles must be an integer in \[1, 256\], got 0"),
-    ({"vehicles": 257}, r"vehicles must be an integer in \[1, 256\], got 257"),
-    ({"residual_scale": 0.0}, r"residual_scale must be a number in \(0, 2\], got 0.0"),
-    ({"residual_scale": float("nan")}, r"residual_scale must be a number in \(0, 2\], got nan"),
-    ({"residual": "nope"}, r"residual law 'nope' is unknown; allowed:"),
-    ({"shield": 1}, r"shield must be True or False, got 1"),
-    ({"curriculum": "yes"}, r"curriculum must be True, False or None, got 'yes'"),
-    ({"normalize": 0}, r"normalize must be True, False or None, got 0"),
-    ({"env_kwargs": {1: 2}}, r"env_kwargs must be None or a dict with string keys"),
-    ({"hyperparams": [1]}, r"hyperparams must be None or a dict with string keys"),
-    ({"field_mix": "nowhere"}, r"unknown field mix 'nowhere' \(field_mix\); known: suite2d, wall2d, suite3d"),
-    ({"env_kwargs": {"field_mix": "nowhere"}}, r"unknown field mix 'nowhere' \(env_kwargs field_mix\); known: suite2d"),
-    ({"field_mix": "suite2d", "curriculum": True}, r"curriculum and field_mix contradict each other"),
-    ({"independent": True}, r"independent \(one policy per vehicle\) needs vehicles >= 2"),
-    ({"vehicles": 2, "curriculum": True}, r"vehicles >= 2 \(the multi-vehicle env\) trains without curriculum"),
-    ({"vehicles": 2, "residual": "turn"}, r"trains without residual"),
-    ({"backend": "rllib", "residual": "turn"}, r"backend rllib does not support residual"),
-    ({"backend": "rllib", "curriculum": True}, r"backend rllib does not support curriculum"),
-    ({"vehicles": 2, "independent": True}, r"backend sb3 does not support independent"),
-])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"algo": "a2c"}, r"unknown algo 'a2c' for backend sb3; allowed: ppo, sac, td3, recurrent-ppo"),
+        ({"algo": "sac", "backend": "rllib"}, r"unknown algo 'sac' for backend rllib; allowed: ppo"),
+        ({"env_id": "CartPole-v1"}, r"unknown env id 'CartPole-v1'; allowed: RadarAvoid2D-v0"),
+        ({"backend": "jax"}, r"unknown backend 'jax'; allowed: sb3, rllib"),
+        ({"timesteps": 0}, r"timesteps must be an integer in \[1, 10_000_000_000\], got 0"),
+        ({"timesteps": 2.5}, r"timesteps must be an integer in \[1, 10_000_000_000\], got 2.5"),
+        ({"seed": -1}, r"seed must be an integer in \[0, 2_147_483_647\], got -1"),
+        ({"seed": True}, r"seed must be an integer in \[0, 2_147_483_647\], got True"),
+        ({"n_envs": 5000}, r"n_envs must be an integer in \[1, 4096\], got 5000"),
+        ({"frame_stack": 65}, r"frame_stack must be an integer in \[0, 64\], got 65"),
+        ({"checkpoint_freq": 0}, r"checkpoint_freq must be an integer in \[1, 10_000_000_000\], got 0"),
+        ({"eval_freq": -3}, r"eval_freq must be an integer in \[1, 10_000_000_000\], got -3"),
+        ({"eval_episodes": 10**5}, r"eval_episodes must be an integer in \[1, 10000\], got 100000"),
+        ({"vehicles": 0}, r"vehicles must be an integer in \[1, 256\], got 0"),
+        ({"vehicles": 257}, r"vehicles must be an integer in \[1, 256\], got 257"),
+        ({"residual_scale": 0.0}, r"residual_scale must be a number in \(0, 2\], got 0.0"),
+        ({"residual_scale": float("nan")}, r"residual_scale must be a number in \(0, 2\], got nan"),
+        ({"residual": "nope"}, r"residual law 'nope' is unknown; allowed:"),
+        ({"shield": 1}, r"shield must be True or False, got 1"),
+        ({"curriculum": "yes"}, r"curriculum must be True, False or None, got 'yes'"),
+        ({"normalize": 0}, r"normalize must be True, False or None, got 0"),
+        ({"env_kwargs": {1: 2}}, r"env_kwargs must be None or a dict with string keys"),
+        ({"hyperparams": [1]}, r"hyperparams must be None or a dict with string keys"),
+        ({"field_mix": "nowhere"}, r"unknown field mix 'nowhere' \(field_mix\); known: suite2d, wall2d, suite3d"),
+        (
+            {"env_kwargs": {"field_mix": "nowhere"}},
+            r"unknown field mix 'nowhere' \(env_kwargs field_mix\); known: suite2d",
+        ),
+        ({"field_mix": "suite2d", "curriculum": True}, r"curriculum and field_mix contradict each other"),
+        ({"independent": True}, r"independent \(one policy per vehicle\) needs vehicles >= 2"),
+        ({"vehicles": 2, "curriculum": True}, r"vehicles >= 2 \(the multi-vehicle env\) trains without curriculum"),
+        ({"vehicles": 2, "residual": "turn"}, r"trains without residual"),
+        ({"backend": "rllib", "residual": "turn"}, r"backend rllib does not support residual"),
+        ({"backend": "rllib", "curriculum": True}, r"backend rllib does not support curriculum"),
+        ({"vehicles": 2, "independent": True}, r"backend sb3 does not support independent"),
+    ],
+)
 def test_runspec_refuses_unknown_or_out_of_range_values(kw, needle):
     base = dict(algo="ppo", env_id=ENV)
     with pytest.raises(ValueError, match=needle):
@@ -117,20 +133,37 @@ def test_checkpoint_cadence_default_is_one_rule_for_both_backends():
 
 
 def test_cli_options_become_a_runspec(tmp_path):
-    cli = ["--algo", "ppo", "--env", ENV, "--out", str(tmp_path / "r"), "--timesteps", "256", "--no-curriculum",
-           "--env-kwargs", "field:'empty'", "--hyperparams", "n_steps:32", "batch_size:32"]
+    cli = [
+        "--algo",
+        "ppo",
+        "--env",
+        ENV,
+        "--out",
+        str(tmp_path / "r"),
+        "--timesteps",
+        "256",
+        "--no-curriculum",
+        "--env-kwargs",
+        "field:'empty'",
+        "--hyperparams",
+        "n_steps:32",
+        "batch_size:32",
+    ]
     a, _ = train.validate_args([*cli, "--vehicles", "3", "--shield", "--n-envs", "2"])
     s = train.spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
     assert s.vehicles == 3 and s.shield and s.n_envs == 2 and s.backend == "sb3" and s.normalize is None
     a, _ = train.validate_args([*cli, "--no-normalize", "--memory-shield", "--n-envs", "2"])
     s = train.spec_from_args(a, a.parsed_env_kwargs, a.parsed_hyperparams)
     assert s.normalize is False and s.memory_shield and s.vehicles == 1
-    for extra, needle in ((["--vehicles", "0"], "argument --vehicles: expected an integer in [1, 256]"),
-                          (["--vehicles", "2", "--independent"], "--independent (one policy per vehicle) is for "
-                                                                  "--backend rllib only"),
-                          (["--independent"], "--independent (one policy per vehicle) is for --backend rllib only"),
-                          (["--backend", "rllib", "--vehicles", "2", "--frame-stack", "4"],
-                           "frame_stack with vehicles >= 2 is not supported on the rllib backend")):
+    for extra, needle in (
+        (["--vehicles", "0"], "argument --vehicles: expected an integer in [1, 256]"),
+        (["--vehicles", "2", "--independent"], "--independent (one policy per vehicle) is for --backend rllib only"),
+        (["--independent"], "--independent (one policy per vehicle) is for --backend rllib only"),
+        (
+            ["--backend", "rllib", "--vehicles", "2", "--frame-stack", "4"],
+            "frame_stack with vehicles >= 2 is not supported on the rllib backend",
+        ),
+    ):
         with pytest.raises(SystemExit) as e:
             train.validate_args([*cli, *extra])
         assert e.value.code == 2
@@ -181,7 +214,9 @@ def test_shields_apply_to_every_vehicle_of_the_rllib_multi_agent_env():
     info = env_info(ENV, kw)
     layout = layout_for(info["dim"], info["bins"], info["params"])
     for memory in (False, True):
-        env = make_multi_env({**kw, "dim": 2, "num_vehicles": 3, WRAPPERS_KEY: {"shield": True, "memory_shield": memory}})
+        env = make_multi_env(
+            {**kw, "dim": 2, "num_vehicles": 3, WRAPPERS_KEY: {"shield": True, "memory_shield": memory}}
+        )
         seen = []
         step = env.par_env.step
         env.par_env.step = lambda acts: (seen.append({a: np.array(v) for a, v in acts.items()}), step(acts))[1]
@@ -229,10 +264,37 @@ def backend(request):
     return request.param
 
 
-SHARED_META = ("algo", "env_id", "env_kwargs", "seed", "eval_seeds", "timesteps", "target_timesteps", "resumed_from",
-               "interrupted", "n_envs", "vehicles", "backend", "shield", "memory_shield", "frame_stack", "residual",
-               "normalize", "checkpoint_freq", "eval_freq", "eval_episodes", "curriculum", "field_mix", "hyperparams",
-               "train_wall_s", "train_wall_s_total", "sessions", "command", "eval", "spec")
+SHARED_META = (
+    "algo",
+    "env_id",
+    "env_kwargs",
+    "seed",
+    "eval_seeds",
+    "timesteps",
+    "target_timesteps",
+    "resumed_from",
+    "interrupted",
+    "n_envs",
+    "vehicles",
+    "backend",
+    "shield",
+    "memory_shield",
+    "frame_stack",
+    "residual",
+    "normalize",
+    "checkpoint_freq",
+    "eval_freq",
+    "eval_episodes",
+    "curriculum",
+    "field_mix",
+    "hyperparams",
+    "train_wall_s",
+    "train_wall_s_total",
+    "sessions",
+    "command",
+    "eval",
+    "spec",
+)
 
 
 @pytest.mark.slow
@@ -313,8 +375,12 @@ def test_rllib_trains_with_a_field_mix_and_the_memory_shield(tmp_path, local_ray
     assert meta["env_vectorization"] == "sync" and meta["memory_shield"] is True
     assert meta["field_mix"]["name"] == "suite2d" and meta["field_mix"]["episodes"] >= 1  # envs drew from the mix
     rec = json.loads(next((tmp_path / "mix" / "checkpoints").glob("step_*/radar_avoid_record.json")).read_text())
-    assert rec["field_mix"]["name"] == "suite2d" and set(rec["evaluations"]) == {"timesteps", "results", "ep_lengths",
-                                                                                 "successes"}
+    assert rec["field_mix"]["name"] == "suite2d" and set(rec["evaluations"]) == {
+        "timesteps",
+        "results",
+        "ep_lengths",
+        "successes",
+    }
     policy = load_run(str(tmp_path / "mix"))
     assert policy.memory_shield and policy.predict(np.zeros(8, np.float32))[0].shape == (2,)
 
@@ -322,11 +388,22 @@ def test_rllib_trains_with_a_field_mix_and_the_memory_shield(tmp_path, local_ray
 # ----------------------------------------------------------------------------------- several vehicles
 @pytest.mark.slow
 def test_shared_policy_on_the_multi_vehicle_env_with_each_backend(tmp_path, backend):
-    hp = ({"n_steps": 64, "batch_size": 128, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[16, 16])"}
-          if backend == "sb3" else dict(RLLIB_TINY, train_batch_size_per_learner=512, minibatch_size=128))
-    s = _spec(backend, vehicles=4, n_envs=2, timesteps=2048, eval_freq=1024, eval_episodes=2, shield=True,
-              env_kwargs={"field": "forest", "density": 0.01, "layout": "lanes", "max_episode_steps": 80},
-              hyperparams=hp)
+    hp = (
+        {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[16, 16])"}
+        if backend == "sb3"
+        else dict(RLLIB_TINY, train_batch_size_per_learner=512, minibatch_size=128)
+    )
+    s = _spec(
+        backend,
+        vehicles=4,
+        n_envs=2,
+        timesteps=2048,
+        eval_freq=1024,
+        eval_episodes=2,
+        shield=True,
+        env_kwargs={"field": "forest", "density": 0.01, "layout": "lanes", "max_episode_steps": 80},
+        hyperparams=hp,
+    )
     out = tmp_path / backend
     meta = train.run(s, out=str(out), **_options(backend), **QUIET)
     assert meta["vehicles"] == 4 and meta["timesteps"] >= 2048 and meta["multi"]["num_vehicles"] == 4
@@ -348,8 +425,16 @@ def test_shared_policy_on_the_multi_vehicle_env_with_each_backend(tmp_path, back
 
 @pytest.mark.slow
 def test_rllib_independent_policies_save_every_vehicles_module(tmp_path, local_ray):
-    s = _spec("rllib", vehicles=2, independent=True, n_envs=1, timesteps=256, eval_freq=256, eval_episodes=1,
-              env_kwargs=dict(TINY, layout="lanes"))
+    s = _spec(
+        "rllib",
+        vehicles=2,
+        independent=True,
+        n_envs=1,
+        timesteps=256,
+        eval_freq=256,
+        eval_episodes=1,
+        env_kwargs=dict(TINY, layout="lanes"),
+    )
     meta = train.run(s, out=str(tmp_path / "ind"), verbose=0, **QUIET)
     assert meta["independent"] is True and meta["multi"]["independent"] is True
     from radar_avoid_gym.training.rllib_backend import FINAL_CHECKPOINT, MODULES_DIR, load_checkpoint

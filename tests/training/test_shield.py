@@ -10,8 +10,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import radar_avoid_gym  # noqa: F401
-from radar_avoid_gym.training.shield import (MemoryShield, ShieldedPolicy, ShieldParams, layout_for, project_cone,
-                                             shield_actions)
+from radar_avoid_gym.training.shield import (
+    MemoryShield,
+    ShieldedPolicy,
+    ShieldParams,
+    layout_for,
+    project_cone,
+    shield_actions,
+)
 
 TOL = 1e-5  # float32 output
 
@@ -91,7 +97,7 @@ def test_never_raises_a_component_toward_a_remembered_obstacle_inside_the_margin
             closing = max(float(v @ n), 0.0)
             if exempt and in_cone(q):
                 continue  # left to the radar and eqs. 6-8
-            if d < margin + (closing ** 2 / (2 * p.a_max) if braking else 0.0):
+            if d < margin + (closing**2 / (2 * p.a_max) if braking else 0.0):
                 inside.append(n)
                 assert out @ n <= TOL, (t, out @ n)  # no component toward it ...
                 assert out @ n <= max(0.0, n_in @ n) + TOL  # ... so never more than the policy asked
@@ -193,8 +199,17 @@ def test_shielded_policy_memory_on_the_env():
             break
 
 
-@pytest.mark.parametrize("kw", [{"margin": -1.0}, {"dt": 0.0}, {"merge": float("nan")}, {"capacity": 0},
-                                {"capacity": 2.5}, {"v_max": float("inf")}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"margin": -1.0},
+        {"dt": 0.0},
+        {"merge": float("nan")},
+        {"capacity": 0},
+        {"capacity": 2.5},
+        {"v_max": float("inf")},
+    ],
+)
 def test_bad_params_are_refused(kw):
     name = next(iter(kw))
     with pytest.raises(ValueError, match=name):

@@ -32,8 +32,16 @@ def test_default_eval_freq_scales_to_the_budget():
 @pytest.mark.slow
 def test_a_short_run_with_defaults_evaluates_and_leaves_no_work_folder(tmp_path):
     said = []
-    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "r"), timesteps=512, n_envs=2, eval_episodes=2,
-                       hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1}, **dict(QUIET, log=said.append))
+    meta = train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(tmp_path / "r"),
+        timesteps=512,
+        n_envs=2,
+        eval_episodes=2,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        **dict(QUIET, log=said.append),
+    )
     ev = meta["eval"]
     assert ev is not None and len(ev["timesteps"]) >= train.MIN_EVALUATIONS  # every 512 // 5 = 102 steps
     assert (tmp_path / "r" / "best_model.zip").is_file() and (tmp_path / "r" / "eval" / "evaluations.npz").is_file()
@@ -44,9 +52,17 @@ def test_a_short_run_with_defaults_evaluates_and_leaves_no_work_folder(tmp_path)
 @pytest.mark.slow
 def test_an_eval_freq_beyond_the_budget_is_warned_and_leaves_no_empty_folder(tmp_path):
     said = []
-    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "r"), timesteps=128, n_envs=2, eval_freq=10_000,
-                       eval_episodes=2, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
-                       **dict(QUIET, log=said.append))
+    meta = train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(tmp_path / "r"),
+        timesteps=128,
+        n_envs=2,
+        eval_freq=10_000,
+        eval_episodes=2,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        **dict(QUIET, log=said.append),
+    )
     assert meta["eval"] is None
     assert any(s.startswith("warning: --eval-freq 10,000 exceeds --timesteps 128") for s in said), said
     assert not (tmp_path / "r" / "eval").exists()  # neither SB3's work folder nor an empty eval/
@@ -61,8 +77,13 @@ class _Capture:
         class Capture(BaseCallback):
             def _on_training_start(self) -> None:
                 rb = self.model.replay_buffer
-                seen.update(pos=int(rb.pos), full=bool(rb.full), obs=rb.observations[: rb.pos].copy(),
-                            actions=rb.actions[: rb.pos].copy(), rewards=rb.rewards[: rb.pos].copy())
+                seen.update(
+                    pos=int(rb.pos),
+                    full=bool(rb.full),
+                    obs=rb.observations[: rb.pos].copy(),
+                    actions=rb.actions[: rb.pos].copy(),
+                    rewards=rb.rewards[: rb.pos].copy(),
+                )
 
             def _on_step(self) -> bool:
                 return True
@@ -74,9 +95,21 @@ class _Capture:
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_a_resumed_off_policy_run_restores_its_replay_buffer(tmp_path, algo):
     out = tmp_path / algo
-    common = dict(out=str(out), n_envs=2, eval_freq=10_000, eval_episodes=1, checkpoint_freq=100,
-                  hyperparams={"learning_starts": 20, "batch_size": 16, "buffer_size": 1000, "train_freq": 1,
-                               "gradient_steps": 1}, **QUIET)
+    common = dict(
+        out=str(out),
+        n_envs=2,
+        eval_freq=10_000,
+        eval_episodes=1,
+        checkpoint_freq=100,
+        hyperparams={
+            "learning_starts": 20,
+            "batch_size": 16,
+            "buffer_size": 1000,
+            "train_freq": 1,
+            "gradient_steps": 1,
+        },
+        **QUIET,
+    )
     train.train(algo, "RadarAvoid2D-v0", timesteps=120, **common)
     last = max(ckp.candidates(out))
     rec = ckp.inspect(out, last, normalize=False)[0]
@@ -86,8 +119,14 @@ def test_a_resumed_off_policy_run_restores_its_replay_buffer(tmp_path, algo):
     assert int(saved["pos"]) == last // 2 and saved["observations"].shape[:2] == (last // 2, 2)
     seen: dict = {}
     said = []
-    train.train(algo, "RadarAvoid2D-v0", timesteps=160, resume=True, extra_callbacks=[_Capture(seen)],
-                **dict(common, log=said.append))
+    train.train(
+        algo,
+        "RadarAvoid2D-v0",
+        timesteps=160,
+        resume=True,
+        extra_callbacks=[_Capture(seen)],
+        **dict(common, log=said.append),
+    )
     assert seen["pos"] == int(saved["pos"]) and seen["full"] is bool(saved["full"])
     assert any(f"replay buffer restored: {last:,} transitions" in s for s in said), said
     for k in ("obs", "actions", "rewards"):

@@ -8,6 +8,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+
 yaml = pytest.importorskip("yaml")
 
 pytest.importorskip("stable_baselines3")
@@ -33,8 +34,16 @@ SMALL = {
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", train.ALGOS)
 def test_tiny_training_each_algo(tmp_path, algo):
-    meta = train.train(algo, "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=1, env_kwargs=TINY_2D,
-                       hyperparams=SMALL[algo], **FAST)
+    meta = train.train(
+        algo,
+        "RadarAvoid2D-v0",
+        out=str(tmp_path),
+        timesteps=128,
+        seed=1,
+        env_kwargs=TINY_2D,
+        hyperparams=SMALL[algo],
+        **FAST,
+    )
     assert meta["timesteps"] >= 128 and meta["backend"] == "native"
     for f in ("model.zip", "vecnormalize.json", "train_meta.json", "eval/evaluations.npz"):
         assert (tmp_path / f).exists(), f
@@ -52,8 +61,16 @@ def test_tiny_training_each_algo(tmp_path, algo):
 @pytest.mark.slow
 def test_save_load_round_trip(tmp_path):
     run = tmp_path / "run"
-    train.train("ppo", "RadarAvoid2D-v0", out=str(run), timesteps=64, seed=0, env_kwargs=TINY_2D,
-                hyperparams=SMALL["ppo"], **FAST)
+    train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(run),
+        timesteps=64,
+        seed=0,
+        env_kwargs=TINY_2D,
+        hyperparams=SMALL["ppo"],
+        **FAST,
+    )
     store = tmp_path / "store"
     agents.ship(str(run), "tiny-ppo", dest=str(store), extra={"note": "test"})
     meta = json.loads((store / "tiny-ppo.json").read_text())
@@ -88,10 +105,37 @@ def test_resume_continues_step_count(tmp_path):
 
 @pytest.mark.slow
 def test_cli_main(tmp_path):
-    rc = train.main(["--algo", "ppo", "--env", "RadarAvoid2D-v0", "--env-kwargs", "field:'empty'", "start:[0,0]",
-                     "goal:[6,0]", "max_episode_steps:60", "--timesteps", "64", "--n-envs", "2", "--out", str(tmp_path), "--no-progress",
-                     "--eval-freq", "64", "--eval-episodes", "2", "--checkpoint-freq", "64",
-                     "--hyperparams", "n_steps:32", "batch_size:32", "-v", "0"])
+    rc = train.main(
+        [
+            "--algo",
+            "ppo",
+            "--env",
+            "RadarAvoid2D-v0",
+            "--env-kwargs",
+            "field:'empty'",
+            "start:[0,0]",
+            "goal:[6,0]",
+            "max_episode_steps:60",
+            "--timesteps",
+            "64",
+            "--n-envs",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+            "--eval-freq",
+            "64",
+            "--eval-episodes",
+            "2",
+            "--checkpoint-freq",
+            "64",
+            "--hyperparams",
+            "n_steps:32",
+            "batch_size:32",
+            "-v",
+            "0",
+        ]
+    )
     assert rc == 0
     meta = json.loads((tmp_path / "train_meta.json").read_text())
     assert meta["command"].startswith("radar-avoid train --algo ppo")
@@ -154,21 +198,41 @@ def test_native_vector_env_set_field_options():
 def test_curriculum_resume_restores_stage(tmp_path):
     kw = dict(hyperparams=SMALL["ppo"], **FAST)
     kwargs = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
-    train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=kwargs, curriculum=True, **kw)
+    train.train(
+        "ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=kwargs, curriculum=True, **kw
+    )
     assert json.loads((tmp_path / "curriculum.json").read_text())["stage"] == 0
     rec_path = tmp_path / "checkpoints" / "rl_model_64_steps.json"  # the stage is resumed from the checkpoint's record
     rec = json.loads(rec_path.read_text())
     rec["curriculum"]["stage"] = 2
     rec_path.write_text(json.dumps(rec))
-    m = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=128, seed=0, env_kwargs=kwargs,
-                    curriculum=True, resume=True, **kw)
+    m = train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(tmp_path),
+        timesteps=128,
+        seed=0,
+        env_kwargs=kwargs,
+        curriculum=True,
+        resume=True,
+        **kw,
+    )
     assert m["curriculum"]["stage"] >= 2
 
 
 @pytest.mark.slow
 def test_frame_stack_training(tmp_path):
-    meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path), timesteps=64, seed=0, env_kwargs=TINY_2D,
-                       frame_stack=3, hyperparams=SMALL["ppo"], **FAST)
+    meta = train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(tmp_path),
+        timesteps=64,
+        seed=0,
+        env_kwargs=TINY_2D,
+        frame_stack=3,
+        hyperparams=SMALL["ppo"],
+        **FAST,
+    )
     assert meta["frame_stack"] == 3
     pol = agents.load_run(str(tmp_path))
     obs = np.zeros((2, 8), dtype=np.float32)
@@ -242,17 +306,42 @@ def test_rl_zoo3_trains_the_env(tmp_path):
     import subprocess
     import sys
 
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "RadarAvoid2D-v0", "--gym-packages",
-           "radar_avoid_gym", "--conf-file", str(train.hyperparams_path("ppo")), "-n", "256", "-f", str(tmp_path),
-           "--seed", "0", "--env-kwargs", "field:'empty'", "start:[0,0]", "goal:[6,0]", "max_episode_steps:60",
-           "--hyperparams", "n_envs:2", "n_steps:64", "batch_size:64"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        "RadarAvoid2D-v0",
+        "--gym-packages",
+        "radar_avoid_gym",
+        "--conf-file",
+        str(train.hyperparams_path("ppo")),
+        "-n",
+        "256",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--env-kwargs",
+        "field:'empty'",
+        "start:[0,0]",
+        "goal:[6,0]",
+        "max_episode_steps:60",
+        "--hyperparams",
+        "n_envs:2",
+        "n_steps:64",
+        "batch_size:64",
+    ]
     subprocess.run(cmd, check=True, timeout=120, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True)
     assert list(tmp_path.glob("ppo/RadarAvoid2D-v0_*/RadarAvoid2D-v0.zip"))
 
 
 def test_bench_tiny_suite_writes_files(tmp_path):
-    res = bench.bench(str(tmp_path), "tiny", seeds=1, workers=1, include_agents=False, only=["nominal", "turn"],
-                      verbose=False)
+    res = bench.bench(
+        str(tmp_path), "tiny", seeds=1, workers=1, include_agents=False, only=["nominal", "turn"], verbose=False
+    )
     for f in ("bench.md", "bench.csv", "episodes.csv", "bench.json", "success_vs_density.svg"):
         assert (tmp_path / f).exists(), f
     rows = res["summary"]
@@ -265,10 +354,33 @@ def test_bench_tiny_suite_writes_files(tmp_path):
 
 def test_bench_with_run_and_shield(tmp_path):
     run = tmp_path / "run"
-    train.train("ppo", "RadarAvoid2D-v0", out=str(run), timesteps=64, seed=0, env_kwargs=TINY_2D,
-                hyperparams=SMALL["ppo"], **FAST)
-    rc = bench.main(["--tiny", "--seeds", "1", "--workers", "1", "--no-agents", "--only", "run", "--run",
-                     f"r={run}", "--out", str(tmp_path / "b"), "-q"])
+    train.train(
+        "ppo",
+        "RadarAvoid2D-v0",
+        out=str(run),
+        timesteps=64,
+        seed=0,
+        env_kwargs=TINY_2D,
+        hyperparams=SMALL["ppo"],
+        **FAST,
+    )
+    rc = bench.main(
+        [
+            "--tiny",
+            "--seeds",
+            "1",
+            "--workers",
+            "1",
+            "--no-agents",
+            "--only",
+            "run",
+            "--run",
+            f"r={run}",
+            "--out",
+            str(tmp_path / "b"),
+            "-q",
+        ]
+    )
     assert rc == 0
     text = (tmp_path / "b" / "bench.csv").read_text()
     assert "run:r" in text and "shielded-run:r" in text
@@ -347,12 +459,21 @@ def test_bench_reads_every_shipped_agent():
 @pytest.mark.slow
 def test_a_given_density_turns_the_default_curriculum_off(tmp_path):
     """--env-kwargs density:0.08 trains at 0.08 (the curriculum would set its own densities); asking for both is an error."""
-    common = dict(timesteps=64, seed=0, n_envs=2, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
-                  progress_bar=False, tensorboard=False, eval_freq=64, eval_episodes=2)
+    common = dict(
+        timesteps=64,
+        seed=0,
+        n_envs=2,
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        progress_bar=False,
+        tensorboard=False,
+        eval_freq=64,
+        eval_episodes=2,
+    )
     meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "a"), env_kwargs={"density": 0.08}, **common)
     assert meta["curriculum"] is None and meta["env_kwargs"] == {"density": 0.08}
     with pytest.raises(ValueError, match="density"):
-        train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "b"), env_kwargs={"density": 0.08}, curriculum=True,
-                    **common)
+        train.train(
+            "ppo", "RadarAvoid2D-v0", out=str(tmp_path / "b"), env_kwargs={"density": 0.08}, curriculum=True, **common
+        )
     meta = train.train("ppo", "RadarAvoid2D-v0", out=str(tmp_path / "c"), env_kwargs={"jitter": 5.0}, **common)
     assert meta["curriculum"] is not None  # other kwargs keep the default curriculum

@@ -55,8 +55,9 @@ def test_the_train_cli_says_it_in_one_line(tmp_path, capsys):
 
 
 def test_sweep_resume_of_a_foreign_folder_is_refused_before_ray_starts(tmp_path, monkeypatch):
-    spec = sweep.SweepSpec.from_dict({"name": "s", "train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0"},
-                                      "search": {"seed": {"grid": [0, 1]}}})
+    spec = sweep.SweepSpec.from_dict(
+        {"name": "s", "train": {"algo": "ppo", "env_id": "RadarAvoid2D-v0"}, "search": {"seed": {"grid": [0, 1]}}}
+    )
     exp = sweep.experiment_dir(spec, str(tmp_path))
     exp.mkdir(parents=True)
     (exp / "tuner.pkl").write_bytes(b"planted")

@@ -49,7 +49,9 @@ class UniformGrid:
         n_cells = int(offset[-1])
         n = len(owner)
         if n == 0:
-            return UniformGrid(cell_size, origin, shape, offset[:-1], np.zeros(n_cells + 1, np.int64), np.zeros(0, np.int64), 0)
+            return UniformGrid(
+                cell_size, origin, shape, offset[:-1], np.zeros(n_cells + 1, np.int64), np.zeros(0, np.int64), 0
+            )
         o = origin[owner]
         s = shape[owner]
         i0 = np.clip(np.floor((lo - o) / cell_size).astype(np.int64), 0, s - 1)
@@ -110,12 +112,17 @@ class UniformGrid:
         base = int(self.offset[world])
         start, items = self.start, self.items
         # the cells of one x column are consecutive ids: one slice of the items per column
-        rows = [items[start[c]:start[c + i1y - i0y + 1]] for c in range(base + i0x * ny + i0y, base + i1x * ny + i0y + 1, ny)]
+        rows = [
+            items[start[c] : start[c + i1y - i0y + 1]]
+            for c in range(base + i0x * ny + i0y, base + i1x * ny + i0y + 1, ny)
+        ]
         ids = np.unique(np.concatenate(rows)) if len(rows) > 1 else np.unique(rows[0])
         return np.zeros(len(ids), dtype=np.int64), ids
 
 
-def _expand_boxes(i0: np.ndarray, i1: np.ndarray, shape: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _expand_boxes(
+    i0: np.ndarray, i1: np.ndarray, shape: np.ndarray, offset: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Global cell ids covered by integer boxes [i0, i1] (inclusive), and the box index of each."""
     nx = np.maximum(i1[:, 0] - i0[:, 0] + 1, 0)
     ny = np.maximum(i1[:, 1] - i0[:, 1] + 1, 0)

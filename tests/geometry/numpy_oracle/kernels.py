@@ -61,7 +61,9 @@ def ray_sphere_hit(o: np.ndarray, u: np.ndarray, c: np.ndarray, r: np.ndarray) -
 def ray_capsule_hit_2d(o: np.ndarray, u: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
     """First hit of the 2D ray o + t u (unit u) with a capsule; exact, 0 inside, inf if none."""
     n = len(o)
-    ends = ray_sphere_hit(np.concatenate([o, o]), np.concatenate([u, u]), np.concatenate([a, b]), np.concatenate([r, r]))
+    ends = ray_sphere_hit(
+        np.concatenate([o, o]), np.concatenate([u, u]), np.concatenate([a, b]), np.concatenate([r, r])
+    )
     t = np.minimum(ends[:n], ends[n:])
     ab = b - a
     length = np.hypot(ab[:, 0], ab[:, 1])

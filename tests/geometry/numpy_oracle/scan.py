@@ -60,7 +60,9 @@ TRACE_EPS = 1e-3
 MAX_TRACE_STEPS = 64
 
 
-def radar_scan(world, w: np.ndarray, p: np.ndarray, e: np.ndarray, max_range: float, half_angle: float, bins: int) -> np.ndarray:
+def radar_scan(
+    world, w: np.ndarray, p: np.ndarray, e: np.ndarray, max_range: float, half_angle: float, bins: int
+) -> np.ndarray:
     """Ranges (M, bins) for radars at ``p`` (M, dim) with unit axes ``e`` in worlds ``w``."""
     if world.dim == 2:
         return _scan_2d(world, w, p, e, max_range, half_angle, bins)
@@ -72,7 +74,9 @@ def _rotate_2d(u: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
     return np.stack([c * u[..., 0] - s * u[..., 1], s * u[..., 0] + c * u[..., 1]], axis=-1)
 
 
-def _sector_boxes_2d(p: np.ndarray, e: np.ndarray, max_range: float, half_angle: float) -> tuple[np.ndarray, np.ndarray]:
+def _sector_boxes_2d(
+    p: np.ndarray, e: np.ndarray, max_range: float, half_angle: float
+) -> tuple[np.ndarray, np.ndarray]:
     """x-y boxes bounding each sector (apex plus the arc, padded for the sampling of the arc)."""
     angles = np.linspace(-half_angle, half_angle, 9)
     rim = p[:, None, :] + max_range * _rotate_2d(e[:, None, :], angles[None, :])
@@ -224,7 +228,12 @@ def _scan_3d(world, w, p, e, max_range, half_angle, bins):
             if sphere.any():
                 qs, ids_s = q[sphere], ids[sphere]
                 c_rel = world.caps_a[ids_s] - p[qs]
-                t = _generator_hit(e[qs], c_rel, half_angle, lambda g: K.ray_sphere_hit(np.zeros_like(g), g, c_rel, world.caps_r[ids_s]))
+                t = _generator_hit(
+                    e[qs],
+                    c_rel,
+                    half_angle,
+                    lambda g: K.ray_sphere_hit(np.zeros_like(g), g, c_rel, world.caps_r[ids_s]),
+                )
                 ok = t <= max_range
                 np.minimum.at(out[:, 0], qs[ok], t[ok])
             keep = ~in_cone & ~inside & ~world.is_sphere[ids]

@@ -186,18 +186,36 @@ class OracleWorld:
         if self.dim == 2:
             n_poly = len(self.poly_v)
             kinds.append(
-                _Kind("polygon", n_caps, n_caps + n_poly, K.polygon_sdf, K.polygon_projection,
-                      (self.poly_v, self.poly_n, self.poly_d))
+                _Kind(
+                    "polygon",
+                    n_caps,
+                    n_caps + n_poly,
+                    K.polygon_sdf,
+                    K.polygon_projection,
+                    (self.poly_v, self.poly_n, self.poly_d),
+                )
             )
         else:
             n_cyl, n_box = len(self.cyl_r), len(self.box_c)
             kinds.append(
-                _Kind("cylinder", n_caps, n_caps + n_cyl, K.cylinder_sdf, K.cylinder_projection,
-                      (self.cyl_c, self.cyl_r, self.cyl_z0, self.cyl_z1))
+                _Kind(
+                    "cylinder",
+                    n_caps,
+                    n_caps + n_cyl,
+                    K.cylinder_sdf,
+                    K.cylinder_projection,
+                    (self.cyl_c, self.cyl_r, self.cyl_z0, self.cyl_z1),
+                )
             )
             kinds.append(
-                _Kind("box", n_caps + n_cyl, n_caps + n_cyl + n_box, K.box_sdf, K.box_projection,
-                      (self.box_c, self.box_h, self.box_cos, self.box_sin))
+                _Kind(
+                    "box",
+                    n_caps + n_cyl,
+                    n_caps + n_cyl + n_box,
+                    K.box_sdf,
+                    K.box_projection,
+                    (self.box_c, self.box_h, self.box_cos, self.box_sin),
+                )
             )
         self._kinds = tuple(kinds)
         self.n_obstacles = kinds[-1].stop
@@ -225,8 +243,11 @@ class OracleWorld:
         out.dim, out.ground, out.cell_size = first.dim, first.ground, first.cell_size
         out.shapes = tuple(s for w in worlds for s in w.shapes)
         fields = ["caps_a", "caps_b", "caps_r"]
-        fields += ["poly_v", "poly_n", "poly_d"] if first.dim == 2 else [
-            "cyl_c", "cyl_r", "cyl_z0", "cyl_z1", "box_c", "box_h", "box_cos", "box_sin"]
+        fields += (
+            ["poly_v", "poly_n", "poly_d"]
+            if first.dim == 2
+            else ["cyl_c", "cyl_r", "cyl_z0", "cyl_z1", "box_c", "box_h", "box_cos", "box_sin"]
+        )
         for name in fields:
             setattr(out, name, np.concatenate([getattr(w, name) for w in worlds]))
         # global ids are grouped by kind, then by world within a kind
@@ -439,7 +460,9 @@ class OracleWorld:
                     np.minimum.at(frac, qs, hi_s)
         return hit, frac
 
-    def radar_scan(self, positions, axes, max_range: float, half_angle: float, bins: int, world_index=None) -> np.ndarray:
+    def radar_scan(
+        self, positions, axes, max_range: float, half_angle: float, bins: int, world_index=None
+    ) -> np.ndarray:
         """Range (m) of the nearest obstacle point in each radar bin, ``max_range`` when none.
 
         See :func:`radar_avoid_gym.geometry.scan.radar_scan` for the geometry.
