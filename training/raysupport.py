@@ -86,8 +86,9 @@ def init_ray(address: Optional[str] = "auto", num_cpus: Optional[int] = None, wh
     addr = resolve_address(address)
     kwargs: dict[str, Any] = {"log_to_driver": False}
     if addr is None:
+        # address "local": a new instance even where another Ray runs on this machine (None would join it)
         kwargs.update(num_cpus=num_cpus, include_dashboard=False)
-        ray.init(**kwargs)
+        ray.init(address="local", **kwargs)
     else:
         _check_reachable(addr)
         try:

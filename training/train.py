@@ -91,12 +91,14 @@ from .settings import (
     ALGOS,
     MIN_EVALUATIONS,
     RESUME_HELP,
+    ZOO_NAMES,  # noqa: F401  (re-exported)
     algo_class,
     default_eval_freq,  # noqa: F401
+    hyperparams_path,  # noqa: F401  (re-exported)
     load_extras,
     load_hyperparams,
     parse_env_kwargs,
-)  # (ZOO_NAMES, hyperparams_path: re-exported)
+)
 
 #: bounds of the size arguments (checked before anything is built): a run's total env steps and the
 #: step counts between evaluations and checkpoints; episodes per evaluation; the training seed (the

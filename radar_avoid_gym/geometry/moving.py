@@ -48,11 +48,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import njit
 from numba.core import cgutils, types
 from numba.core.imputils import impl_ret_borrowed
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 from .compiled import CONTACT_TOLERANCE, PackedArrays, box_candidates, swept_pair
@@ -146,20 +147,9 @@ INT_FIELDS = ("cells", "items", "group_of", "members", "member_start", "key", "s
 SIZE_NAMES = ("R", "M", "W", "G", "C", "I", "B")
 
 
-def c_view(a, shape):
-    """The 1D C-contiguous array ``a`` (exactly ``prod(shape)`` items) seen as a C-contiguous
-    array of ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives. Compiled, it skips
-    reshape's checks (:func:`_c_view`: a compiled ``reshape`` costs about 30 ns, this view nothing
-    beyond the array it builds); in Python (``NUMBA_DISABLE_JIT=1``) it is ``a.reshape(shape)``."""
+def _c_view_python(a, shape):
+    """:func:`c_view` without the JIT (``NUMBA_DISABLE_JIT=1``): ``a.reshape(shape)``."""
     return a.reshape(shape)
-
-
-@overload(c_view, inline="always")
-def _c_view_compiled(a, shape):
-    def impl(a, shape):
-        return _c_view(a, shape)
-
-    return impl
 
 
 @intrinsic
@@ -201,6 +191,14 @@ def _c_view(typingctx, a, shape):
         return impl_ret_borrowed(context, builder, ret, out._getvalue())
 
     return ret(a, shape), codegen
+
+
+#: The 1D C-contiguous array ``a`` (exactly ``prod(shape)`` items) seen as a C-contiguous array of
+#: ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives. Compiled, it is the intrinsic
+#: :func:`_c_view`, which skips reshape's checks (a compiled ``reshape`` costs about 30 ns, this view
+#: nothing beyond the array it builds); with ``NUMBA_DISABLE_JIT=1`` it is ``a.reshape(shape)``.
+#: (An ``@overload`` of a Python function that calls the intrinsic, inlined, corrupted the views.)
+c_view = _c_view_python if numba.config.DISABLE_JIT else _c_view
 
 
 @njit(cache=True, inline="always")

@@ -124,7 +124,7 @@ def test_rllib_multi_agent_env_ends_episodes_and_trains():
     assert truncs["__all__"] and not terms["__all__"]  # hovering until the time limit
     if ray.is_initialized():  # pragma: no cover
         ray.shutdown()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         algo = ppo_config(
             {"dim": 2, "num_vehicles": 3, "max_episode_steps": 100},

@@ -119,6 +119,7 @@ def test_a_narrowed_suite_prints_no_verdicts_and_is_not_the_default_suite(tmp_pa
                 }
                 for i in range(32)
             ],
+            "wall_s": 1.0,
         }
         for s in dense_rows()
         if not s["policy"].endswith("@best")

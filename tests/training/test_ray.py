@@ -38,7 +38,7 @@ RLLIB_TINY = {"train_batch_size_per_learner": 128, "minibatch_size": 64, "num_ep
 def ray_address():
     if ray.is_initialized():  # pragma: no cover - another module left it running
         ray.shutdown()
-    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ctx = ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ctx.address_info["gcs_address"]
     ray.shutdown()
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 
 import numpy as np
@@ -18,6 +19,7 @@ pytest.importorskip("stable_baselines3")
 from radar_avoid_gym.training import spec as spec_mod  # noqa: E402
 from radar_avoid_gym.training import train  # noqa: E402
 from radar_avoid_gym.training.agents import load_run  # noqa: E402
+from radar_avoid_gym.training.fieldmix import FIELD_MIXES  # noqa: E402
 from radar_avoid_gym.training.spec import RunSpec  # noqa: E402
 
 ENV = "RadarAvoid2D-v0"
@@ -77,7 +79,10 @@ def _options(backend: str) -> dict:
         ({"normalize": 0}, r"normalize must be True, False or None, got 0"),
         ({"env_kwargs": {1: 2}}, r"env_kwargs must be None or a dict with string keys"),
         ({"hyperparams": [1]}, r"hyperparams must be None or a dict with string keys"),
-        ({"field_mix": "nowhere"}, r"unknown field mix 'nowhere' \(field_mix\); known: suite2d, wall2d, suite3d"),
+        (
+            {"field_mix": "nowhere"},
+            r"unknown field mix 'nowhere' \(field_mix\); known: " + re.escape(", ".join(FIELD_MIXES)),
+        ),
         (
             {"env_kwargs": {"field_mix": "nowhere"}},
             r"unknown field mix 'nowhere' \(env_kwargs field_mix\); known: suite2d",
