@@ -81,6 +81,64 @@ class Curriculum:
         return cls(cfg["stages"], cfg.get("threshold", 0.7))
 
 
+def resolve_curriculum(
+    env_id: str, extras: dict, env_kwargs: dict, curriculum: Optional[bool]
+) -> tuple[Optional[dict], Optional[Curriculum]]:
+    """The curriculum of a run, for every backend: ``(config, Curriculum)``, or ``(None, None)`` without one.
+
+    :param extras: the env's training extras (``hyperparams/radar_avoid.yml``), whose ``curriculum``
+        is ``{stages: [...], threshold: x}``.
+    :param curriculum: True, False, or None: on when the extras define one and ``env_kwargs`` sets
+        neither ``field``, ``field_mix`` nor an option the stages set.
+    :raises ValueError: ``curriculum`` True with an option the stages set in ``env_kwargs``, or for an
+        env without a curriculum.
+    """
+    cfg = extras.get("curriculum")
+    staged = sorted({k for st in (cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
+    if curriculum is None:
+        curriculum = bool(cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
+    elif curriculum and staged:
+        raise ValueError(
+            f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
+            "or train without the curriculum (--no-curriculum)"
+        )
+    cur = Curriculum.from_config(cfg) if curriculum else None
+    if curriculum and cur is None:
+        raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
+    return (cfg if cur is not None else None), cur
+
+
+def curriculum_entry(curriculum: Curriculum, timesteps: int, success_rate: float) -> dict[str, Any]:
+    """Step ``curriculum`` on an evaluation's success rate; the history entry of that evaluation."""
+    advanced = curriculum.update(success_rate)
+    return {
+        "timesteps": int(timesteps),
+        "success_rate": float(success_rate),
+        "stage": curriculum.stage,
+        "advanced": advanced,
+    }
+
+
+def curriculum_meta(curriculum: Optional[Curriculum], history: list) -> Optional[dict]:
+    """``train_meta.json``'s ``curriculum`` (stage, options, stages, threshold, history); None without one."""
+    if curriculum is None:
+        return None
+    return {
+        "stage": curriculum.stage,
+        "options": curriculum.options,
+        "stages": curriculum.stages,
+        "threshold": curriculum.threshold,
+        "history": history,
+    }
+
+
+def curriculum_state(curriculum: Optional[Curriculum], history: list) -> Optional[dict]:
+    """The checkpoint record's ``curriculum`` (stage, options, history); None without one."""
+    if curriculum is None:
+        return None
+    return {"stage": curriculum.stage, "options": curriculum.options, "history": history}
+
+
 class CurriculumCallback(BaseCallback):
     """``callback_after_eval`` of an EvalCallback: steps the curriculum up on high success."""
 
@@ -100,17 +158,10 @@ class CurriculumCallback(BaseCallback):
         parent = self.parent
         buf = getattr(parent, "_is_success_buffer", [])
         rate = float(np.mean(buf)) if len(buf) else 0.0
-        advanced = self.curriculum.update(rate)
-        self.history.append(
-            {
-                "timesteps": int(self.num_timesteps),
-                "success_rate": rate,
-                "stage": self.curriculum.stage,
-                "advanced": advanced,
-            }
-        )
+        entry = curriculum_entry(self.curriculum, self.num_timesteps, rate)
+        self.history.append(entry)
         self.logger.record("curriculum/stage", self.curriculum.stage)
-        if advanced:
+        if entry["advanced"]:
             self.apply()
             if self.verbose:
                 print(f"curriculum: success {rate:.2f} -> stage {self.curriculum.stage} {self.curriculum.options}")

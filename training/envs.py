@@ -42,11 +42,9 @@ class CurriculumWrapper(gym.Wrapper):
 
     def set_field_options(self, **options: Any) -> None:
         u = self.env.unwrapped
-        src = u.field_source
-        if src.name is None:
+        if u.field_source.name is None:
             return
-        opts = dict(self._base, **options)
-        u.field_source = FieldSource(src.dim, src.name, src.start, src.goal, opts)
+        u.field_source = u.field_source.with_options(**dict(self._base, **options))
 
     def get_field_options(self) -> dict:
         return dict(self.env.unwrapped.field_source.options)
@@ -256,6 +254,23 @@ def set_field_options(venv, **options: Any) -> None:
         vec.set_field_options(**options)
     else:
         venv.env_method("set_field_options", **options)
+
+
+def set_env_field_options(env: Any, **options: Any) -> int:
+    """Set generator options (the next episodes') on a Gymnasium env or vector env: the native vector
+    env, the sub-envs of a ``SyncVectorEnv``, or one env; returns the number of envs it changed.
+
+    :raises ValueError: an env on a fixed world, or an unknown or out-of-range option.
+    """
+    u = env.unwrapped
+    if hasattr(u, "set_field_options"):  # the native vector env
+        u.set_field_options(**options)
+        return int(u.num_envs)
+    subs = getattr(u, "envs", None)
+    if subs is not None:
+        return sum(set_env_field_options(e, **options) for e in subs)
+    u.field_source = u.field_source.with_options(**options)
+    return 1
 
 
 def get_field_options(venv) -> dict:

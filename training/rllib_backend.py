@@ -28,9 +28,12 @@ Several vehicles (``vehicles`` >= 2): :class:`~radar_avoid_gym.multi.rllib.Radar
 with one policy shared by every vehicle (``independent``: one per vehicle), the shields per vehicle
 (:func:`make_multi_env`). Observation normalisation is RLlib's ``MeanStdFilter`` connector; its
 statistics are saved beside every module as data (:data:`OBS_FILTER`) and applied by
-:class:`RLlibPolicy`. Not supported with this backend (an error, :data:`.spec.SUPPORT`): the
-curriculum, a residual law, SAC/TD3/recurrent PPO, and a frame stack or normalisation with
-several vehicles.
+:class:`RLlibPolicy`. The density curriculum is SB3's (:func:`.curriculum.resolve_curriculum`): after
+each evaluation whose success rate reaches the threshold, the next stage's options go to every env
+runner's envs (``foreach_env_runner``) and to the evaluation; its stage and history are in the
+checkpoint record, and ``--resume`` restores them. Not supported with this backend (an error,
+:data:`.spec.SUPPORT`): a residual law, SAC/TD3/recurrent PPO, and a frame stack or normalisation
+with several vehicles.
 
 Output folder ``--out``::
 
@@ -947,6 +950,15 @@ def _write_evals(outp: Path, evals: list[dict]) -> None:
     atomic_write_json(d / "history.json", evals)
 
 
+def _set_runner_options(runner: Any, options: dict) -> int:
+    """Generator options on the envs of one RLlib env runner (run there); the number of envs changed
+    (0 for a runner without envs, as the driver's beside remote runners)."""
+    from .envs import set_env_field_options
+
+    env = getattr(runner, "env", None)
+    return set_env_field_options(env, **options) if env is not None else 0
+
+
 class RLlibBackend(Backend):
     """RLlib's PPO (new API stack) as a :class:`~.backend.Backend`.
 
@@ -1017,6 +1029,11 @@ class RLlibBackend(Backend):
             from .envs import new_field_mix
 
             new_field_mix(env_kwargs)
+        from .curriculum import resolve_curriculum
+
+        cur_cfg, cur = (
+            (None, None) if multi is not None else resolve_curriculum(spec.env_id, extras, env_kwargs, spec.curriculum)
+        )
         n_envs = int(spec.n_envs or hp.get("n_envs", 1))
         total = int(spec.timesteps if spec.timesteps is not None else float(hp.get("n_timesteps", 1e5)))
         eval_freq = int(spec.eval_freq or default_eval_freq(total, extras.get("eval_freq")))
@@ -1051,6 +1068,8 @@ class RLlibBackend(Backend):
         ):
             if v:  # only then, so that earlier runs keep their identity
                 identity[k] = v
+        if cur is not None:
+            identity["curriculum"] = cur_cfg
         if multi is not None:
             identity["multi"] = dict(multi, num_vehicles=spec.vehicles, independent=spec.independent)
         return {
@@ -1073,6 +1092,7 @@ class RLlibBackend(Backend):
             "frame_stack": spec.frame_stack if spec.frame_stack > 1 else 0,
             "normalize": bool(spec.normalize),
             "eval_envs": eval_episodes,
+            "curriculum": cur,
         }
 
     def checkpoint_steps(self, outp: Path) -> list[int]:
@@ -1144,6 +1164,16 @@ class RLlibBackend(Backend):
         self.algorithm = self.cfg.build_algo()
         self.timing["build_s"] = time.perf_counter() - t0
         _SAVE_S[0] = 0.0
+        self.curriculum_history: list[dict] = []
+        self._apply_stage()
+
+    def _apply_stage(self) -> None:
+        """The curriculum's stage options on every env runner's envs (their next episodes)."""
+        cur = self.plan_["curriculum"]
+        if cur is None:
+            return
+        options = dict(cur.options)
+        self.algorithm.env_runner_group.foreach_env_runner(functools.partial(_set_runner_options, options=options))
 
     def resume(self, outp: Path, log: Callable[[str], Any]) -> tuple[int, dict]:
         from radar_avoid_gym.jsonio import read_json
@@ -1151,7 +1181,11 @@ class RLlibBackend(Backend):
         from .checkpoints import ResumeError, RunShape, validate_shared_record
 
         mix_name = self.plan_["env_kwargs"].get("field_mix")
-        shape = RunShape(None, (str(mix_name), len(self.mix.stages)) if self.mix is not None else None)
+        cur = self.plan_["curriculum"]
+        shape = RunShape(
+            cur.stages if cur is not None else None,
+            (str(mix_name), len(self.mix.stages)) if self.mix is not None else None,
+        )
         skipped = []
         for n in checkpoint_steps(outp):
             folder = outp / "checkpoints" / f"step_{n}"
@@ -1184,6 +1218,10 @@ class RLlibBackend(Backend):
                 continue
             if self.mix is not None and record.get("field_mix"):
                 self.mix.restore(record["field_mix"])
+            if cur is not None and record.get("curriculum"):
+                cur.restore(record["curriculum"])
+                self.curriculum_history = list(record["curriculum"].get("history") or [])
+                self._apply_stage()
             self._steps = n
             return n, record
         raise ResumeError(f"no checkpoint in {outp / 'checkpoints'} loads completely: " + "; ".join(skipped))
@@ -1211,7 +1249,17 @@ class RLlibBackend(Backend):
     def state(self) -> dict:
         from .envs import field_mix_state
 
-        return {"curriculum": None, "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix"))}
+        from .curriculum import curriculum_state
+
+        return {
+            "curriculum": curriculum_state(self.plan_["curriculum"], self.curriculum_history),
+            "field_mix": field_mix_state(self.mix, self.plan_["env_kwargs"].get("field_mix")),
+        }
+
+    def curriculum_meta(self) -> Optional[dict]:
+        from .curriculum import curriculum_meta
+
+        return curriculum_meta(self.plan_["curriculum"], self.curriculum_history)
 
     def _policies(self) -> dict:
         """agent -> the predict-style policy of the module that flies it (several vehicles)."""
@@ -1255,7 +1303,9 @@ class RLlibBackend(Backend):
                 self._policies(), plan["env_kwargs"], multi, plan["env_info"]["dim"], spec.seed, plan["eval_episodes"]
             )
         policy = RLlibPolicy(self.algorithm.get_module(), self._policy_meta(), self._obs_stats())
-        return evaluate_policy(policy, spec.env_id, plan["env_kwargs"], spec.seed, plan["eval_episodes"])
+        cur = plan["curriculum"]
+        env_kwargs = dict(plan["env_kwargs"], **cur.options) if cur is not None else plan["env_kwargs"]
+        return evaluate_policy(policy, spec.env_id, env_kwargs, spec.seed, plan["eval_episodes"])
 
     def _obs_stats(self) -> Optional[dict]:
         st = obs_filter_stats(self.algorithm) if self.plan_["normalize"] else None
@@ -1312,6 +1362,16 @@ class RLlibBackend(Backend):
                 evals.append({"timesteps": self._steps, **ev})
                 _write_evals(outp, evals)
                 mean = float(np.mean(ev["returns"]))
+                cur = plan["curriculum"]
+                if cur is not None:  # as SB3's CurriculumCallback: after each evaluation, on its success rate
+                    from .curriculum import curriculum_entry
+
+                    entry = curriculum_entry(cur, self._steps, float(ev["success_rate"]))
+                    self.curriculum_history.append(entry)
+                    if entry["advanced"]:
+                        self._apply_stage()
+                        if self.verbose:
+                            print(f"  curriculum: stage {cur.stage} {cur.options}", flush=True)
                 if self.verbose:
                     print(
                         f"  eval at {self._steps}: success {ev['success_rate']:.2f}, collision "
@@ -1416,6 +1476,7 @@ def train_rllib(
     shield: bool = False,
     memory_shield: bool = False,
     frame_stack: int = 0,
+    curriculum: Optional[bool] = None,
     vehicles: int = 1,
     independent: bool = False,
     handle_signals: bool = True,
@@ -1438,6 +1499,9 @@ def train_rllib(
         (or ``resume``) such a folder is refused.
     :param checkpoint_freq: env steps between checkpoints (default: 10% of ``timesteps``, as SB3's).
     :param shield, memory_shield, frame_stack: the training wrappers of the SB3 path (:func:`make_env`).
+    :param curriculum: the density curriculum of ``radar_avoid.yml``, stepped after each evaluation
+        whose success rate reaches its threshold, as on SB3 (None: on when the extras define one and
+        ``env_kwargs`` sets no field, field mix or staged option).
     :param vehicles: 2 or more: the multi-vehicle env, one policy shared by every vehicle
         (``independent``: one per vehicle).
     :param ray_address: where to run (:func:`.raysupport.init_ray`); an initialised Ray is reused.
@@ -1456,6 +1520,7 @@ def train_rllib(
         shield=shield,
         memory_shield=memory_shield,
         frame_stack=frame_stack,
+        curriculum=curriculum,
         timesteps=timesteps,
         seed=seed,
         n_envs=n_envs,
@@ -1494,11 +1559,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
 
     from .raysupport import RayMissing
 
-    unsupported = [
-        flag
-        for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy), ("--residual", a.residual is not None))
-        if on
-    ]
+    unsupported = [flag for flag, on in (("--dummy", a.dummy), ("--residual", a.residual is not None)) if on]
     if unsupported:
         print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
         return 2
@@ -1526,6 +1587,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
             shield=a.shield,
             memory_shield=getattr(a, "memory_shield", False),
             frame_stack=a.frame_stack,
+            curriculum=a.curriculum,
             vehicles=getattr(a, "vehicles", 1),
             independent=getattr(a, "independent", False),
             command="radar-avoid train " + " ".join(shlex.quote(x) for x in argv),

@@ -47,7 +47,7 @@ SUPPORT: dict[str, tuple[str, ...]] = {
     "memory_shield": ("sb3", "rllib"),
     "frame_stack": ("sb3", "rllib"),
     "field_mix": ("sb3", "rllib"),
-    "curriculum": ("sb3",),
+    "curriculum": ("sb3", "rllib"),
     "residual": ("sb3",),
     "normalize": ("sb3", "rllib"),
     "vehicles": ("sb3", "rllib"),

@@ -368,7 +368,7 @@ def prepare(
     """
 
     # (.curriculum imports stable-baselines3 and torch, seconds of import time that `--help` does not need)
-    from .curriculum import Curriculum
+    from .curriculum import resolve_curriculum
 
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r:.80}; allowed: {', '.join(ALGOS)}")
@@ -446,18 +446,7 @@ def prepare(
     model_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     _check_model_arguments(algo, hp, model_kwargs)
     _check_buffers(algo, hp, slots, int(info["obs_size"]), frame_stack, total)
-    cur_cfg = extras.get("curriculum")
-    staged = sorted({k for st in (cur_cfg or {}).get("stages", []) for k in st} & set(env_kwargs))
-    if curriculum is None:  # on by default, unless the field or an option the stages set was given
-        curriculum = bool(cur_cfg) and "field" not in env_kwargs and "field_mix" not in env_kwargs and not staged
-    elif curriculum and staged:
-        raise ValueError(
-            f"--curriculum sets {', '.join(staged)} at every stage: drop it from --env-kwargs, "
-            "or train without the curriculum (--no-curriculum)"
-        )
-    cur = Curriculum.from_config(cur_cfg) if curriculum else None
-    if curriculum and cur is None:
-        raise ValueError(f"no curriculum defined for {env_id} in radar_avoid.yml")
+    cur_cfg, cur = resolve_curriculum(env_id, extras, env_kwargs, curriculum)
     warnings = []
     if eval_freq is not None and eval_freq > total:
         warnings.append(
@@ -709,8 +698,10 @@ class SB3Backend(Backend):
         return float(self.eval_cb.best_mean_reward) if self.eval_cb is not None else -np.inf
 
     def _curriculum_state(self) -> Optional[dict]:
+        from .curriculum import curriculum_state
+
         cur = self.plan_["curriculum"]
-        return {"stage": cur.stage, "options": cur.options, "history": self.cur_cb.history} if cur is not None else None
+        return curriculum_state(cur, self.cur_cb.history if cur is not None else [])
 
     def state(self) -> dict:
         return {
@@ -719,18 +710,10 @@ class SB3Backend(Backend):
         }
 
     def curriculum_meta(self) -> Optional[dict]:
+        from .curriculum import curriculum_meta
+
         cur = self.plan_["curriculum"]
-        return (
-            {
-                "stage": cur.stage,
-                "options": cur.options,
-                "stages": cur.stages,
-                "threshold": cur.threshold,
-                "history": self.cur_cb.history,
-            }
-            if cur is not None
-            else None
-        )
+        return curriculum_meta(cur, self.cur_cb.history if cur is not None else [])
 
     def learn(
         self, done: int, total: int, checkpoint: Callable[[], None], stop: dict, heartbeat: Callable[[], None]
@@ -1154,11 +1137,7 @@ def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optio
 
 def _rllib_unsupported(a: argparse.Namespace) -> list[str]:
     """The options of ``radar-avoid train`` the rllib backend does not train with (:data:`.spec.SUPPORT`)."""
-    return [
-        flag
-        for flag, on in (("--curriculum", a.curriculum), ("--dummy", a.dummy), ("--residual", a.residual is not None))
-        if on
-    ]
+    return [flag for flag, on in (("--dummy", a.dummy), ("--residual", a.residual is not None)) if on]
 
 
 def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> RunSpec:

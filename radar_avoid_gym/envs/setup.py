@@ -244,6 +244,26 @@ class FieldSource:
             if self.moving_field is not None:
                 self.fixed_moving = self._user_moving(world, self.start, self.goal, None)
 
+    def with_options(self, **options: Any) -> "FieldSource":
+        """This generator with ``options`` merged into its options (start, goal, radii and moving
+        obstacles kept); the options are validated as at construction.
+
+        :raises ValueError: a fixed world (it takes no generator options), or an unknown or
+            out-of-range option.
+        """
+        if self.name is None:
+            raise ValueError("a fixed world takes no generator options")
+        field = self.moving_field if self.moving_field is not None else self.name  # (its moving obstacles stay)
+        return FieldSource(
+            self.dim,
+            field,
+            self.start,
+            self.goal,
+            dict(self.options, **options),
+            vehicle_radius=self.vehicle_radius,
+            goal_radius=self.goal_radius,
+        )
+
     def _user_moving(self, world: World, start: np.ndarray, goal: np.ndarray, region: Any) -> MovingSet:
         """The MovingField's set for this field; a start or goal inside or touching one of its
         shapes at their start poses raises ValueError."""

@@ -84,7 +84,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .core import RadarAvoidCore, StepOutput
-from .setup import FieldSource, check_action, prepare_env
+from .setup import check_action, prepare_env
 
 __all__ = ["RadarAvoidVectorEnv", "RadarAvoid2DVectorEnv", "RadarAvoid3DVectorEnv", "SubEnv"]
 
@@ -323,19 +323,7 @@ class RadarAvoidVectorEnv(VectorEnv):
         The options are merged into the current ones; start, goal and the config stay. Episodes
         in progress keep their field. A fixed world takes no options (``ValueError``).
         """
-        src = self.field_source
-        if src.name is None:
-            raise ValueError("a fixed world takes no generator options")
-        field = src.moving_field if src.moving_field is not None else src.name  # (its moving obstacles stay)
-        self.field_source = FieldSource(
-            src.dim,
-            field,
-            src.start,
-            src.goal,
-            dict(src.options, **options),
-            vehicle_radius=src.vehicle_radius,
-            goal_radius=src.goal_radius,
-        )
+        self.field_source = self.field_source.with_options(**options)
 
     # ------------------------------------------------------------------ sub-environments
     def sub_env(self, i: int) -> "SubEnv":

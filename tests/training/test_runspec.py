@@ -92,7 +92,6 @@ def _options(backend: str) -> dict:
         ({"vehicles": 2, "curriculum": True}, r"vehicles >= 2 \(the multi-vehicle env\) trains without curriculum"),
         ({"vehicles": 2, "residual": "turn"}, r"trains without residual"),
         ({"backend": "rllib", "residual": "turn"}, r"backend rllib does not support residual"),
-        ({"backend": "rllib", "curriculum": True}, r"backend rllib does not support curriculum"),
         ({"vehicles": 2, "independent": True}, r"backend sb3 does not support independent"),
     ],
 )
@@ -121,7 +120,8 @@ def test_runspec_is_frozen_normalised_and_plain_data():
 
 def test_support_table_names_what_each_backend_trains():
     assert set(spec_mod.SUPPORT["shield"]) == {"sb3", "rllib"}
-    assert spec_mod.SUPPORT["curriculum"] == ("sb3",) and spec_mod.SUPPORT["independent"] == ("rllib",)
+    assert set(spec_mod.SUPPORT["curriculum"]) == {"sb3", "rllib"} and spec_mod.SUPPORT["independent"] == ("rllib",)
+    assert RunSpec("ppo", ENV, backend="rllib", curriculum=True).features() == ["curriculum"]
     assert set(spec_mod.SUPPORT["normalize"]) == {"sb3", "rllib"}
     s = RunSpec("ppo", ENV, backend="rllib", shield=True, memory_shield=True, frame_stack=4, field_mix="suite2d")
     assert set(s.features()) == {"shield", "memory_shield", "frame_stack", "field_mix"}
@@ -388,6 +388,48 @@ def test_rllib_trains_with_a_field_mix_and_the_memory_shield(tmp_path, local_ray
     }
     policy = load_run(str(tmp_path / "mix"))
     assert policy.memory_shield and policy.predict(np.zeros(8, np.float32))[0].shape == (2,)
+
+
+@pytest.mark.slow
+def test_rllib_steps_the_density_curriculum_and_resumes_its_stage(tmp_path, local_ray, monkeypatch):
+    """As on SB3: each evaluation at or above the threshold moves every env runner's envs and the
+    evaluation to the next stage's density; the checkpoint record keeps the stage for ``resume``."""
+    from radar_avoid_gym.training import rllib_backend
+
+    real_eval, real_set = rllib_backend.evaluate_policy, rllib_backend._set_runner_options
+    flown, applied = [], []
+
+    def always_succeeds(policy, env_id, env_kwargs, seed, episodes):  # every evaluation reaches the threshold
+        flown.append(env_kwargs["density"])
+        return dict(real_eval(policy, env_id, env_kwargs, seed, episodes), success_rate=1.0)
+
+    def recording(runner, options):
+        n = real_set(runner, options)
+        applied.append((options["density"], n, runner.env.unwrapped.field_source.options["density"]))
+        return n
+
+    monkeypatch.setattr(rllib_backend, "evaluate_policy", always_succeeds)
+    monkeypatch.setattr(rllib_backend, "_set_runner_options", recording)
+    kwargs = {"start": [0.0, 0.0], "goal": [8.0, 0.0], "max_episode_steps": 60}
+    s = _spec("rllib", env_kwargs=kwargs, curriculum=True, timesteps=256, checkpoint_freq=128)
+    out = tmp_path / "cur"
+    meta = train.run(s, out=str(out), verbose=0, **QUIET)
+    cur = meta["curriculum"]
+    stages = [st["density"] for st in cur["stages"]]
+    hist = cur["history"]
+    assert [h["stage"] for h in hist] == list(range(1, len(hist) + 1)) and all(h["advanced"] for h in hist)
+    assert len(hist) >= 2 and cur["stage"] == len(hist)
+    assert flown == stages[: len(hist)]  # each evaluation flew the stage it was at
+    # the envs (2, native vector env) took each stage's density: the first stage at the start, then one per step up
+    assert applied == [(d, 2, d) for d in stages[: len(hist) + 1]]
+    assert json.loads((out / "run.json").read_text())["identity"]["curriculum"]["stages"] == cur["stages"]
+    rec = json.loads((out / "checkpoints" / f"step_{meta['timesteps']}" / "radar_avoid_record.json").read_text())
+    assert rec["curriculum"]["stage"] == cur["stage"] and rec["curriculum"]["history"] == hist
+    applied.clear()
+    more = train.run(s.replace(timesteps=384), out=str(out), resume=True, verbose=0, **QUIET)
+    assert more["resumed_from"] == meta["timesteps"]
+    assert applied[1][0] == stages[cur["stage"]]  # (after the build's stage 0) the restored stage, on the envs
+    assert more["curriculum"]["history"][: len(hist)] == hist and more["curriculum"]["stage"] > cur["stage"]
 
 
 # ----------------------------------------------------------------------------------- several vehicles
