@@ -198,7 +198,7 @@ def _c_view(typingctx, a, shape):
 #: :func:`_c_view`, which skips reshape's checks (a compiled ``reshape`` costs about 30 ns, this view
 #: nothing beyond the array it builds); with ``NUMBA_DISABLE_JIT=1`` it is ``a.reshape(shape)``.
 #: (An ``@overload`` of a Python function that calls the intrinsic, inlined, corrupted the views.)
-c_view = _c_view_python if numba.config.DISABLE_JIT else _c_view
+c_view = _c_view_python if numba.config.DISABLE_JIT else _c_view  # type: ignore[attr-defined]
 
 
 @njit(cache=True, inline="always")
