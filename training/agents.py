@@ -33,7 +33,10 @@ run) loads only with ``trust_pickle=True`` (CLI ``--trust-pickle``): SB3's own l
 from __future__ import annotations
 
 import argparse
+import io
 import sys
+import tempfile
+import zipfile
 from importlib import resources
 from pathlib import Path
 from typing import Any, Optional
@@ -55,7 +58,16 @@ from .meta import (
 from .modelio import load_model, load_model_trusted, model_record, read_sidecar, sidecar_path
 from .normstats import find_stats, save_stats
 from .residual import ResidualCombiner, ResidualSpec
-from .rllib_backend import load_rllib_run
+from .rllib_backend import (
+    BEST_CHECKPOINT,
+    FINAL_CHECKPOINT,
+    MODULE_RECORD,
+    MODULE_STATE,
+    OBS_FILTER,
+    RLlibPolicy,
+    load_checkpoint,
+    load_rllib_run,
+)
 from .seeds import HELDOUT_SEED_BASE  # noqa: F401  (re-exported: the seeds of the stored held-out evaluation)
 from .shield import MemoryShield, ShieldParams, layout_for, shield_actions
 from .suites import heldout_eval
@@ -241,10 +253,66 @@ def _load(
     meta = validate_meta(meta, what)
     if not zip_path.exists():
         raise FileNotFoundError(f"no model file {zip_path}")
+    if meta.get("backend") == "rllib":
+        return _load_rllib_zip(zip_path, meta, what)
     stats = find_stats(stats_json, stats_pkl, trust_pickle=trust_pickle)
     if stats is None and meta.get("normalize"):
         raise FileNotFoundError(f"{zip_path} was trained with VecNormalize but {stats_json} is missing")
     return _policy(zip_path, stats, meta, record, what, trust_pickle, record_what)
+
+
+#: the files of an RLlib agent's zip in a store: its policy module's record and weights, and the observation
+#: statistics of a normalising run (:mod:`.rllib_backend`); read as data, the actor rebuilt without Ray
+RLLIB_MEMBERS = (MODULE_RECORD, MODULE_STATE, OBS_FILTER)
+#: the most bytes one member of an RLlib agent's zip may hold
+MAX_RLLIB_MEMBER_BYTES = 64 * 1024 * 1024
+
+
+def _pack_rllib(checkpoint: Path, what: str) -> bytes:
+    """The zip of an RLlib checkpoint's :data:`RLLIB_MEMBERS` (fixed timestamps: the same files give the same bytes)."""
+    if not (checkpoint / MODULE_RECORD).exists():
+        raise RecordError(
+            f"{checkpoint} has no {MODULE_RECORD}: only a checkpoint with its module record ships ({what})"
+        )
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for n in RLLIB_MEMBERS:
+            if (checkpoint / n).exists():
+                z.writestr(zipfile.ZipInfo(n, date_time=(1980, 1, 1, 0, 0, 0)), (checkpoint / n).read_bytes())
+    return buf.getvalue()
+
+
+def _load_rllib_zip(zip_path: Path, meta: dict, what: str) -> RLlibPolicy:
+    """The policy of an RLlib agent's zip (:func:`_pack_rllib`): its members checked by name and size, the
+    actor rebuilt as plain torch (:func:`.rllib_backend.load_checkpoint`; Ray need not be installed).
+
+    :raises RecordError: not a zip, a member of another name, a missing record or weights, a member too large.
+    """
+    m = _env_facts(meta, what)
+    m.pop("_obs_size")
+    try:
+        with zipfile.ZipFile(zip_path) as z:
+            infos = z.infolist()
+            names = [i.filename for i in infos]
+            other = sorted(set(names) - set(RLLIB_MEMBERS))
+            if other or len(set(names)) != len(names):
+                raise RecordError(
+                    f"{zip_path}: an RLlib agent's zip holds only {', '.join(RLLIB_MEMBERS)}; found {other or names}"
+                )
+            for n in (MODULE_RECORD, MODULE_STATE):
+                if n not in names:
+                    raise RecordError(f"{zip_path}: {n} is missing ({what})")
+            for i in infos:
+                if i.file_size > MAX_RLLIB_MEMBER_BYTES:
+                    raise RecordError(
+                        f"{zip_path}: {i.filename} is {i.file_size:,} bytes; at most {MAX_RLLIB_MEMBER_BYTES:,}"
+                    )
+            with tempfile.TemporaryDirectory() as t:
+                for i in infos:
+                    (Path(t) / i.filename).write_bytes(z.read(i))
+                return load_checkpoint(Path(t), m)
+    except (zipfile.BadZipFile, EOFError) as e:
+        raise RecordError(f"{zip_path} is not a readable zip ({e})") from None
 
 
 def load_agent(name: str, trust_pickle: bool = False) -> AgentPolicy:
@@ -336,6 +404,8 @@ def ship(
     d = Path(run_dir)
     out = check_writable(Path(dest) if dest else agents_dir(), "agent store")
     meta = read_meta(d / "train_meta.json")
+    if meta.get("backend") == "rllib":
+        return _ship_rllib(d, name, meta, out, best, extra, evaluate_episodes)
     model = d / ("best_model.zip" if best else "model.zip")
     if not model.exists():
         raise FileNotFoundError(f"no model file {model}")
@@ -360,6 +430,29 @@ def ship(
     atomic_write_json(out / f"{name}.json", meta, indent=2)
     if evaluate_episodes > 0:
         pol = _load(out / f"{name}.zip", out / f"{name}.vecnormalize.json", None, meta, meta.get("model"), what)
+        meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], episodes=evaluate_episodes)
+        atomic_write_json(out / f"{name}.json", meta, indent=2)
+    return out / f"{name}.json"
+
+
+def _ship_rllib(
+    d: Path, name: str, meta: dict, out: Path, best: bool, extra: Optional[dict], evaluate_episodes: int
+) -> Path:
+    """:func:`ship` of an RLlib run: its final (or best) checkpoint's policy module as ``NAME.zip``."""
+    ck = d / (BEST_CHECKPOINT if best else FINAL_CHECKPOINT)
+    what = str(out / f"{name}.json")
+    data = _pack_rllib(ck, what)
+    meta = _env_facts(meta, str(d / "train_meta.json"))
+    meta.pop("_obs_size")
+    meta.update({"name": name, "model_file": f"{name}.zip", "from_checkpoint": ck.name})
+    meta.update(extra or {})
+    with tempfile.TemporaryDirectory() as t:  # refuses what would not load from the store
+        (Path(t) / f"{name}.zip").write_bytes(data)
+        _load_rllib_zip(Path(t) / f"{name}.zip", meta, what)
+    atomic_write_bytes(out / f"{name}.zip", data)
+    atomic_write_json(out / f"{name}.json", meta, indent=2)
+    if evaluate_episodes > 0:
+        pol = _load_rllib_zip(out / f"{name}.zip", meta, what)
         meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], episodes=evaluate_episodes)
         atomic_write_json(out / f"{name}.json", meta, indent=2)
     return out / f"{name}.json"

@@ -89,6 +89,7 @@ from radar_avoid_gym.jsonio import RecordError
 from .checkpoints import RunMismatchError, _sha256, read_identity, write_identity
 from .hyperparams_parser import check_rllib_hyperparams, read_yaml
 from .meta import read_meta
+from .rllib_actor import ActorNet
 from .modelio import (
     MAX_ENTRY_BYTES,
     MAX_LAYERS,
@@ -408,7 +409,8 @@ class RLlibPolicy:
     Gaussian, stochastic ones a sample (torch's generator). Actions are mapped to the env's
     action box as RLlib's env runners do (``normalize_actions``: from [-1, 1], then clipped).
 
-    :param module: a torch RLModule (``forward_inference``).
+    :param module: a torch RLModule (``forward_inference``), or the :class:`~.rllib_actor.ActorNet` of a
+        saved one (:func:`load_checkpoint`: no Ray needed).
     :param meta: the run's metadata (``env_id``, ``name``, ...).
     """
 
@@ -453,7 +455,6 @@ class RLlibPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         import torch
-        from ray.rllib.core.columns import Columns
 
         raw = np.asarray(observation, dtype=np.float32)
         single = raw.ndim == 1
@@ -464,12 +465,17 @@ class RLlibPolicy:
         if self.obs_stats is not None:
             obs = normalize_obs(obs, self.obs_stats)
         x = torch.from_numpy(np.ascontiguousarray(obs))
-        with torch.no_grad():
-            out = self.module.forward_inference({Columns.OBS: x})
-            dist = self.module.get_inference_action_dist_cls().from_logits(out[Columns.ACTION_DIST_INPUTS])
-            if deterministic:
-                dist = dist.to_deterministic()
-            act = dist.sample().numpy().astype(np.float32).reshape(len(x), -1)
+        if isinstance(self.module, ActorNet):  # a saved module, rebuilt without Ray
+            act = self.module.act(x, deterministic).reshape(len(x), -1)
+        else:  # RLlib's own module (a live algorithm's, or one loaded by RLlib)
+            from ray.rllib.core.columns import Columns
+
+            with torch.no_grad():
+                out = self.module.forward_inference({Columns.OBS: x})
+                dist = self.module.get_inference_action_dist_cls().from_logits(out[Columns.ACTION_DIST_INPUTS])
+                if deterministic:
+                    dist = dist.to_deterministic()
+                act = dist.sample().numpy().astype(np.float32).reshape(len(x), -1)
         if self.normalize_actions:
             act = self.low + (act + 1.0) * (self.high - self.low) / 2.0
         act = np.clip(act, self.low, self.high).astype(np.float32)
@@ -730,12 +736,37 @@ def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
     return module
 
 
-def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_pickle: bool = False) -> RLlibPolicy:
-    """An :class:`RLlibPolicy` from an Algorithm checkpoint folder (no running Ray needed), without unpickling.
+def load_actor_safely(folder: str | Path, what: Optional[str] = None) -> ActorNet:
+    """The actor of the policy module saved in ``folder`` (:data:`MODULE_RECORD`, :data:`MODULE_STATE`), as
+    plain torch (:class:`~.rllib_actor.ActorNet`): no Ray needed, nothing unpickled (``weights_only``).
 
-    The module is rebuilt from the checkpoint's :data:`MODULE_RECORD` and :data:`MODULE_STATE`
-    (:func:`load_module_safely`). A checkpoint without them (an older run) loads only with
-    ``trust_pickle``: RLlib's ``RLModule.from_checkpoint``, which unpickles, with a warning.
+    :raises RecordError: the record is invalid, or the state is missing, unreadable or of another architecture.
+    """
+    from radar_avoid_gym.jsonio import read_json
+
+    d = Path(folder)
+    what = what or str(d / MODULE_RECORD)
+    rec = validate_module_record(read_json(d / MODULE_RECORD, what, expect=dict), what)
+    sp = d / MODULE_STATE
+    if not sp.is_file():
+        raise RecordError(f"{d}: {MODULE_STATE} is missing (the module record names no weights)")
+    if sp.stat().st_size > MAX_ENTRY_BYTES:
+        raise RecordError(f"{sp} is {sp.stat().st_size:,} bytes; at most {MAX_ENTRY_BYTES:,} are read")
+    sd = torch_load_weights(sp.read_bytes(), str(sp))
+    import torch
+
+    if not isinstance(sd, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in sd.items()):
+        raise RecordError(f"{sp}: not a state dict of named tensors")
+    return ActorNet(rec, sd, str(sp))
+
+
+def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_pickle: bool = False) -> RLlibPolicy:
+    """An :class:`RLlibPolicy` from an Algorithm checkpoint folder, without unpickling.
+
+    The policy's actor is rebuilt in plain torch from the checkpoint's :data:`MODULE_RECORD` and
+    :data:`MODULE_STATE` (:func:`load_actor_safely`; Ray need not be installed). A checkpoint without
+    them (an older run) loads only with Ray and ``trust_pickle``: RLlib's ``RLModule.from_checkpoint``,
+    which unpickles, with a warning.
 
     :raises RecordError: no record and not ``trust_pickle`` (naming the trust flag), or an invalid record.
     """
@@ -743,14 +774,14 @@ def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_p
 
     from .raysupport import require_ray
 
-    require_ray("loading an RLlib checkpoint", rllib=True)
     ck = Path(checkpoint)
     if (ck / MODULE_RECORD).exists():
-        module = load_module_safely(ck)
+        module = load_actor_safely(ck)
         stats = read_obs_filter(ck, int(np.prod(module.observation_space.shape)))
         if stats is None and (meta or {}).get("normalize"):
             raise FileNotFoundError(f"{ck} was trained with observation normalisation but {OBS_FILTER} is missing")
         return RLlibPolicy(module, meta, stats)
+    require_ray("loading an RLlib checkpoint without its module record", rllib=True)
     p = module_path(ck)
     if not p.is_dir():
         raise FileNotFoundError(f"{checkpoint} is not an RLlib Algorithm checkpoint (no {p})")

@@ -294,8 +294,8 @@ def test_shipped_agents_load_safely_and_act_exactly_as_through_sb3s_load():
 
     from radar_avoid_gym.training.normstats import load_stats
 
-    names = agents.list_agents()
-    assert len(names) == 5, names
+    names = [n for n in agents.list_agents() if agents.agent_info(n).get("backend") != "rllib"]
+    assert len(names) == 5, names  # (the RLlib agents: tests/training/test_rllib_actor.py)
     for n in names:
         meta = agents.agent_info(n)
         pol = agents.load_agent(n)
