@@ -1258,6 +1258,7 @@ def markdown(
             "(needs >= +10 points at no higher collision rate).",
             "",
         ]
+    lines += shield_tables(summary)
     notes = field_notes(summary, cases)
     if notes:
         lines += [
@@ -1267,6 +1268,69 @@ def markdown(
             "",
         ]
     return "\n".join(lines)
+
+
+def _count_cell(s: Optional[dict]) -> str:
+    """``"94% [72, 99], 0 coll."``: a summary row's success with its interval and its collision count."""
+    if s is None:
+        return "-"
+    n = int(s["episodes"])
+    return (
+        f"{100 * s['success']:.0f}% [{100 * s['success_lo']:.0f}, {100 * s['success_hi']:.0f}], "
+        f"{round(s['collision'] * n)} coll."
+    )
+
+
+def shield_tables(summary: list[dict]) -> list[str]:
+    """bench.md's "The memory shield, measured": each shipped agent as shipped (``agent:``), through eqs.
+    6-8 at run time (``shielded:``, for an agent trained without them) and with the memory shield
+    (``memshield:``), summed over the fields it flies, then per field; [] without agents."""
+    by = {(s["field"], s["policy"]): s for s in summary}
+    fields = list(dict.fromkeys(s["field"] for s in summary))
+    names = list(dict.fromkeys(s["policy"].split(":", 1)[1] for s in summary if s["policy"].startswith("agent:")))
+    if not names:
+        return []
+    lines = [
+        "**The memory shield, measured** (each shipped agent on the fields of its dimension: as shipped, "
+        "through eqs. 6-8 at run time where it was trained without them, and with the memory shield; "
+        "successes and collisions summed over the fields, n = flights):",
+        "",
+        "| agent | n | success as shipped | collisions as shipped | success with memory shield | "
+        "collisions with memory shield |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def counts(rows: list[dict]) -> tuple[int, int, int]:
+        n = sum(int(r["episodes"]) for r in rows)
+        return (
+            n,
+            sum(round(r["success"] * r["episodes"]) for r in rows),
+            sum(round(r["collision"] * r["episodes"]) for r in rows),
+        )
+
+    for a in names:
+        plain = [by[(f, f"agent:{a}")] for f in fields if (f, f"agent:{a}") in by]
+        mem = [by[(f, f"memshield:{a}")] for f in fields if (f, f"memshield:{a}") in by]
+        n, ok, hit = counts(plain)
+        m_n, m_ok, m_hit = counts(mem)
+        pct = lambda k, of: f"{k} ({100 * k / of:.0f}%)" if of else "-"  # noqa: E731
+        lines.append(f"| {a} | {n} | {pct(ok, n)} | {pct(hit, n)} | {pct(m_ok, m_n)} | {pct(m_hit, m_n)} |")
+    lines += [
+        "",
+        "| field | n | agent | as shipped | + eqs. 6-8 at run time | + memory shield |",
+        "|---|---|---|---|---|---|",
+    ]
+    for f in fields:
+        for a in names:
+            plain = by.get((f, f"agent:{a}"))
+            if plain is None:
+                continue
+            lines.append(
+                f"| {f} | {plain['episodes']} | {a} | {_count_cell(plain)} | {_count_cell(by.get((f, f'shielded:{a}')))} | "
+                f"{_count_cell(by.get((f, f'memshield:{a}')))} |"
+            )
+    lines.append("")
+    return lines
 
 
 def _csv_text(rows: list[dict]) -> str:

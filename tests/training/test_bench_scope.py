@@ -185,3 +185,38 @@ def test_fmt_cell_is_the_one_formatter():
     assert fmt_cell(None) == fmt_cell(math.nan) == fmt_cell(math.nan, True) == "-"
     assert fmt_cell(0.254, True) == "25%" and fmt_cell(1.23456, nd=2) == "1.23" and fmt_cell(12.0, nd=0) == "12"
     assert fmt_cell(0.000123456) == "0.0001235" and fmt_cell(7) == "7" and fmt_cell("x") == "x"
+
+
+def _row(field: str, policy: str, ok: int, hit: int, n: int = 16) -> dict:
+    lo, hi = wilson(ok, n)
+    return {
+        "field": field,
+        "policy": policy,
+        "episodes": n,
+        "success": ok / n,
+        "success_lo": lo,
+        "success_hi": hi,
+        "collision": hit / n,
+    }
+
+
+def test_the_memory_shield_tables_sum_each_agent_and_list_each_field():
+    summary = [
+        _row("forest-0.01", "agent:a", 16, 0),
+        _row("forest-0.01", "memshield:a", 15, 0),
+        _row("forest-dense", "agent:a", 10, 4, n=32),
+        _row("forest-dense", "memshield:a", 9, 0, n=32),
+        _row("forest-dense", "agent:b", 2, 1, n=32),
+        _row("forest-dense", "shielded:b", 3, 0, n=32),
+        _row("forest-dense", "law:safe", 5, 0, n=32),
+    ]
+    lines = bench.shield_tables(summary)
+    assert "| a | 48 | 26 (54%) | 4 (8%) | 24 (50%) | 0 (0%) |" in lines
+    assert "| b | 32 | 2 (6%) | 1 (3%) | - | - |" in lines
+    lo, hi = wilson(3, 32)
+    assert (
+        f"| forest-dense | 32 | b | 6% [{100 * wilson(2, 32)[0]:.0f}, {100 * wilson(2, 32)[1]:.0f}], 1 coll. | "
+        f"9% [{100 * lo:.0f}, {100 * hi:.0f}], 0 coll. | - |" in lines
+    )
+    assert not any("law:safe" in x or "| safe |" in x for x in lines)
+    assert bench.shield_tables([_row("wall", "law:basic", 0, 0)]) == []

@@ -295,7 +295,8 @@ def test_shipped_agents_load_safely_and_act_exactly_as_through_sb3s_load():
     from radar_avoid_gym.training.normstats import load_stats
 
     names = [n for n in agents.list_agents() if agents.agent_info(n).get("backend") != "rllib"]
-    assert len(names) == 5, names  # (the RLlib agents: tests/training/test_rllib_actor.py)
+    want = {"ppo-mix-2d", "ppo-mix-3d", "ppo-wall-2d", "ppo-shielded-2d", "ppo-shielded-3d", "ppo-moving-2d"}
+    assert set(names) == want, names  # (the RLlib agents: tests/training/test_rllib_actor.py)
     for n in names:
         meta = agents.agent_info(n)
         pol = agents.load_agent(n)
