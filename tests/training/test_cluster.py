@@ -21,6 +21,7 @@ import glob
 import hashlib
 import json
 import os
+import signal
 import re
 import subprocess
 import sys
@@ -118,6 +119,14 @@ class NodeKiller:
                 ok = False
             if ok:
                 self.before = self.snapshot()
+                # a machine that dies takes every process with it: the node's workers are killed with its
+                # raylet (a worker left running would go on writing its trial's files to the shared folder)
+                doomed = _processes_under(self.node.all_processes["raylet"][0].process.pid)
+                for pid in doomed:
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
                 self.cluster.remove_node(self.node, allow_graceful=False)
                 self.at = time.time() - self.t0
                 if self.after is not None:
@@ -203,7 +212,7 @@ def test_bench_loses_no_cell_to_a_lost_node(tmp_path, cluster, worker):
     assert k.at is not None, "the bench ended before the worker node could be killed"
     res = json.loads((out / "bench.json").read_text())
     assert res["cells_done"] == res["cells_total"] > len(k.before) >= 1
-    assert _alive_nodes() == 1  # the rest ran on the head
+    _wait(lambda: _alive_nodes() == 1, "the killed node to be marked dead")  # the rest ran on the head
     # the cells finished before the kill are still there, neither recomputed nor rewritten
     assert _files(k.before) == k.before
     # ... and the whole bench equals the one-node run, episode by episode (timing aside)
@@ -329,7 +338,7 @@ def test_sweep_loses_no_trial_to_a_lost_node(tmp_path, cluster, worker, monkeypa
     with NodeKiller(cluster, worker, ready, snapshot) as k:
         assert sweep.main([str(spec), "--ray", cluster.address, "-q"]) == 0
     assert k.at is not None, "the sweep ended before the worker node could be killed"
-    assert _alive_nodes() == 1
+    _wait(lambda: _alive_nodes() == 1, "the killed node to be marked dead")  # (GCS: after its health checks)
     rows = _csv(exp / "sweep.csv")
     assert len(rows) == 3 and {r["status"] for r in rows} == {"DONE"}  # completed on the head, no --resume needed
     runs = {Path(r["run"]).name: Path(r["run"]) for r in rows}
@@ -471,7 +480,7 @@ def test_rllib_training_resumes_after_a_lost_node(tmp_path, cluster, worker):
         )
         rc = r.returncode
     assert k.at is not None, "the training ended before the worker node could be killed"
-    assert _alive_nodes() == 1
+    _wait(lambda: _alive_nodes() == 1, "the killed node to be marked dead")  # (GCS: after its health checks)
     # the checkpoints written before the kill are all there, untouched
     assert _files(k.before) == k.before
     free_cpu = lambda: ray.available_resources().get("CPU", 0) >= 1  # noqa: E731
