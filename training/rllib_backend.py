@@ -707,12 +707,13 @@ def normalize_obs(obs: np.ndarray, stats: dict) -> np.ndarray:
     return x.astype(np.float32)
 
 
-def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
-    """The policy module of a checkpoint folder, rebuilt from :data:`MODULE_RECORD`, weights read with ``weights_only``.
+def _read_saved_module(folder: str | Path, what: Optional[str]) -> tuple[dict, Any, str, str]:
+    """(constructor arguments, state dict, the record's name, the weights' name) of the module saved in
+    ``folder`` (:data:`MODULE_RECORD` validated, :data:`MODULE_STATE` read with ``weights_only``).
 
-    :raises RecordError: the record is invalid, or the state is missing, unreadable or of another architecture.
+    :raises RecordError: the record is invalid, or the weights are missing, too large or unreadable.
     """
-    from radar_avoid_gym.jsonio import RecordError, read_json
+    from radar_avoid_gym.jsonio import read_json
 
     d = Path(folder)
     what = what or str(d / MODULE_RECORD)
@@ -722,7 +723,16 @@ def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
         raise RecordError(f"{d}: {MODULE_STATE} is missing (the module record names no weights)")
     if sp.stat().st_size > MAX_ENTRY_BYTES:
         raise RecordError(f"{sp} is {sp.stat().st_size:,} bytes; at most {MAX_ENTRY_BYTES:,} are read")
-    sd = torch_load_weights(sp.read_bytes(), str(sp))
+    return kw, torch_load_weights(sp.read_bytes(), str(sp)), what, str(sp)
+
+
+def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
+    """The policy module of a checkpoint folder, rebuilt by RLlib from :data:`MODULE_RECORD`, weights read with
+    ``weights_only`` (Ray needed; :func:`load_actor_safely` rebuilds the actor without it).
+
+    :raises RecordError: the record is invalid, or the state is missing, unreadable or of another architecture.
+    """
+    kw, sd, what, sp = _read_saved_module(folder, what)
     from ray.rllib.algorithms.ppo.ppo_catalog import PPOCatalog
     from ray.rllib.algorithms.ppo.torch.default_ppo_torch_rl_module import DefaultPPOTorchRLModule
 
@@ -731,7 +741,7 @@ def load_module_safely(folder: str | Path, what: Optional[str] = None) -> Any:
         module = DefaultPPOTorchRLModule(catalog_class=PPOCatalog, **kw)
     except Exception as e:  # noqa: BLE001 - RLlib's catalog raises many kinds for a bad config
         raise RecordError(f"{what}: the module cannot be built from its record ({type(e).__name__}: {e})") from None
-    load_state_dict_checked(module, sd, str(sp))
+    load_state_dict_checked(module, sd, sp)
     module.eval()
     return module
 
@@ -742,22 +752,12 @@ def load_actor_safely(folder: str | Path, what: Optional[str] = None) -> ActorNe
 
     :raises RecordError: the record is invalid, or the state is missing, unreadable or of another architecture.
     """
-    from radar_avoid_gym.jsonio import read_json
-
-    d = Path(folder)
-    what = what or str(d / MODULE_RECORD)
-    rec = validate_module_record(read_json(d / MODULE_RECORD, what, expect=dict), what)
-    sp = d / MODULE_STATE
-    if not sp.is_file():
-        raise RecordError(f"{d}: {MODULE_STATE} is missing (the module record names no weights)")
-    if sp.stat().st_size > MAX_ENTRY_BYTES:
-        raise RecordError(f"{sp} is {sp.stat().st_size:,} bytes; at most {MAX_ENTRY_BYTES:,} are read")
-    sd = torch_load_weights(sp.read_bytes(), str(sp))
     import torch
 
+    rec, sd, _, sp = _read_saved_module(folder, what)
     if not isinstance(sd, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in sd.items()):
         raise RecordError(f"{sp}: not a state dict of named tensors")
-    return ActorNet(rec, sd, str(sp))
+    return ActorNet(rec, sd, sp)
 
 
 def load_checkpoint(checkpoint: str | Path, meta: Optional[dict] = None, trust_pickle: bool = False) -> RLlibPolicy:
