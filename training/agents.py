@@ -448,11 +448,10 @@ def _ship_rllib(
     meta.update(extra or {})
     with tempfile.TemporaryDirectory() as t:  # refuses what would not load from the store
         (Path(t) / f"{name}.zip").write_bytes(data)
-        _load_rllib_zip(Path(t) / f"{name}.zip", meta, what)
+        pol = _load_rllib_zip(Path(t) / f"{name}.zip", meta, what)
     atomic_write_bytes(out / f"{name}.zip", data)
     atomic_write_json(out / f"{name}.json", meta, indent=2)
-    if evaluate_episodes > 0:
-        pol = _load_rllib_zip(out / f"{name}.zip", meta, what)
+    if evaluate_episodes > 0:  # (the policy just loaded from these very bytes)
         meta["eval_heldout"] = heldout_eval(pol, meta["env_id"], episodes=evaluate_episodes)
         atomic_write_json(out / f"{name}.json", meta, indent=2)
     return out / f"{name}.json"

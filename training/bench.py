@@ -1281,6 +1281,11 @@ def _count_cell(s: Optional[dict]) -> str:
     )
 
 
+def _share(k: int, of: int) -> str:
+    """``"26 (54%)"``: a count and its share of ``of`` (``"-"`` when there is none)."""
+    return f"{k} ({100 * k / of:.0f}%)" if of else "-"
+
+
 def shield_tables(summary: list[dict]) -> list[str]:
     """bench.md's "The memory shield, measured": each shipped agent as shipped (``agent:``), through eqs.
     6-8 at run time (``shielded:``, for an agent trained without them) and with the memory shield
@@ -1313,8 +1318,7 @@ def shield_tables(summary: list[dict]) -> list[str]:
         mem = [by[(f, f"memshield:{a}")] for f in fields if (f, f"memshield:{a}") in by]
         n, ok, hit = counts(plain)
         m_n, m_ok, m_hit = counts(mem)
-        pct = lambda k, of: f"{k} ({100 * k / of:.0f}%)" if of else "-"  # noqa: E731
-        lines.append(f"| {a} | {n} | {pct(ok, n)} | {pct(hit, n)} | {pct(m_ok, m_n)} | {pct(m_hit, m_n)} |")
+        lines.append(f"| {a} | {n} | {_share(ok, n)} | {_share(hit, n)} | {_share(m_ok, m_n)} | {_share(m_hit, m_n)} |")
     lines += [
         "",
         "| field | n | agent | as shipped | + eqs. 6-8 at run time | + memory shield |",

@@ -123,13 +123,7 @@ def curriculum_meta(curriculum: Optional[Curriculum], history: list) -> Optional
     """``train_meta.json``'s ``curriculum`` (stage, options, stages, threshold, history); None without one."""
     if curriculum is None:
         return None
-    return {
-        "stage": curriculum.stage,
-        "options": curriculum.options,
-        "stages": curriculum.stages,
-        "threshold": curriculum.threshold,
-        "history": history,
-    }
+    return dict(curriculum_state(curriculum, history) or {}, stages=curriculum.stages, threshold=curriculum.threshold)
 
 
 def curriculum_state(curriculum: Optional[Curriculum], history: list) -> Optional[dict]:

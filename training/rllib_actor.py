@@ -77,8 +77,12 @@ class ActorNet:
         hiddens = [int(w.shape[0]) for w, _ in enc]
         if hiddens != list(mc.get("fcnet_hiddens", [256, 256])):
             raise RecordError(f"{what}: the encoder has layers {hiddens}, the record says {mc.get('fcnet_hiddens')}")
-        if len(head) != len(mc.get("head_fcnet_hiddens", [])) + 1:
-            raise RecordError(f"{what}: the policy head has {len(head)} layers, the record says otherwise")
+        head_hiddens = [int(w.shape[0]) for w, _ in head[:-1]]
+        if not head or head_hiddens != list(mc.get("head_fcnet_hiddens", [])):
+            raise RecordError(
+                f"{what}: the policy head has hidden layers {head_hiddens}, the record says "
+                f"{mc.get('head_fcnet_hiddens', [])}"
+            )
         n_out = n_act if self.free_log_std else 2 * n_act
         prev = n_in
         for i, (w, b) in enumerate(enc + head):
@@ -94,10 +98,10 @@ class ActorNet:
             if ls is None or tuple(ls.shape) != (n_act,):
                 raise RecordError(f"{what}: free_log_std without a log std of shape [{n_act}]")
             self.log_std = ls.float()
-        known = {f"{prefix}.{i}.{p}" for i in range(64) for p in ("weight", "bias")}
-        known |= {f"{_HEAD}.{i}.{p}" for i in range(64) for p in ("weight", "bias")}
-        known |= {"pi.log_std_clip_param_const", "pi.log_std"}
-        extra = sorted(k for k in state_dict if k not in known and not k.startswith(("vf.", "encoder.critic_encoder.")))
+        layer = re.compile(rf"({re.escape(prefix)}|{re.escape(_HEAD)})\.\d+\.(weight|bias)$")
+        known = {"pi.log_std_clip_param_const", "pi.log_std"}
+        critic = ("vf.", "encoder.critic_encoder.")
+        extra = sorted(k for k in state_dict if not (k in known or layer.match(k) or k.startswith(critic)))
         if extra:
             raise RecordError(f"{what}: the state holds layers this actor does not use: {', '.join(extra[:5])}")
 

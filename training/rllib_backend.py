@@ -1583,6 +1583,11 @@ def train_rllib(
     )
 
 
+def unsupported_options(a: argparse.Namespace) -> list[str]:
+    """The options of parsed ``radar-avoid train`` arguments this backend does not train with (:data:`.spec.SUPPORT`)."""
+    return [flag for flag, on in (("--dummy", a.dummy), ("--residual", a.residual is not None)) if on]
+
+
 def main_from_args(a: argparse.Namespace, argv: list) -> int:
     """``radar-avoid train --backend rllib ...``: the parsed ``train`` arguments (see :func:`.train.build_parser`)."""
     import shlex
@@ -1590,7 +1595,7 @@ def main_from_args(a: argparse.Namespace, argv: list) -> int:
 
     from .raysupport import RayMissing
 
-    unsupported = [flag for flag, on in (("--dummy", a.dummy), ("--residual", a.residual is not None)) if on]
+    unsupported = unsupported_options(a)
     if unsupported:
         print(f"radar-avoid train: error: {', '.join(unsupported)} not supported with --backend rllib", file=sys.stderr)
         return 2

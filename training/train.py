@@ -84,7 +84,7 @@ from .residual import MAX_SCALE, ResidualSpec
 from .rllib_backend import ALGOS as RLLIB_ALGOS
 from .rllib_backend import main_from_args  # noqa: F401  (re-exported: the earlier entry of --backend rllib)
 from .backend import Backend, TrainingStopped, best_reward, empty_history, execute, write_evaluations
-from .rllib_backend import RLlibBackend
+from .rllib_backend import RLlibBackend, unsupported_options
 from .seeds import EVAL_SEED_OFFSET, MAX_TRAIN_SEED
 from .spec import MAX_EVAL_EPISODES, MAX_TIMESTEPS, MAX_VEHICLES, RunSpec, default_checkpoint_freq, split_multi_kwargs
 from .settings import (
@@ -1131,13 +1131,8 @@ def _check_rllib(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optio
 
     if a.algo not in RLLIB_ALGOS:
         raise ValueError(f"--algo {a.algo} is not supported with --backend rllib; allowed: {', '.join(RLLIB_ALGOS)}")
-    if not _rllib_unsupported(a):  # (those: main's one-line error, exit code 2)
+    if not unsupported_options(a):  # (those: main's one-line error, exit code 2)
         RLlibBackend().plan(spec_from_args(a, env_kwargs, hyper))
-
-
-def _rllib_unsupported(a: argparse.Namespace) -> list[str]:
-    """The options of ``radar-avoid train`` the rllib backend does not train with (:data:`.spec.SUPPORT`)."""
-    return [flag for flag, on in (("--dummy", a.dummy), ("--residual", a.residual is not None)) if on]
 
 
 def spec_from_args(a: argparse.Namespace, env_kwargs: Optional[dict], hyper: Optional[dict]) -> RunSpec:
@@ -1234,9 +1229,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     a, _ = validate_args(argv)
     command = "radar-avoid train " + " ".join(shlex.quote(x) for x in argv)
-    if a.backend == "rllib" and _rllib_unsupported(a):
+    if a.backend == "rllib" and unsupported_options(a):
         print(
-            f"{parser.prog}: error: {', '.join(_rllib_unsupported(a))} not supported with --backend rllib",
+            f"{parser.prog}: error: {', '.join(unsupported_options(a))} not supported with --backend rllib",
             file=sys.stderr,
         )
         return 2
