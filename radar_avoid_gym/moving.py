@@ -352,6 +352,9 @@ class MovingSet:
                     prm[i, MV.MV_SPEED] = 0.5 * (m.speed[0] + m.speed[1])
                     prm[i, MV.MV_YAW] = m.heading
                     prm[i, MV.MV_PITCH] = m.pitch if dim == 3 else 0.0
+                    prm[i, MV.MV_COS_YAW], prm[i, MV.MV_SIN_YAW] = math.cos(m.heading), math.sin(m.heading)
+                    prm[i, MV.MV_COS_PITCH] = math.cos(prm[i, MV.MV_PITCH])
+                    prm[i, MV.MV_SIN_PITCH] = math.sin(prm[i, MV.MV_PITCH])
                     cp = math.cos(prm[i, MV.MV_PITCH])
                     vel[i, 0] = prm[i, MV.MV_SPEED] * cp * math.cos(m.heading)
                     vel[i, 1] = prm[i, MV.MV_SPEED] * cp * math.sin(m.heading)

@@ -37,8 +37,10 @@ from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from ..geometry import moving as MV
-from ..geometry.compiled import PackedArrays, clearance_row, scan_row_2d, swept_row
+from ..geometry.compiled import CONTACT_TOLERANCE, PackedArrays, clearance_row, scan_row_2d, swept_row
+from ..geometry.cone3d import WORK_LEN as CONE_WORK
 from ..geometry.scan3d import scan_row_3d
+from ..geometry.jit import borrowing, c_view
 from ..observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE, ColumnLayout
 
 
@@ -189,7 +191,7 @@ def work_views(a):
     return Work(a[:, 0:3], a[:, 3:6], a[:, 6:9], a[:, 9:12], a[:, 12], a[:, 13], a[:, 14], a[:, 15])
 
 
-@njit(cache=True)
+@borrowing
 def _saturate(x, d, limit):
     """Scale ``x[:d]`` (finite entries) down to Euclidean norm ``limit`` if it is longer.
 
@@ -218,7 +220,7 @@ def _saturate(x, d, limit):
         x[k] = x[k] * f
 
 
-@njit(cache=True)
+@borrowing
 def place(st, r, c):
     """Row ``r`` at rest at its start, radar axis towards the goal (+x when they coincide)."""
     d = c.dim
@@ -272,15 +274,25 @@ def track(st, r, c, prm, actions, w, vc):
 
 
 @njit(cache=True, inline="always")
+def may_touch(st, r, c, prm, w, reach):
+    """Whether row ``r``'s step can reach a contact: its last clearance (metres to the nearest
+    obstacle at the last sensing) leaves no more room than the step's length plus ``reach``,
+    the farthest the obstacles it is tested against have moved since (0: static ones). The
+    distance to a shape that translates is 1-Lipschitz in both poses, so a row that fails this
+    test cannot come within ``radius + CONTACT_TOLERANCE`` of any of them."""
+    s = 0.0
+    for k in range(c.dim):
+        s += (w.xn[r, k] - w.old[r, k]) * (w.xn[r, k] - w.old[r, k])
+    return st[r, c.center_clearance] - prm.radius - CONTACT_TOLERANCE <= math.sqrt(s) + reach + 1e-9
+
+
+@njit(cache=True, inline="always")
 def collide_static(world, st, r, c, prm, w, scratch):
     """Swept test of row ``r``'s step against the static field, where the last clearance leaves
     room for a contact; on contact the row stops at the contact point with zero velocity."""
     d = c.dim
     old, xn, vn = w.old[r], w.xn[r], w.vn[r]
-    s = 0.0
-    for k in range(d):
-        s += (xn[k] - old[k]) * (xn[k] - old[k])
-    if st[r, c.center_clearance] - prm.radius <= math.sqrt(s) + 1e-9:
+    if may_touch(st, r, c, prm, w, 0.0):
         hit, frac = swept_row(world, d, r, old, xn, prm.radius, scratch)
         if hit:
             for k in range(d):
@@ -290,12 +302,15 @@ def collide_static(world, st, r, c, prm, w, scratch):
 
 
 @njit(cache=True, inline="always")
-def collide_moving(dyn, r, c, prm, w, n_movers, dscratch):
+def collide_moving(dyn, st, r, c, prm, w, n_movers, dscratch):
     """Swept test of row ``r``'s (possibly shortened) step against its group's moving rows in
-    relative motion (its own body skipped); on contact the row stops at the contact point."""
+    relative motion (its own body skipped), where the last clearance and the group's reach
+    leave room for a contact; on contact the row stops at the contact point."""
     d = c.dim
     old, xn, vn = w.old[r], w.xn[r], w.vn[r]
     g = dyn.group_of[r]
+    if not may_touch(st, r, c, prm, w, dyn.groups[g, MV.G_REACH]):
+        return
     own = n_movers + r if dyn.shared[g] else -1
     frac, _ = MV.swept_dynamic_row(dyn, g, d, old, xn, prm.radius, own, dscratch)
     if frac <= 1.0:
@@ -341,7 +356,7 @@ def commit(st, r, c, prm, w, resetting):
 
 
 @njit(cache=True, inline="always")
-def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, p, e):
+def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, p, e, cwork):
     """Radar scan (static field, then the moving rows of the row's group with its own body
     hidden; per bin the nearer) and clearance of row ``r``, into its ``ranges``,
     ``true_ranges`` and ``center_clearance``; ``row`` keeps the ranges for :func:`observe`."""
@@ -356,7 +371,7 @@ def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, ro
     if d == 2:
         hint = scan_row_2d(world, r, px, py, e[0], e[1], r_max, half, bins, row, scratch, edges)
     else:
-        scan_row_3d(world, r, p, e, r_max, half, bins, row, scratch)
+        scan_row_3d(world, r, p, e, r_max, half, bins, row, scratch, cwork)
     cc = clearance_row(world, d, r, px, py, pz, r_max, hint)
     if dyn is not None:
         g = dyn.group_of[r]
@@ -369,7 +384,7 @@ def sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, ro
             if d == 2:
                 dhint = scan_row_2d(dw, g, px, py, e[0], e[1], r_max, half, bins, row2, dscratch, edges)
             else:
-                scan_row_3d(dw, g, p, e, r_max, half, bins, row2, dscratch)
+                scan_row_3d(dw, g, p, e, r_max, half, bins, row2, dscratch, cwork)
             for b in range(bins):
                 row[b] = min(row[b], row2[b])
             cc = min(cc, clearance_row(dw, d, g, px, py, pz, r_max, dhint))
@@ -437,7 +452,7 @@ def reward(st, r, c, prm, w, resetting):
     st[r, c.terminated] = 1.0 if (collision or success) else 0.0
 
 
-@njit(cache=True)
+@borrowing
 def place_bodies(dyn, st, c, prm, w, live, n_movers, moved):
     """Write the body row of every live vehicle of a shared group at its position now; with
     ``moved`` its box also holds ``w.old`` and ``src``/``disp`` describe the step, else the
@@ -455,16 +470,19 @@ def place_bodies(dyn, st, c, prm, w, live, n_movers, moved):
             dyn.src[m, k] = st[r, c.position + k] if k < d else 0.0
             dyn.disp[m, k] = 0.0
         if moved:
+            step = 0.0
             for k in range(d):
                 dyn.src[m, k] = w.old[r, k]
                 dyn.disp[m, k] = w.xn[r, k] - w.old[r, k]
+                step += dyn.disp[m, k] * dyn.disp[m, k]
+            dyn.groups[g, MV.G_REACH] = max(dyn.groups[g, MV.G_REACH], math.sqrt(step))
             x, y = w.xn[r, 0], w.xn[r, 1]
             z = w.xn[r, 2] if d == 3 else 0.0
             dx, dy = dyn.disp[m, 0], dyn.disp[m, 1]
         MV.body_row(dyn.obs, m, d, x, y, z, prm.radius, dx, dy)
 
 
-@njit(cache=True)
+@borrowing
 def rebuild_grids(dyn, live, n_movers, shared_only):
     """Rebuild the grid of every group holding moving rows (``shared_only``: of the shared ones)."""
     for g in range(dyn.groups.shape[0]):
@@ -495,16 +513,28 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     prm = params_of(prm_a)
     c = columns_of(cols_a)
     w = work_views(work)
-    d, bins = c.dim, c.bins
-    b_rows = st.shape[0]
-    n_movers = dyn.local.shape[0] if dyn is not None else 0
-    # the work space: views of one int and one float allocation (each allocation costs ~0.05 us)
+    bins = c.bins
+    # the work space: one int and one float allocation (each allocation costs ~0.05 us)
     n_s = max(world.items.shape[0], 1)
     n_d = max(dyn.items.shape[0], 1) if dyn is not None else 0
     ispace = np.empty(n_s + n_d, np.int64)
-    fspace = np.empty(2 * (bins + 1) + 2 * bins + 9)
+    fspace = np.empty(2 * (bins + 1) + 2 * bins + 9 + CONE_WORK)
+    step_rows(world, dyn, st, prm, c, w, actions, mask, live, mode, out, ispace, fspace)
+
+
+@borrowing
+def step_rows(world, dyn, st, prm, c, w, actions, mask, live, mode, out, ispace, fspace):
+    """The body of :func:`core_kernel` over the work space ``ispace`` (int64: the static and the
+    moving grid queries' candidates) and ``fspace`` (float64: the scan's bin edges and rows, the
+    position, axis and command buffers, the 3D cone's work space), compiled without reference counting: it allocates
+    nothing and returns nothing, so every array it sees is borrowed from its caller (numba
+    otherwise counts each view and each array of a structure passed on, about 5 ns a count)."""
+    d, bins = c.dim, c.bins
+    b_rows = st.shape[0]
+    n_movers = dyn.local.shape[0] if dyn is not None else 0
+    n_s = max(world.items.shape[0], 1)
     scratch = ispace[:n_s]
-    edges = MV.c_view(fspace[: 2 * (bins + 1)], (bins + 1, 2))
+    edges = c_view(fspace[: 2 * (bins + 1)], (bins + 1, 2))
     o = 2 * (bins + 1)
     row = fspace[o : o + bins]
     if dyn is None:  # (never used then: the moving stages are compiled out)
@@ -515,6 +545,7 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     pbuf = fspace[o : o + 3]
     ebuf = fspace[o + 3 : o + 6]
     vc = fspace[o + 6 : o + 9]
+    cwork = fspace[o + 9 : o + 9 + CONE_WORK]
     # bodies count only in a shared group: without one, no body is placed and no grid rebuilt for them
     any_shared = False
     if dyn is not None:
@@ -524,13 +555,15 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
         for r in range(b_rows):
             if mask[r]:
                 place(st, r, c)
+                if dyn is not None:  # (the others of its group were sensed before it moved here)
+                    dyn.groups[dyn.group_of[r], MV.G_REACH] = np.inf
         if dyn is not None:
             if any_shared:
                 place_bodies(dyn, st, c, prm, w, live, n_movers, False)
             rebuild_grids(dyn, live, n_movers, False)
         for r in range(b_rows):
             if mask[r]:
-                sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, pbuf, ebuf)
+                sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, pbuf, ebuf, cwork)
                 observe(st, r, c, prm, out, row)
         return
     if dyn is not None:
@@ -554,7 +587,7 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
         rebuild_grids(dyn, live, n_movers, False)
         for r in range(b_rows):
             if live[r] and not mask[r]:
-                collide_moving(dyn, r, c, prm, w, n_movers, dscratch)
+                collide_moving(dyn, st, r, c, prm, w, n_movers, dscratch)
     for r in range(b_rows):
         if live[r]:
             commit(st, r, c, prm, w, mask[r])
@@ -563,6 +596,9 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
         rebuild_grids(dyn, live, n_movers, True)
     for r in range(b_rows):
         if live[r]:
-            sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, pbuf, ebuf)
+            sense(world, dyn, st, r, c, prm, n_movers, scratch, dscratch, edges, row, row2, pbuf, ebuf, cwork)
             observe(st, r, c, prm, out, row)
             reward(st, r, c, prm, w, mask[r])
+    if dyn is not None:  # every live row has now sensed every group at its pose
+        for g in range(dyn.groups.shape[0]):
+            dyn.groups[g, MV.G_REACH] = 0.0

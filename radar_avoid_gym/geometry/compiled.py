@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .jit import borrowing
 from .kinds import BOX, CAPSULE, CIRCLE, CYLINDER, POLYGON, SEGMENT, SPHERE  # noqa: F401 (re-exported)
 
 
@@ -66,7 +67,7 @@ _BISECTIONS = 40
 
 
 # ---------------------------------------------------------------------- primitives, 2D
-@njit(cache=True)
+@borrowing
 def _seg_t(px, py, ax, ay, bx, by):
     abx, aby = bx - ax, by - ay
     den = abx * abx + aby * aby
@@ -74,7 +75,7 @@ def _seg_t(px, py, ax, ay, bx, by):
     return min(max(t, 0.0), 1.0)
 
 
-@njit(cache=True)
+@borrowing
 def _capsule_sdf_2d(px, py, ax, ay, bx, by, r):
     t = _seg_t(px, py, ax, ay, bx, by)
     qx, qy = ax + t * (bx - ax), ay + t * (by - ay)
@@ -82,7 +83,7 @@ def _capsule_sdf_2d(px, py, ax, ay, bx, by, r):
     return math.sqrt(dx * dx + dy * dy) - r
 
 
-@njit(cache=True)
+@borrowing
 def _capsule_proj_2d(px, py, ax, ay, bx, by, r):
     t = _seg_t(px, py, ax, ay, bx, by)
     qx, qy = ax + t * (bx - ax), ay + t * (by - ay)
@@ -92,7 +93,7 @@ def _capsule_proj_2d(px, py, ax, ay, bx, by, r):
     return qx + dx * s, qy + dy * s
 
 
-@njit(cache=True)
+@borrowing
 def _poly_edge_nearest(px, py, pv):
     """Nearest point on the boundary edges of polygon ``pv`` (8, 5) and its distance."""
     best = np.inf
@@ -111,7 +112,7 @@ def _poly_edge_nearest(px, py, pv):
     return best, bx, by
 
 
-@njit(cache=True)
+@borrowing
 def _poly_depth(px, py, pv):
     """max over real edges of n.p - d: <= 0 inside (minus the distance to the nearest edge line)."""
     depth = -np.inf
@@ -124,7 +125,7 @@ def _poly_depth(px, py, pv):
     return depth
 
 
-@njit(cache=True)
+@borrowing
 def sdf_2d(obs, poly, i, px, py):
     """Signed distance (m) from (px, py) to obstacle ``i`` (negative inside)."""
     kind = int(obs[i, 0])
@@ -140,7 +141,7 @@ def sdf_2d(obs, poly, i, px, py):
     return _poly_edge_nearest(px, py, pv)[0]
 
 
-@njit(cache=True)
+@borrowing
 def projection_2d(obs, poly, i, px, py):
     """Nearest point of obstacle ``i`` to (px, py); the point itself when inside."""
     kind = int(obs[i, 0])
@@ -159,7 +160,7 @@ def projection_2d(obs, poly, i, px, py):
     return bx, by
 
 
-@njit(cache=True)
+@borrowing
 def _ray_circle(ox, oy, ux, uy, cx, cy, r):
     """First t >= 0 with |o + t u - c| <= r (unit u); 0 inside; inf if none."""
     dx, dy = ox - cx, oy - cy
@@ -175,7 +176,7 @@ def _ray_circle(ox, oy, ux, uy, cx, cy, r):
     return np.inf
 
 
-@njit(cache=True)
+@borrowing
 def _ray_capsule_2d(ox, oy, ux, uy, ax, ay, bx, by, r):
     t = min(_ray_circle(ox, oy, ux, uy, ax, ay, r), _ray_circle(ox, oy, ux, uy, bx, by, r))
     abx, aby = bx - ax, by - ay
@@ -210,7 +211,7 @@ def _ray_capsule_2d(ox, oy, ux, uy, ax, ay, bx, by, r):
     return t
 
 
-@njit(cache=True)
+@borrowing
 def _ray_poly(ox, oy, ux, uy, pv):
     """Cyrus-Beck: first hit of the ray with the convex polygon (0 inside, inf if none)."""
     t_enter, t_exit = -np.inf, np.inf
@@ -230,7 +231,7 @@ def _ray_poly(ox, oy, ux, uy, pv):
     return np.inf
 
 
-@njit(cache=True)
+@borrowing
 def ray_2d(obs, poly, i, ox, oy, ux, uy):
     kind = int(obs[i, 0])
     if kind == CIRCLE:
@@ -241,7 +242,7 @@ def ray_2d(obs, poly, i, ox, oy, ux, uy):
 
 
 # ---------------------------------------------------------------------- primitives, 3D
-@njit(cache=True)
+@borrowing
 def _seg_proj_3d(px, py, pz, ax, ay, az, bx, by, bz):
     abx, aby, abz = bx - ax, by - ay, bz - az
     den = abx * abx + aby * aby + abz * abz
@@ -250,14 +251,14 @@ def _seg_proj_3d(px, py, pz, ax, ay, az, bx, by, bz):
     return ax + t * abx, ay + t * aby, az + t * abz
 
 
-@njit(cache=True)
+@borrowing
 def _box_local(obs, i, px, py, pz):
     dx, dy, dz = px - obs[i, 1], py - obs[i, 2], pz - obs[i, 3]
     c, s = obs[i, 7], obs[i, 8]
     return c * dx + s * dy, -s * dx + c * dy, dz
 
 
-@njit(cache=True)
+@borrowing
 def sdf_3d(obs, i, px, py, pz):
     """Signed distance (m) from p to obstacle ``i`` (ground excluded)."""
     kind = int(obs[i, 0])
@@ -280,7 +281,7 @@ def sdf_3d(obs, i, px, py, pz):
     return math.sqrt(a * a + b * b + c * c) + min(max(qx, max(qy, qz)), 0.0)
 
 
-@njit(cache=True)
+@borrowing
 def sdf_any(obs, poly, i, dim, px, py, pz):
     if dim == 2:
         return sdf_2d(obs, poly, i, px, py)
@@ -288,7 +289,7 @@ def sdf_any(obs, poly, i, dim, px, py, pz):
 
 
 # ---------------------------------------------------------------------- the grid walk
-@njit(cache=True)
+@borrowing
 def _file_range(lo, hi, o, cs, n):
     """Inclusive cell range [i0, i1] an obstacle box [lo, hi] is filed under on an axis of n
     cells: clamped into the grid (which spans every obstacle), in floating point before the
@@ -298,7 +299,7 @@ def _file_range(lo, hi, o, cs, n):
     return int(f0), int(f1)
 
 
-@njit(cache=True)
+@borrowing
 def _cell_range(lo, hi, o, cs, n):
     """Inclusive cell range [i0, i1] a query box [lo, hi] visits (empty, i1 < i0, when it lies
     off the grid, where no obstacle is)."""
@@ -309,7 +310,7 @@ def _cell_range(lo, hi, o, cs, n):
     return int(min(max(f0, 0.0), n - 1.0)), int(min(max(f1, 0.0), n - 1.0))
 
 
-@njit(cache=True)
+@borrowing
 def _slot_window(w, s, xlo, ylo, xhi, yhi):
     """Where the grid items of slot ``s`` start (obstacle, cell and item bases), its cells per x
     column, and the inclusive cell ranges the query box [xlo, xhi] x [ylo, yhi] visits (empty,
@@ -324,7 +325,7 @@ def _slot_window(w, s, xlo, ylo, xhi, yhi):
     return base, cb, ib, nyi, i0x, i1x, i0y, i1y
 
 
-@njit(cache=True)
+@borrowing
 def box_candidates(w, s, xlo, ylo, xhi, yhi, out):
     """Write into ``out`` the global ids of the obstacles of slot ``s`` whose x-y bounding box
     overlaps [xlo, xhi] x [ylo, yhi]; return their count. An obstacle filed under several of
@@ -355,7 +356,7 @@ def box_candidates_of(obs, slots, cells, items, s, xlo, ylo, xhi, yhi, out):
     )
 
 
-@njit(cache=True)
+@borrowing
 def box_candidates_unique(w, s, xlo, ylo, xhi, yhi, out):
     """:func:`box_candidates` with each obstacle once: it is taken in the first visited cell it
     is filed under (for the costly exact 3D cone ranges)."""
@@ -380,7 +381,7 @@ def box_candidates_unique(w, s, xlo, ylo, xhi, yhi, out):
     return m
 
 
-@njit(cache=True)
+@borrowing
 def _slot_span(slots, s, px, py):
     """Distance from (px, py) beyond which no obstacle of slot ``s`` lies (its grid covers them)."""
     nx, ny, ox, oy, cs = slots[s, 4], slots[s, 5], slots[s, 6], slots[s, 7], slots[s, 8]
@@ -390,7 +391,7 @@ def _slot_span(slots, s, px, py):
 
 
 # ---------------------------------------------------------------------- clearance
-@njit(cache=True)
+@borrowing
 def _box_gap(obs, g, px, py):
     """Distance (m) from (px, py) to the x-y bounding box of obstacle ``g`` (0 inside it): a
     lower bound of the obstacle's signed distance wherever it is positive."""
@@ -399,7 +400,7 @@ def _box_gap(obs, g, px, py):
     return math.sqrt(gx * gx + gy * gy)
 
 
-@njit(cache=True)
+@borrowing
 def _min_sdf_run(w, base, ib, c_from, c_to, dim, px, py, pz, xlo, ylo, xhi, yhi, best):
     """min(best, signed distance to the obstacles filed in the consecutive cells [c_from, c_to]);
     an obstacle whose bounding box lies outside p's reach, at ``best`` or farther, is not
@@ -492,12 +493,12 @@ def clearance_batch(obs, poly, slots, cells, items, ground, dim, slot_of, points
 
 
 # ---------------------------------------------------------------------- swept collision
-@njit(cache=True)
+@borrowing
 def _sdf_along(obs, poly, g, dim, ax, ay, az, dx, dy, dz, s):
     return sdf_any(obs, poly, g, dim, ax + s * dx, ay + s * dy, az + s * dz)
 
 
-@njit(cache=True)
+@borrowing
 def swept_pair(obs, poly, g, dim, ax, ay, az, dx, dy, dz, radius):
     """First contact fraction in [0, 1] of a body of ``radius`` moving from a by d against
     obstacle ``g``, or 2.0 when none (golden section on the convex distance, then bisection)."""
@@ -546,7 +547,7 @@ def swept_pair(obs, poly, g, dim, ax, ay, az, dx, dy, dz, radius):
     return b_hi
 
 
-@njit(cache=True)
+@borrowing
 def swept_row(w, dim, s, p0, p1, radius, scratch):
     """(hit, fraction) of the body of ``radius`` moving from p0 to p1 in slot ``s``; fraction 1.0
     when no contact. ``p0``, ``p1``: arrays of ``dim`` coordinates."""

@@ -85,6 +85,7 @@ import numpy as np
 from numba import njit
 
 from .kinds import BOX, CAPSULE, CYLINDER, SPHERE
+from .jit import borrowing, c_view
 
 __all__ = [
     "SPHERE",
@@ -96,6 +97,9 @@ __all__ = [
     "INTERSECT_EPS",
     "obstacle_range_3d",
     "ground_range_3d",
+    "obstacle_range_in",
+    "ground_range_in",
+    "WORK_LEN",
     "radar_frame",
     "bin_projection",
 ]
@@ -123,7 +127,7 @@ _REG_LEN = _MID + 3
 
 
 # ---------------------------------------------------------------------------- frame and bins
-@njit(cache=True)
+@borrowing
 def radar_frame(e):
     """(hx, hy, hz, ux, uy, uz): left h = unit(z x e) (y when e is vertical) and up u = e x h."""
     n = math.hypot(e[0], e[1])
@@ -137,7 +141,7 @@ def radar_frame(e):
     return hx, hy, hz, ux, uy, uz
 
 
-@njit(cache=True)
+@borrowing
 def _fill_region(reg, e, hx, hy, hz, ux, uy, uz, half_angle, bins, b):
     """Describe bin ``b`` in ``reg``: [e, h, u, cos a, sin a, (flag, n, g+, g-, m) x 2, mid dir].
 
@@ -197,12 +201,12 @@ def _fill_region(reg, e, hx, hy, hz, ux, uy, uz, half_angle, bins, b):
     reg[_MID + 2] = c * e[2] + s * hz
 
 
-@njit(cache=True)
+@borrowing
 def _in_round(reg, x, y, z):
     return x * reg[0] + y * reg[1] + z * reg[2] >= reg[9] * math.sqrt(x * x + y * y + z * z)
 
 
-@njit(cache=True)
+@borrowing
 def _plane_ok(reg, side, x, y, z):
     base = 11 + _SIDE * side
     if reg[base] == 0.0:
@@ -210,12 +214,12 @@ def _plane_ok(reg, side, x, y, z):
     return x * reg[base + 1] + y * reg[base + 2] + z * reg[base + 3] >= 0.0
 
 
-@njit(cache=True)
+@borrowing
 def _in_region(reg, x, y, z):
     return _in_round(reg, x, y, z) and _plane_ok(reg, np.int64(0), x, y, z) and _plane_ok(reg, np.int64(1), x, y, z)
 
 
-@njit(cache=True)
+@borrowing
 def _proj_round_dir(reg, x, y, z):
     """(t, gx, gy, gz) with the round cone's projection t g (t >= 0, g a unit generator) of a point
     outside the cone; t = 0 when it projects to the apex."""
@@ -233,7 +237,7 @@ def _proj_round_dir(reg, x, y, z):
     return t, ca * reg[0] + gs * px, ca * reg[1] + gs * py, ca * reg[2] + gs * pz
 
 
-@njit(cache=True)
+@borrowing
 def _proj_region(reg, x, y, z):
     """Projection of (x, y, z) onto the bin (a closed convex cone): the nearest candidate among the
     point itself, the round-cone projection, the plane-face projections, the edge generators and
@@ -300,7 +304,7 @@ def bin_projection(p, e, half_angle, bins, b, x):
     return np.array([qx, qy, qz])
 
 
-@njit(cache=True)
+@borrowing
 def _support_k1(reg, wx, wy, wz):
     """Support point of K_1 = bin n unit ball in direction w: P_C(w) / |P_C(w)|, or the apex."""
     qx, qy, qz, dx, dy, dz = _proj_region(reg, wx, wy, wz)
@@ -309,7 +313,7 @@ def _support_k1(reg, wx, wy, wz):
     return dx, dy, dz
 
 
-@njit(cache=True)
+@borrowing
 def _sphere_bin(reg, cx, cy, cz, r):
     """Range of the nearest point of the ball (c, r) (c relative to the apex, |c| > r) in the bin; inf if none."""
     qx, qy, qz, _, _, _ = _proj_region(reg, cx, cy, cz)
@@ -320,7 +324,7 @@ def _sphere_bin(reg, cx, cy, cz, r):
     return max(rho - math.sqrt(r * r - d2), 0.0)
 
 
-@njit(cache=True)
+@borrowing
 def _dist_k(reg, cap, x, y, z, dx, dy, dz):
     """(f, f'): distance from (x, y, z) to K_cap = bin n ball(cap) and its derivative along d."""
     qx, qy, qz, _, _, _ = _proj_region(reg, x, y, z)
@@ -335,7 +339,7 @@ def _dist_k(reg, cap, x, y, z, dx, dy, dz):
     return f, (vx * dx + vy * dy + vz * dz) / f
 
 
-@njit(cache=True)
+@borrowing
 def _segment_lower_bound(reg, cap, ax, ay, az, dx, dy, dz, radius):
     """Certified lower bound of min over t in [0, 1] of dist(a + t d, K_cap), a convex function of t
     (Kelley's cutting planes with the closed-form gradient, at most 6 evaluations); it stops as soon
@@ -368,7 +372,7 @@ def _segment_lower_bound(reg, cap, ax, ay, az, dx, dy, dz, radius):
     return max(lb, 0.0)
 
 
-@njit(cache=True)
+@borrowing
 def _box_separated(reg, cap, q, p, cx, cy, cz):
     """True when the plane normal to w = c - P_K(c) (c the box centre, K = bin n ball(cap))
     separates the box from K: min over the box of w.x > max over K of w.x (a certificate)."""
@@ -389,7 +393,7 @@ def _box_separated(reg, cap, q, p, cx, cy, cz):
 
 
 # ---------------------------------------------------------------------------- obstacles
-@njit(cache=True)
+@borrowing
 def _nearest(kind, q, p):
     """(dx, dy, dz, dist): the obstacle's nearest point relative to p, and its distance (0 inside)."""
     if kind == SPHERE or kind == CAPSULE:
@@ -435,7 +439,7 @@ def _nearest(kind, q, p):
     return dx, dy, cz, math.sqrt(cx * cx + cy * cy + cz * cz)
 
 
-@njit(cache=True)
+@borrowing
 def _bounding(kind, q, p):
     """(cx, cy, cz, radius): a ball containing the obstacle, centre relative to p and inside the core."""
     if kind == SPHERE:
@@ -450,7 +454,7 @@ def _bounding(kind, q, p):
     return q[0] - p[0], q[1] - p[1], q[2] - p[2], math.sqrt(q[3] * q[3] + q[4] * q[4] + q[5] * q[5])
 
 
-@njit(cache=True)
+@borrowing
 def _core_support(kind, q, p, wx, wy, wz):
     """Support point (relative to p) of the obstacle's core in direction w (capsule: its segment)."""
     if kind == CAPSULE:
@@ -476,7 +480,7 @@ def _core_support(kind, q, p, wx, wy, wz):
     return q[0] - p[0], q[1] - p[1], q[2] - p[2]
 
 
-@njit(cache=True)
+@borrowing
 def _clip(kind, q, p, m, out):
     """Parameters (into ``out``) of the part of the obstacle within the cube |x - p|_inf <= m (box
     frame for boxes), or the ball's chord for a capsule's segment: the same nearest points within
@@ -521,7 +525,7 @@ def _clip(kind, q, p, m, out):
 
 
 # ---------------------------------------------------------------------------- GJK
-@njit(cache=True)
+@borrowing
 def _seg_t(S, i, j):
     """Parameter in [0, 1] of the point of W_i + t (W_j - W_i) nearest the origin."""
     dx = S[j, 0] - S[i, 0]
@@ -534,7 +538,7 @@ def _seg_t(S, i, j):
     return min(max(t, 0.0), 1.0)
 
 
-@njit(cache=True)
+@borrowing
 def _tri(S, i, j, k):
     """Barycentric weights (on W_i, W_j, W_k) of the triangle's point nearest the origin (Voronoi regions)."""
     ax, ay, az = S[i, 0], S[i, 1], S[i, 2]
@@ -591,7 +595,7 @@ def _tri(S, i, j, k):
     return 1.0 - v - w, v, w
 
 
-@njit(cache=True)
+@borrowing
 def _closest(S, L, n):
     """Nearest point of the simplex W_0..W_{n-1} (rows 0-3 of S) to the origin: weights into L.
 
@@ -652,7 +656,7 @@ def _closest(S, L, n):
     return inside
 
 
-@njit(cache=True)
+@borrowing
 def _compact(S, L, n):
     """Drop the simplex vertices with zero weight (rows W 0-3, A 4-7, K 8-11 of S); the new count."""
     m = 0
@@ -668,7 +672,7 @@ def _compact(S, L, n):
     return m
 
 
-@njit(cache=True)
+@borrowing
 def _gjk(kind, q, p, reg, r, R, S, L, n, rel_gap):
     """Decide whether dist(core, K_r) <= R. Returns (status, n, lb, slope).
 
@@ -733,7 +737,7 @@ def _gjk(kind, q, p, reg, r, R, S, L, n, rel_gap):
     return _UNDECIDED, n, lb, 0.0
 
 
-@njit(cache=True)
+@borrowing
 def _ray_sphere(cx, cy, cz, r, ux, uy, uz):
     b = ux * cx + uy * cy + uz * cz
     disc = b * b - (cx * cx + cy * cy + cz * cz - r * r)
@@ -743,7 +747,7 @@ def _ray_sphere(cx, cy, cz, r, ux, uy, uz):
     return t if t >= 0.0 else np.inf
 
 
-@njit(cache=True)
+@borrowing
 def _ray_hit(kind, q, p, ux, uy, uz):
     """First range along the unit ray p + t u that meets the obstacle (capsule, cylinder, box;
     p outside it), inf if none (a zero-radius capsule is never hit)."""
@@ -820,18 +824,16 @@ def _ray_hit(kind, q, p, ux, uy, uz):
     return t0 if t0 <= t1 else np.inf
 
 
-@njit(cache=True)
-def _generic_range(kind, q, p, reg, lo, cap, R):
+@borrowing
+def _generic_range(kind, q, p, reg, lo, cap, R, S, L, qc):
     """Certified lower bound (within RANGE_TOL) of the bin range of a capsule / cylinder / box, given a
     lower bound ``lo``; -1 when the obstacle misses the bin within ``cap``.
 
     lo only grows on a GJK separation at lo (certified); hi only falls to a ray hit along a
     direction inside the bin or to a GJK intersection at hi (both certified points of the
-    obstacle in the bin). Newton steps from below on the convex delta(r) move lo.
+    obstacle in the bin). Newton steps from below on the convex delta(r) move lo. ``S`` (13, 3),
+    ``L`` (4,) and ``qc`` (PARAM_LEN,): work space (the simplex, its weights, the clipped obstacle).
     """
-    S = np.empty((13, 3))
-    L = np.empty(4)
-    qc = np.empty(PARAM_LEN)
     _clip(kind, q, p, 1.0001 * cap + 1e-9, qc)
     q = qc
     st, n, lb, slope = _gjk(kind, q, p, reg, lo, R, S, L, np.int64(0), _NEWTON_GAP)
@@ -883,11 +885,25 @@ def _generic_range(kind, q, p, reg, lo, cap, R):
 #: bin count would otherwise compile a specialisation of its own); arrays of any layout.
 _SIG_OBSTACLE = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:])"
 _SIG_GROUND = "void(float64[:], float64[:], float64, float64, int64, float64[:])"
+_SIG_OBSTACLE_IN = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:], float64[::1])"
+_SIG_GROUND_IN = "void(float64[:], float64[:], float64, float64, int64, float64[:], float64[::1])"
+
+#: Length of the float64 work space of :func:`obstacle_range_in` and :func:`ground_range_in`:
+#: a bin region, a GJK simplex (13 x 3) and its weights (4), a clipped obstacle row.
+WORK_LEN = _REG_LEN + 13 * 3 + 4 + PARAM_LEN
 
 
-@njit(_SIG_OBSTACLE, cache=True)
-def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
-    """Fold one obstacle into the per-bin ranges ``out`` (module doc: contract and bound)."""
+@borrowing(inline=True)
+def _work_parts(work):
+    """The region, simplex, weights and clipped-row views of a :data:`WORK_LEN` work array."""
+    o = _REG_LEN
+    S = c_view(work[o : o + 39], (13, 3))
+    return work[:_REG_LEN], S, work[o + 39 : o + 43], work[o + 43 : o + 43 + PARAM_LEN]
+
+
+@borrowing(signature=_SIG_OBSTACLE_IN)
+def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, work):
+    """:func:`obstacle_range_3d` in the caller's :data:`WORK_LEN` float64 ``work`` space."""
     dx, dy, dz, d0 = _nearest(kind, params, p)
     if d0 <= 0.0:
         for b in range(bins):
@@ -897,7 +913,7 @@ def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
         return
     hx, hy, hz, ux, uy, uz = radar_frame(e)
     bcx, bcy, bcz, brad = _bounding(kind, params, p)
-    reg = np.empty(_REG_LEN)
+    reg, S, L, qc = _work_parts(work)
     radius = params[6] if kind == CAPSULE else 0.0
     for b in range(bins):
         cap = min(out[b], max_range)
@@ -929,14 +945,14 @@ def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
                 continue
         elif kind == BOX and _box_separated(reg, cap, params, p, bcx, bcy, bcz):
             continue
-        d = _generic_range(kind, params, p, reg, max(d0, dbs), cap, radius)
+        d = _generic_range(kind, params, p, reg, max(d0, dbs), cap, radius, S, L, qc)
         if d >= 0.0 and d < out[b]:
             out[b] = d
 
 
-@njit(_SIG_GROUND, cache=True)
-def ground_range_3d(p, e, half_angle, max_range, bins, out):
-    """Fold the solid ground z <= 0 into ``out``: range z / max over the bin's unit directions of -v_z."""
+@borrowing(signature=_SIG_GROUND_IN)
+def ground_range_in(p, e, half_angle, max_range, bins, out, work):
+    """:func:`ground_range_3d` in the caller's :data:`WORK_LEN` float64 ``work`` space."""
     z = p[2]
     if z <= 0.0:
         for b in range(bins):
@@ -945,7 +961,7 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
     if z > max_range:
         return
     hx, hy, hz, ux, uy, uz = radar_frame(e)
-    reg = np.empty(_REG_LEN)
+    reg = work[:_REG_LEN]
     for b in range(bins):
         _fill_region(reg, e, hx, hy, hz, ux, uy, uz, half_angle, bins, b)
         qx, qy, qz, _, _, _ = _proj_region(reg, 0.0, 0.0, -1.0)
@@ -954,3 +970,15 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
             d = z / m
             if d <= max_range and d < out[b]:
                 out[b] = d
+
+
+@njit(_SIG_OBSTACLE, cache=True)
+def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
+    """Fold one obstacle into the per-bin ranges ``out`` (module doc: contract and bound)."""
+    obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, np.empty(WORK_LEN))
+
+
+@njit(_SIG_GROUND, cache=True)
+def ground_range_3d(p, e, half_angle, max_range, bins, out):
+    """Fold the solid ground z <= 0 into ``out``: range z / max over the bin's unit directions of -v_z."""
+    ground_range_in(p, e, half_angle, max_range, bins, out, np.empty(WORK_LEN))

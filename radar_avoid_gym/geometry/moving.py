@@ -48,16 +48,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from numba import njit
-from numba.core import cgutils, types
-from numba.core.imputils import impl_ret_borrowed
-from numba.extending import intrinsic
-from numba.np.arrayobj import make_array, populate_array
 
 from .compiled import CONTACT_TOLERANCE, PackedArrays, box_candidates, swept_pair
 from .kinds import CIRCLE, SEGMENT, SPHERE
+from .jit import borrowing, c_view
 
 #: Motion models (column :data:`MV_MODEL`): constant velocity reflected at the bounds, constant
 #: velocity wrapped around them, a waypoint patrol at constant speed, a seeded random walk.
@@ -78,7 +74,11 @@ MV_STEP = 7  # steps taken (the random walk's counter)
 MV_SPEED = 8  # PATROL and WANDER: current speed (m/s)
 MV_YAW = 9  # WANDER: heading (rad from +x) and pitch (rad above the x-y plane, 3D)
 MV_PITCH = 10
-MV_COLS = 11
+MV_COS_YAW = 11  # WANDER: cos and sin of the heading and of the pitch, kept with the angles
+MV_SIN_YAW = 12
+MV_COS_PITCH = 13
+MV_SIN_PITCH = 14
+MV_COLS = 15
 
 #: Columns of ``groups`` (one row per group).
 G_MV_BASE = 0  # first moving-obstacle row of the group, and how many
@@ -87,7 +87,17 @@ G_ITEM_BASE = 2  # where the group's grid items start, and how many it may hold
 G_ITEM_CAP = 3
 G_LO = 4  # bounds of the motion, x, y, z (4, 5, 6) and upper (7, 8, 9)
 G_HI = 7
-G_COLS = 10
+#: The farthest any row of the group (moving obstacle or vehicle body) has moved since its
+#: vehicles were last sensed (m; inf after a placement): the step kernel skips the swept test
+#: of a vehicle whose last clearance exceeds its own step plus this reach.
+G_REACH = 10
+G_COLS = 11
+
+#: A random walk's heading (and pitch) turns by rotating its cosine and sine when the turn of
+#: a step is at most this (rad; a series exact to double precision there), and takes ``cos``
+#: and ``sin`` of the angle itself on a larger turn and every :data:`WANDER_RESYNC` steps.
+SMALL_TURN = 0.1
+WANDER_RESYNC = 64
 
 #: Most cells per axis of a group's grid.
 GRID_SIDE = 16
@@ -145,60 +155,6 @@ FLOAT_FIELDS = (
 INT_FIELDS = ("cells", "items", "group_of", "members", "member_start", "key", "shared")
 #: ``sizes`` (int64): R, M, W, G, C, I, B.
 SIZE_NAMES = ("R", "M", "W", "G", "C", "I", "B")
-
-
-def _c_view_python(a, shape):
-    """:func:`c_view` without the JIT (``NUMBA_DISABLE_JIT=1``): ``a.reshape(shape)``."""
-    return a.reshape(shape)
-
-
-@intrinsic
-def _c_view(typingctx, a, shape):
-    """:func:`c_view` in compiled code: a view of ``a``'s data with the C strides of ``shape``."""
-    if not (
-        isinstance(a, types.Array)
-        and a.ndim == 1
-        and a.layout == "C"
-        and isinstance(shape, types.BaseTuple)
-        and all(isinstance(t, types.Integer) for t in shape.types)
-    ):
-        return None
-    nd = shape.count
-    ret = a.copy(ndim=nd, layout="C")
-
-    def codegen(context, builder, sig, args):
-        src = make_array(sig.args[0])(context, builder, args[0])
-        intp = context.get_value_type(types.intp)
-        dims = [
-            context.cast(builder, v, t, types.intp)
-            for v, t in zip(cgutils.unpack_tuple(builder, args[1], nd), shape.types)
-        ]
-        step = src.itemsize
-        strides = [step] * nd
-        for k in range(nd - 1, 0, -1):
-            step = builder.mul(step, dims[k])
-            strides[k - 1] = step
-        out = make_array(ret)(context, builder)
-        populate_array(
-            out,
-            data=src.data,
-            shape=cgutils.pack_array(builder, dims, intp),
-            strides=cgutils.pack_array(builder, strides, intp),
-            itemsize=src.itemsize,
-            meminfo=src.meminfo,
-            parent=src.parent,
-        )
-        return impl_ret_borrowed(context, builder, ret, out._getvalue())
-
-    return ret(a, shape), codegen
-
-
-#: The 1D C-contiguous array ``a`` (exactly ``prod(shape)`` items) seen as a C-contiguous array of
-#: ``shape`` (a tuple of ints): what ``a.reshape(shape)`` gives. Compiled, it is the intrinsic
-#: :func:`_c_view`, which skips reshape's checks (a compiled ``reshape`` costs about 30 ns, this view
-#: nothing beyond the array it builds); with ``NUMBA_DISABLE_JIT=1`` it is ``a.reshape(shape)``.
-#: (An ``@overload`` of a Python function that calls the intrinsic, inlined, corrupted the views.)
-c_view = _c_view_python if numba.config.DISABLE_JIT else _c_view  # type: ignore[attr-defined]
 
 
 @njit(cache=True, inline="always")
@@ -312,7 +268,7 @@ def widen_box(obs, g, dx, dy):
     obs[g, 12] = max(obs[g, 12], obs[g, 12] - dy)
 
 
-@njit(cache=True)
+@borrowing
 def body_row(obs, g, dim, x, y, z, radius, dx, dy):
     """Row ``g`` := the vehicle body (circle or sphere of ``radius``) at (x, y, z) whose box also
     holds its pose (x - dx, y - dy) at the start of the step."""
@@ -337,7 +293,8 @@ def uniform(key, counter):
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    # (z >> 11 < 2**53: through int64 the conversion is exact and cheaper than from uint64)
+    return float(np.int64(z >> np.uint64(11))) * (1.0 / 9007199254740992.0)
 
 
 @njit(cache=True, inline="always")
@@ -435,26 +392,46 @@ def _patrol(ref, vel, p, waypoints, m, dim, dt):
 
 
 @njit(cache=True, inline="always")
+def _turn(c, s, a, delta, exact):
+    """cos and sin of ``a`` = (the angle whose cos and sin are ``c``, ``s``) + ``delta``: a rotation
+    by the Taylor series of ``delta`` (|delta| <= :data:`SMALL_TURN`: the terms left out are
+    below 3e-19 of the result) unless ``exact`` or a larger turn asks for ``cos a``, ``sin a``."""
+    if exact or not abs(delta) <= SMALL_TURN:
+        return math.cos(a), math.sin(a)
+    x2 = delta * delta
+    sd = delta * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))))
+    cd = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0))))
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@njit(cache=True, inline="always")
 def _wander(ref, vel, p, key, m, dim, dt, lo, hi):
     """One step of the random walk: heading (and pitch) change by at most ``turn * dt``, speed by
-    at most ``(hi - lo) * dt`` per second of range, within [speed_lo, speed_hi]; reflected at the bounds."""
+    at most ``(hi - lo) * dt`` per second of range, within [speed_lo, speed_hi]; reflected at the
+    bounds. The heading's cosine and sine turn with it (:func:`_turn`)."""
     n = int(p[m, MV_STEP])
+    exact = n % WANDER_RESYNC == 0
     turn = p[m, MV_TURN] * dt
-    p[m, MV_YAW] += turn * (2.0 * uniform(key, 3 * n) - 1.0)
+    dyaw = turn * (2.0 * uniform(key, 3 * n) - 1.0)
+    yaw = p[m, MV_YAW] + dyaw
+    p[m, MV_YAW] = yaw
+    cy, sy = _turn(p[m, MV_COS_YAW], p[m, MV_SIN_YAW], yaw, dyaw, exact)
+    p[m, MV_COS_YAW], p[m, MV_SIN_YAW] = cy, sy
     s_lo, s_hi = p[m, MV_SPEED_LO], p[m, MV_SPEED_HI]
     sp = p[m, MV_SPEED] + (s_hi - s_lo) * dt * (2.0 * uniform(key, 3 * n + 1) - 1.0)
     sp = min(max(sp, s_lo), s_hi)
     p[m, MV_SPEED] = sp
-    yaw = p[m, MV_YAW]
     if dim == 3:
-        pitch = min(max(p[m, MV_PITCH] + turn * (2.0 * uniform(key, 3 * n + 2) - 1.0), -MAX_PITCH), MAX_PITCH)
+        was = p[m, MV_PITCH]
+        pitch = min(max(was + turn * (2.0 * uniform(key, 3 * n + 2) - 1.0), -MAX_PITCH), MAX_PITCH)
         p[m, MV_PITCH] = pitch
-        cp = math.cos(pitch)
-        vel[m, 2] = sp * math.sin(pitch)
+        cp, spt = _turn(p[m, MV_COS_PITCH], p[m, MV_SIN_PITCH], pitch, pitch - was, exact)
+        p[m, MV_COS_PITCH], p[m, MV_SIN_PITCH] = cp, spt
+        vel[m, 2] = sp * spt
     else:
         cp = 1.0
-    vel[m, 0] = sp * cp * math.cos(yaw)
-    vel[m, 1] = sp * cp * math.sin(yaw)
+    vel[m, 0] = sp * cp * cy
+    vel[m, 1] = sp * cp * sy
     bounced = False
     for k in range(dim):
         v = vel[m, k]
@@ -464,13 +441,17 @@ def _wander(ref, vel, p, key, m, dim, dt, lo, hi):
         ref[m, k] = x
         vel[m, k] = v2
     if bounced:
-        p[m, MV_YAW] = math.atan2(vel[m, 1], vel[m, 0])
+        yaw = math.atan2(vel[m, 1], vel[m, 0])
+        p[m, MV_YAW] = yaw
+        p[m, MV_COS_YAW], p[m, MV_SIN_YAW] = math.cos(yaw), math.sin(yaw)
         if dim == 3:
             h = math.hypot(vel[m, 0], vel[m, 1])
-            p[m, MV_PITCH] = min(max(math.atan2(vel[m, 2], h), -MAX_PITCH), MAX_PITCH)
+            pitch = min(max(math.atan2(vel[m, 2], h), -MAX_PITCH), MAX_PITCH)
+            p[m, MV_PITCH] = pitch
+            p[m, MV_COS_PITCH], p[m, MV_SIN_PITCH] = math.cos(pitch), math.sin(pitch)
 
 
-@njit(cache=True)
+@borrowing
 def advance_group(d: DynamicArrays, g, dim, dt):
     """Move the obstacles of group ``g`` by one step of ``dt`` s and write their rows (pose now,
     box holding the pose before), ``src`` and ``disp``."""
@@ -479,6 +460,7 @@ def advance_group(d: DynamicArrays, g, dim, dt):
     hi = gr[g, G_HI : G_HI + 3]
     ref, vel, prm, obs, src, disp = d.ref, d.vel, d.prm, d.obs, d.src, d.disp
     b0 = int(gr[g, G_MV_BASE])
+    reach = gr[g, G_REACH]
     for m in range(b0, b0 + int(gr[g, G_MV_COUNT])):
         x0, y0, z0 = ref[m, 0], ref[m, 1], ref[m, 2]
         model = int(prm[m, MV_MODEL])
@@ -498,18 +480,23 @@ def advance_group(d: DynamicArrays, g, dim, dt):
         if jump:  # a wrap: the motion is the velocity's, ending at the new pose
             for k in range(3):
                 disp[m, k] = vel[m, k] * dt if k < dim else 0.0
+            reach = np.inf  # (the row left its old pose without passing in between)
         else:
             disp[m, 0], disp[m, 1], disp[m, 2] = ref[m, 0] - x0, ref[m, 1] - y0, ref[m, 2] - z0
+            reach = max(reach, math.sqrt(disp[m, 0] ** 2 + disp[m, 1] ** 2 + disp[m, 2] ** 2))
         for k in range(3):
             src[m, k] = ref[m, k] - disp[m, k]
         translate_row(d.local, m, obs, m, ref[m, 0], ref[m, 1], ref[m, 2])
         widen_box(obs, m, disp[m, 0], disp[m, 1])
+    gr[g, G_REACH] = reach
 
 
-@njit(cache=True)
+@borrowing
 def place_group(d: DynamicArrays, g):
-    """Write the rows of group ``g``'s obstacles at their current pose, at rest (``disp`` 0)."""
+    """Write the rows of group ``g``'s obstacles at their current pose, at rest (``disp`` 0); the
+    group's reach becomes inf until its vehicles are sensed."""
     b0 = int(d.groups[g, G_MV_BASE])
+    d.groups[g, G_REACH] = np.inf
     for m in range(b0, b0 + int(d.groups[g, G_MV_COUNT])):
         translate_row(d.local, m, d.obs, m, d.ref[m, 0], d.ref[m, 1], d.ref[m, 2])
         for k in range(3):
@@ -537,7 +524,7 @@ def _group_row(d: DynamicArrays, q, nm, b0, v0, live, n_movers):
     return n_movers + i if live[i] else -1
 
 
-@njit(cache=True)
+@borrowing
 def rebuild_grid(d: DynamicArrays, g, live, n_movers):
     """File the rows of group ``g`` (its moving obstacles, then, when it is shared, the bodies of
     its live vehicles) in a fresh grid over their joint bounding box."""
@@ -616,7 +603,7 @@ def rebuild_grid(d: DynamicArrays, g, live, n_movers):
 
 
 # ---------------------------------------------------------------------- swept contact
-@njit(cache=True)
+@borrowing
 def moving_sphere_contact(qx, qy, qz, wx, wy, wz, reach):
     """First fraction s in [0, 1] with |q + s w| <= reach (relative start q, relative
     displacement w), or 2.0 when none: the smaller root of a quadratic, in a form without
@@ -635,7 +622,7 @@ def moving_sphere_contact(qx, qy, qz, wx, wy, wz, reach):
     return s if s <= 1.0 else 2.0
 
 
-@njit(cache=True)
+@borrowing
 def swept_dynamic_row(d: DynamicArrays, s, dim, p0, p1, radius, own, scratch):
     """First contact fraction in [0, 1] of a body of ``radius`` moving from ``p0`` to ``p1`` (over
     the step in which every row of group ``s`` moved by its ``disp``), 2.0 when none, and the row

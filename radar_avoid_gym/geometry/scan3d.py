@@ -15,14 +15,15 @@ import numpy as np
 from numba import njit
 
 from .compiled import PackedArrays, box_candidates_unique, sdf_3d
+from .jit import borrowing
 
-from .cone3d import ground_range_3d, obstacle_range_3d
+from .cone3d import WORK_LEN, ground_range_in, obstacle_range_in
 
 #: The 3D scan is exact (:mod:`radar_avoid_gym.geometry.cone3d`), not the former ray-traced approximation.
 EXACT = True
 
 
-@njit(cache=True)
+@borrowing
 def cone_box(p, e, max_range, half_angle):
     """x-y box (xlo, ylo, xhi, yhi) holding the cone of apex p, unit axis e, ``max_range`` and
     ``half_angle``: the apex and the cap, whose x-y extent is bounded in closed form."""
@@ -46,10 +47,11 @@ def cone_box(p, e, max_range, half_angle):
     return xlo - pad, ylo - pad, xhi + pad, yhi + pad
 
 
-@njit(cache=True)
-def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch):
+@borrowing
+def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch, work):
     """Ranges (m) per bin of the cone at p (3,) with unit axis e (3,) in slot ``s`` of the world
-    ``w`` (:class:`~.compiled.PackedArrays`), into ``out``."""
+    ``w`` (:class:`~.compiled.PackedArrays`), into ``out``. ``scratch``: int64 room for the slot's
+    grid items; ``work``: float64 (:data:`~.cone3d.WORK_LEN`,)."""
     obs = w.obs
     for b in range(bins):
         out[b] = max_range
@@ -61,14 +63,15 @@ def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch):
             # exact rejection: nothing of an obstacle farther than max_range can be reported
             if sdf_3d(obs, g, p[0], p[1], p[2]) > max_range:
                 continue
-            obstacle_range_3d(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out)
+            obstacle_range_in(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out, work)
     if w.ground:
-        ground_range_3d(p, e, half_angle, max_range, bins, out)
+        ground_range_in(p, e, half_angle, max_range, bins, out, work)
 
 
 @njit(cache=True)
 def scan_batch_3d(obs, slots, cells, items, ground, slot_of, p, e, max_range, half_angle, bins, out):
     w = PackedArrays(obs, np.zeros((0, 8, 5)), slots, cells, items, ground)
     scratch = np.empty(max(items.shape[0], 1), np.int64)
+    work = np.empty(WORK_LEN)
     for r in range(p.shape[0]):
-        scan_row_3d(w, slot_of[r], p[r], e[r], max_range, half_angle, bins, out[r], scratch)
+        scan_row_3d(w, slot_of[r], p[r], e[r], max_range, half_angle, bins, out[r], scratch, work)

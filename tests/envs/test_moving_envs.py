@@ -300,3 +300,62 @@ def test_static_trajectories_equal_the_reference_from_before_moving_obstacles():
     assert sum(bool(ref[f"{n}_terminated"].any()) for n in names) >= 3
     assert any(bool(ref[f"{n}_truncated"].any()) for n in names)
     assert min(float(ref[f"{n}_clearance"].min()) for n in names) < 1e-6  # a contact
+
+
+# ---------------------------------------------------------------------- the swept test's gate
+def _fly_gated(env_id, kw, ungated, n=6, steps=160, seed=13):
+    """States of a vector env flown with the kernel's gate (a vehicle whose last clearance leaves
+    no room for a contact skips the swept test) or with it forced open (every group's reach inf)."""
+    from radar_avoid_gym.geometry import moving as MV
+
+    vec = gym.make_vec(env_id, num_envs=n, max_episode_steps=60, **kw)
+    vec.reset(seed=seed)
+    core, rng = vec.core, np.random.default_rng(4)
+    dim = 2 if "2D" in env_id else 3
+    states, hits = [], 0
+    for _ in range(steps):
+        if ungated:
+            groups = core.dynamic.groups
+            assert np.shares_memory(groups, core.dynamic.kernel_arrays()[0])  # what the kernel reads
+            groups[:, MV.G_REACH] = np.inf
+        a = (np.eye(dim)[0] * 0.8 + rng.uniform(-0.7, 0.7, (n, dim))).astype(np.float32)
+        _, _, _, _, info = vec.step(a)
+        hits += int(info["collision"].sum())
+        states.append(core.state.copy())
+    return np.stack(states), hits
+
+
+@pytest.mark.parametrize("env_id,kw", VECTOR, ids=[f"{i[10:12]}-{k['field']}" for i, k in VECTOR])
+def test_gated_swept_test_flies_exactly_as_the_ungated_one(env_id, kw):
+    """Skipping the swept test where the clearance and the obstacles' reach rule a contact out
+    changes nothing: bit for bit the trajectories of testing every step, collisions included
+    (crossing flows wrap, so their jumps are covered)."""
+    gated, hits = _fly_gated(env_id, kw, ungated=False)
+    ungated, hits_open = _fly_gated(env_id, kw, ungated=True)
+    np.testing.assert_array_equal(gated, ungated)
+    assert hits == hits_open > 0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_gated_swept_test_between_vehicles_equals_the_ungated_one(dim):
+    """The same for several vehicles in one field (their bodies move, and reset)."""
+    from radar_avoid_gym.geometry import moving as MV
+    from radar_avoid_gym.multi import parallel_env
+
+    def fly(ungated):
+        env = parallel_env(dim=dim, num_vehicles=6, field="forest", layout="swap", moving=4, max_episode_steps=400)
+        obs, _ = env.reset(seed=3)
+        rng, out, hits = np.random.default_rng(1), [], 0
+        goal = env.core.layout.slices["goal_direction"]
+        while env.agents:
+            if ungated:
+                env.core.dynamic.groups[:, MV.G_REACH] = np.inf
+            acts = {a: (obs[a][goal] + rng.uniform(-0.3, 0.3, dim)).astype(np.float32) for a in env.agents}
+            obs, _, _, _, infos = env.step(acts)
+            hits += sum(bool(i["collision"]) for i in infos.values())
+            out.append(env.core.state.copy())
+        return np.stack(out), hits
+
+    (gated, hits), (ungated, hits_open) = fly(False), fly(True)
+    np.testing.assert_array_equal(gated, ungated)
+    assert hits == hits_open > 0

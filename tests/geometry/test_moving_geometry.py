@@ -491,6 +491,14 @@ def test_random_walk_limits(dim):
     assert np.all(dyaw[free] <= np.broadcast_to(limit, dyaw.shape)[free])
     turning = turns > 1.0
     assert np.max(dyaw[:, turning][free[:, turning]]) > 0.5 * turns[turning].min() * dt  # they do turn
+    # the heading's cosine and sine, turned by rotations (or taken afresh on large turns), stay
+    # those of the heading angle
+    np.testing.assert_allclose(prm[..., MV.MV_COS_YAW], np.cos(prm[..., MV.MV_YAW]), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(prm[..., MV.MV_SIN_YAW], np.sin(prm[..., MV.MV_YAW]), rtol=0, atol=1e-13)
+    if dim == 3:
+        np.testing.assert_allclose(prm[..., MV.MV_COS_PITCH], np.cos(prm[..., MV.MV_PITCH]), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(prm[..., MV.MV_SIN_PITCH], np.sin(prm[..., MV.MV_PITCH]), rtol=0, atol=1e-13)
+    assert (turns * dt > MV.SMALL_TURN).any() and (turns * dt <= MV.SMALL_TURN).any()  # both ways of turning
     if dim == 3:
         pitch = np.arctan2(vel[..., 2], np.hypot(vel[..., 0], vel[..., 1]))
         assert np.all(np.abs(pitch) <= MV.MAX_PITCH + 1e-12)
