@@ -38,7 +38,7 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from ..geometry import moving as MV
 from ..geometry.compiled import CONTACT_TOLERANCE, PackedArrays, clearance_row, scan_row_2d, swept_row
-from ..geometry.cone3d import WORK_LEN as CONE_WORK
+from ..geometry.cone3d import REGION_LEN, WORK_LEN
 from ..geometry.scan3d import scan_row_3d
 from ..geometry.jit import borrowing, c_view
 from ..observation import ALTITUDE_SCALE, GOAL_DISTANCE_SCALE, ColumnLayout
@@ -518,7 +518,7 @@ def core_kernel(obs, poly, slots, cells, items, ground, dyn_t, st, prm_a, cols_a
     n_s = max(world.items.shape[0], 1)
     n_d = max(dyn.items.shape[0], 1) if dyn is not None else 0
     ispace = np.empty(n_s + n_d, np.int64)
-    fspace = np.empty(2 * (bins + 1) + 2 * bins + 9 + CONE_WORK)
+    fspace = np.empty(2 * (bins + 1) + 2 * bins + 9 + bins * REGION_LEN + WORK_LEN)
     step_rows(world, dyn, st, prm, c, w, actions, mask, live, mode, out, ispace, fspace)
 
 
@@ -545,7 +545,7 @@ def step_rows(world, dyn, st, prm, c, w, actions, mask, live, mode, out, ispace,
     pbuf = fspace[o : o + 3]
     ebuf = fspace[o + 3 : o + 6]
     vc = fspace[o + 6 : o + 9]
-    cwork = fspace[o + 9 : o + 9 + CONE_WORK]
+    cwork = fspace[o + 9 : o + 9 + bins * REGION_LEN + WORK_LEN]
     # bodies count only in a shared group: without one, no body is placed and no grid rebuilt for them
     any_shared = False
     if dyn is not None:

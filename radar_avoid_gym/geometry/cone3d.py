@@ -100,6 +100,8 @@ __all__ = [
     "obstacle_range_in",
     "ground_range_in",
     "WORK_LEN",
+    "REGION_LEN",
+    "fill_regions",
     "radar_frame",
     "bin_projection",
 ]
@@ -885,25 +887,37 @@ def _generic_range(kind, q, p, reg, lo, cap, R, S, L, qc):
 #: bin count would otherwise compile a specialisation of its own); arrays of any layout.
 _SIG_OBSTACLE = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:])"
 _SIG_GROUND = "void(float64[:], float64[:], float64, float64, int64, float64[:])"
-_SIG_OBSTACLE_IN = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:], float64[::1])"
+_SIG_OBSTACLE_IN = (
+    "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:], float64[::1], float64[::1])"
+)
 _SIG_GROUND_IN = "void(float64[:], float64[:], float64, float64, int64, float64[:], float64[::1])"
 
-#: Length of the float64 work space of :func:`obstacle_range_in` and :func:`ground_range_in`:
-#: a bin region, a GJK simplex (13 x 3) and its weights (4), a clipped obstacle row.
-WORK_LEN = _REG_LEN + 13 * 3 + 4 + PARAM_LEN
+#: Length of one bin's region in the ``regions`` array of :func:`fill_regions` (bins x REGION_LEN).
+REGION_LEN = _REG_LEN
+#: Length of the float64 work space of :func:`obstacle_range_in`: a GJK simplex (13 x 3), its
+#: weights (4) and a clipped obstacle row.
+WORK_LEN = 13 * 3 + 4 + PARAM_LEN
+
+
+@borrowing
+def fill_regions(e, half_angle, bins, regions):
+    """Describe every bin of the cone about the unit axis ``e`` in ``regions`` (bins *
+    :data:`REGION_LEN`, C-contiguous), once per scan for all the obstacles it folds in."""
+    hx, hy, hz, ux, uy, uz = radar_frame(e)
+    for b in range(bins):
+        _fill_region(regions[b * _REG_LEN : (b + 1) * _REG_LEN], e, hx, hy, hz, ux, uy, uz, half_angle, bins, b)
 
 
 @borrowing(inline=True)
 def _work_parts(work):
-    """The region, simplex, weights and clipped-row views of a :data:`WORK_LEN` work array."""
-    o = _REG_LEN
-    S = c_view(work[o : o + 39], (13, 3))
-    return work[:_REG_LEN], S, work[o + 39 : o + 43], work[o + 43 : o + 43 + PARAM_LEN]
+    """The simplex, weights and clipped-row views of a :data:`WORK_LEN` work array."""
+    return c_view(work[:39], (13, 3)), work[39:43], work[43 : 43 + PARAM_LEN]
 
 
 @borrowing(signature=_SIG_OBSTACLE_IN)
-def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, work):
-    """:func:`obstacle_range_3d` in the caller's :data:`WORK_LEN` float64 ``work`` space."""
+def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, regions, work):
+    """:func:`obstacle_range_3d` with the bins' ``regions`` filled by :func:`fill_regions` and the
+    caller's :data:`WORK_LEN` float64 ``work`` space."""
     dx, dy, dz, d0 = _nearest(kind, params, p)
     if d0 <= 0.0:
         for b in range(bins):
@@ -911,15 +925,14 @@ def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, work
         return
     if d0 > max_range:
         return
-    hx, hy, hz, ux, uy, uz = radar_frame(e)
     bcx, bcy, bcz, brad = _bounding(kind, params, p)
-    reg, S, L, qc = _work_parts(work)
+    S, L, qc = _work_parts(work)
     radius = params[6] if kind == CAPSULE else 0.0
     for b in range(bins):
         cap = min(out[b], max_range)
         if d0 >= out[b]:
             continue
-        _fill_region(reg, e, hx, hy, hz, ux, uy, uz, half_angle, bins, b)
+        reg = regions[b * _REG_LEN : (b + 1) * _REG_LEN]
         if _in_region(reg, dx, dy, dz):
             out[b] = min(out[b], d0)
             continue
@@ -951,8 +964,8 @@ def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, work
 
 
 @borrowing(signature=_SIG_GROUND_IN)
-def ground_range_in(p, e, half_angle, max_range, bins, out, work):
-    """:func:`ground_range_3d` in the caller's :data:`WORK_LEN` float64 ``work`` space."""
+def ground_range_in(p, e, half_angle, max_range, bins, out, regions):
+    """:func:`ground_range_3d` with the bins' ``regions`` filled by :func:`fill_regions`."""
     z = p[2]
     if z <= 0.0:
         for b in range(bins):
@@ -960,11 +973,8 @@ def ground_range_in(p, e, half_angle, max_range, bins, out, work):
         return
     if z > max_range:
         return
-    hx, hy, hz, ux, uy, uz = radar_frame(e)
-    reg = work[:_REG_LEN]
     for b in range(bins):
-        _fill_region(reg, e, hx, hy, hz, ux, uy, uz, half_angle, bins, b)
-        qx, qy, qz, _, _, _ = _proj_region(reg, 0.0, 0.0, -1.0)
+        qx, qy, qz, _, _, _ = _proj_region(regions[b * _REG_LEN : (b + 1) * _REG_LEN], 0.0, 0.0, -1.0)
         m = math.sqrt(qx * qx + qy * qy + qz * qz)
         if m > 0.0:
             d = z / m
@@ -975,10 +985,14 @@ def ground_range_in(p, e, half_angle, max_range, bins, out, work):
 @njit(_SIG_OBSTACLE, cache=True)
 def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
     """Fold one obstacle into the per-bin ranges ``out`` (module doc: contract and bound)."""
-    obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, np.empty(WORK_LEN))
+    regions = np.empty(bins * _REG_LEN)
+    fill_regions(e, half_angle, bins, regions)
+    obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, regions, np.empty(WORK_LEN))
 
 
 @njit(_SIG_GROUND, cache=True)
 def ground_range_3d(p, e, half_angle, max_range, bins, out):
     """Fold the solid ground z <= 0 into ``out``: range z / max over the bin's unit directions of -v_z."""
-    ground_range_in(p, e, half_angle, max_range, bins, out, np.empty(WORK_LEN))
+    regions = np.empty(bins * _REG_LEN)
+    fill_regions(e, half_angle, bins, regions)
+    ground_range_in(p, e, half_angle, max_range, bins, out, regions)

@@ -17,7 +17,7 @@ from numba import njit
 from .compiled import PackedArrays, box_candidates_unique, sdf_3d
 from .jit import borrowing
 
-from .cone3d import WORK_LEN, ground_range_in, obstacle_range_in
+from .cone3d import REGION_LEN, WORK_LEN, fill_regions, ground_range_in, obstacle_range_in
 
 #: The 3D scan is exact (:mod:`radar_avoid_gym.geometry.cone3d`), not the former ray-traced approximation.
 EXACT = True
@@ -47,14 +47,23 @@ def cone_box(p, e, max_range, half_angle):
     return xlo - pad, ylo - pad, xhi + pad, yhi + pad
 
 
+def scan_work_len(bins: int) -> int:
+    """Length of the float64 work space :func:`scan_row_3d` takes with ``bins`` bins."""
+    return bins * REGION_LEN + WORK_LEN
+
+
 @borrowing
 def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch, work):
     """Ranges (m) per bin of the cone at p (3,) with unit axis e (3,) in slot ``s`` of the world
     ``w`` (:class:`~.compiled.PackedArrays`), into ``out``. ``scratch``: int64 room for the slot's
-    grid items; ``work``: float64 (:data:`~.cone3d.WORK_LEN`,)."""
+    grid items; ``work``: float64 (:func:`scan_work_len`,), C-contiguous: the bins' regions,
+    filled once for every obstacle of the scan, then the cone module's work space."""
     obs = w.obs
     for b in range(bins):
         out[b] = max_range
+    regions = work[: bins * REGION_LEN]
+    gjk = work[bins * REGION_LEN : bins * REGION_LEN + WORK_LEN]
+    filled = False
     if int(w.slots[s, 1]) > 0:
         xlo, ylo, xhi, yhi = cone_box(p, e, max_range, half_angle)
         m = box_candidates_unique(w, s, xlo, ylo, xhi, yhi, scratch)
@@ -63,15 +72,20 @@ def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch, work):
             # exact rejection: nothing of an obstacle farther than max_range can be reported
             if sdf_3d(obs, g, p[0], p[1], p[2]) > max_range:
                 continue
-            obstacle_range_in(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out, work)
-    if w.ground:
-        ground_range_in(p, e, half_angle, max_range, bins, out, work)
+            if not filled:
+                fill_regions(e, half_angle, bins, regions)
+                filled = True
+            obstacle_range_in(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out, regions, gjk)
+    if w.ground and p[2] <= max_range:
+        if not filled:
+            fill_regions(e, half_angle, bins, regions)
+        ground_range_in(p, e, half_angle, max_range, bins, out, regions)
 
 
 @njit(cache=True)
 def scan_batch_3d(obs, slots, cells, items, ground, slot_of, p, e, max_range, half_angle, bins, out):
     w = PackedArrays(obs, np.zeros((0, 8, 5)), slots, cells, items, ground)
     scratch = np.empty(max(items.shape[0], 1), np.int64)
-    work = np.empty(WORK_LEN)
+    work = np.empty(bins * REGION_LEN + WORK_LEN)
     for r in range(p.shape[0]):
         scan_row_3d(w, slot_of[r], p[r], e[r], max_range, half_angle, bins, out[r], scratch, work)
