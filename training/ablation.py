@@ -57,7 +57,11 @@ VARIANTS: dict[str, str] = {
     "recurrent-ppo": "--algo recurrent-ppo",
     "ppo-fs4-shield": "--algo ppo --frame-stack 4 --shield",
     "residual-turn": "--algo ppo --frame-stack 4 --residual turn",
+    "ppo-fs8": "--algo ppo --frame-stack 8",
 }
+#: the rows a run without ``--variants`` trains (``ppo-fs8`` is asked for by name: the memory
+#: rows on moving fields)
+DEFAULT_VARIANTS = ("ppo", "ppo-fs4", "sac-fs4", "recurrent-ppo", "ppo-fs4-shield", "residual-turn")
 #: the fields of the table: labels of :func:`~.bench.suite` ``("default")``
 FIELDS = ("forest-dense", "village-3D")
 DEFAULT_TIMESTEPS = 400_000
@@ -235,8 +239,11 @@ def _check_names(option: str, names: Sequence[str], known: Any, what: str) -> li
 
 
 def select_variants(variants: Optional[Sequence[str]], table: Optional[dict] = None) -> dict[str, str]:
-    table = VARIANTS if table is None else table
-    names = _check_names("--variants", table if variants is None else variants, table, "variant")
+    if table is None:
+        table, default = VARIANTS, DEFAULT_VARIANTS
+    else:
+        default = tuple(table)
+    names = _check_names("--variants", default if variants is None else variants, table, "variant")
     return {v: table[v] for v in names}
 
 
@@ -601,7 +608,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"fields: labels of the default bench suite (default: {' '.join(FIELDS)})",
     )
     p.add_argument(
-        "--variants", nargs="+", default=None, metavar="NAME", help=f"rows (default: all: {' '.join(VARIANTS)})"
+        "--variants",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help=f"rows (default: {' '.join(DEFAULT_VARIANTS)}; known: {' '.join(VARIANTS)})",
     )
     p.add_argument(
         "--timesteps",

@@ -236,3 +236,11 @@ def test_a_planted_run_folder_link_is_refused(tmp_path):
     with pytest.raises(UnsafePathError):
         abl.train_run(runs[0], out, fresh=False)
     assert list(elsewhere.iterdir()) == []
+
+
+def test_default_variants_are_named_rows_and_the_others_are_asked_for():
+    assert set(abl.DEFAULT_VARIANTS) < set(abl.VARIANTS)
+    assert list(abl.select_variants(None)) == list(abl.DEFAULT_VARIANTS)
+    assert abl.select_variants(["ppo-fs8"]) == {"ppo-fs8": "--algo ppo --frame-stack 8"}
+    with pytest.raises(ValueError, match="ppo-fs9"):
+        abl.select_variants(["ppo-fs9"])
