@@ -528,7 +528,7 @@ def step_rows(world, dyn, st, prm, c, w, actions, mask, live, mode, out, ispace,
     moving grid queries' candidates) and ``fspace`` (float64: the scan's bin edges and rows, the
     position, axis and command buffers, the 3D cone's work space), compiled without reference counting: it allocates
     nothing and returns nothing, so every array it sees is borrowed from its caller (numba
-    otherwise counts each view and each array of a structure passed on, about 5 ns a count)."""
+    otherwise counts each view and each array of a structure passed on: :mod:`radar_avoid_gym.geometry.jit`)."""
     d, bins = c.dim, c.bins
     b_rows = st.shape[0]
     n_movers = dyn.local.shape[0] if dyn is not None else 0

@@ -2,9 +2,11 @@
 counting, and :func:`c_view`, a reshape without checks.
 
 Numba counts references to every array a compiled function holds: each view it makes and each
-array of a structure it passes on costs an atomic increment and decrement (about 5 ns each; a
-step of the core took some 250 of them per vehicle). A function that allocates nothing and
-returns no array only ever borrows arrays its caller owns, so it needs none of those counts.
+array of a structure it passes on costs an atomic increment and decrement (the step kernel's
+compiled code held 476 increment and 860 decrement sites; moving one random walker took 194 ns
+with them and 97 ns without). A function that
+allocates nothing and returns no array only ever borrows arrays its caller owns, so it needs
+none of those counts.
 """
 
 from __future__ import annotations
