@@ -887,10 +887,8 @@ def _generic_range(kind, q, p, reg, lo, cap, R, S, L, qc):
 #: bin count would otherwise compile a specialisation of its own); arrays of any layout.
 _SIG_OBSTACLE = "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:])"
 _SIG_GROUND = "void(float64[:], float64[:], float64, float64, int64, float64[:])"
-_SIG_OBSTACLE_IN = (
-    "void(int64, float64[:], float64[:], float64[:], float64, float64, int64, float64[:], float64[::1], float64[::1])"
-)
-_SIG_GROUND_IN = "void(float64[:], float64[:], float64, float64, int64, float64[:], float64[::1])"
+_SIG_OBSTACLE_IN = "void(int64, float64[:], float64[:], float64, int64, float64[:], float64[::1], float64[::1])"
+_SIG_GROUND_IN = "void(float64[:], float64, int64, float64[:], float64[::1])"
 
 #: Length of one bin's region in the ``regions`` array of :func:`fill_regions` (bins x REGION_LEN).
 REGION_LEN = _REG_LEN
@@ -915,9 +913,9 @@ def _work_parts(work):
 
 
 @borrowing(signature=_SIG_OBSTACLE_IN)
-def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, regions, work):
-    """:func:`obstacle_range_3d` with the bins' ``regions`` filled by :func:`fill_regions` and the
-    caller's :data:`WORK_LEN` float64 ``work`` space."""
+def obstacle_range_in(kind, params, p, max_range, bins, out, regions, work):
+    """:func:`obstacle_range_3d` with the bins' ``regions`` filled by :func:`fill_regions` (they
+    carry the axis and the half angle) and the caller's :data:`WORK_LEN` float64 ``work`` space."""
     dx, dy, dz, d0 = _nearest(kind, params, p)
     if d0 <= 0.0:
         for b in range(bins):
@@ -964,7 +962,7 @@ def obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, regi
 
 
 @borrowing(signature=_SIG_GROUND_IN)
-def ground_range_in(p, e, half_angle, max_range, bins, out, regions):
+def ground_range_in(p, max_range, bins, out, regions):
     """:func:`ground_range_3d` with the bins' ``regions`` filled by :func:`fill_regions`."""
     z = p[2]
     if z <= 0.0:
@@ -987,7 +985,7 @@ def obstacle_range_3d(kind, params, p, e, half_angle, max_range, bins, out):
     """Fold one obstacle into the per-bin ranges ``out`` (module doc: contract and bound)."""
     regions = np.empty(bins * _REG_LEN)
     fill_regions(e, half_angle, bins, regions)
-    obstacle_range_in(kind, params, p, e, half_angle, max_range, bins, out, regions, np.empty(WORK_LEN))
+    obstacle_range_in(kind, params, p, max_range, bins, out, regions, np.empty(WORK_LEN))
 
 
 @njit(_SIG_GROUND, cache=True)
@@ -995,4 +993,4 @@ def ground_range_3d(p, e, half_angle, max_range, bins, out):
     """Fold the solid ground z <= 0 into ``out``: range z / max over the bin's unit directions of -v_z."""
     regions = np.empty(bins * _REG_LEN)
     fill_regions(e, half_angle, bins, regions)
-    ground_range_in(p, e, half_angle, max_range, bins, out, regions)
+    ground_range_in(p, max_range, bins, out, regions)

@@ -75,11 +75,11 @@ def scan_row_3d(w, s, p, e, max_range, half_angle, bins, out, scratch, work):
             if not filled:
                 fill_regions(e, half_angle, bins, regions)
                 filled = True
-            obstacle_range_in(int(obs[g, 0]), obs[g, 1:9], p, e, half_angle, max_range, bins, out, regions, gjk)
+            obstacle_range_in(int(obs[g, 0]), obs[g, 1:9], p, max_range, bins, out, regions, gjk)
     if w.ground and p[2] <= max_range:
         if not filled:
             fill_regions(e, half_angle, bins, regions)
-        ground_range_in(p, e, half_angle, max_range, bins, out, regions)
+        ground_range_in(p, max_range, bins, out, regions)
 
 
 @njit(cache=True)
