@@ -100,6 +100,7 @@ from radar_avoid_gym.workers import exit_with_parent, max_workers
 
 from .agents import agent_files, agent_info, list_agents, load_agent, load_run
 from .envs import env_info
+from .generalisation import allround, family, held_out, markdown_sections, meets, trained_families
 from .seeds import BENCH_SEED_BASE
 from .settings import RESUME_HELP
 from .shield import ShieldedPolicy
@@ -156,6 +157,24 @@ def policy_names(dim: int, runs: dict[str, str], include_laws: bool = True, incl
                 names.append(f"shielded-run:{label}")
             names.append(f"memshield-run:{label}")
     return names
+
+
+def trained_policies(runs: dict[str, str], include_agents: bool = True) -> dict[str, frozenset[str]]:
+    """Each trained policy (``agent:<name>``, ``run:<label>``) -> the field families it trained on
+    (:func:`.generalisation.trained_families` of its json or ``train_meta.json``)."""
+    out = {}
+    if include_agents:
+        for a in list_agents():
+            out[f"agent:{a}"] = trained_families(agent_info(a))
+    for label, d in runs.items():
+        what = f"--run {label}: {Path(d) / 'train_meta.json'}"
+        out[f"run:{label}"] = trained_families(read_json(Path(d) / "train_meta.json", what, expect=dict))
+    return out
+
+
+def case_families(cases: Sequence[Case]) -> dict[str, str]:
+    """Field label -> its family (:func:`.generalisation.family`)."""
+    return {c.label: family(c.kwargs, 2 if "2D" in c.env_id else 3) for c in cases}
 
 
 def policy_setting(name: str) -> tuple[str, dict]:
@@ -759,12 +778,21 @@ def bench(
             if cell is not None:
                 done[i] = cell
     todo = [i for i in range(len(jobs)) if i not in done]
+    trained = trained_policies(runs or {}, include_agents)
     if done:
         if verbose:
             print(f"resuming: {len(done)} of {len(jobs)} cells already finished in {outp}", flush=True)
         # the result files of every finished cell at once (a kill may have left them a cell behind)
         _write_results(
-            outp, kind, cases, [done[k] for k in sorted(done)], len(jobs), wall=0.0, workers=workers, scope=scope
+            outp,
+            kind,
+            cases,
+            [done[k] for k in sorted(done)],
+            len(jobs),
+            wall=0.0,
+            workers=workers,
+            scope=scope,
+            trained=trained,
         )
     bar = _progress(len(jobs), len(done), verbose)
     say = bar.write if bar is not None else print
@@ -782,6 +810,7 @@ def bench(
             wall=time.perf_counter() - t0,
             workers=workers,
             scope=scope,
+            trained=trained,
         )
         if bar is not None:
             bar.update(1)
@@ -823,6 +852,7 @@ def bench(
         workers=workers,
         final=True,
         scope=scope,
+        trained=trained,
     )
     if verbose:
         print((outp / "bench.md").read_text())
@@ -839,12 +869,15 @@ def _write_results(
     workers: int,
     final: bool = False,
     scope: Optional[Scope] = None,
+    trained: Optional[dict[str, frozenset[str]]] = None,
 ) -> dict:
     """Summaries of the finished cells -> the result files, each written to a temporary name and renamed.
 
     ``scope`` (default: the whole suite ``kind``): the targets and the aim are judged (and written) only
-    when :attr:`Scope.judged`; otherwise ``targets`` is empty and ``aim`` null.
+    when :attr:`Scope.judged`; otherwise ``targets`` is empty and ``aim`` null. ``trained``: the
+    field families of each trained policy (:func:`trained_policies`), for the held-out table.
     """
+    trained = trained or {}
     scope = scope or Scope(kind)
     order = {c.label: i for i, c in enumerate(cases)}
     by_label = {c.label: c for c in cases}
@@ -860,7 +893,9 @@ def _write_results(
     episodes.sort(key=lambda r: (order[r["field"]], r["policy"], r.get("seed") or 0, r.get("vehicle", 0)))
     aim = aim_check(summary) if scope.judged else None
     status = {"cells_done": len(cells), "cells_total": total}
-    md = markdown(summary, aim, kind, wall, workers, cases, scope, cell_s=sum(float(c["wall_s"]) for c in cells))
+    md = markdown(
+        summary, aim, kind, wall, workers, cases, scope, cell_s=sum(float(c["wall_s"]) for c in cells), trained=trained
+    )
     if len(cells) < total:
         md = md.replace(
             "\n", f"\n\n**Partial: {len(cells)} of {total} cells finished** (rerun into this folder to continue).\n", 1
@@ -874,6 +909,8 @@ def _write_results(
                 "summary": summary,
                 "aim": aim,
                 "targets": targets(summary) if scope.judged else [],
+                "allround": allround(summary) if scope.judged else [],
+                "held_out": held_out(summary, case_families(cases), trained) if scope.judged else [],
                 "wall_s": wall,
                 "suite": kind,
                 "scope": scope.as_dict(),
@@ -980,8 +1017,8 @@ def targets(summary: list[dict]) -> list[dict]:
         ba = _best_learned(learned, bl["collision"])
         found = ba is not None
         ba = ba if found else _no_answer(learned)
-        need = 0.10 if bl["success"] < 0.9 else 0.0
-        met = found and ba["success"] >= bl["success"] + need - 1e-12 and ba["collision"] <= bl["collision"] + 1e-12
+        ok, need = meets(ba, bl)
+        met = found and ok
         out.append(
             {
                 "field": fld,
@@ -1171,10 +1208,12 @@ def markdown(
     cases: Optional[list[Case]] = None,
     scope: Optional[Scope] = None,
     cell_s: Optional[float] = None,
+    trained: Optional[dict[str, frozenset[str]]] = None,
 ) -> str:
     """``bench.md``: the table, then (only for the judged default suite, :attr:`Scope.judged`) the
     targets per field and the dense-forest aim, then notes on fields that defeat a law. ``cell_s``: the
-    cells' own run times, summed (a rerun that reuses finished cells takes less ``wall`` than they did)."""
+    cells' own run times, summed (a rerun that reuses finished cells takes less ``wall`` than they did).
+    ``trained``: each trained policy's field families (:func:`trained_policies`), for the held-out table."""
     cases = cases or []
     scope = scope or Scope(kind)
     per_cell = sorted({c.seeds for c in cases})
@@ -1258,6 +1297,8 @@ def markdown(
             "(needs >= +10 points at no higher collision rate).",
             "",
         ]
+    if scope.judged:
+        lines += markdown_sections(allround(summary), held_out(summary, case_families(cases), trained or {}))
     lines += shield_tables(summary)
     notes = field_notes(summary, cases)
     if notes:

@@ -62,6 +62,35 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
             {"field": "urban"},
         ],
     ],
+    # every family of the default suite but urban, which it holds out (a test of generalisation): forests
+    # up to the dense one, walls, crossing flows and random walkers; the last stage keeps the easy fields
+    "allround2d": [
+        [
+            {"field": "forest", "density": 0.01},
+            {"field": "forest", "density": 0.02},
+            {"field": "crossing", "speed": [0.5, 1.0]},
+            {"field": "wall", "wall_length": 20.0},
+        ],
+        [
+            {"field": "forest", "density": 0.02, "moving": 8},
+            {"field": "forest", "density": 0.04},
+            {"field": "crossing", "speed": [0.5, 2.5]},
+            {"field": "wall", "wall_length": 35.0},
+            {"field": "wall", "n_gaps": 2},
+        ],
+        [
+            {"field": "forest", "density": 0.01},
+            {"field": "forest", "density": 0.02, "moving": 16},
+            {"field": "forest", "density": 0.04},
+            {"field": "forest", "density": 0.06},
+            {"field": "forest", "density": 0.08},
+            {"field": "crossing", "speed": [0.5, 2.5]},
+            {"field": "crossing", "speed": [1.5, 2.5], "count": 16},
+            {"field": "wall", "wall_length": 50.0, "wall_shift": 15.0},
+            {"field": "wall", "n_gaps": 1},
+            {"field": "wall"},
+        ],
+    ],
     "suite3d": [
         [{"field": "mixed", "density": 0.5}, {"field": "mixed", "density": 1.0}, {"field": "village"}],
         [
@@ -70,6 +99,24 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
             {"field": "village"},
             {"field": "urban"},
             {"field": "forest", "density": 0.02},
+        ],
+    ],
+    # every 3D family of the default suite but the village, which it holds out
+    "allround3d": [
+        [
+            {"field": "mixed", "density": 0.5},
+            {"field": "mixed", "density": 1.0},
+            {"field": "crossing", "speed": [0.5, 1.0]},
+        ],
+        [
+            {"field": "mixed", "density": 0.5},
+            {"field": "mixed", "density": 1.0},
+            {"field": "mixed", "density": 2.0},
+            {"field": "urban"},
+            {"field": "forest", "density": 0.01, "moving": 16},
+            {"field": "forest", "density": 0.02},
+            {"field": "crossing", "speed": [0.5, 2.5]},
+            {"field": "crossing", "speed": [1.5, 2.5], "count": 16},
         ],
     ],
 }
