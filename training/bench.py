@@ -571,9 +571,33 @@ AIM_COLUMNS = {
     "gap_points": "points",
     "met": "bool",
 }
+#: an ``allround`` row (:func:`.generalisation.allround`) but its ``missed`` list, of :data:`MISSED_COLUMNS`
+ALLROUND_COLUMNS = {"policy": "str", "fields": "count", "met": "count"}
+MISSED_COLUMNS = {
+    "field": "str",
+    "gap_points": "points",
+    "needed_points": "points",
+    "collision": "rate",
+    "law_collision": "rate",
+}
+#: a ``held_out`` row (:func:`.generalisation.held_out`)
+HELD_OUT_COLUMNS = {
+    "policy": "str",
+    "field": "str",
+    "family": "str",
+    "success": "rate",
+    "success_lo": "rate",
+    "success_hi": "rate",
+    "collision": "rate",
+    "law": "str",
+    "law_success": "rate",
+    "law_collision": "rate",
+    "met": "bool",
+}
 RESULT_KEYS = ("summary", "aim", "targets", "wall_s", "suite", "cells_done", "cells_total")
-#: keys a result set may hold (older ones lack them): ``scope``, what the run covered (:meth:`Scope.as_dict`)
-OPTIONAL_RESULT_KEYS = ("scope",)
+#: keys a result set may hold (older ones lack them): ``scope``, what the run covered (:meth:`Scope.as_dict`);
+#: ``allround`` and ``held_out``, the per-policy verdicts (:mod:`.generalisation`)
+OPTIONAL_RESULT_KEYS = ("scope", "allround", "held_out")
 
 
 def _check_columns(rec: Any, what: str, columns: dict[str, str]) -> dict:
@@ -608,7 +632,8 @@ def read_results(path: Any) -> dict:
     :data:`RESULT_KEYS`: ``summary`` rows of :data:`SUMMARY_COLUMNS` (rates in [0, 1], the
     Wilson interval around the success rate; null -> NaN), ``targets`` rows of
     :data:`TARGET_COLUMNS`, ``aim`` (null or :data:`AIM_COLUMNS`), ``wall_s`` >= 0, the suite,
-    and ``0 <= cells_done <= cells_total``.
+    and ``0 <= cells_done <= cells_total``; optionally ``allround`` (:func:`_allround_row`) and
+    ``held_out`` rows (:data:`HELD_OUT_COLUMNS`), empty lists when absent.
 
     :raises RecordError: naming the file and the field.
     :raises OSError: unreadable.
@@ -639,11 +664,40 @@ def read_results(path: Any) -> dict:
         "summary": summary,
         "aim": aim,
         "targets": targets_,
+        "allround": [
+            _allround_row(r, f"{what}: allround[{i}]") for i, r in enumerate(_list_of(data, "allround", what))
+        ],
+        "held_out": [
+            _check_columns(r, f"{what}: held_out[{i}]", HELD_OUT_COLUMNS)
+            for i, r in enumerate(_list_of(data, "held_out", what))
+        ],
         "wall_s": expect_float(data["wall_s"], what, "wall_s", lo=0.0),
         "suite": expect_str(data["suite"], what, "suite", allowed=("tiny", "default", "full")),
         "cells_done": expect_int(data["cells_done"], what, "cells_done", 0, total),
         "cells_total": total,
     }
+
+
+def _list_of(data: dict, key: str, what: str) -> list:
+    """``data[key]``, a list (an older result set without it: empty)."""
+    return expect_list(data.get(key, []), what, key)
+
+
+def _allround_row(rec: Any, what: str) -> dict:
+    """An ``allround`` row: :data:`ALLROUND_COLUMNS` plus ``missed``, a list of :data:`MISSED_COLUMNS`, met <= fields."""
+    expect_dict(rec, what)
+    if "missed" not in rec:
+        raise RecordError(f"{what} lacks missed")
+    row = _check_columns({k: v for k, v in rec.items() if k != "missed"}, what, ALLROUND_COLUMNS)
+    row["missed"] = [
+        _check_columns(m, f"{what}: missed[{j}]", MISSED_COLUMNS)
+        for j, m in enumerate(expect_list(rec["missed"], what, "missed"))
+    ]
+    if not row["met"] + len(row["missed"]) == row["fields"]:
+        raise RecordError(
+            f"{what}: met ({row['met']}) and missed ({len(row['missed'])}) must add up to fields ({row['fields']})"
+        )
+    return row
 
 
 def _progress(total: int, initial: int, verbose: bool):
@@ -1255,7 +1309,8 @@ def markdown(
         "Fields of several vehicles ("
         + ", ".join(f"{c.label}: {c.vehicles} vehicles, layout {c.layout}" for c in cases if c.vehicles > 1)
         + "): every vehicle flies the "
-        "same policy, each seeing the others only through its radar (the shipped agents were trained alone); "
+        "same policy, each seeing the others only through its radar (a shipped agent trained as a policy shared "
+        "by several vehicles records their number as `vehicles` in its json; the others were trained alone); "
         "n counts vehicle flights (episodes x vehicles), and 'of which vehicle' is the share of flights that "
         "ended in a contact with another vehicle (counted in 'collision' too). The flights of one episode "
         "are not independent (a contact ends two of them), so their interval is narrower than it should "

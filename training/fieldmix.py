@@ -122,6 +122,15 @@ FIELD_MIXES: dict[str, list[list[dict]]] = {
 }
 
 
+# allround2d with urban blocks in its last two stages (every family of the default suite) and one
+# more fast crossing flow in the last
+FIELD_MIXES["allround2d-urban"] = [
+    FIELD_MIXES["allround2d"][0],
+    [*FIELD_MIXES["allround2d"][1], {"field": "urban"}],
+    [*FIELD_MIXES["allround2d"][2], {"field": "urban"}, {"field": "crossing", "speed": [1.5, 2.5]}],
+]
+
+
 class FieldMix:
     """A distribution of fields that hardens with the success rate (a curriculum over field kinds).
 

@@ -137,7 +137,10 @@ def test_a_narrowed_suite_prints_no_verdicts_and_is_not_the_default_suite(tmp_pa
     md = (tmp_path / "bench.md").read_text()
     # (these cells hold no collisions: the agent's 75% answers, the 0% run never does)
     assert "(default suite)" in md and "Targets per field" in md and "`agent:ppo-mix-2d` 75% success" in md
-    assert "-> aim MET" in md and "memshield-run:tiny |" not in md.split("Targets per field")[1]
+    target_table = md.split("Targets per field")[1].split("**One policy on every field**")[0]
+    assert "-> aim MET" in md and "memshield-run:tiny |" not in target_table
+    # the per-policy table judges every policy, the 0% run too
+    assert "| memshield-run:tiny | 0 of 1 | forest-dense -" in md
     assert bench.TARGET_RULE in md
 
 

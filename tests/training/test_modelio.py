@@ -296,6 +296,7 @@ def test_shipped_agents_load_safely_and_act_exactly_as_through_sb3s_load():
 
     names = [n for n in agents.list_agents() if agents.agent_info(n).get("backend") != "rllib"]
     want = {"ppo-mix-2d", "ppo-mix-3d", "ppo-wall-2d", "ppo-shielded-2d", "ppo-shielded-3d", "ppo-moving-2d"}
+    want |= {"ppo-nourban-2d", "ppo-novillage-3d", "ppo-fleet-2d", "ppo-fleet-3d", "ppo-swap-2d", "ppo-swap-3d"}
     assert set(names) == want, names  # (the RLlib agents: tests/training/test_rllib_actor.py)
     for n in names:
         meta = agents.agent_info(n)

@@ -426,8 +426,15 @@ def test_shipped_agents_hold_what_reproduces_them():
         assert (a.algo, a.env, a.seed) == (meta["algo"], meta["env_id"], meta["seed"]), n
         assert a.timesteps <= meta["timesteps"] < a.timesteps + 8192, n  # whole rollouts past the budget
         assert bool(a.shield) == bool(meta["shield"]) and int(a.frame_stack) == int(meta["frame_stack"] or 0), n
+        assert a.vehicles == int(meta.get("vehicles") or 1), n
         if a.env_kwargs is not None:
-            assert train.parse_env_kwargs(a.env_kwargs) == meta["env_kwargs"], n
+            kw = train.parse_env_kwargs(a.env_kwargs)
+            if a.vehicles > 1:  # a shared policy of the multi-vehicle env: its own kwargs are recorded apart
+                multi = dict(meta["multi"])
+                assert multi.pop("num_vehicles") == a.vehicles, n
+                assert kw == {**meta["env_kwargs"], **multi}, n
+            else:
+                assert kw == meta["env_kwargs"], n
         assert (a.residual or None) == ((meta.get("residual") or {}).get("law")), n
         if a.residual:
             assert a.residual_scale == meta["residual"]["scale"], n
