@@ -137,8 +137,13 @@ def held_out(
     summary: Sequence[Mapping[str, Any]],
     field_families: Mapping[str, str],
     trained: Mapping[str, Iterable[str]],
+    min_families: int = 2,
 ) -> list[dict]:
     """Each learned row on a field whose family its policy never trained on, beside the best law.
+
+    Only policies trained on at least ``min_families`` families count (by default those of a field
+    mix): for a specialist of one family every other field is "held out", and the table would
+    only repeat the all-round one.
 
     :param field_families: field label -> family (:func:`family` of the case's kwargs).
     :param trained: trained policy (``agent:x``, ``run:l``) -> its families (:func:`trained_families`);
@@ -153,6 +158,8 @@ def held_out(
         if seen is None:
             continue
         seen = frozenset(seen)
+        if len(seen) < min_families:
+            continue
         for r in rows:
             fam = field_families.get(r["field"])
             if fam is None or fam in seen or r["field"] not in laws:
@@ -202,8 +209,8 @@ def markdown_sections(allround_rows: Sequence[dict], held_rows: Sequence[dict]) 
         lines.append("")
     if held_rows:
         lines += [
-            "**Held-out field families** (fields whose generator a policy never trained on, neither as its "
-            "field nor in its field mix):",
+            "**Held-out field families** (each policy trained on a mix of field families, on the fields "
+            "whose generator appears nowhere in its mix; `empty` is the open field of the swap):",
             "",
             "| policy | field (family) | success [95% Wilson] | coll. | best law | success | coll. | met |",
             "|---|---|---|---|---|---|---|---|",

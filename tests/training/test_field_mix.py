@@ -159,3 +159,16 @@ def test_field_mix_restore_checks_the_stage():
     assert (mix.stage, mix.episodes, len(mix.history)) == (2, 7, 1)
     with pytest.raises(ValueError, match="stage 9"):
         mix.restore({"stage": 9})
+
+
+@pytest.mark.parametrize("name", sorted(FIELD_MIXES))
+def test_every_spec_of_every_named_mix_makes_a_field_that_flies(name):
+    """A misspelt option in a mix would only fail when its stage is reached, deep in a training run."""
+    env_id = "RadarAvoid3D-v0" if name.endswith("3d") else "RadarAvoid2D-v0"
+    for stage in FIELD_MIXES[name]:
+        for spec in stage:
+            env = gym.make(env_id, **spec)
+            obs, _ = env.reset(seed=7)
+            obs, *_ = env.step(env.action_space.sample())
+            assert env.observation_space.contains(obs), (name, spec)
+            env.close()

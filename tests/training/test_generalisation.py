@@ -107,11 +107,16 @@ def test_family_of_the_default_suite_fields():
 def test_held_out_lists_only_the_families_a_policy_never_trained_on():
     summary = _summary()
     fams = {"forest-0.01": "forest", "urban": "urban"}
-    rows = held_out(summary, fams, {"agent:a": frozenset({"forest"}), "agent:b": frozenset({"forest", "urban"})})
+    rows = held_out(
+        summary, fams, {"agent:a": frozenset({"forest", "wall"}), "agent:b": frozenset({"forest", "urban"})}
+    )
     assert [(r["policy"], r["field"]) for r in rows] == [("agent:a", "urban"), ("memshield:a", "urban")]
     assert rows[0]["law"] == "law:safe@dt=0.01" and rows[0]["law_success"] == 0.5
     assert [r["met"] for r in rows] == [False, True]
     assert held_out(summary, fams, {}) == []  # unknown training fields: nothing claimed
+    # a specialist of one family is left out (everything else would be "held out")
+    assert held_out(summary, fams, {"agent:a": frozenset({"forest"})}) == []
+    assert len(held_out(summary, fams, {"agent:a": frozenset({"forest"})}, min_families=1)) == 2
     assert trained_as("memshield-run:x") == "run:x" and trained_as("shielded:y") == "agent:y"
 
 
@@ -124,6 +129,6 @@ def test_the_judged_bench_page_carries_both_tables():
     for s in summary:
         for k in ("min_clearance_m", "path_ratio", "time_to_goal_s", "cost", "decision_ms"):
             s[k] = 0.0
-    md = markdown(summary, None, "default", 1.0, 1, cases, trained={"agent:a": frozenset({"forest"})})
+    md = markdown(summary, None, "default", 1.0, 1, cases, trained={"agent:a": frozenset({"forest", "wall"})})
     assert "**One policy on every field**" in md and "| memshield:a | 2 of 2 | - |" in md
     assert "**Held-out field families**" in md and "| agent:a | urban (urban) | 56% " in md
