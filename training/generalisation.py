@@ -106,12 +106,15 @@ def trained_families(meta: Mapping[str, Any]) -> frozenset[str]:
 
     With a field mix: the generator of every spec of every stage; else the family of its env kwargs.
 
-    :raises ValueError: no ``dim``/``env_id`` to tell the dimension by, or an unknown field mix.
+    :raises ValueError: no ``dim``/``env_id`` to tell the dimension by, env kwargs that are not an
+        object, or an unknown field mix.
     """
     kwargs = meta.get("env_kwargs") or {}
+    if not isinstance(kwargs, Mapping):
+        raise ValueError(f"training record: env_kwargs must be an object, got {kwargs!r:.80}")
     mix = kwargs.get("field_mix")
     if mix is not None:
-        if mix not in FIELD_MIXES:
+        if not isinstance(mix, str) or mix not in FIELD_MIXES:
             raise ValueError(f"training record: unknown field_mix {mix!r}; known: {', '.join(FIELD_MIXES)}")
         return frozenset(spec["field"] for stage in FIELD_MIXES[mix] for spec in stage)
     return frozenset({family(kwargs, record_dim(meta))})

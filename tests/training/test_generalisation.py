@@ -91,6 +91,11 @@ def test_trained_families_read_the_field_mix_or_the_field():
         assert fams == {s["field"] for st in stages for s in st}
     with pytest.raises(ValueError, match="unknown field_mix 'nowhere'"):
         trained_families({"dim": 2, "env_kwargs": {"field_mix": "nowhere"}})
+    for bad in (["field_mix"], "suite2d"):
+        with pytest.raises(ValueError, match="env_kwargs must be an object"):
+            trained_families({"dim": 2, "env_kwargs": bad})
+    with pytest.raises(ValueError, match="unknown field_mix"):
+        trained_families({"dim": 2, "env_kwargs": {"field_mix": ["suite2d"]}})
     with pytest.raises(ValueError, match="no dim"):
         trained_families({"env_kwargs": {}})
 
