@@ -100,7 +100,16 @@ from radar_avoid_gym.workers import exit_with_parent, max_workers
 
 from .agents import agent_files, agent_info, list_agents, load_agent, load_run
 from .envs import env_info
-from .generalisation import allround, family, held_out, markdown_sections, meets, trained_families
+from .generalisation import (
+    allround,
+    best_laws,
+    family,
+    held_out,
+    markdown_sections,
+    meets,
+    rank,
+    trained_families,
+)
 from .seeds import BENCH_SEED_BASE
 from .settings import RESUME_HELP
 from .shield import ShieldedPolicy
@@ -174,7 +183,7 @@ def trained_policies(runs: dict[str, str], include_agents: bool = True) -> dict[
 
 def case_families(cases: Sequence[Case]) -> dict[str, str]:
     """Field label -> its family (:func:`.generalisation.family`)."""
-    return {c.label: family(c.kwargs, 2 if "2D" in c.env_id else 3) for c in cases}
+    return {c.label: family(c.kwargs, c.dim) for c in cases}
 
 
 def policy_setting(name: str) -> tuple[str, dict]:
@@ -980,11 +989,6 @@ def _write_results(
     return {"summary": summary, "aim": aim, "wall_s": wall, **status}
 
 
-def _rank(s: dict) -> tuple:
-    """The order of "best": highest success, then fewest collisions."""
-    return (s["success"], -s["collision"])
-
-
 def mark_best(summary: list[dict]) -> list[dict]:
     """Add ``law:<name>@best`` rows and the ``setting`` / ``best`` columns to the cell summaries.
 
@@ -1006,11 +1010,11 @@ def mark_best(summary: list[dict]) -> list[dict]:
                 laws.setdefault(policy_setting(s["policy"])[0], []).append(s)
         for base, variants in laws.items():
             if len(variants) > 1:
-                extra.append(dict(max(variants, key=_rank), policy=f"{base}@best"))
-        top = max((_rank(s) for s in rows if s["field"] == fld), default=None)
+                extra.append(dict(max(variants, key=rank), policy=f"{base}@best"))
+        top = max((rank(s) for s in rows if s["field"] == fld), default=None)
         for s in rows:
             if s["field"] == fld:
-                s["best"] = _rank(s) == top
+                s["best"] = rank(s) == top
     for s in extra:
         s["best"] = False
     return rows + extra
@@ -1038,7 +1042,7 @@ def _best_learned(learned: list[dict], law_collision: float) -> Optional[dict]:
     if not succeeded:
         return None
     safe = [s for s in succeeded if s["collision"] <= law_collision + 1e-12]
-    return max(safe or succeeded, key=_rank)
+    return max(safe or succeeded, key=rank)
 
 
 def _no_answer(learned: list[dict]) -> dict:
@@ -1061,13 +1065,16 @@ def targets(summary: list[dict]) -> list[dict]:
     suite, unnarrowed, is judged (:func:`judged_scope`); the caller decides.
     """
     out = []
+    law_of = best_laws(summary)
     for fld in dict.fromkeys(s["field"] for s in summary):
-        rows = [s for s in summary if s["field"] == fld and not s["policy"].endswith("@best")]
-        laws = [s for s in rows if s["policy"].startswith("law:")]
-        learned = [s for s in rows if not s["policy"].startswith("law:")]
-        if not laws or not learned:
+        learned = [
+            s
+            for s in summary
+            if s["field"] == fld and not s["policy"].startswith("law:") and not s["policy"].endswith("@best")
+        ]
+        if fld not in law_of or not learned:
             continue
-        bl = max(laws, key=_rank)
+        bl = law_of[fld]
         ba = _best_learned(learned, bl["collision"])
         found = ba is not None
         ba = ba if found else _no_answer(learned)
@@ -1101,7 +1108,7 @@ def aim_check(summary: list[dict]) -> Optional[dict]:
     learned = [s for s in dense if not s["policy"].startswith("law:") and not s["policy"].endswith("@best")]
     if not laws or not learned:
         return None
-    bl = max(laws, key=_rank)
+    bl = max(laws, key=rank)
     ba = _best_learned(learned, bl["collision"])
     found = ba is not None
     ba = ba if found else _no_answer(learned)

@@ -43,7 +43,8 @@ def meets(row: Mapping[str, Any], law: Mapping[str, Any]) -> tuple[bool, float]:
     return bool(met), need
 
 
-def _rank(s: Mapping[str, Any]) -> tuple:
+def rank(s: Mapping[str, Any]) -> tuple:
+    """The order of "best": highest success, then fewest collisions."""
     return (s["success"], -s["collision"])
 
 
@@ -52,7 +53,7 @@ def best_laws(summary: Sequence[Mapping[str, Any]]) -> dict[str, Mapping[str, An
     out: dict[str, Mapping[str, Any]] = {}
     for s in summary:
         if s["policy"].startswith("law:") and not s["policy"].endswith("@best"):
-            if s["field"] not in out or _rank(s) > _rank(out[s["field"]]):
+            if s["field"] not in out or rank(s) > rank(out[s["field"]]):
                 out[s["field"]] = s
     return out
 
